@@ -1,0 +1,158 @@
+// lodsmith: the command-line client. Local commands call the pipeline library directly.
+// Exit codes follow gltfpack / glTF-Transform: 0 success, 1 bad input or failed work, 2 usage error.
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "io/export.h"
+#include "io/import.h"
+
+namespace fs = std::filesystem;
+using namespace lodsmith;
+
+namespace {
+
+constexpr int kExitOk = 0, kExitBadInput = 1, kExitUsage = 2;
+
+int Fail(const Status& st) {
+  std::fprintf(stderr, "lodsmith: %s\n", st.message().c_str());
+  return kExitBadInput;
+}
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+void AddDracoFlags(CLI::App* cmd, ExportOptions& options) {
+  DracoOptions& d = options.draco_options;
+  cmd->add_flag("--no-draco", [&options](int64_t) { options.draco = false; },
+                "Write plain (uncompressed) accessors instead of KHR_draco_mesh_compression");
+  cmd->add_option("--draco-position-bits", d.position_bits, "Draco quantization bits for POSITION")
+      ->check(CLI::Range(1, 30))->capture_default_str();
+  cmd->add_option("--draco-normal-bits", d.normal_bits, "Draco quantization bits for NORMAL")
+      ->check(CLI::Range(1, 30))->capture_default_str();
+  cmd->add_option("--draco-texcoord-bits", d.texcoord_bits, "Draco quantization bits for TEXCOORD_0")
+      ->check(CLI::Range(1, 30))->capture_default_str();
+  cmd->add_option("--draco-color-bits", d.color_bits, "Draco quantization bits for COLOR_0")
+      ->check(CLI::Range(1, 30))->capture_default_str();
+  cmd->add_option("--draco-level", d.level, "Draco compression level, 0 = fastest .. 10 = smallest")
+      ->check(CLI::Range(0, 10))->capture_default_str();
+}
+
+int RunInfo(const std::string& input, bool as_json) {
+  const auto start = std::chrono::steady_clock::now();
+  auto scene = ImportScene(input);
+  if (!scene.ok()) return Fail(scene.status());
+  const Scene& s = *scene;
+  const Box box = s.bounds();
+  nlohmann::json j;
+  j["file"] = input;
+  j["primitives"] = s.primitives.size();
+  j["triangles"] = s.triangle_count();
+  j["vertices"] = s.vertex_count();
+  j["bounds"] = {{"min", box.min}, {"max", box.max}};
+  j["materials"] = nlohmann::json::array();
+  for (const Material& m : s.materials)
+    j["materials"].push_back({{"name", m.name}, {"base_color_factor", m.base_color_factor},
+                              {"base_color_texture", m.base_color.texture}});
+  j["textures"] = nlohmann::json::array();
+  for (const Texture& t : s.textures) {
+    nlohmann::json jt = {{"image", t.image}};
+    if (t.image >= 0) {
+      const Image& im = s.images[t.image];
+      jt.update({{"name", im.name}, {"width", im.width}, {"height", im.height}, {"channels", im.channels}});
+    }
+    j["textures"].push_back(jt);
+  }
+  j["warnings"] = s.warnings;
+  j["seconds"] = Seconds(start);
+  if (as_json) {
+    std::cout << j.dump() << "\n";
+    return kExitOk;
+  }
+  std::printf("%s\n", input.c_str());
+  std::printf("  primitives %zu, triangles %zu, vertices %zu\n", s.primitives.size(), s.triangle_count(), s.vertex_count());
+  std::printf("  bounds min (%g, %g, %g) max (%g, %g, %g)\n", box.min[0], box.min[1], box.min[2], box.max[0], box.max[1], box.max[2]);
+  for (size_t i = 0; i < s.primitives.size(); ++i) {
+    const Primitive& p = s.primitives[i];
+    std::printf("  primitive %zu '%s': %zu triangles, %zu vertices%s%s%s, material %d\n", i, p.name.c_str(),
+                p.triangle_count(), p.vertex_count(), p.normals.empty() ? "" : ", normals", p.uv0.empty() ? "" : ", uv",
+                p.colors.empty() ? "" : ", colors", p.material);
+    if (i == 19 && s.primitives.size() > 21) {
+      std::printf("  ... %zu more primitives\n", s.primitives.size() - 20);
+      break;
+    }
+  }
+  for (size_t i = 0; i < s.materials.size(); ++i) {
+    const Material& m = s.materials[i];
+    std::printf("  material %zu '%s': base color (%g, %g, %g, %g)%s\n", i, m.name.c_str(), m.base_color_factor[0],
+                m.base_color_factor[1], m.base_color_factor[2], m.base_color_factor[3],
+                m.base_color.texture >= 0 ? (", texture " + std::to_string(m.base_color.texture)).c_str() : "");
+  }
+  for (size_t i = 0; i < s.textures.size(); ++i) {
+    const Texture& t = s.textures[i];
+    if (t.image < 0) continue;
+    const Image& im = s.images[t.image];
+    std::printf("  texture %zu: '%s' %dx%d, %d channels\n", i, im.name.c_str(), im.width, im.height, im.channels);
+  }
+  for (const std::string& w : s.warnings) std::printf("  warning: %s\n", w.c_str());
+  return kExitOk;
+}
+
+int RunConvert(const std::string& input, const std::string& output, const ExportOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  auto scene = ImportScene(input);
+  if (!scene.ok()) return Fail(scene.status());
+  for (const std::string& w : scene->warnings) std::fprintf(stderr, "lodsmith: %s: warning: %s\n", input.c_str(), w.c_str());
+  auto glb = ExportGlb(*scene, options);
+  if (!glb.ok()) return Fail(glb.status().WithContext(output));
+  Status st = WriteFileBytes(output, *glb);
+  if (!st.ok()) return Fail(st);
+  std::error_code ec;
+  const auto in_size = fs::file_size(input, ec);
+  std::printf("%s -> %s: %zu triangles, %zu vertices, %ju -> %zu bytes%s, %.3f s\n", input.c_str(), output.c_str(),
+              scene->triangle_count(), scene->vertex_count(), uintmax_t(ec ? 0 : in_size), glb->size(),
+              options.draco ? " (Draco)" : "", Seconds(start));
+  return kExitOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"lodsmith: level-of-detail meshes for game assets, chosen by volumetric comparison"};
+  app.set_version_flag("--version", std::string("lodsmith ") + "0.1.0");
+  app.require_subcommand(1);
+
+  std::string input, output;
+  bool as_json = false;
+  ExportOptions export_options;
+
+  auto* info = app.add_subcommand("info", "Print meshes, primitives, triangles, vertices, bounds, materials and textures");
+  info->add_option("FILE", input, "Asset to read (.glb, .gltf, .obj)")->required();
+  info->add_flag("--json", as_json, "Print one JSON object instead of text");
+
+  auto* convert = app.add_subcommand("convert", "Convert an asset to a (Draco-compressed) GLB");
+  convert->add_option("IN", input, "Asset to read (.glb, .gltf, .obj)")->required();
+  convert->add_option("-o,--output", output, "GLB file to write")->required();
+  AddDracoFlags(convert, export_options);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return kExitUsage;
+  }
+  if (info->parsed()) return RunInfo(input, as_json);
+  if (convert->parsed()) return RunConvert(input, output, export_options);
+  return kExitUsage;
+}

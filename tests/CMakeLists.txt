@@ -1,0 +1,22 @@
+include(GoogleTest)
+
+# Test data: the project's own files, and the Debian package assimp-testmodels (deploy/setup.sh).
+set(LODSMITH_TEST_DATA ${CMAKE_CURRENT_SOURCE_DIR}/data)
+set(LODSMITH_ASSIMP_MODELS /usr/share/assimp/models)
+
+function(lodsmith_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE lodsmith_io GTest::gtest_main lodsmith_warnings)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE
+    LODSMITH_TEST_DATA="${LODSMITH_TEST_DATA}" LODSMITH_ASSIMP_MODELS="${LODSMITH_ASSIMP_MODELS}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endfunction()
+
+lodsmith_test(io_test io/bundle_test.cpp io/import_test.cpp io/export_test.cpp)
+
+# The CLI as a user runs it: exit codes, messages, and every written GLB through the Khronos validator.
+add_test(NAME cli.convert_and_validate
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/client/cli_test.sh $<TARGET_FILE:lodsmith>
+          ${CMAKE_CURRENT_SOURCE_DIR}/validator/validate.js ${LODSMITH_ASSIMP_MODELS} ${LODSMITH_TEST_DATA})
+set_tests_properties(cli.convert_and_validate PROPERTIES TIMEOUT 300)

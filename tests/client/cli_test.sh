@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# The lodsmith CLI as a user runs it: real assets convert and validate (Khronos gltf-validator,
+# 0 errors), keep every triangle and shrink; bad inputs exit 1 within a second with a message
+# naming the file; usage errors exit 2.
+# Usage: cli_test.sh LODSMITH VALIDATE_JS ASSIMP_MODELS TEST_DATA
+set -u
+LODSMITH=$1 VALIDATE=$2 M=$3 DATA=$4
+OUT=$(mktemp -d)
+trap 'rm -rf "$OUT"' EXIT
+pass=0 fail=0
+ok() { pass=$((pass + 1)); }
+bad() { fail=$((fail + 1)); echo "FAIL: $*"; }
+
+triangles() { "$LODSMITH" info --json "$1" | python3 -c 'import json,sys; print(json.load(sys.stdin)["triangles"])'; }
+
+# Real assets: convert, validate, same triangle count; the two named in the issue also shrink.
+for f in glTF2/BoxTextured-glTF/BoxTextured.gltf glTF2/BoxTextured-glTF-Binary/BoxTextured.glb \
+         glTF2/BoxTextured-glTF-Embedded/BoxTextured.gltf glTF2/BoxTextured-glTF-pbrSpecularGlossiness/BoxTextured.gltf \
+         glTF2/BoxTextured-glTF-techniqueWebGL/BoxTextured.gltf glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb \
+         glTF2/BoxTexcoords-glTF/boxTexcoords.gltf OBJ/spider.obj OBJ/WusonOBJ.obj; do
+  name=$(echo "$f" | tr '/' '_').glb
+  if "$LODSMITH" convert "$M/$f" -o "$OUT/$name" > /dev/null 2>&1; then ok; else bad "convert $f"; continue; fi
+  [ "$(triangles "$M/$f")" = "$(triangles "$OUT/$name")" ] && ok || bad "triangle count changed for $f"
+  "$LODSMITH" convert "$M/$f" -o "$OUT/plain_$name" --no-draco > /dev/null 2>&1 && ok || bad "convert --no-draco $f"
+done
+for f in ogre/penguin.obj ogre/fish.obj ogre/jaiqua.obj; do
+  "$LODSMITH" convert "$DATA/$f" -o "$OUT/$(basename $f).glb" --draco-position-bits 12 --draco-level 10 > /dev/null 2>&1 && ok || bad "convert $f"
+done
+for f in glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb glTF2/BoxTextured-glTF-Binary/BoxTextured.glb; do
+  name=$(echo "$f" | tr '/' '_').glb
+  [ "$(stat -c %s "$OUT/$name")" -lt "$(stat -c %s "$M/$f")" ] && ok || bad "$f did not shrink"
+done
+if node "$VALIDATE" "$OUT"/*.glb > "$OUT/validation.txt"; then ok; else bad "validator:"; grep -v '"errors":0' "$OUT/validation.txt"; fi
+# Draco is really used (and required).
+grep -q KHR_draco_mesh_compression "$OUT/OBJ_spider.obj.glb" && ok || bad "no Draco extension in output"
+
+# Bad inputs: exit 1, within a second, the message names the file.
+for f in "$M"/invalid/* "$M"/glTF2/IndexOutOfRange/*.gltf "$M"/glTF2/BoxWithInfinites-glTF-Binary/*.glb \
+         "$M"/glTF2/wrongTypes/*.gltf "$M"/glTF2/MissingBin/*.gltf "$M"/glTF2/RecursiveNodes/*.gltf; do
+  start=$(date +%s%N)
+  timeout 10 "$LODSMITH" convert "$f" -o "$OUT/bad.glb" > /dev/null 2> "$OUT/err.txt"
+  rc=$?
+  ms=$(( ($(date +%s%N) - start) / 1000000 ))
+  [ $rc -eq 1 ] && ok || bad "$f: exit $rc, expected 1"
+  [ $ms -lt 1000 ] && ok || bad "$f: took $ms ms"
+  grep -q "$(basename "$f")" "$OUT/err.txt" && ok || bad "$f: message does not name the file: $(cat "$OUT/err.txt")"
+done
+[ ! -e "$OUT/bad.glb" ] && ok || bad "a failed conversion left an output file"
+
+# Usage errors exit 2; --help exits 0 and explains every flag.
+"$LODSMITH" > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "no subcommand should exit 2"
+"$LODSMITH" convert > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "missing input should exit 2"
+"$LODSMITH" convert "$M/OBJ/spider.obj" -o "$OUT/x.glb" --draco-position-bits 99 > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "bits out of range should exit 2"
+"$LODSMITH" convert "$M/OBJ/spider.obj" -o "$OUT/x.glb" --bogus > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "unknown flag should exit 2"
+help=$("$LODSMITH" convert --help); [ $? -eq 0 ] && ok || bad "--help should exit 0"
+for flag in --no-draco --draco-position-bits --draco-normal-bits --draco-texcoord-bits --draco-color-bits --draco-level; do
+  echo "$help" | grep -q -- "$flag" && ok || bad "--help does not explain $flag"
+done
+
+echo "cli: $pass passed, $fail failed"
+[ $fail -eq 0 ]

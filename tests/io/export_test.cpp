@@ -1,0 +1,126 @@
+// Export round trips: import -> export (Draco or plain) -> import keeps every triangle and every
+// position within the quantization step.
+#include "io/export.h"
+
+#include <cmath>
+#include <fstream>
+
+#include "io/import.h"
+#include "test_util.h"
+
+namespace lodsmith {
+namespace {
+
+StatusOr<Scene> RoundTrip(const Scene& scene, const ExportOptions& options) {
+  auto glb = ExportGlb(scene, options);
+  if (!glb.ok()) return glb.status();
+  auto dir = test::TempDir();
+  Status st = WriteFileBytes(dir / "out.glb", *glb);
+  if (!st.ok()) return st;
+  return ImportScene(dir / "out.glb");
+}
+
+// Every vertex of `a` has a vertex of `b` within `tol` (per axis), searched in a hash grid.
+void ExpectPositionsCovered(const Scene& a, const Scene& b, float tol) {
+  std::vector<Vec3> pts;
+  for (const auto& p : b.primitives) pts.insert(pts.end(), p.positions.begin(), p.positions.end());
+  const float cell = std::max(tol * 4, 1e-6f);
+  std::unordered_multimap<int64_t, Vec3> grid;
+  auto key = [&](int64_t x, int64_t y, int64_t z) { return (x * 73856093) ^ (y * 19349663) ^ (z * 83492791); };
+  for (const Vec3& q : pts) grid.emplace(key(int64_t(std::floor(q[0] / cell)), int64_t(std::floor(q[1] / cell)), int64_t(std::floor(q[2] / cell))), q);
+  size_t missing = 0;
+  for (const auto& p : a.primitives)
+    for (const Vec3& q : p.positions) {
+      bool found = false;
+      const int64_t cx = int64_t(std::floor(q[0] / cell)), cy = int64_t(std::floor(q[1] / cell)), cz = int64_t(std::floor(q[2] / cell));
+      for (int dx = -1; dx <= 1 && !found; ++dx)
+        for (int dy = -1; dy <= 1 && !found; ++dy)
+          for (int dz = -1; dz <= 1 && !found; ++dz) {
+            auto range = grid.equal_range(key(cx + dx, cy + dy, cz + dz));
+            for (auto it = range.first; it != range.second; ++it) {
+              const Vec3& r = it->second;
+              if (std::abs(r[0] - q[0]) <= tol && std::abs(r[1] - q[1]) <= tol && std::abs(r[2] - q[2]) <= tol) {
+                found = true;
+                break;
+              }
+            }
+          }
+      missing += !found;
+    }
+  EXPECT_EQ(missing, 0u);
+}
+
+void CheckRoundTrip(const std::string& path, int position_bits) {
+  auto original = ImportScene(path);
+  ASSERT_TRUE(original.ok()) << original.status().ToString();
+  ExportOptions options;
+  options.draco_options.position_bits = position_bits;
+  auto back = RoundTrip(*original, options);
+  ASSERT_TRUE(back.ok()) << path << ": " << back.status().ToString();
+  EXPECT_EQ(back->triangle_count(), original->triangle_count()) << path;
+  EXPECT_EQ(back->primitives.size(), original->primitives.size()) << path;
+  // Draco quantizes each primitive over its own extent: one step is extent / (2^bits - 1).
+  float step = 0;
+  for (const auto& p : original->primitives) step = std::max(step, BoundsOf(p.positions).max_extent());
+  step /= float((1 << position_bits) - 1);
+  ExpectPositionsCovered(*original, *back, step);
+  ExpectPositionsCovered(*back, *original, step);
+  // Every primitive keeps its base color texture, pixel for pixel.
+  for (size_t i = 0; i < back->primitives.size() && i < original->primitives.size(); ++i) {
+    auto image_of = [](const Scene& s, const Primitive& p) -> const Image* {
+      if (p.material < 0 || s.materials[p.material].base_color.texture < 0) return nullptr;
+      return &s.images[s.textures[s.materials[p.material].base_color.texture].image];
+    };
+    const Image* a = image_of(*original, original->primitives[i]);
+    const Image* b = image_of(*back, back->primitives[i]);
+    ASSERT_EQ(a == nullptr, b == nullptr) << path << " primitive " << i;
+    if (a) {
+      EXPECT_EQ(a->width, b->width);
+      EXPECT_EQ(a->pixels, b->pixels);
+    }
+  }
+}
+
+TEST(ExportDraco, RoundTripKeepsTrianglesAndPositionsWithinTheQuantizationStep) {
+  CheckRoundTrip(test::Assimp("glTF2/BoxTextured-glTF-Binary/BoxTextured.glb"), 14);
+  CheckRoundTrip(test::Assimp("OBJ/spider.obj"), 14);
+  CheckRoundTrip(test::Assimp("glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb"), 14);
+  CheckRoundTrip(test::Data("ogre/penguin.obj"), 11);
+}
+
+TEST(ExportDraco, FewerPositionBitsGiveASmallerFile) {
+  auto s = ImportScene(test::Assimp("glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb"));
+  ASSERT_TRUE(s.ok());
+  ExportOptions fine, coarse, plain;
+  coarse.draco_options.position_bits = 8;
+  plain.draco = false;
+  auto a = ExportGlb(*s, fine), b = ExportGlb(*s, coarse), c = ExportGlb(*s, plain);
+  ASSERT_TRUE(a.ok() && b.ok() && c.ok());
+  EXPECT_LT(b->size(), a->size());
+  EXPECT_LT(a->size(), c->size());
+}
+
+TEST(ExportPlain, RoundTripIsExact) {
+  Scene s = test::SceneOf(test::BoxPrimitive({-1, -2, -3}, {1, 2, 3}));
+  ExportOptions options;
+  options.draco = false;
+  auto back = RoundTrip(s, options);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  ASSERT_EQ(back->primitives.size(), 1u);
+  EXPECT_EQ(back->primitives[0].positions, s.primitives[0].positions);
+  EXPECT_EQ(back->primitives[0].indices, s.primitives[0].indices);
+}
+
+TEST(Export, RefusesEmptyScenesAndBadOptions) {
+  EXPECT_FALSE(ExportGlb(Scene{}).ok());
+  Scene s = test::SceneOf(test::BoxPrimitive({0, 0, 0}, {1, 1, 1}));
+  ExportOptions bad;
+  bad.draco_options.position_bits = 31;
+  EXPECT_EQ(ExportGlb(s, bad).status().code(), StatusCode::kInvalidArgument);
+  bad.draco_options.position_bits = 14;
+  bad.draco_options.level = 11;
+  EXPECT_EQ(ExportGlb(s, bad).status().code(), StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace lodsmith

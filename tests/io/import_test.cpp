@@ -1,0 +1,275 @@
+// Import of real assets (assimp-testmodels, OGRE samples) and refusal of every bad input.
+#include "io/import.h"
+
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstring>
+#include <fstream>
+
+#include "test_util.h"
+
+namespace lodsmith {
+namespace {
+
+using test::Assimp;
+using test::Data;
+
+long PeakRssKb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss;
+}
+
+TEST(ImportReal, BoxTexturedVariantsAllGiveTheSameTexturedBox) {
+  for (const char* f : {"glTF2/BoxTextured-glTF/BoxTextured.gltf", "glTF2/BoxTextured-glTF-Binary/BoxTextured.glb",
+                        "glTF2/BoxTextured-glTF-Embedded/BoxTextured.gltf",
+                        "glTF2/BoxTextured-glTF-pbrSpecularGlossiness/BoxTextured.gltf"}) {
+    auto s = ImportScene(Assimp(f));
+    ASSERT_TRUE(s.ok()) << f << ": " << s.status().ToString();
+    EXPECT_EQ(s->triangle_count(), 12u) << f;
+    EXPECT_EQ(s->vertex_count(), 24u) << f;
+    ASSERT_EQ(s->materials.size(), 1u) << f;
+    const int tex = s->materials[0].base_color.texture;
+    ASSERT_GE(tex, 0) << f;
+    const Image& img = s->images[s->textures[tex].image];
+    EXPECT_EQ(img.width, 211) << f;
+    EXPECT_EQ(img.height, 211) << f;
+    EXPECT_EQ(s->primitives[0].uv0.size(), 24u) << f;
+    const Box b = s->bounds();
+    EXPECT_FLOAT_EQ(b.min[0], -0.5f);
+    EXPECT_FLOAT_EQ(b.max[2], 0.5f);
+  }
+  // The technique variant's material is a legacy shader technique: geometry imports, untextured.
+  auto t = ImportScene(Assimp("glTF2/BoxTextured-glTF-techniqueWebGL/BoxTextured.gltf"));
+  ASSERT_TRUE(t.ok()) << t.status().ToString();
+  EXPECT_EQ(t->triangle_count(), 12u);
+}
+
+TEST(ImportReal, TwoCylinderEngineExpandsEveryInstance) {
+  auto s = ImportScene(Assimp("glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb"));
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  // 115 nodes reference 34 meshes (one primitive each); every instance becomes a primitive.
+  EXPECT_EQ(s->primitives.size(), 115u);
+  EXPECT_EQ(s->triangle_count(), 121496u);
+  const Box b = s->bounds();
+  EXPECT_NEAR(b.max[0] - b.min[0], 743.4, 0.5);
+}
+
+TEST(ImportReal, ObjWithMtlAndMapKd) {
+  auto spider = ImportScene(Assimp("OBJ/spider.obj"));
+  ASSERT_TRUE(spider.ok()) << spider.status().ToString();
+  EXPECT_EQ(spider->triangle_count(), 1368u);
+  int textured = 0;
+  for (const Material& m : spider->materials) textured += m.base_color.texture >= 0;
+  EXPECT_GE(textured, 3);
+  auto wuson = ImportScene(Assimp("OBJ/WusonOBJ.obj"));
+  ASSERT_TRUE(wuson.ok()) << wuson.status().ToString();
+  EXPECT_EQ(wuson->triangle_count(), 3732u);
+  for (const char* f : {"ogre/penguin.obj", "ogre/fish.obj", "ogre/jaiqua.obj"}) {
+    auto s = ImportScene(Data(f));
+    ASSERT_TRUE(s.ok()) << f << ": " << s.status().ToString();
+    ASSERT_FALSE(s->images.empty()) << f;
+    EXPECT_GT(s->images[0].width, 0) << f;
+    EXPECT_FALSE(s->primitives[0].uv0.empty()) << f;
+  }
+  auto penguin = ImportScene(Data("ogre/penguin.obj"));
+  EXPECT_EQ(penguin->triangle_count(), 382u);
+}
+
+TEST(ImportReal, BoxTexcoordsKeepsItsUvs) {
+  auto s = ImportScene(Assimp("glTF2/BoxTexcoords-glTF/boxTexcoords.gltf"));
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_EQ(s->triangle_count(), 12u);
+  EXPECT_FALSE(s->primitives[0].uv0.empty());
+}
+
+struct BadCase {
+  const char* file;
+  const char* message;  // a substring the error must contain
+};
+
+TEST(ImportBad, EveryAssimpInvalidInputIsRefusedQuicklyWithAClearMessage) {
+  const BadCase cases[] = {
+      {"glTF2/IndexOutOfRange/IndexOutOfRange.gltf", "out of range"},
+      {"glTF2/IndexOutOfRange/AllIndicesOutOfRange.gltf", "out of range"},
+      {"glTF2/BoxWithInfinites-glTF-Binary/BoxWithInfinites.glb", "non-finite"},
+      {"glTF2/wrongTypes/badArray.gltf", "/meshes/0/primitives: expected an array"},
+      {"glTF2/wrongTypes/badExtension.gltf", "KHR_texture_transform: expected an object"},
+      {"glTF2/wrongTypes/badNumber.gltf", "/materials/0/normalTexture/scale: expected a number"},
+      {"glTF2/wrongTypes/badObject.gltf", "/materials/0/pbrMetallicRoughness: expected an object"},
+      {"glTF2/wrongTypes/badString.gltf", "name: expected a string"},
+      {"glTF2/wrongTypes/badUint.gltf", "index: expected a non-negative integer"},
+      {"glTF2/MissingBin/BoxTextured.gltf", "BoxTextured0.bin' is missing"},
+      {"glTF2/RecursiveNodes/RecursiveNodes.gltf", "cycle"},
+      {"invalid/empty.obj", "empty"},
+      {"invalid/malformed.obj", "invalid OBJ"},
+      {"invalid/malformed2.obj", "face with 0 vertices"},
+      {"invalid/OutOfMemory.off", "unsupported format"},
+      {"invalid/empty.3ds", "unsupported format"},
+      {"invalid/empty.ply", "unsupported format"},
+  };
+  for (const BadCase& c : cases) {
+    const auto start = std::chrono::steady_clock::now();
+    auto s = ImportScene(Assimp(c.file));
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    ASSERT_FALSE(s.ok()) << c.file;
+    EXPECT_NE(s.status().message().find(c.message), std::string::npos) << c.file << ": " << s.status().message();
+    // The message names the file.
+    EXPECT_NE(s.status().message().find(std::filesystem::path(c.file).filename().string()), std::string::npos)
+        << s.status().message();
+    EXPECT_LT(secs, 1.0) << c.file;
+  }
+  // Everything in invalid/ is refused (the list above names the interesting ones).
+  for (const auto& entry : std::filesystem::directory_iterator(Assimp("invalid"))) {
+    EXPECT_FALSE(ImportScene(entry.path()).ok()) << entry.path();
+  }
+}
+
+// --- Generated hostile GLBs -------------------------------------------------------------------
+
+Bytes MakeGlb(const std::string& json, const Bytes& bin, int64_t lie_json_len = -1, int64_t lie_total = -1) {
+  std::string j = json;
+  while (j.size() % 4) j.push_back(' ');
+  Bytes b = bin;
+  while (b.size() % 4) b.push_back(0);
+  Bytes out;
+  auto u32 = [&](uint32_t v) {
+    uint8_t x[4];
+    std::memcpy(x, &v, 4);
+    out.insert(out.end(), x, x + 4);
+  };
+  const uint32_t total = uint32_t(12 + 8 + j.size() + (b.empty() ? 0 : 8 + b.size()));
+  u32(0x46546C67);
+  u32(2);
+  u32(lie_total >= 0 ? uint32_t(lie_total) : total);
+  u32(lie_json_len >= 0 ? uint32_t(lie_json_len) : uint32_t(j.size()));
+  u32(0x4E4F534A);
+  out.insert(out.end(), j.begin(), j.end());
+  if (!b.empty()) {
+    u32(uint32_t(b.size()));
+    u32(0x004E4942);
+    out.insert(out.end(), b.begin(), b.end());
+  }
+  return out;
+}
+
+StatusOr<Scene> ImportBytes(const Bytes& bytes, const std::string& name) {
+  auto dir = test::TempDir();
+  std::ofstream(dir / name, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  return ImportScene(dir / name);
+}
+
+// A one-triangle GLB: 3 float3 positions then 3 uint16 indices.
+std::pair<std::string, Bytes> TriangleGlb(const std::string& buffer_length = "44") {
+  Bytes bin(44, 0);
+  const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  std::memcpy(bin.data(), pos, 36);
+  const uint16_t idx[3] = {0, 1, 2};
+  std::memcpy(bin.data() + 36, idx, 6);
+  std::string json = R"({"asset":{"version":"2.0"},"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
+    "meshes":[{"primitives":[{"attributes":{"POSITION":0},"indices":1}]}],
+    "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]},
+                 {"bufferView":1,"componentType":5123,"count":3,"type":"SCALAR"}],
+    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":6}],
+    "buffers":[{"byteLength":)" + buffer_length + "}]}";
+  return {json, bin};
+}
+
+TEST(ImportBad, GeneratedGlbsAreRefused) {
+  auto [json, bin] = TriangleGlb();
+  const Bytes good = MakeGlb(json, bin);
+  auto ok = ImportBytes(good, "good.glb");
+  ASSERT_TRUE(ok.ok()) << ok.status().ToString();
+  EXPECT_EQ(ok->triangle_count(), 1u);
+
+  // Every truncation of a valid GLB is refused, never a crash.
+  for (size_t n : {size_t(0), size_t(3), size_t(12), size_t(19), size_t(20), size_t(40), good.size() / 2, good.size() - 1}) {
+    Bytes t(good.begin(), good.begin() + n);
+    auto s = ImportBytes(t, "trunc.glb");
+    EXPECT_FALSE(s.ok()) << "truncated to " << n;
+  }
+  // A JSON chunk length that lies.
+  auto lie = ImportBytes(MakeGlb(json, bin, 1 << 30), "lie.glb");
+  ASSERT_FALSE(lie.ok());
+  EXPECT_NE(lie.status().message().find("GLB"), std::string::npos) << lie.status().message();
+  // A total length that lies.
+  auto lie_total = ImportBytes(MakeGlb(json, bin, -1, 0x7fffffff), "lie_total.glb");
+  ASSERT_FALSE(lie_total.ok());
+  EXPECT_NE(lie_total.status().message().find("truncated GLB"), std::string::npos) << lie_total.status().message();
+}
+
+TEST(ImportBad, BufferDeclaringFourGigabytesIsRefusedWithoutAllocating) {
+  auto [json, bin] = TriangleGlb("4294967296");
+  const long before = PeakRssKb();
+  auto s = ImportBytes(MakeGlb(json, bin), "huge.glb");
+  const long after = PeakRssKb();
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.status().code(), StatusCode::kResourceExhausted) << s.status().ToString();
+  EXPECT_NE(s.status().message().find("4294967296"), std::string::npos) << s.status().message();
+  EXPECT_LT(after - before, 64 * 1024) << "peak RSS grew by " << (after - before) << " kB";
+  // The same in a .gltf with an external buffer (the file does not even need to exist).
+  auto dir = test::TempDir();
+  std::ofstream(dir / "huge.gltf") << R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":4294967296,"uri":"huge.bin"}]})";
+  auto g = ImportScene(dir / "huge.gltf");
+  EXPECT_EQ(g.status().code(), StatusCode::kResourceExhausted) << g.status().ToString();
+}
+
+TEST(ImportBad, ExternalUrisAreNeverResolved) {
+  auto dir = test::TempDir();
+  std::filesystem::create_directories(dir / "asset");
+  std::ofstream(dir / "secret.bin") << std::string(44, 'x');
+  for (const char* uri : {"../secret.bin", "/etc/passwd", "file:///etc/passwd", "http://127.0.0.1:1/x.bin"}) {
+    std::ofstream(dir / "asset" / "a.gltf") << R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":44,"uri":")" << uri
+                                           << R"("}]})";
+    auto s = ImportScene(dir / "asset" / "a.gltf");
+    ASSERT_FALSE(s.ok()) << uri;
+    EXPECT_EQ(s.status().code(), StatusCode::kPermissionDenied) << uri << ": " << s.status().ToString();
+  }
+  // An image with an escaping URI is refused the same way.
+  std::ofstream(dir / "asset" / "b.gltf") << R"({"asset":{"version":"2.0"},"images":[{"uri":"../x.png"}]})";
+  EXPECT_EQ(ImportScene(dir / "asset" / "b.gltf").status().code(), StatusCode::kPermissionDenied);
+}
+
+TEST(ImportBad, AccessorCountOverTheLimitIsRefused) {
+  auto [json, bin] = TriangleGlb();
+  std::string big = json;
+  const std::string from = "\"count\":3,\"type\":\"VEC3\"";
+  big.replace(big.find(from), from.size(), "\"count\":4000000000,\"type\":\"VEC3\"");
+  auto s = ImportBytes(MakeGlb(big, bin), "count.glb");
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.status().code(), StatusCode::kResourceExhausted) << s.status().ToString();
+}
+
+TEST(ImportBad, DecompressionBombPngIsRefusedBeforeDecoding) {
+  // A valid PNG header claiming 65535 x 65535 pixels, with no pixel data.
+  const uint8_t png[] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n', 0, 0, 0, 13, 'I', 'H', 'D', 'R',
+                         0, 0, 0xff, 0xff, 0, 0, 0xff, 0xff, 8, 2, 0, 0, 0, 0x39, 0x67, 0x4e, 0x07};
+  auto dir = test::TempDir();
+  std::ofstream(dir / "bomb.png", std::ios::binary).write(reinterpret_cast<const char*>(png), sizeof(png));
+  std::ofstream(dir / "a.obj") << "mtllib a.mtl\nusemtl m\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1\n";
+  std::ofstream(dir / "a.mtl") << "newmtl m\nmap_Kd bomb.png\n";
+  const long before = PeakRssKb();
+  auto s = ImportScene(dir / "a.obj");
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.status().code(), StatusCode::kResourceExhausted) << s.status().ToString();
+  EXPECT_NE(s.status().message().find("65535 x 65535"), std::string::npos) << s.status().message();
+  EXPECT_LT(PeakRssKb() - before, 64 * 1024);
+}
+
+TEST(ImportObj, TriangulatesPolygonsAndFlipsV) {
+  auto dir = test::TempDir();
+  std::ofstream(dir / "quad.obj") << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+                                     "f 1/1 2/2 3/3 4/4\n";
+  auto s = ImportScene(dir / "quad.obj");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_EQ(s->triangle_count(), 2u);
+  ASSERT_EQ(s->primitives[0].uv0.size(), 4u);
+  // OBJ's v = 0 is the bottom row; glTF's v = 0 is the top row.
+  EXPECT_FLOAT_EQ(s->primitives[0].uv0[0][1], 1.0f);
+  std::ofstream(dir / "oob.obj") << "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 9\n";
+  EXPECT_FALSE(ImportScene(dir / "oob.obj").ok());
+}
+
+}  // namespace
+}  // namespace lodsmith

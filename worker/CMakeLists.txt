@@ -1,0 +1,23 @@
+# lodsmith_core: the pipeline's plain-data model and algorithms (no third-party I/O headers).
+add_library(lodsmith_core
+  core/status.cpp
+  core/scene.cpp
+)
+target_include_directories(lodsmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE lodsmith_warnings)
+
+# lodsmith_io: the only target that includes tinygltf, Draco, OpenImageIO and tinyobjloader.
+add_library(lodsmith_io
+  io/bundle.cpp
+  io/image_io.cpp
+  io/import.cpp
+  io/gltf_import.cpp
+  io/gltf_schema.cpp
+  io/obj_import.cpp
+  io/export.cpp
+)
+target_link_libraries(lodsmith_io
+  PUBLIC lodsmith_core
+  PRIVATE draco::draco tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json PkgConfig::OIIO lodsmith_warnings)
+# tinygltf's own sources are not ours to warn about.
+set_source_files_properties(io/gltf_import.cpp PROPERTIES COMPILE_OPTIONS "-Wno-shadow;-Wno-unused-parameter")

@@ -1,0 +1,328 @@
+// GLB writer. The JSON is built with nlohmann::json and the container by hand (12-byte header,
+// JSON chunk padded with spaces, BIN chunk padded with zeros). Each primitive is Draco-encoded
+// and then decoded once more, so the accessor counts and POSITION min/max written in the JSON are
+// exactly what a reader will decode (Draco may reorder or split points).
+#include "io/export.h"
+
+#include <draco/compression/decode.h>
+#include <draco/compression/encode.h>
+#include <draco/core/decoder_buffer.h>
+#include <draco/core/encoder_buffer.h>
+#include <draco/mesh/mesh.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "io/image_io.h"
+
+namespace lodsmith {
+namespace {
+
+using json = nlohmann::json;
+
+constexpr int kFloat = 5126, kUShort = 5123, kUInt = 5125;
+constexpr int kArrayBuffer = 34962, kElementArrayBuffer = 34963;
+
+class GlbBuilder {
+ public:
+  // Appends bytes as a new bufferView (4-byte aligned) and returns its index.
+  int AddView(const void* data, size_t size, int target = 0) {
+    while (bin_.size() % 4) bin_.push_back(0);
+    json view = {{"buffer", 0}, {"byteOffset", bin_.size()}, {"byteLength", size}};
+    if (target) view["target"] = target;
+    const auto* p = static_cast<const uint8_t*>(data);
+    bin_.insert(bin_.end(), p, p + size);
+    views_.push_back(view);
+    return int(views_.size() - 1);
+  }
+  int AddAccessor(json accessor) {
+    accessors_.push_back(std::move(accessor));
+    return int(accessors_.size() - 1);
+  }
+
+  Bytes Finish(json root) {
+    if (!views_.empty()) root["bufferViews"] = views_;
+    if (!accessors_.empty()) root["accessors"] = accessors_;
+    while (bin_.size() % 4) bin_.push_back(0);
+    if (!bin_.empty()) root["buffers"] = json::array({{{"byteLength", bin_.size()}}});
+    std::string text = root.dump();
+    while (text.size() % 4) text.push_back(' ');
+    const uint32_t total = uint32_t(12 + 8 + text.size() + (bin_.empty() ? 0 : 8 + bin_.size()));
+    Bytes out;
+    out.reserve(total);
+    auto u32 = [&](uint32_t v) {
+      uint8_t b[4];
+      std::memcpy(b, &v, 4);
+      out.insert(out.end(), b, b + 4);
+    };
+    u32(0x46546C67);  // "glTF"
+    u32(2);
+    u32(total);
+    u32(uint32_t(text.size()));
+    u32(0x4E4F534A);  // JSON
+    out.insert(out.end(), text.begin(), text.end());
+    if (!bin_.empty()) {
+      u32(uint32_t(bin_.size()));
+      u32(0x004E4942);  // BIN
+      out.insert(out.end(), bin_.begin(), bin_.end());
+    }
+    return out;
+  }
+
+ private:
+  Bytes bin_;
+  json views_ = json::array();
+  json accessors_ = json::array();
+};
+
+json MinMaxAccessor(const std::vector<float>& xyz, size_t count) {
+  std::array<float, 3> lo, hi;
+  lo.fill(std::numeric_limits<float>::infinity());
+  hi.fill(-std::numeric_limits<float>::infinity());
+  for (size_t i = 0; i < count; ++i)
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::min(lo[k], xyz[i * 3 + k]);
+      hi[k] = std::max(hi[k], xyz[i * 3 + k]);
+    }
+  return {{"min", lo}, {"max", hi}};
+}
+
+template <typename T, size_t N>
+int AddGenericAttribute(draco::Mesh& mesh, draco::GeometryAttribute::Type type, const std::vector<std::array<T, N>>& values) {
+  draco::GeometryAttribute ga;
+  ga.Init(type, nullptr, N, draco::DT_FLOAT32, false, sizeof(float) * N, 0);
+  const int id = mesh.AddAttribute(ga, true, uint32_t(values.size()));
+  auto* att = mesh.attribute(id);
+  for (size_t i = 0; i < values.size(); ++i) att->SetAttributeValue(draco::AttributeValueIndex(uint32_t(i)), values[i].data());
+  att->set_unique_id(uint32_t(id));
+  return id;
+}
+
+// Result of encoding one primitive: the Draco bytes and what a decoder will see.
+struct EncodedPrimitive {
+  Bytes draco;
+  uint32_t num_points = 0;
+  uint32_t num_faces = 0;
+  std::vector<float> decoded_positions;  // for min/max
+  int pos_id = -1, normal_id = -1, uv_id = -1, color_id = -1;
+};
+
+StatusOr<EncodedPrimitive> EncodeDraco(const Primitive& p, const DracoOptions& o, bool sequential) {
+  draco::Mesh mesh;
+  mesh.set_num_points(uint32_t(p.positions.size()));
+  EncodedPrimitive e;
+  e.pos_id = AddGenericAttribute(mesh, draco::GeometryAttribute::POSITION, p.positions);
+  if (!p.normals.empty()) e.normal_id = AddGenericAttribute(mesh, draco::GeometryAttribute::NORMAL, p.normals);
+  if (!p.uv0.empty()) e.uv_id = AddGenericAttribute(mesh, draco::GeometryAttribute::TEX_COORD, p.uv0);
+  if (!p.colors.empty()) e.color_id = AddGenericAttribute(mesh, draco::GeometryAttribute::COLOR, p.colors);
+  const size_t nf = p.indices.size() / 3;
+  mesh.SetNumFaces(nf);
+  for (size_t f = 0; f < nf; ++f) {
+    draco::Mesh::Face face = {draco::PointIndex(p.indices[3 * f]), draco::PointIndex(p.indices[3 * f + 1]),
+                              draco::PointIndex(p.indices[3 * f + 2])};
+    mesh.SetFace(draco::FaceIndex(uint32_t(f)), face);
+  }
+  draco::Encoder encoder;
+  encoder.SetAttributeQuantization(draco::GeometryAttribute::POSITION, o.position_bits);
+  encoder.SetAttributeQuantization(draco::GeometryAttribute::NORMAL, o.normal_bits);
+  encoder.SetAttributeQuantization(draco::GeometryAttribute::TEX_COORD, o.texcoord_bits);
+  encoder.SetAttributeQuantization(draco::GeometryAttribute::COLOR, o.color_bits);
+  const int speed = 10 - o.level;
+  encoder.SetSpeedOptions(speed, speed);
+  encoder.SetEncodingMethod(sequential ? draco::MESH_SEQUENTIAL_ENCODING : draco::MESH_EDGEBREAKER_ENCODING);
+  draco::EncoderBuffer buffer;
+  const draco::Status st = encoder.EncodeMeshToBuffer(mesh, &buffer);
+  if (!st.ok()) return Internal("Draco encode failed: " + st.error_msg_string());
+  e.draco.assign(buffer.data(), buffer.data() + buffer.size());
+
+  draco::DecoderBuffer in;
+  in.Init(reinterpret_cast<const char*>(e.draco.data()), e.draco.size());
+  draco::Decoder decoder;
+  auto decoded = decoder.DecodeMeshFromBuffer(&in);
+  if (!decoded.ok()) return Internal("Draco round trip failed: " + decoded.status().error_msg_string());
+  const std::unique_ptr<draco::Mesh>& dm = decoded.value();
+  e.num_points = dm->num_points();
+  e.num_faces = dm->num_faces();
+  const draco::PointAttribute* pos = dm->GetAttributeByUniqueId(uint32_t(e.pos_id));
+  if (!pos) return Internal("Draco round trip lost POSITION");
+  e.decoded_positions.resize(size_t(e.num_points) * 3);
+  for (uint32_t i = 0; i < e.num_points; ++i)
+    pos->GetMappedValue(draco::PointIndex(i), &e.decoded_positions[size_t(i) * 3]);
+  return e;
+}
+
+const char* AlphaModeName(AlphaMode m) {
+  switch (m) {
+    case AlphaMode::kMask: return "MASK";
+    case AlphaMode::kBlend: return "BLEND";
+    default: return "OPAQUE";
+  }
+}
+
+}  // namespace
+
+Status ValidateDracoOptions(const DracoOptions& o) {
+  for (int bits : {o.position_bits, o.normal_bits, o.texcoord_bits, o.color_bits})
+    if (bits < 1 || bits > 30) return InvalidArgument("Draco quantization bits must be in 1..30, got " + std::to_string(bits));
+  if (o.level < 0 || o.level > 10) return InvalidArgument("Draco compression level must be in 0..10, got " + std::to_string(o.level));
+  return Status::Ok();
+}
+
+StatusOr<Bytes> ExportGlb(const Scene& scene, const ExportOptions& options) {
+  if (options.draco) RETURN_IF_ERROR(ValidateDracoOptions(options.draco_options));
+  if (scene.triangle_count() == 0) return InvalidArgument("nothing to export: the scene has no triangles");
+  GlbBuilder glb;
+  json root;
+  root["asset"] = {{"version", "2.0"}, {"generator", options.generator}};
+
+  // Keep only what the primitives use, renumbered densely.
+  std::vector<int> material_map(scene.materials.size(), -1), texture_map(scene.textures.size(), -1),
+      image_map(scene.images.size(), -1), sampler_map(scene.samplers.size(), -1);
+  json materials = json::array(), textures = json::array(), images = json::array(), samplers = json::array();
+  auto texture_index = [&](const TextureRef& ref) -> StatusOr<int> {
+    if (ref.texture < 0 || ref.texture >= int(scene.textures.size())) return -1;
+    if (texture_map[ref.texture] >= 0) return texture_map[ref.texture];
+    const Texture& t = scene.textures[ref.texture];
+    if (t.image < 0 || t.image >= int(scene.images.size())) return -1;
+    if (image_map[t.image] < 0) {
+      const Image& img = scene.images[t.image];
+      Bytes encoded;
+      std::string mime = img.mime_type;
+      if (!img.encoded.empty() && (mime == "image/png" || mime == "image/jpeg")) {
+        encoded = img.encoded;
+      } else {
+        ASSIGN_OR_RETURN(encoded, EncodeImage(img, ImageFormat::kPng));
+        mime = "image/png";
+      }
+      json ji = {{"bufferView", glb.AddView(encoded.data(), encoded.size())}, {"mimeType", mime}};
+      if (!img.name.empty()) ji["name"] = img.name;
+      images.push_back(ji);
+      image_map[t.image] = int(images.size() - 1);
+    }
+    json jt = {{"source", image_map[t.image]}};
+    if (t.sampler >= 0 && t.sampler < int(scene.samplers.size())) {
+      if (sampler_map[t.sampler] < 0) {
+        const Sampler& s = scene.samplers[t.sampler];
+        json js = {{"wrapS", s.wrap_s}, {"wrapT", s.wrap_t}};
+        if (s.mag_filter) js["magFilter"] = s.mag_filter;
+        if (s.min_filter) js["minFilter"] = s.min_filter;
+        samplers.push_back(js);
+        sampler_map[t.sampler] = int(samplers.size() - 1);
+      }
+      jt["sampler"] = sampler_map[t.sampler];
+    }
+    textures.push_back(jt);
+    texture_map[ref.texture] = int(textures.size() - 1);
+    return texture_map[ref.texture];
+  };
+  auto material_index = [&](int m) -> StatusOr<int> {
+    if (m < 0 || m >= int(scene.materials.size())) return -1;
+    if (material_map[m] >= 0) return material_map[m];
+    const Material& src = scene.materials[m];
+    json jm = json::object();
+    if (!src.name.empty()) jm["name"] = src.name;
+    json pbr = {{"baseColorFactor", src.base_color_factor}, {"metallicFactor", src.metallic_factor},
+                {"roughnessFactor", src.roughness_factor}};
+    ASSIGN_OR_RETURN(int base, texture_index(src.base_color));
+    if (base >= 0) pbr["baseColorTexture"] = {{"index", base}};
+    ASSIGN_OR_RETURN(int mr, texture_index(src.metallic_roughness));
+    if (mr >= 0) pbr["metallicRoughnessTexture"] = {{"index", mr}};
+    jm["pbrMetallicRoughness"] = pbr;
+    ASSIGN_OR_RETURN(int normal, texture_index(src.normal));
+    if (normal >= 0) jm["normalTexture"] = {{"index", normal}, {"scale", src.normal.scale}};
+    ASSIGN_OR_RETURN(int occlusion, texture_index(src.occlusion));
+    if (occlusion >= 0) jm["occlusionTexture"] = {{"index", occlusion}, {"strength", src.occlusion.scale}};
+    ASSIGN_OR_RETURN(int emissive, texture_index(src.emissive));
+    if (emissive >= 0) jm["emissiveTexture"] = {{"index", emissive}};
+    if (src.emissive_factor != Vec3{0, 0, 0}) jm["emissiveFactor"] = src.emissive_factor;
+    if (src.alpha_mode != AlphaMode::kOpaque) jm["alphaMode"] = AlphaModeName(src.alpha_mode);
+    if (src.alpha_mode == AlphaMode::kMask) jm["alphaCutoff"] = src.alpha_cutoff;
+    if (src.double_sided) jm["doubleSided"] = true;
+    materials.push_back(jm);
+    material_map[m] = int(materials.size() - 1);
+    return material_map[m];
+  };
+
+  json prims = json::array();
+  for (const Primitive& p : scene.primitives) {
+    if (p.indices.empty()) continue;
+    json jp = {{"mode", 4}};
+    ASSIGN_OR_RETURN(int mat, material_index(p.material));
+    if (mat >= 0) jp["material"] = mat;
+    json attrs = json::object();
+    if (options.draco) {
+      // Edgebreaker drops degenerate faces; the sequential coder keeps every triangle.
+      ASSIGN_OR_RETURN(EncodedPrimitive e, EncodeDraco(p, options.draco_options, false));
+      if (e.num_faces != p.indices.size() / 3) {
+        ASSIGN_OR_RETURN(e, EncodeDraco(p, options.draco_options, true));
+        if (e.num_faces != p.indices.size() / 3) return Internal("Draco lost triangles of primitive '" + p.name + "'");
+      }
+      const int view = glb.AddView(e.draco.data(), e.draco.size());
+      json pos = {{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC3"}};
+      pos.update(MinMaxAccessor(e.decoded_positions, e.num_points));
+      attrs["POSITION"] = glb.AddAccessor(pos);
+      json ext_attrs = {{"POSITION", e.pos_id}};
+      if (e.normal_id >= 0) {
+        attrs["NORMAL"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC3"}});
+        ext_attrs["NORMAL"] = e.normal_id;
+      }
+      if (e.uv_id >= 0) {
+        attrs["TEXCOORD_0"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC2"}});
+        ext_attrs["TEXCOORD_0"] = e.uv_id;
+      }
+      if (e.color_id >= 0) {
+        attrs["COLOR_0"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC4"}});
+        ext_attrs["COLOR_0"] = e.color_id;
+      }
+      jp["indices"] = glb.AddAccessor({{"componentType", e.num_points <= 65535 ? kUShort : kUInt},
+                                       {"count", size_t(e.num_faces) * 3}, {"type", "SCALAR"}});
+      jp["extensions"] = {{"KHR_draco_mesh_compression", {{"bufferView", view}, {"attributes", ext_attrs}}}};
+    } else {
+      const size_t n = p.positions.size();
+      std::vector<float> flat(n * 3);
+      for (size_t i = 0; i < n; ++i)
+        for (int k = 0; k < 3; ++k) flat[i * 3 + k] = p.positions[i][k];
+      json pos = {{"bufferView", glb.AddView(p.positions.data(), n * sizeof(Vec3), kArrayBuffer)},
+                  {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}};
+      pos.update(MinMaxAccessor(flat, n));
+      attrs["POSITION"] = glb.AddAccessor(pos);
+      if (!p.normals.empty())
+        attrs["NORMAL"] = glb.AddAccessor({{"bufferView", glb.AddView(p.normals.data(), n * sizeof(Vec3), kArrayBuffer)},
+                                           {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}});
+      if (!p.uv0.empty())
+        attrs["TEXCOORD_0"] = glb.AddAccessor({{"bufferView", glb.AddView(p.uv0.data(), n * sizeof(Vec2), kArrayBuffer)},
+                                               {"componentType", kFloat}, {"count", n}, {"type", "VEC2"}});
+      if (!p.colors.empty())
+        attrs["COLOR_0"] = glb.AddAccessor({{"bufferView", glb.AddView(p.colors.data(), n * sizeof(Vec4), kArrayBuffer)},
+                                            {"componentType", kFloat}, {"count", n}, {"type", "VEC4"}});
+      if (n <= 65535) {
+        std::vector<uint16_t> idx(p.indices.begin(), p.indices.end());
+        jp["indices"] = glb.AddAccessor({{"bufferView", glb.AddView(idx.data(), idx.size() * 2, kElementArrayBuffer)},
+                                         {"componentType", kUShort}, {"count", idx.size()}, {"type", "SCALAR"}});
+      } else {
+        jp["indices"] = glb.AddAccessor({{"bufferView", glb.AddView(p.indices.data(), p.indices.size() * 4, kElementArrayBuffer)},
+                                         {"componentType", kUInt}, {"count", p.indices.size()}, {"type", "SCALAR"}});
+      }
+    }
+    jp["attributes"] = attrs;
+    prims.push_back(jp);
+  }
+  root["meshes"] = json::array({{{"name", "lodsmith"}, {"primitives", prims}}});
+  root["nodes"] = json::array({{{"name", "lodsmith"}, {"mesh", 0}}});
+  root["scenes"] = json::array({{{"nodes", {0}}}});
+  root["scene"] = 0;
+  if (!materials.empty()) root["materials"] = materials;
+  if (!textures.empty()) root["textures"] = textures;
+  if (!images.empty()) root["images"] = images;
+  if (!samplers.empty()) root["samplers"] = samplers;
+  if (options.draco) {
+    root["extensionsUsed"] = {"KHR_draco_mesh_compression"};
+    root["extensionsRequired"] = {"KHR_draco_mesh_compression"};
+  }
+  return glb.Finish(root);
+}
+
+}  // namespace lodsmith

@@ -1,0 +1,34 @@
+// glTF 2.0 binary (GLB) export, Draco-compressed (KHR_draco_mesh_compression, listed in
+// extensionsRequired) by default. Textures are embedded as PNG or JPEG; materials are carried
+// over. Only the materials, textures, images and samplers the primitives use are written.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/scene.h"
+#include "core/status.h"
+#include "io/bundle.h"
+
+namespace lodsmith {
+
+// Quantization bits per attribute and the compression level, with glTF-Transform's defaults.
+struct DracoOptions {
+  int position_bits = 14;  // 1..30
+  int normal_bits = 10;    // 1..30
+  int texcoord_bits = 12;  // 1..30
+  int color_bits = 8;      // 1..30
+  int level = 7;           // 0 (fastest) .. 10 (smallest); Draco speed = 10 - level
+};
+
+struct ExportOptions {
+  bool draco = true;  // false: plain float/uint accessors
+  DracoOptions draco_options;
+  std::string generator = "lodsmith";
+};
+
+Status ValidateDracoOptions(const DracoOptions& options);
+
+StatusOr<Bytes> ExportGlb(const Scene& scene, const ExportOptions& options = {});
+
+}  // namespace lodsmith

@@ -1,0 +1,704 @@
+// glTF 2.0 import through tinygltf (with its Draco decoder for KHR_draco_mesh_compression).
+// Before tinygltf sees the file, a pre-pass validates the GLB container and the JSON's declared
+// sizes and URIs against ImportLimits, so nothing a file claims is allocated unchecked. tinygltf
+// reads side files only through callbacks bound to the AssetBundle, and images are decoded by
+// OpenImageIO (image_io) rather than stb, with the same limits.
+#define TINYGLTF_IMPLEMENTATION
+#define TINYGLTF_NO_STB_IMAGE
+#define TINYGLTF_NO_STB_IMAGE_WRITE
+#define TINYGLTF_NO_INCLUDE_STB_IMAGE
+#define TINYGLTF_NO_INCLUDE_STB_IMAGE_WRITE
+#define TINYGLTF_ENABLE_DRACO
+#define TINYGLTF_USE_CPP14
+#include <tiny_gltf.h>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <functional>
+#include <unordered_set>
+
+#include "io/gltf_schema.h"
+#include "io/image_io.h"
+#include "io/import.h"
+
+namespace lodsmith {
+namespace {
+
+using Mat4 = std::array<double, 16>;  // column-major, as glTF
+
+Mat4 Identity() { return {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}; }
+
+Mat4 Mul(const Mat4& a, const Mat4& b) {
+  Mat4 r{};
+  for (int c = 0; c < 4; ++c)
+    for (int rr = 0; rr < 4; ++rr) {
+      double s = 0;
+      for (int k = 0; k < 4; ++k) s += a[k * 4 + rr] * b[c * 4 + k];
+      r[c * 4 + rr] = s;
+    }
+  return r;
+}
+
+Mat4 NodeMatrix(const tinygltf::Node& n) {
+  if (n.matrix.size() == 16) {
+    Mat4 m;
+    for (int i = 0; i < 16; ++i) m[i] = n.matrix[i];
+    return m;
+  }
+  Mat4 t = Identity(), r = Identity(), s = Identity();
+  if (n.translation.size() == 3) { t[12] = n.translation[0]; t[13] = n.translation[1]; t[14] = n.translation[2]; }
+  if (n.rotation.size() == 4) {
+    const double x = n.rotation[0], y = n.rotation[1], z = n.rotation[2], w = n.rotation[3];
+    r = {1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w), 0,
+         2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w), 0,
+         2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y), 0,
+         0, 0, 0, 1};
+  }
+  if (n.scale.size() == 3) { s[0] = n.scale[0]; s[5] = n.scale[1]; s[10] = n.scale[2]; }
+  return Mul(t, Mul(r, s));
+}
+
+// --- Pre-pass: GLB container and declared sizes -------------------------------------------
+
+struct GlbParts {
+  std::string_view json;
+  uint64_t bin_length = 0;
+  bool has_bin = false;
+};
+
+uint32_t ReadU32(const uint8_t* p) {
+  uint32_t v;
+  std::memcpy(&v, p, 4);
+  return v;  // glTF is little-endian; so is every platform lodsmith builds on
+}
+
+StatusOr<GlbParts> ParseGlbContainer(const Bytes& b) {
+  if (b.size() < 20) return InvalidArgument("truncated GLB: " + std::to_string(b.size()) + " bytes, the header alone is 20");
+  if (ReadU32(&b[4]) != 2) return Unimplemented("GLB version " + std::to_string(ReadU32(&b[4])) + " (only 2 is supported)");
+  const uint64_t length = ReadU32(&b[8]);
+  if (length > b.size())
+    return InvalidArgument("truncated GLB: header declares " + std::to_string(length) + " bytes, file has " + std::to_string(b.size()));
+  if (length < 20) return InvalidArgument("GLB header declares a length of " + std::to_string(length) + " bytes");
+  GlbParts parts;
+  uint64_t offset = 12;
+  int chunk = 0;
+  while (offset + 8 <= length) {
+    const uint64_t clen = ReadU32(&b[offset]);
+    const uint32_t ctype = ReadU32(&b[offset + 4]);
+    if (offset + 8 + clen > length)
+      return InvalidArgument("GLB chunk " + std::to_string(chunk) + " declares " + std::to_string(clen) +
+                             " bytes but only " + std::to_string(length - offset - 8) + " remain");
+    if (chunk == 0) {
+      if (ctype != 0x4E4F534A) return InvalidArgument("the first GLB chunk is not JSON");
+      parts.json = std::string_view(reinterpret_cast<const char*>(&b[offset + 8]), clen);
+    } else if (chunk == 1 && ctype == 0x004E4942) {
+      parts.has_bin = true;
+      parts.bin_length = clen;
+    }
+    offset += 8 + clen;
+    ++chunk;
+  }
+  if (chunk == 0) return InvalidArgument("GLB has no JSON chunk");
+  if (offset != length && offset + 8 > length && offset < length)
+    return InvalidArgument("GLB has " + std::to_string(length - offset) + " trailing bytes after its last chunk");
+  return parts;
+}
+
+uint64_t JsonU64(const nlohmann::json& j, const char* key, uint64_t fallback = 0) {
+  auto it = j.find(key);
+  if (it == j.end() || !it->is_number()) return fallback;
+  if (it->is_number_unsigned()) return it->get<uint64_t>();
+  if (it->is_number_integer()) {
+    const int64_t v = it->get<int64_t>();
+    return v < 0 ? UINT64_MAX : uint64_t(v);
+  }
+  const double d = it->get<double>();
+  return (d < 0 || !std::isfinite(d)) ? UINT64_MAX : d > 1.8e19 ? UINT64_MAX : uint64_t(d);
+}
+
+Status CheckUri(const std::string& uri, const char* what, size_t index, const AssetBundle& bundle) {
+  if (uri.rfind("data:", 0) == 0) return Status::Ok();
+  ASSIGN_OR_RETURN(std::string decoded, PercentDecode(uri));
+  Status st = CheckBundlePath(decoded);
+  if (!st.ok()) return st.WithContext(std::string(what) + " " + std::to_string(index));
+  if (!bundle.Exists(decoded))
+    return NotFound(std::string(what) + " " + std::to_string(index) + ": side file '" + decoded +
+                    "' is missing from the asset's folder");
+  return Status::Ok();
+}
+
+// Checks declared sizes and URIs before tinygltf allocates anything for them.
+Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundle& bundle, const ImportLimits& limits) {
+  nlohmann::json j = nlohmann::json::parse(json_text.begin(), json_text.end(), nullptr, false);
+  if (j.is_discarded()) return InvalidArgument("the glTF JSON does not parse");
+  RETURN_IF_ERROR(CheckGltfSchema(j));
+  auto asset = j.find("asset");
+  if (asset == j.end() || !asset->is_object()) return InvalidArgument("missing required 'asset' object");
+  auto version = asset->find("version");
+  if (version == asset->end() || !version->is_string()) return InvalidArgument("missing 'asset.version'");
+  if (version->get<std::string>().rfind("2.", 0) != 0)
+    return Unimplemented("glTF version " + version->get<std::string>() + " (only 2.x is supported)");
+  uint64_t total = 0;
+  if (auto buffers = j.find("buffers"); buffers != j.end() && buffers->is_array()) {
+    for (size_t i = 0; i < buffers->size(); ++i) {
+      const auto& buf = (*buffers)[i];
+      if (!buf.is_object()) return InvalidArgument("buffer " + std::to_string(i) + " is not an object");
+      const uint64_t len = JsonU64(buf, "byteLength", UINT64_MAX);
+      if (len == UINT64_MAX) return InvalidArgument("buffer " + std::to_string(i) + " has no valid byteLength");
+      if (len > limits.max_file_bytes)
+        return ResourceExhausted("buffer " + std::to_string(i) + " declares " + std::to_string(len) +
+                                 " bytes, over the limit of " + std::to_string(limits.max_file_bytes));
+      total += len;
+      if (buf.contains("uri")) {
+        if (!buf["uri"].is_string()) return InvalidArgument("buffer " + std::to_string(i) + ": uri is not a string");
+        RETURN_IF_ERROR(CheckUri(buf["uri"].get<std::string>(), "buffer", i, bundle));
+      } else if (i == 0 && glb) {
+        if (!glb->has_bin) return InvalidArgument("buffer 0 refers to the GLB binary chunk, which is missing");
+        if (len > glb->bin_length)
+          return InvalidArgument("buffer 0 declares " + std::to_string(len) + " bytes but the GLB binary chunk has " +
+                                 std::to_string(glb->bin_length));
+      } else {
+        return InvalidArgument("buffer " + std::to_string(i) + " has no uri");
+      }
+    }
+  }
+  if (total > limits.max_total_bytes)
+    return ResourceExhausted("buffers declare " + std::to_string(total) + " bytes in all, over the limit of " +
+                             std::to_string(limits.max_total_bytes));
+  if (auto images = j.find("images"); images != j.end() && images->is_array()) {
+    for (size_t i = 0; i < images->size(); ++i) {
+      const auto& img = (*images)[i];
+      if (img.is_object() && img.contains("uri") && img["uri"].is_string())
+        RETURN_IF_ERROR(CheckUri(img["uri"].get<std::string>(), "image", i, bundle));
+    }
+  }
+  if (auto accessors = j.find("accessors"); accessors != j.end() && accessors->is_array()) {
+    for (size_t i = 0; i < accessors->size(); ++i) {
+      const auto& a = (*accessors)[i];
+      if (!a.is_object()) continue;
+      const uint64_t count = JsonU64(a, "count", 0);
+      if (count > limits.max_accessor_elements)
+        return ResourceExhausted("accessor " + std::to_string(i) + " declares " + std::to_string(count) +
+                                 " elements, over the limit of " + std::to_string(limits.max_accessor_elements));
+    }
+  }
+  if (auto nodes = j.find("nodes"); nodes != j.end() && nodes->is_array() && nodes->size() > limits.max_nodes)
+    return ResourceExhausted(std::to_string(nodes->size()) + " nodes, over the limit of " + std::to_string(limits.max_nodes));
+  return Status::Ok();
+}
+
+// --- tinygltf callbacks bound to the bundle ---------------------------------------------------
+
+struct CallbackContext {
+  AssetBundle* bundle;
+  std::string error;
+};
+
+bool FsFileExists(const std::string& path, void* user) {
+  auto* ctx = static_cast<CallbackContext*>(user);
+  return ctx->bundle->Exists(path);
+}
+
+std::string FsExpand(const std::string& path, void*) { return path; }
+
+bool FsReadWholeFile(std::vector<unsigned char>* out, std::string* err, const std::string& path, void* user) {
+  auto* ctx = static_cast<CallbackContext*>(user);
+  auto bytes = ctx->bundle->Read(path);
+  if (!bytes.ok()) {
+    if (err) *err += bytes.status().message();
+    ctx->error = bytes.status().message();
+    return false;
+  }
+  *out = std::move(bytes).value();
+  return true;
+}
+
+bool FsWriteWholeFile(std::string* err, const std::string&, const std::vector<unsigned char>&, void*) {
+  if (err) *err = "lodsmith never writes through the importer";
+  return false;
+}
+
+// Keeps the encoded bytes; OpenImageIO decodes them later with the project's limits.
+bool KeepImageBytes(tinygltf::Image* image, const int, std::string*, std::string*, int, int,
+                    const unsigned char* bytes, int size, void*) {
+  image->image.assign(bytes, bytes + size);
+  image->width = -1;
+  image->height = -1;
+  image->as_is = true;
+  return true;
+}
+
+// --- Accessors ------------------------------------------------------------------------------
+
+int ComponentCount(int type) {
+  switch (type) {
+    case TINYGLTF_TYPE_SCALAR: return 1;
+    case TINYGLTF_TYPE_VEC2: return 2;
+    case TINYGLTF_TYPE_VEC3: return 3;
+    case TINYGLTF_TYPE_VEC4: return 4;
+    case TINYGLTF_TYPE_MAT2: return 4;
+    case TINYGLTF_TYPE_MAT3: return 9;
+    case TINYGLTF_TYPE_MAT4: return 16;
+    default: return 0;
+  }
+}
+
+int ComponentSize(int ct) {
+  switch (ct) {
+    case TINYGLTF_COMPONENT_TYPE_BYTE:
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return 1;
+    case TINYGLTF_COMPONENT_TYPE_SHORT:
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: return 2;
+    case TINYGLTF_COMPONENT_TYPE_INT:
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
+    case TINYGLTF_COMPONENT_TYPE_FLOAT: return 4;
+    default: return 0;
+  }
+}
+
+double ReadComponent(const uint8_t* p, int ct, bool normalized) {
+  switch (ct) {
+    case TINYGLTF_COMPONENT_TYPE_BYTE: { int8_t v; std::memcpy(&v, p, 1); return normalized ? std::max(v / 127.0, -1.0) : v; }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: { uint8_t v = *p; return normalized ? v / 255.0 : v; }
+    case TINYGLTF_COMPONENT_TYPE_SHORT: { int16_t v; std::memcpy(&v, p, 2); return normalized ? std::max(v / 32767.0, -1.0) : v; }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { uint16_t v; std::memcpy(&v, p, 2); return normalized ? v / 65535.0 : v; }
+    case TINYGLTF_COMPONENT_TYPE_INT: { int32_t v; std::memcpy(&v, p, 4); return v; }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: { uint32_t v; std::memcpy(&v, p, 4); return v; }
+    case TINYGLTF_COMPONENT_TYPE_FLOAT: { float v; std::memcpy(&v, p, 4); return v; }
+    default: return 0;
+  }
+}
+
+// Reads one bufferView-backed block of `count` elements of `ncomp` components into `out`
+// (doubles, count * ncomp), with every byte range checked.
+Status ReadBlock(const tinygltf::Model& m, int view_index, uint64_t byte_offset, uint64_t count, int ncomp,
+                 int ct, bool normalized, std::vector<double>& out, const std::string& what) {
+  if (view_index < 0 || view_index >= int(m.bufferViews.size()))
+    return OutOfRange(what + ": bufferView " + std::to_string(view_index) + " does not exist");
+  const tinygltf::BufferView& view = m.bufferViews[view_index];
+  if (view.buffer < 0 || view.buffer >= int(m.buffers.size()))
+    return OutOfRange(what + ": buffer " + std::to_string(view.buffer) + " does not exist");
+  const auto& data = m.buffers[view.buffer].data;
+  const uint64_t elem = uint64_t(ComponentSize(ct)) * ncomp;
+  const uint64_t stride = view.byteStride ? view.byteStride : elem;
+  if (stride < elem) return InvalidArgument(what + ": byteStride " + std::to_string(stride) + " is smaller than the element");
+  if (uint64_t(view.byteOffset) + view.byteLength > data.size())
+    return OutOfRange(what + ": bufferView " + std::to_string(view_index) + " runs past the end of its buffer");
+  if (count > 0 && byte_offset + (count - 1) * stride + elem > view.byteLength)
+    return OutOfRange(what + ": " + std::to_string(count) + " elements run past the end of bufferView " +
+                      std::to_string(view_index));
+  out.resize(count * ncomp);
+  const uint8_t* base = data.data() + view.byteOffset + byte_offset;
+  const int cs = ComponentSize(ct);
+  for (uint64_t i = 0; i < count; ++i)
+    for (int c = 0; c < ncomp; ++c) out[i * ncomp + c] = ReadComponent(base + i * stride + c * cs, ct, normalized);
+  return Status::Ok();
+}
+
+// Reads an accessor as doubles (count * components), applying normalization and sparse storage.
+Status ReadAccessor(const tinygltf::Model& m, int index, std::vector<double>& out, int& ncomp, const std::string& what,
+                    const ImportLimits& limits) {
+  if (index < 0 || index >= int(m.accessors.size()))
+    return OutOfRange(what + ": accessor " + std::to_string(index) + " does not exist");
+  const tinygltf::Accessor& a = m.accessors[index];
+  ncomp = ComponentCount(a.type);
+  if (ncomp == 0 || ComponentSize(a.componentType) == 0)
+    return InvalidArgument(what + ": accessor " + std::to_string(index) + " has an invalid type or componentType");
+  if (a.count > limits.max_accessor_elements)
+    return ResourceExhausted(what + ": accessor " + std::to_string(index) + " is too large");
+  if (a.bufferView >= 0) {
+    RETURN_IF_ERROR(ReadBlock(m, a.bufferView, a.byteOffset, a.count, ncomp, a.componentType, a.normalized, out, what));
+  } else {
+    out.assign(a.count * ncomp, 0.0);
+  }
+  if (a.sparse.isSparse) {
+    const uint64_t n = a.sparse.count;
+    if (n > a.count) return InvalidArgument(what + ": sparse count exceeds the accessor count");
+    std::vector<double> idx, val;
+    RETURN_IF_ERROR(ReadBlock(m, a.sparse.indices.bufferView, a.sparse.indices.byteOffset, n, 1,
+                              a.sparse.indices.componentType, false, idx, what + " (sparse indices)"));
+    RETURN_IF_ERROR(ReadBlock(m, a.sparse.values.bufferView, a.sparse.values.byteOffset, n, ncomp, a.componentType,
+                              a.normalized, val, what + " (sparse values)"));
+    for (uint64_t i = 0; i < n; ++i) {
+      const double t = idx[i];
+      if (t < 0 || t >= double(a.count)) return OutOfRange(what + ": sparse index out of range");
+      for (int c = 0; c < ncomp; ++c) out[uint64_t(t) * ncomp + c] = val[i * ncomp + c];
+    }
+  }
+  return Status::Ok();
+}
+
+// --- Conversion -------------------------------------------------------------------------------
+
+struct UvTransform {
+  double offset[2] = {0, 0};
+  double rotation = 0;
+  double scale[2] = {1, 1};
+  int texcoord = -1;  // override of the texture's texCoord, -1 = none
+  bool identity() const {
+    return offset[0] == 0 && offset[1] == 0 && rotation == 0 && scale[0] == 1 && scale[1] == 1;
+  }
+};
+
+UvTransform ReadTextureTransform(const tinygltf::ExtensionMap& ext) {
+  UvTransform t;
+  auto it = ext.find("KHR_texture_transform");
+  if (it == ext.end() || !it->second.IsObject()) return t;
+  const tinygltf::Value& v = it->second;
+  auto num = [](const tinygltf::Value& x, double fb) { return x.IsNumber() ? x.GetNumberAsDouble() : fb; };
+  if (v.Has("offset") && v.Get("offset").IsArray() && v.Get("offset").ArrayLen() == 2) {
+    t.offset[0] = num(v.Get("offset").Get(0), 0);
+    t.offset[1] = num(v.Get("offset").Get(1), 0);
+  }
+  if (v.Has("rotation")) t.rotation = num(v.Get("rotation"), 0);
+  if (v.Has("scale") && v.Get("scale").IsArray() && v.Get("scale").ArrayLen() == 2) {
+    t.scale[0] = num(v.Get("scale").Get(0), 1);
+    t.scale[1] = num(v.Get("scale").Get(1), 1);
+  }
+  if (v.Has("texCoord") && v.Get("texCoord").IsInt()) t.texcoord = v.Get("texCoord").GetNumberAsInt();
+  return t;
+}
+
+class GltfConverter {
+ public:
+  GltfConverter(const tinygltf::Model& m, const ImportOptions& options, Scene& scene)
+      : m_(m), options_(options), scene_(scene) {}
+
+  Status Run() {
+    RETURN_IF_ERROR(ConvertImagesAndMaterials());
+    std::vector<int> roots;
+    if (!m_.scenes.empty()) {
+      const int si = m_.defaultScene >= 0 && m_.defaultScene < int(m_.scenes.size()) ? m_.defaultScene : 0;
+      roots = m_.scenes[si].nodes;
+    } else {
+      // No scene: every node that is nobody's child is a root.
+      std::vector<bool> is_child(m_.nodes.size(), false);
+      for (const auto& n : m_.nodes)
+        for (int c : n.children)
+          if (c >= 0 && c < int(m_.nodes.size())) is_child[c] = true;
+      for (size_t i = 0; i < m_.nodes.size(); ++i)
+        if (!is_child[i]) roots.push_back(int(i));
+    }
+    std::vector<uint8_t> on_path(m_.nodes.size(), 0);
+    for (int r : roots) RETURN_IF_ERROR(Visit(r, Identity(), 0, on_path));
+    return Status::Ok();
+  }
+
+ private:
+  Status Visit(int index, const Mat4& parent, uint32_t depth, std::vector<uint8_t>& on_path) {
+    if (index < 0 || index >= int(m_.nodes.size())) return OutOfRange("node " + std::to_string(index) + " does not exist");
+    if (on_path[index]) return InvalidArgument("node " + std::to_string(index) + " is its own ancestor (the node graph has a cycle)");
+    if (depth > options_.limits.max_node_depth) return ResourceExhausted("the node hierarchy is deeper than " + std::to_string(options_.limits.max_node_depth));
+    const tinygltf::Node& node = m_.nodes[index];
+    const Mat4 world = Mul(parent, NodeMatrix(node));
+    on_path[index] = 1;
+    if (node.mesh >= 0) {
+      if (node.mesh >= int(m_.meshes.size())) return OutOfRange("node " + std::to_string(index) + " references mesh " + std::to_string(node.mesh) + " which does not exist");
+      if (++instances_ > options_.limits.max_instances) return ResourceExhausted("more than " + std::to_string(options_.limits.max_instances) + " mesh instances");
+      RETURN_IF_ERROR(AddMesh(node.mesh, world));
+    }
+    for (int c : node.children) RETURN_IF_ERROR(Visit(c, world, depth + 1, on_path));
+    on_path[index] = 0;
+    return Status::Ok();
+  }
+
+  Status AddMesh(int mesh_index, const Mat4& world) {
+    const tinygltf::Mesh& mesh = m_.meshes[mesh_index];
+    for (size_t pi = 0; pi < mesh.primitives.size(); ++pi) {
+      const tinygltf::Primitive& src = mesh.primitives[pi];
+      const std::string name = (mesh.name.empty() ? "mesh" + std::to_string(mesh_index) : mesh.name) + "/" + std::to_string(pi);
+      const std::string what = "mesh " + std::to_string(mesh_index) + " primitive " + std::to_string(pi);
+      if (src.mode >= 0 && src.mode <= 3) {
+        scene_.warnings.push_back(what + ": points/lines primitive skipped");
+        continue;
+      }
+      if (src.mode > 6) return InvalidArgument(what + ": unknown primitive mode " + std::to_string(src.mode));
+      auto pos_it = src.attributes.find("POSITION");
+      if (pos_it == src.attributes.end()) {
+        scene_.warnings.push_back(what + ": no POSITION attribute, skipped");
+        continue;
+      }
+      Primitive p;
+      p.name = name;
+      if (src.material >= int(scene_.materials.size()))
+        return OutOfRange(what + ": material " + std::to_string(src.material) + " does not exist");
+      p.material = src.material;
+      std::vector<double> data;
+      int nc = 0;
+      RETURN_IF_ERROR(ReadAccessor(m_, pos_it->second, data, nc, what + " POSITION", options_.limits));
+      if (nc != 3) return InvalidArgument(what + ": POSITION is not VEC3");
+      const size_t nv = data.size() / 3;
+      p.positions.resize(nv);
+      for (size_t v = 0; v < nv; ++v) {
+        const double x = data[v * 3], y = data[v * 3 + 1], z = data[v * 3 + 2];
+        for (int k = 0; k < 3; ++k)
+          p.positions[v][k] = float(world[k] * x + world[4 + k] * y + world[8 + k] * z + world[12 + k]);
+      }
+      if (auto it = src.attributes.find("NORMAL"); it != src.attributes.end()) {
+        RETURN_IF_ERROR(ReadAccessor(m_, it->second, data, nc, what + " NORMAL", options_.limits));
+        if (nc != 3 || data.size() != nv * 3) return InvalidArgument(what + ": NORMAL is not VEC3 with one entry per vertex");
+        const Mat4 nm = NormalMatrix(world);
+        p.normals.resize(nv);
+        for (size_t v = 0; v < nv; ++v) {
+          double n[3];
+          for (int k = 0; k < 3; ++k) n[k] = nm[k] * data[v * 3] + nm[4 + k] * data[v * 3 + 1] + nm[8 + k] * data[v * 3 + 2];
+          const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+          for (int k = 0; k < 3; ++k) p.normals[v][k] = len > 0 ? float(n[k] / len) : 0.0f;
+        }
+      }
+      // TEXCOORD: the base color texture's set (usually 0), with KHR_texture_transform applied.
+      int uv_set = 0;
+      UvTransform tt;
+      if (p.material >= 0) {
+        const auto& info = m_.materials[p.material].pbrMetallicRoughness.baseColorTexture;
+        if (info.index >= 0) {
+          uv_set = info.texCoord;
+          tt = ReadTextureTransform(info.extensions);
+          if (tt.texcoord >= 0) uv_set = tt.texcoord;
+        }
+      }
+      if (auto it = src.attributes.find("TEXCOORD_" + std::to_string(uv_set)); it != src.attributes.end()) {
+        RETURN_IF_ERROR(ReadAccessor(m_, it->second, data, nc, what + " TEXCOORD", options_.limits));
+        if (nc != 2 || data.size() != nv * 2) return InvalidArgument(what + ": TEXCOORD is not VEC2 with one entry per vertex");
+        p.uv0.resize(nv);
+        const double c = std::cos(tt.rotation), s = std::sin(tt.rotation);
+        for (size_t v = 0; v < nv; ++v) {
+          double u = data[v * 2], w = data[v * 2 + 1];
+          if (!tt.identity()) {
+            // KHR_texture_transform: T * R * S, rotation counter-clockwise in UV space.
+            const double su = u * tt.scale[0], sw = w * tt.scale[1];
+            u = c * su + s * sw + tt.offset[0];
+            w = -s * su + c * sw + tt.offset[1];
+          }
+          p.uv0[v] = {float(u), float(w)};
+        }
+      }
+      if (auto it = src.attributes.find("COLOR_0"); it != src.attributes.end()) {
+        RETURN_IF_ERROR(ReadAccessor(m_, it->second, data, nc, what + " COLOR_0", options_.limits));
+        if ((nc != 3 && nc != 4) || data.size() != nv * nc) return InvalidArgument(what + ": COLOR_0 is not VEC3/VEC4 with one entry per vertex");
+        p.colors.resize(nv);
+        for (size_t v = 0; v < nv; ++v)
+          p.colors[v] = {float(data[v * nc]), float(data[v * nc + 1]), float(data[v * nc + 2]), nc == 4 ? float(data[v * nc + 3]) : 1.0f};
+      }
+      // Indices, then strips and fans become lists.
+      std::vector<uint32_t> idx;
+      if (src.indices >= 0) {
+        RETURN_IF_ERROR(ReadAccessor(m_, src.indices, data, nc, what + " indices", options_.limits));
+        const int ct = m_.accessors[src.indices].componentType;
+        if (nc != 1 || (ct != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE && ct != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
+                        ct != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT))
+          return InvalidArgument(what + ": indices must be unsigned scalar integers");
+        idx.resize(data.size());
+        for (size_t i = 0; i < data.size(); ++i) {
+          if (data[i] >= double(nv))
+            return OutOfRange(what + ": index " + std::to_string(uint64_t(data[i])) + " at position " + std::to_string(i) +
+                              " is out of range (" + std::to_string(nv) + " vertices)");
+          idx[i] = uint32_t(data[i]);
+        }
+      } else {
+        idx.resize(nv);
+        for (size_t i = 0; i < nv; ++i) idx[i] = uint32_t(i);
+      }
+      if (src.mode == TINYGLTF_MODE_TRIANGLE_STRIP) {
+        for (size_t i = 2; i < idx.size(); ++i) {
+          if (i % 2 == 0) p.indices.insert(p.indices.end(), {idx[i - 2], idx[i - 1], idx[i]});
+          else p.indices.insert(p.indices.end(), {idx[i - 1], idx[i - 2], idx[i]});
+        }
+      } else if (src.mode == TINYGLTF_MODE_TRIANGLE_FAN) {
+        for (size_t i = 2; i < idx.size(); ++i) p.indices.insert(p.indices.end(), {idx[0], idx[i - 1], idx[i]});
+      } else {
+        if (idx.size() % 3 != 0) return InvalidArgument(what + ": triangle list has " + std::to_string(idx.size()) + " indices, not a multiple of 3");
+        p.indices = std::move(idx);
+      }
+      // A mirroring transform flips the winding.
+      if (Det3(world) < 0)
+        for (size_t t = 0; t < p.indices.size(); t += 3) std::swap(p.indices[t + 1], p.indices[t + 2]);
+      scene_.primitives.push_back(std::move(p));
+      if (scene_.triangle_count() > options_.limits.max_triangles)
+        return ResourceExhausted("more than " + std::to_string(options_.limits.max_triangles) + " triangles after expanding instances");
+    }
+    return Status::Ok();
+  }
+
+  static double Det3(const Mat4& m) {
+    return m[0] * (m[5] * m[10] - m[9] * m[6]) - m[4] * (m[1] * m[10] - m[9] * m[2]) + m[8] * (m[1] * m[6] - m[5] * m[2]);
+  }
+
+  // Inverse transpose of the upper 3x3 (as a Mat4 with the same layout).
+  static Mat4 NormalMatrix(const Mat4& m) {
+    const double d = Det3(m);
+    Mat4 r = Identity();
+    if (d == 0) return r;
+    // cofactor matrix / det == inverse transpose
+    auto at = [&](int row, int col) { return m[col * 4 + row]; };
+    for (int row = 0; row < 3; ++row)
+      for (int col = 0; col < 3; ++col) {
+        const int r0 = (row + 1) % 3, r1 = (row + 2) % 3, c0 = (col + 1) % 3, c1 = (col + 2) % 3;
+        r[col * 4 + row] = (at(r0, c0) * at(r1, c1) - at(r0, c1) * at(r1, c0)) / d;
+      }
+    return r;
+  }
+
+  Status ConvertImagesAndMaterials() {
+    uint64_t decoded_bytes = 0;
+    scene_.images.resize(m_.images.size());
+    for (size_t i = 0; i < m_.images.size(); ++i) {
+      const tinygltf::Image& src = m_.images[i];
+      Image& dst = scene_.images[i];
+      dst.name = src.name.empty() ? (src.uri.rfind("data:", 0) == 0 ? "image" + std::to_string(i) : src.uri) : src.name;
+      if (!options_.decode_images) continue;
+      Bytes bytes;
+      if (src.bufferView >= 0) {
+        if (src.bufferView >= int(m_.bufferViews.size())) return OutOfRange("image " + std::to_string(i) + ": bufferView does not exist");
+        const auto& view = m_.bufferViews[src.bufferView];
+        if (view.buffer < 0 || view.buffer >= int(m_.buffers.size()) ||
+            uint64_t(view.byteOffset) + view.byteLength > m_.buffers[view.buffer].data.size())
+          return OutOfRange("image " + std::to_string(i) + ": bufferView runs past its buffer");
+        const auto& d = m_.buffers[view.buffer].data;
+        bytes.assign(d.begin() + view.byteOffset, d.begin() + view.byteOffset + view.byteLength);
+      } else {
+        bytes.assign(src.image.begin(), src.image.end());
+      }
+      std::string hint = dst.name;
+      if (src.mimeType == "image/png") hint = "image.png";
+      if (src.mimeType == "image/jpeg") hint = "image.jpg";
+      auto img = DecodeImage(bytes, hint, options_.limits);
+      if (!img.ok()) return img.status().WithContext("image " + std::to_string(i));
+      decoded_bytes += img->pixels.size();
+      if (decoded_bytes > options_.limits.max_decoded_image_bytes)
+        return ResourceExhausted("decoded images exceed " + std::to_string(options_.limits.max_decoded_image_bytes) + " bytes");
+      img->name = dst.name;
+      dst = std::move(img).value();
+    }
+    for (const auto& s : m_.samplers) {
+      Sampler d;
+      d.mag_filter = s.magFilter > 0 ? s.magFilter : 0;
+      d.min_filter = s.minFilter > 0 ? s.minFilter : 0;
+      d.wrap_s = s.wrapS;
+      d.wrap_t = s.wrapT;
+      scene_.samplers.push_back(d);
+    }
+    for (size_t i = 0; i < m_.textures.size(); ++i) {
+      const auto& t = m_.textures[i];
+      Texture d;
+      d.image = t.source >= 0 && t.source < int(m_.images.size()) ? t.source : -1;
+      d.sampler = t.sampler >= 0 && t.sampler < int(m_.samplers.size()) ? t.sampler : -1;
+      if (!options_.decode_images) d.image = -1;
+      scene_.textures.push_back(d);
+    }
+    auto texref = [&](int index, float scale) {
+      TextureRef r;
+      r.texture = index >= 0 && index < int(scene_.textures.size()) && scene_.textures[index].image >= 0 ? index : -1;
+      r.scale = scale;
+      return r;
+    };
+    for (const auto& src : m_.materials) {
+      Material d;
+      d.name = src.name;
+      const auto& pbr = src.pbrMetallicRoughness;
+      if (pbr.baseColorFactor.size() == 4)
+        for (int k = 0; k < 4; ++k) d.base_color_factor[k] = float(pbr.baseColorFactor[k]);
+      d.base_color = texref(pbr.baseColorTexture.index, 1.0f);
+      if (d.base_color.texture < 0) FallbackBaseColor(src, d, texref);
+      d.metallic_factor = float(pbr.metallicFactor);
+      d.roughness_factor = float(pbr.roughnessFactor);
+      d.metallic_roughness = texref(pbr.metallicRoughnessTexture.index, 1.0f);
+      d.normal = texref(src.normalTexture.index, float(src.normalTexture.scale));
+      d.occlusion = texref(src.occlusionTexture.index, float(src.occlusionTexture.strength));
+      d.emissive = texref(src.emissiveTexture.index, 1.0f);
+      if (src.emissiveFactor.size() == 3)
+        for (int k = 0; k < 3; ++k) d.emissive_factor[k] = float(src.emissiveFactor[k]);
+      d.alpha_mode = src.alphaMode == "MASK" ? AlphaMode::kMask : src.alphaMode == "BLEND" ? AlphaMode::kBlend : AlphaMode::kOpaque;
+      d.alpha_cutoff = float(src.alphaCutoff);
+      d.double_sided = src.doubleSided;
+      // Only the base color's UV set is imported (as TEXCOORD_0); textures on other sets are dropped.
+      auto uses_other_set = [&](int texcoord) { return texcoord != pbr.baseColorTexture.texCoord && pbr.baseColorTexture.index >= 0; };
+      if (d.metallic_roughness.texture >= 0 && uses_other_set(pbr.metallicRoughnessTexture.texCoord)) d.metallic_roughness.texture = -1;
+      if (d.normal.texture >= 0 && uses_other_set(src.normalTexture.texCoord)) d.normal.texture = -1;
+      if (d.occlusion.texture >= 0 && uses_other_set(src.occlusionTexture.texCoord)) d.occlusion.texture = -1;
+      if (d.emissive.texture >= 0 && uses_other_set(src.emissiveTexture.texCoord)) d.emissive.texture = -1;
+      scene_.materials.push_back(d);
+    }
+    return Status::Ok();
+  }
+
+  // Base color from KHR_materials_pbrSpecularGlossiness (diffuse) for assets that have no core
+  // baseColorTexture.
+  template <typename TexRef>
+  static void FallbackBaseColor(const tinygltf::Material& src, Material& d, TexRef&& texref) {
+    if (auto it = src.extensions.find("KHR_materials_pbrSpecularGlossiness"); it != src.extensions.end() && it->second.IsObject()) {
+      const tinygltf::Value& sg = it->second;
+      if (sg.Has("diffuseTexture") && sg.Get("diffuseTexture").Has("index"))
+        d.base_color = texref(sg.Get("diffuseTexture").Get("index").GetNumberAsInt(), 1.0f);
+      if (sg.Has("diffuseFactor") && sg.Get("diffuseFactor").IsArray() && sg.Get("diffuseFactor").ArrayLen() == 4)
+        for (int k = 0; k < 4; ++k) d.base_color_factor[k] = float(sg.Get("diffuseFactor").Get(k).GetNumberAsDouble());
+    }
+  }
+
+  const tinygltf::Model& m_;
+  const ImportOptions& options_;
+  Scene& scene_;
+  uint64_t instances_ = 0;
+};
+
+}  // namespace
+
+StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBundle& bundle, const ImportOptions& options) {
+  const bool is_glb = bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
+  GlbParts glb;
+  std::string_view json_text;
+  if (is_glb) {
+    ASSIGN_OR_RETURN(glb, ParseGlbContainer(bytes));
+    json_text = glb.json;
+  } else {
+    if (bytes.empty()) return InvalidArgument("empty file");
+    json_text = std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  }
+  RETURN_IF_ERROR(PrePass(json_text, is_glb ? &glb : nullptr, bundle, options.limits));
+
+  tinygltf::TinyGLTF loader;
+  CallbackContext ctx{&bundle, {}};
+  tinygltf::FsCallbacks fs{&FsFileExists, &FsExpand, &FsReadWholeFile, &FsWriteWholeFile, &ctx};
+  loader.SetFsCallbacks(fs);
+  loader.SetImageLoader(&KeepImageBytes, nullptr);
+  loader.SetStoreOriginalJSONForExtrasAndExtensions(false);
+  tinygltf::Model model;
+  std::string err, warn;
+  bool ok = false;
+  try {
+    if (is_glb) {
+      ok = loader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(), unsigned(bytes.size()), "");
+    } else {
+      ok = loader.LoadASCIIFromString(&model, &err, &warn, json_text.data(), unsigned(json_text.size()), "");
+    }
+  } catch (const std::exception& e) {
+    return InvalidArgument(std::string("glTF parse failed: ") + e.what());
+  }
+  if (!ok) {
+    while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
+    if (!ctx.error.empty() && err.empty()) err = ctx.error;
+    return InvalidArgument("invalid glTF: " + (err.empty() ? std::string("tinygltf refused the file") : err));
+  }
+  Scene scene;
+  for (const auto& req : model.extensionsRequired) {
+    static const char* kGeometry[] = {"KHR_draco_mesh_compression", "KHR_mesh_quantization", "KHR_texture_transform"};
+    if (std::find(std::begin(kGeometry), std::end(kGeometry), req) != std::end(kGeometry)) continue;
+    // Material and shading extensions do not change geometry: the core material is used instead.
+    if (req.rfind("KHR_materials_", 0) == 0 || req == "KHR_technique_webgl") {
+      scene.warnings.push_back("required extension " + req + " is not supported; its core material fallback is used");
+      continue;
+    }
+    return Unimplemented("the asset requires extension " + req + ", which lodsmith does not support");
+  }
+  GltfConverter conv(model, options, scene);
+  RETURN_IF_ERROR(conv.Run());
+  RETURN_IF_ERROR(FinalizeScene(scene, options.limits));
+  (void)name;
+  return scene;
+}
+
+}  // namespace lodsmith

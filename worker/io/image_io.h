@@ -1,0 +1,25 @@
+// Image decode/encode through OpenImageIO, from and to memory. The header is read first and its
+// declared size checked against the limits, so a small file claiming 65535 x 65535 pixels is
+// refused before any pixel memory is allocated.
+#pragma once
+
+#include <string>
+
+#include "core/scene.h"
+#include "core/status.h"
+#include "io/bundle.h"
+#include "io/limits.h"
+
+namespace lodsmith {
+
+// Decodes PNG, JPEG or any format OIIO reads (`name_hint` supplies the extension when the bytes'
+// magic number is not PNG or JPEG). Output is 8-bit with 1..4 channels. PNG and JPEG keep their
+// encoded bytes in Image::encoded for lossless re-embedding.
+StatusOr<Image> DecodeImage(const Bytes& bytes, const std::string& name_hint, const ImportLimits& limits);
+
+enum class ImageFormat { kPng, kJpeg };
+
+// Encodes 8-bit pixels to PNG or JPEG (quality 1..100 for JPEG).
+StatusOr<Bytes> EncodeImage(const Image& image, ImageFormat format, int jpeg_quality = 90);
+
+}  // namespace lodsmith

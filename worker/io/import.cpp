@@ -1,0 +1,103 @@
+#include "io/import.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+namespace lodsmith {
+
+StatusOr<Scene> ImportScene(const std::filesystem::path& path, const ImportOptions& options) {
+  const std::string name = path.filename().string();
+  auto bytes = ReadFileCapped(path, options.limits.max_file_bytes);
+  if (!bytes.ok()) return bytes.status();
+  AssetBundle bundle(path.has_parent_path() ? path.parent_path() : std::filesystem::path("."),
+                     options.limits);
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  const Bytes& b = *bytes;
+  const bool glb_magic = b.size() >= 4 && std::memcmp(b.data(), "glTF", 4) == 0;
+  StatusOr<Scene> scene = Status(StatusCode::kUnimplemented, "");
+  if (glb_magic || ext == ".glb" || ext == ".gltf") {
+    scene = ImportGltf(b, name, bundle, options);
+  } else if (ext == ".obj") {
+    scene = ImportObj(b, name, bundle, options);
+  } else {
+    return Unimplemented(name + ": unsupported format '" + ext +
+                         "' (lodsmith reads .glb, .gltf and .obj)");
+  }
+  if (!scene.ok()) return scene.status().WithContext(name);
+  return scene;
+}
+
+// Replaces zero-length or non-finite normals by the area-weighted normal of the vertex's
+// triangles (glTF requires unit normals; OBJ exporters often write zeros).
+void RepairNormals(Primitive& p) {
+  if (p.normals.empty()) return;
+  std::vector<size_t> bad;
+  for (size_t v = 0; v < p.normals.size(); ++v) {
+    const Vec3& n = p.normals[v];
+    const float len2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+    if (!std::isfinite(len2) || len2 < 1e-12f) bad.push_back(v);
+  }
+  if (bad.empty()) return;
+  std::vector<Vec3> acc(p.positions.size(), Vec3{0, 0, 0});
+  for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
+    const uint32_t i0 = p.indices[t], i1 = p.indices[t + 1], i2 = p.indices[t + 2];
+    if (i0 >= acc.size() || i1 >= acc.size() || i2 >= acc.size()) continue;  // reported below
+    const Vec3 &a = p.positions[i0], &b = p.positions[i1], &c = p.positions[i2];
+    const float e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    const Vec3 n = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+    for (uint32_t i : {i0, i1, i2})
+      for (int k = 0; k < 3; ++k) acc[i][k] += n[k];
+  }
+  for (size_t v : bad) {
+    const Vec3& n = acc[v];
+    const float len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    p.normals[v] = len > 0 && std::isfinite(len) ? Vec3{n[0] / len, n[1] / len, n[2] / len} : Vec3{0, 0, 1};
+  }
+}
+
+Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
+  uint64_t triangles = 0, vertices = 0, degenerate = 0;
+  for (size_t pi = 0; pi < scene.primitives.size(); ++pi) {
+    Primitive& p = scene.primitives[pi];
+    const std::string where = "primitive " + std::to_string(pi) + (p.name.empty() ? "" : " ('" + p.name + "')");
+    const size_t n = p.positions.size();
+    if (!p.normals.empty() && p.normals.size() != n) return Internal(where + ": normal count mismatch");
+    if (!p.uv0.empty() && p.uv0.size() != n) return Internal(where + ": uv count mismatch");
+    if (!p.colors.empty() && p.colors.size() != n) return Internal(where + ": color count mismatch");
+    if (p.indices.size() % 3 != 0) return InvalidArgument(where + ": index count is not a multiple of 3");
+    for (size_t v = 0; v < n; ++v) {
+      const Vec3& q = p.positions[v];
+      if (!std::isfinite(q[0]) || !std::isfinite(q[1]) || !std::isfinite(q[2]))
+        return InvalidArgument(where + ": vertex " + std::to_string(v) + " has a non-finite position (NaN or Inf)");
+    }
+    RepairNormals(p);
+    for (Vec2& t : p.uv0) {
+      if (!std::isfinite(t[0]) || !std::isfinite(t[1])) t = {0, 0};
+    }
+    // Triangles that repeat an index carry no area; they are kept (a converter must not lose
+    // triangles) and counted, and the algorithms that need clean input skip them.
+    for (size_t t = 0; t < p.indices.size(); t += 3) {
+      const uint32_t a = p.indices[t], b = p.indices[t + 1], c = p.indices[t + 2];
+      if (a >= n || b >= n || c >= n)
+        return OutOfRange(where + ": triangle " + std::to_string(t / 3) + " references vertex " +
+                          std::to_string(std::max({a, b, c})) + " but there are only " + std::to_string(n));
+      if (a == b || b == c || a == c) ++degenerate;
+    }
+    triangles += p.triangle_count();
+    vertices += n;
+    if (triangles > limits.max_triangles)
+      return ResourceExhausted("more than " + std::to_string(limits.max_triangles) + " triangles");
+    if (vertices > limits.max_vertices)
+      return ResourceExhausted("more than " + std::to_string(limits.max_vertices) + " vertices");
+    if (p.material >= int(scene.materials.size())) return Internal(where + ": material index out of range");
+  }
+  if (degenerate) scene.warnings.push_back(std::to_string(degenerate) + " degenerate triangles (repeated vertex indices)");
+  // Primitives without triangles are removed.
+  std::erase_if(scene.primitives, [](const Primitive& p) { return p.indices.empty(); });
+  if (scene.primitives.empty()) return InvalidArgument("the asset contains no triangles");
+  return Status::Ok();
+}
+
+}  // namespace lodsmith

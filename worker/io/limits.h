@@ -1,0 +1,24 @@
+// Caps that every importer checks *before* it allocates for what a file declares. The defaults
+// admit any real game asset (hundreds of MB, tens of millions of triangles) and refuse what would
+// exhaust a build-farm worker. All sizes are in bytes or elements.
+#pragma once
+
+#include <cstdint>
+
+namespace lodsmith {
+
+struct ImportLimits {
+  uint64_t max_file_bytes = 1ull << 30;        // one file of the bundle (1 GiB)
+  uint64_t max_total_bytes = 2ull << 30;       // all files and buffers of one asset (2 GiB)
+  uint64_t max_accessor_elements = 1ull << 27; // elements in one accessor (134 M)
+  uint64_t max_triangles = 1ull << 26;         // triangles in the flattened scene (67 M)
+  uint64_t max_vertices = 1ull << 26;          // vertices in the flattened scene
+  uint32_t max_image_dimension = 16384;        // width or height of one image
+  uint64_t max_image_pixels = 1ull << 26;      // width * height of one image (64 M pixels)
+  uint64_t max_decoded_image_bytes = 1ull << 30;  // decoded pixels of all images
+  uint32_t max_nodes = 1u << 20;               // glTF nodes
+  uint32_t max_node_depth = 256;               // glTF node hierarchy depth
+  uint64_t max_instances = 1u << 20;           // mesh instances after expanding the node tree
+};
+
+}  // namespace lodsmith
