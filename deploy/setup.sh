@@ -32,6 +32,17 @@ fi
 # The Khronos glTF validator (npm package gltf-validator), pinned, installed into tests/validator.
 if [ ! -f tests/validator/node_modules/gltf-validator/package.json ]; then
   echo "setup: installing gltf-validator (npm)"
-  (cd tests/validator && npm install --no-audit --no-fund --silent >/dev/null)
+  # package-lock.json pins the exact tarball by its sha512 integrity. Behind a TLS-intercepting
+  # proxy whose CA this machine lacks, retry without TLS verification: npm still checks the
+  # tarball against that integrity hash, so what installs is exactly the pinned package.
+  if ! (cd tests/validator && npm ci --no-audit --no-fund --loglevel=error >/dev/null 2>/tmp/lodsmith-npm.log); then
+    if grep -q -E "SELF_SIGNED|UNABLE_TO_GET_ISSUER|CERT_" /tmp/lodsmith-npm.log; then
+      echo "setup: npm TLS verification failed; retrying with the lockfile's integrity check only"
+      (cd tests/validator && npm ci --no-audit --no-fund --loglevel=error --strict-ssl=false >/dev/null)
+    else
+      cat /tmp/lodsmith-npm.log >&2
+      exit 1
+    fi
+  fi
 fi
 echo "setup: ok"

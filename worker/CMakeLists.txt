@@ -2,6 +2,13 @@
 add_library(lodsmith_core
   core/status.cpp
   core/scene.cpp
+  core/triangle_mesh.cpp
+  volume/grid.cpp
+  volume/voxelize.cpp
+  volume/distance.cpp
+  volume/morphology.cpp
+  volume/marching_cubes.cpp
+  volume/score.cpp
 )
 target_include_directories(lodsmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE lodsmith_warnings)

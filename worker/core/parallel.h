@@ -1,0 +1,37 @@
+// ParallelFor: splits [0, count) into contiguous chunks run on up to `threads` std::threads
+// (0 = hardware concurrency). Chunk boundaries depend only on count and the thread count, and
+// callers write disjoint outputs, so results never depend on scheduling.
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+#include <thread>
+#include <vector>
+
+namespace lodsmith {
+
+inline unsigned ResolveThreads(unsigned threads) {
+  if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
+  return threads;
+}
+
+// fn(begin, end, chunk_index) for each chunk; blocks until all are done.
+template <typename Fn>
+void ParallelFor(size_t count, unsigned threads, Fn&& fn) {
+  threads = unsigned(std::min<size_t>(ResolveThreads(threads), std::max<size_t>(count, 1)));
+  if (threads <= 1 || count < 2) {
+    fn(size_t(0), count, 0u);
+    return;
+  }
+  std::vector<std::thread> pool;
+  pool.reserve(threads - 1);
+  const size_t step = (count + threads - 1) / threads;
+  for (unsigned t = 1; t < threads; ++t) {
+    const size_t b = std::min(count, t * step), e = std::min(count, b + step);
+    pool.emplace_back([&fn, b, e, t] { fn(b, e, t); });
+  }
+  fn(size_t(0), std::min(count, step), 0u);
+  for (auto& th : pool) th.join();
+}
+
+}  // namespace lodsmith

@@ -1,0 +1,25 @@
+// TriangleMesh: positions and a triangle index list, the geometry-only view the volumetric
+// algorithms and the simplifier work on.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "core/scene.h"
+
+namespace lodsmith {
+
+struct TriangleMesh {
+  std::vector<Vec3> positions;
+  std::vector<uint32_t> indices;  // 3 per triangle
+
+  size_t triangle_count() const { return indices.size() / 3; }
+};
+
+// All primitives of a scene in one mesh (indices rebased), attributes dropped.
+TriangleMesh FlattenScene(const Scene& scene);
+
+// A scene with one untextured primitive holding `mesh` (for export of volumetric results).
+Scene SceneFromMesh(TriangleMesh mesh);
+
+}  // namespace lodsmith

@@ -1,0 +1,49 @@
+// The volumetric score (step 5 of docs METHOD): the Jaccard index of two solids voxelized by the
+// same parity count into one grid taken from the original's box. Voxels filled in both count as
+// correct, voxels filled in exactly one as incorrect, voxels empty in both are ignored:
+// score = correct / (correct + incorrect) in [0, 1].
+#pragma once
+
+#include <cstdint>
+#include <functional>
+
+#include "core/status.h"
+#include "core/triangle_mesh.h"
+#include "volume/grid.h"
+#include "volume/voxelize.h"
+
+namespace lodsmith {
+
+struct ScoreOptions {
+  int grid = 256;  // N of the N^3 scoring grid
+  BoxConvention box = BoxConvention::kCubicWithBorder;
+  unsigned threads = 0;
+  std::function<bool()> cancelled;
+};
+
+struct ScoreResult {
+  double score = 0;       // both / (both + only_a + only_b); 1 when both solids are empty
+  uint64_t both = 0;      // voxels filled in both
+  uint64_t only_a = 0;    // filled in the original only
+  uint64_t only_b = 0;    // filled in the candidate only
+  uint64_t rays_discarded_a = 0;
+  uint64_t rays_discarded_b = 0;
+  int grid = 0;
+};
+
+// Score of two solids already voxelized into the same grid.
+ScoreResult CompareVolumes(const BitVolume& a, const BitVolume& b);
+
+// A voxelized original, to score many candidates against without voxelizing it again.
+struct ScoreReference {
+  VoxelGrid grid;
+  BitVolume solid;
+  uint64_t rays_discarded = 0;
+};
+StatusOr<ScoreReference> MakeScoreReference(const TriangleMesh& original, const ScoreOptions& options = {});
+StatusOr<ScoreResult> ScoreAgainst(const ScoreReference& reference, const TriangleMesh& candidate, const ScoreOptions& options = {});
+
+// Convenience: voxelize both in the original's grid and compare.
+StatusOr<ScoreResult> Score(const TriangleMesh& original, const TriangleMesh& candidate, const ScoreOptions& options = {});
+
+}  // namespace lodsmith

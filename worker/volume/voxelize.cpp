@@ -1,0 +1,199 @@
+#include "volume/voxelize.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+
+#include "core/parallel.h"
+
+namespace lodsmith {
+namespace {
+
+constexpr int kFracBits = 16;
+constexpr double kFixed = double(1 << kFracBits);
+
+struct Fixed2 {
+  int64_t u, v;
+};
+
+// Top-left rule for a counter-clockwise triangle (in (u, v) with v up): an edge owns the points
+// exactly on it if it is a "left" edge (going down, dv < 0) or a "top" edge (horizontal, going
+// left, du < 0). Adjacent triangles traverse a shared edge in opposite directions, so exactly one
+// owns it.
+inline bool OwnsEdge(const Fixed2& a, const Fixed2& b) {
+  const int64_t du = b.u - a.u, dv = b.v - a.v;
+  return dv < 0 || (dv == 0 && du < 0);
+}
+
+// Edge function: > 0 when p is to the left of a->b.
+inline int64_t Edge(const Fixed2& a, const Fixed2& b, int64_t pu, int64_t pv) {
+  return (b.u - a.u) * (pv - a.v) - (b.v - a.v) * (pu - a.u);
+}
+
+// Rasterizes triangle `t` onto the rays of `axis`; calls emit(ray_index, depth).
+template <typename Emit>
+void RasterizeTriangle(const Vec3d p[3], int axis, int n, Emit&& emit) {
+  const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+  Fixed2 q[3];
+  double d[3];
+  for (int i = 0; i < 3; ++i) {
+    q[i] = {int64_t(std::llround(p[i][au] * kFixed)), int64_t(std::llround(p[i][av] * kFixed))};
+    d[i] = p[i][axis];
+  }
+  int64_t area = Edge(q[0], q[1], q[2].u, q[2].v);
+  if (area == 0) return;  // edge-on to this axis
+  if (area < 0) {
+    std::swap(q[1], q[2]);
+    std::swap(d[1], d[2]);
+    area = -area;
+  }
+  // Ray centres at (i + 0.5, j + 0.5) in voxel units.
+  const int64_t umin = std::min({q[0].u, q[1].u, q[2].u}), umax = std::max({q[0].u, q[1].u, q[2].u});
+  const int64_t vmin = std::min({q[0].v, q[1].v, q[2].v}), vmax = std::max({q[0].v, q[1].v, q[2].v});
+  const int64_t half = int64_t(1) << (kFracBits - 1), one = int64_t(1) << kFracBits;
+  auto first_center = [&](int64_t lo) {  // smallest i with i*one + half >= lo
+    int64_t i = (lo - half + one - 1) >> kFracBits;
+    return std::max<int64_t>(i, 0);
+  };
+  auto last_center = [&](int64_t hi) {  // largest i with i*one + half <= hi
+    int64_t i = (hi - half) >> kFracBits;
+    return std::min<int64_t>(i, n - 1);
+  };
+  const int64_t i0 = first_center(umin), i1 = last_center(umax);
+  const int64_t j0 = first_center(vmin), j1 = last_center(vmax);
+  if (i0 > i1 || j0 > j1) return;
+  const bool own0 = OwnsEdge(q[1], q[2]), own1 = OwnsEdge(q[2], q[0]), own2 = OwnsEdge(q[0], q[1]);
+  const double inv_area = 1.0 / double(area);
+  for (int64_t j = j0; j <= j1; ++j) {
+    const int64_t pv = j * one + half;
+    for (int64_t i = i0; i <= i1; ++i) {
+      const int64_t pu = i * one + half;
+      const int64_t w0 = Edge(q[1], q[2], pu, pv), w1 = Edge(q[2], q[0], pu, pv), w2 = Edge(q[0], q[1], pu, pv);
+      if (w0 < 0 || w1 < 0 || w2 < 0) continue;
+      if ((w0 == 0 && !own0) || (w1 == 0 && !own1) || (w2 == 0 && !own2)) continue;
+      const double depth = (double(w0) * d[0] + double(w1) * d[1] + double(w2) * d[2]) * inv_area;
+      emit(size_t(j) * n + size_t(i), float(depth));
+    }
+  }
+}
+
+}  // namespace
+
+float SurfaceHits::EdgeHit(int a, int u, int v, int c) const {
+  const AxisHits& h = axis[a];
+  if (h.offsets.empty()) return -1.0f;
+  const size_t ray = size_t(v) * n + size_t(u);
+  const float* b = h.depth.data() + h.offsets[ray];
+  const float* e = h.depth.data() + h.offsets[ray + 1];
+  const float lo = float(c) + 0.5f, hi = float(c) + 1.5f;
+  const float* it = std::upper_bound(b, e, lo);
+  return (it != e && *it < hi) ? *it : -1.0f;
+}
+
+StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& grid, const VoxelizeOptions& options) {
+  const int n = grid.n;
+  if (n < 2 || n > kMaxGrid) return InvalidArgument("grid size " + std::to_string(n) + " is outside 2.." + std::to_string(kMaxGrid));
+  const size_t nv = mesh.positions.size();
+  // Triangles in grid coordinates (voxel units), skipping degenerate and non-finite ones.
+  std::vector<Vec3d> tri;
+  tri.reserve(mesh.indices.size());
+  const double inv = 1.0 / grid.voxel_size;
+  for (size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
+    const uint32_t a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
+    if (a >= nv || b >= nv || c >= nv) return OutOfRange("triangle " + std::to_string(t / 3) + " references a missing vertex");
+    if (a == b || b == c || a == c) continue;
+    Vec3d g[3];
+    bool finite = true;
+    for (int i = 0; i < 3; ++i) {
+      const Vec3& p = mesh.positions[mesh.indices[t + i]];
+      for (int k = 0; k < 3; ++k) {
+        g[i][k] = (double(p[k]) - grid.origin[k]) * inv;
+        finite &= std::isfinite(g[i][k]) && std::abs(g[i][k]) < 1e9;
+      }
+    }
+    if (!finite) continue;
+    tri.insert(tri.end(), g, g + 3);
+  }
+  const size_t nt = tri.size() / 3;
+  const unsigned threads = ResolveThreads(options.threads);
+  auto cancelled = [&] { return options.cancelled && options.cancelled(); };
+
+  VoxelizeResult result;
+  result.solid = BitVolume(n);
+  result.hits.n = n;
+  const size_t rays = size_t(n) * n;
+  for (int axis = 0; axis < 3; ++axis) {
+    if (!(options.axes & (1u << axis))) continue;
+    if (cancelled()) return Cancelled("voxelization cancelled");
+    // Pass 1: count hits per ray; pass 2: fill a CSR array; then sort each ray.
+    std::vector<std::atomic<uint32_t>> count(rays);
+    ParallelFor(nt, threads, [&](size_t b, size_t e, unsigned) {
+      for (size_t t = b; t < e; ++t)
+        RasterizeTriangle(&tri[t * 3], axis, n, [&](size_t ray, float) { count[ray].fetch_add(1, std::memory_order_relaxed); });
+    });
+    AxisHits h;
+    h.offsets.resize(rays + 1);
+    uint64_t total = 0;
+    for (size_t r = 0; r < rays; ++r) {
+      h.offsets[r] = uint32_t(total);
+      total += count[r].load(std::memory_order_relaxed);
+      if (total > UINT32_MAX) return ResourceExhausted("too many surface hits for one axis");
+    }
+    h.offsets[rays] = uint32_t(total);
+    h.depth.resize(total);
+    for (size_t r = 0; r < rays; ++r) count[r].store(h.offsets[r], std::memory_order_relaxed);
+    ParallelFor(nt, threads, [&](size_t b, size_t e, unsigned) {
+      for (size_t t = b; t < e; ++t)
+        RasterizeTriangle(&tri[t * 3], axis, n, [&](size_t ray, float depth) {
+          h.depth[count[ray].fetch_add(1, std::memory_order_relaxed)] = depth;
+        });
+    });
+    count.clear();
+    count.shrink_to_fit();
+    if (cancelled()) return Cancelled("voxelization cancelled");
+    // Sort, check parity and fill. Rays of one slab write disjoint rows, so slabs run in parallel:
+    // x-rays (y, z) fill row (y, z); y-rays (z, x) and z-rays (x, y) are split by the slab index
+    // that selects disjoint rows (z for y-rays, y for z-rays).
+    std::atomic<uint64_t> discarded{0};
+    BitVolume& solid = result.solid;
+    ParallelFor(size_t(n), threads, [&](size_t sb, size_t se, unsigned) {
+      uint64_t local_discarded = 0;
+      for (size_t s = sb; s < se; ++s) {
+        for (int w = 0; w < n; ++w) {
+          // axis x: ray (u=y=w, v=z=s); axis y: ray (u=z=s, v=x=w); axis z: ray (u=x=w, v=y=s)
+          const size_t ray = axis == 1 ? size_t(w) * n + s : s * n + size_t(w);
+          float* b = h.depth.data() + h.offsets[ray];
+          float* e = h.depth.data() + h.offsets[ray + 1];
+          std::sort(b, e);
+          const size_t k = size_t(e - b);
+          if (k == 0) continue;
+          if (k % 2) {
+            ++local_discarded;
+            continue;
+          }
+          for (size_t p = 0; p < k; p += 2) {
+            // Voxels whose centre c + 0.5 lies strictly inside (b[p], b[p + 1]).
+            int c0 = int(std::max(0.0, std::floor(double(b[p]) - 0.5) + 1));
+            int c1 = int(std::min(double(n), std::ceil(double(b[p + 1]) - 0.5)));
+            if (c0 >= c1) continue;
+            if (axis == 0) {
+              solid.set_run(c0, c1, w, int(s));
+            } else if (axis == 1) {
+              for (int c = c0; c < c1; ++c) solid.set(w, c, int(s));
+            } else {
+              for (int c = c0; c < c1; ++c) solid.set(w, int(s), c);
+            }
+          }
+        }
+      }
+      discarded += local_discarded;
+    });
+    result.rays += rays;
+    result.rays_discarded += discarded.load();
+    result.hits_total += total;
+    if (options.keep_hits) result.hits.axis[axis] = std::move(h);
+  }
+  return result;
+}
+
+}  // namespace lodsmith

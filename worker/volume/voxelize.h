@@ -1,0 +1,63 @@
+// Parity-count voxelization (step 1 of docs METHOD; Nooruddin & Turk 2003, three-axis variant).
+//
+// For each axis, one ray runs through every column of voxel centres. Each triangle is
+// rasterized onto the ray grid of each axis (no ray-against-every-triangle loop): ray centres
+// inside its projection get a hit at the interpolated depth. Projected coordinates are snapped to
+// a fixed-point lattice (2^-16 voxel) and tested with exact integer edge functions and a top-left
+// fill rule, so a ray through a shared edge or vertex hits exactly one of the triangles that meet
+// there, whatever the triangle order or winding. Per ray the hits are sorted; a ray with an odd
+// count is discarded (the mesh is not closed along it), otherwise voxels whose centres lie
+// between hits 1-2, 3-4, ... are inside for that axis. A voxel is inside if any axis says so.
+//
+// The sorted hits are kept (SurfaceHits): marching cubes places its vertices on them.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "core/status.h"
+#include "core/triangle_mesh.h"
+#include "volume/grid.h"
+
+namespace lodsmith {
+
+// Surface hits along the rays of one axis. Ray (u, v) (the two other axes in cyclic order:
+// x-rays are indexed by (y, z), y-rays by (z, x), z-rays by (x, y)) owns
+// depth[offsets[v * n + u] .. offsets[v * n + u + 1]), sorted ascending, in voxel units along the
+// axis: voxel k's centre is at depth k + 0.5.
+struct AxisHits {
+  std::vector<uint32_t> offsets;
+  std::vector<float> depth;
+};
+
+struct SurfaceHits {
+  int n = 0;
+  AxisHits axis[3];
+  // The first hit strictly between the centres of voxels c and c + 1 along `axis` on ray (u, v),
+  // as a depth in voxel units, or a negative value when there is none.
+  float EdgeHit(int axis, int u, int v, int c) const;
+};
+
+struct VoxelizeOptions {
+  // Axes whose rays vote (bit 0 = x, 1 = y, 2 = z); a voxel is inside if any voting axis says so.
+  unsigned axes = 7;
+  bool keep_hits = true;   // false saves memory when only the solid is needed (scoring)
+  unsigned threads = 0;    // 0 = all cores
+  std::function<bool()> cancelled;  // polled once per axis pass and per slab; true stops with kCancelled
+};
+
+struct VoxelizeResult {
+  BitVolume solid;
+  SurfaceHits hits;              // empty when !keep_hits
+  uint64_t rays = 0;             // rays cast, over all voting axes
+  uint64_t rays_discarded = 0;   // rays with an odd hit count
+  uint64_t hits_total = 0;
+};
+
+// Voxelizes `mesh` into `grid`. Geometry outside the grid is clipped (rays exist only inside the
+// grid, but hits beyond its ends still count for parity). Triangles with repeated indices or
+// non-finite positions are skipped.
+StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& grid, const VoxelizeOptions& options = {});
+
+}  // namespace lodsmith
