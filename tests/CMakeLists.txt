@@ -20,3 +20,5 @@ add_test(NAME cli.convert_and_validate
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/client/cli_test.sh $<TARGET_FILE:lodsmith>
           ${CMAKE_CURRENT_SOURCE_DIR}/validator/validate.js ${LODSMITH_ASSIMP_MODELS} ${LODSMITH_TEST_DATA})
 set_tests_properties(cli.convert_and_validate PROPERTIES TIMEOUT 300)
+
+lodsmith_test(volume_test worker/voxelize_test.cpp worker/distance_test.cpp worker/marching_cubes_test.cpp)

@@ -3,10 +3,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <string>
 
 #include "core/scene.h"
+#include "core/triangle_mesh.h"
 
 namespace lodsmith::test {
 
@@ -36,6 +38,58 @@ inline Scene SceneOf(Primitive p) {
   Scene s;
   s.primitives.push_back(std::move(p));
   return s;
+}
+
+}  // namespace lodsmith::test
+
+namespace lodsmith::test {
+
+// Closed UV sphere (poles shared), outward winding.
+inline TriangleMesh Sphere(Vec3 c, float r, int stacks = 48, int slices = 96) {
+  TriangleMesh m;
+  m.positions.push_back({c[0], c[1], c[2] + r});
+  for (int i = 1; i < stacks; ++i) {
+    const double th = M_PI * i / stacks;
+    for (int j = 0; j < slices; ++j) {
+      const double ph = 2 * M_PI * j / slices;
+      m.positions.push_back({float(c[0] + r * std::sin(th) * std::cos(ph)), float(c[1] + r * std::sin(th) * std::sin(ph)),
+                             float(c[2] + r * std::cos(th))});
+    }
+  }
+  m.positions.push_back({c[0], c[1], c[2] - r});
+  const uint32_t south = uint32_t(m.positions.size() - 1);
+  auto ring = [&](int i, int j) { return uint32_t(1 + (i - 1) * slices + (j % slices)); };
+  for (int j = 0; j < slices; ++j) m.indices.insert(m.indices.end(), {0, ring(1, j), ring(1, j + 1)});
+  for (int i = 1; i + 1 < stacks; ++i)
+    for (int j = 0; j < slices; ++j) {
+      m.indices.insert(m.indices.end(), {ring(i, j), ring(i + 1, j), ring(i + 1, j + 1)});
+      m.indices.insert(m.indices.end(), {ring(i, j), ring(i + 1, j + 1), ring(i, j + 1)});
+    }
+  for (int j = 0; j < slices; ++j) m.indices.insert(m.indices.end(), {south, ring(stacks - 1, j + 1), ring(stacks - 1, j)});
+  return m;
+}
+
+// Closed torus around the z axis, outward winding.
+inline TriangleMesh Torus(float R, float r, int nu = 96, int nv = 48) {
+  TriangleMesh m;
+  for (int i = 0; i < nu; ++i)
+    for (int j = 0; j < nv; ++j) {
+      const double u = 2 * M_PI * i / nu, v = 2 * M_PI * j / nv;
+      m.positions.push_back({float((R + r * std::cos(v)) * std::cos(u)), float((R + r * std::cos(v)) * std::sin(u)),
+                             float(r * std::sin(v))});
+    }
+  auto id = [&](int i, int j) { return uint32_t((i % nu) * nv + (j % nv)); };
+  for (int i = 0; i < nu; ++i)
+    for (int j = 0; j < nv; ++j) {
+      m.indices.insert(m.indices.end(), {id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      m.indices.insert(m.indices.end(), {id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  return m;
+}
+
+inline TriangleMesh BoxMesh(Vec3 lo, Vec3 hi) {
+  Primitive p = BoxPrimitive(lo, hi);
+  return TriangleMesh{p.positions, p.indices};
 }
 
 }  // namespace lodsmith::test

@@ -20,10 +20,23 @@ int EdgeBetween(int a, int b) {
   return -1;
 }
 
+// True when grid edges e1 and e2 of a cube lie on a common cube face.
+bool ShareFace(int e1, int e2) {
+  for (int k = 0; k < 3; ++k) {
+    if (kEdges[e1].axis == k || kEdges[e2].axis == k) continue;
+    if (((kEdges[e1].c0 >> k) & 1) == ((kEdges[e2].c0 >> k) & 1)) return true;
+  }
+  return false;
+}
+
 struct Table {
-  // Up to 12 triangles (36 edge ids) per configuration.
-  std::array<std::array<int8_t, 36>, 256> tri;
+  // Triangles as vertex slots: 0..11 are the cube's edges, 12 + k is the centroid of loop k
+  // (used when no fan apex avoids a diagonal across a cube face, see below).
+  std::array<std::array<int8_t, 48>, 256> tri;
   std::array<uint8_t, 256> count;
+  // Edges of the loops that need a centroid vertex, per configuration: centroid_loops[c][k] is a
+  // 12-bit edge mask (0 = unused).
+  std::array<std::array<uint16_t, 4>, 256> centroid_loops;
 
   Table() {
     struct Face {
@@ -85,9 +98,20 @@ struct Table {
           next[s.e0] = s.e1;
         }
       }
-      // Chain the segments into loops and fan each loop.
+      // Chain the segments into loops and fan each loop. A fan diagonal must not join two
+      // vertices of one cube face: the neighbouring cube could fan the same pair, making an edge
+      // with four triangles. Pick an apex whose diagonals all cross the cube's interior; if there
+      // is none, fan from the loop's centroid.
       bool used[12] = {};
       count[config] = 0;
+      centroid_loops[config].fill(0);
+      int centroids = 0;
+      auto emit = [&](int a, int b, int c) {
+        const int t = count[config]++;
+        tri[config][t * 3] = int8_t(a);
+        tri[config][t * 3 + 1] = int8_t(b);
+        tri[config][t * 3 + 2] = int8_t(c);
+      };
       for (int start = 0; start < 12; ++start) {
         if (next[start] < 0 || used[start]) continue;
         std::vector<int> loop;
@@ -95,11 +119,20 @@ struct Table {
           used[e] = true;
           loop.push_back(e);
         }
-        for (size_t i = 1; i + 1 < loop.size(); ++i) {
-          const int t = count[config]++;
-          tri[config][t * 3] = int8_t(loop[0]);
-          tri[config][t * 3 + 1] = int8_t(loop[i]);
-          tri[config][t * 3 + 2] = int8_t(loop[i + 1]);
+        const size_t k = loop.size();
+        int apex = -1;
+        for (size_t a = 0; a < k && apex < 0; ++a) {
+          bool ok = true;
+          for (size_t i = 2; i + 1 < k && ok; ++i) ok = !ShareFace(loop[a], loop[(a + i) % k]);
+          if (ok) apex = int(a);
+        }
+        if (apex >= 0) {
+          for (size_t i = 1; i + 1 < k; ++i) emit(loop[apex], loop[(apex + i) % k], loop[(apex + i + 1) % k]);
+        } else {
+          const int c = 12 + centroids;
+          for (int e : loop) centroid_loops[config][centroids] |= uint16_t(1u << e);
+          ++centroids;
+          for (size_t i = 0; i < k; ++i) emit(c, loop[i], loop[(i + 1) % k]);
         }
       }
     }
@@ -164,11 +197,11 @@ StatusOr<TriangleMesh> MarchingCubes(const BitVolume& volume, const VoxelGrid& g
         for (int c = 0; c < 8; ++c) config |= at(x + (c & 1), y + ((c >> 1) & 1), z + ((c >> 2) & 1)) << c;
         if (config == 0 || config == 255) continue;
         const int nt = table.count[config];
-        uint32_t vid[12];
-        for (int e = 0; e < 12; ++e) vid[e] = UINT32_MAX;
+        uint32_t vid[16];
+        for (int e = 0; e < 16; ++e) vid[e] = UINT32_MAX;
         for (int t = 0; t < nt * 3; ++t) {
           const int e = table.tri[config][t];
-          if (vid[e] != UINT32_MAX) continue;
+          if (vid[e] != UINT32_MAX || e >= 12) continue;
           const EdgeDef& ed = kEdges[e];
           const int cx = x + (ed.c0 & 1), cy = y + ((ed.c0 >> 1) & 1), cz = z + ((ed.c0 >> 2) & 1);
           const size_t slot = size_t(cy + 1) * w + size_t(cx + 1);
@@ -180,6 +213,18 @@ StatusOr<TriangleMesh> MarchingCubes(const BitVolume& volume, const VoxelGrid& g
           }
           if (*ref == UINT32_MAX) *ref = make_vertex(ed.axis, cx, cy, cz);
           vid[e] = *ref;
+        }
+        for (int k = 0; k < 4 && table.centroid_loops[config][k]; ++k) {
+          // The loop's centroid, a vertex of this cube only.
+          double c[3] = {0, 0, 0};
+          int m = 0;
+          for (int e = 0; e < 12; ++e) {
+            if (!((table.centroid_loops[config][k] >> e) & 1)) continue;
+            for (int a = 0; a < 3; ++a) c[a] += mesh.positions[vid[e]][a];
+            ++m;
+          }
+          mesh.positions.push_back({float(c[0] / m), float(c[1] / m), float(c[2] / m)});
+          vid[12 + k] = uint32_t(mesh.positions.size() - 1);
         }
         for (int t = 0; t < nt * 3; ++t) mesh.indices.push_back(vid[table.tri[config][t]]);
       }

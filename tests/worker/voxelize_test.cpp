@@ -1,0 +1,176 @@
+// Voxelizer and score on analytic shapes with known answers.
+#include "volume/voxelize.h"
+
+#include <cmath>
+#include <random>
+
+#include "io/import.h"
+#include "test_util.h"
+#include "volume/score.h"
+
+namespace lodsmith {
+namespace {
+
+VoxelGrid UnitGrid(int n, double lo, double hi) {
+  VoxelGrid g;
+  g.n = n;
+  g.voxel_size = (hi - lo) / n;
+  g.origin = {lo, lo, lo};
+  return g;
+}
+
+TEST(Voxelize, SphereVolumeWithinOnePercentAt128) {
+  const float r = 1.0f;
+  TriangleMesh s = test::Sphere({0, 0, 0}, r, 128, 256);
+  auto grid = MakeGrid(BoundsOf(s.positions), 128);
+  ASSERT_TRUE(grid.ok());
+  auto v = Voxelize(s, *grid);
+  ASSERT_TRUE(v.ok()) << v.status().ToString();
+  const double voxel_volume = std::pow(grid->voxel_size, 3);
+  const double volume = double(v->solid.count()) * voxel_volume;
+  const double exact = 4.0 / 3.0 * M_PI * r * r * r;
+  EXPECT_NEAR(volume / exact, 1.0, 0.01);
+  EXPECT_EQ(v->rays_discarded, 0u);
+}
+
+TEST(Voxelize, BoxAlignedToVoxelCentresCountsExactly) {
+  // A box whose faces lie halfway between voxel centres covers exactly 10 x 10 x 10 voxels.
+  TriangleMesh b = test::BoxMesh({2, 2, 2}, {12, 12, 12});
+  auto v = Voxelize(b, UnitGrid(16, 0, 16));
+  ASSERT_TRUE(v.ok());
+  EXPECT_EQ(v->solid.count(), 1000u);
+  EXPECT_TRUE(v->solid.get(2, 2, 2));
+  EXPECT_FALSE(v->solid.get(1, 2, 2));
+  EXPECT_FALSE(v->solid.get(12, 2, 2));
+}
+
+TEST(Voxelize, RaysThroughSharedEdgesAndVerticesCountOnce) {
+  // The box's edges and corners lie exactly on voxel-centre rays (integer + 0.5 coordinates):
+  // every ray that touches the surface must see an even number of hits, none discarded.
+  TriangleMesh b = test::BoxMesh({2.5f, 2.5f, 2.5f}, {10.5f, 10.5f, 10.5f});
+  auto v = Voxelize(b, UnitGrid(16, 0, 16));
+  ASSERT_TRUE(v.ok());
+  EXPECT_EQ(v->rays_discarded, 0u);
+  // Voxels with centres strictly inside are filled (3..9 per axis); those whose centres lie
+  // exactly on a face are filled or not by the fill convention, never beyond it.
+  EXPECT_GE(v->solid.count(), 343u);
+  EXPECT_LE(v->solid.count(), 729u);
+  for (int x = 3; x <= 9; ++x) EXPECT_TRUE(v->solid.get(x, 6, 6));
+  EXPECT_FALSE(v->solid.get(1, 6, 6));
+  EXPECT_FALSE(v->solid.get(11, 6, 6));
+  // An octahedron with vertices on ray centres: rays through its vertices hit fans of 4 triangles.
+  TriangleMesh o;
+  o.positions = {{8.5f, 8.5f, 3.5f}, {8.5f, 8.5f, 13.5f}, {3.5f, 8.5f, 8.5f}, {13.5f, 8.5f, 8.5f}, {8.5f, 3.5f, 8.5f}, {8.5f, 13.5f, 8.5f}};
+  o.indices = {0, 2, 4, 0, 4, 3, 0, 3, 5, 0, 5, 2, 1, 4, 2, 1, 3, 4, 1, 5, 3, 1, 2, 5};
+  auto vo = Voxelize(o, UnitGrid(17, 0, 17));
+  ASSERT_TRUE(vo.ok());
+  EXPECT_EQ(vo->rays_discarded, 0u);
+}
+
+TEST(Voxelize, IndependentOfTriangleOrderAndWinding) {
+  TriangleMesh s = test::Sphere({0.1f, -0.2f, 0.3f}, 1.0f, 24, 48);
+  auto grid = MakeGrid(BoundsOf(s.positions), 64);
+  auto a = Voxelize(s, *grid);
+  TriangleMesh t = s;
+  std::mt19937 rng(7);
+  std::vector<size_t> order(t.triangle_count());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::shuffle(order.begin(), order.end(), rng);
+  for (size_t i = 0; i < order.size(); ++i) {
+    for (int k = 0; k < 3; ++k) t.indices[i * 3 + k] = s.indices[order[i] * 3 + k];
+    if (i % 2) std::swap(t.indices[i * 3 + 1], t.indices[i * 3 + 2]);  // flip half the windings
+  }
+  auto b = Voxelize(t, *grid);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(a->solid, b->solid);
+  VoxelizeOptions one;
+  one.threads = 1;
+  auto c = Voxelize(s, *grid, one);
+  EXPECT_EQ(a->solid, c->solid);
+}
+
+TEST(Voxelize, RotatedCubeVolumeWithinPointOnePercent) {
+  TriangleMesh c = test::BoxMesh({-1, -1, -1}, {1, 1, 1});
+  const double ax = 0.3, ay = 0.5;
+  for (Vec3& p : c.positions) {
+    const double y = p[1] * std::cos(ax) - p[2] * std::sin(ax), z = p[1] * std::sin(ax) + p[2] * std::cos(ax);
+    const double x = p[0] * std::cos(ay) + z * std::sin(ay), z2 = -p[0] * std::sin(ay) + z * std::cos(ay);
+    p = {float(x), float(y), float(z2)};
+  }
+  auto grid = MakeGrid(BoundsOf(c.positions), 256);
+  auto v = Voxelize(c, *grid);
+  ASSERT_TRUE(v.ok());
+  const double volume = double(v->solid.count()) * std::pow(grid->voxel_size, 3);
+  EXPECT_NEAR(volume / 8.0, 1.0, 0.001);
+}
+
+TEST(Voxelize, OpenMeshDiscardsRaysAndReportsThem) {
+  TriangleMesh b = test::BoxMesh({2, 2, 2}, {12, 12, 12});
+  b.indices.resize(b.indices.size() - 6);  // drop the +x face
+  auto v = Voxelize(b, UnitGrid(16, 0, 16));
+  ASSERT_TRUE(v.ok());
+  EXPECT_EQ(v->rays_discarded, 100u);  // the 10 x 10 x-rays through the missing face
+  EXPECT_EQ(v->solid.count(), 1000u);  // the y and z rays still fill the box
+}
+
+ScoreOptions GridOf(int n) {
+  ScoreOptions o;
+  o.grid = n;
+  return o;
+}
+
+TEST(Score, KnownAnswers) {
+  TriangleMesh a = test::BoxMesh({0, 0, 0}, {1, 1, 1});
+  auto self = Score(a, a, GridOf(64));
+  ASSERT_TRUE(self.ok());
+  EXPECT_DOUBLE_EQ(self->score, 1.0);
+  // Two unit boxes overlapping by half along x, in a grid covering both: 1/2 / (3/2) = 1/3.
+  TriangleMesh b = test::BoxMesh({0.5f, 0, 0}, {1.5f, 1, 1});
+  TriangleMesh both = a;
+  for (auto p : b.positions) both.positions.push_back(p);
+  for (auto i : b.indices) both.indices.push_back(i + 8);
+  // Voxel faces aligned with the box faces: the discrete answer is exact.
+  const VoxelGrid grid = UnitGrid(32, -0.25, 1.75);
+  auto va = Voxelize(a, grid), vb = Voxelize(b, grid);
+  ASSERT_TRUE(va.ok() && vb.ok());
+  const ScoreResult r = CompareVolumes(va->solid, vb->solid);
+  EXPECT_DOUBLE_EQ(r.score, 1.0 / 3.0);
+  EXPECT_DOUBLE_EQ(CompareVolumes(vb->solid, va->solid).score, r.score);  // symmetric in a shared box
+  // Disjoint.
+  TriangleMesh d = test::BoxMesh({3, 3, 3}, {4, 4, 4});
+  auto far = Score(a, d, GridOf(64));
+  ASSERT_TRUE(far.ok());
+  EXPECT_DOUBLE_EQ(far->score, 0.0);
+  EXPECT_EQ(far->both, 0u);
+}
+
+TEST(Score, ClosedRealAssetsScoreOneAgainstThemselves) {
+  for (const char* f : {"glTF2/BoxTextured-glTF-Binary/BoxTextured.glb", "OBJ/WusonOBJ.obj"}) {
+    auto s = ImportScene(test::Assimp(f));
+    ASSERT_TRUE(s.ok());
+    const TriangleMesh m = FlattenScene(*s);
+    auto r = Score(m, m, GridOf(128));
+    ASSERT_TRUE(r.ok());
+    EXPECT_DOUBLE_EQ(r->score, 1.0) << f;
+    EXPECT_GT(r->both, 1000u) << f;
+  }
+  auto e = ImportScene(test::Assimp("glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb"));
+  ASSERT_TRUE(e.ok());
+  const TriangleMesh em = FlattenScene(*e);
+  auto grid = MakeGrid(BoundsOf(em.positions), 128);
+  auto v = Voxelize(em, *grid);
+  ASSERT_TRUE(v.ok());
+  EXPECT_GT(v->solid.count(), 0u);
+  std::printf("2CylinderEngine at 128^3: %llu of %llu rays discarded\n", (unsigned long long)v->rays_discarded,
+              (unsigned long long)v->rays);
+}
+
+TEST(Voxelize, RejectsBadGrids) {
+  TriangleMesh a = test::BoxMesh({0, 0, 0}, {1, 1, 1});
+  EXPECT_FALSE(MakeGrid(BoundsOf(a.positions), 1).ok());
+  EXPECT_FALSE(MakeGrid(BoundsOf(a.positions), 1025).ok());
+  EXPECT_FALSE(MakeGrid(BoundsOf({}), 64).ok());
+}
+
+}  // namespace
+}  // namespace lodsmith
