@@ -8,8 +8,13 @@
 #include <filesystem>
 #include <iostream>
 
+#include "core/triangle_mesh.h"
 #include "io/export.h"
 #include "io/import.h"
+#include "volume/marching_cubes.h"
+#include "volume/morphology.h"
+#include "volume/score.h"
+#include "volume/voxelize.h"
 
 namespace fs = std::filesystem;
 using namespace lodsmith;
@@ -120,6 +125,72 @@ int RunConvert(const std::string& input, const std::string& output, const Export
   return kExitOk;
 }
 
+StatusOr<TriangleMesh> LoadGeometry(const std::string& path) {
+  ImportOptions options;
+  options.decode_images = false;
+  auto scene = ImportScene(path, options);
+  if (!scene.ok()) return scene.status();
+  return FlattenScene(*scene);
+}
+
+// The Nooruddin-Turk front half: voxelize, open/close, marching cubes on the exact hits.
+int RunVoxelize(const std::string& input, const std::string& output, int grid_n, double open_d, double close_d,
+                const ExportOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  auto mesh = LoadGeometry(input);
+  if (!mesh.ok()) return Fail(mesh.status());
+  auto grid = MakeGrid(BoundsOf(mesh->positions), grid_n);
+  if (!grid.ok()) return Fail(grid.status().WithContext(input));
+  auto vox = Voxelize(*mesh, *grid);
+  if (!vox.ok()) return Fail(vox.status().WithContext(input));
+  auto solid = OpenClose(vox->solid, open_d, close_d);
+  if (!solid.ok()) return Fail(solid.status());
+  auto mc = MarchingCubes(*solid, *grid, &vox->hits);
+  if (!mc.ok()) return Fail(mc.status());
+  if (mc->indices.empty()) return Fail(InvalidArgument(input + ": the voxelized solid is empty (is the mesh closed?)"));
+  const size_t tris = mc->triangle_count(), verts = mc->positions.size();
+  auto glb = ExportGlb(SceneFromMesh(std::move(mc).value()), options);
+  if (!glb.ok()) return Fail(glb.status().WithContext(output));
+  Status st = WriteFileBytes(output, *glb);
+  if (!st.ok()) return Fail(st);
+  std::printf("%s -> %s: grid %d^3, open %g, close %g, %llu voxels filled, %llu of %llu rays discarded, "
+              "%zu triangles, %zu vertices, %.3f s\n",
+              input.c_str(), output.c_str(), grid_n, open_d, close_d, (unsigned long long)solid->count(),
+              (unsigned long long)vox->rays_discarded, (unsigned long long)vox->rays, tris, verts, Seconds(start));
+  return kExitOk;
+}
+
+int RunScore(const std::string& original, const std::string& candidate, int grid_n, bool as_json) {
+  const auto start = std::chrono::steady_clock::now();
+  auto a = LoadGeometry(original);
+  if (!a.ok()) return Fail(a.status());
+  auto b = LoadGeometry(candidate);
+  if (!b.ok()) return Fail(b.status());
+  ScoreOptions options;
+  options.grid = grid_n;
+  auto r = Score(*a, *b, options);
+  if (!r.ok()) return Fail(r.status().WithContext(original));
+  const double secs = Seconds(start);
+  if (as_json) {
+    nlohmann::json j = {{"score", r->score},
+                        {"grid", r->grid},
+                        {"both", r->both},
+                        {"only_original", r->only_a},
+                        {"only_candidate", r->only_b},
+                        {"rays_discarded_original", r->rays_discarded_a},
+                        {"rays_discarded_candidate", r->rays_discarded_b},
+                        {"seconds", secs}};
+    std::cout << j.dump() << "\n";
+  } else {
+    std::printf("grid %d^3: %llu voxels in both, %llu only in %s, %llu only in %s; rays discarded %llu / %llu; %.3f s\n",
+                r->grid, (unsigned long long)r->both, (unsigned long long)r->only_a, original.c_str(),
+                (unsigned long long)r->only_b, candidate.c_str(), (unsigned long long)r->rays_discarded_a,
+                (unsigned long long)r->rays_discarded_b, secs);
+    std::printf("%.6f\n", r->score);
+  }
+  return kExitOk;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -140,6 +211,24 @@ int main(int argc, char** argv) {
   convert->add_option("-o,--output", output, "GLB file to write")->required();
   AddDracoFlags(convert, export_options);
 
+  int grid_n = 128;
+  double open_d = 0, close_d = 0;
+  auto* voxelize = app.add_subcommand("voxelize", "Remesh through a voxel grid (voxelize, open/close, marching cubes)");
+  voxelize->add_option("IN", input, "Asset to read")->required();
+  voxelize->add_option("-o,--output", output, "GLB file to write")->required();
+  voxelize->add_option("--grid", grid_n, "Voxels along the longest side (N of N^3)")->check(CLI::Range(2, kMaxGrid))->capture_default_str();
+  voxelize->add_option("--open", open_d, "Opening distance in voxels (removes details thinner than ~2d)")->check(CLI::Range(0.0, 64.0))->capture_default_str();
+  voxelize->add_option("--close", close_d, "Closing distance in voxels (fills holes and gaps narrower than ~2d)")->check(CLI::Range(0.0, 64.0))->capture_default_str();
+  AddDracoFlags(voxelize, export_options);
+
+  std::string candidate;
+  int score_grid = 256;
+  auto* score = app.add_subcommand("score", "Volumetric score (Jaccard index of the solids) of CANDIDATE against ORIGINAL; the last line printed is the score");
+  score->add_option("ORIGINAL", input, "Reference asset (its box defines the grid)")->required();
+  score->add_option("CANDIDATE", candidate, "Asset to score")->required();
+  score->add_option("--grid", score_grid, "Voxels along the longest side of the original")->check(CLI::Range(2, kMaxGrid))->capture_default_str();
+  score->add_flag("--json", as_json, "Print one JSON object with the score, grid, counts, discarded rays and time");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -154,5 +243,7 @@ int main(int argc, char** argv) {
   }
   if (info->parsed()) return RunInfo(input, as_json);
   if (convert->parsed()) return RunConvert(input, output, export_options);
+  if (voxelize->parsed()) return RunVoxelize(input, output, grid_n, open_d, close_d, export_options);
+  if (score->parsed()) return RunScore(input, candidate, score_grid, as_json);
   return kExitUsage;
 }

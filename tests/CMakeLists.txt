@@ -22,3 +22,11 @@ add_test(NAME cli.convert_and_validate
 set_tests_properties(cli.convert_and_validate PROPERTIES TIMEOUT 300)
 
 lodsmith_test(volume_test worker/voxelize_test.cpp worker/distance_test.cpp worker/marching_cubes_test.cpp)
+
+# Benchmarks: built, not run by CTest (timings belong in docs/NOTES.md, not in assertions).
+find_package(benchmark QUIET)
+if(benchmark_FOUND)
+  add_executable(volume_bench bench/volume_bench.cpp)
+  target_link_libraries(volume_bench PRIVATE lodsmith_io benchmark::benchmark lodsmith_warnings)
+  target_compile_definitions(volume_bench PRIVATE LODSMITH_ASSIMP_MODELS="${LODSMITH_ASSIMP_MODELS}")
+endif()

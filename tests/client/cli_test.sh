@@ -34,6 +34,17 @@ if node "$VALIDATE" "$OUT"/*.glb > "$OUT/validation.txt"; then ok; else bad "val
 # Draco is really used (and required).
 grep -q KHR_draco_mesh_compression "$OUT/OBJ_spider.obj.glb" && ok || bad "no Draco extension in output"
 
+# Volumetric commands: voxelize writes a valid closed remesh; score's last line is the score.
+"$LODSMITH" voxelize "$M/OBJ/WusonOBJ.obj" -o "$OUT/wuson_vox.glb" --grid 96 --close 1 > /dev/null 2>&1 && ok || bad "voxelize"
+node "$VALIDATE" "$OUT/wuson_vox.glb" > /dev/null && ok || bad "voxelize output does not validate"
+s=$("$LODSMITH" score "$M/OBJ/WusonOBJ.obj" "$M/OBJ/WusonOBJ.obj" --grid 128 | tail -1)
+[ "$s" = "1.000000" ] && ok || bad "self score is $s, expected 1.000000"
+s=$("$LODSMITH" score "$M/OBJ/WusonOBJ.obj" "$OUT/wuson_vox.glb" --grid 128 | tail -1)
+python3 -c "import sys; v=float('$s'); sys.exit(0 if 0.9 < v < 1.0 else 1)" && ok || bad "remesh score $s not in (0.9, 1)"
+"$LODSMITH" score "$M/OBJ/WusonOBJ.obj" "$OUT/wuson_vox.glb" --json | python3 -c 'import json,sys; j=json.load(sys.stdin); assert {"score","grid","both","only_original","only_candidate","seconds"} <= set(j)' && ok || bad "score --json fields"
+"$LODSMITH" score "$M/OBJ/WusonOBJ.obj" "$M/invalid/empty.obj" > /dev/null 2>&1; [ $? -eq 1 ] && ok || bad "score of a bad candidate should exit 1"
+"$LODSMITH" voxelize "$M/OBJ/WusonOBJ.obj" -o "$OUT/x.glb" --grid 5000 > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "grid 5000 should exit 2"
+
 # Bad inputs: exit 1, within a second, the message names the file.
 for f in "$M"/invalid/* "$M"/glTF2/IndexOutOfRange/*.gltf "$M"/glTF2/BoxWithInfinites-glTF-Binary/*.glb \
          "$M"/glTF2/wrongTypes/*.gltf "$M"/glTF2/MissingBin/*.gltf "$M"/glTF2/RecursiveNodes/*.gltf; do

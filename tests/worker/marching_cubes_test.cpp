@@ -88,6 +88,19 @@ TEST(MarchingCubes, RandomVolumesAreAlwaysClosedAndManifoldEdged) {
   }
 }
 
+TEST(MarchingCubes, SolidTouchingTheGridBorderStillCloses) {
+  // A completely full 64^3 volume: the surface lies against the zero padding on all six sides.
+  BitVolume v(64);
+  for (auto& w : v.words()) w = ~uint64_t(0);
+  VoxelGrid g;
+  g.n = 64;
+  auto mc = MarchingCubes(v, g, nullptr);
+  ASSERT_TRUE(mc.ok());
+  const Topology t = Check(*mc);
+  EXPECT_EQ(t.boundary_or_nonmanifold_edges, 0u);
+  EXPECT_EQ(t.euler, 2);
+}
+
 TEST(MarchingCubes, VoxelizeMcVoxelizeRoundTripKeepsIou) {
   TriangleMesh t = test::Torus(1.0f, 0.4f);
   auto grid = MakeGrid(BoundsOf(t.positions), 96);

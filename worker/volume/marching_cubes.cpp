@@ -192,7 +192,25 @@ StatusOr<TriangleMesh> MarchingCubes(const BitVolume& volume, const VoxelGrid& g
     std::fill(ye[top].begin(), ye[top].end(), UINT32_MAX);
     std::fill(ze.begin(), ze.end(), UINT32_MAX);
     for (int y = -1; y < n; ++y) {
-      for (int x = -1; x < n; ++x) {
+      // Skip the row when its four corner rows are all empty, or all full with full neighbours:
+      // OR and AND of the rows (y, z), (y + 1, z), (y, z + 1), (y + 1, z + 1), out of range = 0.
+      const int rw = volume.row_words();
+      bool any = false;
+      bool all_full = y >= 0 && z >= 0 && y + 1 < n && z + 1 < n;
+      for (int wi = 0; wi < rw; ++wi) {
+        uint64_t o = 0, a = ~uint64_t(0);
+        for (int c = 0; c < 4; ++c) {
+          const int yy = y + (c & 1), zz = z + (c >> 1);
+          const uint64_t word = (yy >= 0 && zz >= 0 && yy < n && zz < n) ? volume.words()[volume.row_offset(yy, zz) + wi] : 0;
+          o |= word;
+          a &= word;
+        }
+        any |= o != 0;
+        all_full &= a == ~uint64_t(0);
+      }
+      if (!any) continue;
+      // A full row (all_full needs n % 64 == 0) has surface only against the padding at its ends.
+      for (int x = -1; x < n; x = (all_full && x == -1) ? n - 1 : x + 1) {
         int config = 0;
         for (int c = 0; c < 8; ++c) config |= at(x + (c & 1), y + ((c >> 1) & 1), z + ((c >> 2) & 1)) << c;
         if (config == 0 || config == 255) continue;
