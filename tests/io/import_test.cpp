@@ -273,3 +273,78 @@ TEST(ImportObj, TriangulatesPolygonsAndFlipsV) {
 
 }  // namespace
 }  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+TEST(ImportGltf, StripsAndFansBecomeListsPointsAreSkippedQuantizedPositionsRead) {
+  // 4 vertices as KHR_mesh_quantization UNSIGNED_SHORT positions (not normalized), indices 0..3.
+  Bytes bin(32, 0);
+  const uint16_t pos[12] = {0, 0, 0, 2, 0, 0, 0, 2, 0, 2, 2, 0};
+  std::memcpy(bin.data(), pos, 24);
+  const uint8_t idx[4] = {0, 1, 2, 3};
+  std::memcpy(bin.data() + 24, idx, 4);
+  const std::string json = R"({"asset":{"version":"2.0"},"extensionsUsed":["KHR_mesh_quantization"],
+    "extensionsRequired":["KHR_mesh_quantization"],"scenes":[{"nodes":[0]}],
+    "nodes":[{"mesh":0,"translation":[10,0,0]}],
+    "meshes":[{"primitives":[{"attributes":{"POSITION":0},"indices":1,"mode":5},
+                             {"attributes":{"POSITION":0},"indices":1,"mode":6},
+                             {"attributes":{"POSITION":0},"mode":0}]}],
+    "accessors":[{"bufferView":0,"componentType":5123,"count":4,"type":"VEC3","min":[0,0,0],"max":[2,2,0]},
+                 {"bufferView":1,"componentType":5121,"count":4,"type":"SCALAR"}],
+    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":24},{"buffer":0,"byteOffset":24,"byteLength":4}],
+    "buffers":[{"byteLength":32}]})";
+  auto s = ImportBytes(MakeGlb(json, bin), "modes.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ASSERT_EQ(s->primitives.size(), 2u);  // the points primitive is skipped
+  EXPECT_EQ(s->primitives[0].triangle_count(), 2u);  // strip of 4 -> 2 triangles
+  EXPECT_EQ(s->primitives[1].triangle_count(), 2u);  // fan of 4 -> 2 triangles
+  // Strip winding alternates so both triangles keep the strip's orientation.
+  EXPECT_EQ(s->primitives[0].indices, (std::vector<uint32_t>{0, 1, 2, 2, 1, 3}));
+  EXPECT_EQ(s->primitives[1].indices, (std::vector<uint32_t>{0, 1, 2, 0, 2, 3}));
+  // The node's translation is applied.
+  EXPECT_FLOAT_EQ(s->primitives[0].positions[3][0], 12.0f);
+  bool warned = false;
+  for (const auto& w : s->warnings) warned |= w.find("points/lines primitive skipped") != std::string::npos;
+  EXPECT_TRUE(warned);
+}
+
+TEST(ImportGltf, TextureTransformIsAppliedToUvs) {
+  Bytes bin(56, 0);
+  const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  std::memcpy(bin.data(), pos, 36);
+  const std::string json = R"({"asset":{"version":"2.0"},"extensionsUsed":["KHR_texture_transform"],
+    "scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
+    "meshes":[{"primitives":[{"attributes":{"POSITION":0,"TEXCOORD_0":1},"material":0}]}],
+    "materials":[{"pbrMetallicRoughness":{"baseColorTexture":{"index":0,
+        "extensions":{"KHR_texture_transform":{"offset":[0.5,0.25],"scale":[2,3]}}}}}],
+    "textures":[{}],
+    "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]},
+                 {"bufferView":1,"componentType":5126,"count":3,"type":"VEC2"}],
+    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":20}],
+    "buffers":[{"byteLength":56}]})";
+  Bytes b = bin;
+  const float uv_full[6] = {0, 0, 1, 0, 0, 1};
+  std::memcpy(b.data() + 36, uv_full, 20);  // 5 floats fit; the 6th would overflow the view
+  auto s = ImportBytes(MakeGlb(json, b), "tt.glb");
+  ASSERT_FALSE(s.ok());  // 3 VEC2 floats need 24 bytes; the view has 20: refused, not over-read
+  EXPECT_EQ(s.status().code(), StatusCode::kOutOfRange) << s.status().ToString();
+
+  Bytes ok_bin(60, 0);
+  std::memcpy(ok_bin.data(), pos, 36);
+  std::memcpy(ok_bin.data() + 36, uv_full, 24);
+  std::string ok_json = json;
+  ok_json.replace(ok_json.find("\"byteLength\":20"), 15, "\"byteLength\":24");
+  ok_json.replace(ok_json.find("\"byteLength\":56"), 15, "\"byteLength\":60");
+  auto t = ImportBytes(MakeGlb(ok_json, ok_bin), "tt2.glb");
+  ASSERT_TRUE(t.ok()) << t.status().ToString();
+  const auto& uv0 = t->primitives[0].uv0;
+  ASSERT_EQ(uv0.size(), 3u);
+  // uv' = offset + scale * uv
+  EXPECT_FLOAT_EQ(uv0[1][0], 2.5f);
+  EXPECT_FLOAT_EQ(uv0[1][1], 0.25f);
+  EXPECT_FLOAT_EQ(uv0[2][1], 3.25f);
+}
+
+}  // namespace
+}  // namespace lodsmith

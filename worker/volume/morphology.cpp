@@ -1,5 +1,6 @@
 #include "volume/morphology.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -16,6 +17,18 @@ Status CheckDistance(double d) {
 // Threshold on squared distance: integer squared distances <= d^2.
 uint32_t Threshold(double d) { return uint32_t(std::floor(d * d + 1e-9)); }
 
+// The volume of voxels (x, y, z, linear index) for which keep() is true.
+template <typename Keep>
+BitVolume Select(int n, Keep&& keep) {
+  BitVolume out(n);
+  size_t i = 0;
+  for (int z = 0; z < n; ++z)
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x, ++i)
+        if (keep(x, y, z, i)) out.set(x, y, z);
+  return out;
+}
+
 }  // namespace
 
 StatusOr<BitVolume> Dilate(const BitVolume& v, double d, const MorphologyOptions& options) {
@@ -24,14 +37,7 @@ StatusOr<BitVolume> Dilate(const BitVolume& v, double d, const MorphologyOptions
   DistanceOptions dopt{false, options.threads, options.cancelled};
   ASSIGN_OR_RETURN(DistanceField df, DistanceTransform(v, false, dopt));
   const uint32_t t = Threshold(d);
-  const int n = v.n();
-  BitVolume out(n);
-  size_t i = 0;
-  for (int z = 0; z < n; ++z)
-    for (int y = 0; y < n; ++y)
-      for (int x = 0; x < n; ++x, ++i)
-        if (df.squared[i] <= t) out.set(x, y, z);
-  return out;
+  return Select(v.n(), [&](int, int, int, size_t i) { return df.squared[i] <= t; });
 }
 
 StatusOr<BitVolume> Erode(const BitVolume& v, double d, const MorphologyOptions& options) {
@@ -42,18 +48,12 @@ StatusOr<BitVolume> Erode(const BitVolume& v, double d, const MorphologyOptions&
   ASSIGN_OR_RETURN(DistanceField df, DistanceTransform(v, true, dopt));
   const uint32_t t = Threshold(d);
   const int n = v.n();
-  BitVolume out(n);
-  size_t i = 0;
-  for (int z = 0; z < n; ++z)
-    for (int y = 0; y < n; ++y)
-      for (int x = 0; x < n; ++x, ++i) {
-        if (!v.get(x, y, z)) continue;
-        // Distance to the nearest voxel just outside the grid.
-        const int64_t border = std::min({x + 1, y + 1, z + 1, n - x, n - y, n - z});
-        const uint64_t to_outside = uint64_t(border) * uint64_t(border);
-        if (df.squared[i] > t && to_outside > t) out.set(x, y, z);
-      }
-  return out;
+  return Select(n, [&](int x, int y, int z, size_t i) {
+    if (!v.get(x, y, z)) return false;
+    // Distance to the nearest voxel just outside the grid.
+    const int64_t border = std::min({x + 1, y + 1, z + 1, n - x, n - y, n - z});
+    return df.squared[i] > t && uint64_t(border) * uint64_t(border) > t;
+  });
 }
 
 StatusOr<BitVolume> Open(const BitVolume& v, double d, const MorphologyOptions& options) {
