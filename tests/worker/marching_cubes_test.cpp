@@ -39,12 +39,18 @@ Topology Check(const TriangleMesh& m) {
   return t;
 }
 
+// Voxelizes `mesh` in an n^3 grid over its box and runs marching cubes on the exact hits.
+StatusOr<TriangleMesh> Remesh(const TriangleMesh& mesh, int n, VoxelGrid* grid_out = nullptr) {
+  ASSIGN_OR_RETURN(VoxelGrid grid, MakeGrid(BoundsOf(mesh.positions), n));
+  ASSIGN_OR_RETURN(VoxelizeResult v, Voxelize(mesh, grid));
+  if (grid_out) *grid_out = grid;
+  return MarchingCubes(v.solid, grid, &v.hits);
+}
+
 TEST(MarchingCubes, SphereIsClosedManifoldWithEulerTwo) {
   TriangleMesh s = test::Sphere({0, 0, 0}, 1.0f, 64, 128);
-  auto grid = MakeGrid(BoundsOf(s.positions), 64);
-  auto v = Voxelize(s, *grid);
-  ASSERT_TRUE(v.ok());
-  auto mc = MarchingCubes(v->solid, *grid, &v->hits);
+  VoxelGrid grid;
+  auto mc = Remesh(s, 64, &grid);
   ASSERT_TRUE(mc.ok());
   const Topology t = Check(*mc);
   EXPECT_EQ(t.boundary_or_nonmanifold_edges, 0u);
@@ -53,15 +59,11 @@ TEST(MarchingCubes, SphereIsClosedManifoldWithEulerTwo) {
   // Vertices on exact hits: every vertex lies on the sphere to well within a voxel.
   double worst = 0;
   for (const Vec3& p : mc->positions) worst = std::max(worst, std::abs(std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) - 1.0));
-  EXPECT_LT(worst, 0.1 * grid->voxel_size + 1e-3);
+  EXPECT_LT(worst, 0.1 * grid.voxel_size + 1e-3);
 }
 
 TEST(MarchingCubes, TorusHasEulerZero) {
-  TriangleMesh t = test::Torus(1.0f, 0.35f);
-  auto grid = MakeGrid(BoundsOf(t.positions), 64);
-  auto v = Voxelize(t, *grid);
-  ASSERT_TRUE(v.ok());
-  auto mc = MarchingCubes(v->solid, *grid, &v->hits);
+  auto mc = Remesh(test::Torus(1.0f, 0.35f), 64);
   ASSERT_TRUE(mc.ok());
   const Topology top = Check(*mc);
   EXPECT_EQ(top.boundary_or_nonmanifold_edges, 0u);

@@ -55,13 +55,17 @@ Status CheckBundlePath(std::string_view relative) {
 }
 
 AssetBundle::AssetBundle(fs::path root, const ImportLimits& limits)
-    : root_(std::move(root)), limits_(limits) {}
+    : root_(std::move(root)), limits_(limits) {
+  std::error_code ec;
+  canonical_root_ = fs::weakly_canonical(root_.empty() ? fs::path(".") : root_, ec);
+  if (ec) canonical_root_.clear();
+}
 
 StatusOr<fs::path> AssetBundle::Resolve(std::string_view relative) const {
   RETURN_IF_ERROR(CheckBundlePath(relative));
+  if (canonical_root_.empty()) return IoError("cannot resolve asset folder '" + root_.string() + "'");
+  const fs::path& root = canonical_root_;
   std::error_code ec;
-  const fs::path root = fs::weakly_canonical(root_.empty() ? fs::path(".") : root_, ec);
-  if (ec) return IoError("cannot resolve asset folder '" + root_.string() + "': " + ec.message());
   const fs::path full = fs::weakly_canonical(root / fs::path(std::string(relative)), ec);
   if (ec) return IoError("cannot resolve '" + std::string(relative) + "': " + ec.message());
   // Symlinks are followed by weakly_canonical: the target must still be inside the root.

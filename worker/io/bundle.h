@@ -41,6 +41,7 @@ class AssetBundle {
   StatusOr<std::filesystem::path> Resolve(std::string_view relative) const;
 
   std::filesystem::path root_;
+  std::filesystem::path canonical_root_;  // resolved once; empty when the root cannot be resolved
   ImportLimits limits_;
   uint64_t bytes_read_ = 0;
 };
