@@ -11,7 +11,7 @@ PKGS=(
   libspdlog-dev libfmt-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libsqlite3-dev libssl-dev libhiredis-dev redis-server
-  libmeshoptimizer-dev assimp-testmodels
+  libmeshoptimizer-dev libopenvdb-dev libboost-iostreams-dev assimp-testmodels
 )
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi

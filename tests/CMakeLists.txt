@@ -29,4 +29,16 @@ if(benchmark_FOUND)
   add_executable(volume_bench bench/volume_bench.cpp)
   target_link_libraries(volume_bench PRIVATE lodsmith_io benchmark::benchmark lodsmith_warnings)
   target_compile_definitions(volume_bench PRIVATE LODSMITH_ASSIMP_MODELS="${LODSMITH_ASSIMP_MODELS}")
+  # OpenVDB is the voxelizer's peer; Debian ships only a find module, in OpenVDB's own folder.
+  list(APPEND CMAKE_MODULE_PATH /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB)
+  find_package(OpenVDB QUIET)
+  if(OpenVDB_FOUND)
+    target_link_libraries(volume_bench PRIVATE OpenVDB::openvdb)
+    target_compile_definitions(volume_bench PRIVATE LODSMITH_HAVE_OPENVDB)
+  else()
+    message(STATUS "OpenVDB not found: volume_bench runs without its peer")
+  endif()
 endif()
+
+# Process-peak memory of a 512^3 run: its own executable so nothing else counts toward the peak.
+lodsmith_test(memory_test worker/memory_test.cpp)
