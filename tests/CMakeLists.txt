@@ -42,3 +42,5 @@ endif()
 
 # Process-peak memory of a 512^3 run: its own executable so nothing else counts toward the peak.
 lodsmith_test(memory_test worker/memory_test.cpp)
+
+lodsmith_test(simplify_test worker/simplify_test.cpp)

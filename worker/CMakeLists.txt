@@ -9,6 +9,7 @@ add_library(lodsmith_core
   volume/morphology.cpp
   volume/marching_cubes.cpp
   volume/score.cpp
+  simplify/simplify.cpp
 )
 target_include_directories(lodsmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE lodsmith_warnings)

@@ -1,0 +1,340 @@
+// Quadric simplifier: analytic shapes with known answers, topology and orientation guarantees,
+// seams and borders, progressive equivalence, determinism and bad input.
+#include "simplify/simplify.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "test_util.h"
+
+namespace lodsmith {
+namespace {
+
+Primitive FromMesh(const TriangleMesh& m) {
+  Primitive p;
+  p.positions = m.positions;
+  p.indices = m.indices;
+  return p;
+}
+
+// n x n quads (2 n^2 triangles) on the unit square at z = 0, facing +z.
+Primitive FlatGrid(int n) {
+  Primitive p;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) p.positions.push_back({float(i) / n, float(j) / n, 0});
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const uint32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+      p.indices.insert(p.indices.end(), {a, b, d, a, d, c});
+    }
+  return p;
+}
+
+// A cube [0,1]^3 with each face an n x n grid; per-face UVs (each face its own chart, so its
+// edges are seams) when `uv`, else positions shared across faces.
+Primitive TessellatedCube(int n, bool uv) {
+  Primitive p;
+  std::map<std::array<int, 3>, uint32_t> shared;
+  for (int axis = 0; axis < 3; ++axis)
+    for (int side = 0; side < 2; ++side) {
+      const int u_ax = (axis + 1) % 3, v_ax = (axis + 2) % 3;
+      std::vector<uint32_t> ids((n + 1) * (n + 1));
+      for (int j = 0; j <= n; ++j)
+        for (int i = 0; i <= n; ++i) {
+          std::array<int, 3> g{};
+          g[axis] = side * n, g[u_ax] = i, g[v_ax] = j;
+          uint32_t id;
+          if (!uv && shared.count(g)) {
+            id = shared[g];
+          } else {
+            id = uint32_t(p.positions.size());
+            p.positions.push_back({float(g[0]) / n, float(g[1]) / n, float(g[2]) / n});
+            // Each face its own tile of a 3 x 2 atlas, with gutters (no UV shared by two faces).
+            const int face = axis * 2 + side;
+            if (uv) p.uv0.push_back({0.34f * (face % 3) + 0.3f * i / n, 0.5f * (face / 3) + 0.45f * j / n});
+            shared[g] = id;
+          }
+          ids[j * (n + 1) + i] = id;
+        }
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) {
+          uint32_t a = ids[j * (n + 1) + i], b = ids[j * (n + 1) + i + 1], c = ids[(j + 1) * (n + 1) + i],
+                   d = ids[(j + 1) * (n + 1) + i + 1];
+          // (u x v) = +axis; flip for the low side so every face points outward.
+          if (side == 1) p.indices.insert(p.indices.end(), {a, b, d, a, d, c});
+          else p.indices.insert(p.indices.end(), {a, d, b, a, c, d});
+        }
+    }
+  return p;
+}
+
+size_t Triangles(const Lod& l) {
+  size_t t = 0;
+  for (const Primitive& p : l.primitives) t += p.indices.size() / 3;
+  return t;
+}
+
+Lod SimplifyOne(const Primitive& p, size_t target, const SimplifyOptions& o = {}) {
+  auto r = Simplify({p}, {target}, o);
+  EXPECT_TRUE(r.ok()) << r.status().message();
+  return r.ok() ? (*r)[0] : Lod{};
+}
+
+// Undirected edge -> number of triangles using it, and whether directed edges are consistent.
+struct EdgeCheck {
+  bool manifold = true, oriented = true;
+  size_t border_edges = 0;
+};
+EdgeCheck CheckEdges(const Primitive& p) {
+  // Weld by position so attribute splits do not look like borders.
+  std::map<Vec3, uint32_t> id;
+  auto vid = [&](uint32_t i) { return id.emplace(p.positions[i], uint32_t(id.size())).first->second; };
+  std::map<std::pair<uint32_t, uint32_t>, int> directed;
+  for (size_t t = 0; t < p.indices.size(); t += 3)
+    for (int c = 0; c < 3; ++c) ++directed[{vid(p.indices[t + c]), vid(p.indices[t + (c + 1) % 3])}];
+  EdgeCheck r;
+  for (const auto& [e, n] : directed) {
+    if (n > 1) r.oriented = false;
+    const auto back = directed.find({e.second, e.first});
+    const int other = back == directed.end() ? 0 : back->second;
+    if (other == 0) ++r.border_edges;
+    if (n + other > 2) r.manifold = false;
+  }
+  return r;
+}
+
+std::array<double, 3> TriNormal(const Primitive& p, size_t t) {
+  const Vec3 &a = p.positions[p.indices[t]], &b = p.positions[p.indices[t + 1]], &c = p.positions[p.indices[t + 2]];
+  const double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+  return {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+}
+
+TEST(Simplify, FlatGridBecomesTwoTrianglesWithZeroError) {
+  const Lod l = SimplifyOne(FlatGrid(10), 2);
+  EXPECT_EQ(Triangles(l), 2u);
+  EXPECT_EQ(l.primitives[0].positions.size(), 4u);
+  EXPECT_NEAR(l.error, 0.0, 1e-6);
+  for (const Vec3& q : l.primitives[0].positions) {  // the four corners survive
+    EXPECT_TRUE(q[0] == 0 || q[0] == 1) << q[0];
+    EXPECT_TRUE(q[1] == 0 || q[1] == 1) << q[1];
+  }
+  for (size_t t = 0; t < 6; t += 3) EXPECT_GT(TriNormal(l.primitives[0], t)[2], 0);
+}
+
+TEST(Simplify, TessellatedCubeReducesToTwelveExactTriangles) {
+  for (bool uv : {false, true}) {
+    const Lod l = SimplifyOne(TessellatedCube(6, uv), 12);
+    EXPECT_EQ(Triangles(l), 12u) << "uv " << uv;
+    EXPECT_NEAR(l.error, 0.0, 1e-6);
+    for (const Vec3& q : l.primitives[0].positions)
+      for (float c : q) EXPECT_TRUE(c == 0 || c == 1) << "uv " << uv << ": vertex off a cube corner";
+    EXPECT_TRUE(CheckEdges(l.primitives[0]).manifold);
+    EXPECT_EQ(CheckEdges(l.primitives[0]).border_edges, 0u);
+  }
+}
+
+TEST(Simplify, BoxKeepsItsTwelveTrianglesUnderAnErrorBound) {
+  SimplifyOptions o;
+  o.max_error = 1e-4;
+  const Lod l = SimplifyOne(test::BoxPrimitive({0, 0, 0}, {1, 1, 1}), 2, o);
+  EXPECT_EQ(Triangles(l), 12u);
+}
+
+TEST(Simplify, TetrahedronStopsAtFourTriangles) {
+  Primitive p;
+  p.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  p.indices = {0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3};
+  const Lod l = SimplifyOne(p, 1);
+  EXPECT_EQ(Triangles(l), 4u);
+  EXPECT_EQ(l.triangles, 4u);
+}
+
+TEST(Simplify, SphereErrorGrowsAsTargetShrinksAndStaysManifoldAndOutward) {
+  const Primitive sphere = FromMesh(test::Sphere({0, 0, 0}, 1, 48, 96));
+  const size_t n = sphere.indices.size() / 3;
+  const std::vector<double> ratios{0.5, 0.25, 0.1, 0.05, 0.02, 0.01};
+  auto lods = Simplify({sphere}, TargetsFromRatios(n, ratios));
+  ASSERT_TRUE(lods.ok());
+  double prev = 0;
+  for (size_t i = 0; i < lods->size(); ++i) {
+    const Lod& l = (*lods)[i];
+    EXPECT_LE(l.triangles, size_t(std::llround(ratios[i] * n))) << i;
+    EXPECT_GE(l.error, prev) << i;
+    EXPECT_GT(l.error, 0.0) << i;
+    prev = l.error;
+    const Primitive& p = l.primitives[0];
+    const EdgeCheck e = CheckEdges(p);
+    EXPECT_TRUE(e.manifold && e.oriented) << i;
+    EXPECT_EQ(e.border_edges, 0u) << i;
+    // Outward: each triangle's normal agrees with the radial direction at its centroid.
+    for (size_t t = 0; t < p.indices.size(); t += 3) {
+      const Vec3 &a = p.positions[p.indices[t]], &b = p.positions[p.indices[t + 1]], &c = p.positions[p.indices[t + 2]];
+      const auto nrm = TriNormal(p, t);
+      const double dot = nrm[0] * (a[0] + b[0] + c[0]) + nrm[1] * (a[1] + b[1] + c[1]) + nrm[2] * (a[2] + b[2] + c[2]);
+      EXPECT_GT(dot, 0) << "flipped triangle at ratio " << ratios[i];
+    }
+    // Vertices stay near the sphere.
+    for (const Vec3& q : p.positions) EXPECT_NEAR(std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]), 1.0, 0.25);
+  }
+}
+
+TEST(Simplify, TorusStaysManifoldWithGenusKept) {
+  const Primitive torus = FromMesh(test::Torus(1.0f, 0.35f, 96, 48));
+  const Lod l = SimplifyOne(torus, 400);
+  const Primitive& p = l.primitives[0];
+  EXPECT_LE(Triangles(l), 400u);
+  const EdgeCheck e = CheckEdges(p);
+  EXPECT_TRUE(e.manifold && e.oriented);
+  // Euler characteristic V - E + F = 0 for a torus (E = 3F/2 on a closed mesh).
+  const long f = long(p.indices.size() / 3), v = long(p.positions.size());
+  EXPECT_EQ(v - 3 * f / 2 + f, 0);
+}
+
+TEST(Simplify, BorderVerticesStayOnTheBorder) {
+  // A wavy open sheet: interior vertices can move, border ones only along the square's outline.
+  Primitive p = FlatGrid(24);
+  for (Vec3& q : p.positions) q[2] = 0.05f * std::sin(7 * q[0]) * std::cos(5 * q[1]);
+  const Lod l = SimplifyOne(p, 150);
+  const Primitive& o = l.primitives[0];
+  EXPECT_LE(Triangles(l), 150u);
+  EXPECT_TRUE(CheckEdges(o).manifold);
+  // Every endpoint of an output border edge lies on the input's outline x or y in {0, 1}.
+  std::map<std::pair<uint32_t, uint32_t>, int> count;
+  for (size_t t = 0; t < o.indices.size(); t += 3)
+    for (int c = 0; c < 3; ++c) {
+      uint32_t a = o.indices[t + c], b = o.indices[t + (c + 1) % 3];
+      ++count[{std::min(a, b), std::max(a, b)}];
+    }
+  size_t border = 0;
+  for (const auto& [e, n] : count) {
+    if (n != 1) continue;
+    ++border;
+    for (uint32_t v : {e.first, e.second}) {
+      const Vec3& q = o.positions[v];
+      EXPECT_TRUE(q[0] == 0 || q[0] == 1 || q[1] == 0 || q[1] == 1) << q[0] << "," << q[1];
+    }
+  }
+  EXPECT_GE(border, 4u);
+}
+
+TEST(Simplify, TexturedCubeKeepsItsCornerUvs) {
+  const Primitive cube = TessellatedCube(8, true);
+  std::set<std::pair<Vec3, Vec2>> input;
+  for (size_t i = 0; i < cube.positions.size(); ++i) input.insert({cube.positions[i], cube.uv0[i]});
+  const Lod l = SimplifyOne(cube, 60);
+  const Primitive& o = l.primitives[0];
+  ASSERT_EQ(o.uv0.size(), o.positions.size());
+  size_t corners = 0;
+  for (size_t i = 0; i < o.positions.size(); ++i) {
+    const Vec3& q = o.positions[i];
+    if ((q[0] == 0 || q[0] == 1) && (q[1] == 0 || q[1] == 1) && (q[2] == 0 || q[2] == 1)) {
+      ++corners;
+      EXPECT_TRUE(input.count({q, o.uv0[i]})) << "corner UV changed at " << q[0] << "," << q[1] << "," << q[2] << " uv " << o.uv0[i][0] << "," << o.uv0[i][1];
+    }
+    for (float c : o.uv0[i]) EXPECT_TRUE(c >= 0 && c <= 1);
+  }
+  EXPECT_EQ(corners, 24u);  // 8 corners x 3 face charts
+  EXPECT_LT(Triangles(l), 200u);
+}
+
+TEST(Simplify, MaterialBoundaryIsKept) {
+  // Two primitives sharing a border: the shared edge line must stay closed (no cracks).
+  Primitive a = FlatGrid(12), b = FlatGrid(12);
+  for (Vec3& q : b.positions) q[0] += 1;  // b is the unit square to the right of a
+  auto lods = Simplify({a, b}, {40});
+  ASSERT_TRUE(lods.ok());
+  const Lod& l = (*lods)[0];
+  ASSERT_EQ(l.primitives.size(), 2u);
+  std::set<Vec3> on_line_a, on_line_b;
+  for (const Vec3& q : l.primitives[0].positions)
+    if (q[0] == 1) on_line_a.insert(q);
+  for (const Vec3& q : l.primitives[1].positions)
+    if (q[0] == 1) on_line_b.insert(q);
+  EXPECT_EQ(on_line_a, on_line_b);
+  EXPECT_GE(on_line_a.size(), 2u);
+}
+
+TEST(Simplify, ProgressiveRunEqualsOneTargetRuns) {
+  const Primitive sphere = FromMesh(test::Sphere({0, 0, 0}, 1, 32, 64));
+  const size_t n = sphere.indices.size() / 3;
+  const auto targets = TargetsFromRatios(n, {0.5, 0.25, 0.1});
+  auto all = Simplify({sphere}, targets);
+  ASSERT_TRUE(all.ok());
+  for (size_t i = 0; i < targets.size(); ++i) {
+    auto one = Simplify({sphere}, {targets[i]});
+    ASSERT_TRUE(one.ok());
+    const Primitive &p = (*all)[i].primitives[0], &q = (*one)[0].primitives[0];
+    EXPECT_EQ(p.indices, q.indices) << i;
+    EXPECT_EQ(p.positions, q.positions) << i;
+    EXPECT_EQ((*all)[i].error, (*one)[0].error) << i;
+  }
+  // Targets in any order give the same LODs in the caller's order.
+  auto reversed = Simplify({sphere}, {targets[2], targets[0]});
+  ASSERT_TRUE(reversed.ok());
+  EXPECT_EQ((*reversed)[0].primitives[0].indices, (*all)[2].primitives[0].indices);
+  EXPECT_EQ((*reversed)[1].primitives[0].indices, (*all)[0].primitives[0].indices);
+}
+
+TEST(Simplify, AttributesAreInterpolatedNotDropped) {
+  Primitive p = FromMesh(test::Sphere({0, 0, 0}, 1, 24, 48));
+  for (const Vec3& q : p.positions) {
+    p.normals.push_back(q);
+    p.colors.push_back({0.5f + 0.5f * q[2], 0.2f, 0.1f, 1});
+  }
+  const Lod l = SimplifyOne(p, 300);
+  const Primitive& o = l.primitives[0];
+  ASSERT_EQ(o.normals.size(), o.positions.size());
+  ASSERT_EQ(o.colors.size(), o.positions.size());
+  for (size_t i = 0; i < o.positions.size(); ++i) {
+    const Vec3& q = o.positions[i];
+    const double len = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]);
+    EXPECT_GT((o.normals[i][0] * q[0] + o.normals[i][1] * q[1] + o.normals[i][2] * q[2]) / len, 0.95);
+    EXPECT_NEAR(o.colors[i][0], 0.5 + 0.5 * q[2] / len, 0.08);
+  }
+}
+
+TEST(Simplify, CancelAndProgress) {
+  const Primitive sphere = FromMesh(test::Sphere({0, 0, 0}, 1, 96, 192));
+  SimplifyOptions o;
+  double last = -1;
+  bool monotone = true;
+  o.progress = [&](double f) {
+    monotone = monotone && f >= last;
+    last = f;
+  };
+  ASSERT_TRUE(Simplify({sphere}, {100}, o).ok());
+  EXPECT_TRUE(monotone);
+  EXPECT_DOUBLE_EQ(last, 1.0);
+  int polls = 0;
+  o.cancelled = [&] { return ++polls > 2; };
+  auto r = Simplify({sphere}, {100}, o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kCancelled);
+}
+
+TEST(Simplify, BadInputIsRejectedWithAReason) {
+  Primitive p = FlatGrid(2);
+  p.indices.push_back(999);
+  p.indices.push_back(0);
+  p.indices.push_back(1);
+  auto r = Simplify({p}, {1});
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("out of range"), std::string::npos);
+  Primitive q = FlatGrid(2);
+  q.positions[0][0] = std::nanf("");
+  EXPECT_FALSE(Simplify({q}, {1}).ok());
+  EXPECT_FALSE(Simplify({FlatGrid(2)}, {}).ok());
+  // Degenerate triangles (repeated vertices) are dropped, not fatal.
+  Primitive d = FlatGrid(2);
+  d.indices.insert(d.indices.end(), {0, 0, 1});
+  SimplifyStats s;
+  auto ok = Simplify({d}, {4}, {}, &s);
+  ASSERT_TRUE(ok.ok());
+  EXPECT_EQ(s.dropped_triangles, 1u);
+}
+
+}  // namespace
+}  // namespace lodsmith

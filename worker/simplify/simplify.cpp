@@ -1,0 +1,851 @@
+#include "simplify/simplify.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "core/parallel.h"
+
+namespace lodsmith {
+namespace {
+
+using V3 = std::array<double, 3>;
+
+V3 Sub(const V3& a, const V3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+V3 Cross(const V3& a, const V3& b) {
+  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+double Dot(const V3& a, const V3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+double Len(const V3& a) { return std::sqrt(Dot(a, a)); }
+
+// Symmetric 4x4 plane quadric; w is the summed triangle area (for the RMS error report).
+struct Quadric {
+  double a2 = 0, ab = 0, ac = 0, ad = 0, b2 = 0, bc = 0, bd = 0, c2 = 0, cd = 0, d2 = 0, w = 0;
+
+  void AddPlane(double a, double b, double c, double d, double weight) {
+    a2 += weight * a * a, ab += weight * a * b, ac += weight * a * c, ad += weight * a * d;
+    b2 += weight * b * b, bc += weight * b * c, bd += weight * b * d;
+    c2 += weight * c * c, cd += weight * c * d, d2 += weight * d * d;
+  }
+  Quadric& operator+=(const Quadric& q) {
+    a2 += q.a2, ab += q.ab, ac += q.ac, ad += q.ad, b2 += q.b2, bc += q.bc, bd += q.bd;
+    c2 += q.c2, cd += q.cd, d2 += q.d2, w += q.w;
+    return *this;
+  }
+  double Eval(const V3& p) const {
+    const double x = p[0], y = p[1], z = p[2];
+    const double r = a2 * x * x + 2 * ab * x * y + 2 * ac * x * z + 2 * ad * x + b2 * y * y + 2 * bc * y * z +
+                     2 * bd * y + c2 * z * z + 2 * cd * z + d2;
+    return r > 0 ? r : 0;
+  }
+  // Minimizer of the quadric, when the 3x3 system is well conditioned.
+  bool Optimum(V3* p) const {
+    const double c00 = b2 * c2 - bc * bc, c01 = ac * bc - ab * c2, c02 = ab * bc - ac * b2;
+    const double det = a2 * c00 + ab * c01 + ac * c02;
+    const double scale = std::max({a2, b2, c2});
+    if (!(std::fabs(det) > 1e-9 * scale * scale * scale) || scale <= 0) return false;
+    const double c11 = a2 * c2 - ac * ac, c12 = ab * ac - a2 * bc, c22 = a2 * b2 - ab * ab;
+    const double inv = -1.0 / det;
+    (*p)[0] = inv * (c00 * ad + c01 * bd + c02 * cd);
+    (*p)[1] = inv * (c01 * ad + c11 * bd + c12 * cd);
+    (*p)[2] = inv * (c02 * ad + c12 * bd + c22 * cd);
+    return std::isfinite((*p)[0]) && std::isfinite((*p)[1]) && std::isfinite((*p)[2]);
+  }
+};
+
+enum Kind : uint8_t { kFree, kBorder, kSeam, kLocked };
+
+// Attribute slots per wedge: TEXCOORD_0 (2), normal (3), COLOR_0 (4).
+constexpr int kAttr = 9;
+constexpr int kUv = 0, kNormal = 2, kColor = 5;
+
+// Open-addressing weld: ids[i] = the first j <= i with equal(i, j). hash(i) and equal(i, j).
+template <typename Hash, typename Equal>
+std::vector<uint32_t> Weld(size_t count, Hash hash, Equal equal) {
+  size_t cap = 16;
+  while (cap < count * 2) cap <<= 1;
+  std::vector<uint32_t> table(cap, UINT32_MAX), ids(count);
+  for (size_t i = 0; i < count; ++i) {
+    size_t h = hash(i) & (cap - 1);
+    for (;;) {
+      const uint32_t j = table[h];
+      if (j == UINT32_MAX) {
+        table[h] = uint32_t(i);
+        ids[i] = uint32_t(i);
+        break;
+      }
+      if (equal(i, j)) {
+        ids[i] = ids[j];
+        break;
+      }
+      h = (h + 1) & (cap - 1);
+    }
+  }
+  return ids;
+}
+
+uint32_t FloatKey(float f) {
+  if (f == 0) f = 0;  // -0 == +0
+  uint32_t u;
+  std::memcpy(&u, &f, 4);
+  return u;
+}
+
+size_t HashWords(const uint32_t* w, int n) {
+  uint64_t h = 1469598103934665603ull;
+  for (int i = 0; i < n; ++i) h = (h ^ w[i]) * 1099511628211ull, h ^= h >> 29;
+  return size_t(h);
+}
+
+struct Candidate {
+  double cost = std::numeric_limits<double>::infinity();
+  double error = 0;  // RMS plane distance (normalized units) at p
+  int mode = -1;     // 0: u -> v, 1: v -> u, 2: both to p
+  V3 p{};
+};
+
+struct HeapEntry {
+  double cost;
+  uint32_t u, v, ver_u, ver_v;
+};
+struct HeapLess {  // max-heap on "worse": the cheapest entry is on top; ties by (u, v)
+  bool operator()(const HeapEntry& a, const HeapEntry& b) const {
+    if (a.cost != b.cost) return a.cost > b.cost;
+    if (a.u != b.u) return a.u > b.u;
+    return a.v > b.v;
+  }
+};
+
+struct EdgeInfo {
+  uint32_t tris[2];
+  int count = 0;
+  bool border = false, seam = false;
+};
+
+class Simplifier {
+ public:
+  Simplifier(const std::vector<Primitive>& input, const SimplifyOptions& options) : in_(input), opt_(options) {}
+
+  Status Run(const std::vector<size_t>& targets, std::vector<Lod>* out, SimplifyStats* stats);
+
+ private:
+  Status Build();
+  void Classify(uint32_t u);
+  void InitialQuadric(uint32_t u);
+  bool FindEdge(uint32_t u, uint32_t v, EdgeInfo* e) const;
+  Candidate Evaluate(uint32_t u, uint32_t v) const;
+  bool CanMove(uint32_t x, const EdgeInfo& e) const {
+    switch (kind_[x]) {
+      case kFree: return true;
+      case kBorder: return e.border;
+      case kSeam: return e.seam;
+      default: return false;
+    }
+  }
+  uint32_t WedgeAt(uint32_t t, uint32_t vertex) const {
+    for (int c = 0; c < 3; ++c)
+      if (wedge_vertex_[tri_[3 * t + c]] == vertex) return tri_[3 * t + c];
+    return UINT32_MAX;
+  }
+  double SectorArea(uint32_t x, uint32_t w) const;
+  double AttrDistance2(uint32_t w, const float* s) const;
+  bool Valid(uint32_t a, uint32_t b, const V3& p, bool move_b, const EdgeInfo& e);
+  void Collapse(uint32_t u, uint32_t v, const Candidate& c, const EdgeInfo& e);
+  void PushEdgesOf(uint32_t x, uint32_t skip);
+  void Push(uint32_t u, uint32_t v);
+  void Emit(size_t target, Lod* lod) const;
+  double TriangleArea2(uint32_t t) const;  // |cross| (twice the area)
+  V3 Normal(uint32_t t, uint32_t moved, const V3& p) const;
+
+  template <typename Fn>
+  void ForTris(uint32_t x, Fn fn) const {
+    const uint32_t* list = arena_.data() + vstart_[x];
+    for (uint32_t i = 0; i < vcount_[x]; ++i)
+      if (tri_alive_[list[i]]) fn(list[i]);
+  }
+
+  const std::vector<Primitive>& in_;
+  const SimplifyOptions& opt_;
+
+  // Normalization: position = origin + scale * normalized.
+  V3 origin_{};
+  double scale_ = 1;
+
+  // Vertices (welded positions).
+  std::vector<V3> pos_;
+  std::vector<Vec3> pos_orig_;  // bit-exact output for vertices that never moved
+  std::vector<uint8_t> moved_, alive_, kind_, blocked_;
+  std::vector<uint32_t> version_;
+  std::vector<Quadric> quadric_;
+  std::vector<uint32_t> vstart_, vcount_, arena_;
+
+  // Wedges (attribute vertices).
+  std::vector<uint32_t> wedge_vertex_, wedge_prim_;
+  std::vector<float> attr_;                    // kAttr per wedge
+  std::vector<std::array<float, kAttr>> weights_;  // per primitive
+  std::vector<uint8_t> prim_has_normals_, prim_has_uv_, prim_has_colors_;
+
+  // Triangles (wedge triples).
+  std::vector<uint32_t> tri_;
+  std::vector<uint8_t> tri_alive_;
+  size_t alive_tris_ = 0;
+
+  std::vector<HeapEntry> heap_;
+  mutable std::vector<uint32_t> mark_;
+  mutable uint32_t epoch_ = 0;
+  double max_error_ = 0;
+  SimplifyStats stats_;
+};
+
+Status Simplifier::Build() {
+  // Gather all source vertices with a global index.
+  size_t total = 0;
+  std::vector<size_t> base(in_.size());
+  for (size_t p = 0; p < in_.size(); ++p) {
+    const Primitive& pr = in_[p];
+    base[p] = total;
+    total += pr.positions.size();
+    if (pr.indices.size() % 3) return InvalidArgument("primitive " + std::to_string(p) + ": index count not a multiple of 3");
+    for (uint32_t i : pr.indices)
+      if (i >= pr.positions.size()) return OutOfRange("primitive " + std::to_string(p) + ": index " + std::to_string(i) + " out of range");
+    for (const Vec3& q : pr.positions)
+      if (!std::isfinite(q[0]) || !std::isfinite(q[1]) || !std::isfinite(q[2]))
+        return InvalidArgument("primitive " + std::to_string(p) + ": non-finite position");
+    if ((!pr.normals.empty() && pr.normals.size() != pr.positions.size()) ||
+        (!pr.uv0.empty() && pr.uv0.size() != pr.positions.size()) ||
+        (!pr.colors.empty() && pr.colors.size() != pr.positions.size()))
+      return InvalidArgument("primitive " + std::to_string(p) + ": attribute count differs from position count");
+  }
+  if (total >= UINT32_MAX / 2) return ResourceExhausted("too many vertices");
+  std::vector<const Vec3*> src_pos(total);
+  std::vector<uint32_t> src_prim(total), src_local(total);
+  for (size_t p = 0; p < in_.size(); ++p)
+    for (size_t i = 0; i < in_[p].positions.size(); ++i) {
+      src_pos[base[p] + i] = &in_[p].positions[i];
+      src_prim[base[p] + i] = uint32_t(p);
+      src_local[base[p] + i] = uint32_t(i);
+    }
+
+  // Welded positions.
+  auto pkey = [&](size_t i, uint32_t* k) {
+    for (int c = 0; c < 3; ++c) k[c] = FloatKey((*src_pos[i])[c]);
+  };
+  std::vector<uint32_t> pid = Weld(
+      total, [&](size_t i) { uint32_t k[3]; pkey(i, k); return HashWords(k, 3); },
+      [&](size_t i, size_t j) { uint32_t a[3], b[3]; pkey(i, a); pkey(j, b); return std::memcmp(a, b, 12) == 0; });
+  std::vector<uint32_t> vertex_of(total);
+  {
+    std::vector<uint32_t> compact(total, UINT32_MAX);
+    for (size_t i = 0; i < total; ++i) {
+      if (compact[pid[i]] == UINT32_MAX) {
+        compact[pid[i]] = uint32_t(pos_orig_.size());
+        pos_orig_.push_back(*src_pos[i]);
+      }
+      vertex_of[i] = compact[pid[i]];
+    }
+  }
+  const size_t nv = pos_orig_.size();
+  Box box = BoundsOf(pos_orig_);
+  for (int c = 0; c < 3; ++c) origin_[c] = box.min[c];
+  scale_ = std::max({double(box.max[0]) - box.min[0], double(box.max[1]) - box.min[1], double(box.max[2]) - box.min[2]});
+  if (!(scale_ > 0)) scale_ = 1;
+  pos_.resize(nv);
+  for (size_t v = 0; v < nv; ++v)
+    for (int c = 0; c < 3; ++c) pos_[v][c] = (double(pos_orig_[v][c]) - origin_[c]) / scale_;
+
+  // Wedges: same vertex, primitive, TEXCOORD_0 and colour; normals clustered by crease angle.
+  prim_has_normals_.resize(in_.size());
+  prim_has_uv_.resize(in_.size());
+  prim_has_colors_.resize(in_.size());
+  weights_.assign(in_.size(), {});
+  for (size_t p = 0; p < in_.size(); ++p) {
+    prim_has_normals_[p] = !in_[p].normals.empty();
+    prim_has_uv_[p] = !in_[p].uv0.empty();
+    prim_has_colors_[p] = !in_[p].colors.empty();
+    for (int c = 0; c < 2; ++c) weights_[p][kUv + c] = prim_has_uv_[p] ? float(opt_.uv_weight) : 0.f;
+    for (int c = 0; c < 3; ++c) weights_[p][kNormal + c] = prim_has_normals_[p] ? float(opt_.normal_weight) : 0.f;
+    for (int c = 0; c < 4; ++c) weights_[p][kColor + c] = prim_has_colors_[p] ? float(opt_.color_weight) : 0.f;
+  }
+  auto wkey = [&](size_t i, uint32_t* k) {  // 8 words
+    const Primitive& pr = in_[src_prim[i]];
+    const uint32_t l = src_local[i];
+    k[0] = vertex_of[i];
+    k[1] = src_prim[i];
+    k[2] = pr.uv0.empty() ? 0 : FloatKey(pr.uv0[l][0]);
+    k[3] = pr.uv0.empty() ? 0 : FloatKey(pr.uv0[l][1]);
+    for (int c = 0; c < 4; ++c) k[4 + c] = pr.colors.empty() ? 0 : FloatKey(pr.colors[l][c]);
+  };
+  std::vector<uint32_t> gid = Weld(
+      total, [&](size_t i) { uint32_t k[8]; wkey(i, k); return HashWords(k, 8); },
+      [&](size_t i, size_t j) { uint32_t a[8], b[8]; wkey(i, a); wkey(j, b); return std::memcmp(a, b, 32) == 0; });
+  const double cos_crease = std::cos(opt_.crease_angle_degrees * M_PI / 180.0);
+  std::vector<uint32_t> wedge_of(total, UINT32_MAX);
+  std::vector<uint32_t> group_head(total, UINT32_MAX), next_in_group;  // wedges of a group, linked
+  std::vector<Vec3> first_normal;
+  for (size_t i = 0; i < total; ++i) {
+    const Primitive& pr = in_[src_prim[i]];
+    const uint32_t l = src_local[i];
+    Vec3 nrm{0, 0, 0};
+    if (!pr.normals.empty()) nrm = pr.normals[l];
+    uint32_t found = UINT32_MAX;
+    for (uint32_t w = group_head[gid[i]]; w != UINT32_MAX; w = next_in_group[w]) {
+      const Vec3& f = first_normal[w];
+      const double d = double(f[0]) * nrm[0] + double(f[1]) * nrm[1] + double(f[2]) * nrm[2];
+      if (pr.normals.empty() || d >= cos_crease * std::sqrt((double(f[0]) * f[0] + double(f[1]) * f[1] + double(f[2]) * f[2]) *
+                                                            (double(nrm[0]) * nrm[0] + double(nrm[1]) * nrm[1] + double(nrm[2]) * nrm[2]))) {
+        found = w;
+        break;
+      }
+    }
+    if (found == UINT32_MAX) {
+      found = uint32_t(wedge_vertex_.size());
+      wedge_vertex_.push_back(vertex_of[i]);
+      wedge_prim_.push_back(src_prim[i]);
+      first_normal.push_back(nrm);
+      next_in_group.push_back(group_head[gid[i]]);
+      group_head[gid[i]] = found;
+      attr_.resize(attr_.size() + kAttr, 0.f);
+      float* a = &attr_[size_t(found) * kAttr];
+      if (!pr.uv0.empty()) a[kUv] = pr.uv0[l][0], a[kUv + 1] = pr.uv0[l][1];
+      if (!pr.colors.empty())
+        for (int c = 0; c < 4; ++c) a[kColor + c] = pr.colors[l][c];
+    }
+    float* a = &attr_[size_t(found) * kAttr];
+    for (int c = 0; c < 3; ++c) a[kNormal + c] += nrm[c];  // summed, normalized below
+    wedge_of[i] = found;
+  }
+  const size_t nw = wedge_vertex_.size();
+  for (size_t w = 0; w < nw; ++w) {
+    float* a = &attr_[w * kAttr + kNormal];
+    const double l = std::sqrt(double(a[0]) * a[0] + double(a[1]) * a[1] + double(a[2]) * a[2]);
+    if (l > 0)
+      for (int c = 0; c < 3; ++c) a[c] = float(a[c] / l);
+  }
+
+  // Triangles; those with a repeated welded vertex are dropped.
+  for (size_t p = 0; p < in_.size(); ++p) {
+    const auto& idx = in_[p].indices;
+    for (size_t t = 0; t + 2 < idx.size(); t += 3) {
+      const uint32_t w0 = wedge_of[base[p] + idx[t]], w1 = wedge_of[base[p] + idx[t + 1]], w2 = wedge_of[base[p] + idx[t + 2]];
+      const uint32_t a = wedge_vertex_[w0], b = wedge_vertex_[w1], c = wedge_vertex_[w2];
+      if (a == b || b == c || a == c) {
+        ++stats_.dropped_triangles;
+        continue;
+      }
+      tri_.insert(tri_.end(), {w0, w1, w2});
+    }
+  }
+  const size_t nt = tri_.size() / 3;
+  tri_alive_.assign(nt, 1);
+  alive_tris_ = nt;
+
+  // Vertex -> triangle lists (CSR; later lists are appended to the arena).
+  vcount_.assign(nv, 0);
+  for (uint32_t w : tri_) ++vcount_[wedge_vertex_[w]];
+  vstart_.resize(nv);
+  size_t acc = 0;
+  for (size_t v = 0; v < nv; ++v) vstart_[v] = uint32_t(acc), acc += vcount_[v];
+  arena_.resize(acc);
+  arena_.reserve(acc * 3);
+  {
+    std::vector<uint32_t> fill(nv, 0);
+    for (size_t t = 0; t < nt; ++t)
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t v = wedge_vertex_[tri_[3 * t + c]];
+        arena_[vstart_[v] + fill[v]++] = uint32_t(t);
+      }
+  }
+
+  alive_.assign(nv, 1);
+  moved_.assign(nv, 0);
+  blocked_.assign(nv, 0);
+  version_.assign(nv, 0);
+  kind_.assign(nv, kLocked);
+  quadric_.assign(nv, Quadric{});
+  mark_.assign(nv, 0);
+  for (size_t v = 0; v < nv; ++v) Classify(uint32_t(v));  // needs mark_, sequential
+  ParallelFor(nv, 0, [&](size_t b, size_t e, unsigned) {
+    for (size_t v = b; v < e; ++v) InitialQuadric(uint32_t(v));
+  });
+  for (size_t v = 0; v < nv; ++v) {
+    if (vcount_[v] == 0) alive_[v] = 0;  // unreferenced
+    switch (kind_[v]) {
+      case kFree: ++stats_.free; break;
+      case kBorder: ++stats_.border; break;
+      case kSeam: ++stats_.seam; break;
+      default: ++stats_.locked; break;
+    }
+  }
+  stats_.vertices = nv;
+  stats_.wedges = nw;
+  stats_.input_triangles = nt;
+  return Status();
+}
+
+// Edge topology around u: neighbours with their triangle counts and wedges at both ends.
+void Simplifier::Classify(uint32_t u) {
+  struct Nb {
+    uint32_t v, count, wu0, wu1, wv0, wv1, t0, t1;
+  };
+  thread_local std::vector<Nb> nbs;
+  thread_local std::vector<uint32_t> local, parent;
+  nbs.clear();
+  local.clear();
+  ForTris(u, [&](uint32_t t) { local.push_back(t); });
+  if (local.empty()) return;
+  parent.resize(local.size());
+  for (size_t i = 0; i < local.size(); ++i) parent[i] = uint32_t(i);
+  auto find = [&](uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  std::vector<uint32_t> wedges;
+  for (size_t i = 0; i < local.size(); ++i) {
+    const uint32_t t = local[i];
+    const uint32_t wu = WedgeAt(t, u);
+    if (std::find(wedges.begin(), wedges.end(), wu) == wedges.end()) wedges.push_back(wu);
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t w = tri_[3 * t + c], v = wedge_vertex_[w];
+      if (v == u) continue;
+      auto it = std::find_if(nbs.begin(), nbs.end(), [&](const Nb& n) { return n.v == v; });
+      if (it == nbs.end()) {
+        nbs.push_back({v, 1, wu, 0, w, 0, uint32_t(i), 0});
+      } else {
+        if (it->count == 1) it->wu1 = wu, it->wv1 = w, it->t1 = uint32_t(i);
+        ++it->count;
+        parent[find(uint32_t(i))] = find(it->t0);
+      }
+    }
+  }
+  // useam: seam edges across which u's own wedge changes; seam: all seam edges at u (also
+  // those where only the far end changes, as where a seam or crease ends at u).
+  int border = 0, useam = 0, seam = 0, components = 0;
+  bool nonmanifold = false;
+  for (const Nb& n : nbs) {
+    if (n.count == 1) ++border;
+    if (n.count > 2) nonmanifold = true;
+    if (n.count == 2 && n.wu0 != n.wu1) ++useam;
+    if (n.count == 2 && (n.wu0 != n.wu1 || n.wv0 != n.wv1)) ++seam;
+  }
+  for (size_t i = 0; i < local.size(); ++i) components += find(uint32_t(i)) == i;
+  Kind k = kLocked;
+  if (!nonmanifold && components == 1) {
+    if (wedges.size() == 1 && border == 0 && seam == 0) k = kFree;
+    else if (wedges.size() == 1 && border == 2 && seam == 0 && !opt_.lock_border) k = kBorder;
+    else if (wedges.size() == 2 && border == 0 && useam == 2 && seam == 2) k = kSeam;
+  }
+  kind_[u] = k;
+}
+
+double Simplifier::TriangleArea2(uint32_t t) const {
+  const V3& a = pos_[wedge_vertex_[tri_[3 * t]]];
+  const V3& b = pos_[wedge_vertex_[tri_[3 * t + 1]]];
+  const V3& c = pos_[wedge_vertex_[tri_[3 * t + 2]]];
+  return Len(Cross(Sub(b, a), Sub(c, a)));
+}
+
+V3 Simplifier::Normal(uint32_t t, uint32_t moved, const V3& p) const {
+  V3 q[3];
+  for (int c = 0; c < 3; ++c) {
+    const uint32_t v = wedge_vertex_[tri_[3 * t + c]];
+    q[c] = v == moved ? p : pos_[v];
+  }
+  return Cross(Sub(q[1], q[0]), Sub(q[2], q[0]));
+}
+
+// Plane quadrics of u's triangles, plus perpendicular planes along u's border and seam edges.
+void Simplifier::InitialQuadric(uint32_t u) {
+  Quadric& q = quadric_[u];
+  ForTris(u, [&](uint32_t t) {
+    const V3& a = pos_[wedge_vertex_[tri_[3 * t]]];
+    V3 n = Normal(t, UINT32_MAX, a);
+    const double l = Len(n);
+    if (!(l > 0)) return;
+    for (double& c : n) c /= l;
+    const double area = 0.5 * l;
+    q.AddPlane(n[0], n[1], n[2], -Dot(n, a), area);
+    q.w += area;
+    // Sides of this triangle at u that are borders or seams get a constraint plane.
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t v = wedge_vertex_[tri_[3 * t + c]];
+      if (v == u) continue;
+      EdgeInfo e;
+      if (!FindEdge(u, v, &e)) continue;
+      if (!e.border && !e.seam) continue;
+      const V3 edge = Sub(pos_[v], pos_[u]);
+      V3 m = Cross(edge, n);
+      const double ml = Len(m);
+      if (!(ml > 0)) continue;
+      for (double& x : m) x /= ml;
+      q.AddPlane(m[0], m[1], m[2], -Dot(m, pos_[u]), opt_.boundary_weight * Dot(edge, edge));
+    }
+  });
+}
+
+bool Simplifier::FindEdge(uint32_t u, uint32_t v, EdgeInfo* e) const {
+  e->count = 0;
+  bool ok = true;
+  ForTris(u, [&](uint32_t t) {
+    for (int c = 0; c < 3; ++c)
+      if (wedge_vertex_[tri_[3 * t + c]] == v) {
+        if (e->count < 2) e->tris[e->count] = t;
+        else ok = false;
+        ++e->count;
+      }
+  });
+  if (!ok || e->count == 0) return false;
+  e->border = e->count == 1;
+  e->seam = e->count == 2 && (WedgeAt(e->tris[0], u) != WedgeAt(e->tris[1], u) || WedgeAt(e->tris[0], v) != WedgeAt(e->tris[1], v));
+  return true;
+}
+
+double Simplifier::SectorArea(uint32_t x, uint32_t w) const {
+  double a = 0;
+  ForTris(x, [&](uint32_t t) {
+    if (WedgeAt(t, x) == w) a += TriangleArea2(t);
+  });
+  return a / 6.0;  // a third of each triangle's area
+}
+
+double Simplifier::AttrDistance2(uint32_t w, const float* s) const {
+  const float* a = &attr_[size_t(w) * kAttr];
+  const auto& wt = weights_[wedge_prim_[w]];
+  double d = 0;
+  for (int c = 0; c < kAttr; ++c) d += wt[c] * double(s[c] - a[c]) * double(s[c] - a[c]);
+  return d;
+}
+
+Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
+  Candidate best;
+  EdgeInfo e;
+  if (!alive_[u] || !alive_[v] || !FindEdge(u, v, &e)) return best;
+  const bool mu = CanMove(u, e), mv = CanMove(v, e);
+  if (!mu && !mv) return best;
+  // Wedge pairs across the edge (one per edge triangle, deduplicated).
+  uint32_t wu[2], wv[2];
+  int pairs = 0;
+  for (int i = 0; i < e.count; ++i) {
+    const uint32_t a = WedgeAt(e.tris[i], u), b = WedgeAt(e.tris[i], v);
+    if (pairs == 1 && wu[0] == a && wv[0] == b) continue;
+    wu[pairs] = a, wv[pairs] = b, ++pairs;
+  }
+  const bool split_u = pairs == 2 && wu[0] == wu[1];  // one u wedge faces two v wedges
+  const bool split_v = pairs == 2 && wv[0] == wv[1];
+  Quadric q = quadric_[u];
+  q += quadric_[v];
+  const double w = std::max(q.w, 1e-30);
+  double area_u[2], area_v[2];
+  for (int i = 0; i < pairs; ++i) area_u[i] = SectorArea(u, wu[i]), area_v[i] = SectorArea(v, wv[i]);
+
+  auto consider = [&](int mode, const V3& p) {
+    double attr = 0;
+    const double t = mode == 0 ? 1.0 : mode == 1 ? 0.0 : [&] {
+      const V3 d = Sub(pos_[v], pos_[u]);
+      const double dd = Dot(d, d);
+      return dd > 0 ? std::clamp(Dot(Sub(p, pos_[u]), d) / dd, 0.0, 1.0) : 0.5;
+    }();
+    for (int i = 0; i < pairs; ++i) {
+      const float* a = &attr_[size_t(wu[i]) * kAttr];
+      const float* b = &attr_[size_t(wv[i]) * kAttr];
+      float s[kAttr];
+      for (int c = 0; c < kAttr; ++c) s[c] = float(a[c] + t * (b[c] - a[c]));
+      attr += area_u[i] * AttrDistance2(wu[i], s) + area_v[i] * AttrDistance2(wv[i], s);
+    }
+    const double geo = q.Eval(p);
+    const double cost = geo + attr;
+    if (cost < best.cost) best = {cost, std::sqrt(geo / w), mode, p};
+  };
+  if (mu && !split_u) consider(0, pos_[v]);
+  if (mv && !split_v) consider(1, pos_[u]);
+  // Optimal placement only between free vertices: border and seam vertices stay original
+  // vertices (they slide to a neighbour along their border or seam), so outlines and UV seams
+  // keep their exact geometry on both sides.
+  if (mu && mv && kind_[u] == kFree && kind_[v] == kFree && !split_u && !split_v) {
+    V3 p;
+    const V3 mid{0.5 * (pos_[u][0] + pos_[v][0]), 0.5 * (pos_[u][1] + pos_[v][1]), 0.5 * (pos_[u][2] + pos_[v][2])};
+    const V3 d = Sub(pos_[v], pos_[u]);
+    if (q.Optimum(&p) && Dot(Sub(p, mid), Sub(p, mid)) <= 4.0 * Dot(d, d)) consider(2, p);
+    else consider(2, mid);  // singular: endpoints were already considered above
+  }
+  return best;
+}
+
+// Would moving a (and b, when move_b) to p keep the neighbourhood manifold, unflipped and
+// free of duplicates?
+bool Simplifier::Valid(uint32_t a, uint32_t b, const V3& p, bool move_b, const EdgeInfo& e) {
+  // Link condition: the common neighbours of a and b are exactly the apexes of the edge's triangles.
+  const uint32_t ea = ++epoch_, eb = ++epoch_;
+  ForTris(a, [&](uint32_t t) {
+    for (int c = 0; c < 3; ++c) mark_[wedge_vertex_[tri_[3 * t + c]]] = ea;
+  });
+  int common = 0;
+  ForTris(b, [&](uint32_t t) {
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t x = wedge_vertex_[tri_[3 * t + c]];
+      if (x != a && x != b && mark_[x] == ea) mark_[x] = eb, ++common;
+    }
+  });
+  if (common != e.count) return false;
+  auto on_edge = [&](uint32_t t) { return t == e.tris[0] || (e.count == 2 && t == e.tris[1]); };
+  // Orientation and degeneracy of every triangle that changes shape.
+  bool ok = true;
+  auto check = [&](uint32_t x) {
+    ForTris(x, [&](uint32_t t) {
+      if (!ok || on_edge(t)) return;
+      const V3 n0 = Normal(t, UINT32_MAX, p), n1 = Normal(t, x, p);
+      const double l0 = Len(n0), l1 = Len(n1);
+      if (!(l1 > 1e-12 * std::max(l0, 1e-12)) || Dot(n0, n1) < 0.2 * l0 * l1) ok = false;
+    });
+  };
+  check(a);
+  if (move_b && ok) check(b);
+  if (!ok) return false;
+  // No duplicate triangle: a triangle (a, x, y) must not meet an existing (b, x, y).
+  ForTris(a, [&](uint32_t t) {
+    if (!ok || on_edge(t)) return;
+    uint32_t o[2], k = 0;
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t x = wedge_vertex_[tri_[3 * t + c]];
+      if (x != a) o[k++] = x;
+    }
+    ForTris(b, [&](uint32_t s) {
+      if (!ok || on_edge(s)) return;
+      int hit = 0;
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t x = wedge_vertex_[tri_[3 * s + c]];
+        hit += x == o[0] || x == o[1];
+      }
+      if (hit == 2) ok = false;
+    });
+  });
+  return ok;
+}
+
+void Simplifier::Collapse(uint32_t u, uint32_t v, const Candidate& c, const EdgeInfo& e) {
+  // a disappears into b.
+  const uint32_t a = c.mode == 1 ? v : u, b = c.mode == 1 ? u : v;
+  // Wedge pairs and the interpolation parameter from a to b.
+  double t = 1;
+  if (c.mode == 2) {
+    const V3 d = Sub(pos_[b], pos_[a]);
+    const double dd = Dot(d, d);
+    t = dd > 0 ? std::clamp(Dot(Sub(c.p, pos_[a]), d) / dd, 0.0, 1.0) : 0.5;
+  }
+  uint32_t wa[2], wb[2];
+  for (int i = 0; i < e.count; ++i) wa[i] = WedgeAt(e.tris[i], a), wb[i] = WedgeAt(e.tris[i], b);
+  if (c.mode == 2) {
+    for (int i = 0; i < e.count; ++i) {
+      if (i == 1 && wa[1] == wa[0] && wb[1] == wb[0]) break;
+      float* x = &attr_[size_t(wa[i]) * kAttr];
+      float* y = &attr_[size_t(wb[i]) * kAttr];
+      for (int k = 0; k < kAttr; ++k) y[k] = float(x[k] + t * (y[k] - x[k]));
+      const double l = std::sqrt(double(y[kNormal]) * y[kNormal] + double(y[kNormal + 1]) * y[kNormal + 1] +
+                                 double(y[kNormal + 2]) * y[kNormal + 2]);
+      if (l > 0)
+        for (int k = 0; k < 3; ++k) y[kNormal + k] = float(y[kNormal + k] / l);
+    }
+  }
+  for (int i = 0; i < e.count; ++i) tri_alive_[e.tris[i]] = 0;
+  alive_tris_ -= size_t(e.count);
+  // Re-point a's corners.
+  ForTris(a, [&](uint32_t tr) {
+    for (int k = 0; k < 3; ++k) {
+      uint32_t& w = tri_[3 * tr + k];
+      if (wedge_vertex_[w] != a) continue;
+      if (w == wa[0]) w = wb[0];
+      else if (e.count == 2 && w == wa[1]) w = wb[1];
+      else wedge_vertex_[w] = b;  // a wedge with no partner (cannot happen for allowed kinds)
+    }
+  });
+  if (c.mode == 2) {
+    pos_[b] = c.p;
+    moved_[b] = 1;
+  }
+  quadric_[b] += quadric_[a];
+  alive_[a] = 0;
+  ++version_[b];
+  // b's triangle list: its own and a's survivors.
+  const uint32_t start = uint32_t(arena_.size());
+  ForTris(b, [&](uint32_t tr) { arena_.push_back(tr); });
+  ForTris(a, [&](uint32_t tr) { arena_.push_back(tr); });
+  vstart_[b] = start;
+  vcount_[b] = uint32_t(arena_.size() - start);
+  vcount_[a] = 0;
+  max_error_ = std::max(max_error_, c.error);
+  ++stats_.collapses;
+}
+
+void Simplifier::Push(uint32_t u, uint32_t v) {
+  if (u > v) std::swap(u, v);
+  const Candidate c = Evaluate(u, v);
+  if (c.mode < 0) return;
+  heap_.push_back({c.cost, u, v, version_[u], version_[v]});
+  std::push_heap(heap_.begin(), heap_.end(), HeapLess{});
+}
+
+void Simplifier::PushEdgesOf(uint32_t x, uint32_t skip) {
+  const uint32_t ep = ++epoch_;
+  mark_[x] = ep;
+  if (skip != UINT32_MAX) mark_[skip] = ep;
+  thread_local std::vector<uint32_t> nbs;
+  nbs.clear();
+  ForTris(x, [&](uint32_t t) {
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t y = wedge_vertex_[tri_[3 * t + c]];
+      if (mark_[y] != ep) mark_[y] = ep, nbs.push_back(y);
+    }
+  });
+  for (uint32_t y : nbs) Push(x, y);
+}
+
+void Simplifier::Emit(size_t target, Lod* lod) const {
+  lod->target_triangles = target;
+  lod->triangles = alive_tris_;
+  lod->error = max_error_ * scale_;
+  lod->primitives.resize(in_.size());
+  std::vector<uint32_t> remap(wedge_vertex_.size(), UINT32_MAX);
+  std::vector<std::vector<uint32_t>> order(in_.size());
+  for (size_t p = 0; p < in_.size(); ++p) {
+    Primitive& o = lod->primitives[p];
+    o.name = in_[p].name;
+    o.material = in_[p].material;
+    o.positions.clear(), o.normals.clear(), o.uv0.clear(), o.colors.clear(), o.indices.clear();
+  }
+  const size_t nt = tri_.size() / 3;
+  for (size_t t = 0; t < nt; ++t) {
+    if (!tri_alive_[t]) continue;
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t w = tri_[3 * t + c];
+      const uint32_t p = wedge_prim_[w];
+      Primitive& o = lod->primitives[p];
+      if (remap[w] == UINT32_MAX) {
+        remap[w] = uint32_t(o.positions.size());
+        const uint32_t v = wedge_vertex_[w];
+        Vec3 q = pos_orig_[v];
+        if (moved_[v])
+          for (int k = 0; k < 3; ++k) q[k] = float(origin_[k] + scale_ * pos_[v][k]);
+        o.positions.push_back(q);
+        const float* a = &attr_[size_t(w) * kAttr];
+        if (prim_has_normals_[p]) o.normals.push_back({a[kNormal], a[kNormal + 1], a[kNormal + 2]});
+        if (prim_has_uv_[p]) o.uv0.push_back({a[kUv], a[kUv + 1]});
+        if (prim_has_colors_[p]) o.colors.push_back({a[kColor], a[kColor + 1], a[kColor + 2], a[kColor + 3]});
+      }
+      o.indices.push_back(remap[w]);
+    }
+  }
+  lod->vertices = 0;
+  for (const Primitive& o : lod->primitives) lod->vertices += o.positions.size();
+}
+
+Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out, SimplifyStats* stats) {
+  RETURN_IF_ERROR(Build());
+  // Targets served largest first; results returned in the caller's order.
+  std::vector<size_t> order(targets.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](size_t x, size_t y) { return targets[x] > targets[y]; });
+  out->assign(targets.size(), Lod{});
+  size_t next = 0;
+  auto emit_reached = [&](bool all) {
+    while (next < order.size() && (all || alive_tris_ <= targets[order[next]])) {
+      Emit(targets[order[next]], &(*out)[order[next]]);
+      ++next;
+    }
+  };
+  emit_reached(false);
+  if (stats) *stats = stats_;
+  if (next == order.size()) return Status();
+
+  // Initial candidates: every edge once (u < v), costs in parallel, then one heap.
+  std::vector<std::pair<uint32_t, uint32_t>> edges;
+  const size_t nv = pos_.size();
+  for (uint32_t u = 0; u < nv; ++u) {
+    const uint32_t ep = ++epoch_;
+    ForTris(u, [&](uint32_t t) {
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t v = wedge_vertex_[tri_[3 * t + c]];
+        if (v > u && mark_[v] != ep) mark_[v] = ep, edges.emplace_back(u, v);
+      }
+    });
+  }
+  heap_.resize(edges.size());
+  ParallelFor(edges.size(), 0, [&](size_t b, size_t e, unsigned) {
+    for (size_t i = b; i < e; ++i) {
+      const auto [u, v] = edges[i];
+      const Candidate c = Evaluate(u, v);
+      heap_[i] = {c.mode < 0 ? std::numeric_limits<double>::infinity() : c.cost, u, v, 0, 0};
+    }
+  });
+  heap_.erase(std::remove_if(heap_.begin(), heap_.end(), [](const HeapEntry& h) { return std::isinf(h.cost); }), heap_.end());
+  std::make_heap(heap_.begin(), heap_.end(), HeapLess{});
+  edges = {};
+
+  const size_t start_tris = alive_tris_;
+  const size_t last_target = targets[order.back()];
+  size_t since_poll = 0;
+  while (next < order.size() && !heap_.empty()) {
+    if (++since_poll >= 4096) {
+      since_poll = 0;
+      if (opt_.cancelled && opt_.cancelled()) return Cancelled("simplification cancelled");
+      if (opt_.progress && start_tris > last_target)
+        opt_.progress(double(start_tris - alive_tris_) / double(start_tris - last_target));
+    }
+    std::pop_heap(heap_.begin(), heap_.end(), HeapLess{});
+    const HeapEntry h = heap_.back();
+    heap_.pop_back();
+    if (!alive_[h.u] || !alive_[h.v] || version_[h.u] != h.ver_u || version_[h.v] != h.ver_v) continue;
+    const Candidate c = Evaluate(h.u, h.v);
+    if (c.mode < 0) continue;
+    if (c.cost > h.cost * (1 + 1e-12) + 1e-300) {  // its neighbourhood changed: requeue at the new cost
+      heap_.push_back({c.cost, h.u, h.v, h.ver_u, h.ver_v});
+      std::push_heap(heap_.begin(), heap_.end(), HeapLess{});
+      continue;
+    }
+    if (opt_.max_error >= 0 && c.error * scale_ > opt_.max_error) break;
+    EdgeInfo e;
+    FindEdge(h.u, h.v, &e);
+    const uint32_t a = c.mode == 1 ? h.v : h.u, b = c.mode == 1 ? h.u : h.v;
+    if (!Valid(a, b, c.mode == 0 ? pos_[b] : c.mode == 1 ? pos_[b] : c.p, c.mode == 2, e)) {
+      blocked_[h.u] = blocked_[h.v] = 1;
+      ++stats_.rejected;
+      continue;
+    }
+    Collapse(h.u, h.v, c, e);
+    PushEdgesOf(b, UINT32_MAX);
+    // Neighbours whose candidates were rejected get another chance now that their ring changed.
+    thread_local std::vector<uint32_t> retry;
+    retry.clear();
+    ForTris(b, [&](uint32_t t) {
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t y = wedge_vertex_[tri_[3 * t + k]];
+        if (y != b && blocked_[y]) blocked_[y] = 0, retry.push_back(y);
+      }
+    });
+    for (uint32_t y : retry) PushEdgesOf(y, b);
+    emit_reached(false);
+  }
+  emit_reached(true);
+  if (opt_.progress) opt_.progress(1.0);
+  if (stats) *stats = stats_;
+  return Status();
+}
+
+}  // namespace
+
+std::vector<size_t> TargetsFromRatios(size_t triangles, const std::vector<double>& ratios) {
+  std::vector<size_t> out;
+  for (double r : ratios) out.push_back(std::max<size_t>(1, size_t(std::llround(std::clamp(r, 0.0, 1.0) * double(triangles)))));
+  return out;
+}
+
+StatusOr<std::vector<Lod>> Simplify(const std::vector<Primitive>& input, const std::vector<size_t>& targets,
+                                    const SimplifyOptions& options, SimplifyStats* stats) {
+  if (targets.empty()) return InvalidArgument("no simplification targets");
+  Simplifier s(input, options);
+  std::vector<Lod> out;
+  RETURN_IF_ERROR(s.Run(targets, &out, stats));
+  return out;
+}
+
+}  // namespace lodsmith
