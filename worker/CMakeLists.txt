@@ -22,6 +22,7 @@ add_library(lodsmith_io
   io/gltf_import.cpp
   io/gltf_schema.cpp
   io/obj_import.cpp
+  io/draco_mesh_import.cpp
   io/export.cpp
 )
 target_link_libraries(lodsmith_io

@@ -107,7 +107,8 @@ TEST(ImportBad, EveryAssimpInvalidInputIsRefusedQuicklyWithAClearMessage) {
       {"invalid/malformed2.obj", "face with 0 vertices"},
       {"invalid/OutOfMemory.off", "unsupported format"},
       {"invalid/empty.3ds", "unsupported format"},
-      {"invalid/empty.ply", "unsupported format"},
+      {"invalid/empty.ply", "not a PLY file"},
+      {"PLY/points.ply", "face"},
   };
   for (const BadCase& c : cases) {
     const auto start = std::chrono::steady_clock::now();
@@ -344,6 +345,68 @@ TEST(ImportGltf, TextureTransformIsAppliedToUvs) {
   EXPECT_FLOAT_EQ(uv0[1][0], 2.5f);
   EXPECT_FLOAT_EQ(uv0[1][1], 0.25f);
   EXPECT_FLOAT_EQ(uv0[2][1], 3.25f);
+}
+
+}  // namespace
+}  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+TEST(ImportPlyStl, RealFilesAgreeAcrossFormats) {
+  // Wuson is shipped as OBJ, PLY and STL: same triangle count and bounds in every format.
+  auto ply = ImportScene(test::Assimp("PLY/Wuson.ply"));
+  auto stl = ImportScene(test::Assimp("STL/Wuson.stl"));
+  auto obj = ImportScene(test::Assimp("OBJ/WusonOBJ.obj"));
+  ASSERT_TRUE(ply.ok()) << ply.status().ToString();
+  ASSERT_TRUE(stl.ok()) << stl.status().ToString();
+  ASSERT_TRUE(obj.ok());
+  EXPECT_EQ(ply->triangle_count(), 3732u);
+  EXPECT_EQ(stl->triangle_count(), 3732u);
+  const Box a = ply->bounds(), b = stl->bounds();
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_NEAR(a.min[c], b.min[c], 1e-4);
+    EXPECT_NEAR(a.max[c], b.max[c], 1e-4);
+  }
+  // ASCII and binary STL of the same spider; an ASCII file with a tab after "solid".
+  auto sa = ImportScene(test::Assimp("STL/Spider_ascii.stl"));
+  auto sb = ImportScene(test::Assimp("STL/Spider_binary.stl"));
+  ASSERT_TRUE(sa.ok() && sb.ok());
+  EXPECT_EQ(sa->triangle_count(), sb->triangle_count());
+  auto tab = ImportScene(test::Assimp("STL/sphereWithHole.stl"));
+  ASSERT_TRUE(tab.ok()) << tab.status().ToString();
+  EXPECT_EQ(tab->triangle_count(), 285u);
+  auto cube = ImportScene(test::Assimp("PLY/cube_binary.ply"));
+  ASSERT_TRUE(cube.ok());
+  EXPECT_EQ(cube->triangle_count(), 12u);
+}
+
+TEST(ImportPlyStl, LyingCountsAreRefusedBeforeAllocating) {
+  // Binary STL claiming 100 M triangles in 134 bytes.
+  Bytes stl(134, 0);
+  const uint32_t n = 100000000;
+  std::memcpy(stl.data() + 80, &n, 4);
+  auto s = ImportBytes(stl, "lie.stl");
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.status().message().find("declares"), std::string::npos) << s.status().message();
+  // Truncated binary STL: header only.
+  EXPECT_FALSE(ImportBytes(Bytes(40, 0), "short.stl").ok());
+  // PLY with a huge vertex count and a tiny body.
+  const std::string ply =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\nproperty float x\nproperty float y\n"
+      "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n";
+  auto p = ImportBytes(Bytes(ply.begin(), ply.end()), "lie.ply");
+  ASSERT_FALSE(p.ok());
+  EXPECT_NE(p.status().message().find("vertices"), std::string::npos) << p.status().message();
+  const std::string ply2 =
+      "ply\nformat ascii 1.0\nelement vertex 3000\nproperty float x\nproperty float y\nproperty float z\n"
+      "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n";
+  auto p2 = ImportBytes(Bytes(ply2.begin(), ply2.end()), "short.ply");
+  ASSERT_FALSE(p2.ok());
+  EXPECT_NE(p2.status().message().find("truncated"), std::string::npos) << p2.status().message();
+  // ASCII STL with a vertex missing a coordinate.
+  const std::string bad = "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0\nendloop\nendfacet\n";
+  EXPECT_FALSE(ImportBytes(Bytes(bad.begin(), bad.end()), "bad.stl").ok());
 }
 
 }  // namespace

@@ -21,9 +21,13 @@ StatusOr<Scene> ImportScene(const std::filesystem::path& path, const ImportOptio
     scene = ImportGltf(b, name, bundle, options);
   } else if (ext == ".obj") {
     scene = ImportObj(b, name, bundle, options);
+  } else if (ext == ".ply") {
+    scene = ImportPly(b, name, options);
+  } else if (ext == ".stl") {
+    scene = ImportStl(b, name, options);
   } else {
     return Unimplemented(name + ": unsupported format '" + ext +
-                         "' (lodsmith reads .glb, .gltf and .obj)");
+                         "' (lodsmith reads .glb, .gltf, .obj, .ply and .stl)");
   }
   if (!scene.ok()) return scene.status().WithContext(name);
   return scene;

@@ -30,6 +30,10 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
 StatusOr<Scene> ImportObj(const Bytes& bytes, const std::string& name, AssetBundle& bundle,
                           const ImportOptions& options);
 
+// PLY (ASCII or binary) and STL (ASCII or binary), one untextured primitive.
+StatusOr<Scene> ImportPly(const Bytes& bytes, const std::string& name, const ImportOptions& options);
+StatusOr<Scene> ImportStl(const Bytes& bytes, const std::string& name, const ImportOptions& options);
+
 // Checks the invariants every importer guarantees (indices in range, attribute sizes, finite
 // positions, limits) and drops triangles with repeated indices. Called by every importer.
 Status FinalizeScene(Scene& scene, const ImportLimits& limits);
