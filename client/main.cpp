@@ -11,6 +11,7 @@
 #include "core/triangle_mesh.h"
 #include "io/export.h"
 #include "io/import.h"
+#include "pipeline/lod_methods.h"
 #include "volume/marching_cubes.h"
 #include "volume/morphology.h"
 #include "volume/score.h"
@@ -191,6 +192,54 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
   return kExitOk;
 }
 
+// OUT.glb for one target; OUT-lod1.glb, OUT-lod2.glb, ... for several.
+std::string LodPath(const std::string& output, size_t i, size_t count) {
+  if (count == 1) return output;
+  fs::path p(output);
+  const std::string stem = p.stem().string(), ext = p.has_extension() ? p.extension().string() : ".glb";
+  return (p.parent_path() / (stem + "-lod" + std::to_string(i + 1) + ext)).string();
+}
+
+int RunSimplify(const std::string& input, const std::string& output, const std::vector<double>& ratios,
+                const std::vector<size_t>& counts, const MethodOptions& method, bool as_json, const ExportOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  auto scene = ImportScene(input);
+  if (!scene.ok()) return Fail(scene.status());
+  const size_t original = scene->triangle_count();
+  if (original == 0) return Fail(InvalidArgument(input + ": no triangles to simplify"));
+  std::vector<size_t> targets = counts.empty() ? TargetsFromRatios(original, ratios) : counts;
+  auto run = RunMethod(*scene, targets, method);
+  if (!run.ok()) return Fail(run.status().WithContext(input));
+  const double seconds = Seconds(start);
+  nlohmann::json lods = nlohmann::json::array();
+  for (size_t i = 0; i < run->lods.size(); ++i) {
+    const Lod& lod = run->lods[i];
+    const std::string path = LodPath(output, i, run->lods.size());
+    auto glb = ExportGlb(LodScene(*scene, lod, run->textured), options);
+    if (!glb.ok()) return Fail(glb.status().WithContext(path));
+    Status st = WriteFileBytes(path, *glb);
+    if (!st.ok()) return Fail(st);
+    lods.push_back({{"file", path}, {"target_triangles", lod.target_triangles}, {"triangles", lod.triangles},
+                    {"vertices", lod.vertices}, {"error", lod.error}, {"bytes", glb->size()}});
+    if (!as_json)
+      std::printf("%s: %zu triangles (target %zu), %zu vertices, error %.6g, %zu bytes\n", path.c_str(), lod.triangles,
+                  lod.target_triangles, lod.vertices, lod.error, glb->size());
+  }
+  if (as_json) {
+    nlohmann::json j = {{"input", input}, {"method", MethodName(method.method)}, {"input_triangles", original},
+                        {"source_triangles", run->source_triangles}, {"lods", lods}, {"seconds", seconds},
+                        {"simplifier", {{"vertices", run->stats.vertices}, {"wedges", run->stats.wedges},
+                                        {"free", run->stats.free}, {"border", run->stats.border},
+                                        {"seam", run->stats.seam}, {"locked", run->stats.locked},
+                                        {"collapses", run->stats.collapses}, {"rejected", run->stats.rejected},
+                                        {"dropped_triangles", run->stats.dropped_triangles}}}};
+    std::cout << j.dump() << "\n";
+  } else {
+    std::printf("%s: %s, %zu triangles in, %.3f s\n", input.c_str(), MethodName(method.method), original, seconds);
+  }
+  return kExitOk;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -229,6 +278,30 @@ int main(int argc, char** argv) {
   score->add_option("--grid", score_grid, "Voxels along the longest side of the original")->check(CLI::Range(2, kMaxGrid))->capture_default_str();
   score->add_flag("--json", as_json, "Print one JSON object with the score, grid, counts, discarded rays and time");
 
+  std::vector<double> ratios;
+  std::vector<size_t> counts;
+  std::string method_name = "direct";
+  MethodOptions method;
+  auto* simplify = app.add_subcommand("simplify", "Simplify to one or several LODs (one progressive run for all targets)");
+  simplify->add_option("IN", input, "Asset to read")->required();
+  simplify->add_option("-o,--output", output, "GLB to write; with several targets OUT-lod1.glb, OUT-lod2.glb, ...")->required();
+  auto* ratio_opt = simplify->add_option("--ratio", ratios, "Triangle ratios of the input, comma separated (0.5,0.25,0.1)")
+                        ->delimiter(',')->check(CLI::Range(0.0, 1.0));
+  auto* count_opt = simplify->add_option("--triangles", counts, "Triangle counts, comma separated")->delimiter(',')->check(CLI::PositiveNumber);
+  ratio_opt->excludes(count_opt);
+  simplify->add_option("--method", method_name, "direct | voxel | meshopt")->check(CLI::IsMember({"direct", "voxel", "meshopt"}))->capture_default_str();
+  simplify->add_option("--voxel-grid", method.voxel_grid, "voxel: grid N^3")->check(CLI::Range(8, kMaxGrid))->capture_default_str();
+  simplify->add_option("--open", method.open, "voxel: opening distance in voxels")->check(CLI::Range(0.0, 64.0))->capture_default_str();
+  simplify->add_option("--close", method.close, "voxel: closing distance in voxels")->check(CLI::Range(0.0, 64.0))->capture_default_str();
+  simplify->add_option("--max-error", method.simplify.max_error, "Stop before exceeding this object-space error (direct, voxel)");
+  simplify->add_option("--uv-weight", method.simplify.uv_weight, "Attribute weight of TEXCOORD_0")->check(CLI::NonNegativeNumber)->capture_default_str();
+  simplify->add_option("--normal-weight", method.simplify.normal_weight, "Attribute weight of normals")->check(CLI::NonNegativeNumber)->capture_default_str();
+  simplify->add_option("--color-weight", method.simplify.color_weight, "Attribute weight of COLOR_0")->check(CLI::NonNegativeNumber)->capture_default_str();
+  simplify->add_option("--boundary-weight", method.simplify.boundary_weight, "Weight of the planes that hold borders and seams in place")->check(CLI::NonNegativeNumber)->capture_default_str();
+  simplify->add_flag("--lock-border", method.simplify.lock_border, "Never move open-border vertices");
+  simplify->add_flag("--json", as_json, "Print one JSON object with every LOD");
+  AddDracoFlags(simplify, export_options);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -245,5 +318,13 @@ int main(int argc, char** argv) {
   if (convert->parsed()) return RunConvert(input, output, export_options);
   if (voxelize->parsed()) return RunVoxelize(input, output, grid_n, open_d, close_d, export_options);
   if (score->parsed()) return RunScore(input, candidate, score_grid, as_json);
+  if (simplify->parsed()) {
+    if (ratios.empty() && counts.empty()) {
+      std::fprintf(stderr, "lodsmith simplify: give --ratio or --triangles\n");
+      return kExitUsage;
+    }
+    method.method = *ParseMethod(method_name);
+    return RunSimplify(input, output, ratios, counts, method, as_json, export_options);
+  }
   return kExitUsage;
 }

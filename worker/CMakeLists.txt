@@ -10,9 +10,11 @@ add_library(lodsmith_core
   volume/marching_cubes.cpp
   volume/score.cpp
   simplify/simplify.cpp
+  simplify/meshopt_method.cpp
+  pipeline/lod_methods.cpp
 )
 target_include_directories(lodsmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE lodsmith_warnings)
+target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE meshoptimizer::meshoptimizer lodsmith_warnings)
 
 # lodsmith_io: the only target that includes tinygltf, Draco, OpenImageIO and tinyobjloader.
 add_library(lodsmith_io

@@ -20,7 +20,7 @@ V3 Cross(const V3& a, const V3& b) {
 double Dot(const V3& a, const V3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 double Len(const V3& a) { return std::sqrt(Dot(a, a)); }
 
-// Symmetric 4x4 plane quadric; w is the summed triangle area (for the RMS error report).
+// Symmetric 4x4 plane quadric; w is the summed plane weight (for the RMS error report).
 struct Quadric {
   double a2 = 0, ab = 0, ac = 0, ad = 0, b2 = 0, bc = 0, bd = 0, c2 = 0, cd = 0, d2 = 0, w = 0;
 
@@ -149,14 +149,12 @@ class Simplifier {
       if (wedge_vertex_[tri_[3 * t + c]] == vertex) return tri_[3 * t + c];
     return UINT32_MAX;
   }
-  double SectorArea(uint32_t x, uint32_t w) const;
   double AttrDistance2(uint32_t w, const float* s) const;
   bool Valid(uint32_t a, uint32_t b, const V3& p, bool move_b, const EdgeInfo& e);
   void Collapse(uint32_t u, uint32_t v, const Candidate& c, const EdgeInfo& e);
   void PushEdgesOf(uint32_t x, uint32_t skip);
   void Push(uint32_t u, uint32_t v);
   void Emit(size_t target, Lod* lod) const;
-  double TriangleArea2(uint32_t t) const;  // |cross| (twice the area)
   V3 Normal(uint32_t t, uint32_t moved, const V3& p) const;
 
   template <typename Fn>
@@ -439,13 +437,6 @@ void Simplifier::Classify(uint32_t u) {
   kind_[u] = k;
 }
 
-double Simplifier::TriangleArea2(uint32_t t) const {
-  const V3& a = pos_[wedge_vertex_[tri_[3 * t]]];
-  const V3& b = pos_[wedge_vertex_[tri_[3 * t + 1]]];
-  const V3& c = pos_[wedge_vertex_[tri_[3 * t + 2]]];
-  return Len(Cross(Sub(b, a), Sub(c, a)));
-}
-
 V3 Simplifier::Normal(uint32_t t, uint32_t moved, const V3& p) const {
   V3 q[3];
   for (int c = 0; c < 3; ++c) {
@@ -479,7 +470,9 @@ void Simplifier::InitialQuadric(uint32_t u) {
       const double ml = Len(m);
       if (!(ml > 0)) continue;
       for (double& x : m) x /= ml;
-      q.AddPlane(m[0], m[1], m[2], -Dot(m, pos_[u]), opt_.boundary_weight * Dot(edge, edge));
+      const double weight = opt_.boundary_weight * Dot(edge, edge);
+      q.AddPlane(m[0], m[1], m[2], -Dot(m, pos_[u]), weight);
+      q.w += weight;
     }
   });
 }
@@ -499,14 +492,6 @@ bool Simplifier::FindEdge(uint32_t u, uint32_t v, EdgeInfo* e) const {
   e->border = e->count == 1;
   e->seam = e->count == 2 && (WedgeAt(e->tris[0], u) != WedgeAt(e->tris[1], u) || WedgeAt(e->tris[0], v) != WedgeAt(e->tris[1], v));
   return true;
-}
-
-double Simplifier::SectorArea(uint32_t x, uint32_t w) const {
-  double a = 0;
-  ForTris(x, [&](uint32_t t) {
-    if (WedgeAt(t, x) == w) a += TriangleArea2(t);
-  });
-  return a / 6.0;  // a third of each triangle's area
 }
 
 double Simplifier::AttrDistance2(uint32_t w, const float* s) const {
@@ -536,26 +521,67 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
   Quadric q = quadric_[u];
   q += quadric_[v];
   const double w = std::max(q.w, 1e-30);
-  double area_u[2], area_v[2];
-  for (int i = 0; i < pairs; ++i) area_u[i] = SectorArea(u, wu[i]), area_v[i] = SectorArea(v, wv[i]);
+  auto on_edge = [&](uint32_t t) { return t == e.tris[0] || (e.count == 2 && t == e.tris[1]); };
 
+  // Attribute error: the attribute the simplified fan interpolates at a removed vertex's old
+  // position, against the attribute it had (zero wherever the attribute is linear, as a planar
+  // UV mapping is; this measures texture distortion, not edge length).
   auto consider = [&](int mode, const V3& p) {
-    double attr = 0;
     const double t = mode == 0 ? 1.0 : mode == 1 ? 0.0 : [&] {
       const V3 d = Sub(pos_[v], pos_[u]);
       const double dd = Dot(d, d);
       return dd > 0 ? std::clamp(Dot(Sub(p, pos_[u]), d) / dd, 0.0, 1.0) : 0.5;
     }();
+    float s[2][kAttr];
     for (int i = 0; i < pairs; ++i) {
       const float* a = &attr_[size_t(wu[i]) * kAttr];
       const float* b = &attr_[size_t(wv[i]) * kAttr];
-      float s[kAttr];
-      for (int c = 0; c < kAttr; ++c) s[c] = float(a[c] + t * (b[c] - a[c]));
-      attr += area_u[i] * AttrDistance2(wu[i], s) + area_v[i] * AttrDistance2(wv[i], s);
+      for (int c = 0; c < kAttr; ++c) s[i][c] = float(a[c] + t * (b[c] - a[c]));
     }
-    const double geo = q.Eval(p);
+    auto new_attr = [&](uint32_t wedge) -> const float* {
+      for (int i = 0; i < pairs; ++i)
+        if (wedge == wu[i] || wedge == wv[i]) return s[i];
+      return &attr_[size_t(wedge) * kAttr];
+    };
+    double attr = 0;
+    auto residual = [&](uint32_t x) {
+      const V3 X = pos_[x];
+      double best_min = -std::numeric_limits<double>::infinity(), best_b[3] = {0, 0, 0};
+      uint32_t best_t = UINT32_MAX;
+      auto visit = [&](uint32_t tr) {
+        if (on_edge(tr)) return;
+        V3 P[3];
+        for (int c = 0; c < 3; ++c) {
+          const uint32_t y = wedge_vertex_[tri_[3 * tr + c]];
+          P[c] = y == u || y == v ? (mode == 0 && y == v ? pos_[v] : mode == 1 && y == u ? pos_[u] : p) : pos_[y];
+        }
+        const V3 e0 = Sub(P[1], P[0]), e1 = Sub(P[2], P[0]), e2 = Sub(X, P[0]);
+        const double d00 = Dot(e0, e0), d01 = Dot(e0, e1), d11 = Dot(e1, e1), d20 = Dot(e2, e0), d21 = Dot(e2, e1);
+        const double den = d00 * d11 - d01 * d01;
+        if (!(den > 0)) return;
+        const double b1 = (d11 * d20 - d01 * d21) / den, b2 = (d00 * d21 - d01 * d20) / den, b0 = 1 - b1 - b2;
+        const double m = std::min({b0, b1, b2});
+        if (m > best_min) best_min = m, best_t = tr, best_b[0] = b0, best_b[1] = b1, best_b[2] = b2;
+      };
+      ForTris(x, visit);
+      if (best_t == UINT32_MAX) return;
+      double sum = 0;
+      for (double& b : best_b) sum += b = std::max(b, 0.0);
+      if (!(sum > 0)) return;
+      float interp[kAttr] = {};
+      for (int c = 0; c < 3; ++c) {
+        const float* a = new_attr(tri_[3 * best_t + c]);
+        for (int k = 0; k < kAttr; ++k) interp[k] += float(best_b[c] / sum) * a[k];
+      }
+      attr += AttrDistance2(WedgeAt(best_t, x), interp);
+    };
+    if (mode != 1) residual(u);
+    if (mode != 0) residual(v);
+    // Both terms are means (squared distance per plane weight), so a thin feature costs its full
+    // distance whatever its area.
+    const double geo = q.Eval(p) / w;
     const double cost = geo + attr;
-    if (cost < best.cost) best = {cost, std::sqrt(geo / w), mode, p};
+    if (cost < best.cost) best = {cost, std::sqrt(geo), mode, p};
   };
   if (mu && !split_u) consider(0, pos_[v]);
   if (mv && !split_v) consider(1, pos_[u]);

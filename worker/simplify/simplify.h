@@ -33,11 +33,16 @@
 namespace lodsmith {
 
 struct SimplifyOptions {
-  // Attribute error weights (squared attribute change x area, positions normalized so the
-  // bounding box's longest side is 1): TEXCOORD_0, unit normals, linear RGBA colour.
-  double uv_weight = 1.0;
-  double normal_weight = 0.1;
-  double color_weight = 0.5;
+  // Attribute error weights. The attribute error of a collapse is the squared difference between
+  // what the simplified fan interpolates at each removed vertex's old position and the value it
+  // had (zero for attributes linear over the fan, as planar UV mappings are); positions are
+  // normalized so the bounding box's longest side is 1. Normals default to 0: their change is
+  // first order in edge length while the geometric error is second order, so any weight that
+  // matters lets normals drive the collapse order and costs shape (measured: WusonOBJ at 10%
+  // scores 0.75 with 0.01 against 0.95 with 0).
+  double uv_weight = 0.1;
+  double normal_weight = 0.0;
+  double color_weight = 0.1;
   // Weight of the perpendicular constraint planes along open borders and seams (x edge length^2).
   double boundary_weight = 10.0;
   // Normals of one position and primitive closer than this angle are one wedge (smooth

@@ -1,0 +1,42 @@
+// The LOD methods a sweep runs, over a Scene: `direct` (the simplifier on the original),
+// `voxel` (voxelize -> open/close -> marching cubes -> the simplifier; Nooruddin-Turk) and
+// `meshopt` (meshoptimizer on the welded original). Targets are triangle counts of the output.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/scene.h"
+#include "core/status.h"
+#include "simplify/simplify.h"
+
+namespace lodsmith {
+
+enum class LodMethod { kDirect, kVoxel, kMeshopt };
+
+const char* MethodName(LodMethod m);
+StatusOr<LodMethod> ParseMethod(const std::string& name);
+
+struct MethodOptions {
+  LodMethod method = LodMethod::kDirect;
+  int voxel_grid = 256;     // voxel: grid N^3 over the original's box
+  double open = 0, close = 0;  // voxel: morphology distances in voxels
+  SimplifyOptions simplify;
+  unsigned threads = 0;     // volumetric steps; 0 = all cores
+};
+
+struct MethodResult {
+  std::vector<Lod> lods;      // one per target, in the order given
+  size_t source_triangles = 0;  // what the simplifier started from (the remesh for voxel)
+  bool textured = false;      // materials and UVs carried over (direct, meshopt)
+  SimplifyStats stats;        // direct and voxel
+};
+
+StatusOr<MethodResult> RunMethod(const Scene& original, const std::vector<size_t>& targets, const MethodOptions& options);
+
+// The LOD as a Scene: with `textured`, the original's materials, textures, images and samplers;
+// otherwise one untextured primitive per LOD primitive.
+Scene LodScene(const Scene& original, const Lod& lod, bool textured);
+
+}  // namespace lodsmith

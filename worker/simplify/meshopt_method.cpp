@@ -1,0 +1,109 @@
+#include "simplify/meshopt_method.h"
+
+#include <meshoptimizer.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace lodsmith {
+namespace {
+
+// All primitives as one vertex buffer (positions first, as meshoptimizer wants), exact duplicates
+// within a primitive welded; material boundaries become seams (equal positions, other vertices).
+struct Welded {
+  std::vector<float> positions;       // 3 per vertex
+  std::vector<uint32_t> indices;
+  std::vector<uint32_t> prim, source;  // per vertex: primitive and its vertex there
+  std::vector<size_t> prim_begin;     // first welded vertex of each primitive
+};
+
+Welded Weld(const std::vector<Primitive>& in) {
+  Welded w;
+  for (size_t p = 0; p < in.size(); ++p) {
+    const Primitive& pr = in[p];
+    w.prim_begin.push_back(w.prim.size());
+    // Welded on position, UV and colour; normals would keep faceted meshes (one normal per
+    // corner) from welding at all, so the first vertex's normal stands for its welded group.
+    std::vector<meshopt_Stream> streams{{pr.positions.data(), sizeof(Vec3), sizeof(Vec3)}};
+    if (!pr.uv0.empty()) streams.push_back({pr.uv0.data(), sizeof(Vec2), sizeof(Vec2)});
+    if (!pr.colors.empty()) streams.push_back({pr.colors.data(), sizeof(Vec4), sizeof(Vec4)});
+    std::vector<uint32_t> remap(pr.positions.size());
+    const size_t unique = meshopt_generateVertexRemapMulti(remap.data(), pr.indices.data(), pr.indices.size(),
+                                                           pr.positions.size(), streams.data(), streams.size());
+    const size_t base = w.prim.size();
+    w.prim.resize(base + unique);
+    w.source.resize(base + unique);
+    w.positions.resize(3 * (base + unique));
+    for (size_t v = 0; v < pr.positions.size(); ++v) {
+      if (remap[v] == ~0u) continue;  // unreferenced
+      const size_t o = base + remap[v];
+      w.prim[o] = uint32_t(p);
+      w.source[o] = uint32_t(v);
+      for (int c = 0; c < 3; ++c) w.positions[3 * o + c] = pr.positions[v][c];
+    }
+    for (uint32_t i : pr.indices) w.indices.push_back(uint32_t(base + remap[i]));
+  }
+  return w;
+}
+
+}  // namespace
+
+StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, const std::vector<size_t>& targets,
+                                           const MeshoptOptions& options) {
+  if (targets.empty()) return InvalidArgument("no simplification targets");
+  for (size_t p = 0; p < input.size(); ++p) {
+    if (input[p].indices.size() % 3) return InvalidArgument("primitive " + std::to_string(p) + ": index count not a multiple of 3");
+    for (uint32_t i : input[p].indices)
+      if (i >= input[p].positions.size()) return OutOfRange("primitive " + std::to_string(p) + ": index out of range");
+  }
+  const Welded w = Weld(input);
+  std::vector<Vec3> all;
+  for (const Primitive& p : input) all.insert(all.end(), p.positions.begin(), p.positions.end());
+  const Box box = BoundsOf(all);
+  const double extent = box.empty() ? 1.0 : double(box.max_extent());
+  std::vector<Lod> out;
+  std::vector<uint32_t> dst(w.indices.size());
+  for (size_t target : targets) {
+    float err = 0;
+    const size_t n = meshopt_simplify(dst.data(), w.indices.data(), w.indices.size(), w.positions.data(), w.prim.size(),
+                                      3 * sizeof(float), target * 3, std::numeric_limits<float>::max(),
+                                      options.lock_border ? meshopt_SimplifyLockBorder : 0, &err);
+    Lod lod;
+    lod.target_triangles = target;
+    lod.triangles = n / 3;
+    lod.error = double(err) * extent;
+    lod.primitives.resize(input.size());
+    for (size_t p = 0; p < input.size(); ++p) lod.primitives[p].name = input[p].name, lod.primitives[p].material = input[p].material;
+    // A triangle belongs to its first corner's primitive; a corner from another primitive (rare,
+    // at material boundaries) is copied into it.
+    std::vector<uint32_t> slot(w.prim.size(), ~0u);
+    for (size_t t = 0; t < n; t += 3) {
+      const uint32_t p = w.prim[dst[t]];
+      Primitive& o = lod.primitives[p];
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t v = dst[t + c];
+        if (slot[v] == ~0u || w.prim[v] != p) {
+          const Primitive& src = input[w.prim[v]];
+          const uint32_t s = w.source[v];
+          const uint32_t id = uint32_t(o.positions.size());
+          o.positions.push_back(src.positions[s]);
+          if (!input[p].normals.empty()) o.normals.push_back(src.normals.empty() ? Vec3{0, 0, 1} : src.normals[s]);
+          if (!input[p].uv0.empty()) o.uv0.push_back(src.uv0.empty() ? Vec2{0, 0} : src.uv0[s]);
+          if (!input[p].colors.empty()) o.colors.push_back(src.colors.empty() ? Vec4{1, 1, 1, 1} : src.colors[s]);
+          if (w.prim[v] != p) {
+            o.indices.push_back(id);
+            continue;
+          }
+          slot[v] = id;
+        }
+        o.indices.push_back(slot[v]);
+      }
+    }
+    for (const Primitive& o : lod.primitives) lod.vertices += o.positions.size();
+    out.push_back(std::move(lod));
+  }
+  return out;
+}
+
+}  // namespace lodsmith

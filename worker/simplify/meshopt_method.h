@@ -1,0 +1,21 @@
+// The `meshopt` method: meshoptimizer's meshopt_simplify on the welded original, as a peer
+// candidate and benchmark baseline. meshoptimizer is not progressive, so each target is its own
+// run from the full mesh. Attributes are carried (vertices are kept, not re-placed).
+#pragma once
+
+#include <vector>
+
+#include "simplify/simplify.h"
+
+namespace lodsmith {
+
+struct MeshoptOptions {
+  bool lock_border = false;
+};
+
+// One Lod per target, in the order given. Lod::error is meshoptimizer's own (relative) error
+// scaled to object space by the bounding box's longest side.
+StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, const std::vector<size_t>& targets,
+                                           const MeshoptOptions& options = {});
+
+}  // namespace lodsmith
