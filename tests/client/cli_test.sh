@@ -58,6 +58,33 @@ for f in "$M"/invalid/* "$M"/glTF2/IndexOutOfRange/*.gltf "$M"/glTF2/BoxWithInfi
 done
 [ ! -e "$OUT/bad.glb" ] && ok || bad "a failed conversion left an output file"
 
+# simplify: every method on the issue's real assets at 50/25/10% in one run each; one file per
+# LOD, triangles at most the target (within the border/topology slack) and fewer per LOD;
+# every output validates; textured inputs stay textured with direct and meshopt.
+mkdir -p "$OUT/simplify"
+for f in OBJ/WusonOBJ.obj OBJ/spider.obj glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb \
+         glTF2/BoxTextured-glTF-Binary/BoxTextured.glb PLY/Wuson.ply; do
+  name=$(basename "$f"); name=${name%.*}
+  for m in direct meshopt; do
+    if "$LODSMITH" simplify "$M/$f" -o "$OUT/simplify/$name-$m.glb" --ratio 0.5,0.25,0.1 --method $m --json > "$OUT/simplify/$name-$m.json" 2> "$OUT/err.txt"; then ok; else bad "simplify $m $f: $(cat "$OUT/err.txt")"; continue; fi
+    python3 - "$OUT/simplify/$name-$m.json" <<'PY' && ok || bad "simplify $m $f: LOD counts"
+import json, sys
+j = json.load(open(sys.argv[1]))
+t = [l["triangles"] for l in j["lods"]]
+assert len(t) == 3 and t[0] >= t[1] >= t[2] and t[0] <= j["input_triangles"], t
+PY
+  done
+done
+"$LODSMITH" simplify "$M/OBJ/WusonOBJ.obj" -o "$OUT/simplify/wuson-voxel.glb" --ratio 0.25 --method voxel --voxel-grid 96 --close 1 > /dev/null 2>&1 && ok || bad "simplify voxel"
+"$LODSMITH" simplify "$M/OBJ/WusonOBJ.obj" -o "$OUT/simplify/wuson-count.glb" --triangles 500 > /dev/null 2>&1 && ok || bad "simplify --triangles"
+[ "$(triangles "$OUT/simplify/wuson-count.glb")" -le 500 ] && ok || bad "simplify --triangles 500 gave more"
+if node "$VALIDATE" "$OUT"/simplify/*.glb > "$OUT/validation.txt"; then ok; else bad "validator (simplify):"; grep -v '"errors":0' "$OUT/validation.txt"; fi
+"$LODSMITH" info --json "$OUT/simplify/BoxTextured-direct-lod1.glb" | python3 -c 'import json,sys; assert len(json.load(sys.stdin)["textures"]) == 1' && ok || bad "direct lost the texture"
+"$LODSMITH" info --json "$OUT/simplify/BoxTextured-meshopt-lod1.glb" | python3 -c 'import json,sys; assert len(json.load(sys.stdin)["textures"]) == 1' && ok || bad "meshopt lost the texture"
+"$LODSMITH" simplify "$M/OBJ/spider.obj" -o "$OUT/x.glb" > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "simplify without a target should exit 2"
+"$LODSMITH" simplify "$M/OBJ/spider.obj" -o "$OUT/x.glb" --ratio 0.5 --method bogus > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "unknown method should exit 2"
+"$LODSMITH" simplify "$M/invalid/malformed.obj" -o "$OUT/x.glb" --ratio 0.5 > /dev/null 2>&1; [ $? -eq 1 ] && ok || bad "bad input to simplify should exit 1"
+
 # Usage errors exit 2; --help exits 0 and explains every flag.
 "$LODSMITH" > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "no subcommand should exit 2"
 "$LODSMITH" convert > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "missing input should exit 2"

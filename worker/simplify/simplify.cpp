@@ -183,7 +183,7 @@ class Simplifier {
   std::vector<uint32_t> wedge_vertex_, wedge_prim_;
   std::vector<float> attr_;                    // kAttr per wedge
   std::vector<std::array<float, kAttr>> weights_;  // per primitive
-  std::vector<uint8_t> prim_has_normals_, prim_has_uv_, prim_has_colors_;
+  std::vector<uint8_t> prim_has_normals_, prim_has_uv_, prim_has_colors_, prim_weighted_;
 
   // Triangles (wedge triples).
   std::vector<uint32_t> tri_;
@@ -265,6 +265,7 @@ Status Simplifier::Build() {
     for (int c = 0; c < 2; ++c) weights_[p][kUv + c] = prim_has_uv_[p] ? float(opt_.uv_weight) : 0.f;
     for (int c = 0; c < 3; ++c) weights_[p][kNormal + c] = prim_has_normals_[p] ? float(opt_.normal_weight) : 0.f;
     for (int c = 0; c < 4; ++c) weights_[p][kColor + c] = prim_has_colors_[p] ? float(opt_.color_weight) : 0.f;
+    prim_weighted_.push_back(std::any_of(weights_[p].begin(), weights_[p].end(), [](float x) { return x > 0; }));
   }
   auto wkey = [&](size_t i, uint32_t* k) {  // 8 words
     const Primitive& pr = in_[src_prim[i]];
@@ -545,6 +546,7 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
     };
     double attr = 0;
     auto residual = [&](uint32_t x) {
+      if (!prim_weighted_[wedge_prim_[WedgeAt(e.tris[0], x)]]) return;  // no weighted attribute here
       const V3 X = pos_[x];
       double best_min = -std::numeric_limits<double>::infinity(), best_b[3] = {0, 0, 0};
       uint32_t best_t = UINT32_MAX;
