@@ -278,6 +278,26 @@ TEST(Simplify, ProgressiveRunEqualsOneTargetRuns) {
   EXPECT_EQ((*reversed)[1].primitives[0].indices, (*all)[0].primitives[0].indices);
 }
 
+TEST(Simplify, SameResultOnAnyThreadCountAndRun) {
+  Primitive p = FromMesh(test::Torus(1.0f, 0.35f, 64, 32));
+  for (const Vec3& q : p.positions) p.uv0.push_back({q[0] * 0.5f + 0.5f, q[1] * 0.5f + 0.5f});
+  std::vector<std::vector<Lod>> runs;
+  for (unsigned threads : {1u, 2u, 3u, 2u}) {
+    SimplifyOptions o;
+    o.threads = threads;
+    auto r = Simplify({p}, {2000, 500, 100}, o);
+    ASSERT_TRUE(r.ok());
+    runs.push_back(std::move(*r));
+  }
+  for (size_t k = 1; k < runs.size(); ++k)
+    for (size_t i = 0; i < 3; ++i) {
+      const Primitive &a = runs[0][i].primitives[0], &b = runs[k][i].primitives[0];
+      EXPECT_EQ(a.indices, b.indices) << k << "/" << i;
+      EXPECT_EQ(a.positions, b.positions) << k << "/" << i;
+      EXPECT_EQ(a.uv0, b.uv0) << k << "/" << i;
+    }
+}
+
 TEST(Simplify, AttributesAreInterpolatedNotDropped) {
   Primitive p = FromMesh(test::Sphere({0, 0, 0}, 1, 24, 48));
   for (const Vec3& q : p.positions) {

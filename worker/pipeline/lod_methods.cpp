@@ -26,10 +26,12 @@ StatusOr<LodMethod> ParseMethod(const std::string& name) {
 
 StatusOr<MethodResult> RunMethod(const Scene& original, const std::vector<size_t>& targets, const MethodOptions& options) {
   MethodResult r;
+  SimplifyOptions so = options.simplify;
+  if (so.threads == 0) so.threads = options.threads;
   switch (options.method) {
     case LodMethod::kDirect: {
       r.source_triangles = original.triangle_count();
-      ASSIGN_OR_RETURN(r.lods, Simplify(original.primitives, targets, options.simplify, &r.stats));
+      ASSIGN_OR_RETURN(r.lods, Simplify(original.primitives, targets, so, &r.stats));
       r.textured = true;
       return r;
     }
@@ -57,7 +59,7 @@ StatusOr<MethodResult> RunMethod(const Scene& original, const std::vector<size_t
       p.name = "voxel";
       p.positions = std::move(remesh.positions);
       p.indices = std::move(remesh.indices);
-      ASSIGN_OR_RETURN(r.lods, Simplify({p}, targets, options.simplify, &r.stats));
+      ASSIGN_OR_RETURN(r.lods, Simplify({p}, targets, so, &r.stats));
       return r;
     }
   }

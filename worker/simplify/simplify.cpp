@@ -365,7 +365,7 @@ Status Simplifier::Build() {
   quadric_.assign(nv, Quadric{});
   mark_.assign(nv, 0);
   for (size_t v = 0; v < nv; ++v) Classify(uint32_t(v));  // needs mark_, sequential
-  ParallelFor(nv, 0, [&](size_t b, size_t e, unsigned) {
+  ParallelFor(nv, opt_.threads, [&](size_t b, size_t e, unsigned) {
     for (size_t v = b; v < e; ++v) InitialQuadric(uint32_t(v));
   });
   for (size_t v = 0; v < nv; ++v) {
@@ -798,7 +798,7 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     });
   }
   heap_.resize(edges.size());
-  ParallelFor(edges.size(), 0, [&](size_t b, size_t e, unsigned) {
+  ParallelFor(edges.size(), opt_.threads, [&](size_t b, size_t e, unsigned) {
     for (size_t i = b; i < e; ++i) {
       const auto [u, v] = edges[i];
       const Candidate c = Evaluate(u, v);

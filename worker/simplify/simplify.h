@@ -53,6 +53,9 @@ struct SimplifyOptions {
   // Stop (for every remaining target) before the first collapse whose object-space error would
   // exceed this; < 0: no bound.
   double max_error = -1;
+  // Threads for the set-up (quadrics, initial costs); 0 = all cores. The collapse loop is
+  // sequential, and the result never depends on this.
+  unsigned threads = 0;
   std::function<bool()> cancelled;            // polled every few thousand collapses
   std::function<void(double)> progress;       // fraction of the way to the last target, 0..1
 };
