@@ -298,6 +298,8 @@ int main(int argc, char** argv) {
   simplify->add_option("--normal-weight", method.simplify.normal_weight, "Attribute weight of normals")->check(CLI::NonNegativeNumber)->capture_default_str();
   simplify->add_option("--color-weight", method.simplify.color_weight, "Attribute weight of COLOR_0")->check(CLI::NonNegativeNumber)->capture_default_str();
   simplify->add_option("--boundary-weight", method.simplify.boundary_weight, "Weight of the planes that hold borders and seams in place")->check(CLI::NonNegativeNumber)->capture_default_str();
+  simplify->add_option("--volume-weight", method.simplify.volume_weight, "Weight of the volume a collapse changes")->check(CLI::NonNegativeNumber)->capture_default_str();
+  simplify->add_option("--crease-angle", method.simplify.crease_angle_degrees, "Normals further apart than this (degrees) are hard edges and kept")->check(CLI::Range(0.0, 180.0))->capture_default_str();
   simplify->add_flag("--lock-border", method.simplify.lock_border, "Never move open-border vertices");
   simplify->add_flag("--json", as_json, "Print one JSON object with every LOD");
   AddDracoFlags(simplify, export_options);

@@ -40,6 +40,34 @@ struct Quadric {
                      2 * bd * y + c2 * z * z + 2 * cd * z + d2;
     return r > 0 ? r : 0;
   }
+  // Minimizer on the plane g . p = g0 (KKT system [A g; g^T 0] [p; mu] = [-b; g0], Gaussian
+  // elimination with partial pivoting), when well conditioned.
+  bool ConstrainedOptimum(const V3& g, double g0, V3* p) const {
+    const double gl = std::sqrt(Dot(g, g));
+    const double scale = std::max({a2, b2, c2});
+    if (!(gl > 1e-300) || !(scale > 0)) return false;
+    // Normalize the constraint row so its magnitude matches the quadric's.
+    const double k = scale / gl;
+    double m[4][5] = {{a2, ab, ac, g[0] * k, -ad},
+                      {ab, b2, bc, g[1] * k, -bd},
+                      {ac, bc, c2, g[2] * k, -cd},
+                      {g[0] * k, g[1] * k, g[2] * k, 0, g0 * k}};
+    for (int col = 0; col < 4; ++col) {
+      int piv = col;
+      for (int r = col + 1; r < 4; ++r)
+        if (std::fabs(m[r][col]) > std::fabs(m[piv][col])) piv = r;
+      if (!(std::fabs(m[piv][col]) > 1e-10 * scale)) return false;
+      if (piv != col)
+        for (int c = 0; c < 5; ++c) std::swap(m[piv][c], m[col][c]);
+      for (int r = 0; r < 4; ++r) {
+        if (r == col) continue;
+        const double f = m[r][col] / m[col][col];
+        for (int c = col; c < 5; ++c) m[r][c] -= f * m[col][c];
+      }
+    }
+    for (int i = 0; i < 3; ++i) (*p)[i] = m[i][4] / m[i][i];
+    return std::isfinite((*p)[0]) && std::isfinite((*p)[1]) && std::isfinite((*p)[2]);
+  }
   // Minimizer of the quadric, when the 3x3 system is well conditioned.
   bool Optimum(V3* p) const {
     const double c00 = b2 * c2 - bc * bc, c01 = ac * bc - ab * c2, c02 = ab * bc - ac * b2;
@@ -181,6 +209,9 @@ class Simplifier {
 
   // Wedges (attribute vertices).
   std::vector<uint32_t> wedge_vertex_, wedge_prim_;
+  // Wedges that differ only by their normal share a group: topology (kinds, seams) is decided on
+  // groups, so hard normal edges never block collapses; each normal wedge keeps its own normal.
+  std::vector<uint32_t> wedge_group_;
   std::vector<float> attr_;                    // kAttr per wedge
   std::vector<std::array<float, kAttr>> weights_;  // per primitive
   std::vector<uint8_t> prim_has_normals_, prim_has_uv_, prim_has_colors_, prim_weighted_;
@@ -302,6 +333,7 @@ Status Simplifier::Build() {
       found = uint32_t(wedge_vertex_.size());
       wedge_vertex_.push_back(vertex_of[i]);
       wedge_prim_.push_back(src_prim[i]);
+      wedge_group_.push_back(gid[i]);
       first_normal.push_back(nrm);
       next_in_group.push_back(group_head[gid[i]]);
       group_head[gid[i]] = found;
@@ -403,10 +435,10 @@ void Simplifier::Classify(uint32_t u) {
   std::vector<uint32_t> wedges;
   for (size_t i = 0; i < local.size(); ++i) {
     const uint32_t t = local[i];
-    const uint32_t wu = WedgeAt(t, u);
+    const uint32_t wu = wedge_group_[WedgeAt(t, u)];
     if (std::find(wedges.begin(), wedges.end(), wu) == wedges.end()) wedges.push_back(wu);
     for (int c = 0; c < 3; ++c) {
-      const uint32_t w = tri_[3 * t + c], v = wedge_vertex_[w];
+      const uint32_t w = wedge_group_[tri_[3 * t + c]], v = wedge_vertex_[tri_[3 * t + c]];
       if (v == u) continue;
       auto it = std::find_if(nbs.begin(), nbs.end(), [&](const Nb& n) { return n.v == v; });
       if (it == nbs.end()) {
@@ -447,7 +479,7 @@ V3 Simplifier::Normal(uint32_t t, uint32_t moved, const V3& p) const {
   return Cross(Sub(q[1], q[0]), Sub(q[2], q[0]));
 }
 
-// Plane quadrics of u's triangles, plus perpendicular planes along u's border and seam edges.
+// Plane quadrics of u's triangles, plus perpendicular planes along u's border edges.
 void Simplifier::InitialQuadric(uint32_t u) {
   Quadric& q = quadric_[u];
   ForTris(u, [&](uint32_t t) {
@@ -465,7 +497,9 @@ void Simplifier::InitialQuadric(uint32_t u) {
       if (v == u) continue;
       EdgeInfo e;
       if (!FindEdge(u, v, &e)) continue;
-      if (!e.border && !e.seam) continue;
+      // Open borders only: seams are not geometric boundaries, and their vertices already move
+      // only along the seam (planes there made seams 20x stiffer than the surface for nothing).
+      if (!e.border) continue;
       const V3 edge = Sub(pos_[v], pos_[u]);
       V3 m = Cross(edge, n);
       const double ml = Len(m);
@@ -491,7 +525,8 @@ bool Simplifier::FindEdge(uint32_t u, uint32_t v, EdgeInfo* e) const {
   });
   if (!ok || e->count == 0) return false;
   e->border = e->count == 1;
-  e->seam = e->count == 2 && (WedgeAt(e->tris[0], u) != WedgeAt(e->tris[1], u) || WedgeAt(e->tris[0], v) != WedgeAt(e->tris[1], v));
+  e->seam = e->count == 2 && (wedge_group_[WedgeAt(e->tris[0], u)] != wedge_group_[WedgeAt(e->tris[1], u)] ||
+                              wedge_group_[WedgeAt(e->tris[0], v)] != wedge_group_[WedgeAt(e->tris[1], v)]);
   return true;
 }
 
@@ -523,6 +558,30 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
   q += quadric_[v];
   const double w = std::max(q.w, 1e-30);
   auto on_edge = [&](uint32_t t) { return t == e.tris[0] || (e.count == 2 && t == e.tris[1]); };
+
+  // Volume of the merged neighbourhood (Lindstrom-Turk): the tetrahedra the new fan spans with
+  // the origin hold g . p; the two old fans held v0. Used to place free pairs on g . p = v0 and,
+  // for every placement, to charge the volume it changes.
+  V3 g{0, 0, 0};
+  double v0 = 0, fan_area = 1e-300;
+  auto fan = [&](uint32_t x, bool skip_shared) {
+    ForTris(x, [&](uint32_t tr) {
+      const uint32_t* c = &tri_[3 * tr];
+      const V3 &p0 = pos_[wedge_vertex_[c[0]]], &p1 = pos_[wedge_vertex_[c[1]]], &p2 = pos_[wedge_vertex_[c[2]]];
+      if (skip_shared && on_edge(tr)) return;
+      v0 += Dot(p0, Cross(p1, p2)) / 6;
+      fan_area += 0.5 * Len(Cross(Sub(p1, p0), Sub(p2, p0)));
+      if (on_edge(tr)) return;
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t y = wedge_vertex_[c[k]];
+        if (y != u && y != v) continue;
+        const V3 gk = Cross(pos_[wedge_vertex_[c[(k + 1) % 3]]], pos_[wedge_vertex_[c[(k + 2) % 3]]]);
+        for (int j = 0; j < 3; ++j) g[j] += gk[j] / 6;
+      }
+    });
+  };
+  fan(u, false);
+  fan(v, true);
 
   // Attribute error: the attribute the simplified fan interpolates at a removed vertex's old
   // position, against the attribute it had (zero wherever the attribute is linear, as a planar
@@ -579,11 +638,14 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
     };
     if (mode != 1) residual(u);
     if (mode != 0) residual(v);
-    // Both terms are means (squared distance per plane weight), so a thin feature costs its full
-    // distance whatever its area.
-    const double geo = q.Eval(p) / w;
-    const double cost = geo + attr;
-    if (cost < best.cost) best = {cost, std::sqrt(geo), mode, p};
+    // Garland-Heckbert's area-weighted quadric (area x distance^2), the attribute residuals
+    // scaled by the same area, and the volume change as volume^2 / area (also area x distance^2).
+    const double dv = Dot(g, p) - v0;
+    const double cost = q.Eval(p) + attr * fan_area + opt_.volume_weight * dv * dv / fan_area;
+    // A new position must beat the kept endpoints clearly: exact original positions survive
+    // rounding (corners stay corners) and ties do not move vertices.
+    const double bar = mode == 2 ? best.cost * (1 - 1e-6) - 1e-30 : best.cost;
+    if (cost < bar) best = {cost, std::sqrt(q.Eval(p) / w), mode, p};
   };
   if (mu && !split_u) consider(0, pos_[v]);
   if (mv && !split_v) consider(1, pos_[u]);
@@ -594,7 +656,8 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
     V3 p;
     const V3 mid{0.5 * (pos_[u][0] + pos_[v][0]), 0.5 * (pos_[u][1] + pos_[v][1]), 0.5 * (pos_[u][2] + pos_[v][2])};
     const V3 d = Sub(pos_[v], pos_[u]);
-    if (q.Optimum(&p) && Dot(Sub(p, mid), Sub(p, mid)) <= 4.0 * Dot(d, d)) consider(2, p);
+    const bool ok = q.ConstrainedOptimum(g, v0, &p) || q.Optimum(&p);
+    if (ok && Dot(Sub(p, mid), Sub(p, mid)) <= 4.0 * Dot(d, d)) consider(2, p);
     else consider(2, mid);  // singular: endpoints were already considered above
   }
   return best;
@@ -684,7 +747,7 @@ void Simplifier::Collapse(uint32_t u, uint32_t v, const Candidate& c, const Edge
       if (wedge_vertex_[w] != a) continue;
       if (w == wa[0]) w = wb[0];
       else if (e.count == 2 && w == wa[1]) w = wb[1];
-      else wedge_vertex_[w] = b;  // a wedge with no partner (cannot happen for allowed kinds)
+      else wedge_vertex_[w] = b;  // a normal-crease sector away from the edge keeps its own normal
     }
   });
   if (c.mode == 2) {

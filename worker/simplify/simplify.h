@@ -1,21 +1,25 @@
 // Garland-Heckbert quadric edge collapse with attributes, progressive over a list of targets.
 //
 // Model: positions are welded across all primitives into geometric vertices, each carrying an
-// area-weighted plane quadric (plus perpendicular constraint planes along open borders and
-// attribute seams). Corners reference wedges: a vertex's attribute set (normal, TEXCOORD_0,
-// COLOR_0) inside one primitive. Vertices are classified once:
-//   free   - one wedge, closed disc fan: may move anywhere;
-//   border - one wedge, one open fan: may only collapse into a neighbour along a border edge;
-//   seam   - two wedges (UV seam, normal crease or material boundary), closed fan: may only
+// area-weighted plane quadric (plus perpendicular constraint planes along open borders). Corners
+// reference wedges: a vertex's attribute set (normal, TEXCOORD_0, COLOR_0) inside one primitive.
+// Wedges that differ only by their normal (hard edges wider than the crease angle) share a
+// group; topology is decided on groups, so hard edges keep their normals but never block.
+// Vertices are classified once:
+//   free   - one group, closed disc fan: may move anywhere;
+//   border - one group, one open fan: may only collapse into a neighbour along a border edge;
+//   seam   - two groups (UV seam, colour seam or material boundary), closed fan: may only
 //            collapse into a neighbour along a seam edge, each side keeping its own attributes;
-//   locked - anything else (non-manifold, seam meets border, three or more wedges): never moves.
-// Only mesh edges are collapse candidates. A pair's cost is the summed quadric at the optimal
-// position (solved from Q1 + Q2 for two free vertices; best of the endpoints and midpoint when
-// singular or when the solution leaves the edge's neighbourhood; the kept endpoint otherwise) plus the
-// area-weighted squared attribute change of every wedge, with per-channel weights. Candidates
-// live in a binary heap with lazy invalidation (vertex versions). A collapse is rejected when it
-// would flip or degenerate a triangle, violate the link condition (non-manifold result) or
-// duplicate a triangle (so a tetrahedron stops at 4 triangles).
+//   locked - anything else (non-manifold, bowtie, seam meets border, three or more groups, a
+//            seam's end point): never moves.
+// Only mesh edges are collapse candidates. Placement: for two free vertices the quadric's
+// minimizer on the volume-preserving plane (Lindstrom-Turk), else the plain minimizer, else the
+// midpoint (endpoints are always candidates too); otherwise the kept endpoint. Cost = summed
+// quadric at the placement + weighted attribute residuals (what the new fan interpolates at each
+// removed vertex's old position against its value there) x area + weighted volume change^2 /
+// area. Candidates live in a binary heap with lazy invalidation (vertex versions). A collapse is
+// rejected when it would flip, rotate by more than ~78 degrees or degenerate a triangle, violate
+// the link condition (non-manifold result) or duplicate a triangle (so a tetrahedron stops at 4).
 //
 // The collapse order never depends on the targets, so the state at a target is the same whether
 // it is reached alone or on the way to smaller ones: a progressive run emits byte-identical LODs.
@@ -35,15 +39,19 @@ namespace lodsmith {
 struct SimplifyOptions {
   // Attribute error weights. The attribute error of a collapse is the squared difference between
   // what the simplified fan interpolates at each removed vertex's old position and the value it
-  // had (zero for attributes linear over the fan, as planar UV mappings are); positions are
-  // normalized so the bounding box's longest side is 1. Normals default to 0: their change is
-  // first order in edge length while the geometric error is second order, so any weight that
-  // matters lets normals drive the collapse order and costs shape (measured: WusonOBJ at 10%
-  // scores 0.75 with 0.01 against 0.95 with 0).
-  double uv_weight = 0.1;
+  // had (zero for attributes linear over the fan, as planar UV mappings are), times the fan's
+  // area, so it is in the quadric's units (positions normalized: longest box side 1). Normals
+  // default to 0: their change is first order in edge length while the geometric error is
+  // second order, so any weight that matters lets normals drive the collapse order and costs
+  // shape. Measured defaults (docs/NOTES.md): uv 0.01 scored best on spider at 10%.
+  double uv_weight = 0.01;
   double normal_weight = 0.0;
-  double color_weight = 0.1;
-  // Weight of the perpendicular constraint planes along open borders and seams (x edge length^2).
+  double color_weight = 0.01;
+  // Weight of the volume a collapse adds or removes (charged as volume^2 / area of the merged
+  // neighbourhood, the same units as the quadric): favours collapses that keep the solid, which
+  // is what the volumetric score measures.
+  double volume_weight = 10.0;
+  // Weight of the perpendicular constraint planes along open borders (x edge length^2).
   double boundary_weight = 10.0;
   // Normals of one position and primitive closer than this angle are one wedge (smooth
   // shading); wider differences are creases and kept as seams.
