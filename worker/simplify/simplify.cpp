@@ -134,16 +134,20 @@ struct Candidate {
   V3 p{};
 };
 
+// Heap entries are 8 bytes (float cost, slot) so sifting stays in cache; the slot holds the pair
+// and the vertex versions it was computed at. Ties go to the lower slot (deterministic).
 struct HeapEntry {
-  double cost;
-  uint32_t u, v, ver_u, ver_v;
+  float cost;
+  uint32_t slot;
 };
-struct HeapLess {  // max-heap on "worse": the cheapest entry is on top; ties by (u, v)
+struct HeapLess {  // max-heap on "worse": the cheapest entry is on top
   bool operator()(const HeapEntry& a, const HeapEntry& b) const {
     if (a.cost != b.cost) return a.cost > b.cost;
-    if (a.u != b.u) return a.u > b.u;
-    return a.v > b.v;
+    return a.slot > b.slot;
   }
+};
+struct PairSlot {
+  uint32_t u, v, ver_u, ver_v;
 };
 
 struct EdgeInfo {
@@ -182,6 +186,7 @@ class Simplifier {
   void Collapse(uint32_t u, uint32_t v, const Candidate& c, const EdgeInfo& e);
   void PushEdgesOf(uint32_t x, uint32_t skip);
   void Push(uint32_t u, uint32_t v);
+  double LowerBound(uint32_t u, uint32_t v) const;
   void Emit(size_t target, Lod* lod) const;
   V3 Normal(uint32_t t, uint32_t moved, const V3& p) const;
 
@@ -222,6 +227,21 @@ class Simplifier {
   size_t alive_tris_ = 0;
 
   std::vector<HeapEntry> heap_;
+  std::vector<PairSlot> slots_;
+  std::vector<uint32_t> free_slots_;
+  void HeapPush(double cost, const PairSlot& p) {
+    uint32_t slot;
+    if (!free_slots_.empty()) {
+      slot = free_slots_.back();
+      free_slots_.pop_back();
+      slots_[slot] = p;
+    } else {
+      slot = uint32_t(slots_.size());
+      slots_.push_back(p);
+    }
+    heap_.push_back({float(cost), slot});
+    std::push_heap(heap_.begin(), heap_.end(), HeapLess{});
+  }
   mutable std::vector<uint32_t> mark_;
   mutable uint32_t epoch_ = 0;
   double max_error_ = 0;
@@ -540,15 +560,61 @@ double Simplifier::AttrDistance2(uint32_t w, const float* s) const {
 
 Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
   Candidate best;
+  if (!alive_[u] || !alive_[v]) return best;
+  // The union of both fans, gathered once: every quantity below reads this list only.
+  struct FanTri {
+    uint32_t tri, vtx[3], wedge[3];
+    V3 pos[3];
+    bool edge;   // holds both u and v (removed by the collapse)
+    uint8_t of;  // 1: around u, 2: around v, 3: both
+  };
+  thread_local std::vector<FanTri> fan;
+  fan.clear();
+  FanTri* edge_tri[2] = {nullptr, nullptr};
+  int edge_count = 0;
+  auto gather = [&](uint32_t x, uint32_t other, uint8_t of) {
+    ForTris(x, [&](uint32_t tr) {
+      FanTri f;
+      f.tri = tr;
+      f.edge = false;
+      for (int c = 0; c < 3; ++c) {
+        f.wedge[c] = tri_[3 * tr + c];
+        f.vtx[c] = wedge_vertex_[f.wedge[c]];
+        f.pos[c] = pos_[f.vtx[c]];
+        f.edge |= f.vtx[c] == other;
+      }
+      if (f.edge && of == 2) return;  // already gathered from u
+      f.of = f.edge ? 3 : of;
+      fan.push_back(f);
+    });
+  };
+  gather(u, v, 1);
+  gather(v, u, 2);
+  for (FanTri& f : fan)
+    if (f.edge) {
+      if (edge_count < 2) edge_tri[edge_count] = &f;
+      ++edge_count;
+    }
+  if (edge_count == 0 || edge_count > 2) return best;  // no edge any more, or non-manifold
+  auto wedge_of = [](const FanTri& f, uint32_t x) {
+    for (int c = 0; c < 3; ++c)
+      if (f.vtx[c] == x) return f.wedge[c];
+    return UINT32_MAX;
+  };
   EdgeInfo e;
-  if (!alive_[u] || !alive_[v] || !FindEdge(u, v, &e)) return best;
+  e.count = edge_count;
+  e.tris[0] = edge_tri[0]->tri;
+  if (edge_count == 2) e.tris[1] = edge_tri[1]->tri;
+  e.border = edge_count == 1;
+  e.seam = edge_count == 2 && (wedge_group_[wedge_of(*edge_tri[0], u)] != wedge_group_[wedge_of(*edge_tri[1], u)] ||
+                               wedge_group_[wedge_of(*edge_tri[0], v)] != wedge_group_[wedge_of(*edge_tri[1], v)]);
   const bool mu = CanMove(u, e), mv = CanMove(v, e);
   if (!mu && !mv) return best;
   // Wedge pairs across the edge (one per edge triangle, deduplicated).
   uint32_t wu[2], wv[2];
   int pairs = 0;
-  for (int i = 0; i < e.count; ++i) {
-    const uint32_t a = WedgeAt(e.tris[i], u), b = WedgeAt(e.tris[i], v);
+  for (int i = 0; i < edge_count; ++i) {
+    const uint32_t a = wedge_of(*edge_tri[i], u), b = wedge_of(*edge_tri[i], v);
     if (pairs == 1 && wu[0] == a && wv[0] == b) continue;
     wu[pairs] = a, wv[pairs] = b, ++pairs;
   }
@@ -557,95 +623,88 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
   Quadric q = quadric_[u];
   q += quadric_[v];
   const double w = std::max(q.w, 1e-30);
-  auto on_edge = [&](uint32_t t) { return t == e.tris[0] || (e.count == 2 && t == e.tris[1]); };
 
   // Volume of the merged neighbourhood (Lindstrom-Turk): the tetrahedra the new fan spans with
   // the origin hold g . p; the two old fans held v0. Used to place free pairs on g . p = v0 and,
   // for every placement, to charge the volume it changes.
   V3 g{0, 0, 0};
   double v0 = 0, fan_area = 1e-300;
-  auto fan = [&](uint32_t x, bool skip_shared) {
-    ForTris(x, [&](uint32_t tr) {
-      const uint32_t* c = &tri_[3 * tr];
-      const V3 &p0 = pos_[wedge_vertex_[c[0]]], &p1 = pos_[wedge_vertex_[c[1]]], &p2 = pos_[wedge_vertex_[c[2]]];
-      if (skip_shared && on_edge(tr)) return;
-      v0 += Dot(p0, Cross(p1, p2)) / 6;
-      fan_area += 0.5 * Len(Cross(Sub(p1, p0), Sub(p2, p0)));
-      if (on_edge(tr)) return;
-      for (int k = 0; k < 3; ++k) {
-        const uint32_t y = wedge_vertex_[c[k]];
-        if (y != u && y != v) continue;
-        const V3 gk = Cross(pos_[wedge_vertex_[c[(k + 1) % 3]]], pos_[wedge_vertex_[c[(k + 2) % 3]]]);
-        for (int j = 0; j < 3; ++j) g[j] += gk[j] / 6;
-      }
-    });
-  };
-  fan(u, false);
-  fan(v, true);
+  for (const FanTri& f : fan) {
+    v0 += Dot(f.pos[0], Cross(f.pos[1], f.pos[2])) / 6;
+    fan_area += 0.5 * Len(Cross(Sub(f.pos[1], f.pos[0]), Sub(f.pos[2], f.pos[0])));
+    if (f.edge) continue;
+    for (int k = 0; k < 3; ++k) {
+      if (f.vtx[k] != u && f.vtx[k] != v) continue;
+      const V3 gk = Cross(f.pos[(k + 1) % 3], f.pos[(k + 2) % 3]);
+      for (int j = 0; j < 3; ++j) g[j] += gk[j] / 6;
+    }
+  }
+  const bool weighted_u = prim_weighted_[wedge_prim_[wu[0]]], weighted_v = prim_weighted_[wedge_prim_[wv[0]]];
 
   // Attribute error: the attribute the simplified fan interpolates at a removed vertex's old
   // position, against the attribute it had (zero wherever the attribute is linear, as a planar
   // UV mapping is; this measures texture distortion, not edge length).
   auto consider = [&](int mode, const V3& p) {
-    const double t = mode == 0 ? 1.0 : mode == 1 ? 0.0 : [&] {
-      const V3 d = Sub(pos_[v], pos_[u]);
-      const double dd = Dot(d, d);
-      return dd > 0 ? std::clamp(Dot(Sub(p, pos_[u]), d) / dd, 0.0, 1.0) : 0.5;
-    }();
-    float s[2][kAttr];
-    for (int i = 0; i < pairs; ++i) {
-      const float* a = &attr_[size_t(wu[i]) * kAttr];
-      const float* b = &attr_[size_t(wv[i]) * kAttr];
-      for (int c = 0; c < kAttr; ++c) s[i][c] = float(a[c] + t * (b[c] - a[c]));
-    }
-    auto new_attr = [&](uint32_t wedge) -> const float* {
-      for (int i = 0; i < pairs; ++i)
-        if (wedge == wu[i] || wedge == wv[i]) return s[i];
-      return &attr_[size_t(wedge) * kAttr];
-    };
     double attr = 0;
-    auto residual = [&](uint32_t x) {
-      if (!prim_weighted_[wedge_prim_[WedgeAt(e.tris[0], x)]]) return;  // no weighted attribute here
-      const V3 X = pos_[x];
-      double best_min = -std::numeric_limits<double>::infinity(), best_b[3] = {0, 0, 0};
-      uint32_t best_t = UINT32_MAX;
-      auto visit = [&](uint32_t tr) {
-        if (on_edge(tr)) return;
-        V3 P[3];
-        for (int c = 0; c < 3; ++c) {
-          const uint32_t y = wedge_vertex_[tri_[3 * tr + c]];
-          P[c] = y == u || y == v ? (mode == 0 && y == v ? pos_[v] : mode == 1 && y == u ? pos_[u] : p) : pos_[y];
-        }
-        const V3 e0 = Sub(P[1], P[0]), e1 = Sub(P[2], P[0]), e2 = Sub(X, P[0]);
-        const double d00 = Dot(e0, e0), d01 = Dot(e0, e1), d11 = Dot(e1, e1), d20 = Dot(e2, e0), d21 = Dot(e2, e1);
-        const double den = d00 * d11 - d01 * d01;
-        if (!(den > 0)) return;
-        const double b1 = (d11 * d20 - d01 * d21) / den, b2 = (d00 * d21 - d01 * d20) / den, b0 = 1 - b1 - b2;
-        const double m = std::min({b0, b1, b2});
-        if (m > best_min) best_min = m, best_t = tr, best_b[0] = b0, best_b[1] = b1, best_b[2] = b2;
-      };
-      ForTris(x, visit);
-      if (best_t == UINT32_MAX) return;
-      double sum = 0;
-      for (double& b : best_b) sum += b = std::max(b, 0.0);
-      if (!(sum > 0)) return;
-      float interp[kAttr] = {};
-      for (int c = 0; c < 3; ++c) {
-        const float* a = new_attr(tri_[3 * best_t + c]);
-        for (int k = 0; k < kAttr; ++k) interp[k] += float(best_b[c] / sum) * a[k];
+    if ((mode != 1 && weighted_u) || (mode != 0 && weighted_v)) {
+      const double t = mode == 0 ? 1.0 : mode == 1 ? 0.0 : [&] {
+        const V3 d = Sub(pos_[v], pos_[u]);
+        const double dd = Dot(d, d);
+        return dd > 0 ? std::clamp(Dot(Sub(p, pos_[u]), d) / dd, 0.0, 1.0) : 0.5;
+      }();
+      float s[2][kAttr];
+      for (int i = 0; i < pairs; ++i) {
+        const float* a = &attr_[size_t(wu[i]) * kAttr];
+        const float* b = &attr_[size_t(wv[i]) * kAttr];
+        for (int c = 0; c < kAttr; ++c) s[i][c] = float(a[c] + t * (b[c] - a[c]));
       }
-      attr += AttrDistance2(WedgeAt(best_t, x), interp);
-    };
-    if (mode != 1) residual(u);
-    if (mode != 0) residual(v);
+      auto new_attr = [&](uint32_t wedge) -> const float* {
+        for (int i = 0; i < pairs; ++i)
+          if (wedge == wu[i] || wedge == wv[i]) return s[i];
+        return &attr_[size_t(wedge) * kAttr];
+      };
+      auto residual = [&](uint32_t x, uint8_t of) {
+        const V3 X = pos_[x];
+        double best_min = -std::numeric_limits<double>::infinity(), best_b[3] = {0, 0, 0};
+        const FanTri* best_f = nullptr;
+        for (const FanTri& f : fan) {
+          if (f.edge || !(f.of & of)) continue;
+          V3 P[3];
+          for (int c = 0; c < 3; ++c) {
+            const uint32_t y = f.vtx[c];
+            P[c] = y == u || y == v ? (mode == 0 && y == v ? f.pos[c] : mode == 1 && y == u ? f.pos[c] : p) : f.pos[c];
+          }
+          const V3 e0 = Sub(P[1], P[0]), e1 = Sub(P[2], P[0]), e2 = Sub(X, P[0]);
+          const double d00 = Dot(e0, e0), d01 = Dot(e0, e1), d11 = Dot(e1, e1), d20 = Dot(e2, e0), d21 = Dot(e2, e1);
+          const double den = d00 * d11 - d01 * d01;
+          if (!(den > 0)) continue;
+          const double b1 = (d11 * d20 - d01 * d21) / den, b2 = (d00 * d21 - d01 * d20) / den, b0 = 1 - b1 - b2;
+          const double m = std::min({b0, b1, b2});
+          if (m > best_min) best_min = m, best_f = &f, best_b[0] = b0, best_b[1] = b1, best_b[2] = b2;
+        }
+        if (!best_f) return;
+        double sum = 0;
+        for (double& b : best_b) sum += b = std::max(b, 0.0);
+        if (!(sum > 0)) return;
+        float interp[kAttr] = {};
+        for (int c = 0; c < 3; ++c) {
+          const float* a = new_attr(best_f->wedge[c]);
+          for (int k = 0; k < kAttr; ++k) interp[k] += float(best_b[c] / sum) * a[k];
+        }
+        attr += AttrDistance2(wedge_of(*best_f, x), interp);
+      };
+      if (mode != 1 && weighted_u) residual(u, 1);
+      if (mode != 0 && weighted_v) residual(v, 2);
+    }
     // Garland-Heckbert's area-weighted quadric (area x distance^2), the attribute residuals
     // scaled by the same area, and the volume change as volume^2 / area (also area x distance^2).
     const double dv = Dot(g, p) - v0;
-    const double cost = q.Eval(p) + attr * fan_area + opt_.volume_weight * dv * dv / fan_area;
+    const double geo = q.Eval(p);
+    const double cost = geo + attr * fan_area + opt_.volume_weight * dv * dv / fan_area;
     // A new position must beat the kept endpoints clearly: exact original positions survive
     // rounding (corners stay corners) and ties do not move vertices.
     const double bar = mode == 2 ? best.cost * (1 - 1e-6) - 1e-30 : best.cost;
-    if (cost < bar) best = {cost, std::sqrt(q.Eval(p) / w), mode, p};
+    if (cost < bar) best = {cost, std::sqrt(geo / w), mode, p};
   };
   if (mu && !split_u) consider(0, pos_[v]);
   if (mv && !split_v) consider(1, pos_[u]);
@@ -768,12 +827,22 @@ void Simplifier::Collapse(uint32_t u, uint32_t v, const Candidate& c, const Edge
   ++stats_.collapses;
 }
 
+// Lazy evaluation: a pair enters the heap at a cheap lower bound of its cost (the summed
+// quadric's minimum; the attribute and volume terms are >= 0) and is fully evaluated only when it
+// reaches the top, where it is collapsed if it still is the cheapest or re-queued at its true cost.
+double Simplifier::LowerBound(uint32_t u, uint32_t v) const {
+  Quadric q = quadric_[u];
+  q += quadric_[v];
+  V3 p;
+  if (q.Optimum(&p)) return q.Eval(p);
+  const V3 mid{0.5 * (pos_[u][0] + pos_[v][0]), 0.5 * (pos_[u][1] + pos_[v][1]), 0.5 * (pos_[u][2] + pos_[v][2])};
+  return std::min({q.Eval(pos_[u]), q.Eval(pos_[v]), q.Eval(mid)});
+}
+
 void Simplifier::Push(uint32_t u, uint32_t v) {
   if (u > v) std::swap(u, v);
-  const Candidate c = Evaluate(u, v);
-  if (c.mode < 0) return;
-  heap_.push_back({c.cost, u, v, version_[u], version_[v]});
-  std::push_heap(heap_.begin(), heap_.end(), HeapLess{});
+  if (!alive_[u] || !alive_[v] || (kind_[u] == kLocked && kind_[v] == kLocked)) return;
+  HeapPush(LowerBound(u, v), {u, v, version_[u], version_[v]});
 }
 
 void Simplifier::PushEdgesOf(uint32_t x, uint32_t skip) {
@@ -861,13 +930,18 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     });
   }
   heap_.resize(edges.size());
+  slots_.resize(edges.size());
   ParallelFor(edges.size(), opt_.threads, [&](size_t b, size_t e, unsigned) {
     for (size_t i = b; i < e; ++i) {
       const auto [u, v] = edges[i];
-      const Candidate c = Evaluate(u, v);
-      heap_[i] = {c.mode < 0 ? std::numeric_limits<double>::infinity() : c.cost, u, v, 0, 0};
+      const bool locked = kind_[u] == kLocked && kind_[v] == kLocked;
+      heap_[i] = {locked ? std::numeric_limits<float>::infinity() : float(LowerBound(u, v)), uint32_t(i)};
+      slots_[i] = {u, v, 0, 0};
     }
   });
+  for (const HeapEntry& h : heap_)
+    if (std::isinf(h.cost)) free_slots_.push_back(h.slot);
+  std::reverse(free_slots_.begin(), free_slots_.end());
   heap_.erase(std::remove_if(heap_.begin(), heap_.end(), [](const HeapEntry& h) { return std::isinf(h.cost); }), heap_.end());
   std::make_heap(heap_.begin(), heap_.end(), HeapLess{});
   edges = {};
@@ -883,14 +957,17 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
         opt_.progress(double(start_tris - alive_tris_) / double(start_tris - last_target));
     }
     std::pop_heap(heap_.begin(), heap_.end(), HeapLess{});
-    const HeapEntry h = heap_.back();
+    const float popped_cost = heap_.back().cost;
+    const PairSlot h = slots_[heap_.back().slot];
+    free_slots_.push_back(heap_.back().slot);
     heap_.pop_back();
     if (!alive_[h.u] || !alive_[h.v] || version_[h.u] != h.ver_u || version_[h.v] != h.ver_v) continue;
     const Candidate c = Evaluate(h.u, h.v);
     if (c.mode < 0) continue;
-    if (c.cost > h.cost * (1 + 1e-12) + 1e-300) {  // its neighbourhood changed: requeue at the new cost
-      heap_.push_back({c.cost, h.u, h.v, h.ver_u, h.ver_v});
-      std::push_heap(heap_.begin(), heap_.end(), HeapLess{});
+    // Costlier than its key (a lower bound, or its neighbourhood changed since): re-queue at the
+    // true cost (float keys: 1e-5 slack).
+    if (c.cost > double(popped_cost) * (1 + 1e-5) + 1e-30) {
+      HeapPush(c.cost, h);
       continue;
     }
     if (opt_.max_error >= 0 && c.error * scale_ > opt_.max_error) break;
