@@ -232,7 +232,9 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
                                         {"free", run->stats.free}, {"border", run->stats.border},
                                         {"seam", run->stats.seam}, {"locked", run->stats.locked},
                                         {"collapses", run->stats.collapses}, {"rejected", run->stats.rejected},
-                                        {"dropped_triangles", run->stats.dropped_triangles}}}};
+                                        {"dropped_triangles", run->stats.dropped_triangles},
+                                        {"heap_pushes", run->stats.heap_pushes}, {"stale_pops", run->stats.stale_pops},
+                                        {"requeued", run->stats.requeued}}}};
     std::cout << j.dump() << "\n";
   } else {
     std::printf("%s: %s, %zu triangles in, %.3f s\n", input.c_str(), MethodName(method.method), original, seconds);

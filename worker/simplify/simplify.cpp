@@ -140,15 +140,54 @@ struct HeapEntry {
   float cost;
   uint32_t slot;
 };
-struct HeapLess {  // max-heap on "worse": the cheapest entry is on top
-  bool operator()(const HeapEntry& a, const HeapEntry& b) const {
-    if (a.cost != b.cost) return a.cost > b.cost;
-    return a.slot > b.slot;
-  }
-};
 struct PairSlot {
   uint32_t u, v, ver_u, ver_v;
 };
+
+// 4-ary min-heap on (cost, slot): a node's children share one cache line, half the depth of a
+// binary heap (the heap was the simplifier's top cost).
+inline bool Before(const HeapEntry& a, const HeapEntry& b) { return a.cost < b.cost || (a.cost == b.cost && a.slot < b.slot); }
+
+void SiftUp(std::vector<HeapEntry>& h, size_t i) {
+  const HeapEntry x = h[i];
+  while (i > 0) {
+    const size_t parent = (i - 1) / 4;
+    if (!Before(x, h[parent])) break;
+    h[i] = h[parent];
+    i = parent;
+  }
+  h[i] = x;
+}
+
+void SiftDown(std::vector<HeapEntry>& h, size_t i) {
+  const size_t n = h.size();
+  const HeapEntry x = h[i];
+  for (;;) {
+    const size_t first = 4 * i + 1;
+    if (first >= n) break;
+    size_t best = first;
+    const size_t last = std::min(first + 4, n);
+    for (size_t c = first + 1; c < last; ++c)
+      if (Before(h[c], h[best])) best = c;
+    if (!Before(h[best], x)) break;
+    h[i] = h[best];
+    i = best;
+  }
+  h[i] = x;
+}
+
+void MakeHeap(std::vector<HeapEntry>& h) {
+  if (h.size() < 2) return;
+  for (size_t i = (h.size() - 2) / 4 + 1; i-- > 0;) SiftDown(h, i);
+}
+
+HeapEntry PopHeap(std::vector<HeapEntry>& h) {
+  const HeapEntry top = h[0];
+  h[0] = h.back();
+  h.pop_back();
+  if (!h.empty()) SiftDown(h, 0);
+  return top;
+}
 
 struct EdgeInfo {
   uint32_t tris[2];
@@ -240,7 +279,8 @@ class Simplifier {
       slots_.push_back(p);
     }
     heap_.push_back({float(cost), slot});
-    std::push_heap(heap_.begin(), heap_.end(), HeapLess{});
+    SiftUp(heap_, heap_.size() - 1);
+    ++stats_.heap_pushes;
   }
   mutable std::vector<uint32_t> mark_;
   mutable uint32_t epoch_ = 0;
@@ -943,7 +983,7 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     if (std::isinf(h.cost)) free_slots_.push_back(h.slot);
   std::reverse(free_slots_.begin(), free_slots_.end());
   heap_.erase(std::remove_if(heap_.begin(), heap_.end(), [](const HeapEntry& h) { return std::isinf(h.cost); }), heap_.end());
-  std::make_heap(heap_.begin(), heap_.end(), HeapLess{});
+  MakeHeap(heap_);
   edges = {};
 
   const size_t start_tris = alive_tris_;
@@ -956,17 +996,20 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
       if (opt_.progress && start_tris > last_target)
         opt_.progress(double(start_tris - alive_tris_) / double(start_tris - last_target));
     }
-    std::pop_heap(heap_.begin(), heap_.end(), HeapLess{});
-    const float popped_cost = heap_.back().cost;
-    const PairSlot h = slots_[heap_.back().slot];
-    free_slots_.push_back(heap_.back().slot);
-    heap_.pop_back();
-    if (!alive_[h.u] || !alive_[h.v] || version_[h.u] != h.ver_u || version_[h.v] != h.ver_v) continue;
+    const HeapEntry top = PopHeap(heap_);
+    const float popped_cost = top.cost;
+    const PairSlot h = slots_[top.slot];
+    free_slots_.push_back(top.slot);
+    if (!alive_[h.u] || !alive_[h.v] || version_[h.u] != h.ver_u || version_[h.v] != h.ver_v) {
+      ++stats_.stale_pops;
+      continue;
+    }
     const Candidate c = Evaluate(h.u, h.v);
     if (c.mode < 0) continue;
     // Costlier than its key (a lower bound, or its neighbourhood changed since): re-queue at the
     // true cost (float keys: 1e-5 slack).
     if (c.cost > double(popped_cost) * (1 + 1e-5) + 1e-30) {
+      ++stats_.requeued;
       HeapPush(c.cost, h);
       continue;
     }

@@ -82,6 +82,7 @@ struct SimplifyStats {
   size_t vertices = 0, wedges = 0;  // welded positions, attribute vertices
   size_t free = 0, border = 0, seam = 0, locked = 0;
   size_t collapses = 0, rejected = 0;
+  size_t heap_pushes = 0, stale_pops = 0, requeued = 0;  // work counters (for tuning)
 };
 
 // Triangle targets of a list of ratios of `triangles`, in the given order (each at least 1).
