@@ -298,6 +298,63 @@ TEST(Simplify, SameResultOnAnyThreadCountAndRun) {
     }
 }
 
+double SignedVolume(const Primitive& p) {
+  double v = 0;
+  for (size_t t = 0; t < p.indices.size(); t += 3) {
+    const Vec3 &a = p.positions[p.indices[t]], &b = p.positions[p.indices[t + 1]], &c = p.positions[p.indices[t + 2]];
+    v += (double(a[0]) * (double(b[1]) * c[2] - double(b[2]) * c[1]) - double(a[1]) * (double(b[0]) * c[2] - double(b[2]) * c[0]) +
+          double(a[2]) * (double(b[0]) * c[1] - double(b[1]) * c[0])) / 6;
+  }
+  return v;
+}
+
+TEST(Simplify, VolumeIsPreservedOnTheWayDown) {
+  // Plain edge collapse shrinks convex shapes (vertices move inward to the planes' meeting
+  // point); the volume term and volume-preserving placement keep a sphere's volume.
+  const Primitive sphere = FromMesh(test::Sphere({0, 0, 0}, 1, 48, 96));
+  const double v0 = SignedVolume(sphere);
+  auto lods = Simplify({sphere}, TargetsFromRatios(sphere.indices.size() / 3, {0.25, 0.05, 0.01}));
+  ASSERT_TRUE(lods.ok());
+  // Measured: 1.0000, 0.9999, 0.9998 of the volume; without the volume term 0.9939 at 1%.
+  const double tolerance[3] = {0.0005, 0.001, 0.002};
+  for (size_t i = 0; i < 3; ++i) {
+    const double v = SignedVolume((*lods)[i].primitives[0]);
+    EXPECT_NEAR(v / v0, 1.0, tolerance[i]) << "LOD " << i << " with " << (*lods)[i].triangles << " triangles";
+  }
+}
+
+TEST(Simplify, HardNormalEdgesKeepTheirNormalsButDoNotBlock) {
+  // A faceted sphere (one normal per triangle corner, as STL/PLY exports are): every edge is a
+  // normal discontinuity. It still simplifies to the target, and vertices keep several normals
+  // where the facets meet at a wide angle.
+  const TriangleMesh smooth = test::Sphere({0, 0, 0}, 1, 16, 32);
+  Primitive p;
+  for (size_t t = 0; t < smooth.indices.size(); t += 3) {
+    const Vec3 &a = smooth.positions[smooth.indices[t]], &b = smooth.positions[smooth.indices[t + 1]],
+               &c = smooth.positions[smooth.indices[t + 2]];
+    const double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+    const double l = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    if (!(l > 0)) continue;
+    for (const Vec3* q : {&a, &b, &c}) {
+      p.indices.push_back(uint32_t(p.positions.size()));
+      p.positions.push_back(*q);
+      p.normals.push_back({float(n[0] / l), float(n[1] / l), float(n[2] / l)});
+    }
+  }
+  SimplifyOptions o;
+  o.crease_angle_degrees = 5;  // every facet edge is a hard edge
+  SimplifyStats stats;
+  auto r = Simplify({p}, {100}, o, &stats);
+  ASSERT_TRUE(r.ok());
+  EXPECT_LE((*r)[0].triangles, 100u);
+  EXPECT_EQ(stats.seam, 0u);  // hard normal edges are not topological seams
+  const Primitive& out = (*r)[0].primitives[0];
+  ASSERT_EQ(out.normals.size(), out.positions.size());
+  EXPECT_GT(out.positions.size(), std::set<Vec3>(out.positions.begin(), out.positions.end()).size());
+  EXPECT_TRUE(CheckEdges(out).manifold);
+}
+
 TEST(Simplify, AttributesAreInterpolatedNotDropped) {
   Primitive p = FromMesh(test::Sphere({0, 0, 0}, 1, 24, 48));
   for (const Vec3& q : p.positions) {

@@ -604,7 +604,7 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
   // The union of both fans, gathered once: every quantity below reads this list only.
   struct FanTri {
     uint32_t tri, vtx[3], wedge[3];
-    V3 pos[3];
+    const V3* pos[3];
     bool edge;   // holds both u and v (removed by the collapse)
     uint8_t of;  // 1: around u, 2: around v, 3: both
   };
@@ -620,7 +620,7 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
       for (int c = 0; c < 3; ++c) {
         f.wedge[c] = tri_[3 * tr + c];
         f.vtx[c] = wedge_vertex_[f.wedge[c]];
-        f.pos[c] = pos_[f.vtx[c]];
+        f.pos[c] = &pos_[f.vtx[c]];
         f.edge |= f.vtx[c] == other;
       }
       if (f.edge && of == 2) return;  // already gathered from u
@@ -670,12 +670,13 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
   V3 g{0, 0, 0};
   double v0 = 0, fan_area = 1e-300;
   for (const FanTri& f : fan) {
-    v0 += Dot(f.pos[0], Cross(f.pos[1], f.pos[2])) / 6;
-    fan_area += 0.5 * Len(Cross(Sub(f.pos[1], f.pos[0]), Sub(f.pos[2], f.pos[0])));
+    const V3 &p0 = *f.pos[0], &p1 = *f.pos[1], &p2 = *f.pos[2];
+    v0 += Dot(p0, Cross(p1, p2)) / 6;
+    fan_area += 0.5 * Len(Cross(Sub(p1, p0), Sub(p2, p0)));
     if (f.edge) continue;
     for (int k = 0; k < 3; ++k) {
       if (f.vtx[k] != u && f.vtx[k] != v) continue;
-      const V3 gk = Cross(f.pos[(k + 1) % 3], f.pos[(k + 2) % 3]);
+      const V3 gk = Cross(*f.pos[(k + 1) % 3], *f.pos[(k + 2) % 3]);
       for (int j = 0; j < 3; ++j) g[j] += gk[j] / 6;
     }
   }
@@ -712,7 +713,7 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
           V3 P[3];
           for (int c = 0; c < 3; ++c) {
             const uint32_t y = f.vtx[c];
-            P[c] = y == u || y == v ? (mode == 0 && y == v ? f.pos[c] : mode == 1 && y == u ? f.pos[c] : p) : f.pos[c];
+            P[c] = y == u || y == v ? (mode == 0 && y == v ? *f.pos[c] : mode == 1 && y == u ? *f.pos[c] : p) : *f.pos[c];
           }
           const V3 e0 = Sub(P[1], P[0]), e1 = Sub(P[2], P[0]), e2 = Sub(X, P[0]);
           const double d00 = Dot(e0, e0), d01 = Dot(e0, e1), d11 = Dot(e1, e1), d20 = Dot(e2, e0), d21 = Dot(e2, e1);
@@ -988,7 +989,7 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
 
   const size_t start_tris = alive_tris_;
   const size_t last_target = targets[order.back()];
-  size_t since_poll = 0;
+  size_t since_poll = 0, invalidated = 0;
   while (next < order.size() && !heap_.empty()) {
     if (++since_poll >= 4096) {
       since_poll = 0;
@@ -1022,8 +1023,22 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
       ++stats_.rejected;
       continue;
     }
+    invalidated += vcount_[a] + vcount_[b];  // roughly the entries this collapse makes stale
     Collapse(h.u, h.v, c, e);
     PushEdgesOf(b, UINT32_MAX);
+    // Stale entries cost a cache-missing pop each; once they are about half the heap, drop them
+    // all in one linear pass (the order of the live ones is unchanged).
+    if (invalidated > heap_.size() / 2 && heap_.size() > 4096) {
+      invalidated = 0;
+      size_t kept = 0;
+      for (const HeapEntry& x : heap_) {
+        const PairSlot& ps = slots_[x.slot];
+        if (alive_[ps.u] && alive_[ps.v] && version_[ps.u] == ps.ver_u && version_[ps.v] == ps.ver_v) heap_[kept++] = x;
+        else free_slots_.push_back(x.slot);
+      }
+      heap_.resize(kept);
+      MakeHeap(heap_);
+    }
     // Neighbours whose candidates were rejected get another chance now that their ring changed.
     thread_local std::vector<uint32_t> retry;
     retry.clear();
