@@ -217,7 +217,7 @@ class Simplifier {
   }
   uint32_t WedgeAt(uint32_t t, uint32_t vertex) const {
     for (int c = 0; c < 3; ++c)
-      if (wedge_vertex_[tri_[3 * t + c]] == vertex) return tri_[3 * t + c];
+      if (tri_v_[3 * t + c] == vertex) return tri_[3 * t + c];
     return UINT32_MAX;
   }
   double AttrDistance2(uint32_t w, const float* s) const;
@@ -262,6 +262,7 @@ class Simplifier {
 
   // Triangles (wedge triples).
   std::vector<uint32_t> tri_;
+  std::vector<uint32_t> tri_v_;  // the vertex of each corner (= wedge_vertex_[tri_[i]], kept in step)
   std::vector<uint8_t> tri_alive_;
   size_t alive_tris_ = 0;
 
@@ -431,6 +432,8 @@ Status Simplifier::Build() {
   const size_t nt = tri_.size() / 3;
   tri_alive_.assign(nt, 1);
   alive_tris_ = nt;
+  tri_v_.resize(tri_.size());
+  for (size_t i = 0; i < tri_.size(); ++i) tri_v_[i] = wedge_vertex_[tri_[i]];
 
   // Vertex -> triangle lists (CSR; later lists are appended to the arena).
   vcount_.assign(nv, 0);
@@ -444,7 +447,7 @@ Status Simplifier::Build() {
     std::vector<uint32_t> fill(nv, 0);
     for (size_t t = 0; t < nt; ++t)
       for (int c = 0; c < 3; ++c) {
-        const uint32_t v = wedge_vertex_[tri_[3 * t + c]];
+        const uint32_t v = tri_v_[3 * t + c];
         arena_[vstart_[v] + fill[v]++] = uint32_t(t);
       }
   }
@@ -498,7 +501,7 @@ void Simplifier::Classify(uint32_t u) {
     const uint32_t wu = wedge_group_[WedgeAt(t, u)];
     if (std::find(wedges.begin(), wedges.end(), wu) == wedges.end()) wedges.push_back(wu);
     for (int c = 0; c < 3; ++c) {
-      const uint32_t w = wedge_group_[tri_[3 * t + c]], v = wedge_vertex_[tri_[3 * t + c]];
+      const uint32_t w = wedge_group_[tri_[3 * t + c]], v = tri_v_[3 * t + c];
       if (v == u) continue;
       auto it = std::find_if(nbs.begin(), nbs.end(), [&](const Nb& n) { return n.v == v; });
       if (it == nbs.end()) {
@@ -533,7 +536,7 @@ void Simplifier::Classify(uint32_t u) {
 V3 Simplifier::Normal(uint32_t t, uint32_t moved, const V3& p) const {
   V3 q[3];
   for (int c = 0; c < 3; ++c) {
-    const uint32_t v = wedge_vertex_[tri_[3 * t + c]];
+    const uint32_t v = tri_v_[3 * t + c];
     q[c] = v == moved ? p : pos_[v];
   }
   return Cross(Sub(q[1], q[0]), Sub(q[2], q[0]));
@@ -543,7 +546,7 @@ V3 Simplifier::Normal(uint32_t t, uint32_t moved, const V3& p) const {
 void Simplifier::InitialQuadric(uint32_t u) {
   Quadric& q = quadric_[u];
   ForTris(u, [&](uint32_t t) {
-    const V3& a = pos_[wedge_vertex_[tri_[3 * t]]];
+    const V3& a = pos_[tri_v_[3 * t]];
     V3 n = Normal(t, UINT32_MAX, a);
     const double l = Len(n);
     if (!(l > 0)) return;
@@ -553,7 +556,7 @@ void Simplifier::InitialQuadric(uint32_t u) {
     q.w += area;
     // Sides of this triangle at u that are borders or seams get a constraint plane.
     for (int c = 0; c < 3; ++c) {
-      const uint32_t v = wedge_vertex_[tri_[3 * t + c]];
+      const uint32_t v = tri_v_[3 * t + c];
       if (v == u) continue;
       EdgeInfo e;
       if (!FindEdge(u, v, &e)) continue;
@@ -577,7 +580,7 @@ bool Simplifier::FindEdge(uint32_t u, uint32_t v, EdgeInfo* e) const {
   bool ok = true;
   ForTris(u, [&](uint32_t t) {
     for (int c = 0; c < 3; ++c)
-      if (wedge_vertex_[tri_[3 * t + c]] == v) {
+      if (tri_v_[3 * t + c] == v) {
         if (e->count < 2) e->tris[e->count] = t;
         else ok = false;
         ++e->count;
@@ -619,7 +622,7 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
       f.edge = false;
       for (int c = 0; c < 3; ++c) {
         f.wedge[c] = tri_[3 * tr + c];
-        f.vtx[c] = wedge_vertex_[f.wedge[c]];
+        f.vtx[c] = tri_v_[3 * tr + c];
         f.pos[c] = &pos_[f.vtx[c]];
         f.edge |= f.vtx[c] == other;
       }
@@ -769,12 +772,12 @@ bool Simplifier::Valid(uint32_t a, uint32_t b, const V3& p, bool move_b, const E
   // Link condition: the common neighbours of a and b are exactly the apexes of the edge's triangles.
   const uint32_t ea = ++epoch_, eb = ++epoch_;
   ForTris(a, [&](uint32_t t) {
-    for (int c = 0; c < 3; ++c) mark_[wedge_vertex_[tri_[3 * t + c]]] = ea;
+    for (int c = 0; c < 3; ++c) mark_[tri_v_[3 * t + c]] = ea;
   });
   int common = 0;
   ForTris(b, [&](uint32_t t) {
     for (int c = 0; c < 3; ++c) {
-      const uint32_t x = wedge_vertex_[tri_[3 * t + c]];
+      const uint32_t x = tri_v_[3 * t + c];
       if (x != a && x != b && mark_[x] == ea) mark_[x] = eb, ++common;
     }
   });
@@ -798,14 +801,14 @@ bool Simplifier::Valid(uint32_t a, uint32_t b, const V3& p, bool move_b, const E
     if (!ok || on_edge(t)) return;
     uint32_t o[2], k = 0;
     for (int c = 0; c < 3; ++c) {
-      const uint32_t x = wedge_vertex_[tri_[3 * t + c]];
+      const uint32_t x = tri_v_[3 * t + c];
       if (x != a) o[k++] = x;
     }
     ForTris(b, [&](uint32_t s) {
       if (!ok || on_edge(s)) return;
       int hit = 0;
       for (int c = 0; c < 3; ++c) {
-        const uint32_t x = wedge_vertex_[tri_[3 * s + c]];
+        const uint32_t x = tri_v_[3 * s + c];
         hit += x == o[0] || x == o[1];
       }
       if (hit == 2) ok = false;
@@ -844,7 +847,8 @@ void Simplifier::Collapse(uint32_t u, uint32_t v, const Candidate& c, const Edge
   ForTris(a, [&](uint32_t tr) {
     for (int k = 0; k < 3; ++k) {
       uint32_t& w = tri_[3 * tr + k];
-      if (wedge_vertex_[w] != a) continue;
+      if (tri_v_[3 * tr + k] != a) continue;
+      tri_v_[3 * tr + k] = b;
       if (w == wa[0]) w = wb[0];
       else if (e.count == 2 && w == wa[1]) w = wb[1];
       else wedge_vertex_[w] = b;  // a normal-crease sector away from the edge keeps its own normal
@@ -894,7 +898,7 @@ void Simplifier::PushEdgesOf(uint32_t x, uint32_t skip) {
   nbs.clear();
   ForTris(x, [&](uint32_t t) {
     for (int c = 0; c < 3; ++c) {
-      const uint32_t y = wedge_vertex_[tri_[3 * t + c]];
+      const uint32_t y = tri_v_[3 * t + c];
       if (mark_[y] != ep) mark_[y] = ep, nbs.push_back(y);
     }
   });
@@ -965,7 +969,7 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     const uint32_t ep = ++epoch_;
     ForTris(u, [&](uint32_t t) {
       for (int c = 0; c < 3; ++c) {
-        const uint32_t v = wedge_vertex_[tri_[3 * t + c]];
+        const uint32_t v = tri_v_[3 * t + c];
         if (v > u && mark_[v] != ep) mark_[v] = ep, edges.emplace_back(u, v);
       }
     });
@@ -1044,7 +1048,7 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     retry.clear();
     ForTris(b, [&](uint32_t t) {
       for (int k = 0; k < 3; ++k) {
-        const uint32_t y = wedge_vertex_[tri_[3 * t + k]];
+        const uint32_t y = tri_v_[3 * t + k];
         if (y != b && blocked_[y]) blocked_[y] = 0, retry.push_back(y);
       }
     });
