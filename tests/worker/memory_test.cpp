@@ -22,6 +22,10 @@ size_t PeakRssBytes() {
 TEST(Memory, Remesh512StaysUnderOneGigabyte) {
 #if defined(__SANITIZE_ADDRESS__)
   GTEST_SKIP() << "ASan shadow memory makes the peak meaningless";
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+  GTEST_SKIP() << "ASan shadow memory makes the peak meaningless";
+#endif
 #endif
   ImportOptions io;
   io.decode_images = false;

@@ -862,9 +862,14 @@ void Simplifier::Collapse(uint32_t u, uint32_t v, const Candidate& c, const Edge
   alive_[a] = 0;
   ++version_[b];
   // b's triangle list: its own and a's survivors.
+  // Gathered first: appending to the arena while iterating a list inside it would read freed
+  // memory when the arena grows.
+  thread_local std::vector<uint32_t> merged;
+  merged.clear();
+  ForTris(b, [&](uint32_t tr) { merged.push_back(tr); });
+  ForTris(a, [&](uint32_t tr) { merged.push_back(tr); });
   const uint32_t start = uint32_t(arena_.size());
-  ForTris(b, [&](uint32_t tr) { arena_.push_back(tr); });
-  ForTris(a, [&](uint32_t tr) { arena_.push_back(tr); });
+  arena_.insert(arena_.end(), merged.begin(), merged.end());
   vstart_[b] = start;
   vcount_[b] = uint32_t(arena_.size() - start);
   vcount_[a] = 0;

@@ -1,0 +1,14 @@
+# libFuzzer harnesses (clang only; configure with -DLODSMITH_FUZZ=ON, see tests/fuzz/run.sh).
+set(LODSMITH_FUZZ_FORMATS gltf glb obj ply stl draco image)
+foreach(format ${LODSMITH_FUZZ_FORMATS})
+  add_executable(fuzz_${format} fuzz_import.cpp)
+  target_compile_definitions(fuzz_${format} PRIVATE LODSMITH_FUZZ_FORMAT="${format}")
+  target_link_libraries(fuzz_${format} PRIVATE lodsmith_io lodsmith_warnings)
+  target_compile_options(fuzz_${format} PRIVATE -fsanitize=fuzzer)
+  target_link_options(fuzz_${format} PRIVATE -fsanitize=fuzzer)
+  # Every input that ever crashed a harness is replayed once by CTest.
+  set(regressions ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${format})
+  if(EXISTS ${regressions})
+    add_test(NAME fuzz.${format}.regressions COMMAND fuzz_${format} -runs=1 ${regressions})
+  endif()
+endforeach()

@@ -1,0 +1,100 @@
+// libFuzzer harnesses for every decoder that takes bytes from users. One source, one binary per
+// format (LODSMITH_FUZZ_FORMAT): the input is the whole file; side files resolve against an empty
+// bundle folder, so only the file itself is exercised. Limits are small so a declared size that
+// slips past a check shows up as an allocation failure (ASan) instead of passing silently.
+#include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include <unistd.h>
+
+#include "io/bundle.h"
+#include "io/image_io.h"
+#include "io/import.h"
+
+#ifndef LODSMITH_FUZZ_FORMAT
+#error "define LODSMITH_FUZZ_FORMAT"
+#endif
+
+namespace {
+
+lodsmith::ImportOptions FuzzOptions() {
+  lodsmith::ImportOptions o;
+  o.limits.max_file_bytes = 16 << 20;
+  o.limits.max_total_bytes = 64 << 20;
+  o.limits.max_accessor_elements = 1 << 20;
+  o.limits.max_triangles = 1 << 20;
+  o.limits.max_vertices = 1 << 20;
+  o.limits.max_image_dimension = 4096;
+  o.limits.max_image_pixels = 1 << 22;
+  o.limits.max_decoded_image_bytes = 64 << 20;
+  o.limits.max_nodes = 1 << 14;
+  o.limits.max_instances = 1 << 14;
+  return o;
+}
+
+const std::filesystem::path& EmptyBundle() {
+  static const std::filesystem::path dir = [] {
+    auto d = std::filesystem::temp_directory_path() / ("lodsmith-fuzz-" + std::to_string(::getpid()));
+    std::filesystem::create_directories(d);
+    return d;
+  }();
+  return dir;
+}
+
+// A GLB whose one primitive is KHR_draco_mesh_compression over `draco` (the fuzz input): the
+// Draco decode path as import runs it (declared counts vs. decoded counts, attribute mapping).
+lodsmith::Bytes DracoGlb(const uint8_t* draco, size_t size) {
+  std::string json =
+      R"({"asset":{"version":"2.0"},"extensionsUsed":["KHR_draco_mesh_compression"],)"
+      R"("extensionsRequired":["KHR_draco_mesh_compression"],"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],)"
+      R"("meshes":[{"primitives":[{"attributes":{"POSITION":0},"indices":1,"extensions":{"KHR_draco_mesh_compression":)"
+      R"({"bufferView":0,"attributes":{"POSITION":0}}}}]}],)"
+      R"("accessors":[{"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,1]},)"
+      R"({"componentType":5125,"count":3,"type":"SCALAR"}],)"
+      R"("bufferViews":[{"buffer":0,"byteLength":)" + std::to_string(size) + R"(}],"buffers":[{"byteLength":)" +
+      std::to_string(size) + "}]}";
+  while (json.size() % 4) json.push_back(' ');
+  lodsmith::Bytes bin(draco, draco + size);
+  while (bin.size() % 4) bin.push_back(0);
+  lodsmith::Bytes out;
+  auto u32 = [&](uint32_t v) {
+    for (int i = 0; i < 4; ++i) out.push_back(uint8_t(v >> (8 * i)));
+  };
+  out.insert(out.end(), {'g', 'l', 'T', 'F'});
+  u32(2);
+  u32(uint32_t(12 + 8 + json.size() + 8 + bin.size()));
+  u32(uint32_t(json.size()));
+  u32(0x4E4F534A);  // JSON
+  out.insert(out.end(), json.begin(), json.end());
+  u32(uint32_t(bin.size()));
+  u32(0x004E4942);  // BIN
+  out.insert(out.end(), bin.begin(), bin.end());
+  return out;
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  const lodsmith::Bytes bytes(data, data + size);
+  const lodsmith::ImportOptions options = FuzzOptions();
+  lodsmith::AssetBundle bundle(EmptyBundle(), options.limits);
+  const std::string format = LODSMITH_FUZZ_FORMAT;
+  if (format == "gltf") {
+    (void)lodsmith::ImportGltf(bytes, "fuzz.gltf", bundle, options);
+  } else if (format == "glb") {
+    (void)lodsmith::ImportGltf(bytes, "fuzz.glb", bundle, options);
+  } else if (format == "obj") {
+    (void)lodsmith::ImportObj(bytes, "fuzz.obj", bundle, options);
+  } else if (format == "ply") {
+    (void)lodsmith::ImportPly(bytes, "fuzz.ply", options);
+  } else if (format == "stl") {
+    (void)lodsmith::ImportStl(bytes, "fuzz.stl", options);
+  } else if (format == "draco") {
+    (void)lodsmith::ImportGltf(DracoGlb(data, size), "fuzz-draco.glb", bundle, options);
+  } else if (format == "image") {
+    (void)lodsmith::DecodeImage(bytes, "fuzz.png", options.limits);
+  }
+  return 0;
+}
