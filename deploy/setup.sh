@@ -12,6 +12,7 @@ PKGS=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libsqlite3-dev libssl-dev libhiredis-dev redis-server
   libmeshoptimizer-dev libopenvdb-dev libboost-iostreams-dev assimp-testmodels
+  clang libclang-rt-14-dev llvm-14
 )
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi

@@ -24,7 +24,7 @@ add_library(lodsmith_io
   io/gltf_import.cpp
   io/gltf_schema.cpp
   io/obj_import.cpp
-  io/draco_mesh_import.cpp
+  io/mesh_formats.cpp
   io/export.cpp
 )
 target_link_libraries(lodsmith_io

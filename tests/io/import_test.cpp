@@ -411,3 +411,59 @@ TEST(ImportPlyStl, LyingCountsAreRefusedBeforeAllocating) {
 
 }  // namespace
 }  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+// Inputs that crashed a fuzz harness (tests/fuzz/regressions) fail cleanly in every build.
+TEST(ImportFuzzRegressions, EveryCrashInputIsRefusedWithAMessage) {
+  const std::filesystem::path root = std::filesystem::path(LODSMITH_TEST_DATA) / "../fuzz/regressions";
+  size_t files = 0;
+  for (const auto& dir : std::filesystem::directory_iterator(root))
+    for (const auto& f : std::filesystem::directory_iterator(dir.path())) {
+      ++files;
+      auto s = ImportScene(f.path());
+      ASSERT_FALSE(s.ok()) << f.path();
+      EXPECT_FALSE(s.status().message().empty());
+    }
+  EXPECT_GE(files, 3u);
+  auto glb = ImportScene(root / "glb/image-bufferview-past-buffer.glb");
+  EXPECT_NE(glb.status().message().find("runs past buffer"), std::string::npos) << glb.status().message();
+  auto ply = ImportScene(root / "ply/binary-face-index-out-of-range.ply");
+  EXPECT_NE(ply.status().message().find("references vertex"), std::string::npos) << ply.status().message();
+  auto dup = ImportScene(root / "ply/duplicate-vertex-element.ply");
+  EXPECT_NE(dup.status().message().find("PLY format"), std::string::npos) << dup.status().message();  // a garbled format line, then a repeated element
+}
+
+TEST(ImportPlyStl, BinaryBigEndianPolygonsAndColoursAreRead) {
+  // A quad (two triangles after fan triangulation) in big-endian binary with uchar colours.
+  std::string head =
+      "ply\nformat binary_big_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+      "property uchar red\nproperty uchar green\nproperty uchar blue\nelement face 1\n"
+      "property list uchar int vertex_indices\nend_header\n";
+  Bytes b(head.begin(), head.end());
+  auto be32 = [&](uint32_t v) {
+    for (int i = 3; i >= 0; --i) b.push_back(uint8_t(v >> (8 * i)));
+  };
+  const float pos[4][3] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  for (const auto& q : pos) {
+    for (float c : q) {
+      uint32_t u;
+      std::memcpy(&u, &c, 4);
+      be32(u);
+    }
+    b.insert(b.end(), {255, 0, 0});
+  }
+  b.push_back(4);
+  for (uint32_t i : {0u, 1u, 2u, 3u}) be32(i);
+  auto s = ImportBytes(b, "quad.ply");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_EQ(s->triangle_count(), 2u);
+  ASSERT_EQ(s->primitives[0].colors.size(), 4u);
+  EXPECT_FLOAT_EQ(s->primitives[0].colors[0][0], 1.0f);
+  EXPECT_FLOAT_EQ(s->primitives[0].colors[0][1], 0.0f);
+  EXPECT_FLOAT_EQ(s->primitives[0].positions[2][1], 1.0f);
+}
+
+}  // namespace
+}  // namespace lodsmith

@@ -143,12 +143,14 @@ Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundl
   if (version->get<std::string>().rfind("2.", 0) != 0)
     return Unimplemented("glTF version " + version->get<std::string>() + " (only 2.x is supported)");
   uint64_t total = 0;
+  std::vector<uint64_t> buffer_lengths;
   if (auto buffers = j.find("buffers"); buffers != j.end() && buffers->is_array()) {
     for (size_t i = 0; i < buffers->size(); ++i) {
       const auto& buf = (*buffers)[i];
       if (!buf.is_object()) return InvalidArgument("buffer " + std::to_string(i) + " is not an object");
       const uint64_t len = JsonU64(buf, "byteLength", UINT64_MAX);
       if (len == UINT64_MAX) return InvalidArgument("buffer " + std::to_string(i) + " has no valid byteLength");
+      buffer_lengths.push_back(len);
       if (len > limits.max_file_bytes)
         return ResourceExhausted("buffer " + std::to_string(i) + " declares " + std::to_string(len) +
                                  " bytes, over the limit of " + std::to_string(limits.max_file_bytes));
@@ -169,6 +171,20 @@ Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundl
   if (total > limits.max_total_bytes)
     return ResourceExhausted("buffers declare " + std::to_string(total) + " bytes in all, over the limit of " +
                              std::to_string(limits.max_total_bytes));
+  // Every bufferView inside its buffer: tinygltf hands image bufferViews to the image callback
+  // without a bounds check (found by fuzz_glb).
+  if (auto views = j.find("bufferViews"); views != j.end() && views->is_array()) {
+    for (size_t i = 0; i < views->size(); ++i) {
+      const auto& v = (*views)[i];
+      if (!v.is_object()) return InvalidArgument("bufferView " + std::to_string(i) + " is not an object");
+      const uint64_t b = JsonU64(v, "buffer", UINT64_MAX), off = JsonU64(v, "byteOffset", 0), len = JsonU64(v, "byteLength", UINT64_MAX);
+      if (b >= buffer_lengths.size()) return OutOfRange("bufferView " + std::to_string(i) + ": buffer does not exist");
+      if (off == UINT64_MAX || len == UINT64_MAX || off > buffer_lengths[b] || len > buffer_lengths[b] - off)
+        return OutOfRange("bufferView " + std::to_string(i) + " (offset " + std::to_string(off) + ", length " +
+                          std::to_string(len) + ") runs past buffer " + std::to_string(b) + " (" +
+                          std::to_string(buffer_lengths[b]) + " bytes)");
+    }
+  }
   if (auto images = j.find("images"); images != j.end() && images->is_array()) {
     for (size_t i = 0; i < images->size(); ++i) {
       const auto& img = (*images)[i];

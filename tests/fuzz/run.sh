@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Runs every libFuzzer harness for SECONDS each (default 60) under ASan+UBSan, seeded from the
+# Debian assimp test models and the project's own files. A crash fails the run and leaves its
+# input in OUT/<harness>/ (default: a temp dir, printed); copy it to tests/fuzz/regressions/<format>/
+# so CTest replays it forever. Longer runs: tests/fuzz/run.sh BUILD_DIR 3600.
+# Usage: tests/fuzz/run.sh [BUILD_DIR=build-asan] [SECONDS=60] [OUT]
+set -uo pipefail
+cd "$(dirname "$0")/../.."
+BUILD=${1:-build-asan}
+SECONDS_EACH=${2:-60}
+OUT=${3:-$(mktemp -d)}
+M=/usr/share/assimp/models
+echo "fuzz: $SECONDS_EACH s per harness, work in $OUT"
+seed() {  # seed DIR PATTERN...
+  local dir=$1; shift
+  mkdir -p "$dir"
+  for pattern in "$@"; do
+    find $M tests/data -iname "$pattern" -size -2M -print0 2>/dev/null | xargs -0 -r -I{} sh -c 'cp "$1" "$2/$(echo "$1" | md5sum | cut -c1-12)-$(basename "$1")"' _ {} "$dir"
+  done
+  cp tests/fuzz/regressions/"$(basename "$dir")"/* "$dir"/ 2>/dev/null || true
+}
+status=0
+for format in gltf glb obj ply stl draco image; do
+  bin="$BUILD/bin/fuzz_$format"
+  [ -x "$bin" ] || { echo "fuzz: $bin missing (configure with CXX=clang++ -DLODSMITH_FUZZ=ON)"; exit 1; }
+  corpus="$OUT/corpus/$format"
+  case $format in
+    gltf) seed "$corpus" '*.gltf' ;;
+    glb) seed "$corpus" '*.glb' ;;
+    obj) seed "$corpus" '*.obj' '*.mtl' ;;
+    ply) seed "$corpus" '*.ply' ;;
+    stl) seed "$corpus" '*.stl' ;;
+    draco) seed "$corpus" '*.drc' ;;
+    image) seed "$corpus" '*.png' '*.jpg' '*.jpeg' ;;
+  esac
+  [ -n "$(ls -A "$corpus")" ] || printf 'seed' > "$corpus/empty-seed"
+  dict=()
+  [ "$format" = gltf ] || [ "$format" = glb ] && dict=(-dict=tests/fuzz/gltf.dict)
+  mkdir -p "$OUT/$format"
+  if ASAN_OPTIONS=detect_leaks=0:allocator_may_return_null=1 "$bin" "${dict[@]}" -max_total_time="$SECONDS_EACH" \
+       -rss_limit_mb=2048 -malloc_limit_mb=1024 -timeout=10 -print_final_stats=1 -artifact_prefix="$OUT/$format/" "$corpus" > "$OUT/$format.log" 2>&1; then
+    echo "fuzz_$format: ok ($(grep -o 'stat::number_of_executed_units: [0-9]*' "$OUT/$format.log" | awk '{print $2}') runs)"
+  else
+    echo "fuzz_$format: FAILED"; grep -E "ERROR|SUMMARY|Test unit written" "$OUT/$format.log" | head -5
+    status=1
+  fi
+done
+exit $status
