@@ -3,9 +3,11 @@
 // bundle folder, so only the file itself is exercised. Limits are small so a declared size that
 // slips past a check shows up as an allocation failure (ASan) instead of passing silently.
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <string_view>
 
 #include <unistd.h>
 
@@ -86,7 +88,22 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   } else if (format == "glb") {
     (void)lodsmith::ImportGltf(bytes, "fuzz.glb", bundle, options);
   } else if (format == "obj") {
-    (void)lodsmith::ImportObj(bytes, "fuzz.obj", bundle, options);
+    // OBJ + MTL: the part after a line "#MTL" is the material library "m.mtl" (the OBJ can name
+    // it with "mtllib m.mtl"), written into the bundle folder for this run.
+    const std::string_view text(reinterpret_cast<const char*>(data), size);
+    const size_t cut = text.find("\n#MTL\n");
+    const auto mtl = EmptyBundle() / "m.mtl";
+    if (cut != std::string_view::npos) {
+      FILE* f = std::fopen(mtl.c_str(), "wb");
+      if (f) {
+        std::fwrite(text.data() + cut + 6, 1, text.size() - cut - 6, f);
+        std::fclose(f);
+      }
+      (void)lodsmith::ImportObj(lodsmith::Bytes(data, data + cut), "fuzz.obj", bundle, options);
+      std::filesystem::remove(mtl);
+    } else {
+      (void)lodsmith::ImportObj(bytes, "fuzz.obj", bundle, options);
+    }
   } else if (format == "ply") {
     (void)lodsmith::ImportPly(bytes, "fuzz.ply", options);
   } else if (format == "stl") {

@@ -3,7 +3,7 @@
 # Debian assimp test models and the project's own files. A crash fails the run and leaves its
 # input in OUT/<harness>/ (default: a temp dir, printed); copy it to tests/fuzz/regressions/<format>/
 # so CTest replays it forever. Longer runs: tests/fuzz/run.sh BUILD_DIR 3600.
-# Usage: tests/fuzz/run.sh [BUILD_DIR=build-asan] [SECONDS=60] [OUT]
+# Usage: tests/fuzz/run.sh [BUILD_DIR=build-asan] [SECONDS=60] [OUT]; LODSMITH_FUZZ_ONLY="glb ply" picks harnesses.
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 BUILD=${1:-build-asan}
@@ -20,14 +20,19 @@ seed() {  # seed DIR PATTERN...
   cp tests/fuzz/regressions/"$(basename "$dir")"/* "$dir"/ 2>/dev/null || true
 }
 status=0
-for format in gltf glb obj ply stl draco image; do
+for format in ${LODSMITH_FUZZ_ONLY:-gltf glb obj ply stl draco image}; do
   bin="$BUILD/bin/fuzz_$format"
   [ -x "$bin" ] || { echo "fuzz: $bin missing (configure with CXX=clang++ -DLODSMITH_FUZZ=ON)"; exit 1; }
   corpus="$OUT/corpus/$format"
   case $format in
     gltf) seed "$corpus" '*.gltf' ;;
     glb) seed "$corpus" '*.glb' ;;
-    obj) seed "$corpus" '*.obj' '*.mtl' ;;
+    obj) seed "$corpus" '*.obj'
+         # OBJ + MTL seeds: the OBJ, a "#MTL" line, then its material library.
+         for o in $M/OBJ/spider.obj $M/OBJ/box.obj tests/data/ogre/penguin.obj; do
+           m=$(awk '$1=="mtllib"{print $2; exit}' "$o"); [ -n "$m" ] && [ -f "$(dirname "$o")/$m" ] || continue
+           { sed "s/^mtllib .*/mtllib m.mtl/" "$o"; printf '\n#MTL\n'; cat "$(dirname "$o")/$m"; } > "$corpus/with-mtl-$(basename "$o")"
+         done ;;
     ply) seed "$corpus" '*.ply' ;;
     stl) seed "$corpus" '*.stl' ;;
     draco) seed "$corpus" '*.drc' ;;
