@@ -41,6 +41,7 @@ if(LODSMITH_FUZZ)
   target_compile_options(lodsmith_warnings INTERFACE -fsanitize=fuzzer-no-link)
 endif()
 
+add_subdirectory(proto)
 add_subdirectory(worker)
 add_subdirectory(client)
 

@@ -11,6 +11,7 @@
 #include "core/triangle_mesh.h"
 #include "io/export.h"
 #include "io/import.h"
+#include "client/sweep_command.h"
 #include "pipeline/lod_methods.h"
 #include "volume/marching_cubes.h"
 #include "volume/morphology.h"
@@ -306,6 +307,25 @@ int main(int argc, char** argv) {
   simplify->add_flag("--json", as_json, "Print one JSON object with every LOD");
   AddDracoFlags(simplify, export_options);
 
+  SweepFlags sweep_flags;
+  auto* sweep = app.add_subcommand("sweep", "Run every method and setting, score every candidate, write the best LOD per budget and report.json");
+  sweep->add_option("IN", sweep_flags.input, "Asset to read")->required();
+  sweep->add_option("-o,--output", sweep_flags.output_dir, "Folder for lod1.glb, lod2.glb, ... and report.json")->required();
+  sweep->add_option("--spec", sweep_flags.spec_file, "lodsmith.v1.SweepSpec as JSON (flags override it)");
+  sweep->add_option("--lods", sweep_flags.lods, "LOD budgets as triangle ratios (default 0.5,0.25,0.1)")->delimiter(',')->check(CLI::Range(0.0, 1.0));
+  sweep->add_option("--methods", sweep_flags.methods, "direct,voxel,meshopt (default all)")->delimiter(',');
+  sweep->add_option("--open", sweep_flags.open, "voxel: opening distances, e.g. 0,1,2,3")->delimiter(',');
+  sweep->add_option("--close", sweep_flags.close, "voxel: closing distances, e.g. 0,1,2,3")->delimiter(',');
+  sweep->add_option("--voxel-grid", sweep_flags.voxel_grid, "voxel: grid N^3 (default 128)");
+  sweep->add_option("--score-grid", sweep_flags.score_grid, "scoring grid N^3 (default 256)");
+  sweep->add_option("--curve", sweep_flags.curve, "extra targets per setting from 1% to 100%, scored for the report")
+      ->each([&sweep_flags](const std::string&) { sweep_flags.curve_set = true; });
+  sweep->add_option("--select", sweep_flags.select, "highest (score at the budget) | fewest (triangles reaching --min-score)")
+      ->check(CLI::IsMember({"highest", "fewest"}));
+  sweep->add_option("--min-score", sweep_flags.min_score, "with --select fewest: the score each LOD must reach")->check(CLI::Range(0.0, 1.0));
+  sweep->add_flag("--json", sweep_flags.json, "Print report.json on stdout instead of the table");
+  AddDracoFlags(sweep, export_options);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -322,6 +342,7 @@ int main(int argc, char** argv) {
   if (convert->parsed()) return RunConvert(input, output, export_options);
   if (voxelize->parsed()) return RunVoxelize(input, output, grid_n, open_d, close_d, export_options);
   if (score->parsed()) return RunScore(input, candidate, score_grid, as_json);
+  if (sweep->parsed()) return RunSweepCommand(sweep_flags, export_options);
   if (simplify->parsed()) {
     if (ratios.empty() && counts.empty()) {
       std::fprintf(stderr, "lodsmith simplify: give --ratio or --triangles\n");

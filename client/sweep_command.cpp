@@ -1,0 +1,212 @@
+#include "client/sweep_command.h"
+
+#include <google/protobuf/util/json_util.h>
+#include <nlohmann/json.hpp>
+#include <openssl/evp.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "io/bundle.h"
+#include "io/import.h"
+#include "lodsmith/v1/sweep.pb.h"
+#include "pipeline/sweep.h"
+
+namespace lodsmith {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string Sha256Hex(const void* data, size_t size) {
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  EVP_Digest(data, size, md, &len, EVP_sha256(), nullptr);
+  static const char* hex = "0123456789abcdef";
+  std::string out;
+  for (unsigned i = 0; i < len; ++i) out += hex[md[i] >> 4], out += hex[md[i] & 15];
+  return out;
+}
+
+// Flags override the spec file; unset fields get the documented defaults.
+StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& f) {
+  v1::SweepSpec spec;
+  if (!f.spec_file.empty()) {
+    auto bytes = ReadFileCapped(f.spec_file, 1 << 20);
+    if (!bytes.ok()) return bytes.status();
+    const std::string text(bytes->begin(), bytes->end());
+    auto st = google::protobuf::util::JsonStringToMessage(text, &spec);
+    if (!st.ok()) return InvalidArgument(f.spec_file + ": not a lodsmith.v1.SweepSpec: " + std::string(st.message()));
+  }
+  if (!f.methods.empty()) {
+    spec.clear_methods();
+    for (const std::string& m : f.methods) {
+      if (m == "direct") spec.add_methods(v1::DIRECT);
+      else if (m == "voxel") spec.add_methods(v1::VOXEL);
+      else if (m == "meshopt") spec.add_methods(v1::MESHOPT);
+      else return InvalidArgument("unknown method '" + m + "' (direct, voxel or meshopt)");
+    }
+  }
+  if (!f.lods.empty()) {
+    spec.clear_lods();
+    for (double r : f.lods) spec.add_lods()->set_ratio(r);
+  }
+  if (f.min_score >= 0)
+    for (auto& l : *spec.mutable_lods()) l.set_min_score(f.min_score);
+  if (!f.open.empty()) {
+    spec.mutable_voxel()->clear_open();
+    for (double d : f.open) spec.mutable_voxel()->add_open(d);
+  }
+  if (!f.close.empty()) {
+    spec.mutable_voxel()->clear_close();
+    for (double d : f.close) spec.mutable_voxel()->add_close(d);
+  }
+  if (f.voxel_grid) spec.mutable_voxel()->set_grid(f.voxel_grid);
+  if (f.score_grid) spec.set_score_grid(f.score_grid);
+  if (f.curve_set) spec.set_curve_points(f.curve);
+  if (f.select == "highest") spec.set_selection(v1::HIGHEST_SCORE);
+  if (f.select == "fewest") spec.set_selection(v1::FEWEST_TRIANGLES);
+  // Defaults, written into the spec so report.json shows what ran.
+  if (spec.methods().empty()) {
+    spec.add_methods(v1::DIRECT);
+    spec.add_methods(v1::VOXEL);
+    spec.add_methods(v1::MESHOPT);
+  }
+  if (spec.lods().empty())
+    for (double r : {0.5, 0.25, 0.1}) spec.add_lods()->set_ratio(r);
+  if (spec.voxel().grid() == 0) spec.mutable_voxel()->set_grid(128);
+  if (spec.voxel().open().empty()) spec.mutable_voxel()->add_open(0);
+  if (spec.voxel().close().empty()) spec.mutable_voxel()->add_close(0);
+  if (spec.score_grid() == 0) spec.set_score_grid(256);
+  if (spec.selection() == v1::SELECTION_UNSPECIFIED) spec.set_selection(v1::HIGHEST_SCORE);
+  return spec;
+}
+
+StatusOr<SweepSpecPlain> ToPlain(const v1::SweepSpec& spec) {
+  SweepSpecPlain p;
+  p.methods.clear();
+  for (int m : spec.methods()) {
+    if (m == v1::DIRECT) p.methods.push_back(LodMethod::kDirect);
+    else if (m == v1::VOXEL) p.methods.push_back(LodMethod::kVoxel);
+    else if (m == v1::MESHOPT) p.methods.push_back(LodMethod::kMeshopt);
+    else return InvalidArgument("sweep: methods holds an unknown method (" + std::to_string(m) + ")");
+  }
+  p.voxel_grid = spec.voxel().grid();
+  p.open.assign(spec.voxel().open().begin(), spec.voxel().open().end());
+  p.close.assign(spec.voxel().close().begin(), spec.voxel().close().end());
+  p.lods.clear();
+  for (const auto& l : spec.lods()) {
+    LodBudgetSpec b;
+    if (l.target_case() == v1::LodBudget::kTriangles) b.triangles = l.triangles();
+    else if (l.target_case() == v1::LodBudget::kRatio) b.ratio = l.ratio();
+    b.min_score = l.min_score();
+    p.lods.push_back(b);
+  }
+  p.curve_points = spec.curve_points();
+  p.score_grid = spec.score_grid();
+  p.selection = spec.selection() == v1::FEWEST_TRIANGLES ? SweepSelection::kFewestTriangles : SweepSelection::kHighestScore;
+  return p;
+}
+
+DracoOptions DracoFrom(const v1::DracoSettings& d, DracoOptions base) {
+  if (d.position_bits()) base.position_bits = d.position_bits();
+  if (d.normal_bits()) base.normal_bits = d.normal_bits();
+  if (d.texcoord_bits()) base.texcoord_bits = d.texcoord_bits();
+  if (d.color_bits()) base.color_bits = d.color_bits();
+  if (d.level()) base.level = d.level();
+  return base;
+}
+
+}  // namespace
+
+int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) {
+  auto fail = [](const Status& st, int code) {
+    std::fprintf(stderr, "lodsmith sweep: %s\n", st.message().c_str());
+    return code;
+  };
+  auto spec = BuildSpec(flags);
+  if (!spec.ok()) return fail(spec.status(), 2);
+  auto plain = ToPlain(*spec);
+  if (!plain.ok()) return fail(plain.status(), 2);
+  if (Status st = ValidateSweep(*plain); !st.ok()) return fail(st, 2);
+  ExportOptions export_options = export_flags;
+  export_options.draco_options = DracoFrom(spec->draco(), export_options.draco_options);
+  if (spec->draco().disabled()) export_options.draco = false;
+  if (Status st = ValidateDracoOptions(export_options.draco_options); !st.ok()) return fail(st, 2);
+
+  auto input_bytes = ReadFileCapped(flags.input, ImportLimits{}.max_file_bytes);
+  if (!input_bytes.ok()) return fail(input_bytes.status(), 1);
+  auto scene = ImportScene(flags.input);
+  if (!scene.ok()) return fail(scene.status(), 1);
+
+  const bool tty = isatty(fileno(stderr));
+  const auto start = std::chrono::steady_clock::now();
+  plain->progress = [&](size_t done, size_t total, const std::string& label) {
+    if (!tty || flags.json) return;
+    const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::fprintf(stderr, "\r[%zu/%zu settings] %-24s %.1f s elapsed, ETA %.1f s   ", done, total, label.c_str(), el,
+                 done ? el / double(done) * double(total - done) : 0.0);
+    if (done == total) std::fprintf(stderr, "\n");
+  };
+  auto result = RunSweep(*scene, *plain);
+  if (!result.ok()) return fail(result.status().WithContext(flags.input), 1);
+
+  std::error_code ec;
+  fs::create_directories(flags.output_dir, ec);
+  if (ec) return fail(IoError(flags.output_dir + ": " + ec.message()), 1);
+  std::string spec_json;
+  google::protobuf::util::JsonPrintOptions po;
+  po.always_print_primitive_fields = true;
+  (void)google::protobuf::util::MessageToJsonString(*spec, &spec_json, po);
+
+  nlohmann::json report;
+  report["generator"] = "lodsmith 0.1.0";
+  report["input"] = {{"file", fs::path(flags.input).filename().string()},
+                     {"sha256", Sha256Hex(input_bytes->data(), input_bytes->size())},
+                     {"triangles", result->original_triangles}};
+  report["spec"] = nlohmann::json::parse(spec_json);
+  report["spec_sha256"] = Sha256Hex(spec_json.data(), spec_json.size());
+  nlohmann::json settings = nlohmann::json::array();
+  for (const SweepSetting& s : result->settings)
+    settings.push_back({{"label", s.Label()}, {"method", MethodName(s.method)}, {"voxel_grid", s.voxel_grid}, {"open", s.open}, {"close", s.close}});
+  report["settings"] = settings;
+  nlohmann::json cands = nlohmann::json::array();
+  for (const SweepCandidate& c : result->candidates)
+    cands.push_back({{"setting", c.setting}, {"method", MethodName(result->settings[c.setting].method)},
+                     {"label", result->settings[c.setting].Label()}, {"target", c.target}, {"lod", c.lod},
+                     {"triangles", c.triangles}, {"vertices", c.vertices}, {"score", c.score}, {"error", c.error},
+                     {"seconds", c.seconds}});
+  report["candidates"] = cands;
+  nlohmann::json selected = nlohmann::json::array();
+  for (const SweepSelected& s : result->selected) {
+    const SweepCandidate& c = result->candidates[s.candidate];
+    const std::string file = "lod" + std::to_string(s.lod + 1) + ".glb";
+    auto glb = ExportGlb(s.scene, export_options);
+    if (!glb.ok()) return fail(glb.status().WithContext(file), 1);
+    if (Status st = WriteFileBytes(fs::path(flags.output_dir) / file, *glb); !st.ok()) return fail(st, 1);
+    selected.push_back({{"lod", s.lod}, {"file", file}, {"candidate", s.candidate}, {"label", result->settings[c.setting].Label()},
+                        {"target", c.target}, {"triangles", c.triangles}, {"score", c.score}, {"bytes", glb->size()},
+                        {"sha256", Sha256Hex(glb->data(), glb->size())}});
+  }
+  report["selected"] = selected;
+  report["seconds"] = result->seconds;
+  const std::string text = report.dump(2) + "\n";
+  if (Status st = WriteFileBytes(fs::path(flags.output_dir) / "report.json", Bytes(text.begin(), text.end())); !st.ok())
+    return fail(st, 1);
+  if (flags.json) {
+    std::cout << report.dump() << "\n";
+    return 0;
+  }
+  std::printf("%s: %zu settings, %zu candidates scored at %d^3 in %.2f s -> %s/report.json\n", flags.input.c_str(),
+              result->settings.size(), result->candidates.size(), spec->score_grid(), result->seconds, flags.output_dir.c_str());
+  std::printf("%-5s %-22s %10s %10s %9s  %s\n", "LOD", "setting", "target", "triangles", "score", "file");
+  for (const auto& s : selected)
+    std::printf("%-5zu %-22s %10zu %10zu %9.6f  %s\n", s["lod"].get<size_t>() + 1, s["label"].get<std::string>().c_str(),
+                s["target"].get<size_t>(), s["triangles"].get<size_t>(), s["score"].get<double>(), s["file"].get<std::string>().c_str());
+  return 0;
+}
+
+}  // namespace lodsmith

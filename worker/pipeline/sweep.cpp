@@ -1,0 +1,241 @@
+#include "pipeline/sweep.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <optional>
+
+#include "core/parallel.h"
+#include "core/triangle_mesh.h"
+#include "simplify/meshopt_method.h"
+#include "volume/marching_cubes.h"
+#include "volume/morphology.h"
+#include "volume/score.h"
+#include "volume/voxelize.h"
+
+namespace lodsmith {
+namespace {
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+TriangleMesh MeshOf(const std::vector<Primitive>& prims) {
+  Scene s;
+  s.primitives = prims;
+  return FlattenScene(s);
+}
+
+std::string Num(double d) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", d);
+  return b;
+}
+
+}  // namespace
+
+std::string SweepSetting::Label() const {
+  if (method != LodMethod::kVoxel) return MethodName(method);
+  return "voxel g" + std::to_string(voxel_grid) + " o" + Num(open) + " c" + Num(close);
+}
+
+Status ValidateSweep(const SweepSpecPlain& spec) {
+  if (spec.methods.empty()) return InvalidArgument("sweep: methods is empty");
+  if (spec.lods.empty()) return InvalidArgument("sweep: lods (the LOD budgets) is empty");
+  for (size_t i = 0; i < spec.lods.size(); ++i) {
+    const LodBudgetSpec& l = spec.lods[i];
+    if (l.triangles == 0 && !(l.ratio > 0 && l.ratio <= 1))
+      return InvalidArgument("sweep: lods[" + std::to_string(i) + "] needs a ratio in (0, 1] or a triangle count");
+    if (!(l.min_score >= 0 && l.min_score <= 1)) return InvalidArgument("sweep: lods[" + std::to_string(i) + "].min_score must be in [0, 1]");
+  }
+  const bool voxel = std::find(spec.methods.begin(), spec.methods.end(), LodMethod::kVoxel) != spec.methods.end();
+  if (voxel) {
+    if (spec.voxel_grid < 8 || spec.voxel_grid > kMaxGrid)
+      return InvalidArgument("sweep: voxel.grid " + std::to_string(spec.voxel_grid) + " is outside 8.." + std::to_string(kMaxGrid));
+    if (spec.open.empty() || spec.close.empty()) return InvalidArgument("sweep: voxel.open and voxel.close need at least one distance each");
+    for (double d : spec.open)
+      if (!(d >= 0 && d <= 64)) return InvalidArgument("sweep: voxel.open distance " + Num(d) + " is outside 0..64");
+    for (double d : spec.close)
+      if (!(d >= 0 && d <= 64)) return InvalidArgument("sweep: voxel.close distance " + Num(d) + " is outside 0..64");
+  }
+  if (spec.score_grid < 8 || spec.score_grid > kMaxGrid)
+    return InvalidArgument("sweep: score_grid " + std::to_string(spec.score_grid) + " is outside 8.." + std::to_string(kMaxGrid));
+  if (spec.curve_points > 1000) return InvalidArgument("sweep: curve_points " + std::to_string(spec.curve_points) + " is over 1000");
+  return Status();
+}
+
+StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec) {
+  RETURN_IF_ERROR(ValidateSweep(spec));
+  const auto start = std::chrono::steady_clock::now();
+  SweepResult result;
+  const size_t n = original.triangle_count();
+  if (n == 0) return InvalidArgument("sweep: the asset has no triangles");
+  result.original_triangles = n;
+  auto cancelled = [&] { return spec.cancelled && spec.cancelled(); };
+
+  // Targets: the LOD budgets, then the curve; one list for every setting.
+  std::vector<size_t> targets;
+  std::vector<int> target_lod;
+  for (size_t i = 0; i < spec.lods.size(); ++i) {
+    const LodBudgetSpec& l = spec.lods[i];
+    targets.push_back(l.triangles ? std::min(l.triangles, n) : TargetsFromRatios(n, {l.ratio})[0]);
+    target_lod.push_back(int(i));
+  }
+  for (unsigned k = 0; k < spec.curve_points; ++k) {
+    const double r = spec.curve_points == 1 ? 1.0 : 0.01 + 0.99 * double(k) / double(spec.curve_points - 1);
+    targets.push_back(TargetsFromRatios(n, {r})[0]);
+    target_lod.push_back(-1);
+  }
+
+  // Settings, voxel ones grouped so the voxelization and openings are shared.
+  for (LodMethod m : spec.methods) {
+    if (m != LodMethod::kVoxel) {
+      result.settings.push_back({m, 0, 0, 0});
+      continue;
+    }
+    for (double o : spec.open)
+      for (double c : spec.close) result.settings.push_back({m, spec.voxel_grid, o, c});
+  }
+
+  const TriangleMesh original_mesh = FlattenScene(original);
+  ScoreOptions so;
+  so.grid = spec.score_grid;
+  so.threads = spec.threads;
+  ASSIGN_OR_RETURN(ScoreReference reference, MakeScoreReference(original_mesh, so));
+  ScoreOptions so_candidate = so;
+  so_candidate.threads = 1;  // candidates are scored in parallel, each on one thread
+
+  SimplifyOptions simplify = spec.simplify;
+  if (simplify.threads == 0) simplify.threads = spec.threads;
+  simplify.cancelled = spec.cancelled;
+
+  // The voxel front half, computed lazily and shared: one voxelization, one opening per distance.
+  std::optional<VoxelGrid> vgrid;
+  std::optional<VoxelizeResult> vox;
+  std::map<double, BitVolume> opened;
+  MorphologyOptions mo;
+  mo.threads = spec.threads;
+  mo.cancelled = spec.cancelled;
+
+  // Best candidate per LOD budget so far (highest score; ties: fewer triangles, earlier setting).
+  std::vector<int> best(spec.lods.size(), -1);
+  std::vector<std::vector<Primitive>> best_prims(spec.lods.size());
+  std::vector<bool> best_textured(spec.lods.size(), false);
+
+  for (size_t si = 0; si < result.settings.size(); ++si) {
+    if (cancelled()) return Cancelled("sweep cancelled");
+    const SweepSetting& set = result.settings[si];
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<Lod> lods;
+    bool textured = false;
+    if (set.method == LodMethod::kDirect) {
+      ASSIGN_OR_RETURN(lods, Simplify(original.primitives, targets, simplify));
+      textured = true;
+    } else if (set.method == LodMethod::kMeshopt) {
+      ASSIGN_OR_RETURN(lods, MeshoptSimplify(original.primitives, targets));
+      textured = true;
+    } else {
+      if (!vox) {
+        ASSIGN_OR_RETURN(VoxelGrid g, MakeGrid(BoundsOf(original_mesh.positions), set.voxel_grid));
+        vgrid = g;
+        VoxelizeOptions vo;
+        vo.threads = spec.threads;
+        vo.cancelled = spec.cancelled;
+        ASSIGN_OR_RETURN(VoxelizeResult v, Voxelize(original_mesh, *vgrid, vo));
+        vox = std::move(v);
+      }
+      if (!opened.count(set.open)) {
+        ASSIGN_OR_RETURN(BitVolume o, Open(vox->solid, set.open, mo));
+        opened.emplace(set.open, std::move(o));
+      }
+      ASSIGN_OR_RETURN(BitVolume solid, Close(opened.at(set.open), set.close, mo));
+      ASSIGN_OR_RETURN(TriangleMesh remesh, MarchingCubes(solid, *vgrid, &vox->hits));
+      if (remesh.indices.empty()) {
+        // Nothing survives this opening: the setting yields no candidates.
+        if (spec.progress) spec.progress(si + 1, result.settings.size(), set.Label());
+        continue;
+      }
+      Primitive p;
+      p.name = "voxel";
+      p.positions = std::move(remesh.positions);
+      p.indices = std::move(remesh.indices);
+      ASSIGN_OR_RETURN(lods, Simplify({p}, targets, simplify));
+    }
+    // Score every candidate of the setting in parallel (each writes its own slot).
+    std::vector<StatusOr<ScoreResult>> scores(lods.size(), Status(StatusCode::kInternal, "not scored"));
+    ParallelFor(lods.size(), spec.threads, [&](size_t b, size_t e, unsigned) {
+      for (size_t i = b; i < e; ++i) scores[i] = ScoreAgainst(reference, MeshOf(lods[i].primitives), so_candidate);
+    });
+    const double per = Seconds(t0) / double(std::max<size_t>(1, lods.size()));
+    for (size_t i = 0; i < lods.size(); ++i) {
+      if (!scores[i].ok()) return scores[i].status().WithContext(set.Label());
+      SweepCandidate c;
+      c.setting = si;
+      c.target = targets[i];
+      c.lod = target_lod[i];
+      c.triangles = lods[i].triangles;
+      c.vertices = lods[i].vertices;
+      c.score = scores[i]->score;
+      c.error = lods[i].error;
+      c.seconds = per;
+      result.candidates.push_back(c);
+      if (c.lod >= 0 && spec.selection == SweepSelection::kHighestScore) {
+        const int b = best[c.lod];
+        const SweepCandidate* cur = b >= 0 ? &result.candidates[b] : nullptr;
+        if (!cur || c.score > cur->score || (c.score == cur->score && c.triangles < cur->triangles)) {
+          best[c.lod] = int(result.candidates.size() - 1);
+          best_prims[c.lod] = std::move(lods[i].primitives);
+          best_textured[c.lod] = textured;
+        }
+      }
+    }
+    if (spec.progress) spec.progress(si + 1, result.settings.size(), set.Label());
+  }
+
+  if (spec.selection == SweepSelection::kFewestTriangles) {
+    // Among every candidate (LOD and curve targets) whose score reaches the budget's minimum and
+    // whose triangles fit the budget, the fewest triangles; else the highest score at the budget.
+    for (size_t l = 0; l < spec.lods.size(); ++l) {
+      const size_t budget = targets[l];
+      int pick = -1;
+      for (size_t i = 0; i < result.candidates.size(); ++i) {
+        const SweepCandidate& c = result.candidates[i];
+        if (c.score < spec.lods[l].min_score || c.triangles > budget) continue;
+        if (pick < 0 || c.triangles < result.candidates[pick].triangles) pick = int(i);
+      }
+      if (pick < 0)
+        for (size_t i = 0; i < result.candidates.size(); ++i) {
+          const SweepCandidate& c = result.candidates[i];
+          if (c.lod == int(l) && (pick < 0 || c.score > result.candidates[pick].score)) pick = int(i);
+        }
+      best[l] = pick;
+    }
+    // Regenerate the chosen meshes (progressive runs give the same bytes as single targets).
+    for (size_t l = 0; l < spec.lods.size(); ++l) {
+      if (best[l] < 0) continue;
+      const SweepCandidate& c = result.candidates[best[l]];
+      MethodOptions m;
+      m.method = result.settings[c.setting].method;
+      m.voxel_grid = result.settings[c.setting].voxel_grid;
+      m.open = result.settings[c.setting].open;
+      m.close = result.settings[c.setting].close;
+      m.simplify = simplify;
+      m.threads = spec.threads;
+      ASSIGN_OR_RETURN(MethodResult r, RunMethod(original, {c.target}, m));
+      best_prims[l] = std::move(r.lods[0].primitives);
+      best_textured[l] = r.textured;
+    }
+  }
+
+  for (size_t l = 0; l < spec.lods.size(); ++l) {
+    if (best[l] < 0) return InvalidArgument("sweep: no candidate for LOD " + std::to_string(l) + " (every setting came out empty)");
+    Lod lod;
+    lod.primitives = std::move(best_prims[l]);
+    result.selected.push_back({l, size_t(best[l]), LodScene(original, lod, best_textured[l])});
+  }
+  result.seconds = Seconds(start);
+  return result;
+}
+
+}  // namespace lodsmith

@@ -1,0 +1,78 @@
+// The sweep (the thesis's idea): run several LOD methods and settings side by side, score every
+// candidate against the original, keep the best per LOD budget. Shared work: the original is
+// voxelized once per voxel grid, opened once per open distance and closed once per (open, close),
+// remeshed once per setting; each setting is one progressive simplification for all its targets;
+// the original's scoring solid is built once; a setting's candidates are scored in parallel.
+// Plain data in and out (the proto spec is converted by the callers).
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/scene.h"
+#include "core/status.h"
+#include "pipeline/lod_methods.h"
+
+namespace lodsmith {
+
+struct LodBudgetSpec {
+  double ratio = 0;         // of the original's triangles, used when triangles == 0
+  size_t triangles = 0;
+  double min_score = 0;     // for SweepSelection::kFewestTriangles
+};
+
+enum class SweepSelection { kHighestScore, kFewestTriangles };
+
+struct SweepSpecPlain {
+  std::vector<LodMethod> methods{LodMethod::kDirect, LodMethod::kVoxel, LodMethod::kMeshopt};
+  int voxel_grid = 128;
+  std::vector<double> open{0}, close{0};
+  std::vector<LodBudgetSpec> lods{{0.5}, {0.25}, {0.1}};
+  unsigned curve_points = 0;  // extra targets from 1% to 100%, scored, never written
+  int score_grid = 256;
+  SweepSelection selection = SweepSelection::kHighestScore;
+  SimplifyOptions simplify;
+  unsigned threads = 0;
+  std::function<bool()> cancelled;
+  // Called after each setting: settings done, settings in all, the setting's label.
+  std::function<void(size_t, size_t, const std::string&)> progress;
+};
+
+// Checks ranges and emptiness; the message names the field.
+Status ValidateSweep(const SweepSpecPlain& spec);
+
+struct SweepSetting {
+  LodMethod method = LodMethod::kDirect;
+  int voxel_grid = 0;
+  double open = 0, close = 0;
+  std::string Label() const;  // "direct", "voxel g128 o1 c0", "meshopt"
+};
+
+struct SweepCandidate {
+  size_t setting = 0;
+  size_t target = 0;       // triangles asked
+  int lod = -1;            // index into spec.lods when this target is a LOD budget's, else -1
+  size_t triangles = 0, vertices = 0;
+  double score = 0;        // volumetric (Jaccard) score against the original
+  double error = 0;        // simplifier's object-space error (0 for meshopt: its own, relative x extent)
+  double seconds = 0;      // this candidate's share of its setting's time
+};
+
+struct SweepSelected {
+  size_t lod = 0;          // index into spec.lods
+  size_t candidate = 0;    // index into SweepResult::candidates
+  Scene scene;             // the LOD, ready to export (textured when its method keeps materials)
+};
+
+struct SweepResult {
+  size_t original_triangles = 0;
+  std::vector<SweepSetting> settings;
+  std::vector<SweepCandidate> candidates;
+  std::vector<SweepSelected> selected;  // one per LOD budget, in spec order
+  double seconds = 0;
+};
+
+StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec);
+
+}  // namespace lodsmith
