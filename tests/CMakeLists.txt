@@ -47,3 +47,5 @@ endif()
 lodsmith_test(memory_test worker/memory_test.cpp)
 
 lodsmith_test(simplify_test worker/simplify_test.cpp)
+
+lodsmith_test(sweep_test worker/sweep_test.cpp)

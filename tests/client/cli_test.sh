@@ -85,6 +85,32 @@ if node "$VALIDATE" "$OUT"/simplify/*.glb > "$OUT/validation.txt"; then ok; else
 "$LODSMITH" simplify "$M/OBJ/spider.obj" -o "$OUT/x.glb" --ratio 0.5 --method bogus > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "unknown method should exit 2"
 "$LODSMITH" simplify "$M/invalid/malformed.obj" -o "$OUT/x.glb" --ratio 0.5 > /dev/null 2>&1; [ $? -eq 1 ] && ok || bad "bad input to simplify should exit 1"
 
+# sweep: a spec file plus flags; LOD files validate; report.json holds every candidate and the
+# selected one is the best at its budget; the same run twice gives byte-identical LODs.
+cat > "$OUT/spec.json" <<'JSON'
+{"methods": ["DIRECT", "VOXEL", "MESHOPT"], "voxel": {"grid": 64, "open": [0, 1], "close": [0, 1]},
+ "lods": [{"ratio": 0.5}, {"ratio": 0.1}], "curvePoints": 5, "scoreGrid": 128}
+JSON
+for run in a b; do
+  "$LODSMITH" sweep "$M/OBJ/WusonOBJ.obj" -o "$OUT/sweep-$run" --spec "$OUT/spec.json" > "$OUT/sweep-$run.txt" 2>&1 && ok || bad "sweep run $run: $(cat "$OUT/sweep-$run.txt")"
+done
+python3 - "$OUT/sweep-a/report.json" <<'PY' && ok || bad "sweep report.json"
+import json, sys
+r = json.load(open(sys.argv[1]))
+assert len(r["settings"]) == 6, r["settings"]           # direct, 4 voxel, meshopt
+assert len(r["candidates"]) == 6 * 7, len(r["candidates"])  # 2 LODs + 5 curve targets each
+assert len(r["input"]["sha256"]) == 64 and r["spec"]["scoreGrid"] == 128
+for s in r["selected"]:
+    at_budget = [c["score"] for c in r["candidates"] if c["lod"] == s["lod"]]
+    assert s["score"] == max(at_budget), (s, max(at_budget))
+PY
+cmp -s "$OUT/sweep-a/lod1.glb" "$OUT/sweep-b/lod1.glb" && cmp -s "$OUT/sweep-a/lod2.glb" "$OUT/sweep-b/lod2.glb" && ok || bad "sweep is not deterministic"
+node "$VALIDATE" "$OUT"/sweep-a/*.glb > "$OUT/validation.txt" && ok || { bad "validator (sweep):"; grep -v '"errors":0' "$OUT/validation.txt"; }
+echo '{"methods": ["NOPE"]}' > "$OUT/bad-spec.json"
+"$LODSMITH" sweep "$M/OBJ/WusonOBJ.obj" -o "$OUT/sweep-bad" --spec "$OUT/bad-spec.json" > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "a bad spec should exit 2"
+"$LODSMITH" sweep "$M/OBJ/WusonOBJ.obj" -o "$OUT/sweep-bad" --methods direct --voxel-grid 5000 --methods voxel > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "voxel grid 5000 should exit 2"
+"$LODSMITH" sweep "$M/invalid/malformed.obj" -o "$OUT/sweep-bad" > /dev/null 2>&1; [ $? -eq 1 ] && ok || bad "sweep of a bad asset should exit 1"
+
 # Usage errors exit 2; --help exits 0 and explains every flag.
 "$LODSMITH" > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "no subcommand should exit 2"
 "$LODSMITH" convert > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "missing input should exit 2"

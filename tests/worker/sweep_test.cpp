@@ -1,0 +1,119 @@
+// The sweep: candidate bookkeeping, selection rules, determinism, spec validation.
+#include "pipeline/sweep.h"
+
+#include <gtest/gtest.h>
+
+#include "test_util.h"
+
+namespace lodsmith {
+namespace {
+
+Scene TorusScene() {
+  const TriangleMesh m = test::Torus(1.0f, 0.35f, 48, 24);
+  Primitive p;
+  p.positions = m.positions;
+  p.indices = m.indices;
+  return test::SceneOf(p);
+}
+
+SweepSpecPlain SmallSpec() {
+  SweepSpecPlain s;
+  s.methods = {LodMethod::kDirect, LodMethod::kVoxel, LodMethod::kMeshopt};
+  s.voxel_grid = 48;
+  s.open = {0, 1};
+  s.close = {0};
+  s.lods = {{0.5}, {0.1}};
+  s.curve_points = 4;
+  s.score_grid = 64;
+  return s;
+}
+
+TEST(Sweep, EveryCandidateIsScoredAndTheBestIsSelected) {
+  const Scene torus = TorusScene();
+  auto r = RunSweep(torus, SmallSpec());
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ASSERT_EQ(r->settings.size(), 4u);  // direct, voxel o0 c0, voxel o1 c0, meshopt
+  EXPECT_EQ(r->settings[1].Label(), "voxel g48 o0 c0");
+  EXPECT_EQ(r->candidates.size(), 4u * 6u);  // 2 LOD + 4 curve targets per setting
+  ASSERT_EQ(r->selected.size(), 2u);
+  for (const SweepSelected& s : r->selected) {
+    const SweepCandidate& chosen = r->candidates[s.candidate];
+    EXPECT_EQ(chosen.lod, int(s.lod));
+    for (const SweepCandidate& c : r->candidates) {
+      EXPECT_GE(c.score, 0.0);
+      EXPECT_LE(c.score, 1.0);
+      if (c.lod == int(s.lod)) {
+        EXPECT_GE(chosen.score, c.score) << "a better candidate was not selected";
+      }
+    }
+    EXPECT_EQ(s.scene.triangle_count(), chosen.triangles);
+  }
+  // The curve reaches 100% (score ~1 for direct) and 1%.
+  double best_full = 0;
+  for (const SweepCandidate& c : r->candidates)
+    if (c.target == torus.triangle_count()) best_full = std::max(best_full, c.score);
+  EXPECT_GT(best_full, 0.99);
+}
+
+TEST(Sweep, SameInputAndSpecGiveTheSameLods) {
+  const Scene torus = TorusScene();
+  auto a = RunSweep(torus, SmallSpec());
+  auto b = RunSweep(torus, SmallSpec());
+  ASSERT_TRUE(a.ok() && b.ok());
+  ASSERT_EQ(a->selected.size(), b->selected.size());
+  for (size_t i = 0; i < a->selected.size(); ++i) {
+    EXPECT_EQ(a->selected[i].candidate, b->selected[i].candidate);
+    ASSERT_EQ(a->selected[i].scene.primitives.size(), b->selected[i].scene.primitives.size());
+    for (size_t p = 0; p < a->selected[i].scene.primitives.size(); ++p) {
+      EXPECT_EQ(a->selected[i].scene.primitives[p].positions, b->selected[i].scene.primitives[p].positions);
+      EXPECT_EQ(a->selected[i].scene.primitives[p].indices, b->selected[i].scene.primitives[p].indices);
+    }
+  }
+  for (size_t i = 0; i < a->candidates.size(); ++i) EXPECT_EQ(a->candidates[i].score, b->candidates[i].score);
+}
+
+TEST(Sweep, FewestTrianglesReachingTheScore) {
+  SweepSpecPlain s = SmallSpec();
+  s.selection = SweepSelection::kFewestTriangles;
+  s.lods = {{0.5, 0, 0.95}};
+  s.curve_points = 10;
+  auto r = RunSweep(TorusScene(), s);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  const SweepCandidate& chosen = r->candidates[r->selected[0].candidate];
+  EXPECT_GE(chosen.score, 0.95);
+  for (const SweepCandidate& c : r->candidates)
+    if (c.score >= 0.95 && c.triangles <= r->original_triangles / 2) {
+      EXPECT_GE(c.triangles, chosen.triangles);
+    }
+  EXPECT_EQ(r->selected[0].scene.triangle_count(), chosen.triangles);  // regenerated mesh matches
+}
+
+TEST(Sweep, BadSpecsAreRefusedNamingTheField) {
+  const Scene torus = TorusScene();
+  auto expect_error = [&](SweepSpecPlain s, const std::string& field) {
+    auto r = RunSweep(torus, s);
+    ASSERT_FALSE(r.ok()) << field;
+    EXPECT_NE(r.status().message().find(field), std::string::npos) << r.status().message();
+  };
+  SweepSpecPlain s = SmallSpec();
+  s.methods.clear();
+  expect_error(s, "methods");
+  s = SmallSpec();
+  s.voxel_grid = 5000;
+  expect_error(s, "voxel.grid");
+  s = SmallSpec();
+  s.lods.clear();
+  expect_error(s, "lods");
+  s = SmallSpec();
+  s.lods = {{0.0}};
+  expect_error(s, "lods[0]");
+  s = SmallSpec();
+  s.score_grid = 2;
+  expect_error(s, "score_grid");
+  s = SmallSpec();
+  s.open = {100};
+  expect_error(s, "voxel.open");
+}
+
+}  // namespace
+}  // namespace lodsmith
