@@ -6,7 +6,10 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
+#include <iomanip>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -120,6 +123,93 @@ DracoOptions DracoFrom(const v1::DracoSettings& d, DracoOptions base) {
   return base;
 }
 
+std::string Escape(const std::string& in) {
+  std::string out;
+  for (char c : in) {
+    if (c == '<') out += "&lt;";
+    else if (c == '>') out += "&gt;";
+    else if (c == '&') out += "&amp;";
+    else if (c == '"') out += "&quot;";
+    else out += c;
+  }
+  return out;
+}
+
+// report.html: self-contained and offline. An SVG plot of score against triangle % per setting
+// (the thesis's figures), the selected LODs marked, and tables of the selection and settings.
+std::string ReportHtml(const std::string& input, const SweepResult& r) {
+  static const char* kPalette[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+                                   "#7f7f7f", "#bcbd22", "#17becf", "#393b79", "#637939", "#8c6d31", "#843c39",
+                                   "#7b4173", "#3182bd", "#e6550d", "#31a354"};
+  const double W = 760, H = 420, L = 60, R = 190, T = 20, B = 50;
+  double lo = 1.0;
+  for (const SweepCandidate& c : r.candidates) lo = std::min(lo, c.score);
+  lo = std::max(0.0, std::floor(lo * 10) / 10);
+  const double n = double(std::max<size_t>(1, r.original_triangles));
+  auto X = [&](double tris) { return L + (W - L - R) * std::min(1.0, tris / n); };
+  auto Y = [&](double score) { return T + (H - T - B) * (1 - (score - lo) / std::max(1e-9, 1 - lo)); };
+  std::ostringstream o;
+  o << "<!doctype html><html><head><meta charset=\"utf-8\"><title>lodsmith sweep: " << Escape(input)
+    << "</title><style>body{font:14px sans-serif;margin:24px;color:#222}table{border-collapse:collapse;margin:12px 0}"
+       "td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}th{background:#f4f4f4}td.l{text-align:left}"
+       "</style></head><body><h1>lodsmith sweep</h1><p>"
+    << Escape(input) << ": " << r.original_triangles << " triangles, " << r.settings.size() << " settings, "
+    << r.candidates.size() << " candidates, " << std::fixed << std::setprecision(2) << r.seconds << " s</p>";
+  o << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H << "\" font-size=\"12\">";
+  o << "<rect x=\"" << L << "\" y=\"" << T << "\" width=\"" << (W - L - R) << "\" height=\"" << (H - T - B)
+    << "\" fill=\"none\" stroke=\"#888\"/>";
+  for (int k = 0; k <= 10; ++k) {
+    const double x = L + (W - L - R) * k / 10.0;
+    o << "<text x=\"" << x << "\" y=\"" << (H - B + 16) << "\" text-anchor=\"middle\">" << k * 10 << "%</text>";
+    const double sc = lo + (1 - lo) * k / 10.0, y = Y(sc);
+    o << "<text x=\"" << (L - 6) << "\" y=\"" << (y + 4) << "\" text-anchor=\"end\">" << std::setprecision(2) << sc << "</text>";
+    o << "<line x1=\"" << L << "\" x2=\"" << (W - R) << "\" y1=\"" << y << "\" y2=\"" << y << "\" stroke=\"#eee\"/>";
+  }
+  o << "<text x=\"" << (L + (W - L - R) / 2) << "\" y=\"" << (H - 12) << "\" text-anchor=\"middle\">triangles (% of the original)</text>";
+  o << "<text transform=\"rotate(-90)\" x=\"" << -(T + (H - T - B) / 2) << "\" y=\"16\" text-anchor=\"middle\">volumetric score</text>";
+  for (size_t si = 0; si < r.settings.size(); ++si) {
+    std::vector<const SweepCandidate*> pts;
+    for (const SweepCandidate& c : r.candidates)
+      if (c.setting == si) pts.push_back(&c);
+    std::sort(pts.begin(), pts.end(), [](const SweepCandidate* a, const SweepCandidate* b) { return a->triangles < b->triangles; });
+    const char* color = kPalette[si % (sizeof kPalette / sizeof *kPalette)];
+    o << "<polyline fill=\"none\" stroke=\"" << color << "\" stroke-width=\"1.5\" points=\"";
+    for (const SweepCandidate* c : pts) o << std::setprecision(1) << X(double(c->triangles)) << "," << Y(c->score) << " ";
+    o << "\"><title>" << Escape(r.settings[si].Label()) << "</title></polyline>";
+    o << "<text x=\"" << (W - R + 10) << "\" y=\"" << (T + 14 * (si + 1)) << "\" fill=\"" << color << "\">"
+      << Escape(r.settings[si].Label()) << "</text>";
+  }
+  for (const SweepSelected& s : r.selected) {
+    const SweepCandidate& c = r.candidates[s.candidate];
+    o << "<circle cx=\"" << std::setprecision(1) << X(double(c.triangles)) << "\" cy=\"" << Y(c.score)
+      << "\" r=\"5\" fill=\"none\" stroke=\"#000\" stroke-width=\"2\"><title>LOD " << (s.lod + 1) << "</title></circle>";
+  }
+  o << "</svg><h2>Selected LODs</h2><table><tr><th>LOD</th><th>setting</th><th>target</th><th>triangles</th><th>vertices</th><th>score</th><th>file</th></tr>";
+  for (const SweepSelected& s : r.selected) {
+    const SweepCandidate& c = r.candidates[s.candidate];
+    o << "<tr><td>" << (s.lod + 1) << "</td><td class=\"l\">" << Escape(r.settings[c.setting].Label()) << "</td><td>" << c.target
+      << "</td><td>" << c.triangles << "</td><td>" << c.vertices << "</td><td>" << std::setprecision(6) << c.score
+      << "</td><td class=\"l\">lod" << (s.lod + 1) << ".glb</td></tr>";
+  }
+  o << "</table><h2>Best score per setting at each LOD budget</h2><table><tr><th>setting</th>";
+  for (const SweepSelected& s : r.selected) o << "<th>LOD " << (s.lod + 1) << "</th>";
+  o << "</tr>";
+  for (size_t si = 0; si < r.settings.size(); ++si) {
+    o << "<tr><td class=\"l\">" << Escape(r.settings[si].Label()) << "</td>";
+    for (const SweepSelected& s : r.selected) {
+      double best = -1;
+      for (const SweepCandidate& c : r.candidates)
+        if (c.setting == si && c.lod == int(s.lod)) best = std::max(best, c.score);
+      o << "<td>";
+      if (best >= 0) o << std::setprecision(4) << best;
+      o << "</td>";
+    }
+    o << "</tr>";
+  }
+  o << "</table><p>Every candidate is in report.json.</p></body></html>\n";
+  return o.str();
+}
+
 }  // namespace
 
 int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) {
@@ -195,6 +285,9 @@ int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) 
   report["seconds"] = result->seconds;
   const std::string text = report.dump(2) + "\n";
   if (Status st = WriteFileBytes(fs::path(flags.output_dir) / "report.json", Bytes(text.begin(), text.end())); !st.ok())
+    return fail(st, 1);
+  const std::string html = ReportHtml(fs::path(flags.input).filename().string(), *result);
+  if (Status st = WriteFileBytes(fs::path(flags.output_dir) / "report.html", Bytes(html.begin(), html.end())); !st.ok())
     return fail(st, 1);
   if (flags.json) {
     std::cout << report.dump() << "\n";

@@ -104,6 +104,15 @@ for s in r["selected"]:
     at_budget = [c["score"] for c in r["candidates"] if c["lod"] == s["lod"]]
     assert s["score"] == max(at_budget), (s, max(at_budget))
 PY
+python3 - "$OUT/sweep-a/report.html" <<'PY' && ok || bad "sweep report.html"
+import re, sys, xml.dom.minidom
+h = open(sys.argv[1]).read()
+svg = re.search(r"<svg.*?</svg>", h, re.S).group(0)
+xml.dom.minidom.parseString(svg)              # well-formed
+assert svg.count("<polyline") == 6            # one curve per setting
+assert svg.count("<circle") == 2              # the selected LODs
+assert "http" not in h.replace('xmlns="http://www.w3.org/2000/svg"', "")  # offline
+PY
 cmp -s "$OUT/sweep-a/lod1.glb" "$OUT/sweep-b/lod1.glb" && cmp -s "$OUT/sweep-a/lod2.glb" "$OUT/sweep-b/lod2.glb" && ok || bad "sweep is not deterministic"
 node "$VALIDATE" "$OUT"/sweep-a/*.glb > "$OUT/validation.txt" && ok || { bad "validator (sweep):"; grep -v '"errors":0' "$OUT/validation.txt"; }
 echo '{"methods": ["NOPE"]}' > "$OUT/bad-spec.json"
