@@ -282,6 +282,22 @@ int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) 
                         {"sha256", Sha256Hex(glb->data(), glb->size())}});
   }
   report["selected"] = selected;
+  // lods.glb: the original as lod0, then every selected LOD, with MSFT_lod and screen-coverage
+  // hints (0.5 x sqrt of the triangle fraction: a LOD is shown while the object covers at least
+  // that much of the screen height).
+  {
+    std::vector<const Scene*> chain{&*scene};
+    std::vector<double> coverage{0.5};
+    for (const SweepSelected& s : result->selected) {
+      chain.push_back(&s.scene);
+      coverage.push_back(0.5 * std::sqrt(double(s.scene.triangle_count()) / double(result->original_triangles)));
+    }
+    auto glb = ExportLodChainGlb(chain, coverage, export_options);
+    if (!glb.ok()) return fail(glb.status().WithContext("lods.glb"), 1);
+    if (Status st = WriteFileBytes(fs::path(flags.output_dir) / "lods.glb", *glb); !st.ok()) return fail(st, 1);
+    report["lods_glb"] = {{"file", "lods.glb"}, {"bytes", glb->size()}, {"sha256", Sha256Hex(glb->data(), glb->size())},
+                          {"screen_coverage", coverage}};
+  }
   report["seconds"] = result->seconds;
   const std::string text = report.dump(2) + "\n";
   if (Status st = WriteFileBytes(fs::path(flags.output_dir) / "report.json", Bytes(text.begin(), text.end())); !st.ok())

@@ -6,7 +6,7 @@ set(LODSMITH_ASSIMP_MODELS /usr/share/assimp/models)
 
 function(lodsmith_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE lodsmith_io GTest::gtest_main lodsmith_warnings)
+  target_link_libraries(${name} PRIVATE lodsmith_io GTest::gtest_main nlohmann_json::nlohmann_json lodsmith_warnings)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     LODSMITH_TEST_DATA="${LODSMITH_TEST_DATA}" LODSMITH_ASSIMP_MODELS="${LODSMITH_ASSIMP_MODELS}")

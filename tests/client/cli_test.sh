@@ -114,6 +114,16 @@ assert svg.count("<circle") == 2              # the selected LODs
 assert "http" not in h.replace('xmlns="http://www.w3.org/2000/svg"', "")  # offline
 PY
 cmp -s "$OUT/sweep-a/lod1.glb" "$OUT/sweep-b/lod1.glb" && cmp -s "$OUT/sweep-a/lod2.glb" "$OUT/sweep-b/lod2.glb" && ok || bad "sweep is not deterministic"
+python3 - "$OUT/sweep-a/lods.glb" <<'PY' && ok || bad "sweep lods.glb"
+import json, struct, sys
+d = open(sys.argv[1], "rb").read()
+j = json.loads(d[20:20 + struct.unpack("<I", d[12:16])[0]])
+assert "MSFT_lod" in j["extensionsUsed"]
+assert j["nodes"][0]["extensions"]["MSFT_lod"]["ids"] == [1, 2]   # original + 2 LODs
+cov = j["nodes"][0]["extras"]["MSFT_screencoverage"]
+assert len(cov) == 3 and cov == sorted(cov, reverse=True), cov
+assert len(j["meshes"]) == 3
+PY
 node "$VALIDATE" "$OUT"/sweep-a/*.glb > "$OUT/validation.txt" && ok || { bad "validator (sweep):"; grep -v '"errors":0' "$OUT/validation.txt"; }
 echo '{"methods": ["NOPE"]}' > "$OUT/bad-spec.json"
 "$LODSMITH" sweep "$M/OBJ/WusonOBJ.obj" -o "$OUT/sweep-bad" --spec "$OUT/bad-spec.json" > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "a bad spec should exit 2"

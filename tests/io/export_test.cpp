@@ -2,7 +2,10 @@
 // position within the quantization step.
 #include "io/export.h"
 
+#include <nlohmann/json.hpp>
+
 #include <cmath>
+#include <cstring>
 #include <fstream>
 
 #include "io/import.h"
@@ -120,6 +123,36 @@ TEST(Export, RefusesEmptyScenesAndBadOptions) {
   bad.draco_options.position_bits = 14;
   bad.draco_options.level = 11;
   EXPECT_EQ(ExportGlb(s, bad).status().code(), StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+TEST(ExportLodChain, OneNodePerLodSharedTexturesAndMsftLod) {
+  auto box = ImportScene(test::Assimp("glTF2/BoxTextured-glTF-Binary/BoxTextured.glb"));
+  ASSERT_TRUE(box.ok());
+  const Scene copy = *box;  // a second LOD with its own copies of the same material and image
+  auto glb = ExportLodChainGlb({&*box, &copy}, {0.5, 0.1});
+  ASSERT_TRUE(glb.ok()) << glb.status().message();
+  uint32_t json_len;
+  std::memcpy(&json_len, glb->data() + 12, 4);
+  const auto j = nlohmann::json::parse(std::string(reinterpret_cast<const char*>(glb->data()) + 20, json_len));
+  EXPECT_EQ(j["meshes"].size(), 2u);
+  EXPECT_EQ(j["images"].size(), 1u);     // written once
+  EXPECT_EQ(j["materials"].size(), 1u);
+  EXPECT_EQ(j["nodes"][0]["extensions"]["MSFT_lod"]["ids"], nlohmann::json::array({1}));
+  EXPECT_EQ(j["nodes"][0]["extras"]["MSFT_screencoverage"], nlohmann::json::array({0.5, 0.1}));
+  EXPECT_EQ(j["scenes"][0]["nodes"], nlohmann::json::array({0}));  // the chain hangs off node 0
+  // Reading it back gives the most detailed LOD.
+  auto dir = test::TempDir();
+  ASSERT_TRUE(WriteFileBytes(dir / "lods.glb", *glb).ok());
+  auto back = ImportScene(dir / "lods.glb");
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  EXPECT_EQ(back->triangle_count(), box->triangle_count());
+  EXPECT_FALSE(ExportLodChainGlb({&*box}, {0.5, 0.1}).ok());  // one coverage value per LOD
 }
 
 }  // namespace

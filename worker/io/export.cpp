@@ -14,6 +14,8 @@
 
 #include <cmath>
 #include <cstring>
+#include <map>
+#include <string_view>
 #include <limits>
 
 #include "io/image_io.h"
@@ -171,158 +173,223 @@ Status ValidateDracoOptions(const DracoOptions& o) {
   return Status::Ok();
 }
 
+namespace {
+
+// Writes one or more scenes as meshes of one GLB.
+class GlbWriter {
+ public:
+  explicit GlbWriter(const ExportOptions& options) : options_(options) {}
+
+  // The scene's primitives as one mesh; returns the mesh index.
+  StatusOr<int> AddMesh(const Scene& scene, const std::string& name) {
+    // Keep only what the primitives use, renumbered densely; equal materials, textures and images
+    // of several scenes (the LODs of one asset) are written once.
+    std::vector<int> material_map(scene.materials.size(), -1), texture_map(scene.textures.size(), -1),
+        image_map(scene.images.size(), -1), sampler_map(scene.samplers.size(), -1);
+    auto texture_index = [&](const TextureRef& ref) -> StatusOr<int> {
+      if (ref.texture < 0 || ref.texture >= int(scene.textures.size())) return -1;
+      if (texture_map[ref.texture] >= 0) return texture_map[ref.texture];
+      const Texture& t = scene.textures[ref.texture];
+      if (t.image < 0 || t.image >= int(scene.images.size())) return -1;
+      if (image_map[t.image] < 0) {
+        const Image& img = scene.images[t.image];
+        Bytes encoded;
+        std::string mime = img.mime_type;
+        if (!img.encoded.empty() && (mime == "image/png" || mime == "image/jpeg")) {
+          encoded = img.encoded;
+        } else {
+          ASSIGN_OR_RETURN(encoded, EncodeImage(img, ImageFormat::kPng));
+          mime = "image/png";
+        }
+        const std::string key = mime + ":" + std::to_string(encoded.size()) + ":" +
+                                std::to_string(std::hash<std::string_view>{}(std::string_view(reinterpret_cast<const char*>(encoded.data()), encoded.size())));
+        if (auto it = image_index_.find(key); it != image_index_.end()) {
+          image_map[t.image] = it->second;
+        } else {
+          json ji = {{"bufferView", glb.AddView(encoded.data(), encoded.size())}, {"mimeType", mime}};
+          if (!img.name.empty()) ji["name"] = img.name;
+          images.push_back(ji);
+          image_map[t.image] = int(images.size() - 1);
+          image_index_[key] = image_map[t.image];
+        }
+      }
+      json jt = {{"source", image_map[t.image]}};
+      if (t.sampler >= 0 && t.sampler < int(scene.samplers.size())) {
+        if (sampler_map[t.sampler] < 0) {
+          const Sampler& s = scene.samplers[t.sampler];
+          json js = {{"wrapS", s.wrap_s}, {"wrapT", s.wrap_t}};
+          if (s.mag_filter) js["magFilter"] = s.mag_filter;
+          if (s.min_filter) js["minFilter"] = s.min_filter;
+          sampler_map[t.sampler] = Intern(samplers, js);
+        }
+        jt["sampler"] = sampler_map[t.sampler];
+      }
+      texture_map[ref.texture] = Intern(textures, jt);
+      return texture_map[ref.texture];
+    };
+    auto material_index = [&](int m) -> StatusOr<int> {
+      if (m < 0 || m >= int(scene.materials.size())) return -1;
+      if (material_map[m] >= 0) return material_map[m];
+      const Material& src = scene.materials[m];
+      json jm = json::object();
+      if (!src.name.empty()) jm["name"] = src.name;
+      json pbr = {{"baseColorFactor", src.base_color_factor}, {"metallicFactor", src.metallic_factor},
+                  {"roughnessFactor", src.roughness_factor}};
+      ASSIGN_OR_RETURN(int base, texture_index(src.base_color));
+      if (base >= 0) pbr["baseColorTexture"] = {{"index", base}};
+      ASSIGN_OR_RETURN(int mr, texture_index(src.metallic_roughness));
+      if (mr >= 0) pbr["metallicRoughnessTexture"] = {{"index", mr}};
+      jm["pbrMetallicRoughness"] = pbr;
+      ASSIGN_OR_RETURN(int normal, texture_index(src.normal));
+      if (normal >= 0) jm["normalTexture"] = {{"index", normal}, {"scale", src.normal.scale}};
+      ASSIGN_OR_RETURN(int occlusion, texture_index(src.occlusion));
+      if (occlusion >= 0) jm["occlusionTexture"] = {{"index", occlusion}, {"strength", src.occlusion.scale}};
+      ASSIGN_OR_RETURN(int emissive, texture_index(src.emissive));
+      if (emissive >= 0) jm["emissiveTexture"] = {{"index", emissive}};
+      if (src.emissive_factor != Vec3{0, 0, 0}) jm["emissiveFactor"] = src.emissive_factor;
+      if (src.alpha_mode != AlphaMode::kOpaque) jm["alphaMode"] = AlphaModeName(src.alpha_mode);
+      if (src.alpha_mode == AlphaMode::kMask) jm["alphaCutoff"] = src.alpha_cutoff;
+      if (src.double_sided) jm["doubleSided"] = true;
+      material_map[m] = Intern(materials, jm);
+      return material_map[m];
+    };
+
+    json prims = json::array();
+    for (const Primitive& p : scene.primitives) {
+      if (p.indices.empty()) continue;
+      json jp = {{"mode", 4}};
+      ASSIGN_OR_RETURN(int mat, material_index(p.material));
+      if (mat >= 0) jp["material"] = mat;
+      json attrs = json::object();
+      if (options_.draco) {
+        // Edgebreaker drops degenerate faces; the sequential coder keeps every triangle.
+        ASSIGN_OR_RETURN(EncodedPrimitive e, EncodeDraco(p, options_.draco_options, false));
+        if (e.num_faces != p.indices.size() / 3) {
+          ASSIGN_OR_RETURN(e, EncodeDraco(p, options_.draco_options, true));
+          if (e.num_faces != p.indices.size() / 3) return Internal("Draco lost triangles of primitive '" + p.name + "'");
+        }
+        const int view = glb.AddView(e.draco.data(), e.draco.size());
+        json pos = {{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC3"}};
+        pos.update(MinMaxAccessor(e.decoded_positions, e.num_points));
+        attrs["POSITION"] = glb.AddAccessor(pos);
+        json ext_attrs = {{"POSITION", e.pos_id}};
+        if (e.normal_id >= 0) {
+          attrs["NORMAL"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC3"}});
+          ext_attrs["NORMAL"] = e.normal_id;
+        }
+        if (e.uv_id >= 0) {
+          attrs["TEXCOORD_0"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC2"}});
+          ext_attrs["TEXCOORD_0"] = e.uv_id;
+        }
+        if (e.color_id >= 0) {
+          attrs["COLOR_0"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC4"}});
+          ext_attrs["COLOR_0"] = e.color_id;
+        }
+        jp["indices"] = glb.AddAccessor({{"componentType", e.num_points <= 65535 ? kUShort : kUInt},
+                                         {"count", size_t(e.num_faces) * 3}, {"type", "SCALAR"}});
+        jp["extensions"] = {{"KHR_draco_mesh_compression", {{"bufferView", view}, {"attributes", ext_attrs}}}};
+      } else {
+        const size_t n = p.positions.size();
+        std::vector<float> flat(n * 3);
+        for (size_t i = 0; i < n; ++i)
+          for (int k = 0; k < 3; ++k) flat[i * 3 + k] = p.positions[i][k];
+        json pos = {{"bufferView", glb.AddView(p.positions.data(), n * sizeof(Vec3), kArrayBuffer)},
+                    {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}};
+        pos.update(MinMaxAccessor(flat, n));
+        attrs["POSITION"] = glb.AddAccessor(pos);
+        if (!p.normals.empty())
+          attrs["NORMAL"] = glb.AddAccessor({{"bufferView", glb.AddView(p.normals.data(), n * sizeof(Vec3), kArrayBuffer)},
+                                             {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}});
+        if (!p.uv0.empty())
+          attrs["TEXCOORD_0"] = glb.AddAccessor({{"bufferView", glb.AddView(p.uv0.data(), n * sizeof(Vec2), kArrayBuffer)},
+                                                 {"componentType", kFloat}, {"count", n}, {"type", "VEC2"}});
+        if (!p.colors.empty())
+          attrs["COLOR_0"] = glb.AddAccessor({{"bufferView", glb.AddView(p.colors.data(), n * sizeof(Vec4), kArrayBuffer)},
+                                              {"componentType", kFloat}, {"count", n}, {"type", "VEC4"}});
+        if (n <= 65535) {
+          std::vector<uint16_t> idx(p.indices.begin(), p.indices.end());
+          jp["indices"] = glb.AddAccessor({{"bufferView", glb.AddView(idx.data(), idx.size() * 2, kElementArrayBuffer)},
+                                           {"componentType", kUShort}, {"count", idx.size()}, {"type", "SCALAR"}});
+        } else {
+          jp["indices"] = glb.AddAccessor({{"bufferView", glb.AddView(p.indices.data(), p.indices.size() * 4, kElementArrayBuffer)},
+                                           {"componentType", kUInt}, {"count", p.indices.size()}, {"type", "SCALAR"}});
+        }
+      }
+      jp["attributes"] = attrs;
+      prims.push_back(jp);
+    }
+    meshes.push_back({{"name", name}, {"primitives", prims}});
+    return int(meshes.size() - 1);
+  }
+
+  StatusOr<Bytes> Finish(json nodes, json scene_nodes, std::vector<std::string> extensions_used = {}) {
+    json root;
+    root["asset"] = {{"version", "2.0"}, {"generator", options_.generator}};
+    root["meshes"] = meshes;
+    root["nodes"] = std::move(nodes);
+    root["scenes"] = json::array({{{"nodes", std::move(scene_nodes)}}});
+    root["scene"] = 0;
+    if (!materials.empty()) root["materials"] = materials;
+    if (!textures.empty()) root["textures"] = textures;
+    if (!images.empty()) root["images"] = images;
+    if (!samplers.empty()) root["samplers"] = samplers;
+    std::vector<std::string> required;
+    if (options_.draco) {
+      extensions_used.push_back("KHR_draco_mesh_compression");
+      required.push_back("KHR_draco_mesh_compression");
+    }
+    if (!extensions_used.empty()) root["extensionsUsed"] = extensions_used;
+    if (!required.empty()) root["extensionsRequired"] = required;
+    return glb.Finish(root);
+  }
+
+ private:
+  // Index of an equal entry already in `array`, else appends it.
+  static int Intern(json& array, const json& value) {
+    for (size_t i = 0; i < array.size(); ++i)
+      if (array[i] == value) return int(i);
+    array.push_back(value);
+    return int(array.size() - 1);
+  }
+
+  const ExportOptions& options_;
+  GlbBuilder glb;
+  json materials = json::array(), textures = json::array(), images = json::array(), samplers = json::array();
+  json meshes = json::array();
+  std::map<std::string, int> image_index_;
+};
+
+}  // namespace
+
 StatusOr<Bytes> ExportGlb(const Scene& scene, const ExportOptions& options) {
   if (options.draco) RETURN_IF_ERROR(ValidateDracoOptions(options.draco_options));
   if (scene.triangle_count() == 0) return InvalidArgument("nothing to export: the scene has no triangles");
-  GlbBuilder glb;
-  json root;
-  root["asset"] = {{"version", "2.0"}, {"generator", options.generator}};
+  GlbWriter w(options);
+  ASSIGN_OR_RETURN(int mesh, w.AddMesh(scene, "lodsmith"));
+  return w.Finish(json::array({{{"name", "lodsmith"}, {"mesh", mesh}}}), json::array({0}));
+}
 
-  // Keep only what the primitives use, renumbered densely.
-  std::vector<int> material_map(scene.materials.size(), -1), texture_map(scene.textures.size(), -1),
-      image_map(scene.images.size(), -1), sampler_map(scene.samplers.size(), -1);
-  json materials = json::array(), textures = json::array(), images = json::array(), samplers = json::array();
-  auto texture_index = [&](const TextureRef& ref) -> StatusOr<int> {
-    if (ref.texture < 0 || ref.texture >= int(scene.textures.size())) return -1;
-    if (texture_map[ref.texture] >= 0) return texture_map[ref.texture];
-    const Texture& t = scene.textures[ref.texture];
-    if (t.image < 0 || t.image >= int(scene.images.size())) return -1;
-    if (image_map[t.image] < 0) {
-      const Image& img = scene.images[t.image];
-      Bytes encoded;
-      std::string mime = img.mime_type;
-      if (!img.encoded.empty() && (mime == "image/png" || mime == "image/jpeg")) {
-        encoded = img.encoded;
-      } else {
-        ASSIGN_OR_RETURN(encoded, EncodeImage(img, ImageFormat::kPng));
-        mime = "image/png";
-      }
-      json ji = {{"bufferView", glb.AddView(encoded.data(), encoded.size())}, {"mimeType", mime}};
-      if (!img.name.empty()) ji["name"] = img.name;
-      images.push_back(ji);
-      image_map[t.image] = int(images.size() - 1);
-    }
-    json jt = {{"source", image_map[t.image]}};
-    if (t.sampler >= 0 && t.sampler < int(scene.samplers.size())) {
-      if (sampler_map[t.sampler] < 0) {
-        const Sampler& s = scene.samplers[t.sampler];
-        json js = {{"wrapS", s.wrap_s}, {"wrapT", s.wrap_t}};
-        if (s.mag_filter) js["magFilter"] = s.mag_filter;
-        if (s.min_filter) js["minFilter"] = s.min_filter;
-        samplers.push_back(js);
-        sampler_map[t.sampler] = int(samplers.size() - 1);
-      }
-      jt["sampler"] = sampler_map[t.sampler];
-    }
-    textures.push_back(jt);
-    texture_map[ref.texture] = int(textures.size() - 1);
-    return texture_map[ref.texture];
-  };
-  auto material_index = [&](int m) -> StatusOr<int> {
-    if (m < 0 || m >= int(scene.materials.size())) return -1;
-    if (material_map[m] >= 0) return material_map[m];
-    const Material& src = scene.materials[m];
-    json jm = json::object();
-    if (!src.name.empty()) jm["name"] = src.name;
-    json pbr = {{"baseColorFactor", src.base_color_factor}, {"metallicFactor", src.metallic_factor},
-                {"roughnessFactor", src.roughness_factor}};
-    ASSIGN_OR_RETURN(int base, texture_index(src.base_color));
-    if (base >= 0) pbr["baseColorTexture"] = {{"index", base}};
-    ASSIGN_OR_RETURN(int mr, texture_index(src.metallic_roughness));
-    if (mr >= 0) pbr["metallicRoughnessTexture"] = {{"index", mr}};
-    jm["pbrMetallicRoughness"] = pbr;
-    ASSIGN_OR_RETURN(int normal, texture_index(src.normal));
-    if (normal >= 0) jm["normalTexture"] = {{"index", normal}, {"scale", src.normal.scale}};
-    ASSIGN_OR_RETURN(int occlusion, texture_index(src.occlusion));
-    if (occlusion >= 0) jm["occlusionTexture"] = {{"index", occlusion}, {"strength", src.occlusion.scale}};
-    ASSIGN_OR_RETURN(int emissive, texture_index(src.emissive));
-    if (emissive >= 0) jm["emissiveTexture"] = {{"index", emissive}};
-    if (src.emissive_factor != Vec3{0, 0, 0}) jm["emissiveFactor"] = src.emissive_factor;
-    if (src.alpha_mode != AlphaMode::kOpaque) jm["alphaMode"] = AlphaModeName(src.alpha_mode);
-    if (src.alpha_mode == AlphaMode::kMask) jm["alphaCutoff"] = src.alpha_cutoff;
-    if (src.double_sided) jm["doubleSided"] = true;
-    materials.push_back(jm);
-    material_map[m] = int(materials.size() - 1);
-    return material_map[m];
-  };
-
-  json prims = json::array();
-  for (const Primitive& p : scene.primitives) {
-    if (p.indices.empty()) continue;
-    json jp = {{"mode", 4}};
-    ASSIGN_OR_RETURN(int mat, material_index(p.material));
-    if (mat >= 0) jp["material"] = mat;
-    json attrs = json::object();
-    if (options.draco) {
-      // Edgebreaker drops degenerate faces; the sequential coder keeps every triangle.
-      ASSIGN_OR_RETURN(EncodedPrimitive e, EncodeDraco(p, options.draco_options, false));
-      if (e.num_faces != p.indices.size() / 3) {
-        ASSIGN_OR_RETURN(e, EncodeDraco(p, options.draco_options, true));
-        if (e.num_faces != p.indices.size() / 3) return Internal("Draco lost triangles of primitive '" + p.name + "'");
-      }
-      const int view = glb.AddView(e.draco.data(), e.draco.size());
-      json pos = {{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC3"}};
-      pos.update(MinMaxAccessor(e.decoded_positions, e.num_points));
-      attrs["POSITION"] = glb.AddAccessor(pos);
-      json ext_attrs = {{"POSITION", e.pos_id}};
-      if (e.normal_id >= 0) {
-        attrs["NORMAL"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC3"}});
-        ext_attrs["NORMAL"] = e.normal_id;
-      }
-      if (e.uv_id >= 0) {
-        attrs["TEXCOORD_0"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC2"}});
-        ext_attrs["TEXCOORD_0"] = e.uv_id;
-      }
-      if (e.color_id >= 0) {
-        attrs["COLOR_0"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC4"}});
-        ext_attrs["COLOR_0"] = e.color_id;
-      }
-      jp["indices"] = glb.AddAccessor({{"componentType", e.num_points <= 65535 ? kUShort : kUInt},
-                                       {"count", size_t(e.num_faces) * 3}, {"type", "SCALAR"}});
-      jp["extensions"] = {{"KHR_draco_mesh_compression", {{"bufferView", view}, {"attributes", ext_attrs}}}};
-    } else {
-      const size_t n = p.positions.size();
-      std::vector<float> flat(n * 3);
-      for (size_t i = 0; i < n; ++i)
-        for (int k = 0; k < 3; ++k) flat[i * 3 + k] = p.positions[i][k];
-      json pos = {{"bufferView", glb.AddView(p.positions.data(), n * sizeof(Vec3), kArrayBuffer)},
-                  {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}};
-      pos.update(MinMaxAccessor(flat, n));
-      attrs["POSITION"] = glb.AddAccessor(pos);
-      if (!p.normals.empty())
-        attrs["NORMAL"] = glb.AddAccessor({{"bufferView", glb.AddView(p.normals.data(), n * sizeof(Vec3), kArrayBuffer)},
-                                           {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}});
-      if (!p.uv0.empty())
-        attrs["TEXCOORD_0"] = glb.AddAccessor({{"bufferView", glb.AddView(p.uv0.data(), n * sizeof(Vec2), kArrayBuffer)},
-                                               {"componentType", kFloat}, {"count", n}, {"type", "VEC2"}});
-      if (!p.colors.empty())
-        attrs["COLOR_0"] = glb.AddAccessor({{"bufferView", glb.AddView(p.colors.data(), n * sizeof(Vec4), kArrayBuffer)},
-                                            {"componentType", kFloat}, {"count", n}, {"type", "VEC4"}});
-      if (n <= 65535) {
-        std::vector<uint16_t> idx(p.indices.begin(), p.indices.end());
-        jp["indices"] = glb.AddAccessor({{"bufferView", glb.AddView(idx.data(), idx.size() * 2, kElementArrayBuffer)},
-                                         {"componentType", kUShort}, {"count", idx.size()}, {"type", "SCALAR"}});
-      } else {
-        jp["indices"] = glb.AddAccessor({{"bufferView", glb.AddView(p.indices.data(), p.indices.size() * 4, kElementArrayBuffer)},
-                                         {"componentType", kUInt}, {"count", p.indices.size()}, {"type", "SCALAR"}});
-      }
-    }
-    jp["attributes"] = attrs;
-    prims.push_back(jp);
+StatusOr<Bytes> ExportLodChainGlb(const std::vector<const Scene*>& lods, const std::vector<double>& screen_coverage,
+                                  const ExportOptions& options) {
+  if (options.draco) RETURN_IF_ERROR(ValidateDracoOptions(options.draco_options));
+  if (lods.empty()) return InvalidArgument("nothing to export: no LODs");
+  if (screen_coverage.size() != lods.size()) return InvalidArgument("one screen-coverage value per LOD is needed");
+  GlbWriter w(options);
+  json nodes = json::array();
+  for (size_t i = 0; i < lods.size(); ++i) {
+    if (lods[i]->triangle_count() == 0) return InvalidArgument("LOD " + std::to_string(i) + " has no triangles");
+    ASSIGN_OR_RETURN(int mesh, w.AddMesh(*lods[i], "lod" + std::to_string(i)));
+    nodes.push_back({{"name", "lod" + std::to_string(i)}, {"mesh", mesh}});
   }
-  root["meshes"] = json::array({{{"name", "lodsmith"}, {"primitives", prims}}});
-  root["nodes"] = json::array({{{"name", "lodsmith"}, {"mesh", 0}}});
-  root["scenes"] = json::array({{{"nodes", {0}}}});
-  root["scene"] = 0;
-  if (!materials.empty()) root["materials"] = materials;
-  if (!textures.empty()) root["textures"] = textures;
-  if (!images.empty()) root["images"] = images;
-  if (!samplers.empty()) root["samplers"] = samplers;
-  if (options.draco) {
-    root["extensionsUsed"] = {"KHR_draco_mesh_compression"};
-    root["extensionsRequired"] = {"KHR_draco_mesh_compression"};
-  }
-  return glb.Finish(root);
+  // MSFT_lod: the first node lists the lower LODs; MSFT_screencoverage (in extras) gives the
+  // screen-coverage thresholds, one per LOD.
+  json ids = json::array();
+  for (size_t i = 1; i < lods.size(); ++i) ids.push_back(i);
+  if (lods.size() > 1) nodes[0]["extensions"] = {{"MSFT_lod", {{"ids", ids}}}};
+  nodes[0]["extras"] = {{"MSFT_screencoverage", screen_coverage}};
+  std::vector<std::string> used;
+  if (lods.size() > 1) used.push_back("MSFT_lod");
+  return w.Finish(nodes, json::array({0}), used);
 }
 
 }  // namespace lodsmith

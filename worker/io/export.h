@@ -31,4 +31,10 @@ Status ValidateDracoOptions(const DracoOptions& options);
 
 StatusOr<Bytes> ExportGlb(const Scene& scene, const ExportOptions& options = {});
 
+// The whole LOD chain in one GLB: one node per LOD (lod0 = the most detailed), the first carrying
+// MSFT_lod with the others' node ids and MSFT_screencoverage thresholds in its extras (one value
+// per LOD, decreasing). Equal materials, textures and images are written once.
+StatusOr<Bytes> ExportLodChainGlb(const std::vector<const Scene*>& lods, const std::vector<double>& screen_coverage,
+                                  const ExportOptions& options = {});
+
 }  // namespace lodsmith
