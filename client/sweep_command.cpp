@@ -72,6 +72,9 @@ StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& f) {
   if (f.curve_set) spec.set_curve_points(f.curve);
   if (f.select == "highest") spec.set_selection(v1::HIGHEST_SCORE);
   if (f.select == "fewest") spec.set_selection(v1::FEWEST_TRIANGLES);
+  if (f.texture == "auto") spec.set_texture(v1::TEXTURE_AUTO);
+  if (f.texture == "none") spec.set_texture(v1::TEXTURE_NONE);
+  if (f.texture == "bake") spec.set_texture(v1::TEXTURE_BAKE);
   // Defaults, written into the spec so report.json shows what ran.
   if (spec.methods().empty()) {
     spec.add_methods(v1::DIRECT);
@@ -111,6 +114,9 @@ StatusOr<SweepSpecPlain> ToPlain(const v1::SweepSpec& spec) {
   p.curve_points = spec.curve_points();
   p.score_grid = spec.score_grid();
   p.selection = spec.selection() == v1::FEWEST_TRIANGLES ? SweepSelection::kFewestTriangles : SweepSelection::kHighestScore;
+  if (spec.texture() == v1::TEXTURE_BAKE)
+    return Unimplemented("sweep: texture mode BAKE (texture transfer) is not available yet; use AUTO or NONE");
+  p.texture = spec.texture() == v1::TEXTURE_NONE ? SweepTexture::kNone : SweepTexture::kAuto;
   return p;
 }
 
@@ -256,7 +262,7 @@ int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) 
   report["generator"] = "lodsmith 0.1.0";
   report["input"] = {{"file", fs::path(flags.input).filename().string()},
                      {"sha256", Sha256Hex(input_bytes->data(), input_bytes->size())},
-                     {"triangles", result->original_triangles}};
+                     {"triangles", result->original_triangles}, {"textured", result->original_textured}};
   report["spec"] = nlohmann::json::parse(spec_json);
   report["spec_sha256"] = Sha256Hex(spec_json.data(), spec_json.size());
   nlohmann::json settings = nlohmann::json::array();
@@ -268,7 +274,7 @@ int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) 
     cands.push_back({{"setting", c.setting}, {"method", MethodName(result->settings[c.setting].method)},
                      {"label", result->settings[c.setting].Label()}, {"target", c.target}, {"lod", c.lod},
                      {"triangles", c.triangles}, {"vertices", c.vertices}, {"score", c.score}, {"error", c.error},
-                     {"seconds", c.seconds}});
+                     {"seconds", c.seconds}, {"eligible", c.eligible}});
   report["candidates"] = cands;
   nlohmann::json selected = nlohmann::json::array();
   for (const SweepSelected& s : result->selected) {

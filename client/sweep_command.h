@@ -18,6 +18,7 @@ struct SweepFlags {
   unsigned curve = 0;
   bool curve_set = false;
   std::string select;                       // "highest" | "fewest"
+  std::string texture;                      // "auto" | "none" | "bake"
   double min_score = -1;
   bool json = false;
 };

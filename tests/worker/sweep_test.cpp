@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include "io/import.h"
 #include "test_util.h"
 
 namespace lodsmith {
@@ -113,6 +114,42 @@ TEST(Sweep, BadSpecsAreRefusedNamingTheField) {
   s = SmallSpec();
   s.open = {100};
   expect_error(s, "voxel.open");
+}
+
+}  // namespace
+}  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+TEST(Sweep, TexturedAssetsTakeLodsOnlyFromUvKeepingMethodsByDefault) {
+  auto jaiqua = ImportScene(test::Data("ogre/jaiqua.obj"));
+  ASSERT_TRUE(jaiqua.ok()) << jaiqua.status().message();
+  SweepSpecPlain s = SmallSpec();
+  s.lods = {{0.1}};
+  s.close = {1};
+  auto r = RunSweep(*jaiqua, s);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_TRUE(r->original_textured);
+  for (const SweepCandidate& c : r->candidates)
+    EXPECT_EQ(c.eligible, r->settings[c.setting].method != LodMethod::kVoxel);
+  const SweepSelected& sel = r->selected[0];
+  EXPECT_NE(r->settings[r->candidates[sel.candidate].setting].method, LodMethod::kVoxel);
+  EXPECT_FALSE(sel.scene.textures.empty());
+  // With texture mode NONE every candidate may win; the best score at the budget is selected.
+  s.texture = SweepTexture::kNone;
+  auto any = RunSweep(*jaiqua, s);
+  ASSERT_TRUE(any.ok());
+  double best = 0;
+  for (const SweepCandidate& c : any->candidates)
+    if (c.lod == 0) best = std::max(best, c.score);
+  EXPECT_EQ(any->candidates[any->selected[0].candidate].score, best);
+  // Only voxel on a textured asset under AUTO: a clear refusal.
+  s.texture = SweepTexture::kAuto;
+  s.methods = {LodMethod::kVoxel};
+  auto none = RunSweep(*jaiqua, s);
+  ASSERT_FALSE(none.ok());
+  EXPECT_NE(none.status().message().find("textured"), std::string::npos);
 }
 
 }  // namespace

@@ -72,6 +72,11 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
   const size_t n = original.triangle_count();
   if (n == 0) return InvalidArgument("sweep: the asset has no triangles");
   result.original_triangles = n;
+  for (const Primitive& p : original.primitives)
+    if (!p.uv0.empty() && p.material >= 0 && p.material < int(original.materials.size()) &&
+        original.materials[p.material].base_color.texture >= 0)
+      result.original_textured = true;
+  const bool textured_only = spec.texture == SweepTexture::kAuto && result.original_textured;
   auto cancelled = [&] { return spec.cancelled && spec.cancelled(); };
 
   // Targets: the LOD budgets, then the curve; one list for every setting.
@@ -179,8 +184,9 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
       c.score = scores[i]->score;
       c.error = lods[i].error;
       c.seconds = per;
+      c.eligible = textured || !textured_only;
       result.candidates.push_back(c);
-      if (c.lod >= 0 && spec.selection == SweepSelection::kHighestScore) {
+      if (c.lod >= 0 && c.eligible && spec.selection == SweepSelection::kHighestScore) {
         const int b = best[c.lod];
         const SweepCandidate* cur = b >= 0 ? &result.candidates[b] : nullptr;
         if (!cur || c.score > cur->score || (c.score == cur->score && c.triangles < cur->triangles)) {
@@ -201,13 +207,13 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
       int pick = -1;
       for (size_t i = 0; i < result.candidates.size(); ++i) {
         const SweepCandidate& c = result.candidates[i];
-        if (c.score < spec.lods[l].min_score || c.triangles > budget) continue;
+        if (!c.eligible || c.score < spec.lods[l].min_score || c.triangles > budget) continue;
         if (pick < 0 || c.triangles < result.candidates[pick].triangles) pick = int(i);
       }
       if (pick < 0)
         for (size_t i = 0; i < result.candidates.size(); ++i) {
           const SweepCandidate& c = result.candidates[i];
-          if (c.lod == int(l) && (pick < 0 || c.score > result.candidates[pick].score)) pick = int(i);
+          if (c.eligible && c.lod == int(l) && (pick < 0 || c.score > result.candidates[pick].score)) pick = int(i);
         }
       best[l] = pick;
     }
@@ -229,7 +235,11 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
   }
 
   for (size_t l = 0; l < spec.lods.size(); ++l) {
-    if (best[l] < 0) return InvalidArgument("sweep: no candidate for LOD " + std::to_string(l) + " (every setting came out empty)");
+    if (best[l] < 0)
+      return InvalidArgument("sweep: no candidate for LOD " + std::to_string(l) +
+                             (textured_only ? " (the original is textured and texture mode AUTO takes LODs only from direct or "
+                                              "meshopt; add one, or use texture mode NONE)"
+                                            : " (every setting came out empty)"));
     Lod lod;
     lod.primitives = std::move(best_prims[l]);
     result.selected.push_back({l, size_t(best[l]), LodScene(original, lod, best_textured[l])});

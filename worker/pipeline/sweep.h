@@ -24,6 +24,10 @@ struct LodBudgetSpec {
 
 enum class SweepSelection { kHighestScore, kFewestTriangles };
 
+// kAuto: a textured original takes its LODs only from methods that keep its UVs and materials
+// (direct, meshopt) until texture baking exists; kNone: any candidate (voxel LODs untextured).
+enum class SweepTexture { kAuto, kNone };
+
 struct SweepSpecPlain {
   std::vector<LodMethod> methods{LodMethod::kDirect, LodMethod::kVoxel, LodMethod::kMeshopt};
   int voxel_grid = 128;
@@ -32,6 +36,7 @@ struct SweepSpecPlain {
   unsigned curve_points = 0;  // extra targets from 1% to 100%, scored, never written
   int score_grid = 256;
   SweepSelection selection = SweepSelection::kHighestScore;
+  SweepTexture texture = SweepTexture::kAuto;
   SimplifyOptions simplify;
   unsigned threads = 0;
   std::function<bool()> cancelled;
@@ -57,6 +62,7 @@ struct SweepCandidate {
   double score = 0;        // volumetric (Jaccard) score against the original
   double error = 0;        // simplifier's object-space error (0 for meshopt: its own, relative x extent)
   double seconds = 0;      // this candidate's share of its setting's time
+  bool eligible = true;    // may be selected (see SweepTexture)
 };
 
 struct SweepSelected {
@@ -67,6 +73,7 @@ struct SweepSelected {
 
 struct SweepResult {
   size_t original_triangles = 0;
+  bool original_textured = false;
   std::vector<SweepSetting> settings;
   std::vector<SweepCandidate> candidates;
   std::vector<SweepSelected> selected;  // one per LOD budget, in spec order
