@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <functional>
 #include <map>
 #include <string>
@@ -39,7 +40,8 @@ bool IsIndex(const json& j) {
   if (j.is_number_integer()) return j.get<int64_t>() >= 0;
   if (j.is_number_float()) {
     const double d = j.get<double>();
-    return d >= 0 && d == double(int64_t(d)) && d < 4294967296.0;
+    // Range first: converting an out-of-range double to an integer is undefined (fuzz_gltf).
+    return d >= 0 && d < 4294967296.0 && d == std::floor(d);
   }
   return false;
 }
