@@ -28,17 +28,23 @@ if(LODSMITH_BUILD_TESTS)
   find_package(GTest REQUIRED)
 endif()
 
-add_library(lodsmith_warnings INTERFACE)
-target_compile_options(lodsmith_warnings INTERFACE -Wall -Wextra -Wshadow)
+# Compile flags for our own targets (warnings, popcount, sanitizers, fuzz coverage).
+add_library(lodsmith_flags INTERFACE)
+target_compile_options(lodsmith_flags INTERFACE -Wall -Wextra -Wshadow)
+# The hardware popcount (every x86-64 since 2008; x86-64-v2): without it std::popcount is a
+# libgcc call, which was a fifth of a sweep's time (voxel counts and score comparisons).
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  target_compile_options(lodsmith_flags INTERFACE -mpopcnt)
+endif()
 if(LODSMITH_SANITIZE)
-  target_compile_options(lodsmith_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
-  target_link_options(lodsmith_warnings INTERFACE -fsanitize=address,undefined)
+  target_compile_options(lodsmith_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(lodsmith_flags INTERFACE -fsanitize=address,undefined)
 endif()
 if(LODSMITH_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     message(FATAL_ERROR "LODSMITH_FUZZ needs clang (CXX=clang++)")
   endif()
-  target_compile_options(lodsmith_warnings INTERFACE -fsanitize=fuzzer-no-link)
+  target_compile_options(lodsmith_flags INTERFACE -fsanitize=fuzzer-no-link)
 endif()
 
 add_subdirectory(proto)

@@ -6,7 +6,7 @@ set(LODSMITH_ASSIMP_MODELS /usr/share/assimp/models)
 
 function(lodsmith_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE lodsmith_io GTest::gtest_main nlohmann_json::nlohmann_json lodsmith_warnings)
+  target_link_libraries(${name} PRIVATE lodsmith_io GTest::gtest_main nlohmann_json::nlohmann_json lodsmith_flags)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     LODSMITH_TEST_DATA="${LODSMITH_TEST_DATA}" LODSMITH_ASSIMP_MODELS="${LODSMITH_ASSIMP_MODELS}")
@@ -27,10 +27,10 @@ lodsmith_test(volume_test worker/voxelize_test.cpp worker/distance_test.cpp work
 find_package(benchmark QUIET)
 if(benchmark_FOUND)
   add_executable(volume_bench bench/volume_bench.cpp)
-  target_link_libraries(volume_bench PRIVATE lodsmith_io benchmark::benchmark lodsmith_warnings)
+  target_link_libraries(volume_bench PRIVATE lodsmith_io benchmark::benchmark lodsmith_flags)
   target_compile_definitions(volume_bench PRIVATE LODSMITH_ASSIMP_MODELS="${LODSMITH_ASSIMP_MODELS}")
   add_executable(simplify_bench bench/simplify_bench.cpp)
-  target_link_libraries(simplify_bench PRIVATE lodsmith_io benchmark::benchmark lodsmith_warnings)
+  target_link_libraries(simplify_bench PRIVATE lodsmith_io benchmark::benchmark lodsmith_flags)
   target_compile_definitions(simplify_bench PRIVATE LODSMITH_ASSIMP_MODELS="${LODSMITH_ASSIMP_MODELS}")
   # OpenVDB is the voxelizer's peer; Debian ships only a find module, in OpenVDB's own folder.
   list(APPEND CMAKE_MODULE_PATH /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB)

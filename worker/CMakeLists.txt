@@ -15,7 +15,7 @@ add_library(lodsmith_core
   pipeline/sweep.cpp
 )
 target_include_directories(lodsmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE meshoptimizer::meshoptimizer lodsmith_warnings)
+target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE meshoptimizer::meshoptimizer lodsmith_flags)
 
 # lodsmith_io: the only target that includes tinygltf, Draco, OpenImageIO and tinyobjloader.
 add_library(lodsmith_io
@@ -30,6 +30,6 @@ add_library(lodsmith_io
 )
 target_link_libraries(lodsmith_io
   PUBLIC lodsmith_core
-  PRIVATE draco::draco tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json PkgConfig::OIIO lodsmith_warnings)
+  PRIVATE draco::draco tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json PkgConfig::OIIO lodsmith_flags)
 # tinygltf's own sources are not ours to warn about.
 set_source_files_properties(io/gltf_import.cpp PROPERTIES COMPILE_OPTIONS "-Wno-shadow;-Wno-unused-parameter")

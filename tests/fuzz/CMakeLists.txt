@@ -3,7 +3,7 @@ set(LODSMITH_FUZZ_FORMATS gltf glb obj ply stl draco image)
 foreach(format ${LODSMITH_FUZZ_FORMATS})
   add_executable(fuzz_${format} fuzz_import.cpp)
   target_compile_definitions(fuzz_${format} PRIVATE LODSMITH_FUZZ_FORMAT="${format}")
-  target_link_libraries(fuzz_${format} PRIVATE lodsmith_io lodsmith_warnings)
+  target_link_libraries(fuzz_${format} PRIVATE lodsmith_io lodsmith_flags)
   target_compile_options(fuzz_${format} PRIVATE -fsanitize=fuzzer)
   target_link_options(fuzz_${format} PRIVATE -fsanitize=fuzzer)
   # Every input that ever crashed a harness is replayed once by CTest.
