@@ -72,6 +72,9 @@ StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& f) {
   if (f.curve_set) spec.set_curve_points(f.curve);
   if (f.select == "highest") spec.set_selection(v1::HIGHEST_SCORE);
   if (f.select == "fewest") spec.set_selection(v1::FEWEST_TRIANGLES);
+  if (f.search == "adaptive") spec.set_adaptive(true);
+  if (f.search == "full") spec.set_adaptive(false);
+  if (spec.adaptive() && spec.adaptive_keep() == 0) spec.set_adaptive_keep(3);
   if (f.texture == "auto") spec.set_texture(v1::TEXTURE_AUTO);
   if (f.texture == "none") spec.set_texture(v1::TEXTURE_NONE);
   if (f.texture == "bake") spec.set_texture(v1::TEXTURE_BAKE);
@@ -117,6 +120,8 @@ StatusOr<SweepSpecPlain> ToPlain(const v1::SweepSpec& spec) {
   if (spec.texture() == v1::TEXTURE_BAKE)
     return Unimplemented("sweep: texture mode BAKE (texture transfer) is not available yet; use AUTO or NONE");
   p.texture = spec.texture() == v1::TEXTURE_NONE ? SweepTexture::kNone : SweepTexture::kAuto;
+  p.adaptive = spec.adaptive();
+  p.adaptive_keep = spec.adaptive_keep() ? spec.adaptive_keep() : 3;
   return p;
 }
 
@@ -288,6 +293,8 @@ int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) 
                         {"sha256", Sha256Hex(glb->data(), glb->size())}});
   }
   report["selected"] = selected;
+  report["search"] = {{"mode", spec->adaptive() ? "adaptive" : "full"}, {"skipped_candidates", result->skipped_candidates},
+                      {"coarse_grid", result->coarse_grid}};
   // lods.glb: the original as lod0, then every selected LOD, with MSFT_lod and screen-coverage
   // hints (0.5 x sqrt of the triangle fraction: a LOD is shown while the object covers at least
   // that much of the screen height).
@@ -317,6 +324,8 @@ int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) 
   }
   std::printf("%s: %zu settings, %zu candidates scored at %d^3 in %.2f s -> %s/report.json\n", flags.input.c_str(),
               result->settings.size(), result->candidates.size(), spec->score_grid(), result->seconds, flags.output_dir.c_str());
+  if (spec->adaptive())
+    std::printf("adaptive: first pass at %d^3, %zu candidates skipped\n", result->coarse_grid, result->skipped_candidates);
   std::printf("%-5s %-22s %10s %10s %9s  %s\n", "LOD", "setting", "target", "triangles", "score", "file");
   for (const auto& s : selected)
     std::printf("%-5zu %-22s %10zu %10zu %9.6f  %s\n", s["lod"].get<size_t>() + 1, s["label"].get<std::string>().c_str(),

@@ -18,7 +18,8 @@ struct SweepFlags {
   unsigned curve = 0;
   bool curve_set = false;
   std::string select;                       // "highest" | "fewest"
-  std::string texture;                      // "auto" | "none" | "bake"
+  std::string texture;
+  std::string search;                       // "full" | "adaptive"                      // "auto" | "none" | "bake"
   double min_score = -1;
   bool json = false;
 };

@@ -154,3 +154,32 @@ TEST(Sweep, TexturedAssetsTakeLodsOnlyFromUvKeepingMethodsByDefault) {
 
 }  // namespace
 }  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+TEST(Sweep, AdaptiveSearchSkipsSettingsAndKeepsTheWinners) {
+  SweepSpecPlain s = SmallSpec();
+  s.open = {0, 1, 2};
+  s.close = {0, 1};
+  s.curve_points = 6;
+  auto full = RunSweep(TorusScene(), s);
+  s.adaptive = true;
+  s.adaptive_keep = 2;
+  auto adaptive = RunSweep(TorusScene(), s);
+  ASSERT_TRUE(full.ok() && adaptive.ok());
+  EXPECT_EQ(full->skipped_candidates, 0u);
+  EXPECT_GT(adaptive->skipped_candidates, 0u);
+  EXPECT_EQ(adaptive->candidates.size() + adaptive->skipped_candidates, full->candidates.size());
+  for (size_t l = 0; l < full->selected.size(); ++l) {
+    const SweepCandidate& f = full->candidates[full->selected[l].candidate];
+    const SweepCandidate& a = adaptive->candidates[adaptive->selected[l].candidate];
+    EXPECT_EQ(full->settings[f.setting].Label(), adaptive->settings[a.setting].Label()) << "LOD " << l;
+    EXPECT_EQ(f.score, a.score);
+  }
+  s.adaptive_keep = 0;
+  EXPECT_FALSE(RunSweep(TorusScene(), s).ok());
+}
+
+}  // namespace
+}  // namespace lodsmith

@@ -62,6 +62,7 @@ Status ValidateSweep(const SweepSpecPlain& spec) {
   if (spec.score_grid < 8 || spec.score_grid > kMaxGrid)
     return InvalidArgument("sweep: score_grid " + std::to_string(spec.score_grid) + " is outside 8.." + std::to_string(kMaxGrid));
   if (spec.curve_points > 1000) return InvalidArgument("sweep: curve_points " + std::to_string(spec.curve_points) + " is over 1000");
+  if (spec.adaptive && spec.adaptive_keep == 0) return InvalidArgument("sweep: adaptive_keep must be at least 1");
   return Status();
 }
 
@@ -128,19 +129,22 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
   std::vector<std::vector<Primitive>> best_prims(spec.lods.size());
   std::vector<bool> best_textured(spec.lods.size(), false);
 
-  for (size_t si = 0; si < result.settings.size(); ++si) {
-    if (cancelled()) return Cancelled("sweep cancelled");
+  // A setting's candidates at `tg`, from one progressive run (voxel front half shared and cached).
+  std::map<size_t, Primitive> remeshes;
+  auto make_lods = [&](size_t si, const std::vector<size_t>& tg, std::vector<Lod>* lods, bool* textured) -> Status {
     const SweepSetting& set = result.settings[si];
-    const auto t0 = std::chrono::steady_clock::now();
-    std::vector<Lod> lods;
-    bool textured = false;
+    *textured = false;
     if (set.method == LodMethod::kDirect) {
-      ASSIGN_OR_RETURN(lods, Simplify(original.primitives, targets, simplify));
-      textured = true;
-    } else if (set.method == LodMethod::kMeshopt) {
-      ASSIGN_OR_RETURN(lods, MeshoptSimplify(original.primitives, targets));
-      textured = true;
-    } else {
+      ASSIGN_OR_RETURN(*lods, Simplify(original.primitives, tg, simplify));
+      *textured = true;
+      return Status();
+    }
+    if (set.method == LodMethod::kMeshopt) {
+      ASSIGN_OR_RETURN(*lods, MeshoptSimplify(original.primitives, tg));
+      *textured = true;
+      return Status();
+    }
+    if (!remeshes.count(si)) {
       if (!vox) {
         ASSIGN_OR_RETURN(VoxelGrid g, MakeGrid(BoundsOf(original_mesh.positions), set.voxel_grid));
         vgrid = g;
@@ -156,16 +160,72 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
       }
       ASSIGN_OR_RETURN(BitVolume solid, Close(opened.at(set.open), set.close, mo));
       ASSIGN_OR_RETURN(TriangleMesh remesh, MarchingCubes(solid, *vgrid, &vox->hits));
-      if (remesh.indices.empty()) {
-        // Nothing survives this opening: the setting yields no candidates.
-        if (spec.progress) spec.progress(si + 1, result.settings.size(), set.Label());
-        continue;
-      }
       Primitive p;
       p.name = "voxel";
       p.positions = std::move(remesh.positions);
       p.indices = std::move(remesh.indices);
-      ASSIGN_OR_RETURN(lods, Simplify({p}, targets, simplify));
+      remeshes.emplace(si, std::move(p));
+    }
+    const Primitive& p = remeshes.at(si);
+    lods->clear();
+    if (p.indices.empty()) return Status();  // nothing survives this opening: no candidates
+    ASSIGN_OR_RETURN(*lods, Simplify({p}, tg, simplify));
+    return Status();
+  };
+
+  // Adaptive search: a cheap first pass (LOD targets only, coarse scoring grid) ranks the
+  // settings per budget; the full pass runs only the best few of each budget.
+  std::vector<bool> run_setting(result.settings.size(), true);
+  if (spec.adaptive) {
+    ScoreOptions coarse = so_candidate;
+    coarse.grid = std::max(16, spec.score_grid / 4);
+    ScoreOptions coarse_ref = so;
+    coarse_ref.grid = coarse.grid;
+    ASSIGN_OR_RETURN(ScoreReference coarse_reference, MakeScoreReference(original_mesh, coarse_ref));
+    const std::vector<size_t> lod_targets(targets.begin(), targets.begin() + spec.lods.size());
+    std::vector<std::vector<double>> coarse_score(spec.lods.size(), std::vector<double>(result.settings.size(), -1));
+    for (size_t si = 0; si < result.settings.size(); ++si) {
+      if (cancelled()) return Cancelled("sweep cancelled");
+      std::vector<Lod> lods;
+      bool textured;
+      RETURN_IF_ERROR(make_lods(si, lod_targets, &lods, &textured));
+      if (lods.empty() || (!textured && textured_only)) continue;
+      std::vector<double> sc(lods.size(), -1);
+      ParallelFor(lods.size(), spec.threads, [&](size_t b, size_t e, unsigned) {
+        for (size_t i = b; i < e; ++i) {
+          auto r = ScoreAgainst(coarse_reference, MeshOf(lods[i].primitives), coarse);
+          if (r.ok()) sc[i] = r->score;
+        }
+      });
+      for (size_t l = 0; l < lods.size(); ++l) coarse_score[l][si] = sc[l];
+    }
+    run_setting.assign(result.settings.size(), false);
+    for (size_t l = 0; l < spec.lods.size(); ++l) {
+      std::vector<size_t> order(result.settings.size());
+      for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+      std::stable_sort(order.begin(), order.end(), [&](size_t x, size_t y) { return coarse_score[l][x] > coarse_score[l][y]; });
+      for (size_t k = 0; k < std::min<size_t>(spec.adaptive_keep, order.size()); ++k)
+        if (coarse_score[l][order[k]] >= 0) run_setting[order[k]] = true;
+    }
+    for (size_t si = 0; si < result.settings.size(); ++si)
+      if (!run_setting[si]) result.skipped_candidates += targets.size();
+    result.coarse_grid = coarse.grid;
+  }
+
+  for (size_t si = 0; si < result.settings.size(); ++si) {
+    if (cancelled()) return Cancelled("sweep cancelled");
+    const SweepSetting& set = result.settings[si];
+    if (!run_setting[si]) {
+      if (spec.progress) spec.progress(si + 1, result.settings.size(), set.Label() + " (skipped)");
+      continue;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<Lod> lods;
+    bool textured = false;
+    RETURN_IF_ERROR(make_lods(si, targets, &lods, &textured));
+    if (lods.empty()) {
+      if (spec.progress) spec.progress(si + 1, result.settings.size(), set.Label());
+      continue;
     }
     // Score every candidate of the setting in parallel (each writes its own slot).
     std::vector<StatusOr<ScoreResult>> scores(lods.size(), Status(StatusCode::kInternal, "not scored"));

@@ -37,6 +37,10 @@ struct SweepSpecPlain {
   int score_grid = 256;
   SweepSelection selection = SweepSelection::kHighestScore;
   SweepTexture texture = SweepTexture::kAuto;
+  // Adaptive search: rank the settings by a cheap first pass (LOD targets only, scoring grid / 4)
+  // and run the full pass only for the best `adaptive_keep` settings of each budget.
+  bool adaptive = false;
+  unsigned adaptive_keep = 3;
   SimplifyOptions simplify;
   unsigned threads = 0;
   std::function<bool()> cancelled;
@@ -77,6 +81,8 @@ struct SweepResult {
   std::vector<SweepSetting> settings;
   std::vector<SweepCandidate> candidates;
   std::vector<SweepSelected> selected;  // one per LOD budget, in spec order
+  size_t skipped_candidates = 0;  // adaptive: candidates of settings the full pass did not run
+  int coarse_grid = 0;            // adaptive: the first pass's scoring grid
   double seconds = 0;
 };
 
