@@ -323,6 +323,7 @@ int main(int argc, char** argv) {
   sweep->add_option("--select", sweep_flags.select, "highest (score at the budget) | fewest (triangles reaching --min-score)")
       ->check(CLI::IsMember({"highest", "fewest"}));
   sweep->add_option("--min-score", sweep_flags.min_score, "with --select fewest: the score each LOD must reach")->check(CLI::Range(0.0, 1.0));
+  sweep->add_flag("--surface-metric", sweep_flags.surface_metric, "Also measure each candidate's symmetric Hausdorff and mean surface distance");
   sweep->add_option("--search", sweep_flags.search, "full (every setting) | adaptive (a cheap first pass picks the settings worth the full run)")
       ->check(CLI::IsMember({"full", "adaptive"}));
   sweep->add_option("--texture", sweep_flags.texture, "auto (textured assets take LODs from direct/meshopt only) | none (any; voxel LODs untextured)")

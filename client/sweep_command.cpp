@@ -72,6 +72,8 @@ StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& f) {
   if (f.curve_set) spec.set_curve_points(f.curve);
   if (f.select == "highest") spec.set_selection(v1::HIGHEST_SCORE);
   if (f.select == "fewest") spec.set_selection(v1::FEWEST_TRIANGLES);
+  if (f.surface_metric) spec.set_surface_metric(true);
+  if (spec.surface_metric() && spec.surface_samples() == 0) spec.set_surface_samples(20000);
   if (f.search == "adaptive") spec.set_adaptive(true);
   if (f.search == "full") spec.set_adaptive(false);
   if (spec.adaptive() && spec.adaptive_keep() == 0) spec.set_adaptive_keep(3);
@@ -120,6 +122,7 @@ StatusOr<SweepSpecPlain> ToPlain(const v1::SweepSpec& spec) {
   if (spec.texture() == v1::TEXTURE_BAKE)
     return Unimplemented("sweep: texture mode BAKE (texture transfer) is not available yet; use AUTO or NONE");
   p.texture = spec.texture() == v1::TEXTURE_NONE ? SweepTexture::kNone : SweepTexture::kAuto;
+  p.surface_samples = spec.surface_metric() ? spec.surface_samples() : 0;
   p.adaptive = spec.adaptive();
   p.adaptive_keep = spec.adaptive_keep() ? spec.adaptive_keep() : 3;
   return p;
@@ -275,11 +278,18 @@ int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) 
     settings.push_back({{"label", s.Label()}, {"method", MethodName(s.method)}, {"voxel_grid", s.voxel_grid}, {"open", s.open}, {"close", s.close}});
   report["settings"] = settings;
   nlohmann::json cands = nlohmann::json::array();
-  for (const SweepCandidate& c : result->candidates)
-    cands.push_back({{"setting", c.setting}, {"method", MethodName(result->settings[c.setting].method)},
-                     {"label", result->settings[c.setting].Label()}, {"target", c.target}, {"lod", c.lod},
-                     {"triangles", c.triangles}, {"vertices", c.vertices}, {"score", c.score}, {"error", c.error},
-                     {"seconds", c.seconds}, {"eligible", c.eligible}});
+  const double diagonal = double(scene->bounds().diagonal());
+  for (const SweepCandidate& c : result->candidates) {
+    nlohmann::json jc = {{"setting", c.setting}, {"method", MethodName(result->settings[c.setting].method)},
+                         {"label", result->settings[c.setting].Label()}, {"target", c.target}, {"lod", c.lod},
+                         {"triangles", c.triangles}, {"vertices", c.vertices}, {"score", c.score}, {"error", c.error},
+                         {"seconds", c.seconds}, {"eligible", c.eligible}};
+    if (c.hausdorff >= 0)
+      jc["surface"] = {{"hausdorff", c.hausdorff}, {"mean", c.mean_distance},
+                       {"hausdorff_of_diagonal", diagonal > 0 ? c.hausdorff / diagonal : 0},
+                       {"mean_of_diagonal", diagonal > 0 ? c.mean_distance / diagonal : 0}};
+    cands.push_back(jc);
+  }
   report["candidates"] = cands;
   nlohmann::json selected = nlohmann::json::array();
   for (const SweepSelected& s : result->selected) {

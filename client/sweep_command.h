@@ -22,6 +22,7 @@ struct SweepFlags {
   std::string search;                       // "full" | "adaptive"                      // "auto" | "none" | "bake"
   double min_score = -1;
   bool json = false;
+  bool surface_metric = false;
 };
 
 // Exit code: 0 success, 1 bad input or failed run, 2 bad spec.

@@ -183,3 +183,30 @@ TEST(Sweep, AdaptiveSearchSkipsSettingsAndKeepsTheWinners) {
 
 }  // namespace
 }  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+TEST(Sweep, SurfaceMetricIsMeasuredPerCandidate) {
+  SweepSpecPlain s = SmallSpec();
+  s.methods = {LodMethod::kDirect};
+  s.curve_points = 2;  // 1% and 100%
+  s.surface_samples = 4000;
+  auto r = RunSweep(TorusScene(), s);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  for (const SweepCandidate& c : r->candidates) {
+    ASSERT_GE(c.hausdorff, 0.0);
+    EXPECT_LE(c.mean_distance, c.hausdorff);
+    if (c.triangles == r->original_triangles) EXPECT_NEAR(c.hausdorff, 0.0, 1e-5);
+  }
+  // Fewer triangles, farther surfaces.
+  double h_full = -1, h_1 = -1;
+  for (const SweepCandidate& c : r->candidates) {
+    if (c.triangles == r->original_triangles) h_full = c.hausdorff;
+    if (c.target == TargetsFromRatios(r->original_triangles, {0.01})[0]) h_1 = c.hausdorff;
+  }
+  EXPECT_GT(h_1, h_full);
+}
+
+}  // namespace
+}  // namespace lodsmith

@@ -8,6 +8,7 @@
 
 #include "core/parallel.h"
 #include "core/triangle_mesh.h"
+#include "metric/surface_distance.h"
 #include "simplify/meshopt_method.h"
 #include "volume/marching_cubes.h"
 #include "volume/morphology.h"
@@ -63,6 +64,7 @@ Status ValidateSweep(const SweepSpecPlain& spec) {
     return InvalidArgument("sweep: score_grid " + std::to_string(spec.score_grid) + " is outside 8.." + std::to_string(kMaxGrid));
   if (spec.curve_points > 1000) return InvalidArgument("sweep: curve_points " + std::to_string(spec.curve_points) + " is over 1000");
   if (spec.adaptive && spec.adaptive_keep == 0) return InvalidArgument("sweep: adaptive_keep must be at least 1");
+  if (spec.surface_samples > 10000000) return InvalidArgument("sweep: surface_samples is over 10,000,000");
   return Status();
 }
 
@@ -229,8 +231,20 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
     }
     // Score every candidate of the setting in parallel (each writes its own slot).
     std::vector<StatusOr<ScoreResult>> scores(lods.size(), Status(StatusCode::kInternal, "not scored"));
+    std::vector<SurfaceDistance> distances(lods.size());
+    std::vector<bool> measured(lods.size(), false);
     ParallelFor(lods.size(), spec.threads, [&](size_t b, size_t e, unsigned) {
-      for (size_t i = b; i < e; ++i) scores[i] = ScoreAgainst(reference, MeshOf(lods[i].primitives), so_candidate);
+      for (size_t i = b; i < e; ++i) {
+        const TriangleMesh mesh = MeshOf(lods[i].primitives);
+        scores[i] = ScoreAgainst(reference, mesh, so_candidate);
+        if (spec.surface_samples > 0) {
+          SurfaceDistanceOptions dopt;
+          dopt.samples = spec.surface_samples;
+          dopt.threads = 1;
+          auto d = MeasureSurfaceDistance(original_mesh, mesh, dopt);
+          if (d.ok()) distances[i] = *d, measured[i] = true;
+        }
+      }
     });
     const double per = Seconds(t0) / double(std::max<size_t>(1, lods.size()));
     for (size_t i = 0; i < lods.size(); ++i) {
@@ -245,6 +259,7 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
       c.error = lods[i].error;
       c.seconds = per;
       c.eligible = textured || !textured_only;
+      if (measured[i]) c.hausdorff = distances[i].hausdorff, c.mean_distance = distances[i].mean;
       result.candidates.push_back(c);
       if (c.lod >= 0 && c.eligible && spec.selection == SweepSelection::kHighestScore) {
         const int b = best[c.lod];

@@ -41,6 +41,9 @@ struct SweepSpecPlain {
   // and run the full pass only for the best `adaptive_keep` settings of each budget.
   bool adaptive = false;
   unsigned adaptive_keep = 3;
+  // Also measure every candidate's Metro-style surface distance to the original (symmetric
+  // Hausdorff and mean, object space) with this many samples per surface; 0 = off.
+  size_t surface_samples = 0;
   SimplifyOptions simplify;
   unsigned threads = 0;
   std::function<bool()> cancelled;
@@ -67,6 +70,7 @@ struct SweepCandidate {
   double error = 0;        // simplifier's object-space error (0 for meshopt: its own, relative x extent)
   double seconds = 0;      // this candidate's share of its setting's time
   bool eligible = true;    // may be selected (see SweepTexture)
+  double hausdorff = -1, mean_distance = -1;  // surface metric (object space), -1 = not measured
 };
 
 struct SweepSelected {
