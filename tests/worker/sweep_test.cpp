@@ -197,7 +197,9 @@ TEST(Sweep, SurfaceMetricIsMeasuredPerCandidate) {
   for (const SweepCandidate& c : r->candidates) {
     ASSERT_GE(c.hausdorff, 0.0);
     EXPECT_LE(c.mean_distance, c.hausdorff);
-    if (c.triangles == r->original_triangles) EXPECT_NEAR(c.hausdorff, 0.0, 1e-5);
+    if (c.triangles == r->original_triangles) {
+      EXPECT_NEAR(c.hausdorff, 0.0, 1e-5);
+    }
   }
   // Fewer triangles, farther surfaces.
   double h_full = -1, h_1 = -1;
