@@ -17,7 +17,9 @@
 #include "io/bundle.h"
 #include "io/import.h"
 #include "lodsmith/v1/sweep.pb.h"
+#include "io/image_io.h"
 #include "pipeline/sweep.h"
+#include "render/preview.h"
 
 namespace lodsmith {
 namespace {
@@ -151,7 +153,17 @@ std::string Escape(const std::string& in) {
 
 // report.html: self-contained and offline. An SVG plot of score against triangle % per setting
 // (the thesis's figures), the selected LODs marked, and tables of the selection and settings.
-std::string ReportHtml(const std::string& input, const SweepResult& r) {
+// A small PNG preview as a data: URI (empty when encoding fails).
+std::string PreviewUri(const Scene& scene) {
+  auto png = EncodeImage(RenderPreview(scene), ImageFormat::kPng);
+  if (!png.ok()) return "";
+  std::string b64(4 * ((png->size() + 2) / 3) + 1, '\0');
+  const int n = EVP_EncodeBlock(reinterpret_cast<unsigned char*>(b64.data()), png->data(), int(png->size()));
+  b64.resize(size_t(std::max(0, n)));
+  return "data:image/png;base64," + b64;
+}
+
+std::string ReportHtml(const std::string& input, const Scene& original, const SweepResult& r) {
   static const char* kPalette[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
                                    "#7f7f7f", "#bcbd22", "#17becf", "#393b79", "#637939", "#8c6d31", "#843c39",
                                    "#7b4173", "#3182bd", "#e6550d", "#31a354"};
@@ -220,7 +232,19 @@ std::string ReportHtml(const std::string& input, const SweepResult& r) {
     }
     o << "</tr>";
   }
-  o << "</table><p>Every candidate is in report.json.</p></body></html>\n";
+  o << "</table><h2>Previews</h2><div style=\"display:flex;gap:12px;flex-wrap:wrap\">";
+  auto figure = [&](const Scene& scene, const std::string& caption) {
+    const std::string uri = PreviewUri(scene);
+    if (uri.empty()) return;
+    o << "<figure style=\"margin:0;text-align:center\"><img width=\"192\" height=\"192\" alt=\"" << Escape(caption)
+      << "\" src=\"" << uri << "\"><figcaption>" << Escape(caption) << "</figcaption></figure>";
+  };
+  figure(original, "original, " + std::to_string(r.original_triangles) + " triangles");
+  for (const SweepSelected& s : r.selected) {
+    const SweepCandidate& c = r.candidates[s.candidate];
+    figure(s.scene, "LOD " + std::to_string(s.lod + 1) + ": " + r.settings[c.setting].Label() + ", " + std::to_string(c.triangles) + " triangles");
+  }
+  o << "</div><p>Every candidate is in report.json.</p></body></html>\n";
   return o.str();
 }
 
@@ -325,7 +349,7 @@ int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) 
   const std::string text = report.dump(2) + "\n";
   if (Status st = WriteFileBytes(fs::path(flags.output_dir) / "report.json", Bytes(text.begin(), text.end())); !st.ok())
     return fail(st, 1);
-  const std::string html = ReportHtml(fs::path(flags.input).filename().string(), *result);
+  const std::string html = ReportHtml(fs::path(flags.input).filename().string(), *scene, *result);
   if (Status st = WriteFileBytes(fs::path(flags.output_dir) / "report.html", Bytes(html.begin(), html.end())); !st.ok())
     return fail(st, 1);
   if (flags.json) {

@@ -50,3 +50,4 @@ lodsmith_test(simplify_test worker/simplify_test.cpp)
 
 lodsmith_test(sweep_test worker/sweep_test.cpp)
 lodsmith_test(surface_distance_test worker/surface_distance_test.cpp)
+lodsmith_test(preview_test worker/preview_test.cpp)

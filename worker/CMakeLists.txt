@@ -14,6 +14,7 @@ add_library(lodsmith_core
   pipeline/lod_methods.cpp
   pipeline/sweep.cpp
   metric/surface_distance.cpp
+  render/preview.cpp
 )
 target_include_directories(lodsmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE meshoptimizer::meshoptimizer lodsmith_flags)

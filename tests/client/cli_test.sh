@@ -111,7 +111,8 @@ svg = re.search(r"<svg.*?</svg>", h, re.S).group(0)
 xml.dom.minidom.parseString(svg)              # well-formed
 assert svg.count("<polyline") == 6            # one curve per setting
 assert svg.count("<circle") == 2              # the selected LODs
-assert "http" not in h.replace('xmlns="http://www.w3.org/2000/svg"', "")  # offline
+assert not re.search(r'(src|href)="https?:|url\(https?:', h)  # offline: nothing fetched
+assert h.count('src="data:image/png;base64,') == 3  # previews: the original and 2 LODs
 PY
 cmp -s "$OUT/sweep-a/lod1.glb" "$OUT/sweep-b/lod1.glb" && cmp -s "$OUT/sweep-a/lod2.glb" "$OUT/sweep-b/lod2.glb" && ok || bad "sweep is not deterministic"
 python3 - "$OUT/sweep-a/lods.glb" <<'PY' && ok || bad "sweep lods.glb"

@@ -1,0 +1,124 @@
+#include "render/preview.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+namespace lodsmith {
+namespace {
+
+// Bilinear-free nearest texel with REPEAT wrapping (previews are small; nearest is enough).
+std::array<float, 4> SampleTexture(const Image& img, float u, float v) {
+  if (img.width <= 0 || img.height <= 0 || img.channels <= 0 || img.pixels.size() < size_t(img.width) * img.height * img.channels)
+    return {1, 1, 1, 1};
+  u -= std::floor(u), v -= std::floor(v);
+  const int x = std::min(img.width - 1, int(u * img.width)), y = std::min(img.height - 1, int(v * img.height));
+  const uint8_t* p = &img.pixels[(size_t(y) * img.width + x) * img.channels];
+  std::array<float, 4> c{1, 1, 1, 1};
+  if (img.channels >= 3) {
+    for (int k = 0; k < 3; ++k) c[k] = p[k] / 255.0f;
+  } else {
+    c[0] = c[1] = c[2] = p[0] / 255.0f;
+  }
+  // Texture bytes are sRGB; light in linear.
+  for (int k = 0; k < 3; ++k) c[k] = c[k] <= 0.04045f ? c[k] / 12.92f : std::pow((c[k] + 0.055f) / 1.055f, 2.4f);
+  return c;
+}
+
+}  // namespace
+
+Image RenderPreview(const Scene& scene, const PreviewOptions& o) {
+  Image out;
+  out.name = "preview";
+  out.width = std::max(1, o.width);
+  out.height = std::max(1, o.height);
+  out.channels = 4;
+  out.pixels.resize(size_t(out.width) * out.height * 4);
+  for (size_t i = 0; i < out.pixels.size(); i += 4) std::copy(o.background, o.background + 4, &out.pixels[i]);
+  const Box box = scene.bounds();
+  if (box.empty()) return out;
+  const float cx = 0.5f * (box.min[0] + box.max[0]), cy = 0.5f * (box.min[1] + box.max[1]), cz = 0.5f * (box.min[2] + box.max[2]);
+  const float radius = std::max(1e-6f, 0.5f * box.diagonal());
+  const float yaw = o.yaw_degrees * float(M_PI) / 180, pitch = o.pitch_degrees * float(M_PI) / 180;
+  const float cyw = std::cos(yaw), syw = std::sin(yaw), cp = std::cos(pitch), sp = std::sin(pitch);
+  // View transform: rotate around Y (yaw), then around X (pitch); +Z towards the viewer.
+  auto view = [&](const Vec3& p) -> std::array<float, 3> {
+    const float x = p[0] - cx, y = p[1] - cy, z = p[2] - cz;
+    const float x1 = cyw * x + syw * z, z1 = -syw * x + cyw * z;
+    const float y2 = cp * y - sp * z1, z2 = sp * y + cp * z1;
+    return {x1, y2, z2};
+  };
+  const float scale = 0.5f * std::min(out.width, out.height) / radius * 0.95f;
+  std::vector<float> depth(size_t(out.width) * out.height, -std::numeric_limits<float>::infinity());
+  const std::array<float, 3> light = [] {
+    std::array<float, 3> l{-0.4f, 0.7f, 0.6f};
+    const float n = std::sqrt(l[0] * l[0] + l[1] * l[1] + l[2] * l[2]);
+    for (float& c : l) c /= n;
+    return l;
+  }();
+  for (const Primitive& prim : scene.primitives) {
+    const Material* mat = prim.material >= 0 && prim.material < int(scene.materials.size()) ? &scene.materials[prim.material] : nullptr;
+    const Image* tex = nullptr;
+    if (mat && mat->base_color.texture >= 0 && mat->base_color.texture < int(scene.textures.size())) {
+      const int img = scene.textures[mat->base_color.texture].image;
+      if (img >= 0 && img < int(scene.images.size()) && !scene.images[img].pixels.empty()) tex = &scene.images[img];
+    }
+    const bool textured = tex && prim.uv0.size() == prim.positions.size();
+    for (size_t t = 0; t + 2 < prim.indices.size(); t += 3) {
+      const uint32_t i0 = prim.indices[t], i1 = prim.indices[t + 1], i2 = prim.indices[t + 2];
+      if (i0 >= prim.positions.size() || i1 >= prim.positions.size() || i2 >= prim.positions.size()) continue;
+      const auto a = view(prim.positions[i0]), b = view(prim.positions[i1]), c = view(prim.positions[i2]);
+      // Face normal in view space (two-sided lighting).
+      const float ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2], vx = c[0] - a[0], vy = c[1] - a[1], vz = c[2] - a[2];
+      float nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
+      const float nl = std::sqrt(nx * nx + ny * ny + nz * nz);
+      if (!(nl > 0)) continue;
+      nx /= nl, ny /= nl, nz /= nl;
+      if (nz < 0) nx = -nx, ny = -ny, nz = -nz;
+      const float shade = 0.25f + 0.75f * std::max(0.0f, nx * light[0] + ny * light[1] + nz * light[2]);
+      // Screen space (y down).
+      const float sx[3] = {out.width * 0.5f + a[0] * scale, out.width * 0.5f + b[0] * scale, out.width * 0.5f + c[0] * scale};
+      const float sy[3] = {out.height * 0.5f - a[1] * scale, out.height * 0.5f - b[1] * scale, out.height * 0.5f - c[1] * scale};
+      const float sz[3] = {a[2], b[2], c[2]};
+      const float area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0]);
+      if (std::fabs(area) < 1e-12f) continue;
+      const int x0 = std::max(0, int(std::floor(std::min({sx[0], sx[1], sx[2]})))), x1 = std::min(out.width - 1, int(std::ceil(std::max({sx[0], sx[1], sx[2]}))));
+      const int y0 = std::max(0, int(std::floor(std::min({sy[0], sy[1], sy[2]})))), y1 = std::min(out.height - 1, int(std::ceil(std::max({sy[0], sy[1], sy[2]}))));
+      for (int y = y0; y <= y1; ++y)
+        for (int x = x0; x <= x1; ++x) {
+          const float px = x + 0.5f, py = y + 0.5f;
+          const float w0 = ((sx[1] - px) * (sy[2] - py) - (sx[2] - px) * (sy[1] - py)) / area;
+          const float w1 = ((sx[2] - px) * (sy[0] - py) - (sx[0] - px) * (sy[2] - py)) / area;
+          const float w2 = 1 - w0 - w1;
+          if (w0 < 0 || w1 < 0 || w2 < 0) continue;
+          const float z = w0 * sz[0] + w1 * sz[1] + w2 * sz[2];
+          float& d = depth[size_t(y) * out.width + x];
+          if (z <= d) continue;
+          d = z;
+          std::array<float, 4> base{1, 1, 1, 1};
+          if (mat)
+            for (int k = 0; k < 4; ++k) base[k] = mat->base_color_factor[k];
+          if (textured) {
+            const float u = w0 * prim.uv0[i0][0] + w1 * prim.uv0[i1][0] + w2 * prim.uv0[i2][0];
+            const float v = w0 * prim.uv0[i0][1] + w1 * prim.uv0[i1][1] + w2 * prim.uv0[i2][1];
+            const auto tc = SampleTexture(*tex, u, v);
+            for (int k = 0; k < 3; ++k) base[k] *= tc[k];
+          }
+          if (prim.colors.size() == prim.positions.size())
+            for (int k = 0; k < 3; ++k) base[k] *= w0 * prim.colors[i0][k] + w1 * prim.colors[i1][k] + w2 * prim.colors[i2][k];
+          uint8_t* p = &out.pixels[(size_t(y) * out.width + x) * 4];
+          for (int k = 0; k < 3; ++k) {
+            const float lin = std::clamp(base[k] * shade, 0.0f, 1.0f);
+            const float srgb = lin <= 0.0031308f ? lin * 12.92f : 1.055f * std::pow(lin, 1 / 2.4f) - 0.055f;
+            p[k] = uint8_t(std::lround(srgb * 255));
+          }
+          p[3] = 255;
+        }
+    }
+  }
+  return out;
+}
+
+}  // namespace lodsmith
