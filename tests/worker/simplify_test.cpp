@@ -355,6 +355,30 @@ TEST(Simplify, HardNormalEdgesKeepTheirNormalsButDoNotBlock) {
   EXPECT_TRUE(CheckEdges(out).manifold);
 }
 
+TEST(Simplify, ReplayOfTheRecordGivesTheSameLods) {
+  Primitive p = FromMesh(test::Sphere({0, 0, 0}, 1, 24, 48));
+  for (const Vec3& q : p.positions) p.uv0.push_back({q[0] * 0.5f + 0.5f, q[2] * 0.5f + 0.5f});
+  std::vector<CollapseRecord> record;
+  SimplifyOptions o;
+  o.record = &record;
+  auto run = Simplify({p}, {1000, 200}, o);
+  ASSERT_TRUE(run.ok());
+  ASSERT_FALSE(record.empty());
+  for (size_t i = 0; i < 2; ++i) {
+    const size_t target = i == 0 ? 1000 : 200;
+    size_t k = 0;
+    while (k < record.size() && record[k].triangles > target) ++k;
+    auto replay = ReplayCollapses({p}, record, k + 1);
+    ASSERT_TRUE(replay.ok()) << replay.status().message();
+    EXPECT_EQ(replay->triangles, (*run)[i].triangles);
+    EXPECT_EQ(replay->primitives[0].indices, (*run)[i].primitives[0].indices);
+    EXPECT_EQ(replay->primitives[0].positions, (*run)[i].primitives[0].positions);
+    EXPECT_EQ(replay->primitives[0].uv0, (*run)[i].primitives[0].uv0);
+  }
+  EXPECT_FALSE(ReplayCollapses({p}, record, record.size() + 1).ok());
+  EXPECT_FALSE(ReplayCollapses({FromMesh(test::Torus(1, 0.3f, 16, 8))}, record, record.size()).ok());
+}
+
 TEST(Simplify, AttributesAreInterpolatedNotDropped) {
   Primitive p = FromMesh(test::Sphere({0, 0, 0}, 1, 24, 48));
   for (const Vec3& q : p.positions) {

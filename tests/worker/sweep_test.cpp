@@ -87,6 +87,12 @@ TEST(Sweep, FewestTrianglesReachingTheScore) {
       EXPECT_GE(c.triangles, chosen.triangles);
     }
   EXPECT_EQ(r->selected[0].scene.triangle_count(), chosen.triangles);  // regenerated mesh matches
+  // Found by bisection over a progressive sequence (a state between the planned targets), with a
+  // logarithmic number of probes per setting (~2,000 collapses: about 12 each).
+  EXPECT_TRUE(chosen.probe);
+  size_t probes = 0;
+  for (const SweepCandidate& c : r->candidates) probes += c.probe;
+  EXPECT_LT(probes, 3u * 16u);
 }
 
 TEST(Sweep, BadSpecsAreRefusedNamingTheField) {

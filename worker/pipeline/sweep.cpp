@@ -133,11 +133,14 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
 
   // A setting's candidates at `tg`, from one progressive run (voxel front half shared and cached).
   std::map<size_t, Primitive> remeshes;
-  auto make_lods = [&](size_t si, const std::vector<size_t>& tg, std::vector<Lod>* lods, bool* textured) -> Status {
+  auto make_lods = [&](size_t si, const std::vector<size_t>& tg, std::vector<Lod>* lods, bool* textured,
+                       std::vector<CollapseRecord>* record = nullptr) -> Status {
     const SweepSetting& set = result.settings[si];
     *textured = false;
+    SimplifyOptions recorded = simplify;
+    recorded.record = record;
     if (set.method == LodMethod::kDirect) {
-      ASSIGN_OR_RETURN(*lods, Simplify(original.primitives, tg, simplify));
+      ASSIGN_OR_RETURN(*lods, Simplify(original.primitives, tg, recorded));
       *textured = true;
       return Status();
     }
@@ -171,8 +174,28 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
     const Primitive& p = remeshes.at(si);
     lods->clear();
     if (p.indices.empty()) return Status();  // nothing survives this opening: no candidates
-    ASSIGN_OR_RETURN(*lods, Simplify({p}, tg, simplify));
+    ASSIGN_OR_RETURN(*lods, Simplify({p}, tg, recorded));
     return Status();
+  };
+  // The input a setting's simplifier ran on (for replaying its record).
+  auto simplifier_input = [&](size_t si) -> std::vector<Primitive> {
+    if (result.settings[si].method == LodMethod::kVoxel) return {remeshes.at(si)};
+    return original.primitives;
+  };
+  const bool fewest = spec.selection == SweepSelection::kFewestTriangles;
+  // kFewestTriangles: per budget, the fewest-triangle state found so far that reaches the score.
+  std::vector<int> fewest_best(spec.lods.size(), -1);
+  std::vector<std::vector<Primitive>> fewest_prims(spec.lods.size());
+  std::vector<bool> fewest_textured(spec.lods.size(), false);
+  auto offer = [&](size_t l, size_t candidate, std::vector<Primitive> prims, bool textured) {
+    const int b = fewest_best[l];
+    const SweepCandidate& c = result.candidates[candidate];
+    if (b < 0 || c.triangles < result.candidates[b].triangles ||
+        (c.triangles == result.candidates[b].triangles && c.score > result.candidates[b].score)) {
+      fewest_best[l] = int(candidate);
+      fewest_prims[l] = std::move(prims);
+      fewest_textured[l] = textured;
+    }
   };
 
   // Adaptive search: a cheap first pass (LOD targets only, coarse scoring grid) ranks the
@@ -224,7 +247,14 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
     const auto t0 = std::chrono::steady_clock::now();
     std::vector<Lod> lods;
     bool textured = false;
-    RETURN_IF_ERROR(make_lods(si, targets, &lods, &textured));
+    std::vector<CollapseRecord> record;
+    const bool bisect = fewest && set.method != LodMethod::kMeshopt;
+    // The bisection searches the whole progressive sequence, so its run goes down to 1% (the
+    // extra state is not a candidate).
+    std::vector<size_t> run_targets = targets;
+    if (bisect) run_targets.push_back(std::max<size_t>(4, n / 100));
+    RETURN_IF_ERROR(make_lods(si, run_targets, &lods, &textured, bisect ? &record : nullptr));
+    if (bisect && !lods.empty()) lods.pop_back();
     if (lods.empty()) {
       if (spec.progress) spec.progress(si + 1, result.settings.size(), set.Label());
       continue;
@@ -271,30 +301,92 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
         }
       }
     }
+    if (fewest && (textured || !textured_only)) {
+      const size_t first = result.candidates.size() - lods.size();
+      for (size_t l = 0; l < spec.lods.size(); ++l) {
+        const size_t budget = targets[l];
+        const double need = spec.lods[l].min_score;
+        if (!bisect) {
+          // meshopt is not progressive: its scored candidates are all there is.
+          for (size_t i = 0; i < lods.size(); ++i) {
+            const SweepCandidate& c = result.candidates[first + i];
+            if (c.score >= need && c.triangles <= budget) offer(l, first + i, lods[i].primitives, textured);
+          }
+          continue;
+        }
+        // Bisection over the progressive sequence: states after m collapses, m from the first
+        // within the budget to the last; the score falls as m grows, so find the largest m
+        // whose state still reaches the score.
+        size_t m_lo = 0;
+        while (m_lo < record.size() && record[m_lo].triangles > budget) ++m_lo;
+        if (m_lo == record.size()) continue;  // never got under the budget
+        ++m_lo;
+        const std::vector<Primitive> input = simplifier_input(si);
+        std::map<size_t, std::pair<size_t, Lod>> probes;  // m -> (candidate index, state)
+        auto probe = [&](size_t m) -> StatusOr<bool> {
+          auto it = probes.find(m);
+          if (it == probes.end()) {
+            ASSIGN_OR_RETURN(Lod lod, ReplayCollapses(input, record, m, simplify));
+            ASSIGN_OR_RETURN(ScoreResult sr, ScoreAgainst(reference, MeshOf(lod.primitives), so_candidate));
+            SweepCandidate c;
+            c.setting = si;
+            c.target = lod.triangles;
+            c.triangles = lod.triangles;
+            c.vertices = lod.vertices;
+            c.score = sr.score;
+            c.error = lod.error;
+            c.eligible = true;
+            c.probe = true;
+            result.candidates.push_back(c);
+            it = probes.emplace(m, std::make_pair(result.candidates.size() - 1, std::move(lod))).first;
+          }
+          return result.candidates[it->second.first].score >= need;
+        };
+        ASSIGN_OR_RETURN(bool ok_lo, probe(m_lo));
+        if (!ok_lo) continue;
+        size_t lo = m_lo, hi = record.size();
+        ASSIGN_OR_RETURN(bool ok_hi, probe(hi));
+        if (ok_hi) {
+          lo = hi;
+        } else {
+          while (hi - lo > 1) {
+            const size_t mid = lo + (hi - lo) / 2;
+            ASSIGN_OR_RETURN(bool ok, probe(mid));
+            (ok ? lo : hi) = mid;
+          }
+        }
+        auto& found = probes.at(lo);
+        offer(l, found.first, std::move(found.second.primitives), textured);
+      }
+    }
     if (spec.progress) spec.progress(si + 1, result.settings.size(), set.Label());
   }
 
-  if (spec.selection == SweepSelection::kFewestTriangles) {
-    // Among every candidate (LOD and curve targets) whose score reaches the budget's minimum and
-    // whose triangles fit the budget, the fewest triangles; else the highest score at the budget.
+  if (fewest) {
+    // Budgets that some state reached take the fewest-triangle one found above.
+    for (size_t l = 0; l < spec.lods.size(); ++l)
+      if (fewest_best[l] >= 0) {
+        best[l] = fewest_best[l];
+        best_prims[l] = std::move(fewest_prims[l]);
+        best_textured[l] = fewest_textured[l];
+      }
+  }
+  if (fewest) {
+    // No state reached the score: the highest score at the budget instead, regenerated (a
+    // single-target run gives the same bytes as the progressive state).
+    std::vector<bool> fallback(spec.lods.size(), false);
     for (size_t l = 0; l < spec.lods.size(); ++l) {
-      const size_t budget = targets[l];
+      if (fewest_best[l] >= 0) continue;
       int pick = -1;
       for (size_t i = 0; i < result.candidates.size(); ++i) {
         const SweepCandidate& c = result.candidates[i];
-        if (!c.eligible || c.score < spec.lods[l].min_score || c.triangles > budget) continue;
-        if (pick < 0 || c.triangles < result.candidates[pick].triangles) pick = int(i);
+        if (c.eligible && c.lod == int(l) && (pick < 0 || c.score > result.candidates[pick].score)) pick = int(i);
       }
-      if (pick < 0)
-        for (size_t i = 0; i < result.candidates.size(); ++i) {
-          const SweepCandidate& c = result.candidates[i];
-          if (c.eligible && c.lod == int(l) && (pick < 0 || c.score > result.candidates[pick].score)) pick = int(i);
-        }
       best[l] = pick;
+      fallback[l] = true;
     }
-    // Regenerate the chosen meshes (progressive runs give the same bytes as single targets).
     for (size_t l = 0; l < spec.lods.size(); ++l) {
-      if (best[l] < 0) continue;
+      if (!fallback[l] || best[l] < 0) continue;
       const SweepCandidate& c = result.candidates[best[l]];
       MethodOptions m;
       m.method = result.settings[c.setting].method;

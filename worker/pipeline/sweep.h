@@ -70,6 +70,7 @@ struct SweepCandidate {
   double error = 0;        // simplifier's object-space error (0 for meshopt: its own, relative x extent)
   double seconds = 0;      // this candidate's share of its setting's time
   bool eligible = true;    // may be selected (see SweepTexture)
+  bool probe = false;      // a state visited by the fewest-triangles bisection (not a planned target)
   double hausdorff = -1, mean_distance = -1;  // surface metric (object space), -1 = not measured
 };
 

@@ -200,6 +200,7 @@ class Simplifier {
   Simplifier(const std::vector<Primitive>& input, const SimplifyOptions& options) : in_(input), opt_(options) {}
 
   Status Run(const std::vector<size_t>& targets, std::vector<Lod>* out, SimplifyStats* stats);
+  Status Replay(const std::vector<CollapseRecord>& record, size_t collapses, Lod* out);
 
  private:
   Status Build();
@@ -1034,6 +1035,12 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     }
     invalidated += vcount_[a] + vcount_[b];  // roughly the entries this collapse makes stale
     Collapse(h.u, h.v, c, e);
+    if (opt_.record) {
+      CollapseRecord rec;
+      rec.u = h.u, rec.v = h.v, rec.mode = c.mode, rec.error = c.error, rec.triangles = alive_tris_;
+      for (int k = 0; k < 3; ++k) rec.p[k] = c.p[k];
+      opt_.record->push_back(rec);
+    }
     PushEdgesOf(b, UINT32_MAX);
     // Stale entries cost a cache-missing pop each; once they are about half the heap, drop them
     // all in one linear pass (the order of the live ones is unchanged).
@@ -1066,7 +1073,33 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
   return Status();
 }
 
+Status Simplifier::Replay(const std::vector<CollapseRecord>& record, size_t collapses, Lod* out) {
+  RETURN_IF_ERROR(Build());
+  if (collapses > record.size()) return OutOfRange("replay: " + std::to_string(collapses) + " collapses asked, the record has " + std::to_string(record.size()));
+  for (size_t k = 0; k < collapses; ++k) {
+    const CollapseRecord& r = record[k];
+    EdgeInfo e;
+    if (r.u >= pos_.size() || r.v >= pos_.size() || !alive_[r.u] || !alive_[r.v] || !FindEdge(r.u, r.v, &e))
+      return InvalidArgument("replay: collapse " + std::to_string(k) + " does not match this input (another input or options?)");
+    Candidate c;
+    c.mode = r.mode;
+    c.error = r.error;
+    c.p = {r.p[0], r.p[1], r.p[2]};
+    Collapse(r.u, r.v, c, e);
+  }
+  Emit(alive_tris_, out);
+  return Status();
+}
+
 }  // namespace
+
+StatusOr<Lod> ReplayCollapses(const std::vector<Primitive>& input, const std::vector<CollapseRecord>& record, size_t collapses,
+                              const SimplifyOptions& options) {
+  Simplifier s(input, options);
+  Lod lod;
+  RETURN_IF_ERROR(s.Replay(record, collapses, &lod));
+  return lod;
+}
 
 std::vector<size_t> TargetsFromRatios(size_t triangles, const std::vector<double>& ratios) {
   std::vector<size_t> out;

@@ -36,6 +36,15 @@
 
 namespace lodsmith {
 
+// One collapse of a progressive run: enough to redo it without evaluating anything.
+struct CollapseRecord {
+  uint32_t u = 0, v = 0;
+  int mode = 0;          // 0: u -> v, 1: v -> u, 2: both to p
+  double p[3] = {0, 0, 0};
+  double error = 0;      // normalized RMS error of this collapse
+  size_t triangles = 0;  // triangles after it
+};
+
 struct SimplifyOptions {
   // Attribute error weights. The attribute error of a collapse is the squared difference between
   // what the simplified fan interpolates at each removed vertex's old position and the value it
@@ -66,6 +75,8 @@ struct SimplifyOptions {
   unsigned threads = 0;
   std::function<bool()> cancelled;            // polled every few thousand collapses
   std::function<void(double)> progress;       // fraction of the way to the last target, 0..1
+  // When set, every collapse of the run is appended here (see ReplayCollapses).
+  std::vector<CollapseRecord>* record = nullptr;
 };
 
 struct Lod {
@@ -84,6 +95,12 @@ struct SimplifyStats {
   size_t collapses = 0, rejected = 0;
   size_t heap_pushes = 0, stale_pops = 0, requeued = 0;  // work counters (for tuning)
 };
+
+// The state after the first `collapses` records of a run on the same input and options: the
+// same bytes as a run that stopped there, without evaluating or ordering anything (so a search
+// over the progressive sequence costs one set-up and a replay per probe).
+StatusOr<Lod> ReplayCollapses(const std::vector<Primitive>& input, const std::vector<CollapseRecord>& record,
+                              size_t collapses, const SimplifyOptions& options = {});
 
 // Triangle targets of a list of ratios of `triangles`, in the given order (each at least 1).
 std::vector<size_t> TargetsFromRatios(size_t triangles, const std::vector<double>& ratios);
