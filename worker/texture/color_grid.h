@@ -1,0 +1,44 @@
+// Texture transfer, step 1 (METHOD.md step 6): the original's surface colour in an N^3 grid over
+// its box. Points are sampled on every triangle at half-voxel spacing; each gets the base colour
+// (texture sampled bilinearly at the interpolated TEXCOORD_0 with the sampler's wrap modes, x the
+// material's base colour factor x COLOR_0) and is averaged into its voxel; voxels without a
+// sample take the colour of the nearest coloured voxel (nearest-feature distance transform).
+// Colours are linear RGBA. A simplified mesh of any origin then reads its colour with Sample().
+#pragma once
+
+#include <array>
+#include <functional>
+#include <vector>
+
+#include "core/scene.h"
+#include "core/status.h"
+#include "volume/grid.h"
+
+namespace lodsmith {
+
+struct ColorGridOptions {
+  int grid = 128;        // N of N^3, 8..512
+  unsigned threads = 0;  // 0 = all cores
+  std::function<bool()> cancelled;
+};
+
+struct ColorGrid {
+  VoxelGrid grid;
+  // Per voxel (index (z * n + y) * n + x) the entry of `colors` it shows: its own average when
+  // it was sampled, else its nearest sampled voxel's (4 bytes a voxel: 512 MiB at 512^3).
+  std::vector<uint32_t> slot;
+  std::vector<std::array<float, 4>> colors;  // linear RGBA, one per sampled voxel
+  size_t sampled_voxels() const { return colors.size(); }
+  std::array<float, 4> at(int x, int y, int z) const { return colors[slot[(size_t(z) * grid.n + y) * grid.n + x]]; }
+
+  // Trilinear between voxel centres, clamped to the grid.
+  std::array<float, 4> Sample(const Vec3& p) const;
+};
+
+StatusOr<ColorGrid> BuildColorGrid(const Scene& original, const ColorGridOptions& options = {});
+
+// The base colour of a texture at (u, v) (glTF convention, origin top-left): bilinear, with the
+// sampler's wrap modes (REPEAT, MIRRORED_REPEAT, CLAMP_TO_EDGE), sRGB texels decoded to linear.
+std::array<float, 4> SampleBaseColor(const Image& image, const Sampler& sampler, float u, float v);
+
+}  // namespace lodsmith
