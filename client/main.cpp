@@ -7,12 +7,15 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
 #include "core/triangle_mesh.h"
 #include "io/export.h"
 #include "io/import.h"
 #include "client/sweep_command.h"
 #include "pipeline/lod_methods.h"
+#include "texture/bake.h"
+#include "texture/color_grid.h"
 #include "volume/marching_cubes.h"
 #include "volume/morphology.h"
 #include "volume/score.h"
@@ -193,6 +196,43 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
   return kExitOk;
 }
 
+// The original's look baked onto `lod` (geometry only is used), or the error.
+StatusOr<Scene> BakeOnto(const ColorGrid& grid, const Scene& lod, int texture_size) {
+  Scene geometry;
+  for (const Primitive& p : lod.primitives) {
+    Primitive q;
+    q.positions = p.positions;
+    q.indices = p.indices;
+    geometry.primitives.push_back(std::move(q));
+  }
+  BakeOptions bo;
+  bo.texture_size = texture_size;
+  return BakeTexture(geometry, grid, bo);
+}
+
+int RunBake(const std::string& original, const std::string& simplified, const std::string& output, int texture_size,
+            int color_grid, const ExportOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  auto src = ImportScene(original);
+  if (!src.ok()) return Fail(src.status());
+  ImportOptions io;
+  io.decode_images = false;
+  auto dst = ImportScene(simplified, io);
+  if (!dst.ok()) return Fail(dst.status());
+  ColorGridOptions co;
+  co.grid = color_grid;
+  auto grid = BuildColorGrid(*src, co);
+  if (!grid.ok()) return Fail(grid.status().WithContext(original));
+  auto baked = BakeOnto(*grid, *dst, texture_size);
+  if (!baked.ok()) return Fail(baked.status().WithContext(simplified));
+  auto glb = ExportGlb(*baked, options);
+  if (!glb.ok()) return Fail(glb.status().WithContext(output));
+  if (Status st = WriteFileBytes(output, *glb); !st.ok()) return Fail(st);
+  std::printf("%s -> %s: colours of %s baked into a %d^2 atlas (colour grid %d^3), %zu triangles, %.3f s\n", simplified.c_str(),
+              output.c_str(), original.c_str(), texture_size, color_grid, baked->triangle_count(), Seconds(start));
+  return kExitOk;
+}
+
 // OUT.glb for one target; OUT-lod1.glb, OUT-lod2.glb, ... for several.
 std::string LodPath(const std::string& output, size_t i, size_t count) {
   if (count == 1) return output;
@@ -202,7 +242,8 @@ std::string LodPath(const std::string& output, size_t i, size_t count) {
 }
 
 int RunSimplify(const std::string& input, const std::string& output, const std::vector<double>& ratios,
-                const std::vector<size_t>& counts, const MethodOptions& method, bool as_json, const ExportOptions& options) {
+                const std::vector<size_t>& counts, const MethodOptions& method, bool as_json, const ExportOptions& options,
+                bool bake, int texture_size, int color_grid) {
   const auto start = std::chrono::steady_clock::now();
   auto scene = ImportScene(input);
   if (!scene.ok()) return Fail(scene.status());
@@ -211,12 +252,26 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
   std::vector<size_t> targets = counts.empty() ? TargetsFromRatios(original, ratios) : counts;
   auto run = RunMethod(*scene, targets, method);
   if (!run.ok()) return Fail(run.status().WithContext(input));
+  std::optional<ColorGrid> grid;
+  if (bake) {
+    ColorGridOptions co;
+    co.grid = color_grid;
+    auto g = BuildColorGrid(*scene, co);
+    if (!g.ok()) return Fail(g.status().WithContext(input));
+    grid = std::move(*g);
+  }
   const double seconds = Seconds(start);
   nlohmann::json lods = nlohmann::json::array();
   for (size_t i = 0; i < run->lods.size(); ++i) {
     const Lod& lod = run->lods[i];
     const std::string path = LodPath(output, i, run->lods.size());
-    auto glb = ExportGlb(LodScene(*scene, lod, run->textured), options);
+    Scene out = LodScene(*scene, lod, run->textured);
+    if (grid) {
+      auto baked = BakeOnto(*grid, out, texture_size);
+      if (!baked.ok()) return Fail(baked.status().WithContext(path));
+      out = std::move(*baked);
+    }
+    auto glb = ExportGlb(out, options);
     if (!glb.ok()) return Fail(glb.status().WithContext(path));
     Status st = WriteFileBytes(path, *glb);
     if (!st.ok()) return Fail(st);
@@ -304,7 +359,22 @@ int main(int argc, char** argv) {
   simplify->add_option("--volume-weight", method.simplify.volume_weight, "Weight of the volume a collapse changes")->check(CLI::NonNegativeNumber)->capture_default_str();
   simplify->add_option("--crease-angle", method.simplify.crease_angle_degrees, "Normals further apart than this (degrees) are hard edges and kept")->check(CLI::Range(0.0, 180.0))->capture_default_str();
   simplify->add_flag("--lock-border", method.simplify.lock_border, "Never move open-border vertices");
+  std::string texture_mode = "keep";
+  int texture_size = 1024, color_grid = 128;
+  simplify->add_option("--texture", texture_mode, "keep (direct/meshopt keep the original's UVs; voxel is untextured) | bake (every LOD gets a baked texture)")
+      ->check(CLI::IsMember({"keep", "bake"}))->capture_default_str();
+  simplify->add_option("--texture-size", texture_size, "--texture bake: atlas size")->check(CLI::Range(16, 8192))->capture_default_str();
+  simplify->add_option("--color-grid", color_grid, "--texture bake: colour grid N^3")->check(CLI::Range(8, 512))->capture_default_str();
   simplify->add_flag("--json", as_json, "Print one JSON object with every LOD");
+
+  std::string bake_target;
+  auto* bake = app.add_subcommand("bake", "Bake ORIGINAL's colours onto SIMPLIFIED (any mesh, whatever made it): new unwrap, one atlas");
+  bake->add_option("ORIGINAL", input, "Textured asset whose look is transferred")->required();
+  bake->add_option("SIMPLIFIED", bake_target, "Mesh to texture")->required();
+  bake->add_option("-o,--output", output, "GLB to write")->required();
+  bake->add_option("--texture-size", texture_size, "Atlas size")->check(CLI::Range(16, 8192))->capture_default_str();
+  bake->add_option("--color-grid", color_grid, "Colour grid N^3")->check(CLI::Range(8, 512))->capture_default_str();
+  AddDracoFlags(bake, export_options);
   AddDracoFlags(simplify, export_options);
 
   SweepFlags sweep_flags;
@@ -326,8 +396,10 @@ int main(int argc, char** argv) {
   sweep->add_flag("--surface-metric", sweep_flags.surface_metric, "Also measure each candidate's symmetric Hausdorff and mean surface distance");
   sweep->add_option("--search", sweep_flags.search, "full (every setting) | adaptive (a cheap first pass picks the settings worth the full run)")
       ->check(CLI::IsMember({"full", "adaptive"}));
-  sweep->add_option("--texture", sweep_flags.texture, "auto (textured assets take LODs from direct/meshopt only) | none (any; voxel LODs untextured)")
+  sweep->add_option("--texture", sweep_flags.texture, "auto (textured assets take LODs from direct/meshopt only) | none (any; voxel LODs untextured) | bake (any; LODs get a baked texture)")
       ->check(CLI::IsMember({"auto", "none", "bake"}));
+  sweep->add_option("--texture-size", sweep_flags.texture_size, "--texture bake: atlas size (default 1024)")->check(CLI::Range(16, 8192));
+  sweep->add_option("--color-grid", sweep_flags.color_grid, "--texture bake: colour grid N^3 (default 128)")->check(CLI::Range(8, 512));
   sweep->add_flag("--json", sweep_flags.json, "Print report.json on stdout instead of the table");
   AddDracoFlags(sweep, export_options);
 
@@ -348,13 +420,14 @@ int main(int argc, char** argv) {
   if (voxelize->parsed()) return RunVoxelize(input, output, grid_n, open_d, close_d, export_options);
   if (score->parsed()) return RunScore(input, candidate, score_grid, as_json);
   if (sweep->parsed()) return RunSweepCommand(sweep_flags, export_options);
+  if (bake->parsed()) return RunBake(input, bake_target, output, texture_size, color_grid, export_options);
   if (simplify->parsed()) {
     if (ratios.empty() && counts.empty()) {
       std::fprintf(stderr, "lodsmith simplify: give --ratio or --triangles\n");
       return kExitUsage;
     }
     method.method = *ParseMethod(method_name);
-    return RunSimplify(input, output, ratios, counts, method, as_json, export_options);
+    return RunSimplify(input, output, ratios, counts, method, as_json, export_options, texture_mode == "bake", texture_size, color_grid);
   }
   return kExitUsage;
 }

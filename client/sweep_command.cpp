@@ -82,6 +82,8 @@ StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& f) {
   if (f.texture == "auto") spec.set_texture(v1::TEXTURE_AUTO);
   if (f.texture == "none") spec.set_texture(v1::TEXTURE_NONE);
   if (f.texture == "bake") spec.set_texture(v1::TEXTURE_BAKE);
+  if (f.texture_size) spec.set_texture_size(uint32_t(f.texture_size));
+  if (f.color_grid) spec.set_color_grid(uint32_t(f.color_grid));
   // Defaults, written into the spec so report.json shows what ran.
   if (spec.methods().empty()) {
     spec.add_methods(v1::DIRECT);
@@ -121,9 +123,11 @@ StatusOr<SweepSpecPlain> ToPlain(const v1::SweepSpec& spec) {
   p.curve_points = spec.curve_points();
   p.score_grid = spec.score_grid();
   p.selection = spec.selection() == v1::FEWEST_TRIANGLES ? SweepSelection::kFewestTriangles : SweepSelection::kHighestScore;
-  if (spec.texture() == v1::TEXTURE_BAKE)
-    return Unimplemented("sweep: texture mode BAKE (texture transfer) is not available yet; use AUTO or NONE");
-  p.texture = spec.texture() == v1::TEXTURE_NONE ? SweepTexture::kNone : SweepTexture::kAuto;
+  p.texture = spec.texture() == v1::TEXTURE_NONE ? SweepTexture::kNone
+              : spec.texture() == v1::TEXTURE_BAKE ? SweepTexture::kBake
+                                                   : SweepTexture::kAuto;
+  if (spec.texture_size()) p.texture_size = int(spec.texture_size());
+  if (spec.color_grid()) p.color_grid = int(spec.color_grid());
   p.surface_samples = spec.surface_metric() ? spec.surface_samples() : 0;
   p.adaptive = spec.adaptive();
   p.adaptive_keep = spec.adaptive_keep() ? spec.adaptive_keep() : 3;

@@ -19,7 +19,8 @@ struct SweepFlags {
   bool curve_set = false;
   std::string select;                       // "highest" | "fewest"
   std::string texture;
-  std::string search;                       // "full" | "adaptive"                      // "auto" | "none" | "bake"
+  std::string search;
+  int texture_size = 0, color_grid = 0;     // 0: from the spec or its default                       // "full" | "adaptive"                      // "auto" | "none" | "bake"
   double min_score = -1;
   bool json = false;
   bool surface_metric = false;

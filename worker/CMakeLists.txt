@@ -16,6 +16,7 @@ add_library(lodsmith_core
   metric/surface_distance.cpp
   render/preview.cpp
   texture/color_grid.cpp
+  texture/bake.cpp
 )
 target_include_directories(lodsmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE meshoptimizer::meshoptimizer lodsmith_flags)

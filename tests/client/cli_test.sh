@@ -131,6 +131,18 @@ echo '{"methods": ["NOPE"]}' > "$OUT/bad-spec.json"
 "$LODSMITH" sweep "$M/OBJ/WusonOBJ.obj" -o "$OUT/sweep-bad" --methods direct --voxel-grid 5000 --methods voxel > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "voxel grid 5000 should exit 2"
 "$LODSMITH" sweep "$M/invalid/malformed.obj" -o "$OUT/sweep-bad" > /dev/null 2>&1; [ $? -eq 1 ] && ok || bad "sweep of a bad asset should exit 1"
 
+# Texture transfer: a voxel LOD of a textured asset gets a baked texture (simplify --texture bake,
+# lodsmith bake, sweep --texture bake); every output is textured and validates.
+mkdir -p "$OUT/bake"
+"$LODSMITH" simplify "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/voxel.glb" --method voxel --voxel-grid 96 --close 1 --ratio 0.1 --texture bake --texture-size 256 > /dev/null 2>&1 && ok || bad "simplify --texture bake"
+"$LODSMITH" simplify "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/plain.glb" --method voxel --voxel-grid 96 --ratio 0.1 > /dev/null 2>&1 && ok || bad "simplify voxel (for bake)"
+"$LODSMITH" bake "$DATA/ogre/jaiqua.obj" "$OUT/bake/plain.glb" -o "$OUT/bake/baked.glb" --texture-size 256 > /dev/null 2>&1 && ok || bad "lodsmith bake"
+"$LODSMITH" sweep "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/sweep" --methods voxel --voxel-grid 64 --lods 0.25 --score-grid 96 --texture bake --texture-size 256 > /dev/null 2>&1 && ok || bad "sweep --texture bake"
+for f in "$OUT/bake/voxel.glb" "$OUT/bake/baked.glb" "$OUT/bake/sweep/lod1.glb"; do
+  "$LODSMITH" info --json "$f" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["textures"]) == 1, j["textures"]' && ok || bad "$f is not textured"
+done
+if node "$VALIDATE" "$OUT"/bake/*.glb "$OUT"/bake/sweep/*.glb > "$OUT/validation.txt"; then ok; else bad "validator (bake):"; grep -v '"errors":0' "$OUT/validation.txt"; fi
+
 # Usage errors exit 2; --help exits 0 and explains every flag.
 "$LODSMITH" > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "no subcommand should exit 2"
 "$LODSMITH" convert > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "missing input should exit 2"

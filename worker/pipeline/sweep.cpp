@@ -10,6 +10,8 @@
 #include "core/triangle_mesh.h"
 #include "metric/surface_distance.h"
 #include "simplify/meshopt_method.h"
+#include "texture/bake.h"
+#include "texture/color_grid.h"
 #include "volume/marching_cubes.h"
 #include "volume/morphology.h"
 #include "volume/score.h"
@@ -65,6 +67,10 @@ Status ValidateSweep(const SweepSpecPlain& spec) {
   if (spec.curve_points > 1000) return InvalidArgument("sweep: curve_points " + std::to_string(spec.curve_points) + " is over 1000");
   if (spec.adaptive && spec.adaptive_keep == 0) return InvalidArgument("sweep: adaptive_keep must be at least 1");
   if (spec.surface_samples > 10000000) return InvalidArgument("sweep: surface_samples is over 10,000,000");
+  if (spec.texture == SweepTexture::kBake) {
+    if (spec.texture_size < 16 || spec.texture_size > 8192) return InvalidArgument("sweep: texture_size " + std::to_string(spec.texture_size) + " is outside 16..8192");
+    if (spec.color_grid < 8 || spec.color_grid > 512) return InvalidArgument("sweep: color_grid " + std::to_string(spec.color_grid) + " is outside 8..512");
+  }
   return Status();
 }
 
@@ -410,6 +416,26 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
     Lod lod;
     lod.primitives = std::move(best_prims[l]);
     result.selected.push_back({l, size_t(best[l]), LodScene(original, lod, best_textured[l])});
+  }
+  if (spec.texture == SweepTexture::kBake && result.original_textured) {
+    // One colour grid of the original, baked onto every selected LOD, whatever made it.
+    ColorGridOptions co;
+    co.grid = spec.color_grid;
+    co.threads = spec.threads;
+    co.cancelled = spec.cancelled;
+    ASSIGN_OR_RETURN(ColorGrid grid, BuildColorGrid(original, co));
+    BakeOptions bo;
+    bo.texture_size = spec.texture_size;
+    for (SweepSelected& s : result.selected) {
+      Scene geometry;
+      for (const Primitive& p : s.scene.primitives) {
+        Primitive q;
+        q.positions = p.positions;
+        q.indices = p.indices;
+        geometry.primitives.push_back(std::move(q));
+      }
+      ASSIGN_OR_RETURN(s.scene, BakeTexture(geometry, grid, bo));
+    }
   }
   result.seconds = Seconds(start);
   return result;

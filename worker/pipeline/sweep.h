@@ -25,8 +25,9 @@ struct LodBudgetSpec {
 enum class SweepSelection { kHighestScore, kFewestTriangles };
 
 // kAuto: a textured original takes its LODs only from methods that keep its UVs and materials
-// (direct, meshopt) until texture baking exists; kNone: any candidate (voxel LODs untextured).
-enum class SweepTexture { kAuto, kNone };
+// (direct, meshopt); kNone: any candidate (voxel LODs untextured); kBake: any candidate, and the
+// selected LODs of a textured original get a baked texture (texture transfer).
+enum class SweepTexture { kAuto, kNone, kBake };
 
 struct SweepSpecPlain {
   std::vector<LodMethod> methods{LodMethod::kDirect, LodMethod::kVoxel, LodMethod::kMeshopt};
@@ -37,6 +38,8 @@ struct SweepSpecPlain {
   int score_grid = 256;
   SweepSelection selection = SweepSelection::kHighestScore;
   SweepTexture texture = SweepTexture::kAuto;
+  int texture_size = 1024;  // kBake: atlas width = height
+  int color_grid = 128;     // kBake: colour grid N^3
   // Adaptive search: rank the settings by a cheap first pass (LOD targets only, scoring grid / 4)
   // and run the full pass only for the best `adaptive_keep` settings of each budget.
   bool adaptive = false;
