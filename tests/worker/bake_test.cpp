@@ -101,7 +101,7 @@ TEST(Bake, AColourCubeBakedOntoItselfKeepsItsColours) {
         const int x = std::min(255, int(uv[0] * 256)), y = std::min(255, int(uv[1] * 256));
         EXPECT_GT(img.pixels[(size_t(y) * 256 + x) * 4 + 3], 0) << "background texel inside a chart";
       }
-  EXPECT_GT(stats.atlas_use, 0.3);
+  EXPECT_GT(stats.atlas_use, 0.45);  // six squares on shelves: measured ~0.57
 }
 
 TEST(Bake, RealTexturedAssetBakesOntoItsSimplifiedMesh) {
@@ -123,7 +123,7 @@ TEST(Bake, RealTexturedAssetBakesOntoItsSimplifiedMesh) {
   ASSERT_TRUE(baked.ok()) << baked.status().message();
   EXPECT_GT(stats.charts, 1u);
   EXPECT_EQ(baked->triangle_count(), jaiqua->triangle_count());
-  EXPECT_GT(stats.atlas_use, 0.1);  // measured 0.16; the issue asks 0.7 (a better packer is open work)
+  EXPECT_GT(stats.atlas_use, 0.15);  // measured 0.20 here (0.26 on its 10% voxel LOD); the issue asks 0.7 (open work)
   BakeOptions bad;
   bad.texture_size = 8;
   EXPECT_FALSE(BakeTexture(geometry, *grid, bad).ok());

@@ -87,8 +87,52 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     D3 u = Cross(helper, ch.normal);
     const double ul = std::sqrt(Dot(u, u));
     for (double& c : u) c /= ul;
+    D3 v = Cross(ch.normal, u);
+    // Rotate the axes to the chart's minimal-area bounding rectangle: one side of it lies on an
+    // edge of the projected convex hull (rotating calipers), so only hull-edge angles are tried.
+    {
+      std::vector<std::array<double, 2>> pts;
+      for (uint32_t t : ch.tris)
+        for (int k = 0; k < 3; ++k) {
+          const D3 p = ToD3(m.positions[m.indices[3 * t + k]]);
+          pts.push_back({Dot(p, u), Dot(p, v)});
+        }
+      std::sort(pts.begin(), pts.end());
+      pts.erase(std::unique(pts.begin(), pts.end()), pts.end());
+      std::vector<std::array<double, 2>> hull;  // Andrew's monotone chain
+      auto cross = [](const std::array<double, 2>& o0, const std::array<double, 2>& a2, const std::array<double, 2>& b2) {
+        return (a2[0] - o0[0]) * (b2[1] - o0[1]) - (a2[1] - o0[1]) * (b2[0] - o0[0]);
+      };
+      for (int pass = 0; pass < 2; ++pass) {
+        const size_t start = hull.size();
+        for (size_t i = 0; i < pts.size(); ++i) {
+          const auto& q = pass == 0 ? pts[i] : pts[pts.size() - 1 - i];
+          while (hull.size() >= start + 2 && cross(hull[hull.size() - 2], hull.back(), q) <= 0) hull.pop_back();
+          hull.push_back(q);
+        }
+        hull.pop_back();
+      }
+      double best_area = 1e300, best_angle = 0;
+      for (size_t i = 0; i < hull.size(); ++i) {
+        const auto& h0 = hull[i];
+        const auto& h1 = hull[(i + 1) % hull.size()];
+        const double angle = std::atan2(h1[1] - h0[1], h1[0] - h0[0]);
+        const double ca = std::cos(angle), sa = std::sin(angle);
+        double lo_u = 1e300, hi_u = -1e300, lo_v = 1e300, hi_v = -1e300;
+        for (const auto& q : hull) {
+          const double ru = ca * q[0] + sa * q[1], rv = -sa * q[0] + ca * q[1];
+          lo_u = std::min(lo_u, ru), hi_u = std::max(hi_u, ru), lo_v = std::min(lo_v, rv), hi_v = std::max(hi_v, rv);
+        }
+        const double area2 = (hi_u - lo_u) * (hi_v - lo_v);
+        if (area2 < best_area * (1 - 1e-9)) best_area = area2, best_angle = angle;
+      }
+      const double ca = std::cos(best_angle), sa = std::sin(best_angle);
+      D3 ru, rv;
+      for (int k = 0; k < 3; ++k) ru[k] = ca * u[k] + sa * v[k], rv[k] = -sa * u[k] + ca * v[k];
+      u = ru, v = rv;
+    }
     ch.axis_u = u;
-    ch.axis_v = Cross(ch.normal, u);
+    ch.axis_v = v;
     ch.min_u = ch.min_v = 1e300;
     ch.max_u = ch.max_v = -1e300;
     for (uint32_t t : ch.tris)
@@ -103,14 +147,14 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
   // Shelf packing: texels per object unit from the total area, shrunk until everything fits.
   const int S = o.texture_size, G = o.gutter;
   const double total_area = std::accumulate(area.begin(), area.end(), 0.0);
-  double density = std::sqrt(0.6 * double(S) * S / std::max(total_area, 1e-30));
+  double density = std::sqrt(double(S) * S / std::max(total_area, 1e-30));
   std::vector<size_t> order(charts.size());
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
     return charts[a].max_v - charts[a].min_v > charts[b].max_v - charts[b].min_v;
   });
   for (int attempt = 0;; ++attempt) {
-    if (attempt > 60) return ResourceExhausted("bake: " + std::to_string(charts.size()) + " charts do not fit a " + std::to_string(S) + " texture");
+    if (attempt > 400) return ResourceExhausted("bake: " + std::to_string(charts.size()) + " charts do not fit a " + std::to_string(S) + " texture");
     int x = G, y = G, shelf = 0;
     bool fits = true;
     for (size_t i : order) {
@@ -125,7 +169,7 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
       shelf = std::max(shelf, c.h);
     }
     if (fits) break;
-    density *= 0.9;
+    density *= 0.97;
   }
   // New vertices: one per (welded position, chart); UVs in texel units then normalized.
   Scene out;
