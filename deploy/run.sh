@@ -1,40 +1,42 @@
 #!/usr/bin/env bash
-# The main job: set up, build, then run the pipeline with the CLI on a real textured sample
-# asset: LODs at 50/25/10% by every method, each scored against the original, a score table,
-# and every written glTF through the Khronos validator. Output goes to out/ (OUT=DIR overrides,
-# ASSET=FILE picks another asset). The gRPC server (issue 7) will take over the middle part.
+# The main job: set up, build, then run the product with the CLI on a real textured sample asset:
+# a sweep (direct, voxel with open/close in {0,1}^2, meshopt; LODs at 50/25/10%; a 20-point score
+# curve per setting), every candidate scored against the original, the best LOD per budget written
+# Draco-compressed with a baked texture where a voxel LOD wins, the whole chain in lods.glb, the
+# score table printed (and in report.json / report.html), every glTF through the Khronos validator.
+# Output: out/<asset>/ (OUT=DIR and ASSET=FILE override). The gRPC server (issue 7) will run the
+# same sweep behind its API.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash deploy/build.sh
 OUT=${OUT:-out}
 ASSET=${ASSET:-tests/data/ogre/jaiqua.obj}
 L=build/bin/lodsmith
-mkdir -p "$OUT"
 name=$(basename "$ASSET"); name=${name%.*}
+DIR="$OUT/$name"
+mkdir -p "$DIR"
 echo "== lodsmith info $ASSET"
 $L info "$ASSET"
-echo "== lodsmith convert $ASSET -o $OUT/$name.glb"
-$L convert "$ASSET" -o "$OUT/$name.glb"
-table="$OUT/$name-scores.tsv"
-printf "method\ttarget\ttriangles\tscore\tfile\n" > "$table"
-for method in direct meshopt voxel; do
-  extra=()
-  [ "$method" = voxel ] && extra=(--voxel-grid 128 --close 1)
-  echo "== lodsmith simplify $ASSET --method $method --ratio 0.5,0.25,0.1"
-  $L simplify "$ASSET" -o "$OUT/$name-$method.glb" --method "$method" "${extra[@]}" --ratio 0.5,0.25,0.1 --json > "$OUT/$name-$method.json"
-  python3 - "$OUT/$name-$method.json" "$method" "$L" "$ASSET" "$table" <<'PY'
-import json, subprocess, sys
-run, method, lodsmith, asset, table = sys.argv[1:]
-for lod in json.load(open(run))["lods"]:
-    score = subprocess.run([lodsmith, "score", asset, lod["file"], "--grid", "256"], capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1]
-    with open(table, "a") as t:
-        t.write(f"{method}\t{lod['target_triangles']}\t{lod['triangles']}\t{score}\t{lod['file']}\n")
+echo "== lodsmith sweep $ASSET -o $DIR"
+$L sweep "$ASSET" -o "$DIR" --methods direct,voxel,meshopt --open 0,1 --close 0,1 --curve 20 --texture bake
+echo "== score table: best score per setting at each LOD budget (256^3; * = selected)"
+python3 - "$DIR/report.json" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1]))
+budgets = sorted({c["lod"] for c in r["candidates"] if c["lod"] >= 0})
+chosen = {(s["lod"], s["label"]) for s in r["selected"]}
+print(f"{'setting':<20}" + "".join(f"{'LOD ' + str(b + 1):>12}" for b in budgets))
+for s in r["settings"]:
+    row = f"{s['label']:<20}"
+    for b in budgets:
+        sc = [c["score"] for c in r["candidates"] if c["label"] == s["label"] and c["lod"] == b]
+        mark = "*" if (b, s["label"]) in chosen else " "
+        row += f"{(f'{max(sc):.4f}' if sc else '-'):>11}{mark}"
+    print(row)
+print(f"{len(r['candidates'])} candidates in {r['seconds']:.1f} s; report: {sys.argv[1].replace('.json', '.html')}")
 PY
-done
-echo "== volumetric scores at 256^3 ($table)"
-column -t -s $'\t' "$table" 2>/dev/null || cat "$table"
 echo "== Khronos glTF validator"
-node tests/validator/validate.js "$OUT"/*.glb | python3 -c '
+node tests/validator/validate.js "$DIR"/*.glb | python3 -c '
 import json, sys
 reports = [json.loads(l) for l in sys.stdin if l.strip()]
 errors = sum(r["errors"] for r in reports)
