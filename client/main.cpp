@@ -396,7 +396,7 @@ int main(int argc, char** argv) {
   sweep->add_flag("--surface-metric", sweep_flags.surface_metric, "Also measure each candidate's symmetric Hausdorff and mean surface distance");
   sweep->add_option("--search", sweep_flags.search, "full (every setting) | adaptive (a cheap first pass picks the settings worth the full run)")
       ->check(CLI::IsMember({"full", "adaptive"}));
-  sweep->add_option("--texture", sweep_flags.texture, "auto (textured assets take LODs from direct/meshopt only) | none (any; voxel LODs untextured) | bake (any; LODs get a baked texture)")
+  sweep->add_option("--texture", sweep_flags.texture, "auto (direct/meshopt LODs keep the original's textures, voxel LODs are baked) | bake (every LOD baked) | none (voxel LODs untextured)")
       ->check(CLI::IsMember({"auto", "none", "bake"}));
   sweep->add_option("--texture-size", sweep_flags.texture_size, "--texture bake: atlas size (default 1024)")->check(CLI::Range(16, 8192));
   sweep->add_option("--color-grid", sweep_flags.color_grid, "--texture bake: colour grid N^3 (default 128)")->check(CLI::Range(8, 512));

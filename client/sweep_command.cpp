@@ -311,7 +311,7 @@ int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) 
     nlohmann::json jc = {{"setting", c.setting}, {"method", MethodName(result->settings[c.setting].method)},
                          {"label", result->settings[c.setting].Label()}, {"target", c.target}, {"lod", c.lod},
                          {"triangles", c.triangles}, {"vertices", c.vertices}, {"score", c.score}, {"error", c.error},
-                         {"seconds", c.seconds}, {"eligible", c.eligible}, {"probe", c.probe}};
+                         {"seconds", c.seconds}, {"probe", c.probe}};
     if (c.hausdorff >= 0)
       jc["surface"] = {{"hausdorff", c.hausdorff}, {"mean", c.mean_distance},
                        {"hausdorff_of_diagonal", diagonal > 0 ? c.hausdorff / diagonal : 0},

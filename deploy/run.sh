@@ -18,7 +18,7 @@ mkdir -p "$DIR"
 echo "== lodsmith info $ASSET"
 $L info "$ASSET"
 echo "== lodsmith sweep $ASSET -o $DIR"
-$L sweep "$ASSET" -o "$DIR" --methods direct,voxel,meshopt --open 0,1 --close 0,1 --curve 20 --texture bake
+$L sweep "$ASSET" -o "$DIR" --methods direct,voxel,meshopt --open 0,1 --close 0,1 --curve 20
 echo "== score table: best score per setting at each LOD budget (256^3; * = selected)"
 python3 - "$DIR/report.json" <<'PY'
 import json, sys

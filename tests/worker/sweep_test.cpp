@@ -128,34 +128,44 @@ TEST(Sweep, BadSpecsAreRefusedNamingTheField) {
 namespace lodsmith {
 namespace {
 
-TEST(Sweep, TexturedAssetsTakeLodsOnlyFromUvKeepingMethodsByDefault) {
+TEST(Sweep, TexturedAssetsKeepOrBakeTheirTexturesPerMode) {
   auto jaiqua = ImportScene(test::Data("ogre/jaiqua.obj"));
   ASSERT_TRUE(jaiqua.ok()) << jaiqua.status().message();
   SweepSpecPlain s = SmallSpec();
-  s.lods = {{0.1}};
+  s.lods = {{0.5}, {0.1}};
   s.close = {1};
-  auto r = RunSweep(*jaiqua, s);
+  s.texture_size = 256;
+  auto r = RunSweep(*jaiqua, s);  // AUTO
   ASSERT_TRUE(r.ok()) << r.status().message();
   EXPECT_TRUE(r->original_textured);
-  for (const SweepCandidate& c : r->candidates)
-    EXPECT_EQ(c.eligible, r->settings[c.setting].method != LodMethod::kVoxel);
-  const SweepSelected& sel = r->selected[0];
-  EXPECT_NE(r->settings[r->candidates[sel.candidate].setting].method, LodMethod::kVoxel);
-  EXPECT_FALSE(sel.scene.textures.empty());
-  // With texture mode NONE every candidate may win; the best score at the budget is selected.
-  s.texture = SweepTexture::kNone;
-  auto any = RunSweep(*jaiqua, s);
-  ASSERT_TRUE(any.ok());
-  double best = 0;
-  for (const SweepCandidate& c : any->candidates)
-    if (c.lod == 0) best = std::max(best, c.score);
-  EXPECT_EQ(any->candidates[any->selected[0].candidate].score, best);
-  // Only voxel on a textured asset under AUTO: a clear refusal.
-  s.texture = SweepTexture::kAuto;
+  for (const SweepSelected& sel : r->selected) {
+    const LodMethod m = r->settings[r->candidates[sel.candidate].setting].method;
+    ASSERT_FALSE(sel.scene.textures.empty()) << "LOD " << sel.lod << " lost its texture";
+    ASSERT_FALSE(sel.scene.primitives.empty());
+    EXPECT_FALSE(sel.scene.primitives[0].uv0.empty());
+    // Voxel LODs are baked (one fresh material); UV-keeping methods keep the original's.
+    if (m == LodMethod::kVoxel) {
+      EXPECT_EQ(sel.scene.materials.size(), 1u);
+      EXPECT_EQ(sel.scene.materials[0].name, "baked");
+    } else {
+      EXPECT_EQ(sel.scene.materials.size(), jaiqua->materials.size());
+    }
+  }
+  // Only voxel: still textured (baked). NONE: untextured.
   s.methods = {LodMethod::kVoxel};
+  auto voxel = RunSweep(*jaiqua, s);
+  ASSERT_TRUE(voxel.ok()) << voxel.status().message();
+  EXPECT_FALSE(voxel->selected[0].scene.textures.empty());
+  s.texture = SweepTexture::kNone;
   auto none = RunSweep(*jaiqua, s);
-  ASSERT_FALSE(none.ok());
-  EXPECT_NE(none.status().message().find("textured"), std::string::npos);
+  ASSERT_TRUE(none.ok());
+  EXPECT_TRUE(none->selected[0].scene.textures.empty());
+  // BAKE bakes direct LODs too.
+  s.methods = {LodMethod::kDirect};
+  s.texture = SweepTexture::kBake;
+  auto bake = RunSweep(*jaiqua, s);
+  ASSERT_TRUE(bake.ok());
+  EXPECT_EQ(bake->selected[0].scene.materials[0].name, "baked");
 }
 
 }  // namespace

@@ -85,7 +85,6 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
     if (!p.uv0.empty() && p.material >= 0 && p.material < int(original.materials.size()) &&
         original.materials[p.material].base_color.texture >= 0)
       result.original_textured = true;
-  const bool textured_only = spec.texture == SweepTexture::kAuto && result.original_textured;
   auto cancelled = [&] { return spec.cancelled && spec.cancelled(); };
 
   // Targets: the LOD budgets, then the curve; one list for every setting.
@@ -220,7 +219,7 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
       std::vector<Lod> lods;
       bool textured;
       RETURN_IF_ERROR(make_lods(si, lod_targets, &lods, &textured));
-      if (lods.empty() || (!textured && textured_only)) continue;
+      if (lods.empty()) continue;
       std::vector<double> sc(lods.size(), -1);
       ParallelFor(lods.size(), spec.threads, [&](size_t b, size_t e, unsigned) {
         for (size_t i = b; i < e; ++i) {
@@ -294,10 +293,9 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
       c.score = scores[i]->score;
       c.error = lods[i].error;
       c.seconds = per;
-      c.eligible = textured || !textured_only;
       if (measured[i]) c.hausdorff = distances[i].hausdorff, c.mean_distance = distances[i].mean;
       result.candidates.push_back(c);
-      if (c.lod >= 0 && c.eligible && spec.selection == SweepSelection::kHighestScore) {
+      if (c.lod >= 0 && spec.selection == SweepSelection::kHighestScore) {
         const int b = best[c.lod];
         const SweepCandidate* cur = b >= 0 ? &result.candidates[b] : nullptr;
         if (!cur || c.score > cur->score || (c.score == cur->score && c.triangles < cur->triangles)) {
@@ -307,7 +305,7 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
         }
       }
     }
-    if (fewest && (textured || !textured_only)) {
+    if (fewest) {
       const size_t first = result.candidates.size() - lods.size();
       for (size_t l = 0; l < spec.lods.size(); ++l) {
         const size_t budget = targets[l];
@@ -341,7 +339,6 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
             c.vertices = lod.vertices;
             c.score = sr.score;
             c.error = lod.error;
-            c.eligible = true;
             c.probe = true;
             result.candidates.push_back(c);
             it = probes.emplace(m, std::make_pair(result.candidates.size() - 1, std::move(lod))).first;
@@ -386,7 +383,7 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
       int pick = -1;
       for (size_t i = 0; i < result.candidates.size(); ++i) {
         const SweepCandidate& c = result.candidates[i];
-        if (c.eligible && c.lod == int(l) && (pick < 0 || c.score > result.candidates[pick].score)) pick = int(i);
+        if (c.lod == int(l) && (pick < 0 || c.score > result.candidates[pick].score)) pick = int(i);
       }
       best[l] = pick;
       fallback[l] = true;
@@ -409,16 +406,17 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
 
   for (size_t l = 0; l < spec.lods.size(); ++l) {
     if (best[l] < 0)
-      return InvalidArgument("sweep: no candidate for LOD " + std::to_string(l) +
-                             (textured_only ? " (the original is textured and texture mode AUTO takes LODs only from direct or "
-                                              "meshopt; add one, or use texture mode NONE)"
-                                            : " (every setting came out empty)"));
+      return InvalidArgument("sweep: no candidate for LOD " + std::to_string(l) + " (every setting came out empty)");
     Lod lod;
     lod.primitives = std::move(best_prims[l]);
     result.selected.push_back({l, size_t(best[l]), LodScene(original, lod, best_textured[l])});
   }
-  if (spec.texture == SweepTexture::kBake && result.original_textured) {
-    // One colour grid of the original, baked onto every selected LOD, whatever made it.
+  const bool bake_all = spec.texture == SweepTexture::kBake;
+  bool need_bake = false;
+  for (size_t l = 0; l < result.selected.size(); ++l) need_bake |= bake_all || !best_textured[l];
+  if (spec.texture != SweepTexture::kNone && result.original_textured && need_bake) {
+    // One colour grid of the original, baked onto the selected LODs that lost its UVs (voxel),
+    // or onto every selected LOD with kBake; direct/meshopt LODs otherwise keep its textures.
     ColorGridOptions co;
     co.grid = spec.color_grid;
     co.threads = spec.threads;
@@ -427,6 +425,7 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
     BakeOptions bo;
     bo.texture_size = spec.texture_size;
     for (SweepSelected& s : result.selected) {
+      if (!bake_all && best_textured[s.lod]) continue;
       Scene geometry;
       for (const Primitive& p : s.scene.primitives) {
         Primitive q;

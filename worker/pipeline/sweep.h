@@ -24,9 +24,9 @@ struct LodBudgetSpec {
 
 enum class SweepSelection { kHighestScore, kFewestTriangles };
 
-// kAuto: a textured original takes its LODs only from methods that keep its UVs and materials
-// (direct, meshopt); kNone: any candidate (voxel LODs untextured); kBake: any candidate, and the
-// selected LODs of a textured original get a baked texture (texture transfer).
+// Every method competes. For a textured original, kAuto keeps the original's textures on LODs
+// whose UVs survived (direct, meshopt) and bakes the rest (voxel); kBake bakes every selected LOD;
+// kNone does no texture work (voxel LODs come out untextured).
 enum class SweepTexture { kAuto, kNone, kBake };
 
 struct SweepSpecPlain {
@@ -72,7 +72,6 @@ struct SweepCandidate {
   double score = 0;        // volumetric (Jaccard) score against the original
   double error = 0;        // simplifier's object-space error (0 for meshopt: its own, relative x extent)
   double seconds = 0;      // this candidate's share of its setting's time
-  bool eligible = true;    // may be selected (see SweepTexture)
   bool probe = false;      // a state visited by the fewest-triangles bisection (not a planned target)
   double hausdorff = -1, mean_distance = -1;  // surface metric (object space), -1 = not measured
 };
