@@ -92,4 +92,25 @@ inline TriangleMesh BoxMesh(Vec3 lo, Vec3 hi) {
   return TriangleMesh{p.positions, p.indices};
 }
 
+// The unit cube as six separate faces (4 vertices each, outward winding); `per_vertex(p, face, i, j)`
+// adds the attributes of the vertex at corner (i, j) of face `face` (axis = face / 2, side = face % 2).
+template <typename PerVertex>
+Primitive FacetedCube(PerVertex per_vertex) {
+  Primitive p;
+  for (int face = 0; face < 6; ++face) {
+    const int axis = face / 2, side = face % 2, ua = (axis + 1) % 3, va = (axis + 2) % 3;
+    const uint32_t base = uint32_t(p.positions.size());
+    for (int j = 0; j < 2; ++j)
+      for (int i = 0; i < 2; ++i) {
+        Vec3 q{};
+        q[axis] = float(side), q[ua] = float(i), q[va] = float(j);
+        p.positions.push_back(q);
+        per_vertex(p, face, i, j);
+      }
+    if (side) p.indices.insert(p.indices.end(), {base, base + 1, base + 3, base, base + 3, base + 2});
+    else p.indices.insert(p.indices.end(), {base, base + 3, base + 1, base, base + 2, base + 3});
+  }
+  return p;
+}
+
 }  // namespace lodsmith::test

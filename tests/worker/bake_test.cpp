@@ -38,20 +38,9 @@ TEST(Bake, AColourCubeBakedOntoItselfKeepsItsColours) {
   // Six solid faces, one colour each (vertex colours; no texture needed for the source).
   const std::array<std::array<float, 3>, 6> colors = {{{0.8f, 0.1f, 0.1f}, {0.1f, 0.8f, 0.1f}, {0.1f, 0.1f, 0.8f},
                                                        {0.8f, 0.8f, 0.1f}, {0.1f, 0.8f, 0.8f}, {0.6f, 0.2f, 0.8f}}};
-  Primitive p;
-  for (int face = 0; face < 6; ++face) {
-    const int axis = face / 2, side = face % 2, ua = (axis + 1) % 3, va = (axis + 2) % 3;
-    const uint32_t base = uint32_t(p.positions.size());
-    for (int j = 0; j < 2; ++j)
-      for (int i = 0; i < 2; ++i) {
-        Vec3 q{};
-        q[axis] = float(side), q[ua] = float(i), q[va] = float(j);
-        p.positions.push_back(q);
-        p.colors.push_back({colors[face][0], colors[face][1], colors[face][2], 1});
-      }
-    if (side) p.indices.insert(p.indices.end(), {base, base + 1, base + 3, base, base + 3, base + 2});
-    else p.indices.insert(p.indices.end(), {base, base + 3, base + 1, base, base + 2, base + 3});
-  }
+  const Primitive p = test::FacetedCube([&](Primitive& q, int face, int, int) {
+    q.colors.push_back({colors[face][0], colors[face][1], colors[face][2], 1});
+  });
   const Scene source = test::SceneOf(p);
   ColorGridOptions go;
   go.grid = 64;

@@ -58,22 +58,11 @@ Scene AtlasCube(const std::vector<std::array<uint8_t, 3>>& colors) {
   Material m;
   m.base_color.texture = 0;
   s.materials.push_back(m);
-  Primitive p;
-  p.material = 0;
-  for (int face = 0; face < 6; ++face) {
-    const int axis = face / 2, side = face % 2, ua = (axis + 1) % 3, va = (axis + 2) % 3;
+  Primitive p = test::FacetedCube([](Primitive& q, int face, int i, int j) {
     const float u0 = (face % 3) / 3.0f + 0.1f, v0 = (face / 3) / 2.0f + 0.15f;
-    const uint32_t base = uint32_t(p.positions.size());
-    for (int j = 0; j < 2; ++j)
-      for (int i = 0; i < 2; ++i) {
-        Vec3 q{};
-        q[axis] = float(side), q[ua] = float(i), q[va] = float(j);
-        p.positions.push_back(q);
-        p.uv0.push_back({u0 + i * 0.13f, v0 + j * 0.2f});
-      }
-    if (side) p.indices.insert(p.indices.end(), {base, base + 1, base + 3, base, base + 3, base + 2});
-    else p.indices.insert(p.indices.end(), {base, base + 3, base + 1, base, base + 2, base + 3});
-  }
+    q.uv0.push_back({u0 + i * 0.13f, v0 + j * 0.2f});
+  });
+  p.material = 0;
   s.primitives.push_back(p);
   return s;
 }
