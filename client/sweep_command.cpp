@@ -118,6 +118,8 @@ StatusOr<SweepSpecPlain> ToPlain(const v1::SweepSpec& spec) {
     if (l.target_case() == v1::LodBudget::kTriangles) b.triangles = l.triangles();
     else if (l.target_case() == v1::LodBudget::kRatio) b.ratio = l.ratio();
     b.min_score = l.min_score();
+    if (l.selection() == v1::HIGHEST_SCORE) b.selection = SweepSelection::kHighestScore;
+    if (l.selection() == v1::FEWEST_TRIANGLES) b.selection = SweepSelection::kFewestTriangles;
     p.lods.push_back(b);
   }
   p.curve_points = spec.curve_points();

@@ -23,7 +23,7 @@ SweepSpecPlain SmallSpec() {
   s.voxel_grid = 48;
   s.open = {0, 1};
   s.close = {0};
-  s.lods = {{0.5}, {0.1}};
+  s.lods = {{.ratio = 0.5}, {.ratio = 0.1}};
   s.curve_points = 4;
   s.score_grid = 64;
   return s;
@@ -76,7 +76,7 @@ TEST(Sweep, SameInputAndSpecGiveTheSameLods) {
 TEST(Sweep, FewestTrianglesReachingTheScore) {
   SweepSpecPlain s = SmallSpec();
   s.selection = SweepSelection::kFewestTriangles;
-  s.lods = {{0.5, 0, 0.95}};
+  s.lods = {{.ratio = 0.5, .min_score = 0.95}};
   s.curve_points = 10;
   auto r = RunSweep(TorusScene(), s);
   ASSERT_TRUE(r.ok()) << r.status().message();
@@ -112,7 +112,7 @@ TEST(Sweep, BadSpecsAreRefusedNamingTheField) {
   s.lods.clear();
   expect_error(s, "lods");
   s = SmallSpec();
-  s.lods = {{0.0}};
+  s.lods = {{.ratio = 0.0}};
   expect_error(s, "lods[0]");
   s = SmallSpec();
   s.score_grid = 2;
@@ -132,7 +132,7 @@ TEST(Sweep, TexturedAssetsKeepOrBakeTheirTexturesPerMode) {
   auto jaiqua = ImportScene(test::Data("ogre/jaiqua.obj"));
   ASSERT_TRUE(jaiqua.ok()) << jaiqua.status().message();
   SweepSpecPlain s = SmallSpec();
-  s.lods = {{0.5}, {0.1}};
+  s.lods = {{.ratio = 0.5}, {.ratio = 0.1}};
   s.close = {1};
   s.texture_size = 256;
   auto r = RunSweep(*jaiqua, s);  // AUTO
@@ -224,6 +224,25 @@ TEST(Sweep, SurfaceMetricIsMeasuredPerCandidate) {
     if (c.target == TargetsFromRatios(r->original_triangles, {0.01})[0]) h_1 = c.hausdorff;
   }
   EXPECT_GT(h_1, h_full);
+}
+
+}  // namespace
+}  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+TEST(Sweep, EachBudgetHasItsOwnRule) {
+  SweepSpecPlain s = SmallSpec();
+  s.curve_points = 8;
+  s.lods = {{.ratio = 0.5}, {.ratio = 0.5, .min_score = 0.9, .selection = SweepSelection::kFewestTriangles}};
+  auto r = RunSweep(TorusScene(), s);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  const SweepCandidate& highest = r->candidates[r->selected[0].candidate];
+  const SweepCandidate& fewest = r->candidates[r->selected[1].candidate];
+  EXPECT_EQ(highest.lod, 0);          // a planned target, the best score there
+  EXPECT_GE(fewest.score, 0.9);
+  EXPECT_LT(fewest.triangles, highest.triangles);  // reaching 0.9 takes far fewer than 50%
 }
 
 }  // namespace

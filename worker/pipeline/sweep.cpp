@@ -187,7 +187,10 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
     if (result.settings[si].method == LodMethod::kVoxel) return {remeshes.at(si)};
     return original.primitives;
   };
-  const bool fewest = spec.selection == SweepSelection::kFewestTriangles;
+  // Each budget's rule: its own, else the spec's.
+  auto rule = [&](size_t l) { return spec.lods[l].selection.value_or(spec.selection); };
+  bool fewest = false;
+  for (size_t l = 0; l < spec.lods.size(); ++l) fewest |= rule(l) == SweepSelection::kFewestTriangles;
   // kFewestTriangles: per budget, the fewest-triangle state found so far that reaches the score.
   std::vector<int> fewest_best(spec.lods.size(), -1);
   std::vector<std::vector<Primitive>> fewest_prims(spec.lods.size());
@@ -295,7 +298,9 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
       c.seconds = per;
       if (measured[i]) c.hausdorff = distances[i].hausdorff, c.mean_distance = distances[i].mean;
       result.candidates.push_back(c);
-      if (c.lod >= 0 && spec.selection == SweepSelection::kHighestScore) {
+      // The highest score at each budget is tracked for every budget (it is also the fallback of
+      // a fewest-triangles budget that no state reaches).
+      if (c.lod >= 0) {
         const int b = best[c.lod];
         const SweepCandidate* cur = b >= 0 ? &result.candidates[b] : nullptr;
         if (!cur || c.score > cur->score || (c.score == cur->score && c.triangles < cur->triangles)) {
@@ -308,6 +313,7 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
     if (fewest) {
       const size_t first = result.candidates.size() - lods.size();
       for (size_t l = 0; l < spec.lods.size(); ++l) {
+        if (rule(l) != SweepSelection::kFewestTriangles) continue;
         const size_t budget = targets[l];
         const double need = spec.lods[l].min_score;
         if (!bisect) {
@@ -365,44 +371,13 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
     if (spec.progress) spec.progress(si + 1, result.settings.size(), set.Label());
   }
 
-  if (fewest) {
-    // Budgets that some state reached take the fewest-triangle one found above.
-    for (size_t l = 0; l < spec.lods.size(); ++l)
-      if (fewest_best[l] >= 0) {
-        best[l] = fewest_best[l];
-        best_prims[l] = std::move(fewest_prims[l]);
-        best_textured[l] = fewest_textured[l];
-      }
-  }
-  if (fewest) {
-    // No state reached the score: the highest score at the budget instead, regenerated (a
-    // single-target run gives the same bytes as the progressive state).
-    std::vector<bool> fallback(spec.lods.size(), false);
-    for (size_t l = 0; l < spec.lods.size(); ++l) {
-      if (fewest_best[l] >= 0) continue;
-      int pick = -1;
-      for (size_t i = 0; i < result.candidates.size(); ++i) {
-        const SweepCandidate& c = result.candidates[i];
-        if (c.lod == int(l) && (pick < 0 || c.score > result.candidates[pick].score)) pick = int(i);
-      }
-      best[l] = pick;
-      fallback[l] = true;
+  // Fewest-triangles budgets that some state reached take it; the others keep the highest score.
+  for (size_t l = 0; l < spec.lods.size(); ++l)
+    if (rule(l) == SweepSelection::kFewestTriangles && fewest_best[l] >= 0) {
+      best[l] = fewest_best[l];
+      best_prims[l] = std::move(fewest_prims[l]);
+      best_textured[l] = fewest_textured[l];
     }
-    for (size_t l = 0; l < spec.lods.size(); ++l) {
-      if (!fallback[l] || best[l] < 0) continue;
-      const SweepCandidate& c = result.candidates[best[l]];
-      MethodOptions m;
-      m.method = result.settings[c.setting].method;
-      m.voxel_grid = result.settings[c.setting].voxel_grid;
-      m.open = result.settings[c.setting].open;
-      m.close = result.settings[c.setting].close;
-      m.simplify = simplify;
-      m.threads = spec.threads;
-      ASSIGN_OR_RETURN(MethodResult r, RunMethod(original, {c.target}, m));
-      best_prims[l] = std::move(r.lods[0].primitives);
-      best_textured[l] = r.textured;
-    }
-  }
 
   for (size_t l = 0; l < spec.lods.size(); ++l) {
     if (best[l] < 0)

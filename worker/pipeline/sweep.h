@@ -7,6 +7,7 @@
 #pragma once
 
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -16,13 +17,14 @@
 
 namespace lodsmith {
 
+enum class SweepSelection { kHighestScore, kFewestTriangles };
+
 struct LodBudgetSpec {
   double ratio = 0;         // of the original's triangles, used when triangles == 0
   size_t triangles = 0;
   double min_score = 0;     // for SweepSelection::kFewestTriangles
+  std::optional<SweepSelection> selection = std::nullopt;  // this budget's rule; unset: the spec's
 };
-
-enum class SweepSelection { kHighestScore, kFewestTriangles };
 
 // Every method competes. For a textured original, kAuto keeps the original's textures on LODs
 // whose UVs survived (direct, meshopt) and bakes the rest (voxel); kBake bakes every selected LOD;
@@ -33,7 +35,7 @@ struct SweepSpecPlain {
   std::vector<LodMethod> methods{LodMethod::kDirect, LodMethod::kVoxel, LodMethod::kMeshopt};
   int voxel_grid = 128;
   std::vector<double> open{0}, close{0};
-  std::vector<LodBudgetSpec> lods{{0.5}, {0.25}, {0.1}};
+  std::vector<LodBudgetSpec> lods{{.ratio = 0.5}, {.ratio = 0.25}, {.ratio = 0.1}};
   unsigned curve_points = 0;  // extra targets from 1% to 100%, scored, never written
   int score_grid = 256;
   SweepSelection selection = SweepSelection::kHighestScore;
