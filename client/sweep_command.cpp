@@ -19,6 +19,7 @@
 #include "lodsmith/v1/sweep.pb.h"
 #include "io/image_io.h"
 #include "pipeline/sweep.h"
+#include "simplify/meshopt_method.h"
 #include "render/preview.h"
 
 namespace lodsmith {
@@ -298,6 +299,8 @@ int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) 
 
   nlohmann::json report;
   report["generator"] = "lodsmith 0.1.0";
+  report["versions"] = {{"lodsmith", "0.1.0"}, {"draco", DracoVersion()}, {"meshoptimizer", MeshoptimizerVersion()},
+                        {"protobuf", google::protobuf::internal::VersionString(GOOGLE_PROTOBUF_VERSION)}};
   report["input"] = {{"file", fs::path(flags.input).filename().string()},
                      {"sha256", Sha256Hex(input_bytes->data(), input_bytes->size())},
                      {"triangles", result->original_triangles}, {"textured", result->original_textured}};

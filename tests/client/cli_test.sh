@@ -100,6 +100,7 @@ r = json.load(open(sys.argv[1]))
 assert len(r["settings"]) == 6, r["settings"]           # direct, 4 voxel, meshopt
 assert len(r["candidates"]) == 6 * 7, len(r["candidates"])  # 2 LODs + 5 curve targets each
 assert len(r["input"]["sha256"]) == 64 and r["spec"]["scoreGrid"] == 128
+assert set(r["versions"]) >= {"lodsmith", "draco", "meshoptimizer", "protobuf"}
 for s in r["selected"]:
     at_budget = [c["score"] for c in r["candidates"] if c["lod"] == s["lod"]]
     assert s["score"] == max(at_budget), (s, max(at_budget))

@@ -5,6 +5,7 @@
 #include "io/export.h"
 
 #include <draco/compression/decode.h>
+#include <draco/core/draco_version.h>
 #include <draco/compression/encode.h>
 #include <draco/core/decoder_buffer.h>
 #include <draco/core/encoder_buffer.h>
@@ -360,6 +361,8 @@ class GlbWriter {
 };
 
 }  // namespace
+
+std::string DracoVersion() { return draco::kDracoVersion; }
 
 StatusOr<Bytes> ExportGlb(const Scene& scene, const ExportOptions& options) {
   if (options.draco) RETURN_IF_ERROR(ValidateDracoOptions(options.draco_options));

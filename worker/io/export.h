@@ -29,6 +29,9 @@ struct ExportOptions {
 
 Status ValidateDracoOptions(const DracoOptions& options);
 
+// The Draco library version the exporter was built with (for reports).
+std::string DracoVersion();
+
 StatusOr<Bytes> ExportGlb(const Scene& scene, const ExportOptions& options = {});
 
 // The whole LOD chain in one GLB: one node per LOD (lod0 = the most detailed), the first carrying

@@ -49,6 +49,10 @@ Welded Weld(const std::vector<Primitive>& in) {
 
 }  // namespace
 
+std::string MeshoptimizerVersion() {
+  return std::to_string(MESHOPTIMIZER_VERSION / 1000) + "." + std::to_string(MESHOPTIMIZER_VERSION % 1000 / 10);
+}
+
 StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, const std::vector<size_t>& targets,
                                            const MeshoptOptions& options) {
   if (targets.empty()) return InvalidArgument("no simplification targets");

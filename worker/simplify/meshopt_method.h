@@ -3,6 +3,7 @@
 // run from the full mesh. Attributes are carried (vertices are kept, not re-placed).
 #pragma once
 
+#include <string>
 #include <vector>
 
 #include "simplify/simplify.h"
@@ -12,6 +13,9 @@ namespace lodsmith {
 struct MeshoptOptions {
   bool lock_border = false;
 };
+
+// meshoptimizer's version, e.g. "0.18" (for reports).
+std::string MeshoptimizerVersion();
 
 // One Lod per target, in the order given. Lod::error is meshoptimizer's own (relative) error
 // scaled to object space by the bounding box's longest side.
