@@ -279,11 +279,12 @@ int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) 
 
   const bool tty = isatty(fileno(stderr));
   const auto start = std::chrono::steady_clock::now();
+  const size_t per_setting = plain->lods.size() + plain->curve_points;  // candidates a setting makes
   plain->progress = [&](size_t done, size_t total, const std::string& label) {
     if (!tty || flags.json) return;
     const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    std::fprintf(stderr, "\r[%zu/%zu settings] %-24s %.1f s elapsed, ETA %.1f s   ", done, total, label.c_str(), el,
-                 done ? el / double(done) * double(total - done) : 0.0);
+    std::fprintf(stderr, "\r[%zu/%zu candidates] %-24s %.1f s elapsed, ETA %.1f s   ", done * per_setting,
+                 total * per_setting, label.c_str(), el, done ? el / double(done) * double(total - done) : 0.0);
     if (done == total) std::fprintf(stderr, "\n");
   };
   auto result = RunSweep(*scene, *plain);
