@@ -16,8 +16,7 @@
 #include "pipeline/lod_methods.h"
 #include "texture/bake.h"
 #include "texture/color_grid.h"
-#include "volume/marching_cubes.h"
-#include "volume/morphology.h"
+#include "volume/remesh.h"
 #include "volume/score.h"
 #include "volume/voxelize.h"
 
@@ -144,15 +143,13 @@ int RunVoxelize(const std::string& input, const std::string& output, int grid_n,
   const auto start = std::chrono::steady_clock::now();
   auto mesh = LoadGeometry(input);
   if (!mesh.ok()) return Fail(mesh.status());
-  auto grid = MakeGrid(BoundsOf(mesh->positions), grid_n);
-  if (!grid.ok()) return Fail(grid.status().WithContext(input));
-  auto vox = Voxelize(*mesh, *grid);
-  if (!vox.ok()) return Fail(vox.status().WithContext(input));
-  auto solid = OpenClose(vox->solid, open_d, close_d);
-  if (!solid.ok()) return Fail(solid.status());
-  auto mc = MarchingCubes(*solid, *grid, &vox->hits);
+  auto remesher = VoxelRemesher::Create(*mesh, grid_n);
+  if (!remesher.ok()) return Fail(remesher.status().WithContext(input));
+  uint64_t filled = 0;
+  auto mc = remesher->Remesh(open_d, close_d, &filled);
   if (!mc.ok()) return Fail(mc.status());
   if (mc->indices.empty()) return Fail(InvalidArgument(input + ": the voxelized solid is empty (is the mesh closed?)"));
+  const VoxelizeResult& vox = remesher->voxels();
   const size_t tris = mc->triangle_count(), verts = mc->positions.size();
   auto glb = ExportGlb(SceneFromMesh(std::move(mc).value()), options);
   if (!glb.ok()) return Fail(glb.status().WithContext(output));
@@ -160,8 +157,8 @@ int RunVoxelize(const std::string& input, const std::string& output, int grid_n,
   if (!st.ok()) return Fail(st);
   std::printf("%s -> %s: grid %d^3, open %g, close %g, %llu voxels filled, %llu of %llu rays discarded, "
               "%zu triangles, %zu vertices, %.3f s\n",
-              input.c_str(), output.c_str(), grid_n, open_d, close_d, (unsigned long long)solid->count(),
-              (unsigned long long)vox->rays_discarded, (unsigned long long)vox->rays, tris, verts, Seconds(start));
+              input.c_str(), output.c_str(), grid_n, open_d, close_d, (unsigned long long)filled,
+              (unsigned long long)vox.rays_discarded, (unsigned long long)vox.rays, tris, verts, Seconds(start));
   return kExitOk;
 }
 
@@ -196,18 +193,10 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
   return kExitOk;
 }
 
-// The original's look baked onto `lod` (geometry only is used), or the error.
 StatusOr<Scene> BakeOnto(const ColorGrid& grid, const Scene& lod, int texture_size) {
-  Scene geometry;
-  for (const Primitive& p : lod.primitives) {
-    Primitive q;
-    q.positions = p.positions;
-    q.indices = p.indices;
-    geometry.primitives.push_back(std::move(q));
-  }
   BakeOptions bo;
   bo.texture_size = texture_size;
-  return BakeTexture(geometry, grid, bo);
+  return BakeTexture(lod, grid, bo);  // reads the geometry only
 }
 
 int RunBake(const std::string& original, const std::string& simplified, const std::string& output, int texture_size,

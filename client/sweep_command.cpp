@@ -274,7 +274,7 @@ int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) 
 
   auto input_bytes = ReadFileCapped(flags.input, ImportLimits{}.max_file_bytes);
   if (!input_bytes.ok()) return fail(input_bytes.status(), 1);
-  auto scene = ImportScene(flags.input);
+  auto scene = ImportScene(flags.input, *input_bytes);  // the bytes hashed are the bytes imported
   if (!scene.ok()) return fail(scene.status(), 1);
 
   const bool tty = isatty(fileno(stderr));

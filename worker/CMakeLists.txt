@@ -9,6 +9,7 @@ add_library(lodsmith_core
   volume/morphology.cpp
   volume/marching_cubes.cpp
   volume/score.cpp
+  volume/remesh.cpp
   simplify/simplify.cpp
   simplify/meshopt_method.cpp
   pipeline/lod_methods.cpp

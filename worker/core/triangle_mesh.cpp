@@ -2,11 +2,15 @@
 
 namespace lodsmith {
 
-TriangleMesh FlattenScene(const Scene& scene) {
+TriangleMesh FlattenScene(const Scene& scene) { return FlattenPrimitives(scene.primitives); }
+
+TriangleMesh FlattenPrimitives(const std::vector<Primitive>& primitives) {
   TriangleMesh m;
-  m.positions.reserve(scene.vertex_count());
-  m.indices.reserve(scene.triangle_count() * 3);
-  for (const Primitive& p : scene.primitives) {
+  size_t vertices = 0, indices = 0;
+  for (const Primitive& p : primitives) vertices += p.positions.size(), indices += p.indices.size();
+  m.positions.reserve(vertices);
+  m.indices.reserve(indices);
+  for (const Primitive& p : primitives) {
     const uint32_t base = uint32_t(m.positions.size());
     m.positions.insert(m.positions.end(), p.positions.begin(), p.positions.end());
     for (uint32_t i : p.indices) m.indices.push_back(base + i);
@@ -14,13 +18,17 @@ TriangleMesh FlattenScene(const Scene& scene) {
   return m;
 }
 
-Scene SceneFromMesh(TriangleMesh mesh) {
-  Scene s;
+Primitive PrimitiveFromMesh(TriangleMesh mesh, std::string name) {
   Primitive p;
-  p.name = "mesh";
+  p.name = std::move(name);
   p.positions = std::move(mesh.positions);
   p.indices = std::move(mesh.indices);
-  s.primitives.push_back(std::move(p));
+  return p;
+}
+
+Scene SceneFromMesh(TriangleMesh mesh) {
+  Scene s;
+  s.primitives.push_back(PrimitiveFromMesh(std::move(mesh), "mesh"));
   return s;
 }
 

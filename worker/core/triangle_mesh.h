@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "core/scene.h"
@@ -18,6 +19,10 @@ struct TriangleMesh {
 
 // All primitives of a scene in one mesh (indices rebased), attributes dropped.
 TriangleMesh FlattenScene(const Scene& scene);
+TriangleMesh FlattenPrimitives(const std::vector<Primitive>& primitives);
+
+// The mesh as one untextured primitive.
+Primitive PrimitiveFromMesh(TriangleMesh mesh, std::string name);
 
 // A scene with one untextured primitive holding `mesh` (for export of volumetric results).
 Scene SceneFromMesh(TriangleMesh mesh);

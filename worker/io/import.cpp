@@ -7,14 +7,19 @@
 namespace lodsmith {
 
 StatusOr<Scene> ImportScene(const std::filesystem::path& path, const ImportOptions& options) {
-  const std::string name = path.filename().string();
   auto bytes = ReadFileCapped(path, options.limits.max_file_bytes);
   if (!bytes.ok()) return bytes.status();
+  return ImportScene(path, *bytes, options);
+}
+
+StatusOr<Scene> ImportScene(const std::filesystem::path& path, const Bytes& file, const ImportOptions& options) {
+  const std::string name = path.filename().string();
+  if (file.size() > options.limits.max_file_bytes) return ResourceExhausted(name + ": over the file size limit");
   AssetBundle bundle(path.has_parent_path() ? path.parent_path() : std::filesystem::path("."),
                      options.limits);
   std::string ext = path.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  const Bytes& b = *bytes;
+  const Bytes& b = file;
   const bool glb_magic = b.size() >= 4 && std::memcmp(b.data(), "glTF", 4) == 0;
   StatusOr<Scene> scene = Status(StatusCode::kUnimplemented, "");
   if (glb_magic || ext == ".glb" || ext == ".gltf") {

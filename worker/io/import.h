@@ -21,6 +21,8 @@ struct ImportOptions {
 
 // Picks the importer from the file's magic bytes and extension.
 StatusOr<Scene> ImportScene(const std::filesystem::path& path, const ImportOptions& options = {});
+// The same with the file's bytes already read (side files still come from its folder).
+StatusOr<Scene> ImportScene(const std::filesystem::path& path, const Bytes& file, const ImportOptions& options = {});
 
 // glTF from bytes already read: `name` is used in messages and to tell .glb from .gltf (by magic),
 // side files come from `bundle`.

@@ -2,9 +2,7 @@
 
 #include "core/triangle_mesh.h"
 #include "simplify/meshopt_method.h"
-#include "volume/marching_cubes.h"
-#include "volume/morphology.h"
-#include "volume/voxelize.h"
+#include "volume/remesh.h"
 
 namespace lodsmith {
 
@@ -42,23 +40,14 @@ StatusOr<MethodResult> RunMethod(const Scene& original, const std::vector<size_t
       return r;
     }
     case LodMethod::kVoxel: {
-      const TriangleMesh mesh = FlattenScene(original);
-      ASSIGN_OR_RETURN(VoxelGrid grid, MakeGrid(BoundsOf(mesh.positions), options.voxel_grid));
-      VoxelizeOptions vo;
-      vo.threads = options.threads;
-      vo.cancelled = options.simplify.cancelled;
-      ASSIGN_OR_RETURN(VoxelizeResult vox, Voxelize(mesh, grid, vo));
-      MorphologyOptions mo;
-      mo.threads = options.threads;
-      mo.cancelled = options.simplify.cancelled;
-      ASSIGN_OR_RETURN(BitVolume solid, OpenClose(vox.solid, options.open, options.close, mo));
-      ASSIGN_OR_RETURN(TriangleMesh remesh, MarchingCubes(solid, grid, &vox.hits));
+      RemeshOptions ro;
+      ro.threads = options.threads;
+      ro.cancelled = options.simplify.cancelled;
+      ASSIGN_OR_RETURN(VoxelRemesher remesher, VoxelRemesher::Create(FlattenScene(original), options.voxel_grid, ro));
+      ASSIGN_OR_RETURN(TriangleMesh remesh, remesher.Remesh(options.open, options.close));
       if (remesh.indices.empty()) return InvalidArgument("the voxel remesh is empty (the model encloses no volume at this grid)");
       r.source_triangles = remesh.triangle_count();
-      Primitive p;
-      p.name = "voxel";
-      p.positions = std::move(remesh.positions);
-      p.indices = std::move(remesh.indices);
+      const Primitive p = PrimitiveFromMesh(std::move(remesh), "voxel");
       ASSIGN_OR_RETURN(r.lods, Simplify({p}, targets, so, &r.stats));
       return r;
     }

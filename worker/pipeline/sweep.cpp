@@ -12,22 +12,14 @@
 #include "simplify/meshopt_method.h"
 #include "texture/bake.h"
 #include "texture/color_grid.h"
-#include "volume/marching_cubes.h"
-#include "volume/morphology.h"
+#include "volume/remesh.h"
 #include "volume/score.h"
-#include "volume/voxelize.h"
 
 namespace lodsmith {
 namespace {
 
 double Seconds(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
-}
-
-TriangleMesh MeshOf(const std::vector<Primitive>& prims) {
-  Scene s;
-  s.primitives = prims;
-  return FlattenScene(s);
 }
 
 std::string Num(double d) {
@@ -124,12 +116,7 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
   simplify.cancelled = spec.cancelled;
 
   // The voxel front half, computed lazily and shared: one voxelization, one opening per distance.
-  std::optional<VoxelGrid> vgrid;
-  std::optional<VoxelizeResult> vox;
-  std::map<double, BitVolume> opened;
-  MorphologyOptions mo;
-  mo.threads = spec.threads;
-  mo.cancelled = spec.cancelled;
+  std::optional<VoxelRemesher> remesher;
 
   // Best candidate per LOD budget so far (highest score; ties: fewer triangles, earlier setting).
   std::vector<int> best(spec.lods.size(), -1);
@@ -155,26 +142,15 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
       return Status();
     }
     if (!remeshes.count(si)) {
-      if (!vox) {
-        ASSIGN_OR_RETURN(VoxelGrid g, MakeGrid(BoundsOf(original_mesh.positions), set.voxel_grid));
-        vgrid = g;
-        VoxelizeOptions vo;
-        vo.threads = spec.threads;
-        vo.cancelled = spec.cancelled;
-        ASSIGN_OR_RETURN(VoxelizeResult v, Voxelize(original_mesh, *vgrid, vo));
-        vox = std::move(v);
+      if (!remesher) {
+        RemeshOptions ro;
+        ro.threads = spec.threads;
+        ro.cancelled = spec.cancelled;
+        ASSIGN_OR_RETURN(VoxelRemesher v, VoxelRemesher::Create(original_mesh, set.voxel_grid, ro));
+        remesher.emplace(std::move(v));
       }
-      if (!opened.count(set.open)) {
-        ASSIGN_OR_RETURN(BitVolume o, Open(vox->solid, set.open, mo));
-        opened.emplace(set.open, std::move(o));
-      }
-      ASSIGN_OR_RETURN(BitVolume solid, Close(opened.at(set.open), set.close, mo));
-      ASSIGN_OR_RETURN(TriangleMesh remesh, MarchingCubes(solid, *vgrid, &vox->hits));
-      Primitive p;
-      p.name = "voxel";
-      p.positions = std::move(remesh.positions);
-      p.indices = std::move(remesh.indices);
-      remeshes.emplace(si, std::move(p));
+      ASSIGN_OR_RETURN(TriangleMesh remesh, remesher->Remesh(set.open, set.close));
+      remeshes.emplace(si, PrimitiveFromMesh(std::move(remesh), "voxel"));
     }
     const Primitive& p = remeshes.at(si);
     lods->clear();
@@ -226,7 +202,7 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
       std::vector<double> sc(lods.size(), -1);
       ParallelFor(lods.size(), spec.threads, [&](size_t b, size_t e, unsigned) {
         for (size_t i = b; i < e; ++i) {
-          auto r = ScoreAgainst(coarse_reference, MeshOf(lods[i].primitives), coarse);
+          auto r = ScoreAgainst(coarse_reference, FlattenPrimitives(lods[i].primitives), coarse);
           if (r.ok()) sc[i] = r->score;
         }
       });
@@ -273,7 +249,7 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
     std::vector<bool> measured(lods.size(), false);
     ParallelFor(lods.size(), spec.threads, [&](size_t b, size_t e, unsigned) {
       for (size_t i = b; i < e; ++i) {
-        const TriangleMesh mesh = MeshOf(lods[i].primitives);
+        const TriangleMesh mesh = FlattenPrimitives(lods[i].primitives);
         scores[i] = ScoreAgainst(reference, mesh, so_candidate);
         if (spec.surface_samples > 0) {
           SurfaceDistanceOptions dopt;
@@ -337,7 +313,7 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
           auto it = probes.find(m);
           if (it == probes.end()) {
             ASSIGN_OR_RETURN(Lod lod, ReplayCollapses(input, record, m, simplify));
-            ASSIGN_OR_RETURN(ScoreResult sr, ScoreAgainst(reference, MeshOf(lod.primitives), so_candidate));
+            ASSIGN_OR_RETURN(ScoreResult sr, ScoreAgainst(reference, FlattenPrimitives(lod.primitives), so_candidate));
             SweepCandidate c;
             c.setting = si;
             c.target = lod.triangles;
@@ -401,14 +377,7 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
     bo.texture_size = spec.texture_size;
     for (SweepSelected& s : result.selected) {
       if (!bake_all && best_textured[s.lod]) continue;
-      Scene geometry;
-      for (const Primitive& p : s.scene.primitives) {
-        Primitive q;
-        q.positions = p.positions;
-        q.indices = p.indices;
-        geometry.primitives.push_back(std::move(q));
-      }
-      ASSIGN_OR_RETURN(s.scene, BakeTexture(geometry, grid, bo));
+      ASSIGN_OR_RETURN(s.scene, BakeTexture(s.scene, grid, bo));  // reads the geometry only
     }
   }
   result.seconds = Seconds(start);

@@ -31,7 +31,8 @@ struct BakeStats {
   size_t vertices = 0;    // after splitting on chart borders
 };
 
-// `mesh`'s primitives (any materials are replaced) baked from `colors`.
+// `mesh`'s geometry (positions and triangles; its attributes and materials are ignored and
+// replaced) baked from `colors`.
 StatusOr<Scene> BakeTexture(const Scene& mesh, const ColorGrid& colors, const BakeOptions& options = {},
                             BakeStats* stats = nullptr);
 
