@@ -193,20 +193,43 @@ OneWay Measure(const Samples& from, const TriangleGrid& to, unsigned threads) {
 
 }  // namespace
 
-StatusOr<SurfaceDistance> MeasureSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b, const SurfaceDistanceOptions& options) {
-  if (a.triangle_count() == 0 || b.triangle_count() == 0) return InvalidArgument("surface distance: a mesh has no triangles");
+struct SurfaceReference::Impl {
+  explicit Impl(const TriangleMesh& a, size_t samples) : mesh(a), grid(mesh), points(Sample(mesh, samples)) {}
+  TriangleMesh mesh;
+  TriangleGrid grid;  // over `mesh`
+  Samples points;
+  double diagonal = 0;
+};
+
+StatusOr<SurfaceReference> SurfaceReference::Make(const TriangleMesh& a, const SurfaceDistanceOptions& options) {
+  if (a.triangle_count() == 0) return InvalidArgument("surface distance: a mesh has no triangles");
+  auto impl = std::make_shared<Impl>(a, options.samples);
+  impl->diagonal = BoundsOf(a.positions).diagonal();
+  SurfaceReference r;
+  r.impl = std::move(impl);
+  return r;
+}
+
+StatusOr<SurfaceDistance> MeasureSurfaceDistance(const SurfaceReference& ref, const TriangleMesh& b, const SurfaceDistanceOptions& options) {
+  if (!ref.impl) return InvalidArgument("surface distance: empty reference");
+  if (b.triangle_count() == 0) return InvalidArgument("surface distance: a mesh has no triangles");
   const unsigned threads = ResolveThreads(options.threads);
-  const TriangleGrid ga(a), gb(b);
-  const OneWay ab = Measure(Sample(a, options.samples), gb, threads);
-  const OneWay ba = Measure(Sample(b, options.samples), ga, threads);
+  const TriangleGrid gb(b);
+  const OneWay ab = Measure(ref.impl->points, gb, threads);
+  const OneWay ba = Measure(Sample(b, options.samples), ref.impl->grid, threads);
   SurfaceDistance r;
   r.a_to_b_max = ab.max;
   r.b_to_a_max = ba.max;
   r.hausdorff = std::max(ab.max, ba.max);
   const double w = ab.weight + ba.weight;
   r.mean = w > 0 ? (ab.weighted_sum + ba.weighted_sum) / w : 0;
-  r.diagonal = BoundsOf(a.positions).diagonal();
+  r.diagonal = ref.impl->diagonal;
   return r;
+}
+
+StatusOr<SurfaceDistance> MeasureSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b, const SurfaceDistanceOptions& options) {
+  ASSIGN_OR_RETURN(SurfaceReference ref, SurfaceReference::Make(a, options));
+  return MeasureSurfaceDistance(ref, b, options);
 }
 
 }  // namespace lodsmith

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstddef>
+#include <memory>
 
 #include "core/status.h"
 #include "core/triangle_mesh.h"
@@ -23,6 +24,16 @@ struct SurfaceDistance {
   double diagonal = 0;        // of A's bounding box: divide by it for a relative figure
 };
 
+// One side prepared once (its triangle grid and its samples), to measure many candidates.
+class SurfaceReference {
+ public:
+  static StatusOr<SurfaceReference> Make(const TriangleMesh& a, const SurfaceDistanceOptions& options = {});
+  struct Impl;
+  std::shared_ptr<const Impl> impl;
+};
+
+StatusOr<SurfaceDistance> MeasureSurfaceDistance(const SurfaceReference& a, const TriangleMesh& b,
+                                                 const SurfaceDistanceOptions& options = {});
 StatusOr<SurfaceDistance> MeasureSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b,
                                                  const SurfaceDistanceOptions& options = {});
 

@@ -108,6 +108,14 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
   so.grid = spec.score_grid;
   so.threads = spec.threads;
   ASSIGN_OR_RETURN(ScoreReference reference, MakeScoreReference(original_mesh, so));
+  // The original's side of the surface metric, prepared once for every candidate.
+  std::optional<SurfaceReference> surface_ref;
+  if (spec.surface_samples > 0) {
+    SurfaceDistanceOptions dopt;
+    dopt.samples = spec.surface_samples;
+    ASSIGN_OR_RETURN(SurfaceReference r, SurfaceReference::Make(original_mesh, dopt));
+    surface_ref = std::move(r);
+  }
   ScoreOptions so_candidate = so;
   so_candidate.threads = 1;  // candidates are scored in parallel, each on one thread
 
@@ -251,11 +259,11 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
       for (size_t i = b; i < e; ++i) {
         const TriangleMesh mesh = FlattenPrimitives(lods[i].primitives);
         scores[i] = ScoreAgainst(reference, mesh, so_candidate);
-        if (spec.surface_samples > 0) {
+        if (surface_ref) {
           SurfaceDistanceOptions dopt;
           dopt.samples = spec.surface_samples;
           dopt.threads = 1;
-          auto d = MeasureSurfaceDistance(original_mesh, mesh, dopt);
+          auto d = MeasureSurfaceDistance(*surface_ref, mesh, dopt);
           if (d.ok()) distances[i] = *d, measured[i] = true;
         }
       }
