@@ -10,6 +10,7 @@
 #include <sstream>
 #include <string_view>
 
+#include "core/color.h"
 #include "io/import.h"
 
 namespace lodsmith {
@@ -232,8 +233,8 @@ StatusOr<Primitive> ParsePly(const Bytes& bytes, const ImportLimits& limits) {
             const bool integer = vertex->props[i].type != PlyType::kF32 && vertex->props[i].type != PlyType::kF64;
             return std::clamp(integer ? values[i] / 255.0 : values[i], 0.0, 1.0);
           };
-          auto linear = [](double c) { return float(c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4)); };
-          p.colors.push_back({linear(channel(ir)), linear(channel(ig)), linear(channel(ib)), ia >= 0 ? float(channel(ia)) : 1.0f});
+          p.colors.push_back({SrgbToLinear(float(channel(ir))), SrgbToLinear(float(channel(ig))), SrgbToLinear(float(channel(ib))),
+                              ia >= 0 ? float(channel(ia)) : 1.0f});
         }
       }
     }

@@ -6,28 +6,10 @@
 #include <limits>
 #include <vector>
 
+#include "core/color.h"
+#include "texture/color_grid.h"
+
 namespace lodsmith {
-namespace {
-
-// Bilinear-free nearest texel with REPEAT wrapping (previews are small; nearest is enough).
-std::array<float, 4> SampleTexture(const Image& img, float u, float v) {
-  if (img.width <= 0 || img.height <= 0 || img.channels <= 0 || img.pixels.size() < size_t(img.width) * img.height * img.channels)
-    return {1, 1, 1, 1};
-  u -= std::floor(u), v -= std::floor(v);
-  const int x = std::min(img.width - 1, int(u * img.width)), y = std::min(img.height - 1, int(v * img.height));
-  const uint8_t* p = &img.pixels[(size_t(y) * img.width + x) * img.channels];
-  std::array<float, 4> c{1, 1, 1, 1};
-  if (img.channels >= 3) {
-    for (int k = 0; k < 3; ++k) c[k] = p[k] / 255.0f;
-  } else {
-    c[0] = c[1] = c[2] = p[0] / 255.0f;
-  }
-  // Texture bytes are sRGB; light in linear.
-  for (int k = 0; k < 3; ++k) c[k] = c[k] <= 0.04045f ? c[k] / 12.92f : std::pow((c[k] + 0.055f) / 1.055f, 2.4f);
-  return c;
-}
-
-}  // namespace
 
 Image RenderPreview(const Scene& scene, const PreviewOptions& o) {
   Image out;
@@ -61,9 +43,11 @@ Image RenderPreview(const Scene& scene, const PreviewOptions& o) {
   for (const Primitive& prim : scene.primitives) {
     const Material* mat = prim.material >= 0 && prim.material < int(scene.materials.size()) ? &scene.materials[prim.material] : nullptr;
     const Image* tex = nullptr;
+    Sampler sampler;
     if (mat && mat->base_color.texture >= 0 && mat->base_color.texture < int(scene.textures.size())) {
-      const int img = scene.textures[mat->base_color.texture].image;
-      if (img >= 0 && img < int(scene.images.size()) && !scene.images[img].pixels.empty()) tex = &scene.images[img];
+      const Texture& t = scene.textures[mat->base_color.texture];
+      if (t.image >= 0 && t.image < int(scene.images.size()) && !scene.images[t.image].pixels.empty()) tex = &scene.images[t.image];
+      if (t.sampler >= 0 && t.sampler < int(scene.samplers.size())) sampler = scene.samplers[t.sampler];
     }
     const bool textured = tex && prim.uv0.size() == prim.positions.size();
     for (size_t t = 0; t + 2 < prim.indices.size(); t += 3) {
@@ -103,16 +87,14 @@ Image RenderPreview(const Scene& scene, const PreviewOptions& o) {
           if (textured) {
             const float u = w0 * prim.uv0[i0][0] + w1 * prim.uv0[i1][0] + w2 * prim.uv0[i2][0];
             const float v = w0 * prim.uv0[i0][1] + w1 * prim.uv0[i1][1] + w2 * prim.uv0[i2][1];
-            const auto tc = SampleTexture(*tex, u, v);
+            const auto tc = SampleBaseColor(*tex, sampler, u, v);
             for (int k = 0; k < 3; ++k) base[k] *= tc[k];
           }
           if (prim.colors.size() == prim.positions.size())
             for (int k = 0; k < 3; ++k) base[k] *= w0 * prim.colors[i0][k] + w1 * prim.colors[i1][k] + w2 * prim.colors[i2][k];
           uint8_t* p = &out.pixels[(size_t(y) * out.width + x) * 4];
           for (int k = 0; k < 3; ++k) {
-            const float lin = std::clamp(base[k] * shade, 0.0f, 1.0f);
-            const float srgb = lin <= 0.0031308f ? lin * 12.92f : 1.055f * std::pow(lin, 1 / 2.4f) - 0.055f;
-            p[k] = uint8_t(std::lround(srgb * 255));
+            p[k] = uint8_t(std::lround(LinearToSrgb(base[k] * shade) * 255));
           }
           p[3] = 255;
         }

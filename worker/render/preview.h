@@ -1,5 +1,6 @@
 // A small software preview of a scene (for report.html): orthographic three-quarter view,
-// z-buffered triangles, base colour (factor x texture x vertex colour) lit by one directional
+// z-buffered triangles, base colour (factor x texture, sampled as the colour grid samples it, x
+// vertex colour) lit by one directional
 // light plus ambient. Plain data in, RGBA8 pixels out; encoding is the caller's business.
 #pragma once
 

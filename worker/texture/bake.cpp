@@ -6,6 +6,7 @@
 #include <map>
 #include <numeric>
 
+#include "core/color.h"
 #include "core/triangle_mesh.h"
 
 namespace lodsmith {
@@ -23,11 +24,6 @@ struct Chart {
   double min_u = 0, min_v = 0, max_u = 0, max_v = 0;  // projected extent (object units)
   int w = 0, h = 0, x = 0, y = 0;                      // placed rectangle (texels, gutter excluded)
 };
-
-float LinearToSrgb(float c) {
-  c = std::clamp(c, 0.0f, 1.0f);
-  return c <= 0.0031308f ? c * 12.92f : 1.055f * std::pow(c, 1 / 2.4f) - 0.055f;
-}
 
 }  // namespace
 

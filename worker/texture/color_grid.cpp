@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/color.h"
 #include "core/parallel.h"
 #include "volume/distance.h"
 
@@ -10,8 +11,6 @@ namespace lodsmith {
 namespace {
 
 constexpr int kRepeat = 10497, kMirroredRepeat = 33648, kClampToEdge = 33071;
-
-float SrgbToLinear(float c) { return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f); }
 
 int Wrap(int i, int n, int mode) {
   if (mode == kClampToEdge) return std::clamp(i, 0, n - 1);
