@@ -265,10 +265,10 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
     Status st = WriteFileBytes(path, *glb);
     if (!st.ok()) return Fail(st);
     lods.push_back({{"file", path}, {"target_triangles", lod.target_triangles}, {"triangles", lod.triangles},
-                    {"vertices", lod.vertices}, {"error", lod.error}, {"bytes", glb->size()}});
+                    {"vertices", out.vertex_count()}, {"error", lod.error}, {"bytes", glb->size()}});
     if (!as_json)
       std::printf("%s: %zu triangles (target %zu), %zu vertices, error %.6g, %zu bytes\n", path.c_str(), lod.triangles,
-                  lod.target_triangles, lod.vertices, lod.error, glb->size());
+                  lod.target_triangles, out.vertex_count(), lod.error, glb->size());
   }
   if (as_json) {
     nlohmann::json j = {{"input", input}, {"method", MethodName(method.method)}, {"input_triangles", original},
