@@ -41,14 +41,10 @@ Image RenderPreview(const Scene& scene, const PreviewOptions& o) {
     return l;
   }();
   for (const Primitive& prim : scene.primitives) {
-    const Material* mat = prim.material >= 0 && prim.material < int(scene.materials.size()) ? &scene.materials[prim.material] : nullptr;
-    const Image* tex = nullptr;
-    Sampler sampler;
-    if (mat && mat->base_color.texture >= 0 && mat->base_color.texture < int(scene.textures.size())) {
-      const Texture& t = scene.textures[mat->base_color.texture];
-      if (t.image >= 0 && t.image < int(scene.images.size()) && !scene.images[t.image].pixels.empty()) tex = &scene.images[t.image];
-      if (t.sampler >= 0 && t.sampler < int(scene.samplers.size())) sampler = scene.samplers[t.sampler];
-    }
+    const BaseColorSource src = BaseColorOf(scene, prim);
+    const Material* mat = src.material;
+    const Image* tex = src.image;
+    const Sampler& sampler = src.sampler;
     const bool textured = tex && prim.uv0.size() == prim.positions.size();
     for (size_t t = 0; t + 2 < prim.indices.size(); t += 3) {
       const uint32_t i0 = prim.indices[t], i1 = prim.indices[t + 1], i2 = prim.indices[t + 2];

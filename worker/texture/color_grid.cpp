@@ -24,6 +24,18 @@ int Wrap(int i, int n, int mode) {
 
 }  // namespace
 
+BaseColorSource BaseColorOf(const Scene& scene, const Primitive& prim) {
+  BaseColorSource src;
+  if (prim.material < 0 || prim.material >= int(scene.materials.size())) return src;
+  src.material = &scene.materials[prim.material];
+  const int tex = src.material->base_color.texture;
+  if (tex < 0 || tex >= int(scene.textures.size())) return src;
+  const Texture& t = scene.textures[tex];
+  if (t.image >= 0 && t.image < int(scene.images.size()) && !scene.images[t.image].pixels.empty()) src.image = &scene.images[t.image];
+  if (t.sampler >= 0 && t.sampler < int(scene.samplers.size())) src.sampler = scene.samplers[t.sampler];
+  return src;
+}
+
 std::array<float, 4> SampleBaseColor(const Image& img, const Sampler& s, float u, float v) {
   if (img.width <= 0 || img.height <= 0 || img.channels <= 0 ||
       img.pixels.size() < size_t(img.width) * img.height * img.channels || !std::isfinite(u) || !std::isfinite(v))
@@ -97,14 +109,10 @@ StatusOr<ColorGrid> BuildColorGrid(const Scene& scene, const ColorGridOptions& o
   const double step = 0.5 * grid.voxel_size;
   for (const Primitive& prim : scene.primitives) {
     if (options.cancelled && options.cancelled()) return Cancelled("color grid cancelled");
-    const Material* mat = prim.material >= 0 && prim.material < int(scene.materials.size()) ? &scene.materials[prim.material] : nullptr;
-    const Image* img = nullptr;
-    Sampler sampler;
-    if (mat && mat->base_color.texture >= 0 && mat->base_color.texture < int(scene.textures.size())) {
-      const Texture& t = scene.textures[mat->base_color.texture];
-      if (t.image >= 0 && t.image < int(scene.images.size()) && !scene.images[t.image].pixels.empty()) img = &scene.images[t.image];
-      if (t.sampler >= 0 && t.sampler < int(scene.samplers.size())) sampler = scene.samplers[t.sampler];
-    }
+    const BaseColorSource src = BaseColorOf(scene, prim);
+    const Material* mat = src.material;
+    const Image* img = src.image;
+    const Sampler& sampler = src.sampler;
     const bool uv = img && prim.uv0.size() == prim.positions.size();
     const bool vc = prim.colors.size() == prim.positions.size();
     for (size_t t = 0; t + 2 < prim.indices.size(); t += 3) {

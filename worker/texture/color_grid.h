@@ -37,6 +37,15 @@ struct ColorGrid {
 
 StatusOr<ColorGrid> BuildColorGrid(const Scene& original, const ColorGridOptions& options = {});
 
+// Where a primitive's base colour comes from: its material (null: none), and the decoded base
+// colour texture with its sampler when the material has one (null image: untextured).
+struct BaseColorSource {
+  const Material* material = nullptr;
+  const Image* image = nullptr;
+  Sampler sampler;
+};
+BaseColorSource BaseColorOf(const Scene& scene, const Primitive& primitive);
+
 // The base colour of a texture at (u, v) (glTF convention, origin top-left): bilinear, with the
 // sampler's wrap modes (REPEAT, MIRRORED_REPEAT, CLAMP_TO_EDGE), sRGB texels decoded to linear.
 std::array<float, 4> SampleBaseColor(const Image& image, const Sampler& sampler, float u, float v);
