@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <thread>
+
 #include "io/import.h"
 #include "test_util.h"
 
@@ -243,6 +245,54 @@ TEST(Sweep, EachBudgetHasItsOwnRule) {
   EXPECT_EQ(highest.lod, 0);          // a planned target, the best score there
   EXPECT_GE(fewest.score, 0.9);
   EXPECT_LT(fewest.triangles, highest.triangles);  // reaching 0.9 takes far fewer than 50%
+}
+
+}  // namespace
+}  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+// The service runs each setting as its own task, on its own thread, finishing in any order: the
+// result must be RunSweep's, candidate for candidate and mesh for mesh.
+TEST(Sweep, SettingsRunAsTasksInAnyOrderGiveRunSweepsResult) {
+  SweepSpecPlain s = SmallSpec();
+  s.lods = {{.ratio = 0.5}, {.ratio = 0.25, .min_score = 0.9, .selection = SweepSelection::kFewestTriangles}};
+  const Scene torus = TorusScene();
+  auto whole = RunSweep(torus, s);
+  ASSERT_TRUE(whole.ok()) << whole.status().message();
+
+  auto ctx = SweepContext::Create(torus, s);
+  ASSERT_TRUE(ctx.ok()) << ctx.status().message();
+  const size_t n = (*ctx)->plan().settings.size();
+  std::vector<StatusOr<SettingOutcome>> outcomes(n, Status(StatusCode::kInternal, "not run"));
+  std::vector<std::thread> threads;
+  for (size_t si = 0; si < n; ++si)  // concurrently, one thread each (the remesh cache is shared)
+    threads.emplace_back([&, si] { outcomes[si] = (*ctx)->RunSetting(si, 1); });
+  for (auto& t : threads) t.join();
+  SweepMerger merger(**ctx);
+  for (size_t k = n; k-- > 0;) {  // last setting first
+    ASSERT_TRUE(outcomes[k].ok()) << outcomes[k].status().message();
+    merger.Add(std::move(*outcomes[k]));
+  }
+  auto parts = merger.Finish();
+  ASSERT_TRUE(parts.ok()) << parts.status().message();
+  ASSERT_EQ(parts->candidates.size(), whole->candidates.size());
+  for (size_t i = 0; i < parts->candidates.size(); ++i) {
+    EXPECT_EQ(parts->candidates[i].setting, whole->candidates[i].setting);
+    EXPECT_EQ(parts->candidates[i].triangles, whole->candidates[i].triangles);
+    EXPECT_EQ(parts->candidates[i].score, whole->candidates[i].score) << "candidate " << i;
+    EXPECT_EQ(parts->candidates[i].probe, whole->candidates[i].probe);
+  }
+  ASSERT_EQ(parts->selected.size(), whole->selected.size());
+  for (size_t l = 0; l < parts->selected.size(); ++l) {
+    EXPECT_EQ(parts->selected[l].candidate, whole->selected[l].candidate);
+    ASSERT_EQ(parts->selected[l].scene.primitives.size(), whole->selected[l].scene.primitives.size());
+    for (size_t p = 0; p < parts->selected[l].scene.primitives.size(); ++p) {
+      EXPECT_EQ(parts->selected[l].scene.primitives[p].positions, whole->selected[l].scene.primitives[p].positions);
+      EXPECT_EQ(parts->selected[l].scene.primitives[p].indices, whole->selected[l].scene.primitives[p].indices);
+    }
+  }
 }
 
 }  // namespace

@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <memory>
+#include <mutex>
 #include <optional>
 
 #include "core/parallel.h"
@@ -66,313 +68,366 @@ Status ValidateSweep(const SweepSpecPlain& spec) {
   return Status();
 }
 
-StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec) {
+struct SweepContext::Impl {
+  TriangleMesh original_mesh;
+  ScoreOptions so, so_candidate;
+  std::optional<ScoreReference> reference, coarse_reference;
+  ScoreOptions coarse;
+  std::optional<SurfaceReference> surface_ref;
+  // The voxel front half, computed lazily and shared: one voxelization, one opening per
+  // distance, one remesh per setting (guarded: settings may run on several threads).
+  mutable std::mutex mutex;
+  mutable std::optional<VoxelRemesher> remesher;
+  mutable std::map<size_t, std::shared_ptr<const Primitive>> remeshes;
+};
+
+SweepContext::SweepContext(const Scene& original, const SweepSpecPlain& spec)
+    : original_(original), spec_(spec), impl_(std::make_unique<Impl>()) {}
+SweepContext::~SweepContext() = default;
+
+StatusOr<std::unique_ptr<SweepContext>> SweepContext::Create(const Scene& original, const SweepSpecPlain& spec) {
   RETURN_IF_ERROR(ValidateSweep(spec));
-  const auto start = std::chrono::steady_clock::now();
-  SweepResult result;
+  std::unique_ptr<SweepContext> ctx(new SweepContext(original, spec));
+  SweepPlan& plan = ctx->plan_;
   const size_t n = original.triangle_count();
   if (n == 0) return InvalidArgument("sweep: the asset has no triangles");
-  result.original_triangles = n;
+  plan.original_triangles = n;
   for (const Primitive& p : original.primitives)
     if (!p.uv0.empty() && p.material >= 0 && p.material < int(original.materials.size()) &&
         original.materials[p.material].base_color.texture >= 0)
-      result.original_textured = true;
-  auto cancelled = [&] { return spec.cancelled && spec.cancelled(); };
-
+      plan.original_textured = true;
   // Targets: the LOD budgets, then the curve; one list for every setting.
-  std::vector<size_t> targets;
-  std::vector<int> target_lod;
   for (size_t i = 0; i < spec.lods.size(); ++i) {
     const LodBudgetSpec& l = spec.lods[i];
-    targets.push_back(l.triangles ? std::min(l.triangles, n) : TargetsFromRatios(n, {l.ratio})[0]);
-    target_lod.push_back(int(i));
+    plan.targets.push_back(l.triangles ? std::min(l.triangles, n) : TargetsFromRatios(n, {l.ratio})[0]);
+    plan.target_lod.push_back(int(i));
   }
   for (unsigned k = 0; k < spec.curve_points; ++k) {
     const double r = spec.curve_points == 1 ? 1.0 : 0.01 + 0.99 * double(k) / double(spec.curve_points - 1);
-    targets.push_back(TargetsFromRatios(n, {r})[0]);
-    target_lod.push_back(-1);
+    plan.targets.push_back(TargetsFromRatios(n, {r})[0]);
+    plan.target_lod.push_back(-1);
   }
-
   // Settings, voxel ones grouped so the voxelization and openings are shared.
   for (LodMethod m : spec.methods) {
     if (m != LodMethod::kVoxel) {
-      result.settings.push_back({m, 0, 0, 0});
+      plan.settings.push_back({m, 0, 0, 0});
       continue;
     }
     for (double o : spec.open)
-      for (double c : spec.close) result.settings.push_back({m, spec.voxel_grid, o, c});
+      for (double c : spec.close) plan.settings.push_back({m, spec.voxel_grid, o, c});
   }
 
-  const TriangleMesh original_mesh = FlattenScene(original);
-  ScoreOptions so;
-  so.grid = spec.score_grid;
-  so.threads = spec.threads;
-  ASSIGN_OR_RETURN(ScoreReference reference, MakeScoreReference(original_mesh, so));
-  // The original's side of the surface metric, prepared once for every candidate.
-  std::optional<SurfaceReference> surface_ref;
+  Impl& im = *ctx->impl_;
+  im.original_mesh = FlattenScene(original);
+  im.so.grid = spec.score_grid;
+  im.so.threads = spec.threads;
+  ASSIGN_OR_RETURN(ScoreReference reference, MakeScoreReference(im.original_mesh, im.so));
+  im.reference = std::move(reference);
   if (spec.surface_samples > 0) {
     SurfaceDistanceOptions dopt;
     dopt.samples = spec.surface_samples;
-    ASSIGN_OR_RETURN(SurfaceReference r, SurfaceReference::Make(original_mesh, dopt));
-    surface_ref = std::move(r);
+    ASSIGN_OR_RETURN(SurfaceReference r, SurfaceReference::Make(im.original_mesh, dopt));
+    im.surface_ref = std::move(r);
   }
-  ScoreOptions so_candidate = so;
-  so_candidate.threads = 1;  // candidates are scored in parallel, each on one thread
-
-  SimplifyOptions simplify = spec.simplify;
-  if (simplify.threads == 0) simplify.threads = spec.threads;
-  simplify.cancelled = spec.cancelled;
-
-  // The voxel front half, computed lazily and shared: one voxelization, one opening per distance.
-  std::optional<VoxelRemesher> remesher;
-
-  // Best candidate per LOD budget so far (highest score; ties: fewer triangles, earlier setting).
-  std::vector<int> best(spec.lods.size(), -1);
-  std::vector<std::vector<Primitive>> best_prims(spec.lods.size());
-  std::vector<bool> best_textured(spec.lods.size(), false);
-
-  // A setting's candidates at `tg`, from one progressive run (voxel front half shared and cached).
-  std::map<size_t, Primitive> remeshes;
-  auto make_lods = [&](size_t si, const std::vector<size_t>& tg, std::vector<Lod>* lods, bool* textured,
-                       std::vector<CollapseRecord>* record = nullptr) -> Status {
-    const SweepSetting& set = result.settings[si];
-    *textured = false;
-    SimplifyOptions recorded = simplify;
-    recorded.record = record;
-    if (set.method == LodMethod::kDirect) {
-      ASSIGN_OR_RETURN(*lods, Simplify(original.primitives, tg, recorded));
-      *textured = true;
-      return Status();
-    }
-    if (set.method == LodMethod::kMeshopt) {
-      ASSIGN_OR_RETURN(*lods, MeshoptSimplify(original.primitives, tg));
-      *textured = true;
-      return Status();
-    }
-    if (!remeshes.count(si)) {
-      if (!remesher) {
-        RemeshOptions ro;
-        ro.threads = spec.threads;
-        ro.cancelled = spec.cancelled;
-        ASSIGN_OR_RETURN(VoxelRemesher v, VoxelRemesher::Create(original_mesh, set.voxel_grid, ro));
-        remesher.emplace(std::move(v));
-      }
-      ASSIGN_OR_RETURN(TriangleMesh remesh, remesher->Remesh(set.open, set.close));
-      remeshes.emplace(si, PrimitiveFromMesh(std::move(remesh), "voxel"));
-    }
-    const Primitive& p = remeshes.at(si);
-    lods->clear();
-    if (p.indices.empty()) return Status();  // nothing survives this opening: no candidates
-    ASSIGN_OR_RETURN(*lods, Simplify({p}, tg, recorded));
-    return Status();
-  };
-  // The input a setting's simplifier ran on (for replaying its record).
-  auto simplifier_input = [&](size_t si) -> std::vector<Primitive> {
-    if (result.settings[si].method == LodMethod::kVoxel) return {remeshes.at(si)};
-    return original.primitives;
-  };
-  // Each budget's rule: its own, else the spec's.
-  auto rule = [&](size_t l) { return spec.lods[l].selection.value_or(spec.selection); };
-  bool fewest = false;
-  for (size_t l = 0; l < spec.lods.size(); ++l) fewest |= rule(l) == SweepSelection::kFewestTriangles;
-  // kFewestTriangles: per budget, the fewest-triangle state found so far that reaches the score.
-  std::vector<int> fewest_best(spec.lods.size(), -1);
-  std::vector<std::vector<Primitive>> fewest_prims(spec.lods.size());
-  std::vector<bool> fewest_textured(spec.lods.size(), false);
-  auto offer = [&](size_t l, size_t candidate, std::vector<Primitive> prims, bool textured) {
-    const int b = fewest_best[l];
-    const SweepCandidate& c = result.candidates[candidate];
-    if (b < 0 || c.triangles < result.candidates[b].triangles ||
-        (c.triangles == result.candidates[b].triangles && c.score > result.candidates[b].score)) {
-      fewest_best[l] = int(candidate);
-      fewest_prims[l] = std::move(prims);
-      fewest_textured[l] = textured;
-    }
-  };
-
-  // Adaptive search: a cheap first pass (LOD targets only, coarse scoring grid) ranks the
-  // settings per budget; the full pass runs only the best few of each budget.
-  std::vector<bool> run_setting(result.settings.size(), true);
+  im.so_candidate = im.so;
+  im.so_candidate.threads = 1;  // candidates are scored in parallel, each on one thread
   if (spec.adaptive) {
-    ScoreOptions coarse = so_candidate;
-    coarse.grid = std::max(16, spec.score_grid / 4);
-    ScoreOptions coarse_ref = so;
-    coarse_ref.grid = coarse.grid;
-    ASSIGN_OR_RETURN(ScoreReference coarse_reference, MakeScoreReference(original_mesh, coarse_ref));
-    const std::vector<size_t> lod_targets(targets.begin(), targets.begin() + spec.lods.size());
-    std::vector<std::vector<double>> coarse_score(spec.lods.size(), std::vector<double>(result.settings.size(), -1));
-    for (size_t si = 0; si < result.settings.size(); ++si) {
-      if (cancelled()) return Cancelled("sweep cancelled");
-      std::vector<Lod> lods;
-      bool textured;
-      RETURN_IF_ERROR(make_lods(si, lod_targets, &lods, &textured));
-      if (lods.empty()) continue;
-      std::vector<double> sc(lods.size(), -1);
-      ParallelFor(lods.size(), spec.threads, [&](size_t b, size_t e, unsigned) {
-        for (size_t i = b; i < e; ++i) {
-          auto r = ScoreAgainst(coarse_reference, FlattenPrimitives(lods[i].primitives), coarse);
-          if (r.ok()) sc[i] = r->score;
-        }
-      });
-      for (size_t l = 0; l < lods.size(); ++l) coarse_score[l][si] = sc[l];
-    }
-    run_setting.assign(result.settings.size(), false);
-    for (size_t l = 0; l < spec.lods.size(); ++l) {
-      std::vector<size_t> order(result.settings.size());
-      for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-      std::stable_sort(order.begin(), order.end(), [&](size_t x, size_t y) { return coarse_score[l][x] > coarse_score[l][y]; });
-      for (size_t k = 0; k < std::min<size_t>(spec.adaptive_keep, order.size()); ++k)
-        if (coarse_score[l][order[k]] >= 0) run_setting[order[k]] = true;
-    }
-    for (size_t si = 0; si < result.settings.size(); ++si)
-      if (!run_setting[si]) result.skipped_candidates += targets.size();
-    result.coarse_grid = coarse.grid;
+    im.coarse = im.so_candidate;
+    im.coarse.grid = std::max(16, spec.score_grid / 4);
+    ScoreOptions coarse_ref = im.so;
+    coarse_ref.grid = im.coarse.grid;
+    ASSIGN_OR_RETURN(ScoreReference cr, MakeScoreReference(im.original_mesh, coarse_ref));
+    im.coarse_reference = std::move(cr);
   }
+  return ctx;
+}
 
-  for (size_t si = 0; si < result.settings.size(); ++si) {
-    if (cancelled()) return Cancelled("sweep cancelled");
-    const SweepSetting& set = result.settings[si];
-    if (!run_setting[si]) {
-      if (spec.progress) spec.progress(si + 1, result.settings.size(), set.Label() + " (skipped)");
+namespace {
+
+// A setting's candidates at `targets` from one progressive run (voxel front half shared).
+struct SettingRun {
+  std::vector<Lod> lods;
+  bool textured = false;
+  std::shared_ptr<const Primitive> remesh;  // the simplifier's input for voxel settings
+};
+
+}  // namespace
+
+// Defined here (not in Impl) so it can see the spec and the plan.
+static StatusOr<SettingRun> MakeLods(const SweepContext& ctx, const SweepContext::Impl& im, size_t si,
+                                     const std::vector<size_t>& targets, const SimplifyOptions& simplify,
+                                     unsigned threads, std::vector<CollapseRecord>* record) {
+  const SweepSetting& set = ctx.plan().settings[si];
+  const SweepSpecPlain& spec = ctx.spec();
+  SettingRun run;
+  SimplifyOptions recorded = simplify;
+  recorded.record = record;
+  if (set.method == LodMethod::kDirect) {
+    ASSIGN_OR_RETURN(run.lods, Simplify(ctx.original().primitives, targets, recorded));
+    run.textured = true;
+    return run;
+  }
+  if (set.method == LodMethod::kMeshopt) {
+    ASSIGN_OR_RETURN(run.lods, MeshoptSimplify(ctx.original().primitives, targets));
+    run.textured = true;
+    return run;
+  }
+  {
+    std::lock_guard<std::mutex> lock(im.mutex);
+    auto it = im.remeshes.find(si);
+    if (it == im.remeshes.end()) {
+      if (!im.remesher) {
+        RemeshOptions ro;
+        ro.threads = threads;
+        ro.cancelled = spec.cancelled;
+        ASSIGN_OR_RETURN(VoxelRemesher v, VoxelRemesher::Create(im.original_mesh, set.voxel_grid, ro));
+        im.remesher.emplace(std::move(v));
+      }
+      ASSIGN_OR_RETURN(TriangleMesh remesh, im.remesher->Remesh(set.open, set.close));
+      it = im.remeshes.emplace(si, std::make_shared<const Primitive>(PrimitiveFromMesh(std::move(remesh), "voxel"))).first;
+    }
+    run.remesh = it->second;
+  }
+  if (run.remesh->indices.empty()) return run;  // nothing survives this opening: no candidates
+  ASSIGN_OR_RETURN(run.lods, Simplify({*run.remesh}, targets, recorded));
+  return run;
+}
+
+StatusOr<std::vector<double>> SweepContext::RankSetting(size_t si, unsigned threads) const {
+  if (!impl_->coarse_reference) return InvalidArgument("sweep: RankSetting needs an adaptive spec");
+  if (si >= plan_.settings.size()) return InvalidArgument("sweep: no setting " + std::to_string(si));
+  SimplifyOptions simplify = spec_.simplify;
+  simplify.threads = threads;
+  simplify.cancelled = spec_.cancelled;
+  const std::vector<size_t> lod_targets(plan_.targets.begin(), plan_.targets.begin() + spec_.lods.size());
+  ASSIGN_OR_RETURN(SettingRun run, MakeLods(*this, *impl_, si, lod_targets, simplify, threads, nullptr));
+  std::vector<double> sc(spec_.lods.size(), -1);
+  ParallelFor(run.lods.size(), threads, [&](size_t b, size_t e, unsigned) {
+    for (size_t i = b; i < e; ++i) {
+      auto r = ScoreAgainst(*impl_->coarse_reference, FlattenPrimitives(run.lods[i].primitives), impl_->coarse);
+      if (r.ok()) sc[i] = r->score;
+    }
+  });
+  return sc;
+}
+
+StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) const {
+  if (si >= plan_.settings.size()) return InvalidArgument("sweep: no setting " + std::to_string(si));
+  const Impl& im = *impl_;
+  const SweepSetting& set = plan_.settings[si];
+  const std::vector<size_t>& targets = plan_.targets;
+  const size_t budgets = spec_.lods.size();
+  SettingOutcome out;
+  out.setting = si;
+  out.best.assign(budgets, -1);
+  out.fewest.assign(budgets, -1);
+  out.best_prims.resize(budgets);
+  out.fewest_prims.resize(budgets);
+  if (spec_.cancelled && spec_.cancelled()) return Cancelled("sweep cancelled");
+
+  SimplifyOptions simplify = spec_.simplify;
+  simplify.threads = threads;
+  simplify.cancelled = spec_.cancelled;
+  auto rule = [&](size_t l) { return spec_.lods[l].selection.value_or(spec_.selection); };
+  bool fewest = false;
+  for (size_t l = 0; l < budgets; ++l) fewest |= rule(l) == SweepSelection::kFewestTriangles;
+
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<CollapseRecord> record;
+  const bool bisect = fewest && set.method != LodMethod::kMeshopt;
+  // The bisection searches the whole progressive sequence, so its run goes down to 1% (the
+  // extra state is not a candidate).
+  std::vector<size_t> run_targets = targets;
+  if (bisect) run_targets.push_back(std::max<size_t>(4, plan_.original_triangles / 100));
+  ASSIGN_OR_RETURN(SettingRun run, MakeLods(*this, im, si, run_targets, simplify, threads, bisect ? &record : nullptr));
+  std::vector<Lod>& lods = run.lods;
+  out.textured = run.textured;
+  if (bisect && !lods.empty()) lods.pop_back();
+  if (lods.empty()) return out;
+
+  // Score every candidate of the setting in parallel (each writes its own slot).
+  std::vector<StatusOr<ScoreResult>> scores(lods.size(), Status(StatusCode::kInternal, "not scored"));
+  std::vector<SurfaceDistance> distances(lods.size());
+  std::vector<bool> measured(lods.size(), false);
+  ParallelFor(lods.size(), threads, [&](size_t b, size_t e, unsigned) {
+    for (size_t i = b; i < e; ++i) {
+      const TriangleMesh mesh = FlattenPrimitives(lods[i].primitives);
+      scores[i] = ScoreAgainst(*im.reference, mesh, im.so_candidate);
+      if (im.surface_ref) {
+        SurfaceDistanceOptions dopt;
+        dopt.samples = spec_.surface_samples;
+        dopt.threads = 1;
+        auto d = MeasureSurfaceDistance(*im.surface_ref, mesh, dopt);
+        if (d.ok()) distances[i] = *d, measured[i] = true;
+      }
+    }
+  });
+  const double per = Seconds(t0) / double(std::max<size_t>(1, lods.size()));
+  for (size_t i = 0; i < lods.size(); ++i) {
+    if (!scores[i].ok()) return scores[i].status().WithContext(set.Label());
+    SweepCandidate c;
+    c.setting = si;
+    c.target = targets[i];
+    c.lod = plan_.target_lod[i];
+    c.triangles = lods[i].triangles;
+    c.vertices = lods[i].vertices;
+    c.score = scores[i]->score;
+    c.error = lods[i].error;
+    c.seconds = per;
+    if (measured[i]) c.hausdorff = distances[i].hausdorff, c.mean_distance = distances[i].mean;
+    out.candidates.push_back(c);
+    // Every budget's own target is its highest-score contender (also the fallback of a
+    // fewest-triangles budget that no state reaches).
+    if (c.lod >= 0) {
+      out.best[c.lod] = int(out.candidates.size() - 1);
+      // Copied when the fewest-triangles pass below may still offer the same state.
+      out.best_prims[c.lod] = fewest ? lods[i].primitives : std::move(lods[i].primitives);
+    }
+  }
+  if (!fewest) return out;
+  auto offer = [&](size_t l, size_t candidate, std::vector<Primitive> prims) {
+    const int b = out.fewest[l];
+    const SweepCandidate& c = out.candidates[candidate];
+    if (b < 0 || c.triangles < out.candidates[b].triangles ||
+        (c.triangles == out.candidates[b].triangles && c.score > out.candidates[b].score)) {
+      out.fewest[l] = int(candidate);
+      out.fewest_prims[l] = std::move(prims);
+    }
+  };
+  const size_t planned = lods.size();
+  for (size_t l = 0; l < budgets; ++l) {
+    if (rule(l) != SweepSelection::kFewestTriangles) continue;
+    const size_t budget = targets[l];
+    const double need = spec_.lods[l].min_score;
+    if (!bisect) {
+      // meshopt is not progressive: its scored candidates are all there is.
+      for (size_t i = 0; i < planned; ++i) {
+        const SweepCandidate& c = out.candidates[i];
+        if (c.score >= need && c.triangles <= budget) offer(l, i, lods[i].primitives);
+      }
       continue;
     }
-    const auto t0 = std::chrono::steady_clock::now();
-    std::vector<Lod> lods;
-    bool textured = false;
-    std::vector<CollapseRecord> record;
-    const bool bisect = fewest && set.method != LodMethod::kMeshopt;
-    // The bisection searches the whole progressive sequence, so its run goes down to 1% (the
-    // extra state is not a candidate).
-    std::vector<size_t> run_targets = targets;
-    if (bisect) run_targets.push_back(std::max<size_t>(4, n / 100));
-    RETURN_IF_ERROR(make_lods(si, run_targets, &lods, &textured, bisect ? &record : nullptr));
-    if (bisect && !lods.empty()) lods.pop_back();
-    if (lods.empty()) {
-      if (spec.progress) spec.progress(si + 1, result.settings.size(), set.Label());
-      continue;
-    }
-    // Score every candidate of the setting in parallel (each writes its own slot).
-    std::vector<StatusOr<ScoreResult>> scores(lods.size(), Status(StatusCode::kInternal, "not scored"));
-    std::vector<SurfaceDistance> distances(lods.size());
-    std::vector<bool> measured(lods.size(), false);
-    ParallelFor(lods.size(), spec.threads, [&](size_t b, size_t e, unsigned) {
-      for (size_t i = b; i < e; ++i) {
-        const TriangleMesh mesh = FlattenPrimitives(lods[i].primitives);
-        scores[i] = ScoreAgainst(reference, mesh, so_candidate);
-        if (surface_ref) {
-          SurfaceDistanceOptions dopt;
-          dopt.samples = spec.surface_samples;
-          dopt.threads = 1;
-          auto d = MeasureSurfaceDistance(*surface_ref, mesh, dopt);
-          if (d.ok()) distances[i] = *d, measured[i] = true;
-        }
+    // Bisection over the progressive sequence: states after m collapses, m from the first
+    // within the budget to the last; the score falls as m grows, so find the largest m whose
+    // state still reaches the score.
+    size_t m_lo = 0;
+    while (m_lo < record.size() && record[m_lo].triangles > budget) ++m_lo;
+    if (m_lo == record.size()) continue;  // never got under the budget
+    ++m_lo;
+    const std::vector<Primitive> input = run.remesh ? std::vector<Primitive>{*run.remesh} : original_.primitives;
+    std::map<size_t, std::pair<size_t, Lod>> probes;  // m -> (candidate index, state)
+    auto probe = [&](size_t m) -> StatusOr<bool> {
+      auto it = probes.find(m);
+      if (it == probes.end()) {
+        ASSIGN_OR_RETURN(Lod lod, ReplayCollapses(input, record, m, simplify));
+        ASSIGN_OR_RETURN(ScoreResult sr, ScoreAgainst(*im.reference, FlattenPrimitives(lod.primitives), im.so_candidate));
+        SweepCandidate c;
+        c.setting = si;
+        c.target = lod.triangles;
+        c.triangles = lod.triangles;
+        c.vertices = lod.vertices;
+        c.score = sr.score;
+        c.error = lod.error;
+        c.probe = true;
+        out.candidates.push_back(c);
+        it = probes.emplace(m, std::make_pair(out.candidates.size() - 1, std::move(lod))).first;
       }
-    });
-    const double per = Seconds(t0) / double(std::max<size_t>(1, lods.size()));
-    for (size_t i = 0; i < lods.size(); ++i) {
-      if (!scores[i].ok()) return scores[i].status().WithContext(set.Label());
-      SweepCandidate c;
-      c.setting = si;
-      c.target = targets[i];
-      c.lod = target_lod[i];
-      c.triangles = lods[i].triangles;
-      c.vertices = lods[i].vertices;
-      c.score = scores[i]->score;
-      c.error = lods[i].error;
-      c.seconds = per;
-      if (measured[i]) c.hausdorff = distances[i].hausdorff, c.mean_distance = distances[i].mean;
-      result.candidates.push_back(c);
-      // The highest score at each budget is tracked for every budget (it is also the fallback of
-      // a fewest-triangles budget that no state reaches).
-      if (c.lod >= 0) {
-        const int b = best[c.lod];
-        const SweepCandidate* cur = b >= 0 ? &result.candidates[b] : nullptr;
-        if (!cur || c.score > cur->score || (c.score == cur->score && c.triangles < cur->triangles)) {
-          best[c.lod] = int(result.candidates.size() - 1);
-          best_prims[c.lod] = std::move(lods[i].primitives);
-          best_textured[c.lod] = textured;
-        }
+      return out.candidates[it->second.first].score >= need;
+    };
+    ASSIGN_OR_RETURN(bool ok_lo, probe(m_lo));
+    if (!ok_lo) continue;
+    size_t lo = m_lo, hi = record.size();
+    ASSIGN_OR_RETURN(bool ok_hi, probe(hi));
+    if (ok_hi) {
+      lo = hi;
+    } else {
+      while (hi - lo > 1) {
+        const size_t mid = lo + (hi - lo) / 2;
+        ASSIGN_OR_RETURN(bool ok, probe(mid));
+        (ok ? lo : hi) = mid;
       }
     }
-    if (fewest) {
-      const size_t first = result.candidates.size() - lods.size();
-      for (size_t l = 0; l < spec.lods.size(); ++l) {
-        if (rule(l) != SweepSelection::kFewestTriangles) continue;
-        const size_t budget = targets[l];
-        const double need = spec.lods[l].min_score;
-        if (!bisect) {
-          // meshopt is not progressive: its scored candidates are all there is.
-          for (size_t i = 0; i < lods.size(); ++i) {
-            const SweepCandidate& c = result.candidates[first + i];
-            if (c.score >= need && c.triangles <= budget) offer(l, first + i, lods[i].primitives, textured);
-          }
-          continue;
-        }
-        // Bisection over the progressive sequence: states after m collapses, m from the first
-        // within the budget to the last; the score falls as m grows, so find the largest m
-        // whose state still reaches the score.
-        size_t m_lo = 0;
-        while (m_lo < record.size() && record[m_lo].triangles > budget) ++m_lo;
-        if (m_lo == record.size()) continue;  // never got under the budget
-        ++m_lo;
-        const std::vector<Primitive> input = simplifier_input(si);
-        std::map<size_t, std::pair<size_t, Lod>> probes;  // m -> (candidate index, state)
-        auto probe = [&](size_t m) -> StatusOr<bool> {
-          auto it = probes.find(m);
-          if (it == probes.end()) {
-            ASSIGN_OR_RETURN(Lod lod, ReplayCollapses(input, record, m, simplify));
-            ASSIGN_OR_RETURN(ScoreResult sr, ScoreAgainst(reference, FlattenPrimitives(lod.primitives), so_candidate));
-            SweepCandidate c;
-            c.setting = si;
-            c.target = lod.triangles;
-            c.triangles = lod.triangles;
-            c.vertices = lod.vertices;
-            c.score = sr.score;
-            c.error = lod.error;
-            c.probe = true;
-            result.candidates.push_back(c);
-            it = probes.emplace(m, std::make_pair(result.candidates.size() - 1, std::move(lod))).first;
-          }
-          return result.candidates[it->second.first].score >= need;
-        };
-        ASSIGN_OR_RETURN(bool ok_lo, probe(m_lo));
-        if (!ok_lo) continue;
-        size_t lo = m_lo, hi = record.size();
-        ASSIGN_OR_RETURN(bool ok_hi, probe(hi));
-        if (ok_hi) {
-          lo = hi;
-        } else {
-          while (hi - lo > 1) {
-            const size_t mid = lo + (hi - lo) / 2;
-            ASSIGN_OR_RETURN(bool ok, probe(mid));
-            (ok ? lo : hi) = mid;
-          }
-        }
-        auto& found = probes.at(lo);
-        offer(l, found.first, std::move(found.second.primitives), textured);
-      }
-    }
-    if (spec.progress) spec.progress(si + 1, result.settings.size(), set.Label());
+    auto& found = probes.at(lo);
+    offer(l, found.first, std::move(found.second.primitives));
   }
+  return out;
+}
 
-  // Fewest-triangles budgets that some state reached take it; the others keep the highest score.
-  for (size_t l = 0; l < spec.lods.size(); ++l)
-    if (rule(l) == SweepSelection::kFewestTriangles && fewest_best[l] >= 0) {
-      best[l] = fewest_best[l];
-      best_prims[l] = std::move(fewest_prims[l]);
-      best_textured[l] = fewest_textured[l];
+std::vector<bool> AdaptiveKeep(const std::vector<std::vector<double>>& coarse, size_t budgets, unsigned keep) {
+  std::vector<bool> run(coarse.size(), false);
+  for (size_t l = 0; l < budgets; ++l) {
+    std::vector<size_t> order(coarse.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+    auto at = [&](size_t s) { return l < coarse[s].size() ? coarse[s][l] : -1.0; };
+    std::stable_sort(order.begin(), order.end(), [&](size_t x, size_t y) { return at(x) > at(y); });
+    for (size_t k = 0; k < std::min<size_t>(keep, order.size()); ++k)
+      if (at(order[k]) >= 0) run[order[k]] = true;
+  }
+  return run;
+}
+
+SweepMerger::SweepMerger(const SweepContext& context)
+    : context_(context),
+      candidates_(context.plan().settings.size()),
+      textured_(context.plan().settings.size(), false),
+      best_(context.spec().lods.size()),
+      fewest_(context.spec().lods.size()) {}
+
+void SweepMerger::Skip(size_t) { skipped_ += context_.plan().targets.size(); }
+
+void SweepMerger::Add(SettingOutcome o) {
+  const size_t si = o.setting;
+  // Total orders (ties: the earlier setting), so the winner does not depend on arrival order.
+  for (size_t l = 0; l < best_.size(); ++l) {
+    if (l < o.best.size() && o.best[l] >= 0) {
+      const SweepCandidate& c = o.candidates[o.best[l]];
+      const std::optional<Pick>& cur = best_[l];
+      const SweepCandidate* b = cur ? &candidates_[cur->setting][cur->index] : nullptr;
+      if (!b || c.score > b->score || (c.score == b->score && (c.triangles < b->triangles ||
+                                                               (c.triangles == b->triangles && si < cur->setting))))
+        best_[l] = Pick{si, size_t(o.best[l]), std::move(o.best_prims[l]), o.textured};
     }
+    if (l < o.fewest.size() && o.fewest[l] >= 0) {
+      const SweepCandidate& c = o.candidates[o.fewest[l]];
+      const std::optional<Pick>& cur = fewest_[l];
+      const SweepCandidate* b = cur ? &candidates_[cur->setting][cur->index] : nullptr;
+      if (!b || c.triangles < b->triangles || (c.triangles == b->triangles && (c.score > b->score ||
+                                                                               (c.score == b->score && si < cur->setting))))
+        fewest_[l] = Pick{si, size_t(o.fewest[l]), std::move(o.fewest_prims[l]), o.textured};
+    }
+  }
+  // Stored after the comparisons (which read earlier settings' candidates only).
+  candidates_[si] = std::move(o.candidates);
+  textured_[si] = o.textured;
+}
 
+StatusOr<SweepResult> SweepMerger::Finish(int coarse_grid) {
+  const SweepSpecPlain& spec = context_.spec();
+  const SweepPlan& plan = context_.plan();
+  SweepResult result;
+  result.original_triangles = plan.original_triangles;
+  result.original_textured = plan.original_textured;
+  result.settings = plan.settings;
+  result.skipped_candidates = skipped_;
+  result.coarse_grid = coarse_grid;
+  std::vector<size_t> offset(candidates_.size());
+  for (size_t si = 0; si < candidates_.size(); ++si) {
+    offset[si] = result.candidates.size();
+    result.candidates.insert(result.candidates.end(), candidates_[si].begin(), candidates_[si].end());
+  }
+  auto rule = [&](size_t l) { return spec.lods[l].selection.value_or(spec.selection); };
+  std::vector<bool> textured(spec.lods.size(), false);
   for (size_t l = 0; l < spec.lods.size(); ++l) {
-    if (best[l] < 0)
-      return InvalidArgument("sweep: no candidate for LOD " + std::to_string(l) + " (every setting came out empty)");
+    std::optional<Pick>& pick = rule(l) == SweepSelection::kFewestTriangles && fewest_[l] ? fewest_[l] : best_[l];
+    if (!pick) return InvalidArgument("sweep: no candidate for LOD " + std::to_string(l) + " (every setting came out empty)");
     Lod lod;
-    lod.primitives = std::move(best_prims[l]);
-    result.selected.push_back({l, size_t(best[l]), LodScene(original, lod, best_textured[l])});
+    lod.primitives = std::move(pick->prims);
+    textured[l] = pick->textured;
+    result.selected.push_back({l, offset[pick->setting] + pick->index, LodScene(context_.original(), lod, pick->textured)});
   }
   const bool bake_all = spec.texture == SweepTexture::kBake;
   bool need_bake = false;
-  for (size_t l = 0; l < result.selected.size(); ++l) need_bake |= bake_all || !best_textured[l];
+  for (size_t l = 0; l < result.selected.size(); ++l) need_bake |= bake_all || !textured[l];
   if (spec.texture != SweepTexture::kNone && result.original_textured && need_bake) {
     // One colour grid of the original, baked onto the selected LODs that lost its UVs (voxel),
     // or onto every selected LOD with kBake; direct/meshopt LODs otherwise keep its textures.
@@ -380,14 +435,48 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
     co.grid = spec.color_grid;
     co.threads = spec.threads;
     co.cancelled = spec.cancelled;
-    ASSIGN_OR_RETURN(ColorGrid grid, BuildColorGrid(original, co));
+    ASSIGN_OR_RETURN(ColorGrid grid, BuildColorGrid(context_.original(), co));
     BakeOptions bo;
     bo.texture_size = spec.texture_size;
     for (SweepSelected& s : result.selected) {
-      if (!bake_all && best_textured[s.lod]) continue;
+      if (!bake_all && textured[s.lod]) continue;
       ASSIGN_OR_RETURN(s.scene, BakeTexture(s.scene, grid, bo));  // reads the geometry only
     }
   }
+  return result;
+}
+
+StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec) {
+  const auto start = std::chrono::steady_clock::now();
+  ASSIGN_OR_RETURN(std::unique_ptr<SweepContext> ctx, SweepContext::Create(original, spec));
+  const SweepPlan& plan = ctx->plan();
+  const size_t settings = plan.settings.size();
+  auto cancelled = [&] { return spec.cancelled && spec.cancelled(); };
+  std::vector<bool> run(settings, true);
+  int coarse_grid = 0;
+  if (spec.adaptive) {
+    std::vector<std::vector<double>> coarse(settings);
+    for (size_t si = 0; si < settings; ++si) {
+      if (cancelled()) return Cancelled("sweep cancelled");
+      ASSIGN_OR_RETURN(coarse[si], ctx->RankSetting(si, spec.threads));
+    }
+    run = AdaptiveKeep(coarse, spec.lods.size(), spec.adaptive_keep);
+    coarse_grid = std::max(16, spec.score_grid / 4);
+  }
+  SweepMerger merger(*ctx);
+  for (size_t si = 0; si < settings; ++si) {
+    if (cancelled()) return Cancelled("sweep cancelled");
+    const std::string label = plan.settings[si].Label();
+    if (!run[si]) {
+      merger.Skip(si);
+      if (spec.progress) spec.progress(si + 1, settings, label + " (skipped)");
+      continue;
+    }
+    ASSIGN_OR_RETURN(SettingOutcome o, ctx->RunSetting(si, spec.threads));
+    merger.Add(std::move(o));
+    if (spec.progress) spec.progress(si + 1, settings, label);
+  }
+  ASSIGN_OR_RETURN(SweepResult result, merger.Finish(coarse_grid));
   result.seconds = Seconds(start);
   return result;
 }

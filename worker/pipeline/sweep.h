@@ -7,6 +7,7 @@
 #pragma once
 
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -95,6 +96,85 @@ struct SweepResult {
   double seconds = 0;
 };
 
+// The whole sweep in this thread (settings one after another, each using spec.threads).
 StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec);
+
+// The sweep in parts, for callers that run each setting as its own task (the service's worker
+// pool, remote workers): one SweepContext per job (read-only after Create, except a lock-guarded
+// cache of voxel remeshes), RunSetting for every setting in any order and on any thread, a
+// SweepMerger that keeps only the winning meshes, then Finish. The result equals RunSweep's for
+// the same spec, whatever the order the settings finish in and the threads each one used.
+struct SweepPlan {
+  size_t original_triangles = 0;
+  bool original_textured = false;
+  std::vector<SweepSetting> settings;
+  std::vector<size_t> targets;  // the LOD budgets' targets first, then the curve's
+  std::vector<int> target_lod;  // LOD budget index per target, -1 for curve targets
+};
+
+// One setting's candidates (their `setting` is the setting's index) and, per LOD budget, the
+// setting's own contenders with their meshes: the highest-scoring candidate at the budget's
+// target and (fewest-triangles budgets) the fewest-triangle state that reaches the score.
+struct SettingOutcome {
+  size_t setting = 0;
+  std::vector<SweepCandidate> candidates;
+  std::vector<int> best, fewest;  // index into candidates per LOD budget, -1 = none
+  std::vector<std::vector<Primitive>> best_prims, fewest_prims;
+  bool textured = false;  // the meshes carry the original's materials and UVs
+};
+
+class SweepContext {
+ public:
+  // Validates the spec, plans the settings and targets, builds the original's scoring solid
+  // (and surface-metric samples, and the adaptive pass's coarse solid when asked).
+  static StatusOr<std::unique_ptr<SweepContext>> Create(const Scene& original, const SweepSpecPlain& spec);
+  ~SweepContext();
+
+  const SweepPlan& plan() const { return plan_; }
+  const SweepSpecPlain& spec() const { return spec_; }
+  const Scene& original() const { return original_; }
+
+  // Adaptive first pass of one setting: its coarse score per LOD budget (-1: no candidate).
+  StatusOr<std::vector<double>> RankSetting(size_t setting, unsigned threads) const;
+  // The full pass of one setting: every target simplified (one progressive run) and scored, and
+  // the fewest-triangles bisection. `threads` = 0: all cores. Thread-safe.
+  StatusOr<SettingOutcome> RunSetting(size_t setting, unsigned threads) const;
+
+ struct Impl;  // shared state (scoring solids, remesh cache); opaque
+
+ private:
+  SweepContext(const Scene& original, const SweepSpecPlain& spec);
+  const Scene& original_;
+  SweepSpecPlain spec_;
+  SweepPlan plan_;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Which settings the full pass runs after an adaptive first pass: per LOD budget the best
+// `keep` settings by coarse score (`coarse[setting][budget]`, -1 = none); ties keep the earlier.
+std::vector<bool> AdaptiveKeep(const std::vector<std::vector<double>>& coarse, size_t budgets, unsigned keep);
+
+// Collects SettingOutcomes in any order (not thread-safe: callers serialize Add).
+class SweepMerger {
+ public:
+  explicit SweepMerger(const SweepContext& context);
+  void Add(SettingOutcome outcome);
+  // Marks a setting the adaptive pass skipped (its candidates count as skipped).
+  void Skip(size_t setting);
+  // Selection per budget, texture transfer, the result (candidates in setting order).
+  StatusOr<SweepResult> Finish(int coarse_grid = 0);
+
+ private:
+  const SweepContext& context_;
+  std::vector<std::vector<SweepCandidate>> candidates_;  // per setting
+  std::vector<bool> textured_;                           // per setting
+  size_t skipped_ = 0;
+  struct Pick {
+    size_t setting = 0, index = 0;  // into candidates_[setting]
+    std::vector<Primitive> prims;
+    bool textured = false;
+  };
+  std::vector<std::optional<Pick>> best_, fewest_;  // per LOD budget
+};
 
 }  // namespace lodsmith
