@@ -5,4 +5,4 @@ add_executable(lodsmith
 )
 set_target_properties(lodsmith PROPERTIES OUTPUT_NAME lodsmith)
 target_include_directories(lodsmith PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(lodsmith PRIVATE lodsmith_io lodsmith_proto OpenSSL::Crypto CLI11::CLI11 nlohmann_json::nlohmann_json lodsmith_flags)
+target_link_libraries(lodsmith PRIVATE lodsmith_io lodsmith_job lodsmith_proto OpenSSL::Crypto CLI11::CLI11 nlohmann_json::nlohmann_json lodsmith_flags)

@@ -5,7 +5,9 @@
 #include <string>
 #include <vector>
 
+#include "core/status.h"
 #include "io/export.h"
+#include "lodsmith/v1/sweep.pb.h"
 
 namespace lodsmith {
 
@@ -18,13 +20,21 @@ struct SweepFlags {
   unsigned curve = 0;
   bool curve_set = false;
   std::string select;                       // "highest" | "fewest"
-  std::string texture;
-  std::string search;
-  int texture_size = 0, color_grid = 0;     // 0: from the spec or its default                       // "full" | "adaptive"                      // "auto" | "none" | "bake"
+  std::string texture;                      // "auto" | "none" | "bake"
+  std::string search;                       // "full" | "adaptive"
+  int texture_size = 0, color_grid = 0;     // 0: from the spec or its default
   double min_score = -1;
   bool json = false;
   bool surface_metric = false;
 };
+
+// The spec from --spec JSON and the flags (flags win; Draco flags override spec.draco), with
+// defaults applied and validated. Shared by `sweep` and `submit`.
+StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& flags, const ExportOptions& export_flags);
+
+struct JobArtifact;
+Status WriteArtifacts(const std::string& dir, const std::vector<JobArtifact>& artifacts);
+void PrintSelection(const std::vector<v1::LodSelected>& selected);
 
 // Exit code: 0 success, 1 bad input or failed run, 2 bad spec.
 int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_options);

@@ -38,3 +38,12 @@ target_link_libraries(lodsmith_io
   PRIVATE draco::draco tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json PkgConfig::OIIO lodsmith_flags)
 # tinygltf's own sources are not ours to warn about.
 set_source_files_properties(io/gltf_import.cpp PROPERTIES COMPILE_OPTIONS "-Wno-shadow;-Wno-unused-parameter")
+
+# lodsmith_job: the entry point for whole sweep jobs (proto spec in, artifacts out), shared by the
+# CLI's sweep, the server's pool and lodsmith-worker. job/job.h is all the server includes.
+find_package(OpenSSL REQUIRED)
+add_library(lodsmith_job job/job.cpp)
+target_include_directories(lodsmith_job PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(lodsmith_job
+  PUBLIC lodsmith_proto
+  PRIVATE lodsmith_io OpenSSL::Crypto nlohmann_json::nlohmann_json lodsmith_flags)

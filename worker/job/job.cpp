@@ -1,0 +1,443 @@
+#include "job/job.h"
+
+#include <google/protobuf/util/json_util.h>
+#include <nlohmann/json.hpp>
+#include <openssl/evp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iomanip>
+#include <mutex>
+#include <optional>
+#include <sstream>
+
+#include "io/bundle.h"
+#include "io/export.h"
+#include "io/image_io.h"
+#include "io/import.h"
+#include "pipeline/sweep.h"
+#include "render/preview.h"
+#include "simplify/meshopt_method.h"
+
+namespace lodsmith {
+
+std::string Sha256Hex(const void* data, size_t size) {
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  EVP_Digest(data, size, md, &len, EVP_sha256(), nullptr);
+  static const char* hex = "0123456789abcdef";
+  std::string out;
+  for (unsigned i = 0; i < len; ++i) out += hex[md[i] >> 4], out += hex[md[i] & 15];
+  return out;
+}
+
+void ApplySpecDefaults(v1::SweepSpec* spec) {
+  if (spec->methods().empty()) {
+    spec->add_methods(v1::DIRECT);
+    spec->add_methods(v1::VOXEL);
+    spec->add_methods(v1::MESHOPT);
+  }
+  if (spec->lods().empty())
+    for (double r : {0.5, 0.25, 0.1}) spec->add_lods()->set_ratio(r);
+  if (spec->voxel().grid() == 0) spec->mutable_voxel()->set_grid(128);
+  if (spec->voxel().open().empty()) spec->mutable_voxel()->add_open(0);
+  if (spec->voxel().close().empty()) spec->mutable_voxel()->add_close(0);
+  if (spec->score_grid() == 0) spec->set_score_grid(256);
+  if (spec->selection() == v1::SELECTION_UNSPECIFIED) spec->set_selection(v1::HIGHEST_SCORE);
+  if (spec->surface_metric() && spec->surface_samples() == 0) spec->set_surface_samples(20000);
+  if (spec->adaptive() && spec->adaptive_keep() == 0) spec->set_adaptive_keep(3);
+}
+
+namespace {
+
+namespace fs = std::filesystem;
+
+StatusOr<SweepSpecPlain> ToPlain(const v1::SweepSpec& spec) {
+  SweepSpecPlain p;
+  p.methods.clear();
+  for (int m : spec.methods()) {
+    if (m == v1::DIRECT) p.methods.push_back(LodMethod::kDirect);
+    else if (m == v1::VOXEL) p.methods.push_back(LodMethod::kVoxel);
+    else if (m == v1::MESHOPT) p.methods.push_back(LodMethod::kMeshopt);
+    else return InvalidArgument("sweep: methods holds an unknown method (" + std::to_string(m) + ")");
+  }
+  p.voxel_grid = spec.voxel().grid();
+  p.open.assign(spec.voxel().open().begin(), spec.voxel().open().end());
+  p.close.assign(spec.voxel().close().begin(), spec.voxel().close().end());
+  p.lods.clear();
+  for (const auto& l : spec.lods()) {
+    LodBudgetSpec b;
+    if (l.target_case() == v1::LodBudget::kTriangles) b.triangles = l.triangles();
+    else if (l.target_case() == v1::LodBudget::kRatio) b.ratio = l.ratio();
+    b.min_score = l.min_score();
+    if (l.selection() == v1::HIGHEST_SCORE) b.selection = SweepSelection::kHighestScore;
+    if (l.selection() == v1::FEWEST_TRIANGLES) b.selection = SweepSelection::kFewestTriangles;
+    p.lods.push_back(b);
+  }
+  p.curve_points = spec.curve_points();
+  p.score_grid = spec.score_grid();
+  p.selection = spec.selection() == v1::FEWEST_TRIANGLES ? SweepSelection::kFewestTriangles : SweepSelection::kHighestScore;
+  p.texture = spec.texture() == v1::TEXTURE_NONE ? SweepTexture::kNone
+              : spec.texture() == v1::TEXTURE_BAKE ? SweepTexture::kBake
+                                                   : SweepTexture::kAuto;
+  if (spec.texture_size()) p.texture_size = int(spec.texture_size());
+  if (spec.color_grid()) p.color_grid = int(spec.color_grid());
+  p.surface_samples = spec.surface_metric() ? spec.surface_samples() : 0;
+  p.adaptive = spec.adaptive();
+  p.adaptive_keep = spec.adaptive_keep() ? spec.adaptive_keep() : 3;
+  return p;
+}
+
+DracoOptions DracoFrom(const v1::DracoSettings& d, DracoOptions base) {
+  if (d.position_bits()) base.position_bits = d.position_bits();
+  if (d.normal_bits()) base.normal_bits = d.normal_bits();
+  if (d.texcoord_bits()) base.texcoord_bits = d.texcoord_bits();
+  if (d.color_bits()) base.color_bits = d.color_bits();
+  if (d.level()) base.level = d.level();
+  return base;
+}
+
+StatusOr<ExportOptions> ExportFrom(const v1::DracoSettings& d) {
+  ExportOptions e;
+  e.draco = !d.disabled();
+  e.draco_options = DracoFrom(d, e.draco_options);
+  RETURN_IF_ERROR(ValidateDracoOptions(e.draco_options));
+  return e;
+}
+
+std::string Escape(const std::string& in) {
+  std::string out;
+  for (char c : in) {
+    if (c == '<') out += "&lt;";
+    else if (c == '>') out += "&gt;";
+    else if (c == '&') out += "&amp;";
+    else if (c == '"') out += "&quot;";
+    else out += c;
+  }
+  return out;
+}
+
+// report.html: self-contained and offline. An SVG plot of score against triangle % per setting
+// (the thesis's figures), the selected LODs marked, and tables of the selection and settings.
+// A small PNG preview as a data: URI (empty when encoding fails).
+std::string PreviewUri(const Scene& scene) {
+  auto png = EncodeImage(RenderPreview(scene), ImageFormat::kPng);
+  if (!png.ok()) return "";
+  std::string b64(4 * ((png->size() + 2) / 3) + 1, '\0');
+  const int n = EVP_EncodeBlock(reinterpret_cast<unsigned char*>(b64.data()), png->data(), int(png->size()));
+  b64.resize(size_t(std::max(0, n)));
+  return "data:image/png;base64," + b64;
+}
+
+std::string ReportHtml(const std::string& input, const Scene& original, const SweepResult& r) {
+  static const char* kPalette[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+                                   "#7f7f7f", "#bcbd22", "#17becf", "#393b79", "#637939", "#8c6d31", "#843c39",
+                                   "#7b4173", "#3182bd", "#e6550d", "#31a354"};
+  const double W = 760, H = 420, L = 60, R = 190, T = 20, B = 50;
+  double lo = 1.0;
+  for (const SweepCandidate& c : r.candidates) lo = std::min(lo, c.score);
+  lo = std::max(0.0, std::floor(lo * 10) / 10);
+  const double n = double(std::max<size_t>(1, r.original_triangles));
+  auto X = [&](double tris) { return L + (W - L - R) * std::min(1.0, tris / n); };
+  auto Y = [&](double score) { return T + (H - T - B) * (1 - (score - lo) / std::max(1e-9, 1 - lo)); };
+  std::ostringstream o;
+  o << "<!doctype html><html><head><meta charset=\"utf-8\"><title>lodsmith sweep: " << Escape(input)
+    << "</title><style>body{font:14px sans-serif;margin:24px;color:#222}table{border-collapse:collapse;margin:12px 0}"
+       "td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}th{background:#f4f4f4}td.l{text-align:left}"
+       "</style></head><body><h1>lodsmith sweep</h1><p>"
+    << Escape(input) << ": " << r.original_triangles << " triangles, " << r.settings.size() << " settings, "
+    << r.candidates.size() << " candidates, " << std::fixed << std::setprecision(2) << r.seconds << " s</p>";
+  o << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H << "\" font-size=\"12\">";
+  o << "<rect x=\"" << L << "\" y=\"" << T << "\" width=\"" << (W - L - R) << "\" height=\"" << (H - T - B)
+    << "\" fill=\"none\" stroke=\"#888\"/>";
+  for (int k = 0; k <= 10; ++k) {
+    const double x = L + (W - L - R) * k / 10.0;
+    o << "<text x=\"" << x << "\" y=\"" << (H - B + 16) << "\" text-anchor=\"middle\">" << k * 10 << "%</text>";
+    const double sc = lo + (1 - lo) * k / 10.0, y = Y(sc);
+    o << "<text x=\"" << (L - 6) << "\" y=\"" << (y + 4) << "\" text-anchor=\"end\">" << std::setprecision(2) << sc << "</text>";
+    o << "<line x1=\"" << L << "\" x2=\"" << (W - R) << "\" y1=\"" << y << "\" y2=\"" << y << "\" stroke=\"#eee\"/>";
+  }
+  o << "<text x=\"" << (L + (W - L - R) / 2) << "\" y=\"" << (H - 12) << "\" text-anchor=\"middle\">triangles (% of the original)</text>";
+  o << "<text transform=\"rotate(-90)\" x=\"" << -(T + (H - T - B) / 2) << "\" y=\"16\" text-anchor=\"middle\">volumetric score</text>";
+  for (size_t si = 0; si < r.settings.size(); ++si) {
+    std::vector<const SweepCandidate*> pts;
+    for (const SweepCandidate& c : r.candidates)
+      if (c.setting == si) pts.push_back(&c);
+    std::sort(pts.begin(), pts.end(), [](const SweepCandidate* a, const SweepCandidate* b) { return a->triangles < b->triangles; });
+    const char* color = kPalette[si % (sizeof kPalette / sizeof *kPalette)];
+    o << "<polyline fill=\"none\" stroke=\"" << color << "\" stroke-width=\"1.5\" points=\"";
+    for (const SweepCandidate* c : pts) o << std::setprecision(1) << X(double(c->triangles)) << "," << Y(c->score) << " ";
+    o << "\"><title>" << Escape(r.settings[si].Label()) << "</title></polyline>";
+    o << "<text x=\"" << (W - R + 10) << "\" y=\"" << (T + 14 * (si + 1)) << "\" fill=\"" << color << "\">"
+      << Escape(r.settings[si].Label()) << "</text>";
+  }
+  for (const SweepSelected& s : r.selected) {
+    const SweepCandidate& c = r.candidates[s.candidate];
+    o << "<circle cx=\"" << std::setprecision(1) << X(double(c.triangles)) << "\" cy=\"" << Y(c.score)
+      << "\" r=\"5\" fill=\"none\" stroke=\"#000\" stroke-width=\"2\"><title>LOD " << (s.lod + 1) << "</title></circle>";
+  }
+  o << "</svg><h2>Selected LODs</h2><table><tr><th>LOD</th><th>setting</th><th>target</th><th>triangles</th><th>vertices</th><th>score</th><th>file</th></tr>";
+  for (const SweepSelected& s : r.selected) {
+    const SweepCandidate& c = r.candidates[s.candidate];
+    o << "<tr><td>" << (s.lod + 1) << "</td><td class=\"l\">" << Escape(r.settings[c.setting].Label()) << "</td><td>" << c.target
+      << "</td><td>" << c.triangles << "</td><td>" << c.vertices << "</td><td>" << std::setprecision(6) << c.score
+      << "</td><td class=\"l\">lod" << (s.lod + 1) << ".glb</td></tr>";
+  }
+  o << "</table><h2>Best score per setting at each LOD budget</h2><table><tr><th>setting</th>";
+  for (const SweepSelected& s : r.selected) o << "<th>LOD " << (s.lod + 1) << "</th>";
+  o << "</tr>";
+  for (size_t si = 0; si < r.settings.size(); ++si) {
+    o << "<tr><td class=\"l\">" << Escape(r.settings[si].Label()) << "</td>";
+    for (const SweepSelected& s : r.selected) {
+      double best = -1;
+      for (const SweepCandidate& c : r.candidates)
+        if (c.setting == si && c.lod == int(s.lod)) best = std::max(best, c.score);
+      o << "<td>";
+      if (best >= 0) o << std::setprecision(4) << best;
+      o << "</td>";
+    }
+    o << "</tr>";
+  }
+  o << "</table><h2>Previews</h2><div style=\"display:flex;gap:12px;flex-wrap:wrap\">";
+  auto figure = [&](const Scene& scene, const std::string& caption) {
+    const std::string uri = PreviewUri(scene);
+    if (uri.empty()) return;
+    o << "<figure style=\"margin:0;text-align:center\"><img width=\"192\" height=\"192\" alt=\"" << Escape(caption)
+      << "\" src=\"" << uri << "\"><figcaption>" << Escape(caption) << "</figcaption></figure>";
+  };
+  figure(original, "original, " + std::to_string(r.original_triangles) + " triangles");
+  for (const SweepSelected& s : r.selected) {
+    const SweepCandidate& c = r.candidates[s.candidate];
+    figure(s.scene, "LOD " + std::to_string(s.lod + 1) + ": " + r.settings[c.setting].Label() + ", " + std::to_string(c.triangles) + " triangles");
+  }
+  o << "</div><p>Every candidate is in report.json.</p></body></html>\n";
+  return o.str();
+}
+
+
+v1::Method MethodProto(LodMethod m) {
+  switch (m) {
+    case LodMethod::kDirect: return v1::DIRECT;
+    case LodMethod::kVoxel: return v1::VOXEL;
+    case LodMethod::kMeshopt: return v1::MESHOPT;
+  }
+  return v1::METHOD_UNSPECIFIED;
+}
+
+}  // namespace
+
+Status ValidateSpec(const v1::SweepSpec& spec) {
+  ASSIGN_OR_RETURN(SweepSpecPlain plain, ToPlain(spec));
+  RETURN_IF_ERROR(ValidateSweep(plain));
+  return ExportFrom(spec.draco()).status();
+}
+
+size_t CountSettings(const v1::SweepSpec& spec) {
+  size_t n = 0;
+  for (int m : spec.methods()) n += m == v1::VOXEL ? size_t(spec.voxel().open_size()) * size_t(spec.voxel().close_size()) : 1;
+  return n;
+}
+
+struct SweepJob::Impl {
+  v1::SweepSpec spec;
+  SweepSpecPlain plain;
+  ExportOptions export_options;
+  std::string input_name, input_sha256;
+  Scene original;  // before context: the context refers to it
+  std::unique_ptr<SweepContext> context;
+  std::chrono::steady_clock::time_point start;
+  std::mutex mutex;  // guards what follows
+  std::vector<std::vector<double>> coarse;
+  std::optional<SweepMerger> merger;
+  std::vector<bool> ran;
+};
+
+SweepJob::SweepJob(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+SweepJob::~SweepJob() = default;
+
+StatusOr<std::unique_ptr<SweepJob>> SweepJob::Create(const fs::path& main_file, v1::SweepSpec spec, Options options) {
+  auto im = std::make_unique<Impl>();
+  im->start = std::chrono::steady_clock::now();
+  ApplySpecDefaults(&spec);
+  im->spec = spec;
+  ASSIGN_OR_RETURN(im->plain, ToPlain(spec));
+  RETURN_IF_ERROR(ValidateSweep(im->plain));
+  ASSIGN_OR_RETURN(im->export_options, ExportFrom(spec.draco()));
+  im->plain.threads = options.threads;
+  im->plain.cancelled = options.cancelled;
+
+  ImportOptions io;
+  io.limits.max_file_bytes = options.limits.max_file_bytes;
+  io.limits.max_triangles = options.limits.max_triangles;
+  ASSIGN_OR_RETURN(Bytes bytes, ReadFileCapped(main_file, io.limits.max_file_bytes));
+  im->input_name = main_file.filename().string();
+  im->input_sha256 = Sha256Hex(bytes.data(), bytes.size());
+  ASSIGN_OR_RETURN(im->original, ImportScene(main_file, bytes, io));  // the bytes hashed are the bytes imported
+  if (options.cancelled && options.cancelled()) return Cancelled("job cancelled");
+  ASSIGN_OR_RETURN(im->context, SweepContext::Create(im->original, im->plain));
+  const size_t n = im->context->plan().settings.size();
+  im->coarse.assign(n, {});
+  im->ran.assign(n, false);
+  im->merger.emplace(*im->context);
+  return std::unique_ptr<SweepJob>(new SweepJob(std::move(im)));
+}
+
+const v1::SweepSpec& SweepJob::spec() const { return impl_->spec; }
+size_t SweepJob::setting_count() const { return impl_->context->plan().settings.size(); }
+std::string SweepJob::setting_label(size_t s) const { return impl_->context->plan().settings.at(s).Label(); }
+size_t SweepJob::original_triangles() const { return impl_->context->plan().original_triangles; }
+size_t SweepJob::candidates_per_setting() const { return impl_->context->plan().targets.size(); }
+
+Status SweepJob::Rank(size_t setting, unsigned threads) {
+  ASSIGN_OR_RETURN(std::vector<double> sc, impl_->context->RankSetting(setting, threads));
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  impl_->coarse[setting] = std::move(sc);
+  return Status();
+}
+
+std::vector<bool> SweepJob::SettingsToRun() const {
+  if (!impl_->spec.adaptive()) return std::vector<bool>(setting_count(), true);
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return AdaptiveKeep(impl_->coarse, impl_->spec.lods_size(), impl_->plain.adaptive_keep);
+}
+
+StatusOr<std::vector<v1::Candidate>> SweepJob::Run(size_t setting, unsigned threads) {
+  ASSIGN_OR_RETURN(SettingOutcome o, impl_->context->RunSetting(setting, threads));
+  const SweepPlan& plan = impl_->context->plan();
+  const double diagonal = double(impl_->original.bounds().diagonal());
+  std::vector<v1::Candidate> out;
+  for (const SweepCandidate& c : o.candidates) {
+    v1::Candidate p;
+    p.set_setting(uint32_t(c.setting));
+    p.set_label(plan.settings[c.setting].Label());
+    p.set_method(MethodProto(plan.settings[c.setting].method));
+    p.set_target(c.target);
+    p.set_lod(c.lod);
+    p.set_triangles(c.triangles);
+    p.set_vertices(c.vertices);
+    p.set_score(c.score);
+    p.set_error(c.error);
+    p.set_seconds(c.seconds);
+    p.set_probe(c.probe);
+    if (c.hausdorff >= 0) {
+      v1::SurfaceMetric* s = p.mutable_surface();
+      s->set_hausdorff(c.hausdorff);
+      s->set_mean(c.mean_distance);
+      s->set_hausdorff_of_diagonal(diagonal > 0 ? c.hausdorff / diagonal : 0);
+      s->set_mean_of_diagonal(diagonal > 0 ? c.mean_distance / diagonal : 0);
+    }
+    out.push_back(std::move(p));
+  }
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  if (impl_->ran[setting]) return out;  // a task run twice counts once
+  impl_->ran[setting] = true;
+  impl_->merger->Add(std::move(o));
+  return out;
+}
+
+StatusOr<JobOutput> SweepJob::Finish() {
+  Impl& im = *impl_;
+  std::lock_guard<std::mutex> lock(im.mutex);
+  const std::vector<bool> run = im.spec.adaptive() ? AdaptiveKeep(im.coarse, im.spec.lods_size(), im.plain.adaptive_keep)
+                                                   : std::vector<bool>(im.ran.size(), true);
+  for (size_t si = 0; si < run.size(); ++si) {
+    if (!run[si]) im.merger->Skip(si);
+    else if (!im.ran[si]) return Internal("job: setting " + std::to_string(si) + " has not run");
+  }
+  const int coarse_grid = im.spec.adaptive() ? std::max(16, im.plain.score_grid / 4) : 0;
+  ASSIGN_OR_RETURN(SweepResult result, im.merger->Finish(coarse_grid));
+  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - im.start).count();
+  const v1::SweepSpec& spec = im.spec;
+  JobOutput out;
+  out.settings = result.settings.size();
+  out.candidates = result.candidates.size();
+  out.skipped_candidates = result.skipped_candidates;
+  out.coarse_grid = result.coarse_grid;
+  out.seconds = result.seconds;
+  auto add = [&](std::string name, std::string bytes) {
+    const std::string sha = Sha256Hex(bytes);
+    out.artifacts.push_back({std::move(name), std::move(bytes), sha});
+  };
+
+  std::string spec_json;
+  google::protobuf::util::JsonPrintOptions po;
+  po.always_print_primitive_fields = true;
+  (void)google::protobuf::util::MessageToJsonString(spec, &spec_json, po);
+  nlohmann::json report;
+  report["generator"] = "lodsmith 0.1.0";
+  report["versions"] = {{"lodsmith", "0.1.0"}, {"draco", DracoVersion()}, {"meshoptimizer", MeshoptimizerVersion()},
+                        {"protobuf", google::protobuf::internal::VersionString(GOOGLE_PROTOBUF_VERSION)}};
+  report["input"] = {{"file", im.input_name}, {"sha256", im.input_sha256},
+                     {"triangles", result.original_triangles}, {"textured", result.original_textured}};
+  report["spec"] = nlohmann::json::parse(spec_json);
+  report["spec_sha256"] = Sha256Hex(spec_json);
+  nlohmann::json settings = nlohmann::json::array();
+  for (const SweepSetting& s : result.settings)
+    settings.push_back({{"label", s.Label()}, {"method", MethodName(s.method)}, {"voxel_grid", s.voxel_grid}, {"open", s.open}, {"close", s.close}});
+  report["settings"] = settings;
+  nlohmann::json cands = nlohmann::json::array();
+  const double diagonal = double(im.original.bounds().diagonal());
+  for (const SweepCandidate& c : result.candidates) {
+    nlohmann::json jc = {{"setting", c.setting}, {"method", MethodName(result.settings[c.setting].method)},
+                         {"label", result.settings[c.setting].Label()}, {"target", c.target}, {"lod", c.lod},
+                         {"triangles", c.triangles}, {"vertices", c.vertices}, {"score", c.score}, {"error", c.error},
+                         {"seconds", c.seconds}, {"probe", c.probe}};
+    if (c.hausdorff >= 0)
+      jc["surface"] = {{"hausdorff", c.hausdorff}, {"mean", c.mean_distance},
+                       {"hausdorff_of_diagonal", diagonal > 0 ? c.hausdorff / diagonal : 0},
+                       {"mean_of_diagonal", diagonal > 0 ? c.mean_distance / diagonal : 0}};
+    cands.push_back(jc);
+  }
+  report["candidates"] = cands;
+  nlohmann::json selected = nlohmann::json::array();
+  for (const SweepSelected& s : result.selected) {
+    const SweepCandidate& c = result.candidates[s.candidate];
+    const std::string file = "lod" + std::to_string(s.lod + 1) + ".glb";
+    StatusOr<Bytes> exported = ExportGlb(s.scene, im.export_options);
+    if (!exported.ok()) return exported.status().WithContext(file);
+    const Bytes& glb = *exported;
+    const std::string sha = Sha256Hex(glb.data(), glb.size());
+    selected.push_back({{"lod", s.lod}, {"file", file}, {"candidate", s.candidate}, {"label", result.settings[c.setting].Label()},
+                        {"target", c.target}, {"triangles", c.triangles}, {"score", c.score}, {"bytes", glb.size()},
+                        {"sha256", sha}});
+    v1::LodSelected p;
+    p.set_lod(uint32_t(s.lod));
+    p.set_file(file);
+    p.set_label(result.settings[c.setting].Label());
+    p.set_target(c.target);
+    p.set_triangles(c.triangles);
+    p.set_score(c.score);
+    p.set_bytes(glb.size());
+    p.set_sha256(sha);
+    out.selected.push_back(p);
+    add(file, std::string(glb.begin(), glb.end()));
+  }
+  report["selected"] = selected;
+  report["search"] = {{"mode", spec.adaptive() ? "adaptive" : "full"}, {"skipped_candidates", result.skipped_candidates},
+                      {"coarse_grid", result.coarse_grid}};
+  // lods.glb: the original as lod0, then every selected LOD, with MSFT_lod and screen-coverage
+  // hints (0.5 x sqrt of the triangle fraction: a LOD is shown while the object covers at least
+  // that much of the screen height).
+  {
+    std::vector<const Scene*> chain{&im.original};
+    std::vector<double> coverage{0.5};
+    for (const SweepSelected& s : result.selected) {
+      chain.push_back(&s.scene);
+      coverage.push_back(0.5 * std::sqrt(double(s.scene.triangle_count()) / double(result.original_triangles)));
+    }
+    StatusOr<Bytes> exported = ExportLodChainGlb(chain, coverage, im.export_options);
+    if (!exported.ok()) return exported.status().WithContext("lods.glb");
+    const Bytes& glb = *exported;
+    report["lods_glb"] = {{"file", "lods.glb"}, {"bytes", glb.size()}, {"sha256", Sha256Hex(glb.data(), glb.size())},
+                          {"screen_coverage", coverage}};
+    add("lods.glb", std::string(glb.begin(), glb.end()));
+  }
+  report["seconds"] = result.seconds;
+  add("report.json", report.dump(2) + "\n");
+  add("report.html", ReportHtml(im.input_name, im.original, result));
+  return out;
+}
+
+}  // namespace lodsmith
