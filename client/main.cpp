@@ -12,6 +12,7 @@
 #include "core/triangle_mesh.h"
 #include "io/export.h"
 #include "io/import.h"
+#include "client/remote.h"
 #include "client/sweep_command.h"
 #include "pipeline/lod_methods.h"
 #include "texture/bake.h"
@@ -287,6 +288,29 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
   return kExitOk;
 }
 
+// The sweep's spec flags, shared by `sweep` (local) and `submit` (the service).
+void AddSweepFlags(CLI::App* cmd, SweepFlags& f) {
+  cmd->add_option("--spec", f.spec_file, "lodsmith.v1.SweepSpec as JSON (flags override it)");
+  cmd->add_option("--lods", f.lods, "LOD budgets as triangle ratios (default 0.5,0.25,0.1)")->delimiter(',')->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--methods", f.methods, "direct,voxel,meshopt (default all)")->delimiter(',');
+  cmd->add_option("--open", f.open, "voxel: opening distances, e.g. 0,1,2,3")->delimiter(',');
+  cmd->add_option("--close", f.close, "voxel: closing distances, e.g. 0,1,2,3")->delimiter(',');
+  cmd->add_option("--voxel-grid", f.voxel_grid, "voxel: grid N^3 (default 128)");
+  cmd->add_option("--score-grid", f.score_grid, "scoring grid N^3 (default 256)");
+  cmd->add_option("--curve", f.curve, "extra targets per setting from 1% to 100%, scored for the report")
+      ->each([&f](const std::string&) { f.curve_set = true; });
+  cmd->add_option("--select", f.select, "highest (score at the budget) | fewest (triangles reaching --min-score)")
+      ->check(CLI::IsMember({"highest", "fewest"}));
+  cmd->add_option("--min-score", f.min_score, "with --select fewest: the score each LOD must reach")->check(CLI::Range(0.0, 1.0));
+  cmd->add_flag("--surface-metric", f.surface_metric, "Also measure each candidate's symmetric Hausdorff and mean surface distance");
+  cmd->add_option("--search", f.search, "full (every setting) | adaptive (a cheap first pass picks the settings worth the full run)")
+      ->check(CLI::IsMember({"full", "adaptive"}));
+  cmd->add_option("--texture", f.texture, "auto (direct/meshopt LODs keep the original's textures, voxel LODs are baked) | bake (every LOD baked) | none (voxel LODs untextured)")
+      ->check(CLI::IsMember({"auto", "none", "bake"}));
+  cmd->add_option("--texture-size", f.texture_size, "--texture bake: atlas size (default 1024)")->check(CLI::Range(16, 8192));
+  cmd->add_option("--color-grid", f.color_grid, "--texture bake: colour grid N^3 (default 128)")->check(CLI::Range(8, 512));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -370,27 +394,47 @@ int main(int argc, char** argv) {
   auto* sweep = app.add_subcommand("sweep", "Run every method and setting, score every candidate, write the best LOD per budget and report.json");
   sweep->add_option("IN", sweep_flags.input, "Asset to read")->required();
   sweep->add_option("-o,--output", sweep_flags.output_dir, "Folder for lod1.glb, lod2.glb, ... and report.json")->required();
-  sweep->add_option("--spec", sweep_flags.spec_file, "lodsmith.v1.SweepSpec as JSON (flags override it)");
-  sweep->add_option("--lods", sweep_flags.lods, "LOD budgets as triangle ratios (default 0.5,0.25,0.1)")->delimiter(',')->check(CLI::Range(0.0, 1.0));
-  sweep->add_option("--methods", sweep_flags.methods, "direct,voxel,meshopt (default all)")->delimiter(',');
-  sweep->add_option("--open", sweep_flags.open, "voxel: opening distances, e.g. 0,1,2,3")->delimiter(',');
-  sweep->add_option("--close", sweep_flags.close, "voxel: closing distances, e.g. 0,1,2,3")->delimiter(',');
-  sweep->add_option("--voxel-grid", sweep_flags.voxel_grid, "voxel: grid N^3 (default 128)");
-  sweep->add_option("--score-grid", sweep_flags.score_grid, "scoring grid N^3 (default 256)");
-  sweep->add_option("--curve", sweep_flags.curve, "extra targets per setting from 1% to 100%, scored for the report")
-      ->each([&sweep_flags](const std::string&) { sweep_flags.curve_set = true; });
-  sweep->add_option("--select", sweep_flags.select, "highest (score at the budget) | fewest (triangles reaching --min-score)")
-      ->check(CLI::IsMember({"highest", "fewest"}));
-  sweep->add_option("--min-score", sweep_flags.min_score, "with --select fewest: the score each LOD must reach")->check(CLI::Range(0.0, 1.0));
-  sweep->add_flag("--surface-metric", sweep_flags.surface_metric, "Also measure each candidate's symmetric Hausdorff and mean surface distance");
-  sweep->add_option("--search", sweep_flags.search, "full (every setting) | adaptive (a cheap first pass picks the settings worth the full run)")
-      ->check(CLI::IsMember({"full", "adaptive"}));
-  sweep->add_option("--texture", sweep_flags.texture, "auto (direct/meshopt LODs keep the original's textures, voxel LODs are baked) | bake (every LOD baked) | none (voxel LODs untextured)")
-      ->check(CLI::IsMember({"auto", "none", "bake"}));
-  sweep->add_option("--texture-size", sweep_flags.texture_size, "--texture bake: atlas size (default 1024)")->check(CLI::Range(16, 8192));
-  sweep->add_option("--color-grid", sweep_flags.color_grid, "--texture bake: colour grid N^3 (default 128)")->check(CLI::Range(8, 512));
+  AddSweepFlags(sweep, sweep_flags);
   sweep->add_flag("--json", sweep_flags.json, "Print report.json on stdout instead of the table");
   AddDracoFlags(sweep, export_options);
+
+  // The service (lodsmith-server): submit, watch, fetch, cancel, jobs.
+  RemoteFlags remote;
+  auto add_remote = [&remote](CLI::App* cmd) {
+    cmd->add_option("--server", remote.server, "lodsmith-server address host:port (default $LODSMITH_SERVER, else 127.0.0.1:50051)");
+    cmd->add_option("--token", remote.token, "Bearer token (default $LODSMITH_TOKEN)");
+    cmd->add_option("--tls-ca", remote.tls_ca, "PEM CA certificate(s): connect with TLS, verifying the server against them");
+    cmd->add_flag("--tls", remote.tls, "Connect with TLS, verifying the server against the system's roots");
+    cmd->add_flag("--json", remote.json, "Events and jobs as JSON lines on stdout");
+  };
+  SweepFlags submit_flags;
+  SubmitFlags submit_opts;
+  auto* submit = app.add_subcommand("submit", "Upload an asset to lodsmith-server, run a sweep there, show candidates as they are scored, download the LODs");
+  submit->add_option("IN", submit_flags.input, "Asset to upload (.glb, .gltf/.obj with their side files, .ply, .stl)")->required();
+  submit->add_option("-o,--output", submit_flags.output_dir, "Folder for the results (lodN.glb, lods.glb, report.json, report.html)");
+  AddSweepFlags(submit, submit_flags);
+  AddDracoFlags(submit, export_options);
+  add_remote(submit);
+  submit->add_flag("--detach", submit_opts.detach, "Print the job id and return once it is submitted (Ctrl-C otherwise cancels the job)");
+  submit->add_flag("--recompute", submit_opts.recompute, "Run even when a finished job has the same asset and spec");
+  submit->add_option("--request-id", submit_opts.request_id, "Idempotency key: submitting the same id again returns the same job");
+  std::string job_id;
+  uint64_t after_sequence = 0;
+  auto* watch = app.add_subcommand("watch", "Follow a job's events until it ends (Ctrl-C stops watching, the job goes on)");
+  watch->add_option("JOB", job_id, "Job id")->required();
+  watch->add_option("--after", after_sequence, "Only events after this sequence number");
+  add_remote(watch);
+  auto* fetch = app.add_subcommand("fetch", "Download a finished job's results");
+  fetch->add_option("JOB", job_id, "Job id")->required();
+  fetch->add_option("-o,--output", output, "Folder to write into")->required();
+  add_remote(fetch);
+  auto* cancel = app.add_subcommand("cancel", "Cancel a queued or running job");
+  cancel->add_option("JOB", job_id, "Job id")->required();
+  add_remote(cancel);
+  unsigned jobs_limit = 50;
+  auto* jobs = app.add_subcommand("jobs", "List the server's most recent jobs");
+  jobs->add_option("--limit", jobs_limit, "How many")->check(CLI::Range(1, 1000))->capture_default_str();
+  add_remote(jobs);
 
   try {
     app.parse(argc, argv);
@@ -404,6 +448,17 @@ int main(int argc, char** argv) {
     app.exit(e);
     return kExitUsage;
   }
+  if (submit->parsed()) {
+    if (submit_flags.output_dir.empty() && !submit_opts.detach) {
+      std::fprintf(stderr, "lodsmith submit: give -o DIR (or --detach)\n");
+      return kExitUsage;
+    }
+    return RunSubmit(submit_flags, export_options, remote, submit_opts);
+  }
+  if (watch->parsed()) return RunWatch(remote, job_id, after_sequence);
+  if (fetch->parsed()) return RunFetch(remote, job_id, output);
+  if (cancel->parsed()) return RunCancel(remote, job_id);
+  if (jobs->parsed()) return RunJobs(remote, jobs_limit);
   if (info->parsed()) return RunInfo(input, as_json);
   if (convert->parsed()) return RunConvert(input, output, export_options);
   if (voxelize->parsed()) return RunVoxelize(input, output, grid_n, open_d, close_d, export_options);

@@ -51,3 +51,13 @@ StatusOr<Bytes> ReadFileCapped(const std::filesystem::path& path, uint64_t max_b
 Status WriteFileBytes(const std::filesystem::path& path, const Bytes& bytes);
 
 }  // namespace lodsmith
+
+namespace lodsmith {
+
+// The side files an asset's main file references, as bundle paths relative to its folder: a
+// glTF's (or GLB's) buffer and image URIs, an OBJ's MTL libraries and their texture maps. Data
+// URIs are skipped; paths that leave the folder are refused; files that do not exist are left
+// out (the importer reports them). For packing an asset into an upload.
+StatusOr<std::vector<std::string>> ListSideFiles(const std::filesystem::path& main_file, const ImportLimits& limits);
+
+}  // namespace lodsmith

@@ -240,6 +240,57 @@ size_t CountSettings(const v1::SweepSpec& spec) {
   return n;
 }
 
+StatusOr<v1::AssetBundle> PackBundle(const fs::path& main_file, const JobLimits& limits) {
+  ImportLimits il;
+  il.max_file_bytes = limits.max_file_bytes;
+  ASSIGN_OR_RETURN(std::vector<std::string> side, ListSideFiles(main_file, il));
+  v1::AssetBundle bundle;
+  const std::string main = main_file.filename().string();
+  bundle.set_main(main);
+  const fs::path root = main_file.parent_path().empty() ? "." : main_file.parent_path();
+  side.insert(side.begin(), main);
+  for (const std::string& path : side) {
+    ASSIGN_OR_RETURN(Bytes b, ReadFileCapped(root / path, limits.max_file_bytes));
+    v1::BundleFile* f = bundle.add_files();
+    f->set_path(path);
+    f->set_data(std::string(b.begin(), b.end()));
+  }
+  return bundle;
+}
+
+StatusOr<v1::AssetBundle> ParseBundle(const std::string& bytes, const JobLimits& limits) {
+  v1::AssetBundle bundle;
+  if (!bundle.ParseFromString(bytes)) return InvalidArgument("upload is not a lodsmith.v1.AssetBundle");
+  if (bundle.main().empty()) return InvalidArgument("asset bundle: main is empty");
+  bool has_main = false;
+  std::vector<std::string> seen;
+  for (const v1::BundleFile& f : bundle.files()) {
+    RETURN_IF_ERROR(CheckBundlePath(f.path()).WithContext("asset bundle: file '" + f.path() + "'"));
+    if (std::find(seen.begin(), seen.end(), f.path()) != seen.end())
+      return InvalidArgument("asset bundle: file '" + f.path() + "' appears twice");
+    seen.push_back(f.path());
+    if (f.data().size() > limits.max_file_bytes)
+      return ResourceExhausted("asset bundle: file '" + f.path() + "' is " + std::to_string(f.data().size()) +
+                               " bytes, over the limit of " + std::to_string(limits.max_file_bytes));
+    has_main |= f.path() == bundle.main();
+  }
+  if (!has_main) return InvalidArgument("asset bundle: the main file '" + bundle.main() + "' is not in it");
+  return bundle;
+}
+
+StatusOr<fs::path> UnpackBundle(const v1::AssetBundle& bundle, const fs::path& dir) {
+  std::error_code ec;
+  for (const v1::BundleFile& f : bundle.files()) {
+    RETURN_IF_ERROR(CheckBundlePath(f.path()).WithContext("asset bundle: file '" + f.path() + "'"));
+    const fs::path p = dir / f.path();
+    fs::create_directories(p.parent_path(), ec);
+    if (ec) return IoError(p.parent_path().string() + ": " + ec.message());
+    RETURN_IF_ERROR(WriteFileBytes(p, Bytes(f.data().begin(), f.data().end())));
+  }
+  RETURN_IF_ERROR(CheckBundlePath(bundle.main()).WithContext("asset bundle: main"));
+  return dir / bundle.main();
+}
+
 struct SweepJob::Impl {
   v1::SweepSpec spec;
   SweepSpecPlain plain;

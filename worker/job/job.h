@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "core/status.h"
+#include "lodsmith/v1/service.pb.h"
 #include "lodsmith/v1/sweep.pb.h"
 
 namespace lodsmith {
@@ -49,6 +50,15 @@ struct JobLimits {
   uint64_t max_file_bytes = 1ull << 30;  // the asset's main file and each side file
   uint64_t max_triangles = 1ull << 26;   // triangles of the imported asset
 };
+
+// Asset bundles (what the service stores per upload). PackBundle reads a local asset: its main
+// file and the side files it references (glTF buffers/images, OBJ's MTL and maps), with paths
+// relative to the main file's folder. ParseBundle checks a serialized bundle (it parses, paths are
+// confined, no duplicates, the main file is in it, sizes within the limits). UnpackBundle writes
+// its files under `dir` and returns the main file's path.
+StatusOr<v1::AssetBundle> PackBundle(const std::filesystem::path& main_file, const JobLimits& limits);
+StatusOr<v1::AssetBundle> ParseBundle(const std::string& bytes, const JobLimits& limits);
+StatusOr<std::filesystem::path> UnpackBundle(const v1::AssetBundle& bundle, const std::filesystem::path& dir);
 
 class SweepJob {
  public:
