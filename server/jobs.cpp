@@ -63,9 +63,14 @@ v1::JobEvent JobManager::Event(const std::string& job) const {
 Status JobManager::Commit(const v1::Job* job, std::vector<v1::JobEvent> events) {
   const std::string id = job ? job->id() : events.empty() ? std::string() : events.front().job_id();
   RETURN_IF_ERROR(store_.Commit(job, &events));
-  std::lock_guard<std::mutex> lock(subs_mutex_);
-  for (auto& [token, sub] : subs_)
-    if (sub.first == id) sub.second();
+  // Notified outside the lock: a callback may end its stream (and unsubscribe) from inside.
+  std::vector<std::function<void()>> notify;
+  {
+    std::lock_guard<std::mutex> lock(subs_mutex_);
+    for (auto& [token, sub] : subs_)
+      if (sub.first == id) notify.push_back(sub.second);
+  }
+  for (auto& f : notify) f();
   return Status();
 }
 
@@ -77,7 +82,7 @@ uint64_t JobManager::Subscribe(const std::string& job, std::function<void()> not
 }
 
 void JobManager::Unsubscribe(uint64_t token) {
-  std::lock_guard<std::mutex> lock(subs_mutex_);  // waits for a notification in progress
+  std::lock_guard<std::mutex> lock(subs_mutex_);
   subs_.erase(token);
 }
 

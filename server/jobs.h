@@ -52,8 +52,8 @@ class JobManager {
   StatusOr<std::vector<v1::Job>> List(size_t limit, v1::JobState state);
   StatusOr<std::vector<v1::JobEvent>> Events(const std::string& id, uint64_t after, size_t limit);
 
-  // Called (on some thread) after new events of `job` are committed. Unsubscribe waits for a
-  // running callback to return.
+  // Called (on some thread, with no lock held) after new events of `job` are committed. A
+  // callback may still run once after Unsubscribe: it must guard its own lifetime.
   uint64_t Subscribe(const std::string& job, std::function<void()> notify);
   void Unsubscribe(uint64_t token);
 

@@ -156,7 +156,7 @@ int main(int argc, char** argv) {
   app.add_option("--log-format", c.log_format, "text | json (one JSON object per line)")->capture_default_str();
   app.add_option("--log-level", c.log_level, "trace | debug | info | warn | error | off")->capture_default_str();
   app.add_option("--shutdown-grace", c.shutdown_grace, "Seconds running tasks get to finish on SIGTERM")->capture_default_str();
-  app.add_option("--port-file", c.port_file, "Write the bound gRPC port to this file once serving");
+  app.add_option("--port-file", c.port_file, "Once serving, write the bound gRPC port (line 1) and metrics port (line 2, 0 = off) to this file");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -242,18 +242,19 @@ int main(int argc, char** argv) {
   server->GetHealthCheckService()->SetServingStatus(true);
 
   MetricsServer metrics_server(metrics);
+  int metrics_port = 0;
   if (!c.metrics_listen.empty()) {
     auto [host, mport] = SplitHostPort(c.metrics_listen);
-    const int bound = mport < 0 ? -1 : metrics_server.Start(host, mport);
-    if (bound < 0) return fail("cannot serve metrics on " + c.metrics_listen);
-    spdlog::info("metrics on http://{}:{}/metrics", host, bound);
+    metrics_port = mport < 0 ? -1 : metrics_server.Start(host, mport);
+    if (metrics_port < 0) return fail("cannot serve metrics on " + c.metrics_listen);
+    spdlog::info("metrics on http://{}:{}/metrics", host, metrics_port);
   }
   const std::string host = c.listen.substr(0, c.listen.rfind(':'));
   spdlog::info("lodsmith-server listening on {}:{} ({}, {} workers, data {}){}", host, port, c.tls_cert.empty() ? "plaintext" : "TLS",
                jobs.pool().threads(), c.data, so.tokens.empty() ? "" : ", bearer-token auth");
   if (!c.port_file.empty()) {
     const std::string tmp = c.port_file + ".tmp";
-    std::ofstream(tmp) << port << "\n";
+    std::ofstream(tmp) << port << "\n" << metrics_port << "\n";
     fs::rename(tmp, c.port_file, ec);
   }
 

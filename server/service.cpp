@@ -128,42 +128,60 @@ class UploadReactor : public grpc::ServerReadReactor<v1::UploadRequest> {
 bool IsTerminalEvent(const v1::JobEvent& e) { return e.has_finished() || e.has_failed() || e.has_cancelled(); }
 
 // WatchJob: stored events after the client's sequence, then live ones; one write in flight.
+// Notifications reach the reactor through a Link the subscription shares: OnDone unhooks it, so
+// a late notification never touches a deleted reactor. The link's mutex is recursive because
+// gRPC may run OnDone inline from Finish.
 class WatchReactor : public grpc::ServerWriteReactor<v1::JobEvent> {
  public:
-  WatchReactor(Service& s, std::string job, uint64_t after) : s_(s), job_(std::move(job)), last_(after) {}
+  WatchReactor(Service& s, std::string job, uint64_t after) : s_(s), job_(std::move(job)), last_(after), link_(std::make_shared<Link>()) {
+    link_->reactor = this;
+  }
   void Begin(const grpc::Status& auth) {
     if (!auth.ok()) return Finish(auth);
     StatusOr<v1::Job> job = s_.jobs().Get(job_);
     if (!job.ok()) return Finish(ToGrpc(job.status()));
-    token_ = s_.jobs().Subscribe(job_, [this] { Pump(); });
+    std::shared_ptr<Link> link = link_;
+    token_ = s_.jobs().Subscribe(job_, [link] {
+      std::lock_guard<std::recursive_mutex> lock(link->m);
+      if (link->reactor) link->reactor->Pump();
+    });
     subscribed_ = true;
+    std::lock_guard<std::recursive_mutex> lock(link->m);
     Pump();
   }
   void OnWriteDone(bool ok) override {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      writing_ = false;
-      if (!ok) return Close(grpc::Status(grpc::StatusCode::CANCELLED, "the client went away"));
-      last_ = pending_.front().sequence();
-      const bool terminal = IsTerminalEvent(pending_.front());
-      pending_.pop_front();
-      if (terminal) return Close(grpc::Status::OK);
-    }
+    std::shared_ptr<Link> link = link_;
+    std::lock_guard<std::recursive_mutex> lock(link->m);
+    writing_ = false;
+    if (!ok) return Close(grpc::Status(grpc::StatusCode::CANCELLED, "the client went away"));
+    last_ = pending_.front().sequence();
+    const bool terminal = IsTerminalEvent(pending_.front());
+    pending_.pop_front();
+    if (terminal) return Close(grpc::Status::OK);
     Pump();
   }
   void OnCancel() override {
-    std::lock_guard<std::mutex> lock(mutex_);
+    std::shared_ptr<Link> link = link_;
+    std::lock_guard<std::recursive_mutex> lock(link->m);
     cancelled_ = true;
     if (!writing_) Close(grpc::Status(grpc::StatusCode::CANCELLED, "cancelled"));
   }
   void OnDone() override {
-    if (subscribed_) s_.jobs().Unsubscribe(token_);  // waits for a notification in progress
+    if (subscribed_) s_.jobs().Unsubscribe(token_);
+    {
+      std::lock_guard<std::recursive_mutex> lock(link_->m);
+      link_->reactor = nullptr;
+    }
     delete this;
   }
 
  private:
+  struct Link {
+    std::recursive_mutex m;
+    WatchReactor* reactor = nullptr;
+  };
+  // With link_->m held. After Close nothing may touch `this` (OnDone may have run).
   void Pump() {
-    std::lock_guard<std::mutex> lock(mutex_);
     if (writing_ || finished_) return;
     if (cancelled_) return Close(grpc::Status(grpc::StatusCode::CANCELLED, "cancelled"));
     if (pending_.empty()) {
@@ -175,7 +193,7 @@ class WatchReactor : public grpc::ServerWriteReactor<v1::JobEvent> {
     writing_ = true;
     StartWrite(&pending_.front());
   }
-  void Close(const grpc::Status& st) {  // with mutex_ held
+  void Close(const grpc::Status& st) {
     if (finished_) return;
     finished_ = true;
     Finish(st);
@@ -184,7 +202,7 @@ class WatchReactor : public grpc::ServerWriteReactor<v1::JobEvent> {
   Service& s_;
   const std::string job_;
   uint64_t last_;
-  std::mutex mutex_;
+  std::shared_ptr<Link> link_;
   std::deque<v1::JobEvent> pending_;
   bool writing_ = false, finished_ = false, cancelled_ = false, subscribed_ = false;
   uint64_t token_ = 0;

@@ -56,3 +56,23 @@ lodsmith_test(surface_distance_test worker/surface_distance_test.cpp)
 lodsmith_test(preview_test worker/preview_test.cpp)
 lodsmith_test(color_grid_test worker/color_grid_test.cpp)
 lodsmith_test(bake_test worker/bake_test.cpp)
+
+# The service as users meet it: lodsmith-server and the CLI as real processes on loopback.
+add_library(lodsmith_health_proto)
+protobuf_generate(TARGET lodsmith_health_proto LANGUAGE cpp
+                  PROTOS ${CMAKE_CURRENT_SOURCE_DIR}/integration/health.proto
+                  IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}/integration
+                  PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR}/integration)
+protobuf_generate(TARGET lodsmith_health_proto LANGUAGE grpc
+                  GENERATE_EXTENSIONS .grpc.pb.h .grpc.pb.cc
+                  PLUGIN "protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin>"
+                  PROTOS ${CMAKE_CURRENT_SOURCE_DIR}/integration/health.proto
+                  IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}/integration
+                  PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR}/integration)
+target_include_directories(lodsmith_health_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/integration)
+target_link_libraries(lodsmith_health_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
+lodsmith_test(service_test integration/service_test.cpp)
+target_link_libraries(service_test PRIVATE lodsmith_job lodsmith_grpc lodsmith_health_proto)
+target_compile_definitions(service_test PRIVATE
+  LODSMITH_SERVER_BIN="$<TARGET_FILE:lodsmith-server>" LODSMITH_CLI_BIN="$<TARGET_FILE:lodsmith>")
+add_dependencies(service_test lodsmith-server lodsmith)

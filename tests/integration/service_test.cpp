@@ -1,0 +1,427 @@
+// lodsmith-server as users meet it: real processes on loopback, the wire API and the CLI.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "integration/health.grpc.pb.h"
+#include "server_process.h"
+
+namespace lodsmith::test {
+namespace {
+
+const fs::path kJaiqua = fs::path(LODSMITH_TEST_DATA) / "ogre" / "jaiqua.obj";
+const fs::path kBox = fs::path(LODSMITH_ASSIMP_MODELS) / "glTF2" / "BoxTextured-glTF" / "BoxTextured.gltf";
+
+v1::SweepSpec SmallSpec() {
+  v1::SweepSpec s;
+  s.add_methods(v1::DIRECT);
+  s.add_methods(v1::MESHOPT);
+  s.add_lods()->set_ratio(0.5);
+  s.add_lods()->set_ratio(0.2);
+  s.set_score_grid(64);
+  return s;
+}
+
+// About ten seconds of work on two cores (12 voxel settings at 256^3).
+v1::SweepSpec SlowSpec() {
+  v1::SweepSpec s;
+  s.add_methods(v1::VOXEL);
+  s.mutable_voxel()->set_grid(256);
+  for (double d : {0, 1, 2, 3}) s.mutable_voxel()->add_open(d);
+  for (double d : {0, 1, 2}) s.mutable_voxel()->add_close(d);
+  s.set_score_grid(192);
+  s.set_curve_points(10);
+  return s;
+}
+
+int Shell(const std::string& cmd) {
+  const int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+std::string WithoutTimes(const std::string& report_json) {
+  // report.json differs between runs only in wall times.
+  nlohmann::json j = nlohmann::json::parse(report_json);
+  j.erase("seconds");
+  for (auto& c : j["candidates"]) c.erase("seconds");
+  return j.dump();
+}
+
+TEST(Service, UploadsAreContentAddressedAndVerified) {
+  const fs::path dir = TempDir("upload");
+  ServerProcess server(dir / "data", {"--max-upload-bytes", "2000000"});
+  auto stub = server.Stub();
+  auto bundle = PackBundle(kBox, JobLimits{});
+  ASSERT_TRUE(bundle.ok()) << bundle.status().message();
+  EXPECT_EQ(bundle->files_size(), 3);  // .gltf, .bin, .png
+  const std::string bytes = bundle->SerializeAsString();
+
+  v1::UploadResponse first, second;
+  ASSERT_TRUE(UploadRaw(*stub, bytes, Sha256Hex(bytes), bytes.size(), &first).ok());
+  EXPECT_EQ(first.sha256(), Sha256Hex(bytes));
+  EXPECT_FALSE(first.already_stored());
+  ASSERT_TRUE(UploadRaw(*stub, bytes, Sha256Hex(bytes), bytes.size(), &second).ok());
+  EXPECT_TRUE(second.already_stored());
+  size_t blobs = 0;
+  for (const auto& e : fs::recursive_directory_iterator(dir / "data" / "blobs"))
+    blobs += e.is_regular_file();
+  EXPECT_EQ(blobs, 1u) << "an identical upload is stored once";
+
+  // A wrong digest, a short upload, an over-size one, a non-bundle: refused, nothing stored.
+  v1::UploadResponse r;
+  const std::string other = bytes + "x";
+  grpc::Status st = UploadRaw(*stub, other, Sha256Hex(bytes), other.size(), &r);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(st.error_message().find("SHA-256"), std::string::npos) << st.error_message();
+  st = UploadRaw(*stub, bytes.substr(0, 100), Sha256Hex(bytes), bytes.size(), &r);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  const std::string big(3000000, 'a');
+  st = UploadRaw(*stub, big, Sha256Hex(big), big.size(), &r);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message();
+  const std::string junk = "not a bundle at all \xff\xff\xff";
+  st = UploadRaw(*stub, junk, Sha256Hex(junk), junk.size(), &r);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
+  const std::string escaping = BundleOf("../../etc/passwd", "x");
+  st = UploadRaw(*stub, escaping, Sha256Hex(escaping), escaping.size(), &r);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::PERMISSION_DENIED) << st.error_message();
+  blobs = 0;
+  for (const auto& e : fs::recursive_directory_iterator(dir / "data" / "blobs"))
+    blobs += e.is_regular_file();
+  EXPECT_EQ(blobs, 1u) << "a refused upload stored something";
+}
+
+TEST(Service, SubmitWatchFetchGivesTheBytesOfALocalSweep) {
+  const fs::path dir = TempDir("same");
+  ServerProcess server(dir / "data");
+  const std::string flags = " --methods direct,voxel,meshopt --voxel-grid 64 --open 0,1 --lods 0.5,0.2 --score-grid 64 --curve 4";
+  ASSERT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " submit " + kJaiqua.string() + " --server " + server.address() + " -o " +
+                (dir / "remote").string() + flags + " > " + (dir / "submit.txt").string() + " 2>&1"), 0)
+      << ReadAll(dir / "submit.txt");
+  ASSERT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " sweep " + kJaiqua.string() + " -o " + (dir / "local").string() + flags + " > /dev/null"), 0);
+  for (const char* f : {"lod1.glb", "lod2.glb", "lods.glb"}) {
+    const std::string remote = ReadAll(dir / "remote" / f), local = ReadAll(dir / "local" / f);
+    ASSERT_FALSE(remote.empty()) << f;
+    EXPECT_EQ(remote, local) << f << " differs from lodsmith sweep's";
+  }
+  EXPECT_EQ(WithoutTimes(ReadAll(dir / "remote" / "report.json")), WithoutTimes(ReadAll(dir / "local" / "report.json")));
+  EXPECT_TRUE(fs::exists(dir / "remote" / "report.html"));
+  // The score table the user sees.
+  const std::string out = ReadAll(dir / "submit.txt");
+  EXPECT_NE(out.find("lod1.glb"), std::string::npos) << out;
+  EXPECT_NE(out.find("candidates"), std::string::npos) << out;
+  // `jobs` lists it; `fetch` gets the same files again.
+  EXPECT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " jobs --server " + server.address() + " > " + (dir / "jobs.txt").string()), 0);
+  EXPECT_NE(ReadAll(dir / "jobs.txt").find("succeeded"), std::string::npos);
+}
+
+TEST(Service, SubmitIsIdempotentAndFinishedWorkIsReused) {
+  const fs::path dir = TempDir("idem");
+  ServerProcess server(dir / "data");
+  auto stub = server.Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  v1::SubmitJobResponse a, b, c, d;
+  ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &a, "req-1").ok());
+  ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &b, "req-1").ok());
+  EXPECT_EQ(a.job_id(), b.job_id());
+  EXPECT_TRUE(b.existing());
+  auto ev = Events(*stub, a.job_id());
+  ASSERT_FALSE(ev.empty());
+  ASSERT_TRUE(ev.back().has_finished()) << ev.back().DebugString();
+  // Same asset and spec, new request id: the finished job's results, nothing recomputed.
+  ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &c, "req-2").ok());
+  EXPECT_EQ(c.job_id(), a.job_id());
+  EXPECT_TRUE(c.existing());
+  EXPECT_EQ(c.state(), v1::SUCCEEDED);
+  // Defaults spelled out are the same spec.
+  v1::SweepSpec explicit_spec = SmallSpec();
+  ApplySpecDefaults(&explicit_spec);
+  ASSERT_TRUE(Submit(*stub, asset, explicit_spec, &d).ok());
+  EXPECT_EQ(d.job_id(), a.job_id());
+  // Unknown asset, bad spec: refused with the reason.
+  v1::SubmitJobResponse e;
+  grpc::Status st = Submit(*stub, std::string(64, 'a'), SmallSpec(), &e);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::NOT_FOUND);
+  v1::SweepSpec bad = SmallSpec();
+  bad.set_score_grid(4);
+  st = Submit(*stub, asset, bad, &e);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(st.error_message().find("score_grid"), std::string::npos) << st.error_message();
+  bad = SmallSpec();
+  bad.set_score_grid(1024);  // valid for the pipeline, over this server's limit (512)
+  st = Submit(*stub, asset, bad, &e);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message();
+}
+
+TEST(Service, AReconnectingWatcherSeesEveryEventExactlyOnce) {
+  const fs::path dir = TempDir("watch");
+  ServerProcess server(dir / "data");
+  auto stub = server.Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  v1::SweepSpec spec = SmallSpec();
+  spec.add_methods(v1::VOXEL);
+  spec.mutable_voxel()->set_grid(96);
+  spec.set_curve_points(12);
+  v1::SubmitJobResponse job;
+  ASSERT_TRUE(Submit(*stub, asset, spec, &job).ok());
+  // Disconnect after every 5 events, reconnect with the last sequence number seen.
+  std::vector<v1::JobEvent> seen;
+  uint64_t last = 0;
+  for (int round = 0; round < 1000 && (seen.empty() || !Terminal(seen.back())); ++round) {
+    auto part = Events(*server.Stub(), job.job_id(), last, 5);
+    for (auto& e : part) seen.push_back(e);
+    if (!part.empty()) last = part.back().sequence();
+  }
+  ASSERT_FALSE(seen.empty());
+  ASSERT_TRUE(seen.back().has_finished()) << seen.back().DebugString();
+  for (size_t i = 0; i < seen.size(); ++i) ASSERT_EQ(seen[i].sequence(), i + 1) << "a gap or a repeat at " << i;
+  // The same events as one uninterrupted watch from the start.
+  auto all = Events(*stub, job.job_id());
+  ASSERT_EQ(all.size(), seen.size());
+  size_t candidates = 0;
+  for (size_t i = 0; i < all.size(); ++i) {
+    EXPECT_EQ(all[i].SerializeAsString(), seen[i].SerializeAsString());
+    candidates += all[i].has_candidate_scored();
+  }
+  EXPECT_EQ(candidates, all.back().finished().candidates());
+  EXPECT_GT(candidates, 3u * 14u - 1);  // 3 settings x (2 LODs + 12 curve points)
+}
+
+TEST(Service, CancelStopsWorkWithinTwoSecondsAndFreesIt) {
+  const fs::path dir = TempDir("cancel");
+  ServerProcess server(dir / "data");
+  auto stub = server.Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  v1::SubmitJobResponse job;
+  ASSERT_TRUE(Submit(*stub, asset, SlowSpec(), &job).ok());
+  auto first = Events(*stub, job.job_id(), 0, 3);  // queued, started, started: tasks are running
+  ASSERT_EQ(first.size(), 3u);
+  EXPECT_GE(server.Metric("lodsmith_tasks_running"), 1);
+  const auto t0 = std::chrono::steady_clock::now();
+  grpc::ClientContext ctx;
+  v1::CancelJobRequest req;
+  req.set_job_id(job.job_id());
+  v1::Job cancelled;
+  ASSERT_TRUE(stub->CancelJob(&ctx, req, &cancelled).ok());
+  EXPECT_EQ(cancelled.state(), v1::CANCELLED);
+  double idle_after = -1, running = -1, in_memory = -1;
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(10)) {
+    running = server.Metric("lodsmith_tasks_running");
+    in_memory = server.Metric("lodsmith_jobs_in_memory");
+    if (running == 0 && in_memory == 0) {
+      idle_after = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_GE(idle_after, 0) << "the cancelled job's tasks kept running: " << running << " running, " << in_memory
+                            << " jobs in memory (" << server.metrics_error() << ")\n" << server.log();
+  EXPECT_LT(idle_after, 2.0) << "cancel took " << idle_after << " s to reach the running tasks (" << server.metrics_error() << ")";
+  auto ev = Events(*stub, job.job_id());
+  ASSERT_TRUE(ev.back().has_cancelled());
+  EXPECT_EQ(server.Metric("lodsmith_task_slots_reserved"), 0);
+  grpc::Status st;
+  Fetch(*stub, job.job_id(), &st);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  // The server goes on serving.
+  v1::SubmitJobResponse next;
+  ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &next).ok());
+  EXPECT_TRUE(Events(*stub, next.job_id()).back().has_finished());
+}
+
+TEST(Service, AJobSurvivesSigkillAndFinishedJobsStayFetchable) {
+  const fs::path dir = TempDir("kill");
+  auto server = std::make_unique<ServerProcess>(dir / "data");
+  auto stub = server->Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  v1::SubmitJobResponse done, running;
+  ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &done).ok());
+  ASSERT_TRUE(Events(*stub, done.job_id()).back().has_finished());
+  const auto before = Fetch(*stub, done.job_id());
+  ASSERT_EQ(before.count("lod1.glb"), 1u);
+  ASSERT_TRUE(Submit(*stub, asset, SlowSpec(), &running).ok());
+  auto seen = Events(*stub, running.job_id(), 0, 12);  // some candidates scored
+  ASSERT_EQ(seen.size(), 12u);
+  server->Kill(SIGKILL);
+
+  server = std::make_unique<ServerProcess>(dir / "data");
+  stub = server->Stub();
+  // The watcher resumes where it was: the restart is announced, then the job runs to the end.
+  auto rest = Events(*stub, running.job_id(), seen.back().sequence());
+  ASSERT_FALSE(rest.empty());
+  EXPECT_EQ(rest.front().sequence(), seen.back().sequence() + 1);
+  bool requeued = false;
+  for (const auto& e : rest) requeued |= e.has_requeued();
+  EXPECT_TRUE(requeued);
+  ASSERT_TRUE(rest.back().has_finished()) << rest.back().DebugString();
+  EXPECT_EQ(GetJob(*stub, running.job_id()).attempts(), 2u);
+  EXPECT_EQ(Fetch(*stub, done.job_id()), before) << "a finished job's results changed across the restart";
+  EXPECT_EQ(Fetch(*stub, running.job_id()).count("lods.glb"), 1u);
+}
+
+TEST(Service, SigtermDrainsAndUnfinishedJobsRunAfterRestart) {
+  const fs::path dir = TempDir("term");
+  auto server = std::make_unique<ServerProcess>(dir / "data", std::vector<std::string>{"--shutdown-grace", "1"});
+  auto stub = server->Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  v1::SubmitJobResponse job;
+  ASSERT_TRUE(Submit(*stub, asset, SlowSpec(), &job).ok());
+  ASSERT_EQ(Events(*stub, job.job_id(), 0, 3).size(), 3u);
+  const double took = server->Kill(SIGTERM);
+  EXPECT_LT(took, 30.0);
+  EXPECT_TRUE(WIFEXITED(server->exit_status()) && WEXITSTATUS(server->exit_status()) == 0) << server->log();
+  EXPECT_NE(server->log().find("draining"), std::string::npos);
+  server = std::make_unique<ServerProcess>(dir / "data");
+  stub = server->Stub();
+  EXPECT_TRUE(Events(*stub, job.job_id()).back().has_finished());
+}
+
+TEST(Service, EightClientsAtOnceAllFinish) {
+  const fs::path dir = TempDir("eight");
+  ServerProcess server(dir / "data");
+  const std::vector<fs::path> assets = {kJaiqua, fs::path(LODSMITH_TEST_DATA) / "ogre" / "penguin.obj",
+                                        fs::path(LODSMITH_TEST_DATA) / "ogre" / "fish.obj", kBox};
+  std::vector<std::thread> clients;
+  std::atomic<int> finished{0};
+  std::vector<std::string> errors(8);
+  for (int i = 0; i < 8; ++i)
+    clients.emplace_back([&, i] {
+      auto stub = server.Stub();  // a channel per client
+      const std::string asset = UploadFile(*stub, assets[size_t(i) % assets.size()]);
+      v1::SweepSpec spec = SmallSpec();
+      spec.add_lods()->set_ratio(0.1 + 0.05 * i);  // eight different jobs
+      v1::SubmitJobResponse job;
+      grpc::Status st = Submit(*stub, asset, spec, &job);
+      if (!st.ok()) {
+        errors[size_t(i)] = st.error_message();
+        return;
+      }
+      auto ev = Events(*stub, job.job_id());
+      if (!ev.empty() && ev.back().has_finished() && Fetch(*stub, job.job_id()).count("lods.glb")) ++finished;
+      else errors[size_t(i)] = ev.empty() ? "no events" : ev.back().DebugString();
+    });
+  for (auto& t : clients) t.join();
+  for (const auto& e : errors) EXPECT_EQ(e, "");
+  EXPECT_EQ(finished.load(), 8);
+}
+
+TEST(Service, AFullQueueIsRefusedAtOnce) {
+  const fs::path dir = TempDir("full");
+  // 14 task slots: the slow job takes 2 + 12, nothing else fits until it is done.
+  ServerProcess server(dir / "data", {"--queue-capacity", "14"});
+  auto stub = server.Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  v1::SubmitJobResponse slow, refused, later;
+  ASSERT_TRUE(Submit(*stub, asset, SlowSpec(), &slow).ok());
+  const auto t0 = std::chrono::steady_clock::now();
+  grpc::Status st = Submit(*stub, asset, SmallSpec(), &refused);
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message();
+  EXPECT_NE(st.error_message().find("queue is full"), std::string::npos) << st.error_message();
+  EXPECT_LT(took, 2.0) << "a full queue must answer at once";
+  EXPECT_TRUE(Events(*stub, slow.job_id()).back().has_finished());
+  ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &later).ok());
+  EXPECT_TRUE(Events(*stub, later.job_id()).back().has_finished());
+  EXPECT_GE(server.Metric("lodsmith_jobs_rejected_total"), 1);
+}
+
+TEST(Service, AuthRefusesWithoutATokenAndHealthStillAnswers) {
+  const fs::path dir = TempDir("auth");
+  std::ofstream(dir / "tokens") << "# farm tokens\nfarm s3cr3t-token-for-the-farm\n";
+  ServerProcess server(dir / "data", {"--tokens-file", (dir / "tokens").string()});
+  auto stub = server.Stub();
+  grpc::ClientContext c1;
+  v1::ListJobsRequest lr;
+  v1::ListJobsResponse lresp;
+  EXPECT_EQ(stub->ListJobs(&c1, lr, &lresp).error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  grpc::ClientContext c2;
+  Auth(&c2, "wrong-token-wrong-token");
+  EXPECT_EQ(stub->ListJobs(&c2, lr, &lresp).error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  v1::UploadResponse ur;
+  const std::string b = BundleOf("a.obj", "v 0 0 0\n");
+  EXPECT_EQ(UploadRaw(*stub, b, Sha256Hex(b), b.size(), &ur).error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  v1::SubmitJobResponse sr;
+  EXPECT_EQ(Submit(*stub, std::string(64, 'a'), SmallSpec(), &sr).error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  grpc::Status watch;
+  Events(*stub, "j1", 0, 1, 5, &watch);
+  EXPECT_EQ(watch.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+
+  const std::string token = "s3cr3t-token-for-the-farm";
+  grpc::ClientContext c3;
+  Auth(&c3, token);
+  EXPECT_TRUE(stub->ListJobs(&c3, lr, &lresp).ok());
+  const std::string asset = UploadFile(*stub, kJaiqua, token);
+  ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &sr, "", token).ok());
+  // The CLI with the token from the environment.
+  EXPECT_EQ(Shell("LODSMITH_TOKEN=" + token + " " + LODSMITH_CLI_BIN + " jobs --server " + server.address() + " > /dev/null"), 0);
+  EXPECT_NE(Shell(std::string(LODSMITH_CLI_BIN) + " jobs --server " + server.address() + " 2> /dev/null > /dev/null"), 0);
+
+  auto health = grpc::health::v1::Health::NewStub(grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials()));
+  grpc::ClientContext hc;
+  grpc::health::v1::HealthCheckRequest hreq;
+  grpc::health::v1::HealthCheckResponse hresp;
+  ASSERT_TRUE(health->Check(&hc, hreq, &hresp).ok());
+  EXPECT_EQ(hresp.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+}
+
+TEST(Service, ServesOverTls) {
+  const fs::path dir = TempDir("tls");
+  ASSERT_EQ(Shell("openssl req -x509 -newkey rsa:2048 -nodes -keyout " + (dir / "key.pem").string() + " -out " + (dir / "cert.pem").string() +
+                " -days 1 -subj /CN=localhost -addext subjectAltName=DNS:localhost 2> /dev/null"), 0);
+  ServerProcess server(dir / "data", {"--tls-cert", (dir / "cert.pem").string(), "--tls-key", (dir / "key.pem").string()}, "localhost");
+  grpc::SslCredentialsOptions ssl;
+  ssl.pem_root_certs = ReadAll(dir / "cert.pem");
+  auto stub = server.Stub(grpc::SslCredentials(ssl));
+  grpc::ClientContext c;
+  v1::ListJobsRequest lr;
+  v1::ListJobsResponse lresp;
+  EXPECT_TRUE(stub->ListJobs(&c, lr, &lresp).ok());
+  // Plaintext to a TLS port fails; the CLI with --tls-ca works.
+  auto plain = server.Stub();
+  grpc::ClientContext c2;
+  c2.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(3));
+  EXPECT_FALSE(plain->ListJobs(&c2, lr, &lresp).ok());
+  EXPECT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " jobs --server " + server.address() + " --tls-ca " + (dir / "cert.pem").string() + " > /dev/null"), 0);
+}
+
+TEST(Service, BadUploadsFailTheirJobsByNameAndTheServerKeepsServing) {
+  const fs::path dir = TempDir("bad");
+  ServerProcess server(dir / "data");
+  auto stub = server.Stub();
+  struct Case {
+    std::string main, bytes, expect;
+  };
+  std::vector<Case> cases;
+  for (const auto& e : fs::directory_iterator(fs::path(LODSMITH_ASSIMP_MODELS) / "invalid"))
+    if (e.path().filename() != "readme.txt") cases.push_back({e.path().filename().string(), ReadAll(e.path()), ""});
+  const std::string glb = ReadAll(fs::path(LODSMITH_ASSIMP_MODELS) / "glTF2" / "BoxTextured-glTF-Binary" / "BoxTextured.glb");
+  cases.push_back({"truncated.glb", glb.substr(0, glb.size() / 2), "truncated.glb"});
+  cases.push_back({"escape.gltf",
+                   R"({"asset":{"version":"2.0"},"buffers":[{"uri":"../../../../etc/passwd","byteLength":10}]})", "leaves the asset's folder"});
+  cases.push_back({"inf.glb", ReadAll(fs::path(LODSMITH_ASSIMP_MODELS) / "glTF2" / "BoxWithInfinites-glTF-Binary" / "BoxWithInfinites.glb"),
+                   "non-finite"});
+  cases.push_back({"range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "range.obj"});
+  cases.push_back({"huge.glb", std::string("glTF\x02\x00\x00\x00\xff\xff\xff\x7f", 12) + std::string(64, '\0'), "huge.glb"});
+  for (const Case& c : cases) {
+    const std::string asset = UploadBundle(*stub, BundleOf(c.main, c.bytes));
+    v1::SubmitJobResponse job;
+    ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &job).ok()) << c.main;
+    auto ev = Events(*stub, job.job_id(), 0, SIZE_MAX, 60);
+    ASSERT_FALSE(ev.empty()) << c.main;
+    ASSERT_TRUE(ev.back().has_failed()) << c.main << ": " << ev.back().DebugString();
+    const std::string& reason = ev.back().failed().reason();
+    EXPECT_FALSE(reason.empty());
+    if (!c.expect.empty()) EXPECT_NE(reason.find(c.expect), std::string::npos) << c.main << ": " << reason;
+  }
+  // Still serving: a normal job completes.
+  const std::string asset = UploadFile(*stub, kBox);
+  v1::SubmitJobResponse job;
+  ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &job).ok());
+  EXPECT_TRUE(Events(*stub, job.job_id()).back().has_finished());
+  EXPECT_EQ(server.Metric("lodsmith_jobs_in_memory"), 0);
+}
+
+}  // namespace
+}  // namespace lodsmith::test
