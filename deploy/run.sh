@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# The main job: set up, build, then run the product with the CLI on a real textured sample asset:
-# a sweep (direct, voxel with open/close in {0,1}^2, meshopt; LODs at 50/25/10%; a 20-point score
-# curve per setting), every candidate scored against the original, the best LOD per budget written
-# Draco-compressed with a baked texture where a voxel LOD wins, the whole chain in lods.glb, the
-# score table printed (and in report.json / report.html), every glTF through the Khronos validator.
-# Output: out/<asset>/ (OUT=DIR and ASSET=FILE override). The gRPC server (issue 7) will run the
-# same sweep behind its API.
+# The main job: set up, build, start lodsmith-server on its embedded defaults (in-process worker
+# pool, data in a temporary folder, a free loopback port), and submit a real textured sample asset
+# with the CLI: a sweep (direct, voxel with open/close in {0,1}^2, meshopt; LODs at 50/25/10%; a
+# 20-point score curve per setting) whose candidates stream back as they are scored; the best LOD
+# per budget comes back Draco-compressed (a baked texture where a voxel LOD wins), with the whole
+# chain in lods.glb and report.json / report.html; the score table is printed, every glTF goes
+# through the Khronos validator, and the server is stopped (SIGTERM, graceful).
+# Output: out/<asset>/ (OUT=DIR and ASSET=FILE override).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash deploy/build.sh
@@ -17,8 +18,20 @@ DIR="$OUT/$name"
 mkdir -p "$DIR"
 echo "== lodsmith info $ASSET"
 $L info "$ASSET"
-echo "== lodsmith sweep $ASSET -o $DIR"
-$L sweep "$ASSET" -o "$DIR" --methods direct,voxel,meshopt --open 0,1 --close 0,1 --curve 20
+DATA=$(mktemp -d /tmp/lodsmith-server.XXXXXX)
+echo "== lodsmith-server --listen 127.0.0.1:0 --data $DATA"
+build/bin/lodsmith-server --listen 127.0.0.1:0 --data "$DATA" --port-file "$DATA/port" > "$DATA/server.log" 2>&1 &
+SERVER=$!
+stop_server() { kill -TERM "$SERVER" 2>/dev/null && wait "$SERVER" || true; }
+trap 'stop_server; rm -rf "$DATA"' EXIT
+for _ in $(seq 100); do [ -s "$DATA/port" ] && break; sleep 0.1; done
+[ -s "$DATA/port" ] || { cat "$DATA/server.log"; exit 1; }
+SERVER_ADDR=127.0.0.1:$(head -1 "$DATA/port")
+echo "== lodsmith submit $ASSET --server $SERVER_ADDR -o $DIR"
+$L submit "$ASSET" --server "$SERVER_ADDR" -o "$DIR" --methods direct,voxel,meshopt --open 0,1 --close 0,1 --curve 20
+stop_server
+echo "== server log"
+cat "$DATA/server.log"
 echo "== score table: best score per setting at each LOD budget (256^3; * = selected)"
 python3 - "$DIR/report.json" <<'PY'
 import json, sys

@@ -10,7 +10,7 @@ PKGS=(
   libdraco-dev libtinygltf-dev libopenimageio-dev libtinyobjloader-dev
   libspdlog-dev libfmt-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  libsqlite3-dev libssl-dev libhiredis-dev redis-server
+  libsqlite3-dev libssl-dev openssl libhiredis-dev redis-server libcpp-httplib-dev
   libmeshoptimizer-dev libopenvdb-dev libboost-iostreams-dev assimp-testmodels
   clang libclang-rt-14-dev llvm-14
 )
