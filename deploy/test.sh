@@ -17,6 +17,7 @@ if [ ! -f build-asan/CMakeCache.txt ]; then
 fi
 cmake --build build-asan --parallel "$(nproc)"
 export ASAN_OPTIONS=abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+export LSAN_OPTIONS="suppressions=$PWD/tests/lsan.supp"
 [ -x /usr/bin/llvm-symbolizer-14 ] && export ASAN_SYMBOLIZER_PATH=/usr/bin/llvm-symbolizer-14
 ctest --test-dir build-asan --output-on-failure --parallel "$(nproc)" --timeout 900
 

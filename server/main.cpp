@@ -137,7 +137,8 @@ int main(int argc, char** argv) {
 
   Config c;
   CLI::App app{"lodsmith-server: LOD sweeps as a gRPC service (embedded worker pool)"};
-  app.set_config("--config", "", "Config file (TOML/INI; keys are the long flag names); flags override it");
+  app.set_config("--config", "", "Config file (TOML/INI; keys are the long flag names, e.g. queue-capacity = 64); flags override it");
+  app.allow_config_extras(false);  // an unknown key is an error, not silently ignored
   app.add_option("--listen", c.listen, "gRPC address (host:port; port 0 picks a free one)")->capture_default_str();
   app.add_option("--data", c.data, "Data folder: job database, blobs, work files")->capture_default_str();
   app.add_option("--workers", c.workers, "Worker threads (0 = one per core)")->capture_default_str();

@@ -25,14 +25,27 @@ v1::SweepSpec SmallSpec() {
   return s;
 }
 
-// About ten seconds of work on two cores (12 voxel settings at 256^3).
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kSanitized = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+constexpr bool kSanitized = true;
+#else
+constexpr bool kSanitized = false;
+#endif
+#else
+constexpr bool kSanitized = false;
+#endif
+
+// Several seconds of work on two cores (12 voxel settings; smaller grids under ASan, which is
+// several times slower), long enough to cancel, kill or fill the queue while it runs.
 v1::SweepSpec SlowSpec() {
   v1::SweepSpec s;
   s.add_methods(v1::VOXEL);
-  s.mutable_voxel()->set_grid(256);
+  s.mutable_voxel()->set_grid(kSanitized ? 128 : 256);
   for (double d : {0, 1, 2, 3}) s.mutable_voxel()->add_open(d);
   for (double d : {0, 1, 2}) s.mutable_voxel()->add_close(d);
-  s.set_score_grid(192);
+  s.set_score_grid(kSanitized ? 96 : 192);
   s.set_curve_points(10);
   return s;
 }
@@ -421,6 +434,75 @@ TEST(Service, BadUploadsFailTheirJobsByNameAndTheServerKeepsServing) {
   ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &job).ok());
   EXPECT_TRUE(Events(*stub, job.job_id()).back().has_finished());
   EXPECT_EQ(server.Metric("lodsmith_jobs_in_memory"), 0);
+}
+
+TEST(Service, ConfigFileFlagsOverrideItAndBadConfigStopsStartUp) {
+  const fs::path dir = TempDir("config");
+  std::ofstream(dir / "server.toml") << "queue-capacity = 64\nmax-jobs-per-client = 1\nlog-format = \"json\"\nworkers = 1\n";
+  // The flag overrides the file's per-client limit of 1.
+  ServerProcess server(dir / "data", {"--config", (dir / "server.toml").string(), "--max-jobs-per-client", "2"});
+  auto stub = server.Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  v1::SubmitJobResponse a, b, c;
+  ASSERT_TRUE(Submit(*stub, asset, SlowSpec(), &a).ok());
+  v1::SweepSpec other = SlowSpec();
+  other.set_curve_points(11);
+  ASSERT_TRUE(Submit(*stub, asset, other, &b).ok());
+  other.set_curve_points(12);
+  grpc::Status st = Submit(*stub, asset, other, &c);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message();
+  EXPECT_NE(st.error_message().find("limit 2"), std::string::npos) << st.error_message();
+  EXPECT_EQ(server.Metric("lodsmith_workers"), 1);
+  // JSON logs: one object per line.
+  std::istringstream log(server.log());
+  size_t lines = 0;
+  for (std::string line; std::getline(log, line);) {
+    if (line.empty()) continue;
+    const nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
+    EXPECT_FALSE(j.is_discarded()) << line;
+    EXPECT_TRUE(j.contains("msg") && j.contains("level") && j.contains("time")) << line;
+    ++lines;
+  }
+  EXPECT_GE(lines, 3u);
+  // Start-up refuses a bad config with a message (and a non-zero exit).
+  std::ofstream(dir / "bad.toml") << "queue-capacity = 2\n";
+  EXPECT_NE(Shell(std::string(LODSMITH_SERVER_BIN) + " --config " + (dir / "bad.toml").string() + " --data " + (dir / "d2").string() +
+                  " > " + (dir / "bad.txt").string() + " 2>&1"), 0);
+  EXPECT_NE(ReadAll(dir / "bad.txt").find("queue-capacity"), std::string::npos) << ReadAll(dir / "bad.txt");
+  std::ofstream(dir / "unknown.toml") << "queue_capasity = 20\n";
+  EXPECT_NE(Shell(std::string(LODSMITH_SERVER_BIN) + " --config " + (dir / "unknown.toml").string() + " --data " + (dir / "d3").string() +
+                  " > /dev/null 2>&1"), 0);
+}
+
+TEST(Service, CtrlCOnSubmitCancelsTheJob) {
+  const fs::path dir = TempDir("ctrlc");
+  ServerProcess server(dir / "data");
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int fd = ::open((dir / "submit.txt").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(fd, 1);
+    ::dup2(fd, 2);
+    const std::string addr = server.address(), out = (dir / "out").string(), in = kJaiqua.string();
+    ::execl(LODSMITH_CLI_BIN, LODSMITH_CLI_BIN, "submit", in.c_str(), "--server", addr.c_str(), "-o", out.c_str(), "--methods", "voxel",
+            "--voxel-grid", "256", "--open", "0,1,2,3", "--close", "0,1,2", "--score-grid", "192", (char*)nullptr);
+    ::_exit(127);
+  }
+  // Wait until the job runs, then Ctrl-C the client.
+  auto stub = server.Stub();
+  std::string job;
+  for (int i = 0; i < 200 && job.empty(); ++i) {
+    grpc::ClientContext ctx;
+    v1::ListJobsRequest req;
+    v1::ListJobsResponse resp;
+    if (stub->ListJobs(&ctx, req, &resp).ok() && resp.jobs_size() && resp.jobs(0).state() == v1::RUNNING) job = resp.jobs(0).id();
+    else std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_FALSE(job.empty()) << ReadAll(dir / "submit.txt");
+  ::kill(pid, SIGINT);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 130) << ReadAll(dir / "submit.txt");
+  EXPECT_EQ(GetJob(*stub, job).state(), v1::CANCELLED) << ReadAll(dir / "submit.txt");
 }
 
 }  // namespace
