@@ -9,6 +9,7 @@ add_library(lodsmith_server_lib
   pool.cpp
   jobs.cpp
   service.cpp
+  upload.cpp
   metrics.cpp
 )
 target_include_directories(lodsmith_server_lib PUBLIC ${PROJECT_SOURCE_DIR})

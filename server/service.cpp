@@ -1,5 +1,7 @@
 #include "server/service.h"
 
+#include "server/upload.h"
+
 #include <openssl/crypto.h>
 #include <spdlog/spdlog.h>
 
@@ -57,72 +59,48 @@ grpc::ServerUnaryReactor* Answer(grpc::CallbackServerContext* ctx, const grpc::S
   return r;
 }
 
-// Upload: header, then chunks; verified and stored when the client half-closes.
+// Upload: header, then chunks (framing checked by UploadAssembler); stored when the client
+// half-closes and everything holds.
 class UploadReactor : public grpc::ServerReadReactor<v1::UploadRequest> {
  public:
-  UploadReactor(Service& s, v1::UploadResponse* response) : s_(s), response_(response) {}
+  UploadReactor(Service& s, v1::UploadResponse* response)
+      : s_(s), response_(response), assembler_(s.options().max_upload_bytes, s.options().bundle_limits) {}
   void Begin(const grpc::Status& auth) {
     if (!auth.ok()) return Finish(auth);
     StartRead(&request_);
   }
   void OnReadDone(bool ok) override {
     if (!ok) return Complete();
-    if (request_.has_header()) {
-      if (have_header_) return Fail(grpc::StatusCode::INVALID_ARGUMENT, "upload: a second header");
-      header_ = request_.header();
-      have_header_ = true;
-      if (!BlobStore::IsDigest(header_.sha256()))
-        return Fail(grpc::StatusCode::INVALID_ARGUMENT, "upload: header sha256 '" + header_.sha256() + "' is not 64 lowercase hex digits");
-      if (header_.size() > s_.options().max_upload_bytes)
-        return Fail(grpc::StatusCode::RESOURCE_EXHAUSTED, "upload: " + std::to_string(header_.size()) + " bytes is over this server's limit of " +
-                                                              std::to_string(s_.options().max_upload_bytes));
-      data_.reserve(size_t(std::min<uint64_t>(header_.size(), 16u << 20)));
-    } else {
-      if (!have_header_) return Fail(grpc::StatusCode::INVALID_ARGUMENT, "upload: the first message must be the header");
-      const std::string& chunk = request_.chunk();
-      if (data_.size() + chunk.size() > header_.size())
-        return Fail(grpc::StatusCode::INVALID_ARGUMENT, "upload: more bytes than the header's size of " + std::to_string(header_.size()));
-      data_.append(chunk);
-    }
+    if (Status st = assembler_.Add(request_); !st.ok()) return Fail(st);
     StartRead(&request_);
   }
   void OnDone() override { delete this; }
 
  private:
-  void Fail(grpc::StatusCode code, const std::string& message) {
-    spdlog::warn("{}", message);
-    data_.clear();
-    data_.shrink_to_fit();
-    Finish(grpc::Status(code, message));
+  void Fail(const Status& st) {
+    spdlog::warn("{}", st.message());
+    assembler_ = UploadAssembler(0, {});  // free what was received
+    Finish(ToGrpc(st));
   }
   void Complete() {
-    if (!have_header_) return Fail(grpc::StatusCode::INVALID_ARGUMENT, "upload: no header");
-    if (data_.size() != header_.size())
-      return Fail(grpc::StatusCode::INVALID_ARGUMENT, "upload: " + std::to_string(data_.size()) + " bytes received, the header said " +
-                                                          std::to_string(header_.size()));
-    const std::string digest = Sha256Hex(data_);
-    if (digest != header_.sha256())
-      return Fail(grpc::StatusCode::INVALID_ARGUMENT, "upload: the bytes' SHA-256 is " + digest + ", the header said " + header_.sha256());
-    if (StatusOr<v1::AssetBundle> b = ParseBundle(data_, s_.options().bundle_limits); !b.ok())
-      return Fail(ToGrpc(b.status()).error_code(), "upload: " + b.status().message());
+    StatusOr<std::string> bytes = assembler_.Finish();
+    if (!bytes.ok()) return Fail(bytes.status());
     bool existed = false;
-    StatusOr<std::string> stored = s_.blobs().Put(data_, &existed);
-    if (!stored.ok()) return Fail(grpc::StatusCode::INTERNAL, "upload: " + stored.status().message());
+    StatusOr<std::string> stored = s_.blobs().Put(*bytes, &existed);
+    if (!stored.ok()) return Fail(stored.status().WithContext("upload"));
     response_->set_sha256(*stored);
-    response_->set_size(data_.size());
+    response_->set_size(bytes->size());
     response_->set_already_stored(existed);
     s_.metrics().uploads++;
-    s_.metrics().upload_bytes += data_.size();
-    spdlog::info("upload {} ({} bytes){}", *stored, data_.size(), existed ? ", already stored" : "");
+    s_.metrics().upload_bytes += bytes->size();
+    spdlog::info("upload {} ({} bytes){}", *stored, bytes->size(), existed ? ", already stored" : "");
     Finish(grpc::Status::OK);
   }
 
   Service& s_;
   v1::UploadResponse* response_;
   v1::UploadRequest request_;
-  v1::UploadHeader header_;
-  bool have_header_ = false;
-  std::string data_;
+  UploadAssembler assembler_;
 };
 
 bool IsTerminalEvent(const v1::JobEvent& e) { return e.has_finished() || e.has_failed() || e.has_cancelled(); }

@@ -12,3 +12,12 @@ foreach(format ${LODSMITH_FUZZ_FORMATS})
     add_test(NAME fuzz.${format}.regressions COMMAND fuzz_${format} -runs=1 ${regressions})
   endif()
 endforeach()
+
+# The server's request validation: upload framing, bundles, specs.
+add_executable(fuzz_request fuzz_request.cpp)
+target_link_libraries(fuzz_request PRIVATE lodsmith_server_lib lodsmith_flags)
+target_compile_options(fuzz_request PRIVATE -fsanitize=fuzzer)
+target_link_options(fuzz_request PRIVATE -fsanitize=fuzzer)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/regressions/request)
+  add_test(NAME fuzz.request.regressions COMMAND fuzz_request -runs=1 ${CMAKE_CURRENT_SOURCE_DIR}/regressions/request)
+endif()

@@ -20,7 +20,7 @@ seed() {  # seed DIR PATTERN...
   cp tests/fuzz/regressions/"$(basename "$dir")"/* "$dir"/ 2>/dev/null || true
 }
 status=0
-for format in ${LODSMITH_FUZZ_ONLY:-gltf glb obj ply stl draco image}; do
+for format in ${LODSMITH_FUZZ_ONLY:-gltf glb obj ply stl draco image request}; do
   bin="$BUILD/bin/fuzz_$format"
   [ -x "$bin" ] || { echo "fuzz: $bin missing (configure with CXX=clang++ -DLODSMITH_FUZZ=ON)"; exit 1; }
   corpus="$OUT/corpus/$format"
@@ -37,6 +37,8 @@ for format in ${LODSMITH_FUZZ_ONLY:-gltf glb obj ply stl draco image}; do
     stl) seed "$corpus" '*.stl' ;;
     draco) seed "$corpus" '*.drc' ;;
     image) seed "$corpus" '*.png' '*.jpg' '*.jpeg' ;;
+    request) mkdir -p "$corpus"; cp tests/fuzz/seeds/request/* "$corpus"/ 2>/dev/null || true
+             cp tests/fuzz/regressions/request/* "$corpus"/ 2>/dev/null || true ;;
   esac
   [ -n "$(ls -A "$corpus")" ] || printf 'seed' > "$corpus/empty-seed"
   dict=()

@@ -241,7 +241,9 @@ inline std::map<std::string, std::string> Fetch(v1::Lodsmith::Stub& stub, const 
   while (reader->Read(&c)) {
     if (!c.name().empty()) name = c.name(), sha = c.sha256();
     files[name] += c.data();
-    if (c.last()) EXPECT_EQ(Sha256Hex(files[name]), sha) << name;
+    if (c.last()) {
+      EXPECT_EQ(Sha256Hex(files[name]), sha) << name;
+    }
   }
   grpc::Status st = reader->Finish();
   if (status) *status = st;

@@ -426,7 +426,9 @@ TEST(Service, BadUploadsFailTheirJobsByNameAndTheServerKeepsServing) {
     ASSERT_TRUE(ev.back().has_failed()) << c.main << ": " << ev.back().DebugString();
     const std::string& reason = ev.back().failed().reason();
     EXPECT_FALSE(reason.empty());
-    if (!c.expect.empty()) EXPECT_NE(reason.find(c.expect), std::string::npos) << c.main << ": " << reason;
+    if (!c.expect.empty()) {
+      EXPECT_NE(reason.find(c.expect), std::string::npos) << c.main << ": " << reason;
+    }
   }
   // Still serving: a normal job completes.
   const std::string asset = UploadFile(*stub, kBox);
