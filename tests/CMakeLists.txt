@@ -76,3 +76,5 @@ target_link_libraries(service_test PRIVATE lodsmith_job lodsmith_grpc lodsmith_h
 target_compile_definitions(service_test PRIVATE
   LODSMITH_SERVER_BIN="$<TARGET_FILE:lodsmith-server>" LODSMITH_CLI_BIN="$<TARGET_FILE:lodsmith>")
 add_dependencies(service_test lodsmith-server lodsmith)
+lodsmith_test(job_test worker/job_test.cpp)
+target_link_libraries(job_test PRIVATE lodsmith_job)

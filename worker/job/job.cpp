@@ -354,37 +354,178 @@ std::vector<bool> SweepJob::SettingsToRun() const {
   return AdaptiveKeep(impl_->coarse, impl_->spec.lods_size(), impl_->plain.adaptive_keep);
 }
 
-StatusOr<std::vector<v1::Candidate>> SweepJob::Run(size_t setting, unsigned threads) {
-  ASSIGN_OR_RETURN(SettingOutcome o, impl_->context->RunSetting(setting, threads));
-  const SweepPlan& plan = impl_->context->plan();
-  const double diagonal = double(impl_->original.bounds().diagonal());
-  std::vector<v1::Candidate> out;
-  for (const SweepCandidate& c : o.candidates) {
-    v1::Candidate p;
-    p.set_setting(uint32_t(c.setting));
-    p.set_label(plan.settings[c.setting].Label());
-    p.set_method(MethodProto(plan.settings[c.setting].method));
-    p.set_target(c.target);
-    p.set_lod(c.lod);
-    p.set_triangles(c.triangles);
-    p.set_vertices(c.vertices);
-    p.set_score(c.score);
-    p.set_error(c.error);
-    p.set_seconds(c.seconds);
-    p.set_probe(c.probe);
-    if (c.hausdorff >= 0) {
-      v1::SurfaceMetric* s = p.mutable_surface();
-      s->set_hausdorff(c.hausdorff);
-      s->set_mean(c.mean_distance);
-      s->set_hausdorff_of_diagonal(diagonal > 0 ? c.hausdorff / diagonal : 0);
-      s->set_mean_of_diagonal(diagonal > 0 ? c.mean_distance / diagonal : 0);
-    }
+namespace {
+
+v1::Candidate CandidateProto(const SweepPlan& plan, const SweepCandidate& c, double diagonal) {
+  v1::Candidate p;
+  p.set_setting(uint32_t(c.setting));
+  p.set_label(plan.settings[c.setting].Label());
+  p.set_method(MethodProto(plan.settings[c.setting].method));
+  p.set_target(c.target);
+  p.set_lod(c.lod);
+  p.set_triangles(c.triangles);
+  p.set_vertices(c.vertices);
+  p.set_score(c.score);
+  p.set_error(c.error);
+  p.set_seconds(c.seconds);
+  p.set_probe(c.probe);
+  if (c.hausdorff >= 0) {
+    v1::SurfaceMetric* s = p.mutable_surface();
+    s->set_hausdorff(c.hausdorff);
+    s->set_mean(c.mean_distance);
+    s->set_hausdorff_of_diagonal(diagonal > 0 ? c.hausdorff / diagonal : 0);
+    s->set_mean_of_diagonal(diagonal > 0 ? c.mean_distance / diagonal : 0);
+  }
+  return p;
+}
+
+SweepCandidate CandidateFrom(const v1::Candidate& p) {
+  SweepCandidate c;
+  c.setting = p.setting();
+  c.target = p.target();
+  c.lod = p.lod();
+  c.triangles = p.triangles();
+  c.vertices = p.vertices();
+  c.score = p.score();
+  c.error = p.error();
+  c.seconds = p.seconds();
+  c.probe = p.probe();
+  if (p.has_surface()) c.hausdorff = p.surface().hausdorff(), c.mean_distance = p.surface().mean();
+  return c;
+}
+
+template <typename T, size_t N>
+void PutFloats(const std::vector<std::array<T, N>>& v, google::protobuf::RepeatedField<float>* out) {
+  out->Reserve(int(v.size() * N));
+  for (const auto& a : v)
+    for (size_t k = 0; k < N; ++k) out->AddAlreadyReserved(float(a[k]));
+}
+
+template <size_t N, typename V>
+Status GetFloats(const google::protobuf::RepeatedField<float>& in, size_t vertices, bool optional, std::vector<V>* out,
+                 const char* what) {
+  if (optional && in.empty()) return Status();
+  if (size_t(in.size()) != vertices * N) return InvalidArgument(std::string("task result: ") + what + " has the wrong size");
+  out->resize(vertices);
+  for (size_t i = 0; i < vertices; ++i)
+    for (size_t k = 0; k < N; ++k) (*out)[i][k] = in[int(i * N + k)];
+  return Status();
+}
+
+void MeshesTo(const std::vector<Primitive>& prims, v1::MeshList* out) {
+  for (const Primitive& p : prims) {
+    v1::MeshData* m = out->add_meshes();
+    m->set_name(p.name);
+    PutFloats(p.positions, m->mutable_positions());
+    PutFloats(p.normals, m->mutable_normals());
+    PutFloats(p.uv0, m->mutable_uv0());
+    PutFloats(p.colors, m->mutable_colors());
+    m->mutable_indices()->Add(p.indices.begin(), p.indices.end());
+    m->set_material(p.material);
+  }
+}
+
+StatusOr<std::vector<Primitive>> MeshesFrom(const v1::MeshList& in, size_t materials) {
+  std::vector<Primitive> out;
+  for (const v1::MeshData& m : in.meshes()) {
+    Primitive p;
+    p.name = m.name();
+    if (m.positions_size() % 3) return InvalidArgument("task result: positions is not xyz");
+    const size_t n = size_t(m.positions_size()) / 3;
+    RETURN_IF_ERROR(GetFloats<3>(m.positions(), n, false, &p.positions, "positions"));
+    RETURN_IF_ERROR(GetFloats<3>(m.normals(), n, true, &p.normals, "normals"));
+    RETURN_IF_ERROR(GetFloats<2>(m.uv0(), n, true, &p.uv0, "uv0"));
+    RETURN_IF_ERROR(GetFloats<4>(m.colors(), n, true, &p.colors, "colors"));
+    if (m.indices_size() % 3) return InvalidArgument("task result: indices is not triangles");
+    for (uint32_t i : m.indices())
+      if (i >= n) return OutOfRange("task result: an index is out of range");
+    p.indices.assign(m.indices().begin(), m.indices().end());
+    if (m.material() < -1 || m.material() >= int(materials)) return OutOfRange("task result: material out of range");
+    p.material = m.material();
     out.push_back(std::move(p));
   }
+  return out;
+}
+
+}  // namespace
+
+static std::vector<v1::Candidate> CandidatesOf(const SweepJob::Impl& im, const SettingOutcome& o);
+
+StatusOr<std::vector<v1::Candidate>> SweepJob::Run(size_t setting, unsigned threads) {
+  ASSIGN_OR_RETURN(SettingOutcome o, impl_->context->RunSetting(setting, threads));
+  std::vector<v1::Candidate> out = CandidatesOf(*impl_, o);
   std::lock_guard<std::mutex> lock(impl_->mutex);
   if (impl_->ran[setting]) return out;  // a task run twice counts once
   impl_->ran[setting] = true;
   impl_->merger->Add(std::move(o));
+  return out;
+}
+
+static std::vector<v1::Candidate> CandidatesOf(const SweepJob::Impl& im, const SettingOutcome& o) {
+  const double diagonal = double(im.original.bounds().diagonal());
+  std::vector<v1::Candidate> out;
+  for (const SweepCandidate& c : o.candidates) out.push_back(CandidateProto(im.context->plan(), c, diagonal));
+  return out;
+}
+
+StatusOr<std::string> SweepJob::RunToBytes(size_t setting, bool ranking, unsigned threads) {
+  v1::TaskResult r;
+  r.set_setting(uint32_t(setting));
+  r.set_ranking(ranking);
+  if (ranking) {
+    ASSIGN_OR_RETURN(std::vector<double> sc, impl_->context->RankSetting(setting, threads));
+    r.mutable_coarse_scores()->Add(sc.begin(), sc.end());
+    return r.SerializeAsString();
+  }
+  ASSIGN_OR_RETURN(SettingOutcome o, impl_->context->RunSetting(setting, threads));
+  for (v1::Candidate& c : CandidatesOf(*impl_, o)) *r.add_candidates() = std::move(c);
+  r.set_textured(o.textured);
+  for (size_t l = 0; l < o.best.size(); ++l) {
+    r.add_best(o.best[l]);
+    r.add_fewest(o.fewest[l]);
+    MeshesTo(o.best_prims[l], r.add_best_meshes());
+    MeshesTo(o.fewest_prims[l], r.add_fewest_meshes());
+  }
+  return r.SerializeAsString();
+}
+
+StatusOr<std::vector<v1::Candidate>> SweepJob::Merge(const std::string& bytes) {
+  Impl& im = *impl_;
+  v1::TaskResult r;
+  if (!r.ParseFromString(bytes)) return InvalidArgument("task result does not parse");
+  const size_t setting = r.setting(), budgets = size_t(im.spec.lods_size());
+  if (setting >= setting_count()) return OutOfRange("task result: no setting " + std::to_string(setting));
+  if (r.ranking()) {
+    if (size_t(r.coarse_scores_size()) != budgets) return InvalidArgument("task result: coarse scores per budget expected");
+    std::lock_guard<std::mutex> lock(im.mutex);
+    im.coarse[setting].assign(r.coarse_scores().begin(), r.coarse_scores().end());
+    return std::vector<v1::Candidate>();
+  }
+  SettingOutcome o;
+  o.setting = setting;
+  o.textured = r.textured();
+  for (const v1::Candidate& c : r.candidates()) {
+    if (c.setting() != setting) return InvalidArgument("task result: a candidate of another setting");
+    o.candidates.push_back(CandidateFrom(c));
+  }
+  if (size_t(r.best_size()) != budgets || size_t(r.fewest_size()) != budgets || size_t(r.best_meshes_size()) != budgets ||
+      size_t(r.fewest_meshes_size()) != budgets)
+    return InvalidArgument("task result: contenders per LOD budget expected");
+  for (size_t l = 0; l < budgets; ++l) {
+    for (int idx : {r.best(int(l)), r.fewest(int(l))})
+      if (idx < -1 || idx >= int(o.candidates.size())) return OutOfRange("task result: contender index out of range");
+    o.best.push_back(r.best(int(l)));
+    o.fewest.push_back(r.fewest(int(l)));
+    ASSIGN_OR_RETURN(std::vector<Primitive> b, MeshesFrom(r.best_meshes(int(l)), im.original.materials.size()));
+    ASSIGN_OR_RETURN(std::vector<Primitive> f, MeshesFrom(r.fewest_meshes(int(l)), im.original.materials.size()));
+    o.best_prims.push_back(std::move(b));
+    o.fewest_prims.push_back(std::move(f));
+  }
+  std::vector<v1::Candidate> out(r.candidates().begin(), r.candidates().end());
+  std::lock_guard<std::mutex> lock(im.mutex);
+  if (im.ran[setting]) return out;
+  im.ran[setting] = true;
+  im.merger->Add(std::move(o));
   return out;
 }
 

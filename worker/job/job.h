@@ -91,11 +91,19 @@ class SweepJob {
   // candidates are returned for streaming. Thread-safe; settings may run in any order.
   StatusOr<std::vector<v1::Candidate>> Run(size_t setting, unsigned threads);
 
+  // The same tasks for remote workers: the outcome as bytes (a serialized v1::TaskResult:
+  // the ranking's scores, or the candidates and the setting's winning meshes) and, on the side
+  // that owns the job, Merge, which takes it as if Rank/Run had run here (for a full-pass result
+  // the candidates are returned; a setting merged twice counts once).
+  StatusOr<std::string> RunToBytes(size_t setting, bool ranking, unsigned threads);
+  StatusOr<std::vector<v1::Candidate>> Merge(const std::string& task_result);
+
   // After every setting to run has run: selection, texture transfer, Draco export, reports.
   StatusOr<JobOutput> Finish();
 
+  struct Impl;  // opaque
+
  private:
-  struct Impl;
   explicit SweepJob(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
