@@ -3,6 +3,7 @@
 find_package(SQLite3 REQUIRED)
 find_package(spdlog REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(HIREDIS REQUIRED IMPORTED_TARGET hiredis)
 add_library(lodsmith_server_lib
   cas.cpp
   store.cpp
@@ -10,12 +11,13 @@ add_library(lodsmith_server_lib
   jobs.cpp
   service.cpp
   upload.cpp
+  redis_queue.cpp
   metrics.cpp
 )
 target_include_directories(lodsmith_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lodsmith_server_lib
   PUBLIC lodsmith_job lodsmith_grpc SQLite::SQLite3 spdlog::spdlog OpenSSL::Crypto
-  PRIVATE PkgConfig::HTTPLIB lodsmith_flags)
+  PRIVATE PkgConfig::HTTPLIB PkgConfig::HIREDIS lodsmith_flags)
 
 add_executable(lodsmith-server main.cpp)
 target_link_libraries(lodsmith-server PRIVATE lodsmith_server_lib gRPC::grpc++_reflection CLI11::CLI11 lodsmith_flags)

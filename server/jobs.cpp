@@ -44,6 +44,7 @@ struct JobManager::Run {
   size_t outstanding = 0;  // tasks posted and not finished
   size_t reserved = 0;     // pool slots still held
   size_t phase_left = 0;   // tasks of the current phase not finished
+  std::vector<char> rank_done, run_done;  // per setting (a remote task may report twice)
   fs::path workdir;
 };
 
@@ -309,27 +310,58 @@ void JobManager::Prepare(Run& run) {
     self = runs_.at(run.job.id());
     run.phase_left = n;
   }
-  const bool adaptive = spec.adaptive();
-  for (size_t si = 0; si < n; ++si) {
-    if (adaptive) PostTask(self, "rank", [this, si](Run& r) { RankSetting(r, si); });
-    else PostTask(self, "run", [this, si](Run& r) { RunSetting(r, si); });
+  for (size_t si = 0; si < n; ++si) Dispatch(self, si, spec.adaptive());
+}
+
+void JobManager::Dispatch(const std::shared_ptr<Run>& run, size_t si, bool ranking) {
+  if (!options_.publish) {
+    if (ranking) PostTask(run, "rank", [this, si](Run& r) { RankSetting(r, si); });
+    else PostTask(run, "run", [this, si](Run& r) { RunSetting(r, si); });
+    return;
   }
+  v1::QueuedTask t;
+  {
+    std::lock_guard<std::mutex> jl(run->m);
+    if (run->terminal) return;
+    t.set_job_id(run->job.id());
+    t.set_attempt(run->job.attempts());
+    t.set_asset_sha256(run->job.asset_sha256());
+    *t.mutable_spec() = run->job.spec();
+  }
+  t.set_setting(uint32_t(si));
+  t.set_ranking(ranking);
+  t.set_label(run->sweep->setting_label(si));
+  if (draining_) return;
+  if (Status st = options_.publish(t); !st.ok()) Fail(*run, st.WithContext("queueing " + t.label()));
+}
+
+void JobManager::Started(Run& run, size_t si, bool ranking) {
+  std::lock_guard<std::mutex> jl(run.m);
+  if (run.terminal) return;
+  v1::JobEvent e = Event(run.job.id());
+  e.mutable_setting_started()->set_setting(uint32_t(si));
+  e.mutable_setting_started()->set_label(run.sweep->setting_label(si));
+  e.mutable_setting_started()->set_ranking(ranking);
+  (void)Commit(nullptr, {e});
 }
 
 void JobManager::RankSetting(Run& run, size_t si) {
-  const std::string label = run.sweep->setting_label(si);
-  {
-    std::lock_guard<std::mutex> jl(run.m);
-    if (run.terminal) return;
-    v1::JobEvent e = Event(run.job.id());
-    e.mutable_setting_started()->set_setting(uint32_t(si));
-    e.mutable_setting_started()->set_label(label);
-    e.mutable_setting_started()->set_ranking(true);
-    (void)Commit(nullptr, {e});
-  }
+  Started(run, si, true);
   if (Status st = run.sweep->Rank(si, 1); !st.ok()) {
-    if (!force_stop_ && !(st.code() == StatusCode::kCancelled && run.cancel)) Fail(run, st.WithContext(label));
+    if (!force_stop_ && !(st.code() == StatusCode::kCancelled && run.cancel)) Fail(run, st.WithContext(run.sweep->setting_label(si)));
     return;
+  }
+  RankDone(run, si);
+}
+
+void JobManager::RankDone(Run& run, size_t si) {
+  const std::string label = run.sweep->setting_label(si);
+  std::shared_ptr<Run> self;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (run.rank_done.empty()) run.rank_done.assign(run.sweep->setting_count(), 0);
+    if (run.rank_done[si]) return;  // a duplicate report
+    run.rank_done[si] = 1;
   }
   {
     std::lock_guard<std::mutex> jl(run.m);
@@ -340,11 +372,12 @@ void JobManager::RankSetting(Run& run, size_t si) {
     e.mutable_setting_finished()->set_ranking(true);
     (void)Commit(nullptr, {e});
   }
-  std::shared_ptr<Run> self;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (--run.phase_left > 0) return;
-    self = runs_.at(run.job.id());
+    auto it = runs_.find(run.job.id());
+    if (it == runs_.end()) return;
+    self = it->second;
   }
   // The first pass is complete: the full pass runs the settings it kept.
   const std::vector<bool> keep = run.sweep->SettingsToRun();
@@ -376,30 +409,33 @@ void JobManager::RankSetting(Run& run, size_t si) {
     pool_.Release(unused);
   }
   for (size_t s = 0; s < keep.size(); ++s)
-    if (keep[s]) PostTask(self, "run", [this, s](Run& r) { RunSetting(r, s); });
+    if (keep[s]) Dispatch(self, s, false);
 }
 
 void JobManager::RunSetting(Run& run, size_t si) {
-  const std::string label = run.sweep->setting_label(si);
-  {
-    std::lock_guard<std::mutex> jl(run.m);
-    if (run.terminal) return;
-    v1::JobEvent e = Event(run.job.id());
-    e.mutable_setting_started()->set_setting(uint32_t(si));
-    e.mutable_setting_started()->set_label(label);
-    (void)Commit(nullptr, {e});
-  }
+  Started(run, si, false);
   StatusOr<std::vector<v1::Candidate>> cands = run.sweep->Run(si, 1);
   if (!cands.ok()) {
     if (!force_stop_ && !(cands.status().code() == StatusCode::kCancelled && run.cancel))
-      Fail(run, cands.status().WithContext(label));
+      Fail(run, cands.status().WithContext(run.sweep->setting_label(si)));
     return;
+  }
+  SettingDone(run, si, std::move(*cands));
+}
+
+void JobManager::SettingDone(Run& run, size_t si, std::vector<v1::Candidate> cands) {
+  const std::string label = run.sweep->setting_label(si);
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (run.run_done.empty()) run.run_done.assign(run.sweep->setting_count(), 0);
+    if (run.run_done[si]) return;  // a duplicate report
+    run.run_done[si] = 1;
   }
   {
     std::lock_guard<std::mutex> jl(run.m);
     if (run.terminal) return;
     std::vector<v1::JobEvent> events;
-    for (v1::Candidate& c : *cands) {
+    for (v1::Candidate& c : cands) {
       v1::JobEvent e = Event(run.job.id());
       *e.mutable_candidate_scored() = std::move(c);
       events.push_back(std::move(e));
@@ -409,18 +445,81 @@ void JobManager::RunSetting(Run& run, size_t si) {
     f.mutable_setting_finished()->set_label(label);
     events.push_back(f);
     run.job.set_settings_done(run.job.settings_done() + 1);
-    run.job.set_candidates_scored(run.job.candidates_scored() + cands->size());
+    run.job.set_candidates_scored(run.job.candidates_scored() + cands.size());
     run.job.set_updated_unix_ms(NowMs());
-    metrics_.candidates_scored += cands->size();
+    metrics_.candidates_scored += cands.size();
     if (Status st = Commit(&run.job, std::move(events)); !st.ok()) spdlog::error("job {}: {}", run.job.id(), st.message());
   }
   std::shared_ptr<Run> self;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (--run.phase_left > 0) return;
-    self = runs_.at(run.job.id());
+    auto it = runs_.find(run.job.id());
+    if (it == runs_.end()) return;
+    self = it->second;
   }
   PostTask(self, "finish", [this](Run& r) { Finish(r); });
+}
+
+StatusOr<v1::TaskReportResponse> JobManager::Report(const v1::TaskReport& report) {
+  v1::TaskReportResponse resp;
+  std::shared_ptr<Run> run;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = runs_.find(report.job_id());
+    if (it != runs_.end()) run = it->second;
+  }
+  bool stale = !run || !run->sweep;
+  if (!stale) {
+    std::lock_guard<std::mutex> jl(run->m);
+    stale = run->terminal || run->job.attempts() != report.attempt();
+  }
+  if (stale || report.setting() >= run->sweep->setting_count()) {
+    resp.set_stale(true);
+    return resp;
+  }
+  const size_t si = report.setting();
+  if (report.started()) {
+    Started(*run, si, report.ranking());
+    return resp;
+  }
+  if (!report.error().empty()) {
+    Fail(*run, Status(StatusCode::kInternal, report.error()));
+    MaybeErase(run);
+    return resp;
+  }
+  ASSIGN_OR_RETURN(std::string bytes, blobs_.Get(report.result_sha256()));
+  StatusOr<std::vector<v1::Candidate>> cands = run->sweep->Merge(bytes);
+  if (!cands.ok()) return cands.status().WithContext("task result from " + report.worker());
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (run->reserved > 0) {  // the remote task's slot
+      --run->reserved;
+      pool_.Release(1);
+    }
+  }
+  if (report.ranking()) RankDone(*run, si);
+  else SettingDone(*run, si, std::move(*cands));
+  return resp;
+}
+
+void JobManager::MaybeErase(const std::shared_ptr<Run>& run) {
+  bool erased = false;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (run->outstanding == 0 && runs_.count(run->job.id()) && runs_.at(run->job.id()) == run) {
+      pool_.Release(run->reserved);
+      run->reserved = 0;
+      runs_.erase(run->job.id());
+      erased = true;
+    }
+  }
+  if (erased) {
+    run->sweep.reset();
+    std::error_code ec;
+    fs::remove_all(run->workdir, ec);
+    idle_.notify_all();
+  }
 }
 
 void JobManager::Finish(Run& run) {
@@ -480,19 +579,24 @@ StatusOr<v1::Job> JobManager::Cancel(const std::string& id) {
     if (!job) return NotFound("no job " + id);
     return *job;  // already finished (or left by a drain): nothing to cancel
   }
-  std::lock_guard<std::mutex> jl(run->m);
-  if (!run->terminal) {
-    run->cancel = true;  // running tasks poll this and stop
-    run->terminal = true;
-    run->job.set_state(v1::CANCELLED);
-    run->job.set_error("cancelled by the client");
-    run->job.set_updated_unix_ms(NowMs());
-    v1::JobEvent e = Event(id);
-    e.mutable_cancelled()->set_reason("cancelled by the client");
-    RETURN_IF_ERROR(Commit(&run->job, {e}));
-    spdlog::info("job {} cancelled", id);
+  v1::Job out;
+  {
+    std::lock_guard<std::mutex> jl(run->m);
+    if (!run->terminal) {
+      run->cancel = true;  // running tasks poll this and stop
+      run->terminal = true;
+      run->job.set_state(v1::CANCELLED);
+      run->job.set_error("cancelled by the client");
+      run->job.set_updated_unix_ms(NowMs());
+      v1::JobEvent e = Event(id);
+      e.mutable_cancelled()->set_reason("cancelled by the client");
+      RETURN_IF_ERROR(Commit(&run->job, {e}));
+      spdlog::info("job {} cancelled", id);
+    }
+    out = run->job;
   }
-  return run->job;
+  MaybeErase(run);  // remote tasks are abandoned; running local ones erase it when they stop
+  return out;
 }
 
 StatusOr<v1::Job> JobManager::Get(const std::string& id) {

@@ -37,6 +37,9 @@ class JobManager {
     unsigned workers = 0;            // 0: one per core
     size_t queue_capacity = 256;     // task slots
     JobLimitsConfig limits;
+    // Remote workers (lodsmith-worker over a Redis stream): queues a setting task instead of
+    // running it on the pool; results come back through Report. Empty: the embedded pool.
+    std::function<Status(const v1::QueuedTask&)> publish;
   };
   JobManager(Options options, BlobStore& blobs, JobStore& store, Metrics& metrics);
   ~JobManager();
@@ -51,6 +54,9 @@ class JobManager {
   StatusOr<v1::Job> Get(const std::string& id);
   StatusOr<std::vector<v1::Job>> List(size_t limit, v1::JobState state);
   StatusOr<std::vector<v1::JobEvent>> Events(const std::string& id, uint64_t after, size_t limit);
+  // A remote worker's report (started, a result blob, or an error). Stale reports (a finished,
+  // cancelled or restarted job, a setting already done) are answered and ignored.
+  StatusOr<v1::TaskReportResponse> Report(const v1::TaskReport& report);
 
   // Called (on some thread, with no lock held) after new events of `job` are committed. A
   // callback may still run once after Unsubscribe: it must guard its own lifetime.
@@ -71,8 +77,13 @@ class JobManager {
   void Start(std::shared_ptr<Run> run);
   void PostTask(std::shared_ptr<Run> run, const char* kind, std::function<void(Run&)> body);
   void Prepare(Run& run);
+  void Dispatch(const std::shared_ptr<Run>& run, size_t setting, bool ranking);
   void RankSetting(Run& run, size_t setting);
   void RunSetting(Run& run, size_t setting);
+  void Started(Run& run, size_t setting, bool ranking);
+  void RankDone(Run& run, size_t setting);
+  void SettingDone(Run& run, size_t setting, std::vector<v1::Candidate> candidates);
+  void MaybeErase(const std::shared_ptr<Run>& run);
   void Finish(Run& run);
   void Fail(Run& run, const Status& st);
   void TaskDone(const std::shared_ptr<Run>& run);

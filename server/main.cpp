@@ -20,6 +20,7 @@
 #include "server/cas.h"
 #include "server/jobs.h"
 #include "server/metrics.h"
+#include "server/redis_queue.h"
 #include "server/service.h"
 #include "server/store.h"
 
@@ -40,6 +41,8 @@ struct Config {
   std::string log_format = "text", log_level = "info";
   double shutdown_grace = 25;
   std::string port_file;
+  std::string queue;  // redis://HOST:PORT: tasks go to lodsmith-worker processes
+  double queue_patience = 30;
 };
 
 // JSON-escapes the log message (for --log-format json).
@@ -157,6 +160,8 @@ int main(int argc, char** argv) {
   app.add_option("--log-format", c.log_format, "text | json (one JSON object per line)")->capture_default_str();
   app.add_option("--log-level", c.log_level, "trace | debug | info | warn | error | off")->capture_default_str();
   app.add_option("--shutdown-grace", c.shutdown_grace, "Seconds running tasks get to finish on SIGTERM")->capture_default_str();
+  app.add_option("--queue", c.queue, "redis://HOST:PORT: send tasks to lodsmith-worker processes over a Redis stream (default: the embedded pool)");
+  app.add_option("--queue-patience", c.queue_patience, "Seconds to keep retrying a lost Redis connection before a job fails")->capture_default_str();
   app.add_option("--port-file", c.port_file, "Once serving, write the bound gRPC port (line 1) and metrics port (line 2, 0 = off) to this file");
   try {
     app.parse(argc, argv);
@@ -201,6 +206,19 @@ int main(int argc, char** argv) {
   jo.queue_capacity = c.queue_capacity;
   jo.limits = c.limits;
   fs::remove_all(jo.work_dir, ec);  // a previous process's unpacked bundles
+  std::unique_ptr<RedisStream> queue;
+  std::mutex queue_mutex;
+  if (!c.queue.empty()) {
+    auto addr = ParseRedisUrl(c.queue);
+    if (!addr.ok()) return fail("config: " + addr.status().message());
+    queue = std::make_unique<RedisStream>(*addr, c.queue_patience);
+    if (Status st = queue->EnsureGroup(); !st.ok()) return fail(st.message());
+    jo.publish = [&queue, &queue_mutex](const v1::QueuedTask& t) -> Status {
+      std::lock_guard<std::mutex> lock(queue_mutex);  // one connection
+      return queue->Add(t.SerializeAsString()).status();
+    };
+    spdlog::info("tasks go to the Redis stream lodsmith:tasks at {}", c.queue);
+  }
   JobManager jobs(jo, *blobs, **store, metrics);
   metrics.SetGauges([&jobs, &store] {
     std::map<std::string, double> g;

@@ -63,8 +63,8 @@ grpc::ServerUnaryReactor* Answer(grpc::CallbackServerContext* ctx, const grpc::S
 // half-closes and everything holds.
 class UploadReactor : public grpc::ServerReadReactor<v1::UploadRequest> {
  public:
-  UploadReactor(Service& s, v1::UploadResponse* response)
-      : s_(s), response_(response), assembler_(s.options().max_upload_bytes, s.options().bundle_limits) {}
+  UploadReactor(Service& s, v1::UploadResponse* response, bool bundle = true)
+      : s_(s), response_(response), assembler_(s.options().max_upload_bytes, s.options().bundle_limits, bundle) {}
   void Begin(const grpc::Status& auth) {
     if (!auth.ok()) return Finish(auth);
     StartRead(&request_);
@@ -248,7 +248,66 @@ class ResultReactor : public grpc::ServerWriteReactor<v1::ResultChunk> {
   v1::ResultChunk chunk_;
 };
 
+// GetBlob: a stored blob (a worker's input) in 1 MiB chunks; one write in flight.
+class BlobReactor : public grpc::ServerWriteReactor<v1::BlobChunk> {
+ public:
+  explicit BlobReactor(Service& s) : s_(s) {}
+  void Begin(const grpc::Status& auth, const std::string& digest) {
+    if (!auth.ok()) return Finish(auth);
+    StatusOr<std::string> bytes = s_.blobs().Get(digest);
+    if (!bytes.ok()) return Finish(ToGrpc(bytes.status()));
+    data_ = std::move(*bytes);
+    Next();
+  }
+  void OnWriteDone(bool ok) override {
+    if (!ok) return Finish(grpc::Status(grpc::StatusCode::CANCELLED, "the client went away"));
+    Next();
+  }
+  void OnDone() override { delete this; }
+
+ private:
+  void Next() {
+    if (offset_ >= data_.size() && sent_) return Finish(grpc::Status::OK);
+    chunk_.Clear();
+    if (!sent_) chunk_.set_size(data_.size());
+    const size_t n = std::min<size_t>(1u << 20, data_.size() - offset_);
+    chunk_.set_data(data_.substr(offset_, n));
+    offset_ += n;
+    sent_ = true;
+    StartWrite(&chunk_);
+  }
+  Service& s_;
+  std::string data_;
+  size_t offset_ = 0;
+  bool sent_ = false;
+  v1::BlobChunk chunk_;
+};
+
 }  // namespace
+
+grpc::ServerWriteReactor<v1::BlobChunk>* Service::GetBlob(grpc::CallbackServerContext* ctx, const v1::GetBlobRequest* request) {
+  std::string client;
+  auto* r = new BlobReactor(*this);
+  r->Begin(Authorize(ctx, &client), request->sha256());
+  return r;
+}
+
+grpc::ServerReadReactor<v1::UploadRequest>* Service::PutBlob(grpc::CallbackServerContext* ctx, v1::UploadResponse* response) {
+  std::string client;
+  auto* r = new UploadReactor(*this, response, /*bundle=*/false);
+  r->Begin(Authorize(ctx, &client));
+  return r;
+}
+
+grpc::ServerUnaryReactor* Service::ReportTask(grpc::CallbackServerContext* ctx, const v1::TaskReport* request,
+                                              v1::TaskReportResponse* response) {
+  std::string client;
+  if (grpc::Status a = Authorize(ctx, &client); !a.ok()) return Answer(ctx, a);
+  StatusOr<v1::TaskReportResponse> r = jobs_.Report(*request);
+  if (!r.ok()) return Answer(ctx, ToGrpc(r.status()));
+  *response = *r;
+  return Answer(ctx, grpc::Status::OK);
+}
 
 grpc::ServerReadReactor<v1::UploadRequest>* Service::Upload(grpc::CallbackServerContext* ctx, v1::UploadResponse* response) {
   std::string client;

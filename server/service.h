@@ -13,7 +13,7 @@ namespace lodsmith::server {
 
 struct ServiceOptions {
   std::map<std::string, std::string> tokens;  // bearer token -> client name; empty: no auth
-  uint64_t max_upload_bytes = 512ull << 20;
+  uint64_t max_upload_bytes = 512ull << 20;  // also the largest task result
   JobLimits bundle_limits;
 };
 
@@ -31,6 +31,10 @@ class Service final : public v1::Lodsmith::CallbackService {
   grpc::ServerUnaryReactor* GetJob(grpc::CallbackServerContext* ctx, const v1::GetJobRequest* request, v1::Job* response) override;
   grpc::ServerUnaryReactor* ListJobs(grpc::CallbackServerContext* ctx, const v1::ListJobsRequest* request,
                                      v1::ListJobsResponse* response) override;
+  grpc::ServerWriteReactor<v1::BlobChunk>* GetBlob(grpc::CallbackServerContext* ctx, const v1::GetBlobRequest* request) override;
+  grpc::ServerReadReactor<v1::UploadRequest>* PutBlob(grpc::CallbackServerContext* ctx, v1::UploadResponse* response) override;
+  grpc::ServerUnaryReactor* ReportTask(grpc::CallbackServerContext* ctx, const v1::TaskReport* request,
+                                       v1::TaskReportResponse* response) override;
 
   // Who is calling (token name, or the peer's address without auth); a non-OK status refuses.
   grpc::Status Authorize(grpc::CallbackServerContext* ctx, std::string* client) const;

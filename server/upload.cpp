@@ -31,7 +31,7 @@ StatusOr<std::string> UploadAssembler::Finish() {
     return InvalidArgument("upload: " + std::to_string(data_.size()) + " bytes received, the header said " + std::to_string(header_.size()));
   const std::string digest = Sha256Hex(data_);
   if (digest != header_.sha256()) return InvalidArgument("upload: the bytes' SHA-256 is " + digest + ", the header said " + header_.sha256());
-  RETURN_IF_ERROR(ParseBundle(data_, limits_).status().WithContext("upload"));
+  if (bundle_) RETURN_IF_ERROR(ParseBundle(data_, limits_).status().WithContext("upload"));
   return std::move(data_);
 }
 

@@ -14,7 +14,9 @@ namespace lodsmith::server {
 
 class UploadAssembler {
  public:
-  UploadAssembler(uint64_t max_bytes, JobLimits bundle_limits) : max_bytes_(max_bytes), limits_(bundle_limits) {}
+  // `bundle`: the bytes must be an AssetBundle (client uploads); false for workers' result blobs.
+  UploadAssembler(uint64_t max_bytes, JobLimits bundle_limits, bool bundle = true)
+      : max_bytes_(max_bytes), limits_(bundle_limits), bundle_(bundle) {}
   // One message of the stream; a non-OK status ends the upload.
   Status Add(const v1::UploadRequest& request);
   // The client half-closed: the verified bytes (a serialized AssetBundle).
@@ -23,6 +25,7 @@ class UploadAssembler {
  private:
   uint64_t max_bytes_;
   JobLimits limits_;
+  bool bundle_ = true;
   bool have_header_ = false;
   v1::UploadHeader header_;
   std::string data_;

@@ -47,3 +47,8 @@ target_include_directories(lodsmith_job PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(lodsmith_job
   PUBLIC lodsmith_proto
   PRIVATE lodsmith_io OpenSSL::Crypto nlohmann_json::nlohmann_json lodsmith_flags)
+
+# lodsmith-worker: the process shell around lodsmith_job for the Redis-fed pool (gRPC client,
+# Redis stream consumer from the server library); no algorithm lives here.
+add_executable(lodsmith-worker process/worker_main.cpp)
+target_link_libraries(lodsmith-worker PRIVATE lodsmith_server_lib lodsmith_job lodsmith_grpc CLI11::CLI11 lodsmith_flags)
