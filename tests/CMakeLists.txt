@@ -78,3 +78,8 @@ target_compile_definitions(service_test PRIVATE
 add_dependencies(service_test lodsmith-server lodsmith)
 lodsmith_test(job_test worker/job_test.cpp)
 target_link_libraries(job_test PRIVATE lodsmith_job)
+lodsmith_test(workers_test integration/workers_test.cpp)
+target_link_libraries(workers_test PRIVATE lodsmith_job lodsmith_grpc)
+target_compile_definitions(workers_test PRIVATE
+  LODSMITH_SERVER_BIN="$<TARGET_FILE:lodsmith-server>" LODSMITH_WORKER_BIN="$<TARGET_FILE:lodsmith-worker>")
+add_dependencies(workers_test lodsmith-server lodsmith-worker)

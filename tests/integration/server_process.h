@@ -45,8 +45,9 @@ inline std::string ReadAll(const fs::path& p) {
 class ServerProcess {
  public:
   // Starts lodsmith-server on 127.0.0.1:0 with `data` and extra flags; waits until it serves.
-  ServerProcess(const fs::path& data, std::vector<std::string> extra = {}, std::string host = "127.0.0.1")
-      : data_(data), extra_(std::move(extra)), host_(std::move(host)) {
+  // `port` 0: any free port (a restart on the same data may pass the previous one).
+  ServerProcess(const fs::path& data, std::vector<std::string> extra = {}, std::string host = "127.0.0.1", int port = 0)
+      : data_(data), extra_(std::move(extra)), host_(std::move(host)), port_(port) {
     Start();
   }
   ~ServerProcess() { Kill(SIGKILL); }
@@ -55,7 +56,7 @@ class ServerProcess {
     const fs::path port_file = data_.string() + ".port";
     fs::remove(port_file);
     const fs::path metrics_file = data_.string() + ".log";
-    std::vector<std::string> args = {LODSMITH_SERVER_BIN, "--listen", "127.0.0.1:0", "--data", data_.string(),
+    std::vector<std::string> args = {LODSMITH_SERVER_BIN, "--listen", "127.0.0.1:" + std::to_string(port_), "--data", data_.string(),
                                      "--port-file", port_file.string(), "--metrics-listen", "127.0.0.1:0"};
     args.insert(args.end(), extra_.begin(), extra_.end());
     pid_ = ::fork();
@@ -97,6 +98,7 @@ class ServerProcess {
   int exit_status() const { return exit_status_; }
 
   std::string address() const { return host_ + ":" + std::to_string(port_); }
+  int port() const { return port_; }
   std::unique_ptr<v1::Lodsmith::Stub> Stub(std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials()) const {
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(8 << 20);

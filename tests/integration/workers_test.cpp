@@ -1,0 +1,295 @@
+// The distributed pool as deploy/docker-compose.yml runs it, as plain processes on loopback:
+// redis-server (AOF on) + lodsmith-server --queue + three lodsmith-worker processes.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <mutex>
+#include <random>
+
+#include "server_process.h"
+
+namespace lodsmith::test {
+namespace {
+
+const fs::path kJaiqua = fs::path(LODSMITH_TEST_DATA) / "ogre" / "jaiqua.obj";
+
+int FreePort() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  socklen_t len = sizeof a;
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+  ::close(fd);
+  return ntohs(a.sin_port);
+}
+
+pid_t Spawn(const std::vector<std::string>& args, const fs::path& log, const std::vector<std::string>& env = {}) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    ::dup2(fd, 1);
+    ::dup2(fd, 2);
+    for (const std::string& e : env) ::putenv(const_cast<char*>(e.c_str()));
+    std::vector<char*> argv;
+    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    ::execvp(argv[0], argv.data());
+    ::_exit(127);
+  }
+  return pid;
+}
+
+class Redis {
+ public:
+  explicit Redis(const fs::path& dir) : dir_(dir), port_(FreePort()) { Start(); }
+  ~Redis() { Stop(SIGKILL); }
+  void Start() {
+    fs::create_directories(dir_);
+    pid_ = Spawn({"redis-server", "--port", std::to_string(port_), "--bind", "127.0.0.1", "--dir", dir_.string(), "--appendonly", "yes",
+                  "--appendfsync", "always", "--save", ""},
+                 dir_ / "redis.log");
+    for (int i = 0; i < 100; ++i) {  // until it accepts connections
+      const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+      sockaddr_in a{};
+      a.sin_family = AF_INET;
+      a.sin_port = htons(uint16_t(port_));
+      a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+      const bool ok = ::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+      ::close(fd);
+      if (ok) return;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    FAIL() << "redis-server did not start: " << ReadAll(dir_ / "redis.log");
+  }
+  void Stop(int sig) {
+    if (pid_ <= 0) return;
+    ::kill(pid_, sig);
+    ::waitpid(pid_, nullptr, 0);
+    pid_ = -1;
+  }
+  std::string url() const { return "redis://127.0.0.1:" + std::to_string(port_); }
+
+ private:
+  fs::path dir_;
+  int port_;
+  pid_t pid_ = -1;
+};
+
+// N workers, restarted when they die (the supervisor a container runtime would be).
+class Workers {
+ public:
+  Workers(const fs::path& dir, const std::string& queue, const std::string& server, size_t n, std::vector<std::string> env = {},
+          std::vector<std::string> flags = {})
+      : dir_(dir), queue_(queue), server_(server), env_(std::move(env)), flags_(std::move(flags)), pids_(n, -1) {
+    for (size_t i = 0; i < n; ++i) Start(i);
+    supervisor_ = std::thread([this] {
+      while (!stop_) {
+        {
+          std::lock_guard<std::mutex> lock(m_);
+          for (size_t i = 0; i < pids_.size(); ++i) {
+            int status;
+            if (pids_[i] > 0 && ::waitpid(pids_[i], &status, WNOHANG) == pids_[i]) {
+              ++deaths_;
+              Start(i);
+            }
+          }
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      }
+    });
+  }
+  ~Workers() {
+    stop_ = true;
+    supervisor_.join();
+    for (pid_t p : pids_)
+      if (p > 0) ::kill(p, SIGKILL), ::waitpid(p, nullptr, 0);
+  }
+  void Signal(size_t i, int sig) {
+    std::lock_guard<std::mutex> lock(m_);
+    if (pids_[i] > 0) ::kill(pids_[i], sig);
+  }
+  int deaths() const { return deaths_; }
+  std::string log(size_t i) const { return ReadAll(dir_ / ("worker" + std::to_string(i) + ".log")); }
+
+ private:
+  void Start(size_t i) {  // with m_ held (or before the supervisor runs)
+    std::vector<std::string> args = {LODSMITH_WORKER_BIN, "--queue", queue_, "--server", server_, "--claim-idle-ms", "1500", "--cache",
+                                     (dir_ / ("cache" + std::to_string(i))).string(), "--consumer",
+                                     "w" + std::to_string(i) + "-" + std::to_string(restarts_++)};
+    args.insert(args.end(), flags_.begin(), flags_.end());
+    pids_[i] = Spawn(args, dir_ / ("worker" + std::to_string(i) + ".log"), env_);
+  }
+  fs::path dir_;
+  std::string queue_, server_;
+  std::vector<std::string> env_, flags_;
+  std::vector<pid_t> pids_;
+  std::mutex m_;
+  std::thread supervisor_;
+  std::atomic<bool> stop_{false};
+  std::atomic<int> deaths_{0};
+  int restarts_ = 0;
+};
+
+v1::SweepSpec JobSpec(int i) {
+  v1::SweepSpec s;
+  s.add_methods(v1::DIRECT);
+  s.add_methods(v1::VOXEL);
+  s.add_methods(v1::MESHOPT);
+  s.mutable_voxel()->set_grid(64 + 4 * i);  // twenty different jobs
+  s.mutable_voxel()->add_open(0);
+  s.mutable_voxel()->add_open(1);
+  s.add_lods()->set_ratio(0.5);
+  s.add_lods()->set_ratio(0.2);
+  s.set_score_grid(64);
+  s.set_curve_points(3);
+  return s;
+}
+
+// Submits `n` jobs, waits for them all; the LOD files of each (by job index).
+std::vector<std::map<std::string, std::string>> RunJobs(ServerProcess& server, int n, std::vector<std::string>* failures) {
+  auto stub = server.Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  std::vector<std::string> ids;
+  for (int i = 0; i < n; ++i) {
+    v1::SubmitJobResponse r;
+    grpc::Status st = Submit(*stub, asset, JobSpec(i), &r);
+    EXPECT_TRUE(st.ok()) << st.error_message();
+    ids.push_back(r.job_id());
+  }
+  std::vector<std::map<std::string, std::string>> out;
+  for (const std::string& id : ids) {
+    auto ev = Events(*server.Stub(), id, 0, SIZE_MAX, 300);
+    if (ev.empty() || !ev.back().has_finished()) {
+      failures->push_back(id + ": " + (ev.empty() ? "no events" : ev.back().DebugString()));
+      out.emplace_back();
+      continue;
+    }
+    auto files = Fetch(*stub, id);
+    files.erase("report.json");
+    files.erase("report.html");
+    out.push_back(files);
+  }
+  return out;
+}
+
+TEST(Workers, KilledWorkersLoseNothingAndTheLodsMatchTheEmbeddedPool) {
+  const fs::path dir = TempDir("workers-kill");
+  std::vector<std::string> failures;
+  std::vector<std::map<std::string, std::string>> embedded;
+  {
+    ServerProcess plain(dir / "embedded", {"--max-jobs-per-client", "100"});
+    embedded = RunJobs(plain, 20, &failures);
+  }
+  ASSERT_TRUE(failures.empty()) << failures.front();
+  Redis redis(dir / "redis");
+  ServerProcess server(dir / "data", {"--queue", redis.url(), "--max-jobs-per-client", "100"});
+  // Random kills can hit one task several times by chance; the three-strikes rule has its own
+  // test (poison), so here a task may be delivered up to 8 times.
+  Workers workers(dir, redis.url(), server.address(), 3, {}, {"--max-deliveries", "8"});
+  // kill -9 a random worker every 500 ms while the jobs run.
+  std::atomic<bool> done{false};
+  std::atomic<int> kills{0};
+  std::thread killer([&] {
+    std::mt19937 rng(7);
+    while (!done) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(500));
+      if (done) break;
+      workers.Signal(rng() % 3, SIGKILL);
+      ++kills;
+    }
+  });
+  auto distributed = RunJobs(server, 20, &failures);
+  done = true;
+  killer.join();
+  for (const std::string& f : failures) ADD_FAILURE() << f;
+  EXPECT_GE(kills.load(), 3);
+  EXPECT_GE(workers.deaths(), 3);
+  ASSERT_EQ(distributed.size(), embedded.size());
+  for (size_t i = 0; i < embedded.size(); ++i) {
+    EXPECT_EQ(distributed[i].size(), 3u) << "job " << i;  // lod1, lod2, lods
+    EXPECT_TRUE(distributed[i] == embedded[i]) << "job " << i << ": the LODs differ from the embedded pool's";
+  }
+}
+
+TEST(Workers, AStoppedWorkersTaskIsReclaimedAndTheServerSurvivesSigkill) {
+  const fs::path dir = TempDir("workers-stop");
+  Redis redis(dir / "redis");
+  auto server = std::make_unique<ServerProcess>(dir / "data", std::vector<std::string>{"--queue", redis.url()});
+  Workers workers(dir, redis.url(), server->address(), 2);
+  auto stub = server->Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  // One long voxel setting: whichever worker takes it is stopped mid-task.
+  v1::SweepSpec spec;
+  spec.add_methods(v1::VOXEL);
+  spec.mutable_voxel()->set_grid(256);
+  spec.set_score_grid(256);
+  spec.set_curve_points(30);
+  v1::SubmitJobResponse job;
+  ASSERT_TRUE(Submit(*stub, asset, spec, &job).ok());
+  auto first = Events(*stub, job.job_id(), 0, 2);  // queued, started
+  ASSERT_EQ(first.size(), 2u);
+  ASSERT_TRUE(first[1].has_setting_started());
+  workers.Signal(0, SIGSTOP);
+  workers.Signal(1, SIGSTOP);
+  workers.Signal(1, SIGCONT);  // worker 1 keeps working; worker 0 is frozen
+  const auto t0 = std::chrono::steady_clock::now();
+  auto ev = Events(*stub, job.job_id(), first.back().sequence(), SIZE_MAX, 120);
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  workers.Signal(0, SIGCONT);
+  ASSERT_FALSE(ev.empty());
+  ASSERT_TRUE(ev.back().has_finished()) << ev.back().DebugString();
+  EXPECT_LT(took, 60) << "the frozen worker's task was not reclaimed";
+
+  // SIGKILL the server with jobs queued in Redis; after the restart they all finish.
+  std::vector<std::string> ids;
+  for (int i = 0; i < 4; ++i) {
+    v1::SubmitJobResponse r;
+    ASSERT_TRUE(Submit(*stub, asset, JobSpec(i), &r).ok());
+    ids.push_back(r.job_id());
+  }
+  Events(*stub, ids[0], 0, 3);
+  const int port = server->port();
+  server->Kill(SIGKILL);
+  server = std::make_unique<ServerProcess>(dir / "data", std::vector<std::string>{"--queue", redis.url()}, "127.0.0.1", port);
+  stub = server->Stub();
+  for (const std::string& id : ids) {
+    auto e = Events(*stub, id, 0, SIZE_MAX, 120);
+    ASSERT_FALSE(e.empty());
+    EXPECT_TRUE(e.back().has_finished()) << id << ": " << e.back().DebugString();
+  }
+}
+
+TEST(Workers, APoisonTaskFailsItsJobAfterThreeAttemptsAndTheOthersFinish) {
+  const fs::path dir = TempDir("workers-poison");
+  Redis redis(dir / "redis");
+  ServerProcess server(dir / "data", {"--queue", redis.url()});
+  auto stub = server.Stub();
+  // The poison: a valid asset the workers are told (test-only variable) to crash on.
+  auto poison_bundle = PackBundle(fs::path(LODSMITH_TEST_DATA) / "ogre" / "penguin.obj", JobLimits{});
+  ASSERT_TRUE(poison_bundle.ok());
+  const std::string poison = UploadBundle(*stub, poison_bundle->SerializeAsString());
+  Workers workers(dir, redis.url(), server.address(), 3, {"LODSMITH_TEST_POISON_ASSET=" + poison});
+  const std::string good = UploadFile(*stub, kJaiqua);
+  v1::SweepSpec spec;
+  spec.add_methods(v1::DIRECT);
+  spec.set_score_grid(64);
+  v1::SubmitJobResponse bad_job, good_job;
+  ASSERT_TRUE(Submit(*stub, poison, spec, &bad_job).ok());
+  ASSERT_TRUE(Submit(*stub, good, spec, &good_job).ok());
+  auto bad = Events(*stub, bad_job.job_id(), 0, SIZE_MAX, 120);
+  ASSERT_FALSE(bad.empty());
+  ASSERT_TRUE(bad.back().has_failed()) << bad.back().DebugString();
+  const std::string& reason = bad.back().failed().reason();
+  EXPECT_NE(reason.find(poison), std::string::npos) << reason;      // names the asset digest
+  EXPECT_NE(reason.find("direct"), std::string::npos) << reason;    // and the setting
+  EXPECT_NE(reason.find("3 times"), std::string::npos) << reason;
+  EXPECT_GE(workers.deaths(), 3);
+  auto ok = Events(*stub, good_job.job_id(), 0, SIZE_MAX, 120);
+  ASSERT_FALSE(ok.empty());
+  EXPECT_TRUE(ok.back().has_finished()) << ok.back().DebugString();
+}
+
+}  // namespace
+}  // namespace lodsmith::test
