@@ -12,7 +12,7 @@ PKGS=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libsqlite3-dev libssl-dev openssl libhiredis-dev redis-server libcpp-httplib-dev
   libmeshoptimizer-dev libopenvdb-dev libboost-iostreams-dev assimp-testmodels
-  clang libclang-rt-14-dev llvm-14
+  clang libclang-rt-14-dev llvm-14 python3 python3-yaml
 )
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi

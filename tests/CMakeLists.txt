@@ -83,3 +83,7 @@ target_link_libraries(workers_test PRIVATE lodsmith_job lodsmith_grpc)
 target_compile_definitions(workers_test PRIVATE
   LODSMITH_SERVER_BIN="$<TARGET_FILE:lodsmith-server>" LODSMITH_WORKER_BIN="$<TARGET_FILE:lodsmith-worker>")
 add_dependencies(workers_test lodsmith-server lodsmith-worker)
+
+# The deployment files (no container engine here): YAML parses, commands and flags exist, the
+# compose topology is the workers test's, the ConfigMap's config is accepted by the server.
+add_test(NAME deploy.check COMMAND python3 ${PROJECT_SOURCE_DIR}/deploy/check_deploy.py $<TARGET_FILE_DIR:lodsmith-server>)

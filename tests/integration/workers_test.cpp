@@ -111,6 +111,16 @@ class Workers {
     if (pids_[i] > 0) ::kill(pids_[i], sig);
   }
   int deaths() const { return deaths_; }
+  // Until every worker has logged that it consumes (its signal handling is in place).
+  void WaitReady() const {
+    for (int i = 0; i < 200; ++i) {
+      bool all = true;
+      for (size_t w = 0; w < pids_.size(); ++w) all &= log(w).find("consumer(s) on") != std::string::npos;
+      if (all) return;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    ADD_FAILURE() << "workers did not start: " << log(0);
+  }
   std::string log(size_t i) const { return ReadAll(dir_ / ("worker" + std::to_string(i) + ".log")); }
 
  private:
@@ -289,6 +299,36 @@ TEST(Workers, APoisonTaskFailsItsJobAfterThreeAttemptsAndTheOthersFinish) {
   auto ok = Events(*stub, good_job.job_id(), 0, SIZE_MAX, 120);
   ASSERT_FALSE(ok.empty());
   EXPECT_TRUE(ok.back().has_finished()) << ok.back().DebugString();
+}
+
+TEST(Workers, WorkersDrainOnSigtermAndEverythingSurvivesARedisRestart) {
+  const fs::path dir = TempDir("workers-redis");
+  Redis redis(dir / "redis");
+  ServerProcess server(dir / "data", {"--queue", redis.url(), "--max-jobs-per-client", "100"});
+  Workers workers(dir, redis.url(), server.address(), 2);
+  auto stub = server.Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  std::vector<std::string> ids;
+  for (int i = 0; i < 6; ++i) {
+    v1::SubmitJobResponse r;
+    ASSERT_TRUE(Submit(*stub, asset, JobSpec(i), &r).ok());
+    ids.push_back(r.job_id());
+  }
+  Events(*stub, ids[0], 0, 3);  // work is under way
+  workers.WaitReady();
+  // SIGTERM: the worker finishes its task and exits 0 (the supervisor starts a new one).
+  workers.Signal(0, SIGTERM);
+  // Redis goes away and comes back (AOF): server and workers reconnect, nothing is lost.
+  redis.Stop(SIGKILL);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  redis.Start();
+  for (const std::string& id : ids) {
+    auto e = Events(*stub, id, 0, SIZE_MAX, 180);
+    ASSERT_FALSE(e.empty());
+    EXPECT_TRUE(e.back().has_finished()) << id << ": " << e.back().DebugString();
+  }
+  EXPECT_NE(workers.log(0).find("draining"), std::string::npos) << workers.log(0);
+  EXPECT_NE(workers.log(0).find("stopped"), std::string::npos) << workers.log(0);
 }
 
 }  // namespace
