@@ -198,7 +198,7 @@ class Consumer {
     (void)server_.Report(started, c_.patience);
 
     // Heartbeat: keep the entry claimed and poll the job for cancellation.
-    std::atomic<bool> cancelled{false}, done{false};
+    std::atomic<bool> cancelled{false}, reclaimed{false}, done{false};
     std::mutex m;
     std::condition_variable cv;
     std::thread beat([&] {
@@ -208,7 +208,7 @@ class Consumer {
         cv.wait_for(lock, period);
         if (done) break;
         auto mine = beat_queue_.Touch(name_, e.id);
-        if (mine.ok() && !*mine) cancelled = true;  // reclaimed by another worker: let it be
+        if (mine.ok() && !*mine) reclaimed = true, cancelled = true;  // another worker has it now
         if (auto j = server_.GetJob(task.job_id()); j && (Terminal(j->state()) || j->attempts() != task.attempt())) cancelled = true;
       }
     });
@@ -219,8 +219,12 @@ class Consumer {
     }
     cv.notify_all();
     beat.join();
+    if (reclaimed) {  // the entry is another worker's now: leave its acknowledgement to it
+      spdlog::info("{}: {} was reclaimed by another worker while this one was stalled", name_, what);
+      return;
+    }
     if (cancelled) {
-      spdlog::info("{}: {} stopped (cancelled, restarted or reclaimed)", name_, what);
+      spdlog::info("{}: {} stopped (the job was cancelled, failed or restarted)", name_, what);
       (void)queue_.Ack(e.id);
       return;
     }
