@@ -33,7 +33,7 @@ services:
   worker:
     image: lodsmith:latest
     command: ["lodsmith-worker", "--queue", "redis://redis:6379", "--server", "server:50051",
-              "--concurrency", "1", "--cache", "/cache"]
+              "--concurrency", "1", "--cache", "/cache", "--task-memory-mb", "4096", "--task-cpu-seconds", "3600"]
     deploy:
       replicas: 3
     depends_on:

@@ -18,7 +18,8 @@ spec:
         - name: worker
           image: lodsmith:latest
           command: ["lodsmith-worker", "--queue", "redis://redis:6379", "--server", "lodsmith-server:50051",
-                    "--concurrency", "1", "--cache", "/cache", "--claim-idle-ms", "30000"]
+                    "--concurrency", "1", "--cache", "/cache", "--claim-idle-ms", "30000",
+                    "--task-memory-mb", "3072", "--task-cpu-seconds", "3600"]
           resources:
             requests: {cpu: "1", memory: 2Gi}   # one task per core
             limits: {cpu: "1", memory: 4Gi}

@@ -331,5 +331,64 @@ TEST(Workers, WorkersDrainOnSigtermAndEverythingSurvivesARedisRestart) {
   EXPECT_NE(workers.log(0).find("stopped"), std::string::npos) << workers.log(0);
 }
 
+#if defined(__SANITIZE_ADDRESS__)
+#define LODSMITH_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define LODSMITH_ASAN 1
+#endif
+#endif
+
+// Workers run each task in a child under setrlimit: a task over its memory or CPU-time limit is
+// killed, its job fails naming the limit, and the worker goes on with the next job.
+TEST(Workers, TaskLimitsFailTheJobWithTheReasonAndTheWorkerGoesOn) {
+#ifdef LODSMITH_ASAN
+  GTEST_SKIP() << "address-space limits and ASan's shadow memory do not mix";
+#endif
+  const fs::path dir = TempDir("workers-limits");
+  Redis redis(dir / "redis");
+  ServerProcess server(dir / "data", {"--queue", redis.url()});
+  auto stub = server.Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  auto run = [&](const v1::SweepSpec& spec) {
+    v1::SubmitJobResponse r;
+    EXPECT_TRUE(Submit(*stub, asset, spec, &r).ok());
+    auto e = Events(*stub, r.job_id(), 0, SIZE_MAX, 120);
+    return e.empty() ? v1::JobEvent() : e.back();
+  };
+  v1::SweepSpec heavy;  // an opened 512^3 voxel setting: far over 150 MiB
+  heavy.add_methods(v1::VOXEL);
+  heavy.mutable_voxel()->set_grid(512);
+  heavy.mutable_voxel()->add_open(2);  // the distance map alone is 512 MiB
+  heavy.set_score_grid(64);
+  v1::SweepSpec small;
+  small.add_methods(v1::DIRECT);
+  small.set_score_grid(64);
+  {
+    Workers workers(dir / "mem", redis.url(), server.address(), 1, {}, {"--task-memory-mb", "150"});
+    const v1::JobEvent e = run(heavy);
+    ASSERT_TRUE(e.has_failed()) << e.DebugString();
+    EXPECT_NE(e.failed().reason().find("memory limit of 150 MiB"), std::string::npos) << e.failed().reason();
+    EXPECT_TRUE(run(small).has_finished());  // the same worker goes on
+    EXPECT_EQ(workers.deaths(), 0);
+  }
+  {
+    Workers workers(dir / "cpu", redis.url(), server.address(), 1, {}, {"--task-cpu-seconds", "1"});
+    v1::SweepSpec slow;  // several CPU-seconds in one task
+    slow.add_methods(v1::VOXEL);
+    slow.mutable_voxel()->set_grid(400);
+    slow.mutable_voxel()->add_open(4);
+    slow.set_score_grid(400);
+    slow.set_curve_points(40);
+    const v1::JobEvent e = run(slow);
+    ASSERT_TRUE(e.has_failed()) << e.DebugString();
+    EXPECT_NE(e.failed().reason().find("CPU-time limit of 1 s"), std::string::npos) << e.failed().reason();
+    v1::SweepSpec other = small;
+    other.add_lods()->set_ratio(0.3);
+    EXPECT_TRUE(run(other).has_finished());
+    EXPECT_EQ(workers.deaths(), 0);
+  }
+}
+
 }  // namespace
 }  // namespace lodsmith::test

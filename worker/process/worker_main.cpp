@@ -10,6 +10,10 @@
 #include <grpcpp/grpcpp.h>
 #include <signal.h>
 #include <spdlog/spdlog.h>
+#include <fcntl.h>
+#include <poll.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -38,6 +42,8 @@ struct Config {
   int64_t claim_idle_ms = 30000;
   unsigned max_deliveries = 3;
   double patience = 60;
+  uint64_t task_memory_mb = 0;   // per-task address-space limit (0: none); tasks then run in a child process
+  uint64_t task_cpu_seconds = 0; // per-task CPU-time limit (0: none)
 };
 
 class Server {
@@ -269,6 +275,10 @@ class Consumer {
       const fs::path dir = fs::path(c_.cache) / "work" / name_;
       fs::remove_all(dir, ec);
       ASSIGN_OR_RETURN(fs::path main, UnpackBundle(bundle, dir));
+      main_file_ = main;
+      job_key_ = key;
+      if (c_.task_memory_mb || c_.task_cpu_seconds) return RunAndStore(task, cancelled, report);  // the child imports
+      job_key_.clear();
       SweepJob::Options o;
       o.threads = 1;
       o.cancelled = [this] { return cancel_flag_ && cancel_flag_->load(); };
@@ -276,15 +286,108 @@ class Consumer {
       ASSIGN_OR_RETURN(job_, SweepJob::Create(main, task.spec(), o));
       job_key_ = key;
     }
+    return RunAndStore(task, cancelled, report);
+  }
+
+  Status RunAndStore(const v1::QueuedTask& task, std::atomic<bool>* cancelled, v1::TaskReport* report) {
     cancel_flag_ = cancelled;
-    ASSIGN_OR_RETURN(std::string result, job_->RunToBytes(task.setting(), task.ranking(), 1));
+    std::string result;
+    if (c_.task_memory_mb || c_.task_cpu_seconds) {
+      ASSIGN_OR_RETURN(result, RunIsolated(task, cancelled));
+    } else {
+      if (!job_) return Internal("no job context");
+      ASSIGN_OR_RETURN(result, job_->RunToBytes(task.setting(), task.ranking(), 1));
+    }
     ASSIGN_OR_RETURN(std::string digest, server_.PutBlob(result, c_.patience));
     report->set_result_sha256(digest);
     return Status();
   }
 
+  // The task in a child process under setrlimit (address space, CPU time): a task over a limit
+  // is killed without taking the worker with it, and fails its job with a reason naming the
+  // limit. The child rebuilds the job from the unpacked asset (no state is shared back).
+  StatusOr<std::string> RunIsolated(const v1::QueuedTask& task, std::atomic<bool>* cancelled) {
+    int fds[2];
+    if (::pipe2(fds, O_CLOEXEC) != 0) return Internal("pipe failed");
+    const fs::path main = main_file_;
+    const pid_t pid = ::fork();
+    if (pid < 0) return Internal("fork failed");
+    if (pid == 0) {
+      ::close(fds[0]);
+      if (c_.task_memory_mb) {
+        // On top of what the process maps already (libraries, the parent's thread stacks): the
+        // limit is what the task itself may allocate.
+        unsigned long pages = 0;
+        if (FILE* f = std::fopen("/proc/self/statm", "r")) {
+          if (std::fscanf(f, "%lu", &pages) != 1) pages = 0;
+          std::fclose(f);
+        }
+        const rlim_t bytes = rlim_t(pages) * rlim_t(::sysconf(_SC_PAGESIZE)) + (rlim_t(c_.task_memory_mb) << 20);
+        rlimit r{bytes, bytes};
+        ::setrlimit(RLIMIT_AS, &r);
+      }
+      if (c_.task_cpu_seconds) {
+        rlimit r{rlim_t(c_.task_cpu_seconds), rlim_t(c_.task_cpu_seconds + 2)};  // SIGXCPU, then SIGKILL
+        ::setrlimit(RLIMIT_CPU, &r);
+      }
+      std::string out;
+      try {
+        SweepJob::Options o;
+        o.threads = 1;
+        auto job = SweepJob::Create(main, task.spec(), o);
+        StatusOr<std::string> r = job.ok() ? (*job)->RunToBytes(task.setting(), task.ranking(), 1) : StatusOr<std::string>(job.status());
+        out = r.ok() ? "R" + *r : "E" + r.status().message();
+        // An importer that caught the allocation failure reports it as a status.
+        if (!r.ok() && c_.task_memory_mb && r.status().message().find("bad_alloc") != std::string::npos) out = "M";
+      } catch (const std::bad_alloc&) {
+        out = "M";
+      }
+      for (size_t off = 0; off < out.size();) {
+        const ssize_t w = ::write(fds[1], out.data() + off, out.size() - off);
+        if (w <= 0) break;
+        off += size_t(w);
+      }
+      ::_exit(0);
+    }
+    ::close(fds[1]);
+    std::string out;
+    bool killed = false;
+    char buf[1 << 16];
+    for (;;) {
+      pollfd p{fds[0], POLLIN, 0};
+      const int ready = ::poll(&p, 1, 200);
+      if (ready > 0) {
+        const ssize_t n = ::read(fds[0], buf, sizeof buf);
+        if (n <= 0) break;
+        out.append(buf, size_t(n));
+      }
+      if (!killed && cancelled->load()) ::kill(pid, SIGKILL), killed = true;
+    }
+    ::close(fds[0]);
+    int status = 0;
+    rusage ru{};
+    ::wait4(pid, &status, 0, &ru);
+    const double cpu = double(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) + 1e-6 * double(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
+    if (killed) return Cancelled("task stopped");
+    if (WIFSIGNALED(status)) {
+      const int sig = WTERMSIG(status);
+      if (c_.task_cpu_seconds && (sig == SIGXCPU || (sig == SIGKILL && cpu >= double(c_.task_cpu_seconds))))
+        return ResourceExhausted("task '" + task.label() + "' exceeded the CPU-time limit of " + std::to_string(c_.task_cpu_seconds) +
+                                 " s (--task-cpu-seconds) and was killed");
+      return Internal("task '" + task.label() + "' crashed (signal " + std::to_string(sig) + ")" +
+                      (c_.task_memory_mb ? ", possibly at the memory limit of " + std::to_string(c_.task_memory_mb) + " MiB" : ""));
+    }
+    if (out == "M")
+      return ResourceExhausted("task '" + task.label() + "' exceeded the memory limit of " + std::to_string(c_.task_memory_mb) +
+                               " MiB (--task-memory-mb) and was stopped");
+    if (!out.empty() && out[0] == 'R') return out.substr(1);
+    if (!out.empty() && out[0] == 'E') return InvalidArgument(out.substr(1));
+    return Internal("task '" + task.label() + "' ended without a result");
+  }
+
   const Config& c_;
   const Server& server_;
+  fs::path main_file_;
   server::RedisStream queue_, beat_queue_;
   std::string name_;
   std::unique_ptr<SweepJob> job_;
@@ -316,6 +419,10 @@ int main(int argc, char** argv) {
   app.add_option("--consumer", c.consumer, "Name in the consumer group (default HOST-PID)");
   app.add_option("--claim-idle-ms", c.claim_idle_ms, "Reclaim a task idle this long (its worker died or hung)")->capture_default_str();
   app.add_option("--max-deliveries", c.max_deliveries, "Deliveries after which a task fails its job")->capture_default_str();
+  app.add_option("--task-memory-mb", c.task_memory_mb, "Address-space limit per task (MiB; 0 = none); tasks then run in a child process")
+      ->capture_default_str();
+  app.add_option("--task-cpu-seconds", c.task_cpu_seconds, "CPU-time limit per task (s; 0 = none); a task over it fails its job")
+      ->capture_default_str();
   app.add_option("--patience", c.patience, "Seconds to retry a lost server or Redis connection")->capture_default_str();
   try {
     app.parse(argc, argv);
