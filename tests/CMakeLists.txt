@@ -74,7 +74,8 @@ target_link_libraries(lodsmith_health_proto PUBLIC protobuf::libprotobuf gRPC::g
 lodsmith_test(service_test integration/service_test.cpp)
 target_link_libraries(service_test PRIVATE lodsmith_job lodsmith_grpc lodsmith_health_proto)
 target_compile_definitions(service_test PRIVATE
-  LODSMITH_SERVER_BIN="$<TARGET_FILE:lodsmith-server>" LODSMITH_CLI_BIN="$<TARGET_FILE:lodsmith>")
+  LODSMITH_SERVER_BIN="$<TARGET_FILE:lodsmith-server>" LODSMITH_CLI_BIN="$<TARGET_FILE:lodsmith>"
+  LODSMITH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(service_test lodsmith-server lodsmith)
 lodsmith_test(job_test worker/job_test.cpp)
 target_link_libraries(job_test PRIVATE lodsmith_job)

@@ -430,6 +430,23 @@ TEST(Service, BadUploadsFailTheirJobsByNameAndTheServerKeepsServing) {
       EXPECT_NE(reason.find(c.expect), std::string::npos) << c.main << ": " << reason;
     }
   }
+  // Every input that ever crashed a fuzz harness: each job ends (failed or, for inputs the
+  // importer repairs, finished), none takes the server down.
+  size_t corpus = 0;
+  for (const auto& fmt : fs::directory_iterator(fs::path(LODSMITH_SOURCE_DIR) / "tests" / "fuzz" / "regressions")) {
+    if (fmt.path().filename() == "request") continue;
+    for (const auto& f : fs::directory_iterator(fmt.path())) {
+      const std::string main = "input." + fmt.path().filename().string();
+      const std::string asset = UploadBundle(*stub, BundleOf(main, ReadAll(f.path())));
+      v1::SubmitJobResponse job;
+      ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &job).ok()) << f.path();
+      auto ev = Events(*stub, job.job_id(), 0, SIZE_MAX, 60);
+      ASSERT_FALSE(ev.empty()) << f.path();
+      EXPECT_TRUE(ev.back().has_failed() || ev.back().has_finished()) << f.path() << ": " << ev.back().DebugString();
+      ++corpus;
+    }
+  }
+  EXPECT_GT(corpus, 0u);
   // Still serving: a normal job completes.
   const std::string asset = UploadFile(*stub, kBox);
   v1::SubmitJobResponse job;
