@@ -327,6 +327,9 @@ TEST(Workers, WorkersDrainOnSigtermAndEverythingSurvivesARedisRestart) {
     ASSERT_FALSE(e.empty());
     EXPECT_TRUE(e.back().has_finished()) << id << ": " << e.back().DebugString();
   }
+  // The drained worker exits once its task is done and acknowledged (after Redis is back).
+  for (int i = 0; i < 600 && workers.log(0).find("stopped") == std::string::npos; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
   EXPECT_NE(workers.log(0).find("draining"), std::string::npos) << workers.log(0);
   EXPECT_NE(workers.log(0).find("stopped"), std::string::npos) << workers.log(0);
 }
