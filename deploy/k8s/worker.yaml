@@ -29,9 +29,10 @@ spec:
         - name: cache
           emptyDir: {sizeLimit: 10Gi}
 ---
-# Scale on the stream's backlog. Workers read one entry at a time, so the group's pending count
-# (delivered, not yet acknowledged) is about the number of busy workers; the lag (entries not yet
-# delivered, Redis >= 7, KEDA >= 2.12) is the queue. Older KEDA: pendingEntriesCount instead.
+# Scale on the stream. Workers read one entry at a time, so the group's pending count (delivered,
+# not yet acknowledged) is the number of busy workers: one replica per pending entry keeps them;
+# the lag (entries not yet delivered) is the queue waiting for more. Older KEDA (< 2.12): drop
+# the lag trigger.
 apiVersion: keda.sh/v1alpha1
 kind: ScaledObject
 metadata:
@@ -42,12 +43,20 @@ spec:
   minReplicaCount: 1
   maxReplicaCount: 32
   triggers:
+    # The group's pending count (delivered, not yet acknowledged: the tasks in progress).
     - type: redis-streams
       metadata:
         address: redis:6379
         stream: lodsmith:tasks
         consumerGroup: lodsmith-workers
-        lagCount: "4"
+        pendingEntriesCount: "1"
+    # The backlog not yet delivered (KEDA >= 2.12, Redis >= 7); KEDA scales to the larger.
+    - type: redis-streams
+      metadata:
+        address: redis:6379
+        stream: lodsmith:tasks
+        consumerGroup: lodsmith-workers
+        lagCount: "2"
         activationLagCount: "1"
 ---
 # Without KEDA: CPU-based autoscaling (delete the ScaledObject above and apply this instead).
