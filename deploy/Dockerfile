@@ -18,8 +18,8 @@ RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DLODSMITH_BUILD_TE
 FROM debian:bookworm-slim AS runtime
 # The shared libraries the binaries link (runtime packages of the -dev ones above).
 RUN apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
-      ca-certificates libgrpc++1.51 libprotobuf32 libdraco8 libopenimageio2.4 libtinyobjloader0 \
-      libspdlog1.10 libfmt9 libsqlite3-0 libssl3 libhiredis0.14 libcpp-httplib0.11 libmeshoptimizer0 \
+      ca-certificates libgrpc++1.51 libprotobuf32 libdraco7 libopenimageio2.4 libtinyobjloader2rc10 \
+      libspdlog1.10 libfmt9 libsqlite3-0 libssl3 libhiredis0.14 libcpp-httplib0.11 libmeshoptimizer2d \
     && rm -rf /var/lib/apt/lists/* \
     && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin lodsmith \
     && mkdir -p /data /cache && chown lodsmith:lodsmith /data /cache

@@ -53,6 +53,17 @@ check(cmd is not None, "Dockerfile: CMD")
 if cmd:
     check_command("Dockerfile CMD", yaml.safe_load(cmd.group(1)))
 
+# Every Debian package the image installs exists (this machine is the image's Debian release).
+import shutil
+def apt_has(pkg):
+    r = subprocess.run(["apt-cache", "show", pkg], capture_output=True, text=True)
+    return r.returncode == 0 and r.stdout.strip() != ""
+if shutil.which("apt-cache") and apt_has("ca-certificates"):  # package lists present
+    for m in re.finditer(r"apt-get install", docker):
+        words = docker[m.end():].split("&&", 1)[0].replace("\\", " ").split()
+        for pkg in (w for w in words if not w.startswith("-")):
+            check(apt_has(pkg), f"Dockerfile installs {pkg}, which Debian does not have")
+
 # Kubernetes manifests.
 kinds = {}
 config_toml = None
