@@ -452,7 +452,11 @@ TEST(Service, BadUploadsFailTheirJobsByNameAndTheServerKeepsServing) {
   v1::SubmitJobResponse job;
   ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &job).ok());
   EXPECT_TRUE(Events(*stub, job.job_id()).back().has_finished());
-  EXPECT_EQ(server.Metric("lodsmith_jobs_in_memory"), 0);
+  // Every job left memory (the last one a moment after its finished event).
+  double in_memory = -1;
+  for (int i = 0; i < 100 && (in_memory = server.Metric("lodsmith_jobs_in_memory")) != 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_EQ(in_memory, 0);
 }
 
 TEST(Service, ConfigFileFlagsOverrideItAndBadConfigStopsStartUp) {
