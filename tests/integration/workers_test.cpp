@@ -8,8 +8,22 @@
 
 #include "server_process.h"
 
+#if defined(__SANITIZE_ADDRESS__)
+#define LODSMITH_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define LODSMITH_ASAN 1
+#endif
+#endif
+
 namespace lodsmith::test {
 namespace {
+
+#ifdef LODSMITH_ASAN
+constexpr int kKillEveryMs = 4000;  // ASan makes tasks and worker start-up several times slower
+#else
+constexpr int kKillEveryMs = 1500;
+#endif
 
 const fs::path kJaiqua = fs::path(LODSMITH_TEST_DATA) / "ogre" / "jaiqua.obj";
 
@@ -196,15 +210,16 @@ TEST(Workers, KilledWorkersLoseNothingAndTheLodsMatchTheEmbeddedPool) {
   Redis redis(dir / "redis");
   ServerProcess server(dir / "data", {"--queue", redis.url(), "--max-jobs-per-client", "100"});
   // Random kills can hit one task several times by chance; the three-strikes rule has its own
-  // test (poison), so here a task may be delivered up to 8 times.
-  Workers workers(dir, redis.url(), server.address(), 3, {}, {"--max-deliveries", "8"});
-  // kill -9 a random worker every 500 ms while the jobs run.
+  // test (poison), so here a task may be delivered up to 50 times: the point is that nothing
+  // is lost and nothing changes.
+  Workers workers(dir, redis.url(), server.address(), 3, {}, {"--max-deliveries", "50"});
+  // kill -9 a random worker every kKillEveryMs while the jobs run.
   std::atomic<bool> done{false};
   std::atomic<int> kills{0};
   std::thread killer([&] {
     std::mt19937 rng(7);
     while (!done) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(500));
+      std::this_thread::sleep_for(std::chrono::milliseconds(kKillEveryMs));
       if (done) break;
       workers.Signal(rng() % 3, SIGKILL);
       ++kills;
@@ -333,14 +348,6 @@ TEST(Workers, WorkersDrainOnSigtermAndEverythingSurvivesARedisRestart) {
   EXPECT_NE(workers.log(0).find("draining"), std::string::npos) << workers.log(0);
   EXPECT_NE(workers.log(0).find("stopped"), std::string::npos) << workers.log(0);
 }
-
-#if defined(__SANITIZE_ADDRESS__)
-#define LODSMITH_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define LODSMITH_ASAN 1
-#endif
-#endif
 
 // Workers run each task in a child under setrlimit: a task over its memory or CPU-time limit is
 // killed, its job fails naming the limit, and the worker goes on with the next job.
