@@ -219,12 +219,12 @@ void JobManager::PostTask(std::shared_ptr<Run> run, const char* kind, std::funct
   });
 }
 
-void JobManager::TaskDone(const std::shared_ptr<Run>& run) {
+void JobManager::TaskDone(const std::shared_ptr<Run>& run, bool release_slot) {
   std::shared_ptr<Run> erased;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     --run->outstanding;
-    if (run->reserved > 0) {
+    if (release_slot && run->reserved > 0) {
       --run->reserved;
       pool_.Release(1);
     }
@@ -467,9 +467,21 @@ StatusOr<v1::TaskReportResponse> JobManager::Report(const v1::TaskReport& report
   {
     std::lock_guard<std::mutex> lock(mutex_);
     auto it = runs_.find(report.job_id());
-    if (it != runs_.end()) run = it->second;
+    if (it != runs_.end()) {
+      run = it->second;
+      ++run->outstanding;  // keeps the job (and its SweepJob) in memory while this report runs
+    }
   }
-  bool stale = !run || !run->sweep;
+  if (!run) {
+    resp.set_stale(true);
+    return resp;
+  }
+  struct Leave {
+    JobManager* m;
+    std::shared_ptr<Run> r;
+    ~Leave() { m->TaskDone(r, /*release_slot=*/false); }
+  } leave{this, run};
+  bool stale = !run->sweep;
   if (!stale) {
     std::lock_guard<std::mutex> jl(run->m);
     stale = run->terminal || run->job.attempts() != report.attempt();
@@ -485,8 +497,7 @@ StatusOr<v1::TaskReportResponse> JobManager::Report(const v1::TaskReport& report
   }
   if (!report.error().empty()) {
     Fail(*run, Status(StatusCode::kInternal, report.error()));
-    MaybeErase(run);
-    return resp;
+    return resp;  // leaving erases the failed job
   }
   ASSIGN_OR_RETURN(std::string bytes, blobs_.Get(report.result_sha256()));
   StatusOr<std::vector<v1::Candidate>> cands = run->sweep->Merge(bytes);

@@ -86,7 +86,9 @@ class JobManager {
   void MaybeErase(const std::shared_ptr<Run>& run);
   void Finish(Run& run);
   void Fail(Run& run, const Status& st);
-  void TaskDone(const std::shared_ptr<Run>& run);
+  // A task (or a remote report) is done with the job; the last one out of a finished,
+  // cancelled or failed job frees it. `release_slot`: the task held one of the job's slots.
+  void TaskDone(const std::shared_ptr<Run>& run, bool release_slot = true);
   // Commits the job record and events, then notifies watchers.
   Status Commit(const v1::Job* job, std::vector<v1::JobEvent> events);
   v1::JobEvent Event(const std::string& job) const;
