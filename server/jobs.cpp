@@ -244,7 +244,6 @@ void JobManager::TaskDone(const std::shared_ptr<Run>& run, bool release_slot) {
     erased->sweep.reset();  // a finished, cancelled or failed job frees its memory here
     std::error_code ec;
     fs::remove_all(erased->workdir, ec);
-    idle_.notify_all();
   }
 }
 
@@ -529,7 +528,6 @@ void JobManager::MaybeErase(const std::shared_ptr<Run>& run) {
     run->sweep.reset();
     std::error_code ec;
     fs::remove_all(run->workdir, ec);
-    idle_.notify_all();
   }
 }
 

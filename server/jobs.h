@@ -5,7 +5,6 @@
 #pragma once
 
 #include <atomic>
-#include <condition_variable>
 #include <filesystem>
 #include <functional>
 #include <map>
@@ -101,7 +100,6 @@ class JobManager {
   WorkerPool pool_;
   std::atomic<bool> draining_{false}, force_stop_{false};
   mutable std::mutex mutex_;  // guards runs_ and each Run's job record
-  std::condition_variable idle_;  // a job left memory
   std::map<std::string, std::shared_ptr<Run>> runs_;
   std::mutex submit_mutex_;  // serializes admission (idempotency and per-client limits)
   std::mutex subs_mutex_;

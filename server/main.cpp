@@ -227,17 +227,14 @@ int main(int argc, char** argv) {
     g["lodsmith_task_slots_reserved"] = double(jobs.pool().reserved());
     g["lodsmith_workers"] = double(jobs.pool().threads());
     g["lodsmith_jobs_in_memory"] = double(jobs.jobs_in_memory());
-    for (v1::JobState s : {v1::QUEUED, v1::RUNNING, v1::SUCCEEDED, v1::FAILED, v1::CANCELLED}) {
-      std::string n = v1::JobState_Name(s);
-      for (char& ch : n) ch = char(std::tolower(static_cast<unsigned char>(ch)));
-      g["lodsmith_jobs{state=\"" + n + "\"}"] = 0;
-    }
+    std::map<v1::JobState, size_t> by_state = {{v1::QUEUED, 0}, {v1::RUNNING, 0}, {v1::SUCCEEDED, 0}, {v1::FAILED, 0}, {v1::CANCELLED, 0}};
     if (auto counts = (*store)->CountByState(); counts.ok())
-      for (auto [s, n] : *counts) {
-        std::string name = v1::JobState_Name(s);
-        for (char& ch : name) ch = char(std::tolower(static_cast<unsigned char>(ch)));
-        g["lodsmith_jobs{state=\"" + name + "\"}"] = double(n);
-      }
+      for (auto [s, n] : *counts) by_state[s] = n;
+    for (auto [s, n] : by_state) {
+      std::string name = v1::JobState_Name(s);
+      for (char& ch : name) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+      g["lodsmith_jobs{state=\"" + name + "\"}"] = double(n);
+    }
     return g;
   });
   if (Status st = jobs.Recover(); !st.ok()) return fail("recovering jobs: " + st.message());

@@ -33,8 +33,6 @@ class Stmt {
   sqlite3_stmt* s_ = nullptr;
 };
 
-bool Active(v1::JobState s) { return s == v1::QUEUED || s == v1::RUNNING; }
-
 }  // namespace
 
 StatusOr<std::unique_ptr<JobStore>> JobStore::Open(const std::string& path) {
@@ -180,12 +178,13 @@ StatusOr<std::vector<v1::Job>> JobStore::Unfinished() {
 }
 
 StatusOr<size_t> JobStore::CountActive(const std::string& client) {
-  ASSIGN_OR_RETURN(std::vector<v1::Job> v,
-                   Query("SELECT record FROM jobs WHERE client=? AND state IN (" + std::to_string(int(v1::QUEUED)) + "," +
-                             std::to_string(int(v1::RUNNING)) + ")", {client}));
-  size_t n = 0;
-  for (const v1::Job& j : v) n += Active(j.state());
-  return n;
+  std::lock_guard<std::mutex> lock(mutex_);
+  Stmt s(db_, "SELECT COUNT(*) FROM jobs WHERE client=? AND state IN (" + std::to_string(int(v1::QUEUED)) + "," +
+                  std::to_string(int(v1::RUNNING)) + ")");
+  if (!s.ok()) return s.Error("count");
+  s.Text(1, client);
+  if (s.Step() != SQLITE_ROW) return s.Error("count");
+  return size_t(s.ColumnInt(0));
 }
 
 StatusOr<std::vector<std::pair<v1::JobState, size_t>>> JobStore::CountByState() {

@@ -303,6 +303,19 @@ struct SweepJob::Impl {
   std::vector<std::vector<double>> coarse;
   std::optional<SweepMerger> merger;
   std::vector<bool> ran;
+
+  // The settings the full pass runs (every one unless adaptive). With `mutex` held.
+  std::vector<bool> Keep() const {
+    return spec.adaptive() ? AdaptiveKeep(coarse, spec.lods_size(), plain.adaptive_keep) : std::vector<bool>(ran.size(), true);
+  }
+  // Merges a setting's outcome once (a task run or delivered twice counts once).
+  void Absorb(SettingOutcome o) {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (ran[o.setting]) return;
+    ran[o.setting] = true;
+    merger->Add(std::move(o));
+  }
+  std::vector<v1::Candidate> CandidatesOf(const SettingOutcome& o) const;
 };
 
 SweepJob::SweepJob(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -349,9 +362,8 @@ Status SweepJob::Rank(size_t setting, unsigned threads) {
 }
 
 std::vector<bool> SweepJob::SettingsToRun() const {
-  if (!impl_->spec.adaptive()) return std::vector<bool>(setting_count(), true);
   std::lock_guard<std::mutex> lock(impl_->mutex);
-  return AdaptiveKeep(impl_->coarse, impl_->spec.lods_size(), impl_->plain.adaptive_keep);
+  return impl_->Keep();
 }
 
 namespace {
@@ -449,22 +461,17 @@ StatusOr<std::vector<Primitive>> MeshesFrom(const v1::MeshList& in, size_t mater
 
 }  // namespace
 
-static std::vector<v1::Candidate> CandidatesOf(const SweepJob::Impl& im, const SettingOutcome& o);
-
-StatusOr<std::vector<v1::Candidate>> SweepJob::Run(size_t setting, unsigned threads) {
-  ASSIGN_OR_RETURN(SettingOutcome o, impl_->context->RunSetting(setting, threads));
-  std::vector<v1::Candidate> out = CandidatesOf(*impl_, o);
-  std::lock_guard<std::mutex> lock(impl_->mutex);
-  if (impl_->ran[setting]) return out;  // a task run twice counts once
-  impl_->ran[setting] = true;
-  impl_->merger->Add(std::move(o));
+std::vector<v1::Candidate> SweepJob::Impl::CandidatesOf(const SettingOutcome& o) const {
+  const double diagonal = double(original.bounds().diagonal());
+  std::vector<v1::Candidate> out;
+  for (const SweepCandidate& c : o.candidates) out.push_back(CandidateProto(context->plan(), c, diagonal));
   return out;
 }
 
-static std::vector<v1::Candidate> CandidatesOf(const SweepJob::Impl& im, const SettingOutcome& o) {
-  const double diagonal = double(im.original.bounds().diagonal());
-  std::vector<v1::Candidate> out;
-  for (const SweepCandidate& c : o.candidates) out.push_back(CandidateProto(im.context->plan(), c, diagonal));
+StatusOr<std::vector<v1::Candidate>> SweepJob::Run(size_t setting, unsigned threads) {
+  ASSIGN_OR_RETURN(SettingOutcome o, impl_->context->RunSetting(setting, threads));
+  std::vector<v1::Candidate> out = impl_->CandidatesOf(o);
+  impl_->Absorb(std::move(o));
   return out;
 }
 
@@ -478,7 +485,7 @@ StatusOr<std::string> SweepJob::RunToBytes(size_t setting, bool ranking, unsigne
     return r.SerializeAsString();
   }
   ASSIGN_OR_RETURN(SettingOutcome o, impl_->context->RunSetting(setting, threads));
-  for (v1::Candidate& c : CandidatesOf(*impl_, o)) *r.add_candidates() = std::move(c);
+  for (v1::Candidate& c : impl_->CandidatesOf(o)) *r.add_candidates() = std::move(c);
   r.set_textured(o.textured);
   for (size_t l = 0; l < o.best.size(); ++l) {
     r.add_best(o.best[l]);
@@ -522,24 +529,19 @@ StatusOr<std::vector<v1::Candidate>> SweepJob::Merge(const std::string& bytes) {
     o.fewest_prims.push_back(std::move(f));
   }
   std::vector<v1::Candidate> out(r.candidates().begin(), r.candidates().end());
-  std::lock_guard<std::mutex> lock(im.mutex);
-  if (im.ran[setting]) return out;
-  im.ran[setting] = true;
-  im.merger->Add(std::move(o));
+  im.Absorb(std::move(o));
   return out;
 }
 
 StatusOr<JobOutput> SweepJob::Finish() {
   Impl& im = *impl_;
   std::lock_guard<std::mutex> lock(im.mutex);
-  const std::vector<bool> run = im.spec.adaptive() ? AdaptiveKeep(im.coarse, im.spec.lods_size(), im.plain.adaptive_keep)
-                                                   : std::vector<bool>(im.ran.size(), true);
+  const std::vector<bool> run = im.Keep();
   for (size_t si = 0; si < run.size(); ++si) {
     if (!run[si]) im.merger->Skip(si);
     else if (!im.ran[si]) return Internal("job: setting " + std::to_string(si) + " has not run");
   }
-  const int coarse_grid = im.spec.adaptive() ? std::max(16, im.plain.score_grid / 4) : 0;
-  ASSIGN_OR_RETURN(SweepResult result, im.merger->Finish(coarse_grid));
+  ASSIGN_OR_RETURN(SweepResult result, im.merger->Finish());
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - im.start).count();
   const v1::SweepSpec& spec = im.spec;
   JobOutput out;

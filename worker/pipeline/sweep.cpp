@@ -193,6 +193,8 @@ static StatusOr<SettingRun> MakeLods(const SweepContext& ctx, const SweepContext
   return run;
 }
 
+int SweepContext::coarse_grid() const { return impl_->coarse_reference ? impl_->coarse.grid : 0; }
+
 StatusOr<std::vector<double>> SweepContext::RankSetting(size_t si, unsigned threads) const {
   if (!impl_->coarse_reference) return InvalidArgument("sweep: RankSetting needs an adaptive spec");
   if (si >= plan_.settings.size()) return InvalidArgument("sweep: no setting " + std::to_string(si));
@@ -401,7 +403,7 @@ void SweepMerger::Add(SettingOutcome o) {
   textured_[si] = o.textured;
 }
 
-StatusOr<SweepResult> SweepMerger::Finish(int coarse_grid) {
+StatusOr<SweepResult> SweepMerger::Finish() {
   const SweepSpecPlain& spec = context_.spec();
   const SweepPlan& plan = context_.plan();
   SweepResult result;
@@ -409,7 +411,7 @@ StatusOr<SweepResult> SweepMerger::Finish(int coarse_grid) {
   result.original_textured = plan.original_textured;
   result.settings = plan.settings;
   result.skipped_candidates = skipped_;
-  result.coarse_grid = coarse_grid;
+  result.coarse_grid = context_.coarse_grid();
   std::vector<size_t> offset(candidates_.size());
   for (size_t si = 0; si < candidates_.size(); ++si) {
     offset[si] = result.candidates.size();
@@ -453,7 +455,6 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
   const size_t settings = plan.settings.size();
   auto cancelled = [&] { return spec.cancelled && spec.cancelled(); };
   std::vector<bool> run(settings, true);
-  int coarse_grid = 0;
   if (spec.adaptive) {
     std::vector<std::vector<double>> coarse(settings);
     for (size_t si = 0; si < settings; ++si) {
@@ -461,7 +462,6 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
       ASSIGN_OR_RETURN(coarse[si], ctx->RankSetting(si, spec.threads));
     }
     run = AdaptiveKeep(coarse, spec.lods.size(), spec.adaptive_keep);
-    coarse_grid = std::max(16, spec.score_grid / 4);
   }
   SweepMerger merger(*ctx);
   for (size_t si = 0; si < settings; ++si) {
@@ -476,7 +476,7 @@ StatusOr<SweepResult> RunSweep(const Scene& original, const SweepSpecPlain& spec
     merger.Add(std::move(o));
     if (spec.progress) spec.progress(si + 1, settings, label);
   }
-  ASSIGN_OR_RETURN(SweepResult result, merger.Finish(coarse_grid));
+  ASSIGN_OR_RETURN(SweepResult result, merger.Finish());
   result.seconds = Seconds(start);
   return result;
 }

@@ -133,6 +133,8 @@ class SweepContext {
   const SweepPlan& plan() const { return plan_; }
   const SweepSpecPlain& spec() const { return spec_; }
   const Scene& original() const { return original_; }
+  // The adaptive first pass's scoring grid (0 when the spec is not adaptive).
+  int coarse_grid() const;
 
   // Adaptive first pass of one setting: its coarse score per LOD budget (-1: no candidate).
   StatusOr<std::vector<double>> RankSetting(size_t setting, unsigned threads) const;
@@ -162,7 +164,7 @@ class SweepMerger {
   // Marks a setting the adaptive pass skipped (its candidates count as skipped).
   void Skip(size_t setting);
   // Selection per budget, texture transfer, the result (candidates in setting order).
-  StatusOr<SweepResult> Finish(int coarse_grid = 0);
+  StatusOr<SweepResult> Finish();
 
  private:
   const SweepContext& context_;
