@@ -194,10 +194,10 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
   return kExitOk;
 }
 
-StatusOr<Scene> BakeOnto(const ColorGrid& grid, const Scene& lod, int texture_size) {
+StatusOr<Scene> BakeOnto(const ColorGrid& grid, const Scene& lod, int texture_size, BakeStats* stats = nullptr) {
   BakeOptions bo;
   bo.texture_size = texture_size;
-  return BakeTexture(lod, grid, bo);  // reads the geometry only
+  return BakeTexture(lod, grid, bo, stats);  // reads the geometry only
 }
 
 int RunBake(const std::string& original, const std::string& simplified, const std::string& output, int texture_size,
@@ -213,13 +213,15 @@ int RunBake(const std::string& original, const std::string& simplified, const st
   co.grid = color_grid;
   auto grid = BuildColorGrid(*src, co);
   if (!grid.ok()) return Fail(grid.status().WithContext(original));
-  auto baked = BakeOnto(*grid, *dst, texture_size);
+  BakeStats stats;
+  auto baked = BakeOnto(*grid, *dst, texture_size, &stats);
   if (!baked.ok()) return Fail(baked.status().WithContext(simplified));
   auto glb = ExportGlb(*baked, options);
   if (!glb.ok()) return Fail(glb.status().WithContext(output));
   if (Status st = WriteFileBytes(output, *glb); !st.ok()) return Fail(st);
-  std::printf("%s -> %s: colours of %s baked into a %d^2 atlas (colour grid %d^3), %zu triangles, %.3f s\n", simplified.c_str(),
-              output.c_str(), original.c_str(), texture_size, color_grid, baked->triangle_count(), Seconds(start));
+  std::printf("%s -> %s: colours of %s baked into a %dx%d atlas (%zu charts, %.0f%% of its texels used; colour grid %d^3), %zu triangles, %.3f s\n",
+              simplified.c_str(), output.c_str(), original.c_str(), stats.width, stats.height, stats.charts, 100 * stats.atlas_use,
+              color_grid, baked->triangle_count(), Seconds(start));
   return kExitOk;
 }
 

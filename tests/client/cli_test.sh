@@ -139,6 +139,14 @@ mkdir -p "$OUT/bake"
 "$LODSMITH" simplify "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/plain.glb" --method voxel --voxel-grid 96 --ratio 0.1 > /dev/null 2>&1 && ok || bad "simplify voxel (for bake)"
 "$LODSMITH" bake "$DATA/ogre/jaiqua.obj" "$OUT/bake/plain.glb" -o "$OUT/bake/baked.glb" --texture-size 256 > /dev/null 2>&1 && ok || bad "lodsmith bake"
 "$LODSMITH" sweep "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/sweep" --methods voxel --voxel-grid 64 --lods 0.25 --score-grid 96 --texture bake --texture-size 256 > /dev/null 2>&1 && ok || bad "sweep --texture bake"
+# Every textured test asset baked after 50% and 10% simplification (one progressive run each).
+for a in "$DATA/ogre/jaiqua.obj" "$DATA/ogre/fish.obj" "$DATA/ogre/penguin.obj" "$M/OBJ/spider.obj" "$M/glTF2/BoxTextured-glTF-Binary/BoxTextured.glb" "$M/glTF2/BoxTextured-glTF/BoxTextured.gltf"; do
+  name=$(basename "$a"); name=${name%.*}
+  "$LODSMITH" simplify "$a" -o "$OUT/bake/asset-$name.glb" --ratio 0.5,0.1 --texture bake > /dev/null 2>&1 && ok || bad "simplify --texture bake $a"
+  for i in 1 2; do
+    "$LODSMITH" info --json "$OUT/bake/asset-$name-lod$i.glb" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["textures"]) == 1, j["textures"]' && ok || bad "$name lod$i is not textured"
+  done
+done
 for f in "$OUT/bake/voxel.glb" "$OUT/bake/baked.glb" "$OUT/bake/sweep/lod1.glb"; do
   "$LODSMITH" info --json "$f" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["textures"]) == 1, j["textures"]' && ok || bad "$f is not textured"
 done

@@ -440,6 +440,8 @@ StatusOr<SweepResult> SweepMerger::Finish() {
     ASSIGN_OR_RETURN(ColorGrid grid, BuildColorGrid(context_.original(), co));
     BakeOptions bo;
     bo.texture_size = spec.texture_size;
+    bo.threads = spec.threads;
+    bo.cancelled = spec.cancelled;
     for (SweepSelected& s : result.selected) {
       if (!bake_all && textured[s.lod]) continue;
       ASSIGN_OR_RETURN(s.scene, BakeTexture(s.scene, grid, bo));  // reads the geometry only

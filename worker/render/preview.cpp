@@ -11,26 +11,30 @@
 
 namespace lodsmith {
 
-Image RenderPreview(const Scene& scene, const PreviewOptions& o) {
+namespace {
+
+using F3 = std::array<float, 3>;
+
+// The camera: an orthonormal basis (right, up, towards the viewer) and the frame's centre and
+// radius.
+struct Camera {
+  F3 right, up, forward;
+  float cx, cy, cz, radius;
+};
+
+Image Render(const Scene& scene, const Camera& cam, int width, int height, bool lit, const uint8_t background[4]) {
   Image out;
-  out.name = "preview";
-  out.width = std::max(1, o.width);
-  out.height = std::max(1, o.height);
+  out.name = "view";
+  out.width = std::max(1, width);
+  out.height = std::max(1, height);
   out.channels = 4;
   out.pixels.resize(size_t(out.width) * out.height * 4);
-  for (size_t i = 0; i < out.pixels.size(); i += 4) std::copy(o.background, o.background + 4, &out.pixels[i]);
-  const Box box = scene.bounds();
-  if (box.empty()) return out;
-  const float cx = 0.5f * (box.min[0] + box.max[0]), cy = 0.5f * (box.min[1] + box.max[1]), cz = 0.5f * (box.min[2] + box.max[2]);
-  const float radius = std::max(1e-6f, 0.5f * box.diagonal());
-  const float yaw = o.yaw_degrees * float(M_PI) / 180, pitch = o.pitch_degrees * float(M_PI) / 180;
-  const float cyw = std::cos(yaw), syw = std::sin(yaw), cp = std::cos(pitch), sp = std::sin(pitch);
-  // View transform: rotate around Y (yaw), then around X (pitch); +Z towards the viewer.
+  for (size_t i = 0; i < out.pixels.size(); i += 4) std::copy(background, background + 4, &out.pixels[i]);
+  const float cx = cam.cx, cy = cam.cy, cz = cam.cz, radius = std::max(1e-6f, cam.radius);
   auto view = [&](const Vec3& p) -> std::array<float, 3> {
     const float x = p[0] - cx, y = p[1] - cy, z = p[2] - cz;
-    const float x1 = cyw * x + syw * z, z1 = -syw * x + cyw * z;
-    const float y2 = cp * y - sp * z1, z2 = sp * y + cp * z1;
-    return {x1, y2, z2};
+    return {cam.right[0] * x + cam.right[1] * y + cam.right[2] * z, cam.up[0] * x + cam.up[1] * y + cam.up[2] * z,
+            cam.forward[0] * x + cam.forward[1] * y + cam.forward[2] * z};
   };
   const float scale = 0.5f * std::min(out.width, out.height) / radius * 0.95f;
   std::vector<float> depth(size_t(out.width) * out.height, -std::numeric_limits<float>::infinity());
@@ -57,7 +61,7 @@ Image RenderPreview(const Scene& scene, const PreviewOptions& o) {
       if (!(nl > 0)) continue;
       nx /= nl, ny /= nl, nz /= nl;
       if (nz < 0) nx = -nx, ny = -ny, nz = -nz;
-      const float shade = 0.25f + 0.75f * std::max(0.0f, nx * light[0] + ny * light[1] + nz * light[2]);
+      const float shade = lit ? 0.25f + 0.75f * std::max(0.0f, nx * light[0] + ny * light[1] + nz * light[2]) : 1.0f;
       // Screen space (y down).
       const float sx[3] = {out.width * 0.5f + a[0] * scale, out.width * 0.5f + b[0] * scale, out.width * 0.5f + c[0] * scale};
       const float sy[3] = {out.height * 0.5f - a[1] * scale, out.height * 0.5f - b[1] * scale, out.height * 0.5f - c[1] * scale};
@@ -97,6 +101,60 @@ Image RenderPreview(const Scene& scene, const PreviewOptions& o) {
     }
   }
   return out;
+}
+
+F3 Normalize(F3 v) {
+  const float l = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  return l > 0 ? F3{v[0] / l, v[1] / l, v[2] / l} : F3{0, 0, 1};
+}
+F3 CrossF(const F3& a, const F3& b) { return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]}; }
+
+Camera FrameBox(const Box& box) {
+  Camera c{};
+  c.cx = 0.5f * (box.min[0] + box.max[0]), c.cy = 0.5f * (box.min[1] + box.max[1]), c.cz = 0.5f * (box.min[2] + box.max[2]);
+  c.radius = 0.5f * box.diagonal();
+  return c;
+}
+
+}  // namespace
+
+Image RenderView(const Scene& scene, const ViewOptions& o) {
+  const Box box = o.frame ? *o.frame : scene.bounds();
+  if (box.empty()) return Render(Scene{}, Camera{}, o.width, o.height, o.lit, o.background);
+  Camera cam = FrameBox(box);
+  cam.forward = Normalize(o.direction);
+  // Up is +Y unless looking along Y, then -Z (towards +Y) or +Z (towards -Y).
+  const F3 hint = std::fabs(cam.forward[1]) > 0.99f ? F3{0, 0, cam.forward[1] > 0 ? -1.0f : 1.0f} : F3{0, 1, 0};
+  cam.right = Normalize(CrossF(hint, cam.forward));
+  cam.up = CrossF(cam.forward, cam.right);
+  return Render(scene, cam, o.width, o.height, o.lit, o.background);
+}
+
+std::array<std::array<float, 3>, 14> ComparisonViews() {
+  std::array<std::array<float, 3>, 14> v{};
+  int n = 0;
+  for (int axis = 0; axis < 3; ++axis)
+    for (float s : {1.0f, -1.0f}) {
+      v[n] = {0, 0, 0};
+      v[n++][axis] = s;
+    }
+  for (float x : {1.0f, -1.0f})
+    for (float y : {1.0f, -1.0f})
+      for (float z : {1.0f, -1.0f}) v[n++] = {x, y, z};
+  return v;
+}
+
+Image RenderPreview(const Scene& scene, const PreviewOptions& o) {
+  const Box box = scene.bounds();
+  if (box.empty()) return Render(Scene{}, Camera{}, o.width, o.height, true, o.background);
+  Camera cam = FrameBox(box);
+  // Yaw around Y, then pitch around X; +Z of the view towards the viewer.
+  const float yaw = o.yaw_degrees * float(M_PI) / 180, pitch = o.pitch_degrees * float(M_PI) / 180;
+  const float cyw = std::cos(yaw), syw = std::sin(yaw), cp = std::cos(pitch), sp = std::sin(pitch);
+  cam.right = {cyw, 0, syw};
+  cam.up = {sp * syw, cp, -sp * cyw};
+  cam.forward = {-cp * syw, sp, cp * cyw};
+  return Render(scene, cam, o.width, o.height, true, o.background);
 }
 
 }  // namespace lodsmith

@@ -2,250 +2,816 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <map>
 #include <numeric>
 
 #include "core/color.h"
+#include "core/parallel.h"
 #include "core/triangle_mesh.h"
 
 namespace lodsmith {
 namespace {
 
 using D3 = std::array<double, 3>;
+using D2 = std::array<double, 2>;
 D3 Sub(const D3& a, const D3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
 D3 Cross(const D3& a, const D3& b) { return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]}; }
 double Dot(const D3& a, const D3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 D3 ToD3(const Vec3& v) { return {v[0], v[1], v[2]}; }
+D3 Normalized(const D3& v, const D3& fallback) {
+  const double l = std::sqrt(Dot(v, v));
+  return l > 0 ? D3{v[0] / l, v[1] / l, v[2] / l} : fallback;
+}
+double Orient(const D2& a, const D2& b, const D2& c) { return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]); }
+
+// Half of a texel's diagonal: a texel is "covered" by a triangle when its centre lies within
+// this distance of each of the triangle's edge lines (conservative rasterization, so chart
+// borders have no holes under bilinear filtering).
+constexpr double kCoverReach = 0.7072;
+
+// Welded geometry and triangle adjacency (triangles sharing a welded edge).
+struct Topology {
+  const TriangleMesh* mesh = nullptr;
+  std::vector<uint32_t> vid;                // corner vertex -> welded id
+  std::vector<D3> normal;                   // unit face normals
+  std::vector<double> area;
+  std::vector<uint32_t> adj_offset, adj;    // CSR: triangles across each triangle's edges
+  uint32_t corner(size_t t, int k) const { return vid[mesh->indices[3 * t + k]]; }
+  D3 point(size_t t, int k) const { return ToD3(mesh->positions[mesh->indices[3 * t + k]]); }
+};
+
+Topology BuildTopology(const TriangleMesh& m) {
+  Topology topo;
+  topo.mesh = &m;
+  const size_t nt = m.triangle_count();
+  std::map<Vec3, uint32_t> weld;
+  topo.vid.resize(m.positions.size());
+  for (size_t i = 0; i < m.positions.size(); ++i) topo.vid[i] = weld.emplace(m.positions[i], uint32_t(weld.size())).first->second;
+  topo.normal.resize(nt);
+  topo.area.resize(nt);
+  struct Edge {
+    uint64_t key;
+    uint32_t tri;
+  };
+  std::vector<Edge> edges;
+  edges.reserve(3 * nt);
+  for (size_t t = 0; t < nt; ++t) {
+    const D3 a = topo.point(t, 0), b = topo.point(t, 1), c = topo.point(t, 2);
+    const D3 n = Cross(Sub(b, a), Sub(c, a));
+    topo.area[t] = 0.5 * std::sqrt(Dot(n, n));
+    topo.normal[t] = Normalized(n, D3{0, 0, 1});
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t x = topo.corner(t, k), y = topo.corner(t, (k + 1) % 3);
+      if (x != y) edges.push_back({(uint64_t(std::min(x, y)) << 32) | std::max(x, y), uint32_t(t)});
+    }
+  }
+  std::sort(edges.begin(), edges.end(), [](const Edge& a, const Edge& b) { return a.key != b.key ? a.key < b.key : a.tri < b.tri; });
+  std::vector<std::pair<uint32_t, uint32_t>> pairs;
+  for (size_t i = 0; i < edges.size();) {
+    size_t j = i;
+    while (j < edges.size() && edges[j].key == edges[i].key) ++j;
+    for (size_t a = i; a < j; ++a)
+      for (size_t b = i; b < j; ++b)
+        if (a != b && edges[a].tri != edges[b].tri) pairs.push_back({edges[a].tri, edges[b].tri});
+    i = j;
+  }
+  std::sort(pairs.begin(), pairs.end());
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+  topo.adj_offset.assign(nt + 1, 0);
+  for (const auto& p : pairs) ++topo.adj_offset[p.first + 1];
+  for (size_t t = 0; t < nt; ++t) topo.adj_offset[t + 1] += topo.adj_offset[t];
+  topo.adj.resize(pairs.size());
+  for (size_t i = 0; i < pairs.size(); ++i) topo.adj[i] = pairs[i].second;  // pairs are sorted by first
+  return topo;
+}
 
 struct Chart {
   std::vector<uint32_t> tris;
-  D3 normal{0, 0, 0}, axis_u{1, 0, 0}, axis_v{0, 1, 0};
-  double min_u = 0, min_v = 0, max_u = 0, max_v = 0;  // projected extent (object units)
-  int w = 0, h = 0, x = 0, y = 0;                      // placed rectangle (texels, gutter excluded)
+  D3 normal{0, 0, 1};
+  // 2D coordinates (object units) of the chart's welded vertices, sorted by id.
+  std::vector<std::pair<uint32_t, D2>> coord;
+  double min_u = 0, min_v = 0, max_u = 0, max_v = 0;  // extent of `coord`
+  // Placement: local texel frame (lu, lv) = ((u - min_u) * density + margin, ...), turned (and
+  // mirrored) as `rot` says inside its W x H box, then offset by (ox, oy) texels.
+  int rot = 0, ox = 0, oy = 0, w = 0, h = 0;
+  const D2& at(uint32_t vid) const {
+    return std::lower_bound(coord.begin(), coord.end(), vid, [](const auto& e, uint32_t v) { return e.first < v; })->second;
+  }
+  D2 corner(const Topology& topo, uint32_t t, int k) const { return at(topo.corner(t, k)); }
 };
+
+// Largest distortion allowed in a chart's parametrization, per triangle: the ratio of the
+// singular values of its 3D -> 2D map (anisotropy) and its area scale, each within 1.25 of 1.
+constexpr double kMaxStretch = 1.25;
+
+// Singular values of the 3D -> 2D map of one triangle (0, 0 when the 3D triangle is degenerate;
+// negative determinant: turned over).
+void TriangleStretch(const D3& p0, const D3& p1, const D3& p2, const D2& q0, const D2& q1, const D2& q2, double* s1, double* s2, double* det) {
+  const D3 e1 = Sub(p1, p0), e2 = Sub(p2, p0);
+  const double l1 = std::sqrt(Dot(e1, e1));
+  const D3 n = Cross(e1, e2);
+  const double nl = std::sqrt(Dot(n, n));
+  *s1 = *s2 = *det = 0;
+  if (!(l1 > 0) || !(nl > 1e-30 * l1)) return;
+  const D3 x{e1[0] / l1, e1[1] / l1, e1[2] / l1};
+  const D3 y = Cross(Normalized(n, D3{0, 0, 1}), x);
+  // P = [ (l1, 0), (e2.x, e2.y) ] columns; J = Q P^-1.
+  const double pa = l1, pb = Dot(e2, x), pd = Dot(e2, y);  // P = [[pa, pb], [0, pd]]
+  const double qa = q1[0] - q0[0], qb = q2[0] - q0[0], qc = q1[1] - q0[1], qd = q2[1] - q0[1];
+  // P^-1 = [[1/pa, -pb/(pa pd)], [0, 1/pd]]
+  const double j00 = qa / pa, j01 = (qb - qa * pb / pa) / pd, j10 = qc / pa, j11 = (qd - qc * pb / pa) / pd;
+  *det = j00 * j11 - j01 * j10;
+  const double f = j00 * j00 + j01 * j01 + j10 * j10 + j11 * j11;
+  const double root = std::sqrt(std::max(0.0, f * f - 4 * *det * *det));
+  *s1 = std::sqrt(std::max(0.0, (f + root) / 2));
+  *s2 = std::sqrt(std::max(0.0, (f - root) / 2));
+}
+
+// Whether the chart's 2D coordinates are a faithful, one-to-one parametrization: every
+// non-degenerate triangle keeps its orientation and stays within kMaxStretch, and the border (the
+// edges no other triangle of the chart shares) does not cross itself. Non-manifold edges fail.
+bool ParametrizationIsValid(const Topology& topo, const Chart& ch) {
+  for (uint32_t t : ch.tris) {
+    double s1, s2, det;
+    TriangleStretch(topo.point(t, 0), topo.point(t, 1), topo.point(t, 2), ch.corner(topo, t, 0), ch.corner(topo, t, 1),
+                    ch.corner(topo, t, 2), &s1, &s2, &det);
+    if (s1 == 0 && det == 0) continue;  // degenerate in 3D: covers no surface
+    if (!(det > 0) || s1 > kMaxStretch * s2 || det > kMaxStretch || det * kMaxStretch < 1) return false;
+  }
+  // Around a vertex inside the chart the 2D angles of its triangles must add up to one turn
+  // (more: the fan overlaps itself, as isometric unfolding does around a saddle).
+  std::map<uint32_t, double> angle_sum;
+  for (uint32_t t : ch.tris)
+    for (int k = 0; k < 3; ++k) {
+      const D2 a = ch.corner(topo, t, k), b = ch.corner(topo, t, (k + 1) % 3), c = ch.corner(topo, t, (k + 2) % 3);
+      const double ang = std::atan2(std::fabs(Orient(a, b, c)), (b[0] - a[0]) * (c[0] - a[0]) + (b[1] - a[1]) * (c[1] - a[1]));
+      angle_sum[topo.corner(t, k)] += ang;
+    }
+  for (const auto& [v, sum] : angle_sum)
+    if (sum > 3 * M_PI) return false;
+  struct Seg {
+    uint64_t key;
+    uint32_t a, b;
+  };
+  std::vector<Seg> half;
+  for (uint32_t t : ch.tris)
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t x = topo.corner(t, k), y = topo.corner(t, (k + 1) % 3);
+      if (x != y) half.push_back({(uint64_t(std::min(x, y)) << 32) | std::max(x, y), x, y});
+    }
+  std::sort(half.begin(), half.end(), [](const Seg& p, const Seg& q) { return p.key < q.key; });
+  struct Border {
+    D2 p, q;
+    uint32_t a, b;
+    double lo, hi;
+  };
+  std::vector<Border> border;
+  for (size_t i = 0; i < half.size();) {
+    size_t j = i;
+    while (j < half.size() && half[j].key == half[i].key) ++j;
+    if (j - i > 2) return false;
+    if (j - i == 1) {
+      const D2 &p = ch.at(half[i].a), &q = ch.at(half[i].b);
+      border.push_back({p, q, half[i].a, half[i].b, std::min(p[0], q[0]), std::max(p[0], q[0])});
+    }
+    i = j;
+  }
+  std::sort(border.begin(), border.end(), [](const Border& x, const Border& y) { return x.lo < y.lo; });
+  for (size_t i = 0; i < border.size(); ++i)
+    for (size_t j = i + 1; j < border.size() && border[j].lo <= border[i].hi; ++j) {
+      const Border &s = border[i], &r = border[j];
+      if (s.a == r.a || s.a == r.b || s.b == r.a || s.b == r.b) continue;  // neighbours along the border
+      const double d1 = Orient(s.p, s.q, r.p), d2 = Orient(s.p, s.q, r.q), d3 = Orient(r.p, r.q, s.p), d4 = Orient(r.p, r.q, s.q);
+      if (((d1 > 0) != (d2 > 0) || d1 == 0 || d2 == 0) && ((d3 > 0) != (d4 > 0) || d3 == 0 || d4 == 0) &&
+          std::min(s.p[1], s.q[1]) <= std::max(r.p[1], r.q[1]) && std::min(r.p[1], r.q[1]) <= std::max(s.p[1], s.q[1]))
+        return false;
+    }
+  return true;
+}
+
+// Planar projection onto the plane of the chart's mean normal.
+void ProjectChart(const Topology& topo, Chart& ch) {
+  const D3 helper = std::fabs(ch.normal[0]) < 0.9 ? D3{1, 0, 0} : D3{0, 1, 0};
+  const D3 u = Normalized(Cross(helper, ch.normal), D3{1, 0, 0});
+  const D3 v = Cross(ch.normal, u);
+  ch.coord.clear();
+  for (uint32_t t : ch.tris)
+    for (int k = 0; k < 3; ++k) {
+      const D3 p = topo.point(t, k);
+      ch.coord.push_back({topo.corner(t, k), D2{Dot(p, u), Dot(p, v)}});
+    }
+  std::sort(ch.coord.begin(), ch.coord.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+  ch.coord.erase(std::unique(ch.coord.begin(), ch.coord.end(), [](const auto& x, const auto& y) { return x.first == y.first; }), ch.coord.end());
+}
+
+// Unfolding: the first triangle laid flat with its true shape, then breadth first every
+// triangle across an edge whose two ends are placed gets its third corner where its own shape
+// puts it (isometric for developable pieces such as the strips of a limb or a cylinder, where a
+// projection would squash the sides). Corners reached twice keep their first place; the
+// validity check measures what that costs.
+bool UnfoldChart(const Topology& topo, Chart& ch) {
+  std::map<uint32_t, D2> placed;
+  std::map<uint32_t, size_t> index;  // triangle -> position in ch.tris
+  for (size_t i = 0; i < ch.tris.size(); ++i) index.emplace(ch.tris[i], i);
+  std::vector<uint8_t> done(ch.tris.size(), 0);
+  auto place_third = [&](uint32_t t, int k_first) {  // corners k_first, +1 placed; place +2
+    const uint32_t a = topo.corner(t, k_first), b = topo.corner(t, (k_first + 1) % 3), w = topo.corner(t, (k_first + 2) % 3);
+    if (placed.count(w)) return;
+    const D3 pa = topo.point(t, k_first), pb = topo.point(t, (k_first + 1) % 3), pw = topo.point(t, (k_first + 2) % 3);
+    const D3 e = Sub(pb, pa), f = Sub(pw, pa);
+    const double ee = Dot(e, e);
+    const D2 qa = placed.at(a), qb = placed.at(b);
+    if (!(ee > 0)) {
+      placed.emplace(w, qa);
+      return;
+    }
+    const D3 c = Cross(e, f);
+    const double along = Dot(f, e) / ee, across = std::sqrt(Dot(c, c)) / ee;  // in edge lengths
+    const D2 d{qb[0] - qa[0], qb[1] - qa[1]};
+    placed.emplace(w, D2{qa[0] + along * d[0] - across * d[1], qa[1] + along * d[1] + across * d[0]});  // left of a -> b
+  };
+  {
+    const uint32_t t = ch.tris[0];
+    const D3 p0 = topo.point(t, 0), p1 = topo.point(t, 1);
+    const D3 e = Sub(p1, p0);
+    placed.emplace(topo.corner(t, 0), D2{0, 0});
+    placed.emplace(topo.corner(t, 1), D2{std::sqrt(Dot(e, e)), 0});
+    place_third(t, 0);
+  }
+  std::vector<uint32_t> queue{ch.tris[0]};
+  done[0] = 1;
+  for (size_t qi = 0; qi < queue.size(); ++qi) {
+    const uint32_t t = queue[qi];
+    for (uint32_t i = topo.adj_offset[t]; i < topo.adj_offset[t + 1]; ++i) {
+      const uint32_t nb = topo.adj[i];
+      const auto it = index.find(nb);
+      if (it == index.end() || done[it->second]) continue;
+      // The edge nb shares with t, in nb's own winding.
+      int k_first = -1;
+      for (int k = 0; k < 3 && k_first < 0; ++k) {
+        const uint32_t x = topo.corner(nb, k), y = topo.corner(nb, (k + 1) % 3);
+        if (placed.count(x) && placed.count(y) && x != y) k_first = k;
+      }
+      if (k_first < 0) continue;  // reached again from another side later
+      place_third(nb, k_first);
+      done[it->second] = 1;
+      queue.push_back(nb);
+    }
+  }
+  if (queue.size() != ch.tris.size()) return false;  // not edge-connected (a chart joined at a vertex)
+  ch.coord.assign(placed.begin(), placed.end());
+  return true;
+}
+
+// Turns the chart's coordinates to their minimal-area bounding rectangle (one side lies on an
+// edge of the convex hull: rotating calipers) and records the extent.
+void FitRectangle(Chart& ch) {
+  std::vector<D2> pts;
+  for (const auto& [v, q] : ch.coord) pts.push_back(q);
+  std::sort(pts.begin(), pts.end());
+  pts.erase(std::unique(pts.begin(), pts.end()), pts.end());
+  std::vector<D2> hull;  // Andrew's monotone chain
+  for (int pass = 0; pass < 2; ++pass) {
+    const size_t start = hull.size();
+    for (size_t i = 0; i < pts.size(); ++i) {
+      const D2& q = pass == 0 ? pts[i] : pts[pts.size() - 1 - i];
+      while (hull.size() >= start + 2 && Orient(hull[hull.size() - 2], hull.back(), q) <= 0) hull.pop_back();
+      hull.push_back(q);
+    }
+    hull.pop_back();
+  }
+  double best_area = 1e300, best_angle = 0;
+  for (size_t i = 0; i < hull.size(); ++i) {
+    const D2& h0 = hull[i];
+    const D2& h1 = hull[(i + 1) % hull.size()];
+    const double angle = std::atan2(h1[1] - h0[1], h1[0] - h0[0]);
+    const double ca = std::cos(angle), sa = std::sin(angle);
+    double lo_u = 1e300, hi_u = -1e300, lo_v = 1e300, hi_v = -1e300;
+    for (const D2& q : hull) {
+      const double ru = ca * q[0] + sa * q[1], rv = -sa * q[0] + ca * q[1];
+      lo_u = std::min(lo_u, ru), hi_u = std::max(hi_u, ru), lo_v = std::min(lo_v, rv), hi_v = std::max(hi_v, rv);
+    }
+    const double a = (hi_u - lo_u) * (hi_v - lo_v);
+    if (a < best_area * (1 - 1e-9)) best_area = a, best_angle = angle;
+  }
+  const double ca = std::cos(best_angle), sa = std::sin(best_angle);
+  ch.min_u = ch.min_v = 1e300;
+  ch.max_u = ch.max_v = -1e300;
+  for (auto& [v, q] : ch.coord) {
+    q = D2{ca * q[0] + sa * q[1], -sa * q[0] + ca * q[1]};
+    ch.min_u = std::min(ch.min_u, q[0]), ch.max_u = std::max(ch.max_u, q[0]);
+    ch.min_v = std::min(ch.min_v, q[1]), ch.max_v = std::max(ch.max_v, q[1]);
+  }
+}
+
+// Gives the chart valid coordinates, unfolded if that works, else projected; false when
+// neither is valid.
+bool Parametrize(const Topology& topo, Chart& ch) {
+  if (!(UnfoldChart(topo, ch) && ParametrizationIsValid(topo, ch))) {
+    ProjectChart(topo, ch);
+    if (!ParametrizationIsValid(topo, ch)) return false;
+  }
+  FitRectangle(ch);
+  return true;
+}
+
+// Normal-cone growth over `subset` (breadth first from the lowest unassigned triangle, so the
+// result depends only on the mesh); a chart that cannot be parametrized validly is grown again
+// with half the cone angle, down to single triangles.
+void GrowCharts(const Topology& topo, const std::vector<uint32_t>& subset, double angle_degrees, std::vector<int>& chart_of,
+                std::vector<Chart>& charts) {
+  const double cos_limit = std::cos(angle_degrees * M_PI / 180);
+  const int kOpen = -2;  // in the subset, not yet in a chart
+  for (uint32_t t : subset) chart_of[t] = kOpen;
+  for (uint32_t seed : subset) {
+    if (chart_of[seed] != kOpen) continue;
+    Chart ch;
+    const int id = int(charts.size());
+    D3 sum{0, 0, 0};
+    chart_of[seed] = id;
+    ch.tris.push_back(seed);
+    for (size_t qi = 0; qi < ch.tris.size(); ++qi) {
+      const uint32_t t = ch.tris[qi];
+      for (int k = 0; k < 3; ++k) sum[k] += topo.normal[t][k] * std::max(topo.area[t], 1e-30);
+      const D3 mean = Normalized(sum, topo.normal[t]);
+      for (uint32_t i = topo.adj_offset[t]; i < topo.adj_offset[t + 1]; ++i) {
+        const uint32_t nb = topo.adj[i];
+        if (chart_of[nb] == kOpen && Dot(topo.normal[nb], mean) >= cos_limit) {
+          chart_of[nb] = id;
+          ch.tris.push_back(nb);
+        }
+      }
+    }
+    ch.normal = Normalized(sum, topo.normal[seed]);
+    if (Parametrize(topo, ch)) {
+      std::sort(ch.tris.begin(), ch.tris.end());
+      charts.push_back(std::move(ch));
+    } else if (angle_degrees > 2) {
+      std::sort(ch.tris.begin(), ch.tris.end());
+      GrowCharts(topo, ch.tris, angle_degrees / 2, chart_of, charts);
+    } else {
+      for (uint32_t t : ch.tris) {  // nothing left to grow: one chart a triangle
+        Chart single;
+        single.tris = {t};
+        single.normal = topo.normal[t];
+        chart_of[t] = int(charts.size());
+        UnfoldChart(topo, single);  // one triangle: its exact shape
+        FitRectangle(single);
+        charts.push_back(std::move(single));
+      }
+    }
+  }
+}
+
+// Texels a triangle covers (conservatively), in texel coordinates; fn(x, y, w0, w1, w2) with
+// barycentrics clamped to the triangle. Rows outside [row_lo, row_hi) and columns outside
+// [0, width) are skipped.
+template <typename Fn>
+void CoverTriangle(const D2& a, const D2& b, const D2& c, int width, int row_lo, int row_hi, Fn&& fn) {
+  double den = Orient(a, b, c);
+  if (std::fabs(den) < 1e-12) return;
+  // Each edge's distance reach in barycentric units: w_i >= -reach * |edge_i| / |den|.
+  const double l0 = std::hypot(c[0] - b[0], c[1] - b[1]), l1 = std::hypot(a[0] - c[0], a[1] - c[1]), l2 = std::hypot(b[0] - a[0], b[1] - a[1]);
+  const double e0 = -kCoverReach * l0 / std::fabs(den), e1 = -kCoverReach * l1 / std::fabs(den), e2 = -kCoverReach * l2 / std::fabs(den);
+  // Texel centres within the reach of the bounding box only (bounds the spikes that offset edge
+  // lines make at sharp corners).
+  const int x0 = std::max(0, int(std::ceil(std::min({a[0], b[0], c[0]}) - kCoverReach - 0.5)));
+  const int x1 = std::min(width - 1, int(std::floor(std::max({a[0], b[0], c[0]}) + kCoverReach - 0.5)));
+  const int y0 = std::max(row_lo, int(std::ceil(std::min({a[1], b[1], c[1]}) - kCoverReach - 0.5)));
+  const int y1 = std::min(row_hi - 1, int(std::floor(std::max({a[1], b[1], c[1]}) + kCoverReach - 0.5)));
+  for (int y = y0; y <= y1; ++y)
+    for (int x = x0; x <= x1; ++x) {
+      const D2 p{x + 0.5, y + 0.5};
+      double w0 = Orient(p, b, c) / den, w1 = Orient(a, p, c) / den, w2 = 1 - w0 - w1;
+      if (w0 < e0 || w1 < e1 || w2 < e2) continue;
+      w0 = std::max(0.0, w0), w1 = std::max(0.0, w1), w2 = std::max(0.0, w2);
+      const double s = w0 + w1 + w2;
+      fn(x, y, w0 / s, w1 / s, w2 / s);
+    }
+}
+
+D2 LocalTexel(const Chart& c, const D2& q, double density, int margin) {
+  return {(q[0] - c.min_u) * density + margin, (q[1] - c.min_v) * density + margin};
+}
+
+// A chart's footprint at one density, turned by rot * 90 degrees: per row, the runs of texels
+// its triangles cover grown by the half gutter (a square of radius g, so two footprints that do
+// not touch keep 2g texels between their charts). Holes and bays stay free for other charts.
+struct Footprint {
+  int w = 0, h = 0;  // the unturned local frame
+  using Runs = std::vector<std::pair<int, int>>;
+  std::vector<Runs> rows;  // of the turned frame
+  std::vector<int> widest, widest_lo;  // longest run per row, and where it starts
+  std::vector<int> by_width;           // the non-empty rows, longest run first
+  int first = 0, last = -1, x_min = 0, x_max = -1;  // non-empty rows; x offsets that stay >= 0 / < width
+};
+
+// The grown coverage bitmap of the chart in its local frame (W x H, row-major).
+std::vector<uint8_t> CoverageMask(const Topology& topo, const Chart& c, double density, int half_gutter, int* W, int* H) {
+  const int margin = half_gutter + 1;
+  *W = int(std::ceil((c.max_u - c.min_u) * density)) + 2 * margin;
+  *H = int(std::ceil((c.max_v - c.min_v) * density)) + 2 * margin;
+  const int w = *W, h = *H;
+  std::vector<uint8_t> core(size_t(w) * h, 0);
+  for (uint32_t t : c.tris) {
+    const D2 a = LocalTexel(c, c.corner(topo, t, 0), density, margin), b = LocalTexel(c, c.corner(topo, t, 1), density, margin),
+             d = LocalTexel(c, c.corner(topo, t, 2), density, margin);
+    CoverTriangle(a, b, d, w, 0, h, [&](int x, int y, double, double, double) { core[size_t(y) * w + x] = 1; });
+    for (const D2& q : {a, b, d})  // corners too: a degenerate triangle still claims its texels
+      core[size_t(std::clamp(int(q[1]), 0, h - 1)) * w + std::clamp(int(q[0]), 0, w - 1)] = 1;
+  }
+  const int g = half_gutter;
+  std::vector<uint8_t> across(core.size(), 0), grown(core.size(), 0);
+  for (int y = 0; y < h; ++y)  // separable square dilation: rows, then columns
+    for (int x = 0; x < w; ++x)
+      if (core[size_t(y) * w + x])
+        for (int k = std::max(0, x - g); k <= std::min(w - 1, x + g); ++k) across[size_t(y) * w + k] = 1;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (across[size_t(y) * w + x])
+        for (int k = std::max(0, y - g); k <= std::min(h - 1, y + g); ++k) grown[size_t(k) * w + x] = 1;
+  return grown;
+}
+
+// Turned frame (tx, ty) <- frame (x, y): rot % 4 quarter turns, r0 (x, y), r1 (H-1-y, x),
+// r2 (W-1-x, H-1-y), r3 (y, W-1-x), after mirroring x (x -> W-1-x) when rot >= 4.
+Footprint Turn(const std::vector<uint8_t>& mask, int W, int H, int rot, int width) {
+  Footprint f;
+  f.w = W, f.h = H;
+  const int tw = rot % 2 ? H : W, th = rot % 2 ? W : H;
+  f.rows.resize(th);
+  f.widest.assign(th, 0);
+  f.widest_lo.assign(th, 0);
+  for (int ty = 0; ty < th; ++ty) {
+    int start = -1;
+    for (int tx = 0; tx <= tw; ++tx) {
+      bool on = false;
+      if (tx < tw) {
+        int x = tx, y = ty;
+        if (rot % 4 == 1) x = ty, y = H - 1 - tx;
+        if (rot % 4 == 2) x = W - 1 - tx, y = H - 1 - ty;
+        if (rot % 4 == 3) x = W - 1 - ty, y = tx;
+        if (rot >= 4) x = W - 1 - x;
+        on = mask[size_t(y) * W + x];
+      }
+      if (on && start < 0) start = tx;
+      if (!on && start >= 0) {
+        f.rows[ty].push_back({start, tx - 1});
+        if (tx - start > f.widest[ty]) f.widest[ty] = tx - start, f.widest_lo[ty] = start;
+        start = -1;
+      }
+    }
+  }
+  for (int ty = 0; ty < th; ++ty)
+    if (!f.rows[ty].empty()) f.by_width.push_back(ty);
+  std::stable_sort(f.by_width.begin(), f.by_width.end(), [&](int a, int b) { return f.widest[a] > f.widest[b]; });
+  f.first = 0, f.last = th - 1;
+  while (f.first < th && f.rows[f.first].empty()) ++f.first;
+  while (f.last >= 0 && f.rows[f.last].empty()) --f.last;
+  f.x_min = 0, f.x_max = width - 1;
+  for (const auto& runs : f.rows)
+    if (!runs.empty()) f.x_min = std::max(f.x_min, -runs.front().first), f.x_max = std::min(f.x_max, width - 1 - runs.back().second);
+  return f;
+}
+
+// The atlas so far: one bit per texel (set: taken; the bits past the width of the last word
+// are set too), and per row the longest free run.
+class Occupancy {
+ public:
+  Occupancy(int width, int narrowest) : width_(width), words_((width + 63) / 64), narrowest_(narrowest) {}
+  int height() const { return int(longest_free_.size()); }
+  // Rows below this one have no free run a footprint row fits in (every footprint row is at
+  // least `narrowest` wide), so searches start here.
+  int floor() const { return floor_; }
+
+  // The highest taken texel of atlas row `row` in [a, b], or -1.
+  int LastTaken(int row, int a, int b) const {
+    const uint64_t* occ = &bits_[size_t(row) * words_];
+    for (int j = b >> 6; j >= (a >> 6); --j) {
+      uint64_t w = occ[j];
+      if (j == (b >> 6) && (b & 63) != 63) w &= (uint64_t(2) << (b & 63)) - 1;
+      if (j == (a >> 6)) w &= ~uint64_t(0) << (a & 63);
+      if (w) return j * 64 + 63 - __builtin_clzll(w);
+    }
+    return -1;
+  }
+
+  // Where the footprint's row r, shifted to x, meets a taken texel of atlas row `row`: -1 when it
+  // does not, else the smallest x' > x at which that texel is clear of the run that met it.
+  int RowHit(const Footprint& f, int r, int x, int row) const {
+    if (row >= height()) return -1;
+    for (const auto& [lo, hi] : f.rows[r]) {
+      const int t = LastTaken(row, x + lo, x + hi);
+      if (t >= 0) return t - lo + 1;
+    }
+    return -1;
+  }
+
+  // The smallest x at which the footprint, its row 0 at row y, touches nothing; -1 when none.
+  // Only the x where its longest run lands on a free stretch of its row are tried: those come
+  // from the row's free bits, eroded to run starts of that length by shifted ANDs.
+  // `starts` and `last_hit` are the caller's scratch (so searches can run side by side).
+  int FirstFit(const Footprint& f, int y, std::vector<uint64_t>& starts, int& last_hit) const {
+    // Every row needs a free run as long as its own longest: the widest rows first, they fail
+    // most often.
+    for (int r : f.by_width)
+      if (y + r < height() && longest_free_[y + r] < f.widest[r]) return -1;
+    // The key row: the one with the longest run among the rows that reach placed texels.
+    int kr = -1;
+    for (int r : f.by_width)
+      if (y + r < height()) {
+        kr = r;
+        break;
+      }
+    if (kr < 0) return f.x_min;  // above everything placed
+    const int len = f.widest[kr], key_lo = f.widest_lo[kr];
+    // starts[i] set: texels i .. i + len - 1 of the key row are all free.
+    starts.assign(bits_.begin() + size_t(y + kr) * words_, bits_.begin() + size_t(y + kr + 1) * words_);
+    for (uint64_t& w : starts) w = ~w;
+    for (int have = 1; have < len;) {
+      const int step = std::min(have, len - have);
+      for (int j = 0; j < words_; ++j) {  // starts &= starts >> step (towards lower texels)
+        const int from = j + step / 64, sh = step % 64;
+        uint64_t v = from < words_ ? starts[from] >> sh : 0;
+        if (sh && from + 1 < words_) v |= starts[from + 1] << (64 - sh);
+        starts[j] &= v;
+      }
+      have += step;
+    }
+    // Walk the candidate starts; a row that hits moves the walk past what it hit.
+    for (int x = f.x_min; x <= f.x_max;) {
+      int p = x + key_lo, j = p >> 6;
+      if (j >= words_) return -1;
+      uint64_t w = starts[j] & (~uint64_t(0) << (p & 63));
+      while (!w && ++j < words_) w = starts[j];
+      if (!w) return -1;
+      x = j * 64 + __builtin_ctzll(w) - key_lo;
+      if (x > f.x_max) return -1;
+      int next = -1;
+      for (int i = 0, n = f.last - f.first + 1; i < n && next < 0; ++i) {
+        int r = last_hit + i;  // the row that hit last is tried first
+        if (r < f.first || r > f.last) r = f.first + (r - f.first) % n;
+        if ((next = RowHit(f, r, x, y + r)) >= 0) last_hit = r;
+      }
+      if (next < 0) return x;
+      x = std::max(next, x + 1);
+    }
+    return -1;
+  }
+
+  void Place(const Footprint& f, int x, int y) {
+    for (int r = f.first; r <= f.last; ++r) {
+      const int row = y + r;
+      while (row >= height()) {
+        const size_t at = bits_.size();
+        bits_.resize(at + words_, 0);
+        if (width_ % 64) bits_[at + words_ - 1] = ~uint64_t(0) << (width_ % 64);
+        longest_free_.push_back(width_);
+      }
+      uint64_t* occ = &bits_[size_t(row) * words_];
+      for (const auto& [lo, hi] : f.rows[r])
+        for (int t = x + lo; t <= x + hi; ++t) occ[t >> 6] |= uint64_t(1) << (t & 63);
+      int longest = 0, run = 0;  // free runs, carried across words
+      for (int j = 0; j < words_; ++j) {
+        const uint64_t w = occ[j];
+        for (int pos = 0; pos < 64;) {
+          const uint64_t rest = w >> pos;
+          if (!rest) {  // the rest of the word is free
+            run += 64 - pos;
+            break;
+          }
+          const int free_bits = __builtin_ctzll(rest);
+          longest = std::max(longest, run + free_bits);
+          run = 0;
+          pos += free_bits;
+          const uint64_t inv = ~(w >> pos);
+          pos += inv ? __builtin_ctzll(inv) : 64 - pos;  // past the taken bits
+        }
+      }
+      longest_free_[row] = std::max(longest, run);
+    }
+    while (floor_ < height() && longest_free_[floor_] < narrowest_) ++floor_;
+  }
+
+ private:
+  int width_, words_, narrowest_, floor_ = 0;
+  std::vector<uint64_t> bits_;
+  std::vector<int> longest_free_;
+};
+
+// Bottom-left packing of the charts' footprints (their texel masks, not their rectangles) into
+// a strip `width` texels wide: each chart, largest first, goes where the top of its footprint
+// ends lowest, so small charts fill the holes and bays that big ones leave; four quarter turns,
+// each also mirrored, are tried (a base colour atlas has no tangent frame to keep). Returns the
+// strip height used.
+int Pack(const Topology& topo, std::vector<Chart>& charts, const std::vector<size_t>& order, double density, int width,
+         int half_gutter, unsigned threads) {
+  Occupancy occ(width, 2 * half_gutter + 1);
+  int used = 0;
+  const double small = 0.002 * double(width) * width;  // footprints below this try 2 turns, not 8
+  for (size_t ci : order) {
+    Chart& c = charts[ci];
+    if ((c.max_u - c.min_u) * density > width && (c.max_v - c.min_v) * density > width) return INT32_MAX;
+    int W = 0, H = 0;
+    const std::vector<uint8_t> mask = CoverageMask(topo, c, density, half_gutter, &W, &H);
+    // Each turn's lowest placement; turns are searched side by side for big footprints, and
+    // a search stops once it cannot beat the best top found so far (ties go to the lower turn,
+    // whatever finished first, so the result does not depend on the threads).
+    const int turns = double(W) * H < small ? 2 : 8;
+    struct Found {
+      int top = INT32_MAX, x = 0, y = 0;
+      Footprint f;
+    };
+    std::vector<Found> found(turns);
+    std::atomic<int> bound{INT32_MAX};
+    ParallelFor(size_t(turns), turns == 8 ? threads : 1, [&](size_t r0, size_t r1, unsigned) {
+      std::vector<uint64_t> starts;
+      for (size_t rot = r0; rot < r1; ++rot) {
+        Footprint f = Turn(mask, W, H, int(rot), width);
+        if (f.first > f.last || f.x_min > f.x_max) continue;  // wider than the atlas this way round
+        int last_hit = f.first;
+        // Rows above the occupied height are free, so y = height() - first always fits.
+        for (int y = occ.floor() - f.first; y + f.last + 1 <= bound.load(std::memory_order_relaxed) && y <= occ.height() - f.first; ++y) {
+          const int x = occ.FirstFit(f, y, starts, last_hit);
+          if (x < 0) continue;
+          const int top = y + f.last + 1;
+          found[rot] = {top, x, y, std::move(f)};
+          for (int b = bound.load(); top < b && !bound.compare_exchange_weak(b, top);) {
+          }
+          break;
+        }
+      }
+    });
+    int best_rot = -1;
+    for (int rot = 0; rot < turns; ++rot)
+      if (found[rot].top < INT32_MAX && (best_rot < 0 || found[rot].top < found[best_rot].top)) best_rot = rot;
+    int best_x = 0, best_y = 0;
+    Footprint best;
+    if (best_rot >= 0) best_x = found[best_rot].x, best_y = found[best_rot].y, best = std::move(found[best_rot].f);
+    if (best_rot < 0) return INT32_MAX;
+    occ.Place(best, best_x, best_y);
+    c.rot = best_rot, c.ox = best_x, c.oy = best_y, c.w = W, c.h = H;
+    used = std::max(used, best_y + best.last + 1);
+  }
+  return used;
+}
+
+// A chart-local texel point turned and placed as Pack decided.
+D2 AtlasTexel(const Chart& c, D2 local) {
+  const double W = c.w, H = c.h;
+  if (c.rot >= 4) local[0] = W - local[0];  // mirrored first
+  switch (c.rot % 4) {
+    case 1: return {c.ox + H - local[1], c.oy + local[0]};
+    case 2: return {c.ox + W - local[0], c.oy + H - local[1]};
+    case 3: return {c.ox + local[1], c.oy + W - local[0]};
+    default: return {c.ox + local[0], c.oy + local[1]};
+  }
+}
 
 }  // namespace
 
 StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const BakeOptions& o, BakeStats* stats) {
   if (o.texture_size < 16 || o.texture_size > 8192) return InvalidArgument("texture size " + std::to_string(o.texture_size) + " is outside 16..8192");
   if (o.gutter < 1 || o.gutter > 64 || o.dilate < 0 || o.dilate > 64) return InvalidArgument("gutter must be 1..64 and dilate 0..64 texels");
+  if (!(o.chart_angle_degrees > 0 && o.chart_angle_degrees < 90)) return InvalidArgument("chart angle must be in (0, 90) degrees");
   const TriangleMesh m = FlattenScene(scene);
   const size_t nt = m.triangle_count();
   if (nt == 0) return InvalidArgument("bake: the mesh has no triangles");
-  // Welded positions give the triangle adjacency across attribute splits.
-  std::map<Vec3, uint32_t> weld;
-  std::vector<uint32_t> vid(m.positions.size());
-  for (size_t i = 0; i < m.positions.size(); ++i) vid[i] = weld.emplace(m.positions[i], uint32_t(weld.size())).first->second;
-  std::map<std::pair<uint32_t, uint32_t>, std::vector<uint32_t>> edge_tris;
-  std::vector<D3> normal(nt);
-  std::vector<double> area(nt);
-  for (size_t t = 0; t < nt; ++t) {
-    const D3 a = ToD3(m.positions[m.indices[3 * t]]), b = ToD3(m.positions[m.indices[3 * t + 1]]), c = ToD3(m.positions[m.indices[3 * t + 2]]);
-    D3 n = Cross(Sub(b, a), Sub(c, a));
-    const double l = std::sqrt(Dot(n, n));
-    area[t] = 0.5 * l;
-    normal[t] = l > 0 ? D3{n[0] / l, n[1] / l, n[2] / l} : D3{0, 0, 1};
-    for (int k = 0; k < 3; ++k) {
-      uint32_t x = vid[m.indices[3 * t + k]], y = vid[m.indices[3 * t + (k + 1) % 3]];
-      edge_tris[{std::min(x, y), std::max(x, y)}].push_back(uint32_t(t));
-    }
-  }
-  // Charts by normal-cone growth (breadth first, deterministic).
-  const double cos_limit = std::cos(o.chart_angle_degrees * M_PI / 180);
+  const Topology topo = BuildTopology(m);
   std::vector<int> chart_of(nt, -1);
   std::vector<Chart> charts;
-  for (size_t seed = 0; seed < nt; ++seed) {
-    if (chart_of[seed] >= 0) continue;
-    Chart ch;
-    D3 sum{0, 0, 0};
-    std::vector<uint32_t> queue{uint32_t(seed)};
-    chart_of[seed] = int(charts.size());
-    for (size_t qi = 0; qi < queue.size(); ++qi) {
-      const uint32_t t = queue[qi];
-      ch.tris.push_back(t);
-      for (int k = 0; k < 3; ++k) sum[k] += normal[t][k] * std::max(area[t], 1e-30);
-      const double sl = std::sqrt(Dot(sum, sum));
-      const D3 mean = sl > 0 ? D3{sum[0] / sl, sum[1] / sl, sum[2] / sl} : normal[t];
-      for (int k = 0; k < 3; ++k) {
-        uint32_t x = vid[m.indices[3 * t + k]], y = vid[m.indices[3 * t + (k + 1) % 3]];
-        for (uint32_t nb : edge_tris[{std::min(x, y), std::max(x, y)}])
-          if (chart_of[nb] < 0 && Dot(normal[nb], mean) >= cos_limit) {
-            chart_of[nb] = int(charts.size());
-            queue.push_back(nb);
-          }
-      }
-    }
-    const double sl = std::sqrt(Dot(sum, sum));
-    ch.normal = sl > 0 ? D3{sum[0] / sl, sum[1] / sl, sum[2] / sl} : normal[seed];
-    // Orthonormal basis of the chart plane.
-    const D3 helper = std::fabs(ch.normal[0]) < 0.9 ? D3{1, 0, 0} : D3{0, 1, 0};
-    D3 u = Cross(helper, ch.normal);
-    const double ul = std::sqrt(Dot(u, u));
-    for (double& c : u) c /= ul;
-    D3 v = Cross(ch.normal, u);
-    // Rotate the axes to the chart's minimal-area bounding rectangle: one side of it lies on an
-    // edge of the projected convex hull (rotating calipers), so only hull-edge angles are tried.
-    {
-      std::vector<std::array<double, 2>> pts;
-      for (uint32_t t : ch.tris)
-        for (int k = 0; k < 3; ++k) {
-          const D3 p = ToD3(m.positions[m.indices[3 * t + k]]);
-          pts.push_back({Dot(p, u), Dot(p, v)});
-        }
-      std::sort(pts.begin(), pts.end());
-      pts.erase(std::unique(pts.begin(), pts.end()), pts.end());
-      std::vector<std::array<double, 2>> hull;  // Andrew's monotone chain
-      auto cross = [](const std::array<double, 2>& o0, const std::array<double, 2>& a2, const std::array<double, 2>& b2) {
-        return (a2[0] - o0[0]) * (b2[1] - o0[1]) - (a2[1] - o0[1]) * (b2[0] - o0[0]);
-      };
-      for (int pass = 0; pass < 2; ++pass) {
-        const size_t start = hull.size();
-        for (size_t i = 0; i < pts.size(); ++i) {
-          const auto& q = pass == 0 ? pts[i] : pts[pts.size() - 1 - i];
-          while (hull.size() >= start + 2 && cross(hull[hull.size() - 2], hull.back(), q) <= 0) hull.pop_back();
-          hull.push_back(q);
-        }
-        hull.pop_back();
-      }
-      double best_area = 1e300, best_angle = 0;
-      for (size_t i = 0; i < hull.size(); ++i) {
-        const auto& h0 = hull[i];
-        const auto& h1 = hull[(i + 1) % hull.size()];
-        const double angle = std::atan2(h1[1] - h0[1], h1[0] - h0[0]);
-        const double ca = std::cos(angle), sa = std::sin(angle);
-        double lo_u = 1e300, hi_u = -1e300, lo_v = 1e300, hi_v = -1e300;
-        for (const auto& q : hull) {
-          const double ru = ca * q[0] + sa * q[1], rv = -sa * q[0] + ca * q[1];
-          lo_u = std::min(lo_u, ru), hi_u = std::max(hi_u, ru), lo_v = std::min(lo_v, rv), hi_v = std::max(hi_v, rv);
-        }
-        const double area2 = (hi_u - lo_u) * (hi_v - lo_v);
-        if (area2 < best_area * (1 - 1e-9)) best_area = area2, best_angle = angle;
-      }
-      const double ca = std::cos(best_angle), sa = std::sin(best_angle);
-      D3 ru, rv;
-      for (int k = 0; k < 3; ++k) ru[k] = ca * u[k] + sa * v[k], rv[k] = -sa * u[k] + ca * v[k];
-      u = ru, v = rv;
-    }
-    ch.axis_u = u;
-    ch.axis_v = v;
-    ch.min_u = ch.min_v = 1e300;
-    ch.max_u = ch.max_v = -1e300;
-    for (uint32_t t : ch.tris)
-      for (int k = 0; k < 3; ++k) {
-        const D3 p = ToD3(m.positions[m.indices[3 * t + k]]);
-        const double pu = Dot(p, ch.axis_u), pv = Dot(p, ch.axis_v);
-        ch.min_u = std::min(ch.min_u, pu), ch.max_u = std::max(ch.max_u, pu);
-        ch.min_v = std::min(ch.min_v, pv), ch.max_v = std::max(ch.max_v, pv);
-      }
-    charts.push_back(std::move(ch));
+  {
+    std::vector<uint32_t> all(nt);
+    std::iota(all.begin(), all.end(), 0u);
+    GrowCharts(topo, all, o.chart_angle_degrees, chart_of, charts);
   }
-  // Shelf packing: texels per object unit from the total area, shrunk until everything fits.
-  const int S = o.texture_size, G = o.gutter;
-  const double total_area = std::accumulate(area.begin(), area.end(), 0.0);
-  double density = std::sqrt(double(S) * S / std::max(total_area, 1e-30));
+  if (o.cancelled && o.cancelled()) return Cancelled("bake cancelled");
+  // Packing order: largest surface area first, then longest side (object units, density-free).
   std::vector<size_t> order(charts.size());
   std::iota(order.begin(), order.end(), 0);
+  auto extent = [&](const Chart& c) { return std::max(c.max_u - c.min_u, c.max_v - c.min_v); };
+  std::vector<double> chart_area(charts.size(), 0.0);
+  for (size_t c = 0; c < charts.size(); ++c)
+    for (uint32_t t : charts[c].tris) chart_area[c] += topo.area[t];
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-    return charts[a].max_v - charts[a].min_v > charts[b].max_v - charts[b].min_v;
+    if (chart_area[a] != chart_area[b]) return chart_area[a] > chart_area[b];
+    return extent(charts[a]) > extent(charts[b]);
   });
-  for (int attempt = 0;; ++attempt) {
-    if (attempt > 400) return ResourceExhausted("bake: " + std::to_string(charts.size()) + " charts do not fit a " + std::to_string(S) + " texture");
-    int x = G, y = G, shelf = 0;
-    bool fits = true;
-    for (size_t i : order) {
-      Chart& c = charts[i];
-      c.w = std::max(1, int(std::ceil((c.max_u - c.min_u) * density)));
-      c.h = std::max(1, int(std::ceil((c.max_v - c.min_v) * density)));
-      if (c.w + 2 * G > S || c.h + 2 * G > S) { fits = false; break; }
-      if (x + c.w + G > S) x = G, y += shelf + G, shelf = 0;
-      if (y + c.h + G > S) { fits = false; break; }
-      c.x = x, c.y = y;
-      x += c.w + G;
-      shelf = std::max(shelf, c.h);
+  // Texel density: the largest at which the packing is no taller than the atlas is wide. Each
+  // packing's height predicts the next density (area scales with its square); bracketed by the
+  // best that fitted and the least that did not.
+  const int S = o.texture_size, g = (o.gutter + 1) / 2;
+  const double total_area = std::max(std::accumulate(topo.area.begin(), topo.area.end(), 0.0), 1e-30);
+  double fit = 0, fail = std::sqrt(double(S) * S / total_area), d = fail * 0.85;
+  double prev_d = 0, prev_h = 0;  // the packing before: gives the local exponent of height(density)
+  std::vector<Chart> best;
+  int used = -1;
+  for (int attempt = 0; attempt < o.pack_iterations || fit == 0; ++attempt) {
+    if (o.cancelled && o.cancelled()) return Cancelled("bake cancelled");
+    if (attempt > 60) return ResourceExhausted("bake: " + std::to_string(charts.size()) + " charts do not fit a " + std::to_string(S) + " texture");
+    const int h = Pack(topo, charts, order, d, S, g, o.threads);
+    if (h <= S) {
+      fit = d, best = charts, used = h;
+    } else {
+      fail = d;
     }
-    if (fits) break;
-    density *= 0.97;
+    if (fail / fit < 1.01) break;
+    // Height grows like density^k: k = 2 for area alone, less where fixed-width gutters weigh;
+    // aim a little under the atlas height while nothing fits yet.
+    double k = 2;
+    if (prev_d > 0 && h < INT32_MAX && prev_h < INT32_MAX && std::fabs(std::log(d / prev_d)) > 1e-6)
+      k = std::clamp(std::log(double(h) / prev_h) / std::log(d / prev_d), 0.8, 2.5);
+    const double predicted = h < INT32_MAX ? d * std::pow((fit == 0 ? 0.99 : 1.0) * S / h, 1 / k) : d * 0.5;
+    prev_d = d, prev_h = h;
+    d = fit == 0 ? std::min(predicted, d * 0.99) : (predicted > fit && predicted < fail ? predicted : std::sqrt(fit * fail));
   }
-  // New vertices: one per (welded position, chart); UVs in texel units then normalized.
+  charts.swap(best);
+  const double density = fit;
+  // The atlas is S wide and as tall as the packing needs (a multiple of 4 texels, for block
+  // compression): a width-bound packing does not ship empty rows.
+  const int SH = std::min(S, std::max(4, (used + 3) / 4 * 4));
+  // New vertices: one per (welded position, chart); UVs in texel units, then normalized.
   Scene out;
   Primitive p;
   p.name = "baked";
   p.material = 0;
   std::map<std::pair<uint32_t, int>, uint32_t> split;
-  std::vector<std::array<double, 2>> texel_uv;
+  std::vector<D2> texel;
+  const int margin = g + 1;
   for (size_t t = 0; t < nt; ++t) {
     const Chart& c = charts[chart_of[t]];
     for (int k = 0; k < 3; ++k) {
       const uint32_t src = m.indices[3 * t + k];
-      auto [it, fresh] = split.emplace(std::make_pair(vid[src], chart_of[t]), uint32_t(p.positions.size()));
+      auto [it, fresh] = split.emplace(std::make_pair(topo.vid[src], chart_of[t]), uint32_t(p.positions.size()));
       if (fresh) {
-        const D3 q = ToD3(m.positions[src]);
-        const double tu = c.x + (Dot(q, c.axis_u) - c.min_u) * density, tv = c.y + (Dot(q, c.axis_v) - c.min_v) * density;
+        const D2 tx = AtlasTexel(c, LocalTexel(c, c.at(topo.vid[src]), density, margin));
         p.positions.push_back(m.positions[src]);
-        texel_uv.push_back({tu, tv});
-        p.uv0.push_back({float(tu / S), float(tv / S)});
+        texel.push_back(tx);
+        p.uv0.push_back({float(tx[0] / S), float(tx[1] / SH)});
       }
       p.indices.push_back(it->second);
     }
   }
-  // Bake: rasterize each triangle in texel space, colour from the grid at the texel's 3D point.
+  // Bake: every covered texel takes the colour grid's trilinear colour at its 3D point. Rows are
+  // split in bands, each band rasterizing the triangles that reach it in triangle order, so the
+  // bytes do not depend on the thread count.
   Image img;
   img.name = "baked_base_color";
-  img.width = img.height = S;
+  img.width = S;
+  img.height = SH;
   img.channels = 4;
-  img.pixels.assign(size_t(S) * S * 4, 0);
-  std::vector<uint8_t> covered(size_t(S) * S, 0);
-  size_t covered_count = 0;
+  img.pixels.assign(size_t(S) * SH * 4, 0);
+  std::vector<uint8_t> covered(size_t(S) * SH, 0);
+  constexpr int kBand = 32;
+  const int bands = (SH + kBand - 1) / kBand;
+  std::vector<std::vector<uint32_t>> band_tris(bands);
   for (size_t t = 0; t < nt; ++t) {
-    const uint32_t i0 = p.indices[3 * t], i1 = p.indices[3 * t + 1], i2 = p.indices[3 * t + 2];
-    const auto &a = texel_uv[i0], &b = texel_uv[i1], &c = texel_uv[i2];
-    const double den = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
-    if (std::fabs(den) < 1e-12) continue;
-    const int x0 = std::max(0, int(std::floor(std::min({a[0], b[0], c[0]})))), x1 = std::min(S - 1, int(std::ceil(std::max({a[0], b[0], c[0]}))));
-    const int y0 = std::max(0, int(std::floor(std::min({a[1], b[1], c[1]})))), y1 = std::min(S - 1, int(std::ceil(std::max({a[1], b[1], c[1]}))));
-    for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) {
-        const double px = x + 0.5, py = y + 0.5;
-        double w1 = ((px - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (py - a[1])) / den;
-        double w2 = ((b[0] - a[0]) * (py - a[1]) - (px - a[0]) * (b[1] - a[1])) / den;
-        double w0 = 1 - w1 - w2;
-        // Texels whose centre is a little outside still get the nearest point of the triangle
-        // (conservative coverage: chart edges have no holes).
-        const double eps = 0.75 / std::max({std::fabs(den), 1e-12}) * std::sqrt(std::fabs(den));
-        if (w0 < -eps || w1 < -eps || w2 < -eps) continue;
-        w0 = std::max(0.0, w0), w1 = std::max(0.0, w1), w2 = std::max(0.0, w2);
-        const double ws = w0 + w1 + w2;
-        Vec3 q;
-        for (int k = 0; k < 3; ++k)
-          q[k] = float((w0 * p.positions[i0][k] + w1 * p.positions[i1][k] + w2 * p.positions[i2][k]) / ws);
-        const auto col = colors.Sample(q);
-        uint8_t* px8 = &img.pixels[(size_t(y) * S + x) * 4];
-        for (int k = 0; k < 3; ++k) px8[k] = uint8_t(std::lround(LinearToSrgb(col[k]) * 255));
-        px8[3] = uint8_t(std::lround(std::clamp(col[3], 0.0f, 1.0f) * 255));
-        if (!covered[size_t(y) * S + x]) covered[size_t(y) * S + x] = 1, ++covered_count;
-      }
+    const double lo = std::min({texel[p.indices[3 * t]][1], texel[p.indices[3 * t + 1]][1], texel[p.indices[3 * t + 2]][1]}) - 1;
+    const double hi = std::max({texel[p.indices[3 * t]][1], texel[p.indices[3 * t + 1]][1], texel[p.indices[3 * t + 2]][1]}) + 1;
+    for (int b = std::max(0, int(lo) / kBand); b <= std::min(bands - 1, int(hi) / kBand); ++b) band_tris[b].push_back(uint32_t(t));
   }
-  // Dilation into the gutters: each pass gives uncovered texels the mean of covered neighbours.
+  ParallelFor(size_t(bands), o.threads, [&](size_t b0, size_t b1, unsigned) {
+    for (size_t b = b0; b < b1; ++b)
+      for (uint32_t t : band_tris[b]) {
+        const uint32_t i0 = p.indices[3 * t], i1 = p.indices[3 * t + 1], i2 = p.indices[3 * t + 2];
+        CoverTriangle(texel[i0], texel[i1], texel[i2], S, int(b) * kBand, std::min(SH, int(b + 1) * kBand),
+                      [&](int x, int y, double w0, double w1, double w2) {
+                        Vec3 q;
+                        for (int k = 0; k < 3; ++k) q[k] = float(w0 * p.positions[i0][k] + w1 * p.positions[i1][k] + w2 * p.positions[i2][k]);
+                        const auto col = colors.Sample(q);
+                        uint8_t* px = &img.pixels[(size_t(y) * S + x) * 4];
+                        for (int k = 0; k < 3; ++k) px[k] = uint8_t(std::lround(LinearToSrgb(col[k]) * 255));
+                        px[3] = uint8_t(std::lround(std::clamp(col[3], 0.0f, 1.0f) * 255));
+                        covered[size_t(y) * S + x] = 1;
+                      });
+      }
+  });
+  const size_t covered_count = size_t(std::count(covered.begin(), covered.end(), uint8_t(1)));
+  // Dilation into the gutters: each pass gives uncovered texels the mean of covered neighbours
+  // (reads only texels covered before the pass, so rows run in parallel).
   for (int pass = 0; pass < o.dilate; ++pass) {
     std::vector<uint8_t> next = covered;
-    for (int y = 0; y < S; ++y)
-      for (int x = 0; x < S; ++x) {
-        if (covered[size_t(y) * S + x]) continue;
-        int sum[4] = {0, 0, 0, 0}, cnt = 0;
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
-            const int nx = x + dx, ny = y + dy;
-            if (nx < 0 || ny < 0 || nx >= S || ny >= S || !covered[size_t(ny) * S + nx]) continue;
-            const uint8_t* q = &img.pixels[(size_t(ny) * S + nx) * 4];
-            for (int k = 0; k < 4; ++k) sum[k] += q[k];
-            ++cnt;
-          }
-        if (!cnt) continue;
-        uint8_t* d = &img.pixels[(size_t(y) * S + x) * 4];
-        for (int k = 0; k < 4; ++k) d[k] = uint8_t(sum[k] / cnt);
-        next[size_t(y) * S + x] = 1;
-      }
+    ParallelFor(size_t(SH), o.threads, [&](size_t y0, size_t y1, unsigned) {
+      for (int y = int(y0); y < int(y1); ++y)
+        for (int x = 0; x < S; ++x) {
+          if (covered[size_t(y) * S + x]) continue;
+          int sum[4] = {0, 0, 0, 0}, cnt = 0;
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const int nx = x + dx, ny = y + dy;
+              if (nx < 0 || ny < 0 || nx >= S || ny >= SH || !covered[size_t(ny) * S + nx]) continue;
+              const uint8_t* q = &img.pixels[(size_t(ny) * S + nx) * 4];
+              for (int k = 0; k < 4; ++k) sum[k] += q[k];
+              ++cnt;
+            }
+          if (!cnt) continue;
+          uint8_t* out_px = &img.pixels[(size_t(y) * S + x) * 4];
+          for (int k = 0; k < 4; ++k) out_px[k] = uint8_t(sum[k] / cnt);
+          next[size_t(y) * S + x] = 1;
+        }
+    });
     covered.swap(next);
   }
   out.images.push_back(std::move(img));
@@ -263,8 +829,11 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
   out.primitives.push_back(std::move(p));
   if (stats) {
     stats->charts = charts.size();
-    stats->atlas_use = double(covered_count) / (double(S) * S);
+    stats->atlas_use = double(covered_count) / (double(S) * SH);
     stats->vertices = out.primitives[0].positions.size();
+    stats->width = S;
+    stats->height = SH;
+    stats->texels_per_unit = density;
   }
   return out;
 }

@@ -2,15 +2,23 @@
 // colour grid into one atlas.
 //  - charts: triangles grown from a seed across shared edges while their normal stays within
 //    `chart_angle_degrees` of the chart's mean normal (normal-cone growth);
-//  - parametrization: each chart projected onto the plane of its mean normal (fine for charts
-//    that near-planar growth produces), scaled so texel density is the same everywhere;
-//  - packing: charts sorted by height on shelves with `gutter` texels around each, the scale
-//    shrunk until everything fits;
+//  - parametrization: each chart unfolded (its triangles laid flat across shared edges with
+//    their true shapes: exact for developable pieces such as strips of a limb), else projected
+//    onto the plane of its mean normal; kept only when one-to-one (no triangle turned over, no
+//    fan wound twice, border not crossing itself) and every triangle's stretch is within 1.25;
+//    otherwise the chart is grown again with half the cone angle. Turned to its minimal-area
+//    bounding rectangle; one texel density everywhere;
+//  - packing: bottom-left packing of the charts' texel footprints (not their rectangles, so small
+//    charts fill the bays of big ones), four quarter turns and their mirror images tried per
+//    chart, `gutter` texels between charts; the density is the largest that fits (searched);
+//    the atlas is `texture_size` wide and only as tall as the packing needs;
 //  - bake: every texel covered by a triangle takes the colour grid's trilinear colour at its 3D
 //    point; colours are then dilated `dilate` texels into the gutters so mipmaps do not bleed.
 // Output: the mesh with a new TEXCOORD_0 (vertices split only on chart borders) and one base
 // colour texture in a fresh material.
 #pragma once
+
+#include <functional>
 
 #include "core/scene.h"
 #include "core/status.h"
@@ -19,16 +27,22 @@
 namespace lodsmith {
 
 struct BakeOptions {
-  int texture_size = 1024;          // width = height, 16..8192
-  double chart_angle_degrees = 60;  // normal-cone half angle of a chart
-  int gutter = 4;                   // texels between charts (and to the border)
+  int texture_size = 1024;          // atlas width and largest height, 16..8192
+  // Normal-cone half angle of a chart (charts whose parametrization stretches too much split).
+  double chart_angle_degrees = 30;
+  int gutter = 4;                   // texels between charts (half of it to the border)
   int dilate = 4;                   // texels of colour pushed into the gutters
+  int pack_iterations = 8;          // packings tried while searching the largest texel density that fits
+  unsigned threads = 0;             // packing and baking threads (0 = all cores); bytes do not depend on it
+  std::function<bool()> cancelled;
 };
 
 struct BakeStats {
   size_t charts = 0;
   double atlas_use = 0;   // texels covered by triangles / all texels
   size_t vertices = 0;    // after splitting on chart borders
+  int width = 0, height = 0;     // atlas size: the texture size wide, as tall as the packing needs
+  double texels_per_unit = 0;    // texel density (atlas texels per object-space unit)
 };
 
 // `mesh`'s geometry (positions and triangles; its attributes and materials are ignored and
