@@ -9,7 +9,10 @@
 //   voxel - the voxel remesh simplified and baked (voxel LODs always bake).
 // Then the bake's wall time and peak memory (VmHWM reset before each run) at 1024^2 and 2048^2.
 //
-// Usage: color_bench [view size, default 384]
+// Usage: color_bench [view size, default 384] [colour grid, default 128] [atlas size, default 1024]
+//                    [asset filter: substring of the path; "timing": only the bake timings; "none": no timings]
+#include <malloc.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -74,7 +77,11 @@ size_t ReadKb(const char* key) {
     if (line.rfind(key, 0) == 0) return std::stoul(line.substr(std::string(key).size()));
   return 0;
 }
-void ResetPeak() { std::ofstream("/proc/self/clear_refs") << "5"; }
+// Free heap goes back to the system first, so the peak counts what the bake itself touches.
+void ResetPeak() {
+  malloc_trim(0);
+  std::ofstream("/proc/self/clear_refs") << "5";
+}
 
 Scene Geometry(const Lod& lod) {
   Scene s;
@@ -87,21 +94,25 @@ Scene Geometry(const Lod& lod) {
   return s;
 }
 
-int Run(int size) {
+int Run(int size, int color_grid, int atlas, const std::string& only) {
   const std::string data = LODSMITH_TEST_DATA, assimp = LODSMITH_ASSIMP_MODELS;
   const std::vector<std::string> assets = {data + "/ogre/jaiqua.obj", data + "/ogre/fish.obj", data + "/ogre/penguin.obj",
                                            assimp + "/OBJ/spider.obj", assimp + "/glTF2/BoxTextured-glTF-Binary/BoxTextured.glb"};
   const std::vector<double> ratios = {0.5, 0.25, 0.1};
-  std::printf("views: 14 (6 axes, 8 diagonals), %d x %d, orthographic, unlit base colour; colour grid 128^3, atlas 1024\n\n", size, size);
+  std::printf("views: 14 (6 axes, 8 diagonals), %d x %d, orthographic, unlit base colour; colour grid %d^3, atlas %d\n\n", size, size,
+              color_grid, atlas);
   std::printf("| asset | ratio | triangles | keep PSNR | bake PSNR | bake worst view | bake IoU | atlas use | voxel tris | voxel PSNR | voxel IoU |\n");
   std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
   for (const std::string& path : assets) {
+    if (only == "timing" || path.find(only) == std::string::npos) continue;
     auto original = ImportScene(path);
     if (!original.ok()) {
       std::fprintf(stderr, "%s: %s\n", path.c_str(), original.status().message().c_str());
       return 1;
     }
-    auto grid = BuildColorGrid(*original);
+    ColorGridOptions co;
+    co.grid = color_grid;
+    auto grid = BuildColorGrid(*original, co);
     if (!grid.ok()) return 1;
     const size_t tris = original->triangle_count();
     const auto targets = TargetsFromRatios(tris, ratios);
@@ -118,8 +129,10 @@ int Run(int size) {
       const Lod& lod = d->lods[i];
       const Scene keep = LodScene(*original, lod, true);
       BakeStats stats;
-      auto baked = BakeTexture(Geometry(lod), *grid, {}, &stats);
-      auto vbaked = BakeTexture(Geometry(v->lods[i]), *grid, {});
+      BakeOptions bo;
+      bo.texture_size = atlas;
+      auto baked = BakeTexture(Geometry(lod), *grid, bo, &stats);
+      auto vbaked = BakeTexture(Geometry(v->lods[i]), *grid, bo);
       if (!baked.ok() || !vbaked.ok()) return 1;
       const Comparison ck = Compare(*original, keep, size), cb = Compare(*original, *baked, size), cv = Compare(*original, *vbaked, size);
       std::printf("| %s | %.2f | %zu | %.1f | %.1f | %.1f | %.3f | %.3f | %zu | %.1f | %.3f |\n", name.c_str(), ratios[i], lod.triangles,
@@ -127,6 +140,7 @@ int Run(int size) {
       std::fflush(stdout);
     }
   }
+  if (only == "none") return 0;
   // Time and memory of the bake (colour grid excluded: it is built once per original).
   std::printf("\n| bake of | triangles | texture | charts | atlas use | time (s) | peak memory above the inputs (MiB) |\n|---|---:|---:|---:|---:|---:|---:|\n");
   for (const std::string& path : {data + "/ogre/jaiqua.obj", assimp + "/glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb"}) {
@@ -158,4 +172,7 @@ int Run(int size) {
 }  // namespace
 }  // namespace lodsmith
 
-int main(int argc, char** argv) { return lodsmith::Run(argc > 1 ? std::atoi(argv[1]) : 384); }
+int main(int argc, char** argv) {
+  return lodsmith::Run(argc > 1 ? std::atoi(argv[1]) : 384, argc > 2 ? std::atoi(argv[2]) : 128, argc > 3 ? std::atoi(argv[3]) : 1024,
+                       argc > 4 ? argv[4] : "");
+}
