@@ -211,6 +211,41 @@ TEST(Bake, RealTexturedAssetsBakeAfter50And10PercentSimplification) {
   }
 }
 
+TEST(Bake, NoisyAndCurvedSurfacesUnwrapWithoutOverlaps) {
+  // Saddles, bumps and a torus's negative curvature are where an unfolding overlaps itself:
+  // every chart must still be one-to-one, so no texel lies inside two triangles.
+  std::vector<TriangleMesh> meshes = {test::Torus(1.0f, 0.35f, 64, 32), test::Sphere({0, 0, 0}, 1.0f, 40, 80)};
+  uint32_t seed = 12345;
+  for (Vec3& p : meshes[1].positions) {  // bumps: a deterministic radial jitter of up to 8%
+    seed = seed * 1664525u + 1013904223u;
+    const float r = 1.0f + 0.08f * (float(seed >> 8) / float(1 << 24) - 0.5f);
+    for (float& c : p) c *= r;
+  }
+  ColorGridOptions go;
+  go.grid = 32;
+  const double min_use[2] = {0.5, 0.25};  // the jitter turns every few triangles into a chart of their own
+  for (size_t i = 0; i < meshes.size(); ++i) {
+    const TriangleMesh& m = meshes[i];
+    Primitive p;
+    p.positions = m.positions;
+    p.indices = m.indices;
+    const Scene scene = test::SceneOf(p);
+    auto grid = BuildColorGrid(scene, go);
+    ASSERT_TRUE(grid.ok());
+    BakeOptions bo;
+    bo.texture_size = 512;
+    BakeStats stats;
+    auto baked = BakeTexture(scene, *grid, bo, &stats);
+    ASSERT_TRUE(baked.ok()) << baked.status().message();
+    const AtlasCheck check = CheckAtlas(*baked);
+    EXPECT_EQ(check.overlapping, 0u) << stats.charts << " charts";
+    EXPECT_EQ(check.uv_outside, 0u);
+    EXPECT_EQ(check.background_inside, 0u);
+    EXPECT_GT(stats.atlas_use, min_use[i]) << stats.charts << " charts";
+    std::printf("surface %zu: %zu triangles, %zu charts, use %.3f\n", i, m.triangle_count(), stats.charts, stats.atlas_use);
+  }
+}
+
 TEST(Bake, AColourCubeBakedOntoItselfKeepsItsColours) {
   // Six solid faces, one colour each (vertex colours; no texture needed for the source).
   const std::array<std::array<float, 3>, 6> colors = {{{0.8f, 0.1f, 0.1f}, {0.1f, 0.8f, 0.1f}, {0.1f, 0.1f, 0.8f},

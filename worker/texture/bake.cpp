@@ -102,9 +102,12 @@ struct Chart {
   D2 corner(const Topology& topo, uint32_t t, int k) const { return at(topo.corner(t, k)); }
 };
 
-// Largest distortion allowed in a chart's parametrization, per triangle: the ratio of the
-// singular values of its 3D -> 2D map (anisotropy) and its area scale, each within 1.25 of 1.
-constexpr double kMaxStretch = 1.25;
+// Largest distortion allowed in a chart's parametrization. Per triangle, from the singular
+// values s1 >= s2 of its 3D -> 2D map: anisotropy s1 / s2 and area scale s1 s2 within 2 of 1.
+// Per chart, the area-weighted RMS of (s1^2 + s2^2 + 1/s1^2 + 1/s2^2) / 4 (1 when isometric,
+// symmetric in shrinking and growing) within 1.1^2: a bumpy chart may tilt a few triangles, a
+// chart may not stretch as a whole.
+constexpr double kMaxTriangleStretch = 2.0, kMaxChartStretch = 1.1;
 
 // Singular values of the 3D -> 2D map of one triangle (0, 0 when the 3D triangle is degenerate;
 // negative determinant: turned over).
@@ -130,16 +133,20 @@ void TriangleStretch(const D3& p0, const D3& p1, const D3& p2, const D2& q0, con
 }
 
 // Whether the chart's 2D coordinates are a faithful, one-to-one parametrization: every
-// non-degenerate triangle keeps its orientation and stays within kMaxStretch, and the border (the
+// non-degenerate triangle keeps its orientation, the stretch stays within the bounds above, and the border (the
 // edges no other triangle of the chart shares) does not cross itself. Non-manifold edges fail.
 bool ParametrizationIsValid(const Topology& topo, const Chart& ch) {
+  double l2 = 0, a3 = 0;
   for (uint32_t t : ch.tris) {
     double s1, s2, det;
     TriangleStretch(topo.point(t, 0), topo.point(t, 1), topo.point(t, 2), ch.corner(topo, t, 0), ch.corner(topo, t, 1),
                     ch.corner(topo, t, 2), &s1, &s2, &det);
     if (s1 == 0 && det == 0) continue;  // degenerate in 3D: covers no surface
-    if (!(det > 0) || s1 > kMaxStretch * s2 || det > kMaxStretch || det * kMaxStretch < 1) return false;
+    if (!(det > 0) || s1 > kMaxTriangleStretch * s2 || det > kMaxTriangleStretch || det * kMaxTriangleStretch < 1) return false;
+    l2 += topo.area[t] * 0.5 * (s1 * s1 + s2 * s2 + 1 / (s1 * s1) + 1 / (s2 * s2)) * 0.5;
+    a3 += topo.area[t];
   }
+  if (a3 > 0 && std::sqrt(l2 / a3) > kMaxChartStretch) return false;
   // Around a vertex inside the chart the 2D angles of its triangles must add up to one turn
   // (more: the fan overlaps itself, as isometric unfolding does around a saddle).
   std::map<uint32_t, double> angle_sum;
@@ -151,6 +158,7 @@ bool ParametrizationIsValid(const Topology& topo, const Chart& ch) {
     }
   for (const auto& [v, sum] : angle_sum)
     if (sum > 3 * M_PI) return false;
+  // (Border vertices are checked below: their fans must stay under one turn.)
   struct Seg {
     uint64_t key;
     uint32_t a, b;
@@ -175,6 +183,9 @@ bool ParametrizationIsValid(const Topology& topo, const Chart& ch) {
     if (j - i == 1) {
       const D2 &p = ch.at(half[i].a), &q = ch.at(half[i].b);
       border.push_back({p, q, half[i].a, half[i].b, std::min(p[0], q[0]), std::max(p[0], q[0])});
+      // A border vertex's fan covering a full turn overlaps itself between its two border
+      // edges, which the crossing test below skips as neighbours.
+      if (angle_sum[half[i].a] >= 2 * M_PI - 1e-9 || angle_sum[half[i].b] >= 2 * M_PI - 1e-9) return false;
     }
     i = j;
   }

@@ -5,7 +5,8 @@
 //  - parametrization: each chart unfolded (its triangles laid flat across shared edges with
 //    their true shapes: exact for developable pieces such as strips of a limb), else projected
 //    onto the plane of its mean normal; kept only when one-to-one (no triangle turned over, no
-//    fan wound twice, border not crossing itself) and every triangle's stretch is within 1.25;
+//    fan wound twice, border not crossing itself) with bounded stretch (per triangle within 2,
+//    the chart's RMS within 1.1);
 //    otherwise the chart is grown again with half the cone angle. Turned to its minimal-area
 //    bounding rectangle; one texel density everywhere;
 //  - packing: bottom-left packing of the charts' texel footprints (not their rectangles, so small
