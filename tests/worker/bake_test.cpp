@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "core/color.h"
 #include "io/import.h"
@@ -16,9 +17,10 @@
 namespace lodsmith {
 namespace {
 
-// UV at a 3D point on the baked mesh (the triangle whose plane contains it and whose
-// barycentrics are all >= 0).
-bool UvAt(const Primitive& p, const Vec3& q, Vec2* uv) {
+// The UV at the point nearest to q of the triangles q projects into (barycentrics >= -1e-6),
+// and that point's squared distance to q (infinity when q projects into none).
+double NearestUv(const Primitive& p, const Vec3& q, Vec2* uv) {
+  double best = std::numeric_limits<double>::infinity();
   for (size_t t = 0; t < p.indices.size(); t += 3) {
     const Vec3 &a = p.positions[p.indices[t]], &b = p.positions[p.indices[t + 1]], &c = p.positions[p.indices[t + 2]];
     double e0[3], e1[3], e2[3];
@@ -28,15 +30,31 @@ bool UvAt(const Primitive& p, const Vec3& q, Vec2* uv) {
     const double den = d00 * d11 - d01 * d01;
     if (!(den > 0)) continue;
     const double v = (d11 * d20 - d01 * d21) / den, w = (d00 * d21 - d01 * d20) / den, u = 1 - v - w;
-    // On the plane?
+    if (u < -1e-6 || v < -1e-6 || w < -1e-6) continue;
     double off[3];
     for (int k = 0; k < 3; ++k) off[k] = a[k] + v * e0[k] + w * e1[k] - q[k];
-    if (u < -1e-6 || v < -1e-6 || w < -1e-6 || dot(off, off) > 1e-10) continue;
+    if (dot(off, off) >= best) continue;
+    best = dot(off, off);
     const Vec2 &ua = p.uv0[p.indices[t]], &ub = p.uv0[p.indices[t + 1]], &uc = p.uv0[p.indices[t + 2]];
     *uv = {float(u * ua[0] + v * ub[0] + w * uc[0]), float(u * ua[1] + v * ub[1] + w * uc[1])};
-    return true;
   }
-  return false;
+  return best;
+}
+
+// UV at a 3D point on the baked mesh (a triangle contains it).
+bool UvAt(const Primitive& p, const Vec3& q, Vec2* uv) { return NearestUv(p, q, uv) <= 1e-10; }
+
+// The baked colour (linear) at the centre of face `face` (axis face / 2, side face % 2) of the
+// unit cube, read through the mesh's UVs; false when no triangle lies there.
+bool ColourAtFaceCentre(const Scene& baked, int face, std::array<float, 4>* colour) {
+  Vec3 q{0.5f, 0.5f, 0.5f};
+  q[face / 2] = float(face % 2);
+  Vec2 uv;
+  if (!(NearestUv(baked.primitives[0], q, &uv) < 1e-6)) return false;
+  Sampler clamp;
+  clamp.wrap_s = clamp.wrap_t = 33071;
+  *colour = SampleBaseColor(baked.images[0], clamp, uv[0], uv[1]);
+  return true;
 }
 
 // The UV layout's facts, from the texels whose centres lie strictly inside some triangle: how
@@ -76,32 +94,6 @@ AtlasCheck CheckAtlas(const Scene& baked) {
     }
   }
   return r;
-}
-
-// The triangle of `p` nearest to q (projected), and the UV there.
-Vec2 NearestUv(const Primitive& p, const Vec3& q) {
-  double best = 1e300;
-  Vec2 uv{0, 0};
-  for (size_t t = 0; t < p.indices.size(); t += 3) {
-    const Vec3 &a = p.positions[p.indices[t]], &b = p.positions[p.indices[t + 1]], &c = p.positions[p.indices[t + 2]];
-    double e0[3], e1[3], e2[3];
-    for (int k = 0; k < 3; ++k) e0[k] = b[k] - a[k], e1[k] = c[k] - a[k], e2[k] = q[k] - a[k];
-    auto dot = [](const double* x, const double* y) { return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]; };
-    const double d00 = dot(e0, e0), d01 = dot(e0, e1), d11 = dot(e1, e1), d20 = dot(e2, e0), d21 = dot(e2, e1);
-    const double den = d00 * d11 - d01 * d01;
-    if (!(den > 0)) continue;
-    double v = (d11 * d20 - d01 * d21) / den, w = (d00 * d21 - d01 * d20) / den;
-    if (v < 0 || w < 0 || v + w > 1) continue;  // only triangles the point projects into
-    const double u = 1 - v - w;
-    double off[3];
-    for (int k = 0; k < 3; ++k) off[k] = a[k] + v * e0[k] + w * e1[k] - q[k];
-    if (dot(off, off) < best) {
-      best = dot(off, off);
-      const Vec2 &ua = p.uv0[p.indices[t]], &ub = p.uv0[p.indices[t + 1]], &uc = p.uv0[p.indices[t + 2]];
-      uv = {float(u * ua[0] + v * ub[0] + w * uc[0]), float(u * ua[1] + v * ub[1] + w * uc[1])};
-    }
-  }
-  return uv;
 }
 
 TEST(Bake, ACheckerboardCubeBakedOntoItselfAndOntoARemeshKeepsItsColours) {
@@ -152,7 +144,6 @@ TEST(Bake, ACheckerboardCubeBakedOntoItselfAndOntoARemeshKeepsItsColours) {
     BakeStats stats;
     auto baked = BakeTexture(test::SceneOf(*target), *grid, bo, &stats);
     ASSERT_TRUE(baked.ok()) << baked.status().message();
-    const Primitive& out = baked->primitives[0];
     const Image& img = baked->images[0];
     EXPECT_EQ(img.width, 512);
     EXPECT_EQ(stats.width, img.width);
@@ -164,14 +155,9 @@ TEST(Bake, ACheckerboardCubeBakedOntoItselfAndOntoARemeshKeepsItsColours) {
     EXPECT_GE(stats.atlas_use, 0.7) << stats.charts << " charts";
     std::printf("checker cube %s: %zu charts, atlas %dx%d, use %.3f\n", target == &bare ? "self" : "remesh", stats.charts,
                 stats.width, stats.height, stats.atlas_use);
-    Sampler clamp;
-    clamp.wrap_s = clamp.wrap_t = 33071;
     for (int face = 0; face < 6; ++face) {
-      const int axis = face / 2, side = face % 2;
-      Vec3 q{0.5f, 0.5f, 0.5f};
-      q[axis] = float(side);
-      const Vec2 uv = NearestUv(out, q);
-      const auto c = SampleBaseColor(img, clamp, uv[0], uv[1]);
+      std::array<float, 4> c;
+      ASSERT_TRUE(ColourAtFaceCentre(*baked, face, &c)) << "face " << face;  // the remesh's faces are flat
       // The original's colour there: the centre square of a 3 x 3 board is light.
       for (int k = 0; k < 3; ++k)
         EXPECT_NEAR(LinearToSrgb(c[k]) * 255, light[k], 2.0) << "face " << face << " channel " << k;
@@ -278,15 +264,9 @@ TEST(Bake, AColourCubeBakedOntoItselfKeepsItsColours) {
     EXPECT_LE(uv[1], 1.0f);
   }
   const Image& img = baked->images[0];
-  Sampler clamp;
-  clamp.wrap_s = clamp.wrap_t = 33071;
   for (int face = 0; face < 6; ++face) {
-    const int axis = face / 2, side = face % 2;
-    Vec3 q{0.5f, 0.5f, 0.5f};
-    q[axis] = float(side);
-    Vec2 uv;
-    ASSERT_TRUE(UvAt(out, q, &uv)) << face;
-    const auto c = SampleBaseColor(img, clamp, uv[0], uv[1]);
+    std::array<float, 4> c;
+    ASSERT_TRUE(ColourAtFaceCentre(*baked, face, &c)) << face;
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(c[k], colors[face][k], 0.01) << "face " << face << " channel " << k;
   }
   // No texel inside a chart is left at the background (alpha 0): sample a grid of points on
