@@ -142,7 +142,7 @@ int Run(int size, int color_grid, int atlas, const std::string& only) {
   }
   if (only == "none") return 0;
   // Time and memory of the bake (colour grid excluded: it is built once per original).
-  std::printf("\n| bake of | triangles | texture | charts | atlas use | time (s) | peak memory above the inputs (MiB) |\n|---|---:|---:|---:|---:|---:|---:|\n");
+  std::printf("\n| bake of | triangles | texture | charts | atlas use | packings | time (s) | peak memory above the inputs (MiB) |\n|---|---:|---:|---:|---:|---:|---:|---:|\n");
   for (const std::string& path : {data + "/ogre/jaiqua.obj", assimp + "/glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb"}) {
     auto original = ImportScene(path);
     if (!original.ok()) return 1;
@@ -162,8 +162,9 @@ int Run(int size, int color_grid, int atlas, const std::string& only) {
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       const size_t peak = ReadKb("VmHWM:");
       if (!baked.ok()) return 1;
-      std::printf("| %s 50%% | %zu | %d x %d | %zu | %.3f | %.2f | %.0f |\n", path.substr(path.find_last_of('/') + 1).c_str(),
-                  (*lods)[0].triangles, stats.width, stats.height, stats.charts, stats.atlas_use, secs, (double(peak) - double(before)) / 1024);
+      std::printf("| %s 50%% | %zu | %d x %d | %zu | %.3f | %d | %.2f | %.0f |\n", path.substr(path.find_last_of('/') + 1).c_str(),
+                  (*lods)[0].triangles, stats.width, stats.height, stats.charts, stats.atlas_use, stats.packings, secs,
+                  (double(peak) - double(before)) / 1024);
     }
   }
   return 0;

@@ -710,16 +710,33 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     if (chart_area[a] != chart_area[b]) return chart_area[a] > chart_area[b];
     return extent(charts[a]) > extent(charts[b]);
   });
-  // Texel density: the largest at which the packing is no taller than the atlas is wide. Each
-  // packing's height predicts the next density (area scales with its square); bracketed by the
-  // best that fitted and the least that did not.
+  // Texel density: the largest at which the packing is no taller than the atlas is wide. The
+  // first guess comes from the footprints' total area; then each packing's height predicts the
+  // next density, bracketed by the best that fitted and the least that did not.
   const int S = o.texture_size, g = (o.gutter + 1) / 2;
   const double total_area = std::max(std::accumulate(topo.area.begin(), topo.area.end(), 0.0), 1e-30);
   double fit = 0, fail = std::sqrt(double(S) * S / total_area), d = fail * 0.85;
+  {
+    // First guess from the footprints alone (no packing): their total area is close to
+    // a d^2 + b d (surface plus gutters along the borders); aim it at what packings fill.
+    auto footprints = [&](double dd) {
+      double sum = 0;
+      for (const Chart& c : charts) {
+        int W = 0, H = 0;
+        const std::vector<uint8_t> mask = CoverageMask(topo, c, dd, g, &W, &H);
+        sum += double(std::count(mask.begin(), mask.end(), uint8_t(1)));
+      }
+      return sum;
+    };
+    const double d1 = d, d2 = d * 0.5, f1 = footprints(d1), f2 = footprints(d2);
+    const double a = (f1 / d1 - f2 / d2) / (d1 - d2), b = f1 / d1 - a * d1;
+    const double goal = 0.8 * double(S) * S;  // bottom-left packings fill 0.7-0.85 of the height used
+    if (a > 0) d = std::min(fail, (-b + std::sqrt(std::max(0.0, b * b + 4 * a * goal))) / (2 * a));
+  }
   double prev_d = 0, prev_h = 0;  // the packing before: gives the local exponent of height(density)
   std::vector<Chart> best;
-  int used = -1;
-  for (int attempt = 0; attempt < o.pack_iterations || fit == 0; ++attempt) {
+  int used = -1, attempt = 0;
+  for (; attempt < o.pack_iterations || fit == 0; ++attempt) {
     if (o.cancelled && o.cancelled()) return Cancelled("bake cancelled");
     if (attempt > 60) return ResourceExhausted("bake: " + std::to_string(charts.size()) + " charts do not fit a " + std::to_string(S) + " texture");
     const int h = Pack(topo, charts, order, d, S, g, o.threads);
@@ -845,6 +862,7 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     stats->width = S;
     stats->height = SH;
     stats->texels_per_unit = density;
+    stats->packings = attempt + 1;
   }
   return out;
 }

@@ -44,6 +44,7 @@ struct BakeStats {
   size_t vertices = 0;    // after splitting on chart borders
   int width = 0, height = 0;     // atlas size: the texture size wide, as tall as the packing needs
   double texels_per_unit = 0;    // texel density (atlas texels per object-space unit)
+  int packings = 0;              // packings tried while searching that density
 };
 
 // `mesh`'s geometry (positions and triangles; its attributes and materials are ignored and
