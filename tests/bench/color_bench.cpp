@@ -104,7 +104,7 @@ int Run(int size, int color_grid, int atlas, const std::string& only) {
   std::printf("| asset | ratio | triangles | keep PSNR | bake PSNR | bake worst view | bake IoU | atlas use | voxel tris | voxel PSNR | voxel IoU |\n");
   std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
   for (const std::string& path : assets) {
-    if (only == "timing" || path.find(only) == std::string::npos) continue;
+    if (only == "timing" || (only != "none" && path.find(only) == std::string::npos)) continue;
     auto original = ImportScene(path);
     if (!original.ok()) {
       std::fprintf(stderr, "%s: %s\n", path.c_str(), original.status().message().c_str());
