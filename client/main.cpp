@@ -11,6 +11,7 @@
 
 #include "core/triangle_mesh.h"
 #include "io/export.h"
+#include "io/image_io.h"
 #include "io/import.h"
 #include "client/remote.h"
 #include "client/sweep_command.h"
@@ -194,14 +195,27 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
   return kExitOk;
 }
 
-StatusOr<Scene> BakeOnto(const ColorGrid& grid, const Scene& lod, int texture_size, BakeStats* stats = nullptr) {
+// How `bake` and `simplify --texture bake` bake: atlas size, colour grid, the atlas's encoding.
+struct BakeSettings {
+  int texture_size = 1024, color_grid = 128;
+  std::string format = "png";  // png | jpeg
+};
+
+StatusOr<Scene> BakeOnto(const ColorGrid& grid, const Scene& lod, const BakeSettings& settings, BakeStats* stats = nullptr) {
   BakeOptions bo;
-  bo.texture_size = texture_size;
-  return BakeTexture(lod, grid, bo, stats);  // reads the geometry only
+  bo.texture_size = settings.texture_size;
+  ASSIGN_OR_RETURN(Scene baked, BakeTexture(lod, grid, bo, stats));  // reads the geometry only
+  if (settings.format == "jpeg") {  // encoded here; the exporter embeds what it is given
+    for (Image& img : baked.images) {
+      ASSIGN_OR_RETURN(img.encoded, EncodeImage(img, ImageFormat::kJpeg));
+      img.mime_type = "image/jpeg";
+    }
+  }
+  return baked;
 }
 
-int RunBake(const std::string& original, const std::string& simplified, const std::string& output, int texture_size,
-            int color_grid, const ExportOptions& options) {
+int RunBake(const std::string& original, const std::string& simplified, const std::string& output, const BakeSettings& settings,
+            const ExportOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   auto src = ImportScene(original);
   if (!src.ok()) return Fail(src.status());
@@ -210,18 +224,18 @@ int RunBake(const std::string& original, const std::string& simplified, const st
   auto dst = ImportScene(simplified, io);
   if (!dst.ok()) return Fail(dst.status());
   ColorGridOptions co;
-  co.grid = color_grid;
+  co.grid = settings.color_grid;
   auto grid = BuildColorGrid(*src, co);
   if (!grid.ok()) return Fail(grid.status().WithContext(original));
   BakeStats stats;
-  auto baked = BakeOnto(*grid, *dst, texture_size, &stats);
+  auto baked = BakeOnto(*grid, *dst, settings, &stats);
   if (!baked.ok()) return Fail(baked.status().WithContext(simplified));
   auto glb = ExportGlb(*baked, options);
   if (!glb.ok()) return Fail(glb.status().WithContext(output));
   if (Status st = WriteFileBytes(output, *glb); !st.ok()) return Fail(st);
   std::printf("%s -> %s: colours of %s baked into a %dx%d atlas (%zu charts, %.0f%% of its texels used; colour grid %d^3), %zu triangles, %.3f s\n",
               simplified.c_str(), output.c_str(), original.c_str(), stats.width, stats.height, stats.charts, 100 * stats.atlas_use,
-              color_grid, baked->triangle_count(), Seconds(start));
+              settings.color_grid, baked->triangle_count(), Seconds(start));
   return kExitOk;
 }
 
@@ -235,7 +249,7 @@ std::string LodPath(const std::string& output, size_t i, size_t count) {
 
 int RunSimplify(const std::string& input, const std::string& output, const std::vector<double>& ratios,
                 const std::vector<size_t>& counts, const MethodOptions& method, bool as_json, const ExportOptions& options,
-                bool bake, int texture_size, int color_grid) {
+                bool bake, const BakeSettings& settings) {
   const auto start = std::chrono::steady_clock::now();
   auto scene = ImportScene(input);
   if (!scene.ok()) return Fail(scene.status());
@@ -247,7 +261,7 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
   std::optional<ColorGrid> grid;
   if (bake) {
     ColorGridOptions co;
-    co.grid = color_grid;
+    co.grid = settings.color_grid;
     auto g = BuildColorGrid(*scene, co);
     if (!g.ok()) return Fail(g.status().WithContext(input));
     grid = std::move(*g);
@@ -259,7 +273,7 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
     const std::string path = LodPath(output, i, run->lods.size());
     Scene out = LodScene(*scene, lod, run->textured);
     if (grid) {
-      auto baked = BakeOnto(*grid, out, texture_size);
+      auto baked = BakeOnto(*grid, out, settings);
       if (!baked.ok()) return Fail(baked.status().WithContext(path));
       out = std::move(*baked);
     }
@@ -309,8 +323,9 @@ void AddSweepFlags(CLI::App* cmd, SweepFlags& f) {
       ->check(CLI::IsMember({"full", "adaptive"}));
   cmd->add_option("--texture", f.texture, "auto (direct/meshopt LODs keep the original's textures, voxel LODs are baked) | bake (every LOD baked) | none (voxel LODs untextured)")
       ->check(CLI::IsMember({"auto", "none", "bake"}));
-  cmd->add_option("--texture-size", f.texture_size, "--texture bake: atlas size (default 1024)")->check(CLI::Range(16, 8192));
-  cmd->add_option("--color-grid", f.color_grid, "--texture bake: colour grid N^3 (default 128)")->check(CLI::Range(8, 512));
+  cmd->add_option("--texture-size", f.texture_size, "Baked atlases: width, and largest height (default 1024)")->check(CLI::Range(16, 8192));
+  cmd->add_option("--color-grid", f.color_grid, "Baking: colour grid N^3 (default 128)")->check(CLI::Range(8, 512));
+  cmd->add_option("--texture-format", f.texture_format, "Baked atlases: png (default) | jpeg")->check(CLI::IsMember({"png", "jpeg"}));
 }
 
 }  // namespace
@@ -375,11 +390,12 @@ int main(int argc, char** argv) {
   simplify->add_option("--crease-angle", method.simplify.crease_angle_degrees, "Normals further apart than this (degrees) are hard edges and kept")->check(CLI::Range(0.0, 180.0))->capture_default_str();
   simplify->add_flag("--lock-border", method.simplify.lock_border, "Never move open-border vertices");
   std::string texture_mode = "keep";
-  int texture_size = 1024, color_grid = 128;
+  BakeSettings bake_settings;
   simplify->add_option("--texture", texture_mode, "keep (direct/meshopt keep the original's UVs; voxel is untextured) | bake (every LOD gets a baked texture)")
       ->check(CLI::IsMember({"keep", "bake"}))->capture_default_str();
-  simplify->add_option("--texture-size", texture_size, "--texture bake: atlas size")->check(CLI::Range(16, 8192))->capture_default_str();
-  simplify->add_option("--color-grid", color_grid, "--texture bake: colour grid N^3")->check(CLI::Range(8, 512))->capture_default_str();
+  simplify->add_option("--texture-size", bake_settings.texture_size, "--texture bake: atlas width (its height: what the charts need, at most this)")->check(CLI::Range(16, 8192))->capture_default_str();
+  simplify->add_option("--color-grid", bake_settings.color_grid, "--texture bake: colour grid N^3")->check(CLI::Range(8, 512))->capture_default_str();
+  simplify->add_option("--texture-format", bake_settings.format, "--texture bake: atlas encoding, png | jpeg")->check(CLI::IsMember({"png", "jpeg"}))->capture_default_str();
   simplify->add_flag("--json", as_json, "Print one JSON object with every LOD");
 
   std::string bake_target;
@@ -387,8 +403,9 @@ int main(int argc, char** argv) {
   bake->add_option("ORIGINAL", input, "Textured asset whose look is transferred")->required();
   bake->add_option("SIMPLIFIED", bake_target, "Mesh to texture")->required();
   bake->add_option("-o,--output", output, "GLB to write")->required();
-  bake->add_option("--texture-size", texture_size, "Atlas size")->check(CLI::Range(16, 8192))->capture_default_str();
-  bake->add_option("--color-grid", color_grid, "Colour grid N^3")->check(CLI::Range(8, 512))->capture_default_str();
+  bake->add_option("--texture-size", bake_settings.texture_size, "Atlas width (its height: what the charts need, at most this)")->check(CLI::Range(16, 8192))->capture_default_str();
+  bake->add_option("--color-grid", bake_settings.color_grid, "Colour grid N^3")->check(CLI::Range(8, 512))->capture_default_str();
+  bake->add_option("--texture-format", bake_settings.format, "Atlas encoding, png | jpeg")->check(CLI::IsMember({"png", "jpeg"}))->capture_default_str();
   AddDracoFlags(bake, export_options);
   AddDracoFlags(simplify, export_options);
 
@@ -466,14 +483,14 @@ int main(int argc, char** argv) {
   if (voxelize->parsed()) return RunVoxelize(input, output, grid_n, open_d, close_d, export_options);
   if (score->parsed()) return RunScore(input, candidate, score_grid, as_json);
   if (sweep->parsed()) return RunSweepCommand(sweep_flags, export_options);
-  if (bake->parsed()) return RunBake(input, bake_target, output, texture_size, color_grid, export_options);
+  if (bake->parsed()) return RunBake(input, bake_target, output, bake_settings, export_options);
   if (simplify->parsed()) {
     if (ratios.empty() && counts.empty()) {
       std::fprintf(stderr, "lodsmith simplify: give --ratio or --triangles\n");
       return kExitUsage;
     }
     method.method = *ParseMethod(method_name);
-    return RunSimplify(input, output, ratios, counts, method, as_json, export_options, texture_mode == "bake", texture_size, color_grid);
+    return RunSimplify(input, output, ratios, counts, method, as_json, export_options, texture_mode == "bake", bake_settings);
   }
   return kExitUsage;
 }

@@ -62,6 +62,8 @@ StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& f, const ExportOptions& expo
   if (f.texture == "bake") spec.set_texture(v1::TEXTURE_BAKE);
   if (f.texture_size) spec.set_texture_size(uint32_t(f.texture_size));
   if (f.color_grid) spec.set_color_grid(uint32_t(f.color_grid));
+  if (f.texture_format == "png") spec.set_texture_format(v1::TEXTURE_PNG);
+  if (f.texture_format == "jpeg") spec.set_texture_format(v1::TEXTURE_JPEG);
   // Draco flags given on the command line override the spec's.
   const DracoOptions defaults;
   v1::DracoSettings* d = spec.mutable_draco();

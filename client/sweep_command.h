@@ -21,6 +21,7 @@ struct SweepFlags {
   bool curve_set = false;
   std::string select;                       // "highest" | "fewest"
   std::string texture;                      // "auto" | "none" | "bake"
+  std::string texture_format;               // "png" | "jpeg" (baked atlases)
   std::string search;                       // "full" | "adaptive"
   int texture_size = 0, color_grid = 0;     // 0: from the spec or its default
   double min_score = -1;

@@ -147,10 +147,22 @@ for a in "$DATA/ogre/jaiqua.obj" "$DATA/ogre/fish.obj" "$DATA/ogre/penguin.obj" 
     "$LODSMITH" info --json "$OUT/bake/asset-$name-lod$i.glb" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["textures"]) == 1, j["textures"]' && ok || bad "$name lod$i is not textured"
   done
 done
+# --texture-format jpeg: the baked atlas is embedded as JPEG (bake and sweep).
+"$LODSMITH" bake "$DATA/ogre/jaiqua.obj" "$OUT/bake/plain.glb" -o "$OUT/bake/baked-jpeg.glb" --texture-format jpeg > /dev/null 2>&1 && ok || bad "lodsmith bake --texture-format jpeg"
+"$LODSMITH" sweep "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/sweep-jpeg" --methods voxel --voxel-grid 64 --lods 0.25 --score-grid 96 --texture-format jpeg > /dev/null 2>&1 && ok || bad "sweep --texture-format jpeg"
+for f in "$OUT/bake/baked-jpeg.glb" "$OUT/bake/sweep-jpeg/lod1.glb"; do
+  python3 - "$f" <<'PY' && ok || bad "$f: the baked atlas is not JPEG"
+import json, struct, sys
+d = open(sys.argv[1], "rb").read()
+n = struct.unpack_from("<I", d, 12)[0]
+j = json.loads(d[20:20 + n])
+assert [i["mimeType"] for i in j["images"]] == ["image/jpeg"], j["images"]
+PY
+done
 for f in "$OUT/bake/voxel.glb" "$OUT/bake/baked.glb" "$OUT/bake/sweep/lod1.glb"; do
   "$LODSMITH" info --json "$f" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["textures"]) == 1, j["textures"]' && ok || bad "$f is not textured"
 done
-if node "$VALIDATE" "$OUT"/bake/*.glb "$OUT"/bake/sweep/*.glb > "$OUT/validation.txt"; then ok; else bad "validator (bake):"; grep -v '"errors":0' "$OUT/validation.txt"; fi
+if node "$VALIDATE" "$OUT"/bake/*.glb "$OUT"/bake/sweep/*.glb "$OUT"/bake/sweep-jpeg/*.glb > "$OUT/validation.txt"; then ok; else bad "validator (bake):"; grep -v '"errors":0' "$OUT/validation.txt"; fi
 
 # Usage errors exit 2; --help exits 0 and explains every flag.
 "$LODSMITH" > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "no subcommand should exit 2"

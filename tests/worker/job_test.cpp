@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
+
 #include <nlohmann/json.hpp>
 
 namespace lodsmith {
@@ -83,6 +85,42 @@ TEST(SweepJob, TasksRunElsewhereAndMergedGiveTheSameArtifacts) {
   v1::TaskResult bad;
   bad.set_setting(99);
   EXPECT_FALSE((*server)->Merge(bad.SerializeAsString()).ok());
+}
+
+// texture_format: a bad value is refused by name; JPEG embeds the baked atlas as JPEG and leaves
+// the rest of the artifacts as they were.
+TEST(SweepJob, TextureFormatIsValidatedAndJpegEmbedsTheAtlasAsJpeg) {
+  v1::SweepSpec bad = Spec();
+  bad.set_texture_format(static_cast<v1::TextureFormat>(7));
+  const Status st = ValidateSpec(bad);
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.message().find("texture_format"), std::string::npos) << st.message();
+
+  v1::SweepSpec spec;
+  spec.add_methods(v1::VOXEL);
+  spec.mutable_voxel()->set_grid(48);
+  spec.add_lods()->set_ratio(0.2);
+  spec.set_score_grid(64);
+  spec.set_texture_size(128);
+  std::map<std::string, std::string> files[2];
+  for (int jpeg = 0; jpeg < 2; ++jpeg) {
+    if (jpeg) spec.set_texture_format(v1::TEXTURE_JPEG);
+    // (SweepJob::Create applies the defaults and validates.)
+    auto job = SweepJob::Create(kJaiqua, spec, {});
+    ASSERT_TRUE(job.ok()) << job.status().message();
+    for (size_t si = 0; si < (*job)->setting_count(); ++si) ASSERT_TRUE((*job)->Run(si, 1).ok());
+    auto out = (*job)->Finish();
+    ASSERT_TRUE(out.ok()) << out.status().message();
+    files[jpeg] = Artifacts(*out);
+  }
+  auto mime_of = [](const std::string& glb) {
+    uint32_t n = 0;
+    std::memcpy(&n, glb.data() + 12, 4);
+    return nlohmann::json::parse(glb.substr(20, n))["images"][0]["mimeType"].get<std::string>();
+  };
+  EXPECT_EQ(mime_of(files[0].at("lod1.glb")), "image/png");
+  EXPECT_EQ(mime_of(files[1].at("lod1.glb")), "image/jpeg");
+  EXPECT_LT(files[1].at("lod1.glb").size(), files[0].at("lod1.glb").size());
 }
 
 }  // namespace

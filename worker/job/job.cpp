@@ -229,6 +229,8 @@ v1::Method MethodProto(LodMethod m) {
 }  // namespace
 
 Status ValidateSpec(const v1::SweepSpec& spec) {
+  if (!v1::TextureFormat_IsValid(spec.texture_format()))
+    return InvalidArgument("spec: texture_format " + std::to_string(spec.texture_format()) + " is not TEXTURE_PNG or TEXTURE_JPEG");
   ASSIGN_OR_RETURN(SweepSpecPlain plain, ToPlain(spec));
   RETURN_IF_ERROR(ValidateSweep(plain));
   return ExportFrom(spec.draco()).status();
@@ -544,6 +546,13 @@ StatusOr<JobOutput> SweepJob::Finish() {
   ASSIGN_OR_RETURN(SweepResult result, im.merger->Finish());
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - im.start).count();
   const v1::SweepSpec& spec = im.spec;
+  if (spec.texture_format() == v1::TEXTURE_JPEG)  // baked atlases have no encoding yet; the original's keep theirs
+    for (SweepSelected& s : result.selected)
+      for (Image& img : s.scene.images)
+        if (img.encoded.empty()) {
+          ASSIGN_OR_RETURN(img.encoded, EncodeImage(img, ImageFormat::kJpeg));
+          img.mime_type = "image/jpeg";
+        }
   JobOutput out;
   out.settings = result.settings.size();
   out.candidates = result.candidates.size();
