@@ -624,7 +624,9 @@ int Pack(const Topology& topo, std::vector<Chart>& charts, const std::vector<siz
   const double small = 0.002 * double(width) * width;  // footprints below this try 2 turns, not 8
   for (size_t ci : order) {
     Chart& c = charts[ci];
-    if ((c.max_u - c.min_u) * density > width && (c.max_v - c.min_v) * density > width) return INT32_MAX;
+    // Longer than the atlas is wide: it cannot fit either way round (the strip is cut at that
+    // height), and its mask would only cost memory.
+    if ((c.max_u - c.min_u) * density > width || (c.max_v - c.min_v) * density > width) return INT32_MAX;
     int W = 0, H = 0;
     const std::vector<uint8_t> mask = CoverageMask(topo, c, density, half_gutter, &W, &H);
     // Each turn's lowest placement; turns are searched side by side for big footprints, and
