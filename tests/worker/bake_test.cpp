@@ -232,6 +232,44 @@ TEST(Bake, NoisyAndCurvedSurfacesUnwrapWithoutOverlaps) {
   }
 }
 
+TEST(Bake, BrokenMeshesStillUnwrapOneToOne) {
+  // What a LOD of a messy original can be: a soup of random triangles (intersecting, unshared),
+  // repeated triangles, zero-area ones, an edge shared by four triangles, a bowtie vertex.
+  Primitive p;
+  uint32_t seed = 7;
+  auto rnd = [&] {
+    seed = seed * 1664525u + 1013904223u;
+    return float(seed >> 8) / float(1 << 24);
+  };
+  for (int t = 0; t < 400; ++t) {
+    const uint32_t base = uint32_t(p.positions.size());
+    const Vec3 c{rnd(), rnd(), rnd()};
+    for (int k = 0; k < 3; ++k) p.positions.push_back({c[0] + 0.1f * rnd(), c[1] + 0.1f * rnd(), c[2] + 0.1f * rnd()});
+    p.indices.insert(p.indices.end(), {base, base + 1, base + 2});
+  }
+  const uint32_t b = uint32_t(p.positions.size());
+  p.positions.insert(p.positions.end(), {{0, 0, 2}, {1, 0, 2}, {0, 1, 2}, {0, -1, 2}, {0.5f, 0.5f, 3}, {0.5f, 0.5f, 1}, {2, 2, 2}});
+  p.indices.insert(p.indices.end(), {b, b + 1, b + 2, b, b + 1, b + 2, b, b + 1, b + 2,  // repeated
+                                     b, b + 1, b + 3, b, b + 1, b + 4, b, b + 1, b + 5,   // one edge, four triangles
+                                     b, b + 6, b + 6, b + 2, b + 2, b + 2,                // zero area
+                                     b + 6, b + 2, b + 4});
+  const Scene scene = test::SceneOf(p);
+  ColorGridOptions go;
+  go.grid = 32;
+  auto grid = BuildColorGrid(scene, go);
+  ASSERT_TRUE(grid.ok());
+  BakeOptions bo;
+  bo.texture_size = 512;
+  BakeStats stats;
+  auto baked = BakeTexture(scene, *grid, bo, &stats);
+  ASSERT_TRUE(baked.ok()) << baked.status().message();
+  EXPECT_EQ(baked->triangle_count(), p.indices.size() / 3);
+  const AtlasCheck check = CheckAtlas(*baked);
+  EXPECT_EQ(check.overlapping, 0u) << stats.charts << " charts";
+  EXPECT_EQ(check.uv_outside, 0u);
+  EXPECT_EQ(check.background_inside, 0u);
+}
+
 TEST(Bake, AColourCubeBakedOntoItselfKeepsItsColours) {
   // Six solid faces, one colour each (vertex colours; no texture needed for the source).
   const std::array<std::array<float, 3>, 6> colors = {{{0.8f, 0.1f, 0.1f}, {0.1f, 0.8f, 0.1f}, {0.1f, 0.1f, 0.8f},
