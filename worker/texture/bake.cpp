@@ -737,11 +737,12 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
   }
   double prev_d = 0, prev_h = 0;  // the packing before: gives the local exponent of height(density)
   std::vector<Chart> best;
-  int used = -1, attempt = 0;
-  for (; attempt < o.pack_iterations || fit == 0; ++attempt) {
+  int used = -1, packings = 0;
+  for (int attempt = 0; attempt < o.pack_iterations || fit == 0; ++attempt) {
     if (o.cancelled && o.cancelled()) return Cancelled("bake cancelled");
     if (attempt > 60) return ResourceExhausted("bake: " + std::to_string(charts.size()) + " charts do not fit a " + std::to_string(S) + " texture");
     const int h = Pack(topo, charts, order, d, S, g, o.threads);
+    ++packings;
     if (h <= S) {
       fit = d, best = charts, used = h;
     } else {
@@ -864,7 +865,7 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     stats->width = S;
     stats->height = SH;
     stats->texels_per_unit = density;
-    stats->packings = attempt + 1;
+    stats->packings = packings;
   }
   return out;
 }
