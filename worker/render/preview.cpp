@@ -154,7 +154,9 @@ Image RenderPreview(const Scene& scene, const PreviewOptions& o) {
   cam.right = {cyw, 0, syw};
   cam.up = {sp * syw, cp, -sp * cyw};
   cam.forward = {-cp * syw, sp, cp * cyw};
-  return Render(scene, cam, o.width, o.height, true, o.background);
+  Image img = Render(scene, cam, o.width, o.height, true, o.background);
+  img.name = "preview";
+  return img;
 }
 
 }  // namespace lodsmith
