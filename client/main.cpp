@@ -205,12 +205,7 @@ StatusOr<Scene> BakeOnto(const ColorGrid& grid, const Scene& lod, const BakeSett
   BakeOptions bo;
   bo.texture_size = settings.texture_size;
   ASSIGN_OR_RETURN(Scene baked, BakeTexture(lod, grid, bo, stats));  // reads the geometry only
-  if (settings.format == "jpeg") {  // encoded here; the exporter embeds what it is given
-    for (Image& img : baked.images) {
-      ASSIGN_OR_RETURN(img.encoded, EncodeImage(img, ImageFormat::kJpeg));
-      img.mime_type = "image/jpeg";
-    }
-  }
+  if (settings.format == "jpeg") RETURN_IF_ERROR(EncodeNewImages(&baked, ImageFormat::kJpeg));
   return baked;
 }
 

@@ -12,6 +12,13 @@ ok() { pass=$((pass + 1)); }
 bad() { fail=$((fail + 1)); echo "FAIL: $*"; }
 
 triangles() { "$LODSMITH" info --json "$1" | python3 -c 'import json,sys; print(json.load(sys.stdin)["triangles"])'; }
+# glb_check FILE PYTHON: runs the assertions in PYTHON with `j` = the GLB's JSON chunk.
+glb_check() {
+  python3 -c 'import json, struct, sys
+d = open(sys.argv[1], "rb").read()
+j = json.loads(d[20:20 + struct.unpack("<I", d[12:16])[0]])
+exec(sys.argv[2])' "$1" "$2"
+}
 
 # Real assets: convert, validate, same triangle count; the two named in the issue also shrink.
 for f in glTF2/BoxTextured-glTF/BoxTextured.gltf glTF2/BoxTextured-glTF-Binary/BoxTextured.glb \
@@ -116,16 +123,12 @@ assert not re.search(r'(src|href)="https?:|url\(https?:', h)  # offline: nothing
 assert h.count('src="data:image/png;base64,') == 3  # previews: the original and 2 LODs
 PY
 cmp -s "$OUT/sweep-a/lod1.glb" "$OUT/sweep-b/lod1.glb" && cmp -s "$OUT/sweep-a/lod2.glb" "$OUT/sweep-b/lod2.glb" && ok || bad "sweep is not deterministic"
-python3 - "$OUT/sweep-a/lods.glb" <<'PY' && ok || bad "sweep lods.glb"
-import json, struct, sys
-d = open(sys.argv[1], "rb").read()
-j = json.loads(d[20:20 + struct.unpack("<I", d[12:16])[0]])
+glb_check "$OUT/sweep-a/lods.glb" '
 assert "MSFT_lod" in j["extensionsUsed"]
 assert j["nodes"][0]["extensions"]["MSFT_lod"]["ids"] == [1, 2]   # original + 2 LODs
 cov = j["nodes"][0]["extras"]["MSFT_screencoverage"]
 assert len(cov) == 3 and cov == sorted(cov, reverse=True), cov
-assert len(j["meshes"]) == 3
-PY
+assert len(j["meshes"]) == 3' && ok || bad "sweep lods.glb"
 node "$VALIDATE" "$OUT"/sweep-a/*.glb > "$OUT/validation.txt" && ok || { bad "validator (sweep):"; grep -v '"errors":0' "$OUT/validation.txt"; }
 echo '{"methods": ["NOPE"]}' > "$OUT/bad-spec.json"
 "$LODSMITH" sweep "$M/OBJ/WusonOBJ.obj" -o "$OUT/sweep-bad" --spec "$OUT/bad-spec.json" > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "a bad spec should exit 2"
@@ -151,13 +154,7 @@ done
 "$LODSMITH" bake "$DATA/ogre/jaiqua.obj" "$OUT/bake/plain.glb" -o "$OUT/bake/baked-jpeg.glb" --texture-format jpeg > /dev/null 2>&1 && ok || bad "lodsmith bake --texture-format jpeg"
 "$LODSMITH" sweep "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/sweep-jpeg" --methods voxel --voxel-grid 64 --lods 0.25 --score-grid 96 --texture-format jpeg > /dev/null 2>&1 && ok || bad "sweep --texture-format jpeg"
 for f in "$OUT/bake/baked-jpeg.glb" "$OUT/bake/sweep-jpeg/lod1.glb"; do
-  python3 - "$f" <<'PY' && ok || bad "$f: the baked atlas is not JPEG"
-import json, struct, sys
-d = open(sys.argv[1], "rb").read()
-n = struct.unpack_from("<I", d, 12)[0]
-j = json.loads(d[20:20 + n])
-assert [i["mimeType"] for i in j["images"]] == ["image/jpeg"], j["images"]
-PY
+  glb_check "$f" 'assert [i["mimeType"] for i in j["images"]] == ["image/jpeg"], j["images"]' && ok || bad "$f: the baked atlas is not JPEG"
 done
 for f in "$OUT/bake/voxel.glb" "$OUT/bake/baked.glb" "$OUT/bake/sweep/lod1.glb"; do
   "$LODSMITH" info --json "$f" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["textures"]) == 1, j["textures"]' && ok || bad "$f is not textured"

@@ -197,6 +197,16 @@ TEST(Bake, RealTexturedAssetsBakeAfter50And10PercentSimplification) {
   }
 }
 
+// A mesh's own colours (32^3 grid) baked back onto it at 512: the unwrap under test.
+StatusOr<Scene> BakeOntoItself(const Scene& scene, BakeStats* stats) {
+  ColorGridOptions go;
+  go.grid = 32;
+  ASSIGN_OR_RETURN(ColorGrid grid, BuildColorGrid(scene, go));
+  BakeOptions bo;
+  bo.texture_size = 512;
+  return BakeTexture(scene, grid, bo, stats);
+}
+
 TEST(Bake, NoisyAndCurvedSurfacesUnwrapWithoutOverlaps) {
   // Saddles, bumps and a torus's negative curvature are where an unfolding overlaps itself:
   // every chart must still be one-to-one, so no texel lies inside two triangles.
@@ -207,21 +217,14 @@ TEST(Bake, NoisyAndCurvedSurfacesUnwrapWithoutOverlaps) {
     const float r = 1.0f + 0.08f * (float(seed >> 8) / float(1 << 24) - 0.5f);
     for (float& c : p) c *= r;
   }
-  ColorGridOptions go;
-  go.grid = 32;
   const double min_use[2] = {0.5, 0.25};  // the jitter turns every few triangles into a chart of their own
   for (size_t i = 0; i < meshes.size(); ++i) {
     const TriangleMesh& m = meshes[i];
     Primitive p;
     p.positions = m.positions;
     p.indices = m.indices;
-    const Scene scene = test::SceneOf(p);
-    auto grid = BuildColorGrid(scene, go);
-    ASSERT_TRUE(grid.ok());
-    BakeOptions bo;
-    bo.texture_size = 512;
     BakeStats stats;
-    auto baked = BakeTexture(scene, *grid, bo, &stats);
+    auto baked = BakeOntoItself(test::SceneOf(p), &stats);
     ASSERT_TRUE(baked.ok()) << baked.status().message();
     const AtlasCheck check = CheckAtlas(*baked);
     EXPECT_EQ(check.overlapping, 0u) << stats.charts << " charts";
@@ -253,15 +256,8 @@ TEST(Bake, BrokenMeshesStillUnwrapOneToOne) {
                                      b, b + 1, b + 3, b, b + 1, b + 4, b, b + 1, b + 5,   // one edge, four triangles
                                      b, b + 6, b + 6, b + 2, b + 2, b + 2,                // zero area
                                      b + 6, b + 2, b + 4});
-  const Scene scene = test::SceneOf(p);
-  ColorGridOptions go;
-  go.grid = 32;
-  auto grid = BuildColorGrid(scene, go);
-  ASSERT_TRUE(grid.ok());
-  BakeOptions bo;
-  bo.texture_size = 512;
   BakeStats stats;
-  auto baked = BakeTexture(scene, *grid, bo, &stats);
+  auto baked = BakeOntoItself(test::SceneOf(p), &stats);
   ASSERT_TRUE(baked.ok()) << baked.status().message();
   EXPECT_EQ(baked->triangle_count(), p.indices.size() / 3);
   const AtlasCheck check = CheckAtlas(*baked);

@@ -136,4 +136,13 @@ StatusOr<Bytes> EncodeImage(const Image& image, ImageFormat format, int jpeg_qua
   return Bytes(buf.begin(), buf.end());
 }
 
+Status EncodeNewImages(Scene* scene, ImageFormat format) {
+  for (Image& img : scene->images) {
+    if (!img.encoded.empty()) continue;
+    ASSIGN_OR_RETURN(img.encoded, EncodeImage(img, format));
+    img.mime_type = format == ImageFormat::kJpeg ? "image/jpeg" : "image/png";
+  }
+  return Status();
+}
+
 }  // namespace lodsmith

@@ -22,4 +22,8 @@ enum class ImageFormat { kPng, kJpeg };
 // Encodes 8-bit pixels to PNG or JPEG (quality 1..100 for JPEG).
 StatusOr<Bytes> EncodeImage(const Image& image, ImageFormat format, int jpeg_quality = 90);
 
+// Encodes every image of the scene that has no encoded bytes yet (a baked atlas; the images an
+// asset came with keep theirs) and sets its mime type, so the exporter embeds them as such.
+Status EncodeNewImages(Scene* scene, ImageFormat format);
+
 }  // namespace lodsmith

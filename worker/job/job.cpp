@@ -546,13 +546,8 @@ StatusOr<JobOutput> SweepJob::Finish() {
   ASSIGN_OR_RETURN(SweepResult result, im.merger->Finish());
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - im.start).count();
   const v1::SweepSpec& spec = im.spec;
-  if (spec.texture_format() == v1::TEXTURE_JPEG)  // baked atlases have no encoding yet; the original's keep theirs
-    for (SweepSelected& s : result.selected)
-      for (Image& img : s.scene.images)
-        if (img.encoded.empty()) {
-          ASSIGN_OR_RETURN(img.encoded, EncodeImage(img, ImageFormat::kJpeg));
-          img.mime_type = "image/jpeg";
-        }
+  if (spec.texture_format() == v1::TEXTURE_JPEG)  // baked atlases; the original's images keep their encoding
+    for (SweepSelected& s : result.selected) RETURN_IF_ERROR(EncodeNewImages(&s.scene, ImageFormat::kJpeg));
   JobOutput out;
   out.settings = result.settings.size();
   out.candidates = result.candidates.size();

@@ -26,6 +26,9 @@ D3 Normalized(const D3& v, const D3& fallback) {
 }
 double Orient(const D2& a, const D2& b, const D2& c) { return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]); }
 
+// An undirected edge between welded vertices, as one sortable key.
+uint64_t EdgeKey(uint32_t x, uint32_t y) { return (uint64_t(std::min(x, y)) << 32) | std::max(x, y); }
+
 // Half of a texel's diagonal: a texel is "covered" by a triangle when its centre lies within
 // this distance of each of the triangle's edge lines (conservative rasterization, so chart
 // borders have no holes under bilinear filtering).
@@ -64,7 +67,7 @@ Topology BuildTopology(const TriangleMesh& m) {
     topo.normal[t] = Normalized(n, D3{0, 0, 1});
     for (int k = 0; k < 3; ++k) {
       const uint32_t x = topo.corner(t, k), y = topo.corner(t, (k + 1) % 3);
-      if (x != y) edges.push_back({(uint64_t(std::min(x, y)) << 32) | std::max(x, y), uint32_t(t)});
+      if (x != y) edges.push_back({EdgeKey(x, y), uint32_t(t)});
     }
   }
   std::sort(edges.begin(), edges.end(), [](const Edge& a, const Edge& b) { return a.key != b.key ? a.key < b.key : a.tri < b.tri; });
@@ -88,18 +91,21 @@ Topology BuildTopology(const TriangleMesh& m) {
 }
 
 struct Chart {
-  std::vector<uint32_t> tris;
+  std::vector<uint32_t> tris;  // sorted once the chart is made
   D3 normal{0, 0, 1};
   // 2D coordinates (object units) of the chart's welded vertices, sorted by id.
   std::vector<std::pair<uint32_t, D2>> coord;
   double min_u = 0, min_v = 0, max_u = 0, max_v = 0;  // extent of `coord`
-  // Placement: local texel frame (lu, lv) = ((u - min_u) * density + margin, ...), turned (and
-  // mirrored) as `rot` says inside its W x H box, then offset by (ox, oy) texels.
-  int rot = 0, ox = 0, oy = 0, w = 0, h = 0;
   const D2& at(uint32_t vid) const {
     return std::lower_bound(coord.begin(), coord.end(), vid, [](const auto& e, uint32_t v) { return e.first < v; })->second;
   }
   D2 corner(const Topology& topo, uint32_t t, int k) const { return at(topo.corner(t, k)); }
+};
+
+// Where a chart goes in the atlas: its local texel frame (lu, lv) = ((u - min_u) * density +
+// margin, ...), turned (and mirrored) as `rot` says inside its w x h box, offset by (ox, oy).
+struct Placement {
+  int rot = 0, ox = 0, oy = 0, w = 0, h = 0;
 };
 
 // Largest distortion allowed in a chart's parametrization. Per triangle, from the singular
@@ -167,7 +173,7 @@ bool ParametrizationIsValid(const Topology& topo, const Chart& ch) {
   for (uint32_t t : ch.tris)
     for (int k = 0; k < 3; ++k) {
       const uint32_t x = topo.corner(t, k), y = topo.corner(t, (k + 1) % 3);
-      if (x != y) half.push_back({(uint64_t(std::min(x, y)) << 32) | std::max(x, y), x, y});
+      if (x != y) half.push_back({EdgeKey(x, y), x, y});
     }
   std::sort(half.begin(), half.end(), [](const Seg& p, const Seg& q) { return p.key < q.key; });
   struct Border {
@@ -224,9 +230,9 @@ void ProjectChart(const Topology& topo, Chart& ch) {
 // validity check measures what that costs.
 bool UnfoldChart(const Topology& topo, Chart& ch) {
   std::map<uint32_t, D2> placed;
-  std::map<uint32_t, size_t> index;  // triangle -> position in ch.tris
-  for (size_t i = 0; i < ch.tris.size(); ++i) index.emplace(ch.tris[i], i);
-  std::vector<uint8_t> done(ch.tris.size(), 0);
+  std::vector<uint32_t> members = ch.tris;  // sorted, for membership
+  std::sort(members.begin(), members.end());
+  std::vector<uint8_t> done(members.size(), 0);
   auto place_third = [&](uint32_t t, int k_first) {  // corners k_first, +1 placed; place +2
     const uint32_t a = topo.corner(t, k_first), b = topo.corner(t, (k_first + 1) % 3), w = topo.corner(t, (k_first + 2) % 3);
     if (placed.count(w)) return;
@@ -252,13 +258,13 @@ bool UnfoldChart(const Topology& topo, Chart& ch) {
     place_third(t, 0);
   }
   std::vector<uint32_t> queue{ch.tris[0]};
-  done[0] = 1;
+  done[std::lower_bound(members.begin(), members.end(), ch.tris[0]) - members.begin()] = 1;
   for (size_t qi = 0; qi < queue.size(); ++qi) {
     const uint32_t t = queue[qi];
     for (uint32_t i = topo.adj_offset[t]; i < topo.adj_offset[t + 1]; ++i) {
       const uint32_t nb = topo.adj[i];
-      const auto it = index.find(nb);
-      if (it == index.end() || done[it->second]) continue;
+      const auto it = std::lower_bound(members.begin(), members.end(), nb);
+      if (it == members.end() || *it != nb || done[it - members.begin()]) continue;
       // The edge nb shares with t, in nb's own winding.
       int k_first = -1;
       for (int k = 0; k < 3 && k_first < 0; ++k) {
@@ -267,7 +273,7 @@ bool UnfoldChart(const Topology& topo, Chart& ch) {
       }
       if (k_first < 0) continue;  // reached again from another side later
       place_third(nb, k_first);
-      done[it->second] = 1;
+      done[it - members.begin()] = 1;
       queue.push_back(nb);
     }
   }
@@ -356,11 +362,11 @@ void GrowCharts(const Topology& topo, const std::vector<uint32_t>& subset, doubl
       }
     }
     ch.normal = Normalized(sum, topo.normal[seed]);
-    if (Parametrize(topo, ch)) {
-      std::sort(ch.tris.begin(), ch.tris.end());
+    const bool valid = Parametrize(topo, ch);  // in growth order (its sums' order)
+    std::sort(ch.tris.begin(), ch.tris.end());
+    if (valid) {
       charts.push_back(std::move(ch));
     } else if (angle_degrees > 2) {
-      std::sort(ch.tris.begin(), ch.tris.end());
       GrowCharts(topo, ch.tris, angle_degrees / 2, chart_of, charts);
     } else {
       for (uint32_t t : ch.tris) {  // nothing left to grow: one chart a triangle
@@ -411,7 +417,6 @@ D2 LocalTexel(const Chart& c, const D2& q, double density, int margin) {
 // its triangles cover grown by the half gutter (a square of radius g, so two footprints that do
 // not touch keep 2g texels between their charts). Holes and bays stay free for other charts.
 struct Footprint {
-  int w = 0, h = 0;  // the unturned local frame
   using Runs = std::vector<std::pair<int, int>>;
   std::vector<Runs> rows;  // of the turned frame
   std::vector<int> widest, widest_lo;  // longest run per row, and where it starts
@@ -450,7 +455,6 @@ std::vector<uint8_t> CoverageMask(const Topology& topo, const Chart& c, double d
 // r2 (W-1-x, H-1-y), r3 (y, W-1-x), after mirroring x (x -> W-1-x) when rot >= 4.
 Footprint Turn(const std::vector<uint8_t>& mask, int W, int H, int rot, int width) {
   Footprint f;
-  f.w = W, f.h = H;
   const int tw = rot % 2 ? H : W, th = rot % 2 ? W : H;
   f.rows.resize(th);
   f.widest.assign(th, 0);
@@ -617,13 +621,14 @@ class Occupancy {
 // ends lowest, so small charts fill the holes and bays that big ones leave; four quarter turns,
 // each also mirrored, are tried (a base colour atlas has no tangent frame to keep). Returns the
 // strip height used.
-int Pack(const Topology& topo, std::vector<Chart>& charts, const std::vector<size_t>& order, double density, int width,
-         int half_gutter, unsigned threads) {
+int Pack(const Topology& topo, const std::vector<Chart>& charts, const std::vector<size_t>& order, double density, int width,
+         int half_gutter, unsigned threads, std::vector<Placement>* placements) {
+  placements->assign(charts.size(), {});
   Occupancy occ(width, 2 * half_gutter + 1);
   int used = 0;
   const double small = 0.002 * double(width) * width;  // footprints below this try 2 turns, not 8
   for (size_t ci : order) {
-    Chart& c = charts[ci];
+    const Chart& c = charts[ci];
     // Longer than the atlas is wide: it cannot fit either way round (the strip is cut at that
     // height), and its mask would only cost memory.
     if ((c.max_u - c.min_u) * density > width || (c.max_v - c.min_v) * density > width) return INT32_MAX;
@@ -657,22 +662,20 @@ int Pack(const Topology& topo, std::vector<Chart>& charts, const std::vector<siz
         }
       }
     });
-    int best_rot = -1;
+    int best = -1;
     for (int rot = 0; rot < turns; ++rot)
-      if (found[rot].top < INT32_MAX && (best_rot < 0 || found[rot].top < found[best_rot].top)) best_rot = rot;
-    int best_x = 0, best_y = 0;
-    Footprint best;
-    if (best_rot >= 0) best_x = found[best_rot].x, best_y = found[best_rot].y, best = std::move(found[best_rot].f);
-    if (best_rot < 0) return INT32_MAX;
-    occ.Place(best, best_x, best_y);
-    c.rot = best_rot, c.ox = best_x, c.oy = best_y, c.w = W, c.h = H;
-    used = std::max(used, best_y + best.last + 1);
+      if (found[rot].top < INT32_MAX && (best < 0 || found[rot].top < found[best].top)) best = rot;
+    if (best < 0) return INT32_MAX;
+    const Found& b = found[best];
+    occ.Place(b.f, b.x, b.y);
+    (*placements)[ci] = {best, b.x, b.y, W, H};
+    used = std::max(used, b.top);
   }
   return used;
 }
 
 // A chart-local texel point turned and placed as Pack decided.
-D2 AtlasTexel(const Chart& c, D2 local) {
+D2 AtlasTexel(const Placement& c, D2 local) {
   const double W = c.w, H = c.h;
   if (c.rot >= 4) local[0] = W - local[0];  // mirrored first
   switch (c.rot % 4) {
@@ -681,6 +684,65 @@ D2 AtlasTexel(const Chart& c, D2 local) {
     case 3: return {c.ox + local[1], c.oy + W - local[0]};
     default: return {c.ox + local[0], c.oy + local[1]};
   }
+}
+
+// The packing that ships: the largest texel density at which the charts pack no taller than
+// the atlas is wide.
+struct Atlas {
+  double density = 0;
+  int height = 0;  // texels the packing uses
+  std::vector<Placement> placements;
+  int packings = 0;
+};
+
+// The first guess comes from the footprints' total area; then each packing's height predicts
+// the next density, bracketed by the best that fitted and the least that did not.
+StatusOr<Atlas> PackAtlas(const Topology& topo, const std::vector<Chart>& charts, const std::vector<size_t>& order, int S, int g,
+                          const BakeOptions& o) {
+  const double total_area = std::max(std::accumulate(topo.area.begin(), topo.area.end(), 0.0), 1e-30);
+  double fit = 0, fail = std::sqrt(double(S) * S / total_area), d = fail * 0.85;
+  {
+    // From the footprints alone (no packing): their total area is close to a d^2 + b d
+    // (surface plus gutters along the borders); aim it at what packings fill.
+    auto footprints = [&](double dd) {
+      double sum = 0;
+      for (const Chart& c : charts) {
+        int W = 0, H = 0;
+        const std::vector<uint8_t> mask = CoverageMask(topo, c, dd, g, &W, &H);
+        sum += double(std::count(mask.begin(), mask.end(), uint8_t(1)));
+      }
+      return sum;
+    };
+    const double d1 = d, d2 = d * 0.5, f1 = footprints(d1), f2 = footprints(d2);
+    const double a = (f1 / d1 - f2 / d2) / (d1 - d2), b = f1 / d1 - a * d1;
+    const double goal = 0.8 * double(S) * S;  // bottom-left packings fill 0.7-0.85 of the height used
+    if (a > 0) d = std::min(fail, (-b + std::sqrt(std::max(0.0, b * b + 4 * a * goal))) / (2 * a));
+  }
+  Atlas best;
+  std::vector<Placement> placements;
+  double prev_d = 0, prev_h = 0;  // the packing before: gives the local exponent of height(density)
+  for (int attempt = 0; attempt < o.pack_iterations || fit == 0; ++attempt) {
+    if (o.cancelled && o.cancelled()) return Cancelled("bake cancelled");
+    if (attempt > 60) return ResourceExhausted("bake: " + std::to_string(charts.size()) + " charts do not fit a " + std::to_string(S) + " texture");
+    const int h = Pack(topo, charts, order, d, S, g, o.threads, &placements);
+    ++best.packings;
+    if (h <= S) {
+      fit = d;
+      best.density = d, best.height = h, best.placements.swap(placements);
+    } else {
+      fail = d;
+    }
+    if (fail / fit < 1.01) break;
+    // Height grows like density^k: k = 2 for area alone, less where fixed-width gutters weigh;
+    // aim a little under the atlas height while nothing fits yet.
+    double k = 2;
+    if (prev_d > 0 && h < INT32_MAX && prev_h < INT32_MAX && std::fabs(std::log(d / prev_d)) > 1e-6)
+      k = std::clamp(std::log(double(h) / prev_h) / std::log(d / prev_d), 0.8, 2.5);
+    const double predicted = h < INT32_MAX ? d * std::pow((fit == 0 ? 0.99 : 1.0) * S / h, 1 / k) : d * 0.5;
+    prev_d = d, prev_h = h;
+    d = fit == 0 ? std::min(predicted, d * 0.99) : (predicted > fit && predicted < fail ? predicted : std::sqrt(fit * fail));
+  }
+  return best;
 }
 
 }  // namespace
@@ -712,57 +774,11 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     if (chart_area[a] != chart_area[b]) return chart_area[a] > chart_area[b];
     return extent(charts[a]) > extent(charts[b]);
   });
-  // Texel density: the largest at which the packing is no taller than the atlas is wide. The
-  // first guess comes from the footprints' total area; then each packing's height predicts the
-  // next density, bracketed by the best that fitted and the least that did not.
   const int S = o.texture_size, g = (o.gutter + 1) / 2;
-  const double total_area = std::max(std::accumulate(topo.area.begin(), topo.area.end(), 0.0), 1e-30);
-  double fit = 0, fail = std::sqrt(double(S) * S / total_area), d = fail * 0.85;
-  {
-    // First guess from the footprints alone (no packing): their total area is close to
-    // a d^2 + b d (surface plus gutters along the borders); aim it at what packings fill.
-    auto footprints = [&](double dd) {
-      double sum = 0;
-      for (const Chart& c : charts) {
-        int W = 0, H = 0;
-        const std::vector<uint8_t> mask = CoverageMask(topo, c, dd, g, &W, &H);
-        sum += double(std::count(mask.begin(), mask.end(), uint8_t(1)));
-      }
-      return sum;
-    };
-    const double d1 = d, d2 = d * 0.5, f1 = footprints(d1), f2 = footprints(d2);
-    const double a = (f1 / d1 - f2 / d2) / (d1 - d2), b = f1 / d1 - a * d1;
-    const double goal = 0.8 * double(S) * S;  // bottom-left packings fill 0.7-0.85 of the height used
-    if (a > 0) d = std::min(fail, (-b + std::sqrt(std::max(0.0, b * b + 4 * a * goal))) / (2 * a));
-  }
-  double prev_d = 0, prev_h = 0;  // the packing before: gives the local exponent of height(density)
-  std::vector<Chart> best;
-  int used = -1, packings = 0;
-  for (int attempt = 0; attempt < o.pack_iterations || fit == 0; ++attempt) {
-    if (o.cancelled && o.cancelled()) return Cancelled("bake cancelled");
-    if (attempt > 60) return ResourceExhausted("bake: " + std::to_string(charts.size()) + " charts do not fit a " + std::to_string(S) + " texture");
-    const int h = Pack(topo, charts, order, d, S, g, o.threads);
-    ++packings;
-    if (h <= S) {
-      fit = d, best = charts, used = h;
-    } else {
-      fail = d;
-    }
-    if (fail / fit < 1.01) break;
-    // Height grows like density^k: k = 2 for area alone, less where fixed-width gutters weigh;
-    // aim a little under the atlas height while nothing fits yet.
-    double k = 2;
-    if (prev_d > 0 && h < INT32_MAX && prev_h < INT32_MAX && std::fabs(std::log(d / prev_d)) > 1e-6)
-      k = std::clamp(std::log(double(h) / prev_h) / std::log(d / prev_d), 0.8, 2.5);
-    const double predicted = h < INT32_MAX ? d * std::pow((fit == 0 ? 0.99 : 1.0) * S / h, 1 / k) : d * 0.5;
-    prev_d = d, prev_h = h;
-    d = fit == 0 ? std::min(predicted, d * 0.99) : (predicted > fit && predicted < fail ? predicted : std::sqrt(fit * fail));
-  }
-  charts.swap(best);
-  const double density = fit;
+  ASSIGN_OR_RETURN(const Atlas atlas, PackAtlas(topo, charts, order, S, g, o));
   // The atlas is S wide and as tall as the packing needs (a multiple of 4 texels, for block
   // compression): a width-bound packing does not ship empty rows.
-  const int SH = std::min(S, std::max(4, (used + 3) / 4 * 4));
+  const int SH = std::min(S, std::max(4, (atlas.height + 3) / 4 * 4));
   // New vertices: one per (welded position, chart); UVs in texel units, then normalized.
   Scene out;
   Primitive p;
@@ -773,11 +789,12 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
   const int margin = g + 1;
   for (size_t t = 0; t < nt; ++t) {
     const Chart& c = charts[chart_of[t]];
+    const Placement& place = atlas.placements[chart_of[t]];
     for (int k = 0; k < 3; ++k) {
       const uint32_t src = m.indices[3 * t + k];
       auto [it, fresh] = split.emplace(std::make_pair(topo.vid[src], chart_of[t]), uint32_t(p.positions.size()));
       if (fresh) {
-        const D2 tx = AtlasTexel(c, LocalTexel(c, c.at(topo.vid[src]), density, margin));
+        const D2 tx = AtlasTexel(place, LocalTexel(c, c.at(topo.vid[src]), atlas.density, margin));
         p.positions.push_back(m.positions[src]);
         texel.push_back(tx);
         p.uv0.push_back({float(tx[0] / S), float(tx[1] / SH)});
@@ -864,8 +881,8 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     stats->vertices = out.primitives[0].positions.size();
     stats->width = S;
     stats->height = SH;
-    stats->texels_per_unit = density;
-    stats->packings = packings;
+    stats->texels_per_unit = atlas.density;
+    stats->packings = atlas.packings;
   }
   return out;
 }
