@@ -18,6 +18,7 @@ seed() {  # seed DIR PATTERN...
     find $M tests/data -iname "$pattern" -size -2M -print0 2>/dev/null | xargs -0 -r -I{} sh -c 'cp "$1" "$2/$(echo "$1" | md5sum | cut -c1-12)-$(basename "$1")"' _ {} "$dir"
   done
   cp tests/fuzz/regressions/"$(basename "$dir")"/* "$dir"/ 2>/dev/null || true
+  cp tests/fuzz/seeds/"$(basename "$dir")"/* "$dir"/ 2>/dev/null || true  # our own Draco files
 }
 status=0
 for format in ${LODSMITH_FUZZ_ONLY:-gltf glb obj ply stl draco image request}; do

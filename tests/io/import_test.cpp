@@ -1,12 +1,16 @@
 // Import of real assets (assimp-testmodels, OGRE samples) and refusal of every bad input.
 #include "io/import.h"
 
+#include <nlohmann/json.hpp>
+
 #include <sys/resource.h>
 
 #include <chrono>
 #include <cstring>
 #include <fstream>
+#include <functional>
 
+#include "io/export.h"
 #include "test_util.h"
 
 namespace lodsmith {
@@ -54,6 +58,17 @@ TEST(ImportReal, TwoCylinderEngineExpandsEveryInstance) {
   EXPECT_EQ(s->triangle_count(), 121496u);
   const Box b = s->bounds();
   EXPECT_NEAR(b.max[0] - b.min[0], 743.4, 0.5);
+  // The same engine, Draco-compressed by the Khronos sample pipeline (which dropped its degenerate
+  // triangles): same instances, same box within the quantization step.
+  auto d = ImportScene(Assimp("glTF2/draco/2CylinderEngine.gltf"));
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  EXPECT_EQ(d->primitives.size(), 115u);
+  EXPECT_EQ(d->triangle_count(), 110336u);
+  const Box db = d->bounds();
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(db.min[k], b.min[k], 0.1) << k;
+    EXPECT_NEAR(db.max[k], b.max[k], 0.1) << k;
+  }
 }
 
 TEST(ImportReal, ObjWithMtlAndMapKd) {
@@ -198,6 +213,59 @@ TEST(ImportBad, GeneratedGlbsAreRefused) {
   auto lie_total = ImportBytes(MakeGlb(json, bin, -1, 0x7fffffff), "lie_total.glb");
   ASSERT_FALSE(lie_total.ok());
   EXPECT_NE(lie_total.status().message().find("truncated GLB"), std::string::npos) << lie_total.status().message();
+}
+
+// Draco primitives are decoded by lodsmith, every reference checked: a Draco GLB of our own
+// export, then one field at a time made wrong (the first was found by fuzz_gltf).
+TEST(ImportBad, TamperedDracoPrimitivesAreRefusedByName) {
+  auto box = ImportScene(Assimp("glTF2/BoxTextured-glTF-Binary/BoxTextured.glb"));
+  ASSERT_TRUE(box.ok()) << box.status().ToString();
+  auto glb = ExportGlb(*box);
+  ASSERT_TRUE(glb.ok()) << glb.status().ToString();
+  uint32_t json_len;
+  std::memcpy(&json_len, glb->data() + 12, 4);
+  const nlohmann::json json = nlohmann::json::parse(glb->begin() + 20, glb->begin() + 20 + json_len);
+  const Bytes bin(glb->begin() + 20 + json_len + 8, glb->end());
+  ASSERT_TRUE(json["meshes"][0]["primitives"][0]["extensions"].contains("KHR_draco_mesh_compression")) << json.dump();
+
+  auto again = ImportBytes(MakeGlb(json.dump(), bin), "draco.glb");
+  ASSERT_TRUE(again.ok()) << again.status().ToString();
+  EXPECT_EQ(again->triangle_count(), box->triangle_count());
+
+  auto tampered = [&](const std::function<void(nlohmann::json&)>& change, const Bytes& data = {}) {
+    nlohmann::json j = json;
+    change(j["meshes"][0]["primitives"][0]);
+    auto s = ImportBytes(MakeGlb(j.dump(), data.empty() ? bin : data), "tampered.glb");
+    return s.ok() ? std::string("imported") : s.status().message();
+  };
+  auto has = [](const std::string& message, const char* part) { return message.find(part) != std::string::npos; };
+  std::string m = tampered([](auto& p) { p["extensions"]["KHR_draco_mesh_compression"]["bufferView"] = 99; });
+  EXPECT_TRUE(has(m, "Draco bufferView 99 does not exist")) << m;
+  m = tampered([](auto& p) { p["extensions"]["KHR_draco_mesh_compression"]["bufferView"] = -1; });
+  EXPECT_TRUE(has(m, "does not exist")) << m;
+  m = tampered([](auto& p) { p["extensions"]["KHR_draco_mesh_compression"]["attributes"]["POSITION"] = 77; });
+  EXPECT_TRUE(has(m, "Draco attribute id 77 is not in the compressed mesh")) << m;
+  m = tampered([](auto& p) { p["extensions"]["KHR_draco_mesh_compression"]["attributes"]["POSITION"] = "0"; });
+  EXPECT_TRUE(has(m, "is not an integer")) << m;
+  m = tampered([](auto& p) { p["extensions"]["KHR_draco_mesh_compression"]["attributes"]["TEXCOORD_7"] = 0; });
+  EXPECT_TRUE(has(m, "TEXCOORD_7 is not among the primitive's attributes")) << m;
+  m = tampered([](auto& p) { p["extensions"]["KHR_draco_mesh_compression"] = 3; });
+  EXPECT_TRUE(has(m, "KHR_draco_mesh_compression: expected an object")) << m;
+  m = tampered([](auto& p) { p["extensions"]["KHR_draco_mesh_compression"].erase("bufferView"); });
+  EXPECT_TRUE(has(m, "KHR_draco_mesh_compression needs an integer bufferView")) << m;
+  // POSITION read through the NORMAL's Draco attribute: both VEC3, so it decodes; a VEC2 accessor
+  // over a 3-component Draco attribute does not.
+  m = tampered([](auto& p) {
+    auto& ids = p["extensions"]["KHR_draco_mesh_compression"]["attributes"];
+    ids["TEXCOORD_0"] = ids["POSITION"];
+  });
+  EXPECT_TRUE(has(m, "components")) << m;
+  // The Draco bytes themselves garbled.
+  Bytes garbled = bin;
+  for (size_t i = 0; i < garbled.size(); i += 3) garbled[i] ^= 0x5a;
+  m = tampered([](auto&) {}, garbled);
+  EXPECT_NE(m, "imported");
+  EXPECT_FALSE(m.empty());
 }
 
 TEST(ImportBad, BufferDeclaringFourGigabytesIsRefusedWithoutAllocating) {

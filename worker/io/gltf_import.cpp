@@ -1,4 +1,6 @@
-// glTF 2.0 import through tinygltf (with its Draco decoder for KHR_draco_mesh_compression).
+// glTF 2.0 import through tinygltf; KHR_draco_mesh_compression is decoded here with Draco, not
+// by tinygltf's decoder (which indexes bufferViews, accessors and Draco attribute ids unchecked:
+// found by fuzz_gltf).
 // Before tinygltf sees the file, a pre-pass validates the GLB container and the JSON's declared
 // sizes and URIs against ImportLimits, so nothing a file claims is allocated unchecked. tinygltf
 // reads side files only through callbacks bound to the AssetBundle, and images are decoded by
@@ -8,10 +10,10 @@
 #define TINYGLTF_NO_STB_IMAGE_WRITE
 #define TINYGLTF_NO_INCLUDE_STB_IMAGE
 #define TINYGLTF_NO_INCLUDE_STB_IMAGE_WRITE
-#define TINYGLTF_ENABLE_DRACO
 #define TINYGLTF_USE_CPP14
 #include <tiny_gltf.h>
 
+#include <draco/compression/decode.h>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -19,6 +21,8 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <map>
+#include <memory>
 #include <unordered_set>
 
 #include "io/gltf_schema.h"
@@ -67,6 +71,7 @@ Mat4 NodeMatrix(const tinygltf::Node& n) {
 struct GlbParts {
   std::string_view json;
   uint64_t bin_length = 0;
+  uint64_t bin_offset = 0;  // of the BIN chunk's data in the file
   bool has_bin = false;
 };
 
@@ -98,6 +103,7 @@ StatusOr<GlbParts> ParseGlbContainer(const Bytes& b) {
     } else if (chunk == 1 && ctype == 0x004E4942) {
       parts.has_bin = true;
       parts.bin_length = clen;
+      parts.bin_offset = offset + 8;
     }
     offset += 8 + clen;
     ++chunk;
@@ -106,6 +112,30 @@ StatusOr<GlbParts> ParseGlbContainer(const Bytes& b) {
   if (offset != length && offset + 8 > length && offset < length)
     return InvalidArgument("GLB has " + std::to_string(length - offset) + " trailing bytes after its last chunk");
   return parts;
+}
+
+// A GLB container around `json` and, if given, a BIN chunk of `bin_length` bytes.
+Bytes MakeGlb(const std::string& json, const uint8_t* bin, uint64_t bin_length) {
+  const uint64_t json_padded = (json.size() + 3) / 4 * 4, bin_padded = (bin_length + 3) / 4 * 4;
+  Bytes out;
+  out.reserve(12 + 8 + json_padded + (bin ? 8 + bin_padded : 0));
+  auto u32 = [&](uint64_t v) {
+    for (int i = 0; i < 4; ++i) out.push_back(uint8_t(v >> (8 * i)));
+  };
+  out.insert(out.end(), {'g', 'l', 'T', 'F'});
+  u32(2);
+  u32(12 + 8 + json_padded + (bin ? 8 + bin_padded : 0));
+  u32(json_padded);
+  u32(0x4E4F534A);
+  out.insert(out.end(), json.begin(), json.end());
+  out.resize(out.size() + json_padded - json.size(), ' ');
+  if (bin) {
+    u32(bin_padded);
+    u32(0x004E4942);
+    out.insert(out.end(), bin, bin + bin_length);
+    out.resize(out.size() + bin_padded - bin_length, 0);
+  }
+  return out;
 }
 
 uint64_t JsonU64(const nlohmann::json& j, const char* key, uint64_t fallback = 0) {
@@ -131,8 +161,28 @@ Status CheckUri(const std::string& uri, const char* what, size_t index, const As
   return Status::Ok();
 }
 
-// Checks declared sizes and URIs before tinygltf allocates anything for them.
-Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundle& bundle, const ImportLimits& limits) {
+// KHR_draco_mesh_compression is decoded by the converter, not by tinygltf; tinygltf without its
+// Draco decoder refuses an indices accessor without a bufferView, which Draco primitives have, so
+// their "indices" (only a declaration: Draco holds the faces) are dropped before tinygltf reads
+// the JSON. Returns whether any primitive was changed.
+bool DropDracoIndices(nlohmann::json& j) {
+  bool changed = false;
+  auto meshes = j.find("meshes");
+  if (meshes == j.end() || !meshes->is_array()) return false;
+  for (auto& mesh : *meshes) {
+    if (!mesh.is_object() || !mesh.contains("primitives") || !mesh["primitives"].is_array()) continue;
+    for (auto& prim : mesh["primitives"]) {
+      if (!prim.is_object() || !prim.contains("extensions") || !prim["extensions"].is_object()) continue;
+      if (prim["extensions"].contains("KHR_draco_mesh_compression") && prim.erase("indices") > 0) changed = true;
+    }
+  }
+  return changed;
+}
+
+// Checks declared sizes and URIs before tinygltf allocates anything for them. When the JSON has
+// to change for tinygltf (DropDracoIndices), the new text is left in `rewritten`.
+Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundle& bundle, const ImportLimits& limits,
+               std::string& rewritten) {
   nlohmann::json j = nlohmann::json::parse(json_text.begin(), json_text.end(), nullptr, false);
   if (j.is_discarded()) return InvalidArgument("the glTF JSON does not parse");
   RETURN_IF_ERROR(CheckGltfSchema(j));
@@ -204,6 +254,8 @@ Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundl
   }
   if (auto nodes = j.find("nodes"); nodes != j.end() && nodes->is_array() && nodes->size() > limits.max_nodes)
     return ResourceExhausted(std::to_string(nodes->size()) + " nodes, over the limit of " + std::to_string(limits.max_nodes));
+  rewritten.clear();
+  if (DropDracoIndices(j)) rewritten = j.dump();
   return Status::Ok();
 }
 
@@ -348,6 +400,34 @@ Status ReadAccessor(const tinygltf::Model& m, int index, std::vector<double>& ou
   return Status::Ok();
 }
 
+// --- KHR_draco_mesh_compression -----------------------------------------------------------------
+
+// Reads the compressed attribute `unique_id` of `mesh` as doubles (points * components), with
+// the component count of the glTF accessor that describes it.
+Status ReadDracoAttribute(const tinygltf::Model& m, const draco::Mesh& mesh, int accessor, int unique_id,
+                          std::vector<double>& out, int& ncomp, const std::string& what) {
+  if (accessor < 0 || accessor >= int(m.accessors.size()))
+    return OutOfRange(what + ": accessor " + std::to_string(accessor) + " does not exist");
+  ncomp = ComponentCount(m.accessors[accessor].type);
+  if (ncomp == 0 || ncomp > 4)
+    return InvalidArgument(what + ": accessor " + std::to_string(accessor) + " has an invalid type for a Draco attribute");
+  const draco::PointAttribute* attr = unique_id < 0 ? nullptr : mesh.GetAttributeByUniqueId(uint32_t(unique_id));
+  if (!attr) return InvalidArgument(what + ": Draco attribute id " + std::to_string(unique_id) + " is not in the compressed mesh");
+  if (attr->num_components() != ncomp)
+    return InvalidArgument(what + ": the Draco attribute has " + std::to_string(int(attr->num_components())) +
+                           " components, the accessor " + std::to_string(ncomp));
+  const uint32_t points = mesh.num_points();
+  out.resize(size_t(points) * ncomp);
+  float v[4];
+  for (uint32_t i = 0; i < points; ++i) {
+    const draco::AttributeValueIndex at = attr->mapped_index(draco::PointIndex(i));
+    if (at.value() >= attr->size() || !attr->ConvertValue<float>(at, int8_t(ncomp), v))
+      return InvalidArgument(what + ": the Draco attribute cannot be read for point " + std::to_string(i));
+    for (int c = 0; c < ncomp; ++c) out[size_t(i) * ncomp + c] = v[c];
+  }
+  return Status::Ok();
+}
+
 // --- Conversion -------------------------------------------------------------------------------
 
 struct UvTransform {
@@ -443,9 +523,24 @@ class GltfConverter {
       if (src.material >= int(scene_.materials.size()))
         return OutOfRange(what + ": material " + std::to_string(src.material) + " does not exist");
       p.material = src.material;
+      const draco::Mesh* draco = nullptr;
+      std::map<std::string, int> draco_ids;
+      RETURN_IF_ERROR(DracoOf(src, what, draco, draco_ids));
+      // An attribute comes from the Draco mesh when the extension names it, else from its accessor
+      // (and then must have one entry per Draco point).
+      auto read = [&](const std::string& attribute, int accessor, std::vector<double>& out, int& ncomp) -> Status {
+        const std::string label = what + " " + attribute;
+        if (auto id = draco_ids.find(attribute); id != draco_ids.end())
+          return ReadDracoAttribute(m_, *draco, accessor, id->second, out, ncomp, label);
+        RETURN_IF_ERROR(ReadAccessor(m_, accessor, out, ncomp, label, options_.limits));
+        if (draco && out.size() != size_t(draco->num_points()) * ncomp)
+          return InvalidArgument(label + ": " + std::to_string(out.size() / ncomp) + " entries, the Draco mesh has " +
+                                 std::to_string(draco->num_points()) + " points");
+        return Status::Ok();
+      };
       std::vector<double> data;
       int nc = 0;
-      RETURN_IF_ERROR(ReadAccessor(m_, pos_it->second, data, nc, what + " POSITION", options_.limits));
+      RETURN_IF_ERROR(read("POSITION", pos_it->second, data, nc));
       if (nc != 3) return InvalidArgument(what + ": POSITION is not VEC3");
       const size_t nv = data.size() / 3;
       p.positions.resize(nv);
@@ -455,7 +550,7 @@ class GltfConverter {
           p.positions[v][k] = float(world[k] * x + world[4 + k] * y + world[8 + k] * z + world[12 + k]);
       }
       if (auto it = src.attributes.find("NORMAL"); it != src.attributes.end()) {
-        RETURN_IF_ERROR(ReadAccessor(m_, it->second, data, nc, what + " NORMAL", options_.limits));
+        RETURN_IF_ERROR(read("NORMAL", it->second, data, nc));
         if (nc != 3 || data.size() != nv * 3) return InvalidArgument(what + ": NORMAL is not VEC3 with one entry per vertex");
         const Mat4 nm = NormalMatrix(world);
         p.normals.resize(nv);
@@ -478,7 +573,7 @@ class GltfConverter {
         }
       }
       if (auto it = src.attributes.find("TEXCOORD_" + std::to_string(uv_set)); it != src.attributes.end()) {
-        RETURN_IF_ERROR(ReadAccessor(m_, it->second, data, nc, what + " TEXCOORD", options_.limits));
+        RETURN_IF_ERROR(read(it->first, it->second, data, nc));
         if (nc != 2 || data.size() != nv * 2) return InvalidArgument(what + ": TEXCOORD is not VEC2 with one entry per vertex");
         p.uv0.resize(nv);
         const double c = std::cos(tt.rotation), s = std::sin(tt.rotation);
@@ -494,7 +589,7 @@ class GltfConverter {
         }
       }
       if (auto it = src.attributes.find("COLOR_0"); it != src.attributes.end()) {
-        RETURN_IF_ERROR(ReadAccessor(m_, it->second, data, nc, what + " COLOR_0", options_.limits));
+        RETURN_IF_ERROR(read("COLOR_0", it->second, data, nc));
         if ((nc != 3 && nc != 4) || data.size() != nv * nc) return InvalidArgument(what + ": COLOR_0 is not VEC3/VEC4 with one entry per vertex");
         p.colors.resize(nv);
         for (size_t v = 0; v < nv; ++v)
@@ -502,7 +597,18 @@ class GltfConverter {
       }
       // Indices, then strips and fans become lists.
       std::vector<uint32_t> idx;
-      if (src.indices >= 0) {
+      if (draco) {
+        // Draco decodes to a triangle list whatever the mode says.
+        idx.reserve(size_t(draco->num_faces()) * 3);
+        for (draco::FaceIndex f(0); f < draco->num_faces(); ++f)
+          for (int k = 0; k < 3; ++k) {
+            const uint32_t v = draco->face(f)[k].value();
+            if (v >= nv)
+              return OutOfRange(what + ": Draco face " + std::to_string(f.value()) + " references point " + std::to_string(v) +
+                                " of " + std::to_string(nv));
+            idx.push_back(v);
+          }
+      } else if (src.indices >= 0) {
         RETURN_IF_ERROR(ReadAccessor(m_, src.indices, data, nc, what + " indices", options_.limits));
         const int ct = m_.accessors[src.indices].componentType;
         if (nc != 1 || (ct != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE && ct != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
@@ -519,7 +625,9 @@ class GltfConverter {
         idx.resize(nv);
         for (size_t i = 0; i < nv; ++i) idx[i] = uint32_t(i);
       }
-      if (src.mode == TINYGLTF_MODE_TRIANGLE_STRIP) {
+      if (draco) {
+        p.indices = std::move(idx);
+      } else if (src.mode == TINYGLTF_MODE_TRIANGLE_STRIP) {
         for (size_t i = 2; i < idx.size(); ++i) {
           if (i % 2 == 0) p.indices.insert(p.indices.end(), {idx[i - 2], idx[i - 1], idx[i]});
           else p.indices.insert(p.indices.end(), {idx[i - 1], idx[i - 2], idx[i]});
@@ -655,8 +763,54 @@ class GltfConverter {
     }
   }
 
+  // KHR_draco_mesh_compression of `src`, if any: the decoded mesh (cached by bufferView, so an
+  // instanced mesh is decoded once) and the extension's attribute ids by name.
+  Status DracoOf(const tinygltf::Primitive& src, const std::string& what, const draco::Mesh*& mesh,
+                 std::map<std::string, int>& ids) {
+    mesh = nullptr;
+    ids.clear();
+    auto ext = src.extensions.find("KHR_draco_mesh_compression");
+    if (ext == src.extensions.end()) return Status::Ok();
+    const tinygltf::Value& v = ext->second;
+    if (!v.IsObject() || !v.Get("bufferView").IsInt() || !v.Get("attributes").IsObject())
+      return InvalidArgument(what + ": KHR_draco_mesh_compression needs an integer bufferView and an attributes object");
+    const tinygltf::Value& attributes = v.Get("attributes");
+    for (const std::string& key : attributes.Keys()) {
+      if (!attributes.Get(key).IsInt())
+        return InvalidArgument(what + ": Draco attribute id of " + key + " is not an integer");
+      if (src.attributes.find(key) == src.attributes.end())
+        return InvalidArgument(what + ": Draco attribute " + key + " is not among the primitive's attributes");
+      ids[key] = attributes.Get(key).GetNumberAsInt();
+    }
+    const int view_index = v.Get("bufferView").GetNumberAsInt();
+    if (auto it = draco_.find(view_index); it != draco_.end()) {
+      mesh = it->second.get();
+      return Status::Ok();
+    }
+    if (view_index < 0 || view_index >= int(m_.bufferViews.size()))
+      return OutOfRange(what + ": Draco bufferView " + std::to_string(view_index) + " does not exist");
+    const tinygltf::BufferView& view = m_.bufferViews[view_index];
+    if (view.buffer < 0 || view.buffer >= int(m_.buffers.size()) ||
+        uint64_t(view.byteOffset) + view.byteLength > m_.buffers[view.buffer].data.size())
+      return OutOfRange(what + ": Draco bufferView " + std::to_string(view_index) + " runs past its buffer");
+    draco::DecoderBuffer in;
+    in.Init(reinterpret_cast<const char*>(m_.buffers[view.buffer].data.data() + view.byteOffset), view.byteLength);
+    draco::Decoder decoder;
+    auto decoded = decoder.DecodeMeshFromBuffer(&in);
+    if (!decoded.ok())
+      return InvalidArgument(what + ": the Draco data does not decode (" + decoded.status().error_msg_string() + ")");
+    std::unique_ptr<draco::Mesh> decoded_mesh = std::move(decoded).value();
+    if (decoded_mesh->num_faces() > options_.limits.max_triangles || decoded_mesh->num_points() > options_.limits.max_vertices)
+      return ResourceExhausted(what + ": the Draco mesh has " + std::to_string(decoded_mesh->num_faces()) + " triangles and " +
+                               std::to_string(decoded_mesh->num_points()) + " points, over the limits");
+    mesh = decoded_mesh.get();
+    draco_[view_index] = std::move(decoded_mesh);
+    return Status::Ok();
+  }
+
   const tinygltf::Model& m_;
   const ImportOptions& options_;
+  std::map<int, std::unique_ptr<draco::Mesh>> draco_;
   Scene& scene_;
   uint64_t instances_ = 0;
 };
@@ -674,7 +828,14 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
     if (bytes.empty()) return InvalidArgument("empty file");
     json_text = std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size());
   }
-  RETURN_IF_ERROR(PrePass(json_text, is_glb ? &glb : nullptr, bundle, options.limits));
+  std::string rewritten;
+  RETURN_IF_ERROR(PrePass(json_text, is_glb ? &glb : nullptr, bundle, options.limits, rewritten));
+  Bytes rebuilt;  // the GLB again around the rewritten JSON
+  if (!rewritten.empty()) {
+    json_text = rewritten;
+    if (is_glb) rebuilt = MakeGlb(rewritten, glb.has_bin ? &bytes[glb.bin_offset] : nullptr, glb.bin_length);
+  }
+  const Bytes& file = rebuilt.empty() ? bytes : rebuilt;
 
   tinygltf::TinyGLTF loader;
   CallbackContext ctx{&bundle, {}};
@@ -687,7 +848,7 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
   bool ok = false;
   try {
     if (is_glb) {
-      ok = loader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(), unsigned(bytes.size()), "");
+      ok = loader.LoadBinaryFromMemory(&model, &err, &warn, file.data(), unsigned(file.size()), "");
     } else {
       ok = loader.LoadASCIIFromString(&model, &err, &warn, json_text.data(), unsigned(json_text.size()), "");
     }
