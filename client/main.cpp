@@ -82,7 +82,7 @@ int RunInfo(const std::string& input, bool as_json) {
   j["warnings"] = s.warnings;
   j["seconds"] = Seconds(start);
   if (as_json) {
-    std::cout << j.dump() << "\n";
+    std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
     return kExitOk;
   }
   std::printf("%s\n", input.c_str());
@@ -184,7 +184,7 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
                         {"rays_discarded_original", r->rays_discarded_a},
                         {"rays_discarded_candidate", r->rays_discarded_b},
                         {"seconds", secs}};
-    std::cout << j.dump() << "\n";
+    std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
   } else {
     std::printf("grid %d^3: %llu voxels in both, %llu only in %s, %llu only in %s; rays discarded %llu / %llu; %.3f s\n",
                 r->grid, (unsigned long long)r->both, (unsigned long long)r->only_a, original.c_str(),
@@ -292,7 +292,7 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
                                         {"dropped_triangles", run->stats.dropped_triangles},
                                         {"heap_pushes", run->stats.heap_pushes}, {"stale_pops", run->stats.stale_pops},
                                         {"requeued", run->stats.requeued}}}};
-    std::cout << j.dump() << "\n";
+    std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
   } else {
     std::printf("%s: %s, %zu triangles in, %.3f s\n", input.c_str(), MethodName(method.method), original, seconds);
   }

@@ -134,6 +134,11 @@ echo '{"methods": ["NOPE"]}' > "$OUT/bad-spec.json"
 "$LODSMITH" sweep "$M/OBJ/WusonOBJ.obj" -o "$OUT/sweep-bad" --spec "$OUT/bad-spec.json" > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "a bad spec should exit 2"
 "$LODSMITH" sweep "$M/OBJ/WusonOBJ.obj" -o "$OUT/sweep-bad" --methods direct --voxel-grid 5000 --methods voxel > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "voxel grid 5000 should exit 2"
 "$LODSMITH" sweep "$M/invalid/malformed.obj" -o "$OUT/sweep-bad" > /dev/null 2>&1; [ $? -eq 1 ] && ok || bad "sweep of a bad asset should exit 1"
+# A material name that is not UTF-8 (assimp's regr01.obj): the report, the LODs and the
+# JSON output still are (the name's bad bytes become U+FFFD).
+"$LODSMITH" sweep "$M/OBJ/regr01.obj" -o "$OUT/sweep-latin1" --methods direct --score-grid 64 --json > "$OUT/sweep-latin1.json" 2>&1 && ok || bad "sweep of regr01.obj: $(tail -3 "$OUT/sweep-latin1.json")"
+python3 -c 'import json, sys; json.load(open(sys.argv[1], encoding="utf-8")); json.load(open(sys.argv[2], encoding="utf-8"))' "$OUT/sweep-latin1/report.json" "$OUT/sweep-latin1.json" && ok || bad "regr01 report is not UTF-8 JSON"
+node "$VALIDATE" "$OUT"/sweep-latin1/*.glb > "$OUT/validation.txt" && ok || { bad "validator (regr01):"; grep -v '"errors":0' "$OUT/validation.txt"; }
 
 # Texture transfer: a voxel LOD of a textured asset gets a baked texture (simplify --texture bake,
 # lodsmith bake, sweep --texture bake); every output is textured and validates.

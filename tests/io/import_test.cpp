@@ -92,6 +92,37 @@ TEST(ImportReal, ObjWithMtlAndMapKd) {
   EXPECT_EQ(penguin->triangle_count(), 382u);
 }
 
+TEST(ValidUtf8, KeepsUtf8AndReplacesEveryBadByte) {
+  EXPECT_EQ(ValidUtf8("plain"), "plain");
+  EXPECT_EQ(ValidUtf8("caf\xC3\xA9 \xE2\x82\xAC \xF0\x9D\x84\x9E"), "caf\xC3\xA9 \xE2\x82\xAC \xF0\x9D\x84\x9E");
+  const std::string bad = "\xEF\xBF\xBD";
+  EXPECT_EQ(ValidUtf8("a\xE9" "b"), "a" + bad + "b");              // Latin-1
+  EXPECT_EQ(ValidUtf8("\xC0\xAF"), bad + bad);                     // overlong
+  EXPECT_EQ(ValidUtf8("\xED\xA0\x80"), bad + bad + bad);           // surrogate
+  EXPECT_EQ(ValidUtf8("x\xE2\x82"), "x" + bad + bad);               // truncated
+  EXPECT_EQ(ValidUtf8("\xF4\x90\x80\x80"), bad + bad + bad + bad);  // past U+10FFFF
+  EXPECT_EQ(InvalidArgument("name \xFF").message(), "name " + bad);  // messages too
+}
+
+// assimp's regr01.obj names a material with bytes that are not UTF-8: import repairs the name,
+// and the exported GLB's JSON is UTF-8.
+TEST(ImportReal, NamesThatAreNotUtf8AreRepaired) {
+  auto s = ImportScene(Assimp("OBJ/regr01.obj"));
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  bool repaired = false;
+  for (const Material& m : s->materials) {
+    EXPECT_EQ(ValidUtf8(m.name), m.name);
+    repaired |= m.name.find("\xEF\xBF\xBD") != std::string::npos;
+  }
+  EXPECT_TRUE(repaired);
+  auto glb = ExportGlb(*s);
+  ASSERT_TRUE(glb.ok()) << glb.status().ToString();
+  uint32_t json_len;
+  std::memcpy(&json_len, glb->data() + 12, 4);
+  const auto json = nlohmann::json::parse(glb->begin() + 20, glb->begin() + 20 + json_len, nullptr, false);
+  EXPECT_FALSE(json.is_discarded());
+}
+
 TEST(ImportReal, BoxTexcoordsKeepsItsUvs) {
   auto s = ImportScene(Assimp("glTF2/BoxTexcoords-glTF/boxTexcoords.gltf"));
   ASSERT_TRUE(s.ok()) << s.status().ToString();

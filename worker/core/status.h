@@ -24,10 +24,16 @@ enum class StatusCode {
 
 const char* StatusCodeName(StatusCode code);
 
+// `text` with every byte sequence that is not UTF-8 replaced by U+FFFD: names and messages from
+// files (OBJ/MTL/PLY are free bytes) travel into JSON reports, glTF and protobuf strings, which
+// all require UTF-8. Valid text comes back unchanged.
+std::string ValidUtf8(std::string text);
+
 class [[nodiscard]] Status {
  public:
   Status() = default;
-  Status(StatusCode code, std::string message) : code_(code), message_(std::move(message)) {}
+  // Messages are kept valid UTF-8 (they name things from user files).
+  Status(StatusCode code, std::string message) : code_(code), message_(ValidUtf8(std::move(message))) {}
 
   static Status Ok() { return Status(); }
   bool ok() const { return code_ == StatusCode::kOk; }

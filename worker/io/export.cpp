@@ -51,7 +51,7 @@ class GlbBuilder {
     if (!accessors_.empty()) root["accessors"] = accessors_;
     while (bin_.size() % 4) bin_.push_back(0);
     if (!bin_.empty()) root["buffers"] = json::array({{{"byteLength", bin_.size()}}});
-    std::string text = root.dump();
+    std::string text = root.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
     while (text.size() % 4) text.push_back(' ');
     const uint32_t total = uint32_t(12 + 8 + text.size() + (bin_.empty() ? 0 : 8 + bin_.size()));
     Bytes out;

@@ -67,6 +67,11 @@ void RepairNormals(Primitive& p) {
 }
 
 Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
+  // Names and notes from the file reach JSON, glTF and protobuf strings: UTF-8 only.
+  for (Primitive& p : scene.primitives) p.name = ValidUtf8(std::move(p.name));
+  for (Material& m : scene.materials) m.name = ValidUtf8(std::move(m.name));
+  for (Image& i : scene.images) i.name = ValidUtf8(std::move(i.name));
+  for (std::string& w : scene.warnings) w = ValidUtf8(std::move(w));
   uint64_t triangles = 0, vertices = 0, degenerate = 0;
   for (size_t pi = 0; pi < scene.primitives.size(); ++pi) {
     Primitive& p = scene.primitives[pi];

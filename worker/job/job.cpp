@@ -633,7 +633,7 @@ StatusOr<JobOutput> SweepJob::Finish() {
     add("lods.glb", std::string(glb.begin(), glb.end()));
   }
   report["seconds"] = result.seconds;
-  add("report.json", report.dump(2) + "\n");
+  add("report.json", report.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
   add("report.html", ReportHtml(im.input_name, im.original, result));
   return out;
 }
