@@ -189,6 +189,107 @@ HeapEntry PopHeap(std::vector<HeapEntry>& h) {
   return top;
 }
 
+// Exact min-queue on (cost, slot) for non-negative costs. Entries are spread over buckets by the
+// top 16 bits of their float cost (exponent and 7 mantissa bits: 128 buckets per octave; for
+// non-negative floats the bits order like the values), and only the lowest
+// non-empty bucket is kept as a 4-ary heap: pushes above it are appends, and pops sift inside a
+// bucket that fits in cache, where one heap over millions of entries missed the cache at every
+// level. Entries come out in the same order as from a single heap.
+class BucketQueue {
+ public:
+  BucketQueue() : buckets_(kBuckets), heaped_(kBuckets, 0), nonempty_((kBuckets + 63) / 64, 0) {}
+  bool empty() const { return size_ == 0; }
+  size_t size() const { return size_; }
+
+  void Build(std::vector<HeapEntry>&& entries) {
+    std::vector<uint32_t> count(kBuckets, 0);
+    for (const HeapEntry& e : entries) ++count[BucketOf(e.cost)];
+    for (size_t b = 0; b < kBuckets; ++b) buckets_[b].reserve(count[b]);
+    for (const HeapEntry& e : entries) Append(e);
+    entries = {};
+    cur_ = NextNonEmpty(0);
+    Heapify();
+  }
+  void Push(const HeapEntry& e) {
+    const size_t b = Append(e);
+    if (b < cur_) {
+      cur_ = b;  // was empty: one entry is a heap
+      heaped_[b] = 1;
+    } else if (heaped_[b]) {
+      SiftUp(buckets_[b], buckets_[b].size() - 1);
+    }
+  }
+  HeapEntry Pop() {
+    std::vector<HeapEntry>& h = buckets_[cur_];
+    const HeapEntry top = PopHeap(h);
+    --size_;
+    if (h.empty()) {
+      heaped_[cur_] = 0;
+      nonempty_[cur_ / 64] &= ~(uint64_t(1) << (cur_ % 64));
+      cur_ = NextNonEmpty(cur_);
+      Heapify();
+    }
+    return top;
+  }
+  // Keeps the entries `keep` accepts (in place, in order); the others' slots go to `dropped`.
+  template <typename Keep>
+  void Filter(Keep keep, std::vector<uint32_t>* dropped) {
+    size_ = 0;
+    for (size_t b = 0; b < kBuckets; ++b) {
+      std::vector<HeapEntry>& h = buckets_[b];
+      if (h.empty()) continue;
+      size_t kept = 0;
+      for (const HeapEntry& x : h) {
+        if (keep(x)) h[kept++] = x;
+        else dropped->push_back(x.slot);
+      }
+      h.resize(kept);
+      heaped_[b] = 0;
+      size_ += kept;
+      if (kept == 0) nonempty_[b / 64] &= ~(uint64_t(1) << (b % 64));
+    }
+    cur_ = NextNonEmpty(0);
+    Heapify();
+  }
+
+ private:
+  static constexpr int kShift = 16;
+  static constexpr size_t kBuckets = (0x7F800000u >> kShift) + 1;  // +inf is the last
+  static size_t BucketOf(float cost) {
+    if (!(cost > 0)) return 0;  // 0, -0 (and NaN) first
+    uint32_t u;
+    std::memcpy(&u, &cost, 4);
+    return std::min<size_t>(u >> kShift, kBuckets - 1);
+  }
+  size_t Append(const HeapEntry& e) {
+    const size_t b = BucketOf(e.cost);
+    buckets_[b].push_back(e);
+    nonempty_[b / 64] |= uint64_t(1) << (b % 64);
+    ++size_;
+    return b;
+  }
+  size_t NextNonEmpty(size_t from) const {
+    for (size_t w = from / 64; w < nonempty_.size(); ++w) {
+      uint64_t bits = nonempty_[w];
+      if (w == from / 64) bits &= ~uint64_t(0) << (from % 64);
+      if (bits) return w * 64 + size_t(__builtin_ctzll(bits));
+    }
+    return kBuckets;
+  }
+  void Heapify() {
+    if (cur_ < kBuckets && !heaped_[cur_]) {
+      MakeHeap(buckets_[cur_]);
+      heaped_[cur_] = 1;
+    }
+  }
+
+  std::vector<std::vector<HeapEntry>> buckets_;
+  std::vector<uint8_t> heaped_;      // the bucket is a heap (pushes sift up)
+  std::vector<uint64_t> nonempty_;   // one bit per bucket
+  size_t cur_ = kBuckets;            // the lowest non-empty bucket (always a heap)
+  size_t size_ = 0;
+};
+
 struct EdgeInfo {
   uint32_t tris[2];
   int count = 0;
@@ -207,7 +308,8 @@ class Simplifier {
   void Classify(uint32_t u);
   void InitialQuadric(uint32_t u);
   bool FindEdge(uint32_t u, uint32_t v, EdgeInfo* e) const;
-  Candidate Evaluate(uint32_t u, uint32_t v) const;
+  // The best collapse of edge (u, v); `edge` (optional) receives the edge's topology.
+  Candidate Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge = nullptr) const;
   bool CanMove(uint32_t x, const EdgeInfo& e) const {
     switch (kind_[x]) {
       case kFree: return true;
@@ -267,7 +369,7 @@ class Simplifier {
   std::vector<uint8_t> tri_alive_;
   size_t alive_tris_ = 0;
 
-  std::vector<HeapEntry> heap_;
+  BucketQueue queue_;
   std::vector<PairSlot> slots_;
   std::vector<uint32_t> free_slots_;
   void HeapPush(double cost, const PairSlot& p) {
@@ -280,8 +382,7 @@ class Simplifier {
       slot = uint32_t(slots_.size());
       slots_.push_back(p);
     }
-    heap_.push_back({float(cost), slot});
-    SiftUp(heap_, heap_.size() - 1);
+    queue_.Push({float(cost), slot});
     ++stats_.heap_pushes;
   }
   mutable std::vector<uint32_t> mark_;
@@ -460,9 +561,9 @@ Status Simplifier::Build() {
   kind_.assign(nv, kLocked);
   quadric_.assign(nv, Quadric{});
   mark_.assign(nv, 0);
-  for (size_t v = 0; v < nv; ++v) Classify(uint32_t(v));  // needs mark_, sequential
+  // Each vertex's kind and quadric read the mesh and write only that vertex's entries.
   ParallelFor(nv, opt_.threads, [&](size_t b, size_t e, unsigned) {
-    for (size_t v = b; v < e; ++v) InitialQuadric(uint32_t(v));
+    for (size_t v = b; v < e; ++v) Classify(uint32_t(v)), InitialQuadric(uint32_t(v));
   });
   for (size_t v = 0; v < nv; ++v) {
     if (vcount_[v] == 0) alive_[v] = 0;  // unreferenced
@@ -602,7 +703,7 @@ double Simplifier::AttrDistance2(uint32_t w, const float* s) const {
   return d;
 }
 
-Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
+Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
   Candidate best;
   if (!alive_[u] || !alive_[v]) return best;
   // The union of both fans, gathered once: every quantity below reads this list only.
@@ -652,6 +753,7 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v) const {
   e.border = edge_count == 1;
   e.seam = edge_count == 2 && (wedge_group_[wedge_of(*edge_tri[0], u)] != wedge_group_[wedge_of(*edge_tri[1], u)] ||
                                wedge_group_[wedge_of(*edge_tri[0], v)] != wedge_group_[wedge_of(*edge_tri[1], v)]);
+  if (edge) *edge = e;
   const bool mu = CanMove(u, e), mv = CanMove(v, e);
   if (!mu && !mv) return best;
   // Wedge pairs across the edge (one per edge triangle, deduplicated).
@@ -980,34 +1082,34 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
       }
     });
   }
-  heap_.resize(edges.size());
+  std::vector<HeapEntry> initial(edges.size());
   slots_.resize(edges.size());
   ParallelFor(edges.size(), opt_.threads, [&](size_t b, size_t e, unsigned) {
     for (size_t i = b; i < e; ++i) {
       const auto [u, v] = edges[i];
       const bool locked = kind_[u] == kLocked && kind_[v] == kLocked;
-      heap_[i] = {locked ? std::numeric_limits<float>::infinity() : float(LowerBound(u, v)), uint32_t(i)};
+      initial[i] = {locked ? std::numeric_limits<float>::infinity() : float(LowerBound(u, v)), uint32_t(i)};
       slots_[i] = {u, v, 0, 0};
     }
   });
-  for (const HeapEntry& h : heap_)
+  for (const HeapEntry& h : initial)
     if (std::isinf(h.cost)) free_slots_.push_back(h.slot);
   std::reverse(free_slots_.begin(), free_slots_.end());
-  heap_.erase(std::remove_if(heap_.begin(), heap_.end(), [](const HeapEntry& h) { return std::isinf(h.cost); }), heap_.end());
-  MakeHeap(heap_);
+  initial.erase(std::remove_if(initial.begin(), initial.end(), [](const HeapEntry& h) { return std::isinf(h.cost); }), initial.end());
+  queue_.Build(std::move(initial));
   edges = {};
 
   const size_t start_tris = alive_tris_;
   const size_t last_target = targets[order.back()];
   size_t since_poll = 0, invalidated = 0;
-  while (next < order.size() && !heap_.empty()) {
+  while (next < order.size() && !queue_.empty()) {
     if (++since_poll >= 4096) {
       since_poll = 0;
       if (opt_.cancelled && opt_.cancelled()) return Cancelled("simplification cancelled");
       if (opt_.progress && start_tris > last_target)
         opt_.progress(double(start_tris - alive_tris_) / double(start_tris - last_target));
     }
-    const HeapEntry top = PopHeap(heap_);
+    const HeapEntry top = queue_.Pop();
     const float popped_cost = top.cost;
     const PairSlot h = slots_[top.slot];
     free_slots_.push_back(top.slot);
@@ -1015,7 +1117,8 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
       ++stats_.stale_pops;
       continue;
     }
-    const Candidate c = Evaluate(h.u, h.v);
+    EdgeInfo e;
+    const Candidate c = Evaluate(h.u, h.v, &e);
     if (c.mode < 0) continue;
     // Costlier than its key (a lower bound, or its neighbourhood changed since): re-queue at the
     // true cost (float keys: 1e-5 slack).
@@ -1025,8 +1128,6 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
       continue;
     }
     if (opt_.max_error >= 0 && c.error * scale_ > opt_.max_error) break;
-    EdgeInfo e;
-    FindEdge(h.u, h.v, &e);
     const uint32_t a = c.mode == 1 ? h.v : h.u, b = c.mode == 1 ? h.u : h.v;
     if (!Valid(a, b, c.mode == 0 ? pos_[b] : c.mode == 1 ? pos_[b] : c.p, c.mode == 2, e)) {
       blocked_[h.u] = blocked_[h.v] = 1;
@@ -1044,16 +1145,14 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     PushEdgesOf(b, UINT32_MAX);
     // Stale entries cost a cache-missing pop each; once they are about half the heap, drop them
     // all in one linear pass (the order of the live ones is unchanged).
-    if (invalidated > heap_.size() / 2 && heap_.size() > 4096) {
+    if (invalidated > queue_.size() / 2 && queue_.size() > 4096) {
       invalidated = 0;
-      size_t kept = 0;
-      for (const HeapEntry& x : heap_) {
-        const PairSlot& ps = slots_[x.slot];
-        if (alive_[ps.u] && alive_[ps.v] && version_[ps.u] == ps.ver_u && version_[ps.v] == ps.ver_v) heap_[kept++] = x;
-        else free_slots_.push_back(x.slot);
-      }
-      heap_.resize(kept);
-      MakeHeap(heap_);
+      queue_.Filter(
+          [&](const HeapEntry& x) {
+            const PairSlot& ps = slots_[x.slot];
+            return alive_[ps.u] && alive_[ps.v] && version_[ps.u] == ps.ver_u && version_[ps.v] == ps.ver_v;
+          },
+          &free_slots_);
     }
     // Neighbours whose candidates were rejected get another chance now that their ring changed.
     thread_local std::vector<uint32_t> retry;
