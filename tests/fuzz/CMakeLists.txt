@@ -21,3 +21,12 @@ target_link_options(fuzz_request PRIVATE -fsanitize=fuzzer)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/regressions/request)
   add_test(NAME fuzz.request.regressions COMMAND fuzz_request -runs=1 ${CMAKE_CURRENT_SOURCE_DIR}/regressions/request)
 endif()
+
+# The pipeline's algorithms (every LOD method, score, bake) on generated triangle soups.
+add_executable(fuzz_pipeline fuzz_pipeline.cpp)
+target_link_libraries(fuzz_pipeline PRIVATE lodsmith_core lodsmith_flags)
+target_compile_options(fuzz_pipeline PRIVATE -fsanitize=fuzzer)
+target_link_options(fuzz_pipeline PRIVATE -fsanitize=fuzzer)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/regressions/pipeline)
+  add_test(NAME fuzz.pipeline.regressions COMMAND fuzz_pipeline -runs=1 ${CMAKE_CURRENT_SOURCE_DIR}/regressions/pipeline)
+endif()

@@ -21,7 +21,7 @@ seed() {  # seed DIR PATTERN...
   cp tests/fuzz/seeds/"$(basename "$dir")"/* "$dir"/ 2>/dev/null || true  # our own Draco files
 }
 status=0
-for format in ${LODSMITH_FUZZ_ONLY:-gltf glb obj ply stl draco image request}; do
+for format in ${LODSMITH_FUZZ_ONLY:-gltf glb obj ply stl draco image request pipeline}; do
   bin="$BUILD/bin/fuzz_$format"
   [ -x "$bin" ] || { echo "fuzz: $bin missing (configure with CXX=clang++ -DLODSMITH_FUZZ=ON)"; exit 1; }
   corpus="$OUT/corpus/$format"
@@ -38,8 +38,8 @@ for format in ${LODSMITH_FUZZ_ONLY:-gltf glb obj ply stl draco image request}; d
     stl) seed "$corpus" '*.stl' ;;
     draco) seed "$corpus" '*.drc' ;;
     image) seed "$corpus" '*.png' '*.jpg' '*.jpeg' ;;
-    request) mkdir -p "$corpus"; cp tests/fuzz/seeds/request/* "$corpus"/ 2>/dev/null || true
-             cp tests/fuzz/regressions/request/* "$corpus"/ 2>/dev/null || true ;;
+    request|pipeline) mkdir -p "$corpus"; cp tests/fuzz/seeds/"$format"/* "$corpus"/ 2>/dev/null || true
+             cp tests/fuzz/regressions/"$format"/* "$corpus"/ 2>/dev/null || true ;;
   esac
   [ -n "$(ls -A "$corpus")" ] || printf 'seed' > "$corpus/empty-seed"
   dict=()

@@ -518,13 +518,15 @@ namespace {
 TEST(ImportFuzzRegressions, EveryCrashInputIsRefusedWithAMessage) {
   const std::filesystem::path root = std::filesystem::path(LODSMITH_TEST_DATA) / "../fuzz/regressions";
   size_t files = 0;
-  for (const auto& dir : std::filesystem::directory_iterator(root))
-    for (const auto& f : std::filesystem::directory_iterator(dir.path())) {
+  for (const char* format : {"gltf", "glb", "obj", "ply", "stl", "draco", "image"}) {  // the import harnesses
+    if (!std::filesystem::exists(root / format)) continue;
+    for (const auto& f : std::filesystem::directory_iterator(root / format)) {
       ++files;
       auto s = ImportScene(f.path());
       ASSERT_FALSE(s.ok()) << f.path();
       EXPECT_FALSE(s.status().message().empty());
     }
+  }
   EXPECT_GE(files, 3u);
   auto glb = ImportScene(root / "glb/image-bufferview-past-buffer.glb");
   EXPECT_NE(glb.status().message().find("runs past buffer"), std::string::npos) << glb.status().message();

@@ -266,6 +266,21 @@ TEST(Bake, BrokenMeshesStillUnwrapOneToOne) {
   EXPECT_EQ(check.background_inside, 0u);
 }
 
+TEST(Bake, NeedleThinMeshesBakeWithoutOverflow) {
+  // Little area, long extent (found by fuzz_pipeline): the area alone would ask a density at
+  // which the needle is billions of texels long. The longest chart bounds the density instead.
+  for (float width : {1e-3f, 1e-12f}) {
+    Primitive p;
+    p.positions = {{0, 0, 0}, {100, 0, 0}, {100, width, 0}, {0, width, 0}};
+    p.indices = {0, 1, 2, 0, 2, 3};
+    BakeStats stats;
+    auto baked = BakeOntoItself(test::SceneOf(p), &stats);
+    ASSERT_TRUE(baked.ok()) << baked.status().message();
+    EXPECT_EQ(CheckAtlas(*baked).uv_outside, 0u);
+    EXPECT_LE(stats.texels_per_unit * 100, 512.0) << width;  // the needle fits the atlas's width
+  }
+}
+
 TEST(Bake, AColourCubeBakedOntoItselfKeepsItsColours) {
   // Six solid faces, one colour each (vertex colours; no texture needed for the source).
   const std::array<std::array<float, 3>, 6> colors = {{{0.8f, 0.1f, 0.1f}, {0.1f, 0.8f, 0.1f}, {0.1f, 0.1f, 0.8f},

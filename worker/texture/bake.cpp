@@ -700,7 +700,13 @@ struct Atlas {
 StatusOr<Atlas> PackAtlas(const Topology& topo, const std::vector<Chart>& charts, const std::vector<size_t>& order, int S, int g,
                           const BakeOptions& o) {
   const double total_area = std::max(std::accumulate(topo.area.begin(), topo.area.end(), 0.0), 1e-30);
-  double fit = 0, fail = std::sqrt(double(S) * S / total_area), d = fail * 0.85;
+  // Above either bound nothing fits: the charts' area would exceed the atlas, or the longest
+  // chart its width (a needle-thin mesh has little area and a long extent).
+  double longest = 0;
+  for (const Chart& c : charts) longest = std::max({longest, c.max_u - c.min_u, c.max_v - c.min_v});
+  double fit = 0, fail = std::sqrt(double(S) * S / total_area);
+  if (longest > 0) fail = std::min(fail, double(S) / longest);
+  double d = fail * 0.85;
   {
     // From the footprints alone (no packing): their total area is close to a d^2 + b d
     // (surface plus gutters along the borders); aim it at what packings fill.

@@ -1,0 +1,104 @@
+// libFuzzer harness for the pipeline's algorithms on any geometry an importer lets through: the
+// input bytes become one small textured triangle soup (finite positions on a coarse lattice, so
+// coincident vertices, zero-area, repeated and non-manifold triangles, inconsistent winding and
+// open borders all come up), which then runs through every LOD method (direct, voxel with
+// open/close, meshopt), the volumetric score and the texture bake. Errors are fine; crashes,
+// sanitizer reports, hangs and blown limits are not.
+#include <cstdint>
+#include <cstring>
+#include <vector>
+
+#include "core/scene.h"
+#include "core/triangle_mesh.h"
+#include "pipeline/lod_methods.h"
+#include "texture/bake.h"
+#include "texture/color_grid.h"
+#include "volume/score.h"
+
+namespace {
+
+class Reader {
+ public:
+  Reader(const uint8_t* data, size_t size) : data_(data), size_(size) {}
+  bool done() const { return pos_ >= size_; }
+  uint8_t Byte() { return pos_ < size_ ? data_[pos_++] : 0; }
+
+ private:
+  const uint8_t* data_;
+  size_t size_, pos_ = 0;
+};
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  if (size < 4) return 0;
+  Reader in(data, size);
+  using namespace lodsmith;
+  // Header: vertex count, method, morphology, texture on/off.
+  const size_t nv = 3 + in.Byte() % 61;
+  const uint8_t method = in.Byte(), morph = in.Byte(), flags = in.Byte();
+  Primitive p;
+  p.name = "fuzz";
+  for (size_t v = 0; v < nv; ++v) {
+    // Coordinates on a 16-step lattice, sometimes squashed flat on one axis.
+    Vec3 q;
+    for (int k = 0; k < 3; ++k) q[k] = float(in.Byte() % 16) / 4.0f;
+    if (flags & 1) q[2] = 0;
+    p.positions.push_back(q);
+    if (flags & 2) p.uv0.push_back({float(in.Byte()) / 255.0f, float(in.Byte()) / 255.0f});
+  }
+  while (!in.done() && p.indices.size() < 3 * 256)
+    for (int k = 0; k < 3; ++k) p.indices.push_back(uint32_t(in.Byte() % nv));
+  p.indices.resize(p.indices.size() / 3 * 3);
+  if (p.indices.empty()) return 0;
+
+  Scene scene;
+  if (flags & 2) {
+    // A 4 x 4 checkerboard texture, so the colour grid and bake read real texels.
+    Image img;
+    img.width = img.height = 4;
+    img.channels = 4;
+    for (int i = 0; i < 16; ++i) {
+      const uint8_t c = ((i / 4 + i % 4) % 2) ? 230 : 20;
+      img.pixels.insert(img.pixels.end(), {c, uint8_t(255 - c), c, 255});
+    }
+    scene.images.push_back(std::move(img));
+    scene.textures.push_back({0, -1});
+    Material m;
+    m.base_color.texture = 0;
+    scene.materials.push_back(m);
+    p.material = 0;
+  }
+  scene.primitives.push_back(std::move(p));
+
+  const size_t tris = scene.triangle_count();
+  MethodOptions mo;
+  mo.method = method % 3 == 0 ? LodMethod::kDirect : method % 3 == 1 ? LodMethod::kVoxel : LodMethod::kMeshopt;
+  mo.voxel_grid = 8 + (method / 3) % 17;
+  mo.open = morph & 3;
+  mo.close = (morph >> 2) & 3;
+  mo.threads = 1;
+  mo.simplify.threads = 1;
+  auto result = RunMethod(scene, {std::max<size_t>(1, tris / 2), std::max<size_t>(1, tris / 10)}, mo);
+  if (!result.ok() || result->lods.empty()) return 0;
+  const Scene lod = LodScene(scene, result->lods[0], result->textured);
+  if (lod.triangle_count() == 0) return 0;
+
+  ScoreOptions so;
+  so.grid = 16;
+  so.threads = 1;
+  (void)Score(FlattenScene(scene), FlattenScene(lod), so);
+
+  if (flags & 2) {
+    ColorGridOptions co;
+    co.grid = 8 + (morph >> 4) % 9;
+    co.threads = 1;
+    auto colors = BuildColorGrid(scene, co);
+    if (!colors.ok()) return 0;
+    BakeOptions bo;
+    bo.texture_size = 16 + 16 * ((flags >> 2) % 4);
+    bo.threads = 1;
+    (void)BakeTexture(lod, *colors, bo);
+  }
+  return 0;
+}
