@@ -3,6 +3,9 @@
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <stdexcept>
 #include <random>
 #include <thread>
 
@@ -205,6 +208,16 @@ void JobManager::Start(std::shared_ptr<Run> run) {
   PostTask(run, "prepare", [this](Run& r) { Prepare(r); });
 }
 
+namespace {
+// Test hook: LODSMITH_TEST_THROW_ONCE=<task kind> makes the first task of that kind throw, so the
+// integration test can prove that an exception fails only its own job.
+bool ThrowOnce(const char* kind) {
+  static const char* env = std::getenv("LODSMITH_TEST_THROW_ONCE");
+  static std::atomic<bool> thrown{false};
+  return env && std::strcmp(env, kind) == 0 && !thrown.exchange(true);
+}
+}  // namespace
+
 void JobManager::PostTask(std::shared_ptr<Run> run, const char* kind, std::function<void(Run&)> body) {
   if (draining_) return;  // left for the next start
   {
@@ -213,7 +226,16 @@ void JobManager::PostTask(std::shared_ptr<Run> run, const char* kind, std::funct
   }
   pool_.Post([this, run, kind, body = std::move(body)] {
     const auto t0 = std::chrono::steady_clock::now();
-    if (!run->cancel && !draining_) body(*run);
+    // A task that throws (an allocation failure, a library's exception) fails its job; the pool
+    // thread and the server go on.
+    try {
+      if (ThrowOnce(kind)) throw std::runtime_error("injected by LODSMITH_TEST_THROW_ONCE");
+      if (!run->cancel && !draining_) body(*run);
+    } catch (const std::exception& e) {
+      Fail(*run, Internal(std::string(kind) + " task failed: " + e.what()));
+    } catch (...) {
+      Fail(*run, Internal(std::string(kind) + " task failed with an unknown exception"));
+    }
     metrics_.ObserveTask(kind, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     TaskDone(run);
   });

@@ -434,7 +434,7 @@ TEST(Service, BadUploadsFailTheirJobsByNameAndTheServerKeepsServing) {
   // importer repairs, finished), none takes the server down.
   size_t corpus = 0;
   for (const auto& fmt : fs::directory_iterator(fs::path(LODSMITH_SOURCE_DIR) / "tests" / "fuzz" / "regressions")) {
-    if (fmt.path().filename() == "request") continue;
+    if (fmt.path().filename() == "request" || fmt.path().filename() == "pipeline") continue;  // not assets
     for (const auto& f : fs::directory_iterator(fmt.path())) {
       const std::string main = "input." + fmt.path().filename().string();
       const std::string asset = UploadBundle(*stub, BundleOf(main, ReadAll(f.path())));
@@ -457,6 +457,27 @@ TEST(Service, BadUploadsFailTheirJobsByNameAndTheServerKeepsServing) {
   for (int i = 0; i < 100 && (in_memory = server.Metric("lodsmith_jobs_in_memory")) != 0; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   EXPECT_EQ(in_memory, 0);
+}
+
+TEST(Service, ATaskThatThrowsFailsOnlyItsJob) {
+  // The first prepare task throws (a test hook standing in for an allocation failure or a
+  // library's exception): that job fails naming it, the next one finishes.
+  const fs::path dir = TempDir("throw");
+  ::setenv("LODSMITH_TEST_THROW_ONCE", "prepare", 1);
+  ServerProcess server(dir / "data");
+  ::unsetenv("LODSMITH_TEST_THROW_ONCE");
+  auto stub = server.Stub();
+  const std::string asset = UploadFile(*stub, kBox);
+  v1::SubmitJobResponse first, second;
+  ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &first).ok());
+  auto ev = Events(*stub, first.job_id(), 0, SIZE_MAX, 60);
+  ASSERT_FALSE(ev.empty());
+  ASSERT_TRUE(ev.back().has_failed()) << ev.back().DebugString();
+  EXPECT_NE(ev.back().failed().reason().find("prepare task failed: injected"), std::string::npos) << ev.back().failed().reason();
+  v1::SweepSpec other = SmallSpec();
+  other.set_score_grid(72);  // not the failed job's spec again
+  ASSERT_TRUE(Submit(*stub, asset, other, &second).ok());
+  EXPECT_TRUE(Events(*stub, second.job_id()).back().has_finished());
 }
 
 TEST(Service, ConfigFileFlagsOverrideItAndBadConfigStopsStartUp) {
