@@ -139,6 +139,10 @@ echo '{"methods": ["NOPE"]}' > "$OUT/bad-spec.json"
 "$LODSMITH" sweep "$M/OBJ/regr01.obj" -o "$OUT/sweep-latin1" --methods direct --score-grid 64 --json > "$OUT/sweep-latin1.json" 2>&1 && ok || bad "sweep of regr01.obj: $(tail -3 "$OUT/sweep-latin1.json")"
 python3 -c 'import json, sys; json.load(open(sys.argv[1], encoding="utf-8")); json.load(open(sys.argv[2], encoding="utf-8"))' "$OUT/sweep-latin1/report.json" "$OUT/sweep-latin1.json" && ok || bad "regr01 report is not UTF-8 JSON"
 node "$VALIDATE" "$OUT"/sweep-latin1/*.glb > "$OUT/validation.txt" && ok || { bad "validator (regr01):"; grep -v '"errors":0' "$OUT/validation.txt"; }
+# A texture bound to a UV set its primitive lacks (assimp's texcoord_crash.gltf): the output is
+# still valid glTF (that primitive's material goes untextured).
+"$LODSMITH" convert "$M/glTF2/issue_3269/texcoord_crash.gltf" -o "$OUT/texcoord.glb" > /dev/null 2>&1 && ok || bad "convert texcoord_crash.gltf"
+node "$VALIDATE" "$OUT/texcoord.glb" > "$OUT/validation.txt" && ok || { bad "validator (texcoord_crash):"; cat "$OUT/validation.txt"; }
 
 # Texture transfer: a voxel LOD of a textured asset gets a baked texture (simplify --texture bake,
 # lodsmith bake, sweep --texture bake); every output is textured and validates.

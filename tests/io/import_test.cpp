@@ -123,6 +123,29 @@ TEST(ImportReal, NamesThatAreNotUtf8AreRepaired) {
   EXPECT_FALSE(json.is_discarded());
 }
 
+// assimp's texcoord_crash.gltf binds a TEXCOORD_0 texture to a primitive that has only
+// TEXCOORD_1: that primitive gets an untextured copy of its material (else the glTF we write is
+// invalid), the others keep theirs.
+TEST(ImportReal, TexturedMaterialWithoutUvsIsSplitOffUntextured) {
+  auto s = ImportScene(Assimp("glTF2/issue_3269/texcoord_crash.gltf"));
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  size_t without_uv = 0, textured = 0;
+  for (const Primitive& p : s->primitives) {
+    ASSERT_GE(p.material, 0);
+    const Material& m = s->materials[p.material];
+    if (p.uv0.empty()) {
+      ++without_uv;
+      EXPECT_LT(m.base_color.texture, 0) << p.name;
+    } else if (m.base_color.texture >= 0) {
+      ++textured;
+    }
+  }
+  EXPECT_EQ(without_uv, 2u);  // the TEXCOORD_1-only primitive and the untextured one
+  EXPECT_EQ(textured, 3u);
+  EXPECT_TRUE(std::any_of(s->warnings.begin(), s->warnings.end(),
+                          [](const std::string& w) { return w.find("has no TEXCOORD_0") != std::string::npos; }));
+}
+
 TEST(ImportReal, BoxTexcoordsKeepsItsUvs) {
   auto s = ImportScene(Assimp("glTF2/BoxTexcoords-glTF/boxTexcoords.gltf"));
   ASSERT_TRUE(s.ok()) << s.status().ToString();

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <map>
 
 namespace lodsmith {
 
@@ -108,6 +109,29 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
     if (p.material >= int(scene.materials.size())) return Internal(where + ": material index out of range");
   }
   if (degenerate) scene.warnings.push_back(std::to_string(degenerate) + " degenerate triangles (repeated vertex indices)");
+  // A textured material on a primitive without TEXCOORD_0 (its texture reads a UV set the
+  // primitive does not have) cannot be written as valid glTF: that primitive gets an untextured
+  // copy of the material (one copy per material).
+  std::map<int, int> untextured;
+  for (Primitive& p : scene.primitives) {
+    if (!p.uv0.empty() || p.material < 0 || p.indices.empty()) continue;
+    const Material& m = scene.materials[p.material];
+    const bool textured = m.base_color.texture >= 0 || m.metallic_roughness.texture >= 0 || m.normal.texture >= 0 ||
+                          m.occlusion.texture >= 0 || m.emissive.texture >= 0;
+    if (!textured) continue;
+    auto [it, fresh] = untextured.emplace(p.material, int(scene.materials.size()));
+    if (fresh) {
+      Material copy = m;
+      copy.base_color.texture = copy.metallic_roughness.texture = copy.normal.texture = copy.occlusion.texture =
+          copy.emissive.texture = -1;
+      copy.name += " (untextured)";
+      scene.warnings.push_back("material " + std::to_string(p.material) + " ('" + m.name +
+                               "') is textured but primitive '" + p.name +
+                               "' has no TEXCOORD_0 for it: its textures are dropped there");
+      scene.materials.push_back(std::move(copy));
+    }
+    p.material = it->second;
+  }
   // Primitives without triangles are removed.
   std::erase_if(scene.primitives, [](const Primitive& p) { return p.indices.empty(); });
   if (scene.primitives.empty()) return InvalidArgument("the asset contains no triangles");
