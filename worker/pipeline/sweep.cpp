@@ -79,6 +79,9 @@ struct SweepContext::Impl {
   mutable std::mutex mutex;
   mutable std::optional<VoxelRemesher> remesher;
   mutable std::map<size_t, std::shared_ptr<const Primitive>> remeshes;
+  // The scoring solids and surface samples, built on first use (References()).
+  mutable std::once_flag references_once;
+  mutable Status references_status;
 };
 
 SweepContext::SweepContext(const Scene& original, const SweepSpecPlain& spec)
@@ -121,25 +124,37 @@ StatusOr<std::unique_ptr<SweepContext>> SweepContext::Create(const Scene& origin
   im.original_mesh = FlattenScene(original);
   im.so.grid = spec.score_grid;
   im.so.threads = spec.threads;
-  ASSIGN_OR_RETURN(ScoreReference reference, MakeScoreReference(im.original_mesh, im.so));
-  im.reference = std::move(reference);
-  if (spec.surface_samples > 0) {
-    SurfaceDistanceOptions dopt;
-    dopt.samples = spec.surface_samples;
-    ASSIGN_OR_RETURN(SurfaceReference r, SurfaceReference::Make(im.original_mesh, dopt));
-    im.surface_ref = std::move(r);
-  }
   im.so_candidate = im.so;
   im.so_candidate.threads = 1;  // candidates are scored in parallel, each on one thread
   if (spec.adaptive) {
     im.coarse = im.so_candidate;
     im.coarse.grid = std::max(16, spec.score_grid / 4);
-    ScoreOptions coarse_ref = im.so;
-    coarse_ref.grid = im.coarse.grid;
-    ASSIGN_OR_RETURN(ScoreReference cr, MakeScoreReference(im.original_mesh, coarse_ref));
-    im.coarse_reference = std::move(cr);
   }
   return ctx;
+}
+
+Status SweepContext::References() const {
+  Impl& im = *impl_;
+  std::call_once(im.references_once, [&] {
+    im.references_status = [&]() -> Status {
+      ASSIGN_OR_RETURN(ScoreReference reference, MakeScoreReference(im.original_mesh, im.so));
+      im.reference = std::move(reference);
+      if (spec_.surface_samples > 0) {
+        SurfaceDistanceOptions dopt;
+        dopt.samples = spec_.surface_samples;
+        ASSIGN_OR_RETURN(SurfaceReference r, SurfaceReference::Make(im.original_mesh, dopt));
+        im.surface_ref = std::move(r);
+      }
+      if (spec_.adaptive) {
+        ScoreOptions coarse_ref = im.so;
+        coarse_ref.grid = im.coarse.grid;
+        ASSIGN_OR_RETURN(ScoreReference cr, MakeScoreReference(im.original_mesh, coarse_ref));
+        im.coarse_reference = std::move(cr);
+      }
+      return Status::Ok();
+    }();
+  });
+  return im.references_status;
 }
 
 namespace {
@@ -193,11 +208,12 @@ static StatusOr<SettingRun> MakeLods(const SweepContext& ctx, const SweepContext
   return run;
 }
 
-int SweepContext::coarse_grid() const { return impl_->coarse_reference ? impl_->coarse.grid : 0; }
+int SweepContext::coarse_grid() const { return spec_.adaptive ? impl_->coarse.grid : 0; }
 
 StatusOr<std::vector<double>> SweepContext::RankSetting(size_t si, unsigned threads) const {
-  if (!impl_->coarse_reference) return InvalidArgument("sweep: RankSetting needs an adaptive spec");
+  if (!spec_.adaptive) return InvalidArgument("sweep: RankSetting needs an adaptive spec");
   if (si >= plan_.settings.size()) return InvalidArgument("sweep: no setting " + std::to_string(si));
+  RETURN_IF_ERROR(References());
   SimplifyOptions simplify = spec_.simplify;
   simplify.threads = threads;
   simplify.cancelled = spec_.cancelled;
@@ -215,6 +231,7 @@ StatusOr<std::vector<double>> SweepContext::RankSetting(size_t si, unsigned thre
 
 StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) const {
   if (si >= plan_.settings.size()) return InvalidArgument("sweep: no setting " + std::to_string(si));
+  RETURN_IF_ERROR(References());
   const Impl& im = *impl_;
   const SweepSetting& set = plan_.settings[si];
   const std::vector<size_t>& targets = plan_.targets;

@@ -125,8 +125,10 @@ struct SettingOutcome {
 
 class SweepContext {
  public:
-  // Validates the spec, plans the settings and targets, builds the original's scoring solid
-  // (and surface-metric samples, and the adaptive pass's coarse solid when asked).
+  // Validates the spec and plans the settings and targets. The original's scoring solid (and the
+  // surface-metric samples, and the adaptive pass's coarse solid when asked) are built by the
+  // first RankSetting or RunSetting that needs them, once: a caller that only plans and merges
+  // (the server in front of remote workers) never builds them.
   static StatusOr<std::unique_ptr<SweepContext>> Create(const Scene& original, const SweepSpecPlain& spec);
   ~SweepContext();
 
@@ -146,6 +148,7 @@ class SweepContext {
 
  private:
   SweepContext(const Scene& original, const SweepSpecPlain& spec);
+  Status References() const;  // builds the scoring solids once; later calls return its status
   const Scene& original_;
   SweepSpecPlain spec_;
   SweepPlan plan_;
