@@ -11,6 +11,7 @@
 #include <functional>
 
 #include "io/export.h"
+#include "io/image_io.h"
 #include "test_util.h"
 
 namespace lodsmith {
@@ -378,6 +379,38 @@ TEST(ImportBad, DecompressionBombPngIsRefusedBeforeDecoding) {
   EXPECT_EQ(s.status().code(), StatusCode::kResourceExhausted) << s.status().ToString();
   EXPECT_NE(s.status().message().find("65535 x 65535"), std::string::npos) << s.status().message();
   EXPECT_LT(PeakRssKb() - before, 64 * 1024);
+}
+
+// PNG chunks are checked before libpng reads them (fuzz_image: libpng allocated a chunk's
+// declared 2 GB for a 199-byte file), and text/ICC chunks, which inflate, are dropped.
+TEST(ImportBad, PngChunksPastTheFileAreRefusedAndTextChunksDropped) {
+  std::ifstream f(std::string(LODSMITH_TEST_DATA) + "/ogre/steelhead.png", std::ios::binary);
+  const Bytes png((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  ASSERT_GT(png.size(), 33u);
+  auto with_chunk = [&](const char* type, uint32_t declared, const std::string& data) {
+    Bytes b(png.begin(), png.begin() + 33);  // signature + IHDR
+    for (int k = 3; k >= 0; --k) b.push_back(uint8_t(declared >> (8 * k)));
+    b.insert(b.end(), type, type + 4);
+    b.insert(b.end(), data.begin(), data.end());
+    b.insert(b.end(), {0, 0, 0, 0});  // CRC (not checked for dropped chunks)
+    b.insert(b.end(), png.begin() + 33, png.end());
+    return b;
+  };
+  ImportLimits limits;
+  auto lying = DecodeImage(with_chunk("iTXt", 0x78003826u, "XML:com.adobe"), "lying.png", limits);
+  ASSERT_FALSE(lying.ok());
+  EXPECT_NE(lying.status().message().find("PNG chunk 'iTXt' declares 2013280294 bytes, past the end of the file"),
+            std::string::npos) << lying.status().message();
+  const std::string text = std::string("Comment") + '\0' + "hello";
+  auto commented = DecodeImage(with_chunk("tEXt", uint32_t(text.size()), text), "commented.png", limits);
+  ASSERT_TRUE(commented.ok()) << commented.status().ToString();
+  auto plain = DecodeImage(png, "plain.png", limits);
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(commented->pixels, plain->pixels);
+  const std::string embedded(commented->encoded.begin(), commented->encoded.end());
+  EXPECT_EQ(embedded.find("tEXt"), std::string::npos);  // the embedded PNG has it dropped too
+  Bytes truncated(png.begin(), png.begin() + png.size() / 2);
+  EXPECT_FALSE(DecodeImage(truncated, "truncated.png", limits).ok());
 }
 
 TEST(ImportObj, TriangulatesPolygonsAndFlipsV) {

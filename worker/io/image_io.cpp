@@ -49,6 +49,30 @@ bool SniffDimensions(const Bytes& b, uint64_t& w, uint64_t& h) {
   return false;
 }
 
+// A PNG's chunk list checked before libpng sees it: every chunk must fit in the file (libpng
+// allocates a chunk's declared length before reading it: found by fuzz_image, 2 GB for a 199-byte
+// file), and the text and ICC chunks are dropped (compressed, so a small file can inflate them
+// without bound; lodsmith reads none of them). Other formats come back unchanged.
+StatusOr<Bytes> CheckedPng(const Bytes& b, const std::string& name) {
+  if (b.size() < 8 || std::memcmp(b.data(), "\x89PNG\r\n\x1a\n", 8) != 0) return b;
+  auto be32 = [&](size_t i) { return uint64_t(b[i]) << 24 | uint64_t(b[i + 1]) << 16 | uint64_t(b[i + 2]) << 8 | b[i + 3]; };
+  Bytes out(b.begin(), b.begin() + 8);
+  out.reserve(b.size());
+  for (size_t i = 8;;) {
+    if (i + 12 > b.size()) return InvalidArgument("image '" + name + "': truncated PNG (no IEND chunk)");
+    const uint64_t len = be32(i);
+    const std::string type(reinterpret_cast<const char*>(&b[i + 4]), 4);
+    if (len > b.size() - i - 12)
+      return InvalidArgument("image '" + name + "': PNG chunk '" + ValidUtf8(type) + "' declares " + std::to_string(len) +
+                             " bytes, past the end of the file");
+    const bool drop = type == "tEXt" || type == "zTXt" || type == "iTXt" || type == "iCCP";
+    if (!drop) out.insert(out.end(), b.begin() + i, b.begin() + i + 12 + len);
+    i += 12 + len;
+    if (type == "IEND") break;
+  }
+  return out;
+}
+
 Status CheckDimensions(uint64_t w, uint64_t h, const std::string& name, const ImportLimits& limits) {
   if (w > limits.max_image_dimension || h > limits.max_image_dimension || w * h > limits.max_image_pixels)
     return ResourceExhausted("image '" + name + "' declares " + std::to_string(w) + " x " + std::to_string(h) +
@@ -59,11 +83,12 @@ Status CheckDimensions(uint64_t w, uint64_t h, const std::string& name, const Im
 
 }  // namespace
 
-StatusOr<Image> DecodeImage(const Bytes& bytes, const std::string& name_hint, const ImportLimits& limits) {
-  const std::string ext = SniffExtension(bytes, name_hint);
+StatusOr<Image> DecodeImage(const Bytes& file, const std::string& name_hint, const ImportLimits& limits) {
+  const std::string ext = SniffExtension(file, name_hint);
   if (ext.empty()) return InvalidArgument("image '" + name_hint + "': unknown image format");
-  if (bytes.empty()) return InvalidArgument("image '" + name_hint + "': empty file");
-  if (uint64_t w = 0, h = 0; SniffDimensions(bytes, w, h)) RETURN_IF_ERROR(CheckDimensions(w, h, name_hint, limits));
+  if (file.empty()) return InvalidArgument("image '" + name_hint + "': empty file");
+  if (uint64_t w = 0, h = 0; SniffDimensions(file, w, h)) RETURN_IF_ERROR(CheckDimensions(w, h, name_hint, limits));
+  ASSIGN_OR_RETURN(const Bytes bytes, CheckedPng(file, name_hint));
   OIIO::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
   const std::string fake_name = "image." + ext;
   std::unique_ptr<OIIO::ImageInput> in;
