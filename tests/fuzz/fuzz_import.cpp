@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "io/bundle.h"
+#include "io/export.h"
 #include "io/image_io.h"
 #include "io/import.h"
 
@@ -57,23 +58,7 @@ lodsmith::Bytes DracoGlb(const uint8_t* draco, size_t size) {
       R"({"componentType":5125,"count":3,"type":"SCALAR"}],)"
       R"("bufferViews":[{"buffer":0,"byteLength":)" + std::to_string(size) + R"(}],"buffers":[{"byteLength":)" +
       std::to_string(size) + "}]}";
-  while (json.size() % 4) json.push_back(' ');
-  lodsmith::Bytes bin(draco, draco + size);
-  while (bin.size() % 4) bin.push_back(0);
-  lodsmith::Bytes out;
-  auto u32 = [&](uint32_t v) {
-    for (int i = 0; i < 4; ++i) out.push_back(uint8_t(v >> (8 * i)));
-  };
-  out.insert(out.end(), {'g', 'l', 'T', 'F'});
-  u32(2);
-  u32(uint32_t(12 + 8 + json.size() + 8 + bin.size()));
-  u32(uint32_t(json.size()));
-  u32(0x4E4F534A);  // JSON
-  out.insert(out.end(), json.begin(), json.end());
-  u32(uint32_t(bin.size()));
-  u32(0x004E4942);  // BIN
-  out.insert(out.end(), bin.begin(), bin.end());
-  return out;
+  return lodsmith::GlbContainer(json, draco, size);
 }
 
 }  // namespace

@@ -51,28 +51,8 @@ class GlbBuilder {
     if (!accessors_.empty()) root["accessors"] = accessors_;
     while (bin_.size() % 4) bin_.push_back(0);
     if (!bin_.empty()) root["buffers"] = json::array({{{"byteLength", bin_.size()}}});
-    std::string text = root.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
-    while (text.size() % 4) text.push_back(' ');
-    const uint32_t total = uint32_t(12 + 8 + text.size() + (bin_.empty() ? 0 : 8 + bin_.size()));
-    Bytes out;
-    out.reserve(total);
-    auto u32 = [&](uint32_t v) {
-      uint8_t b[4];
-      std::memcpy(b, &v, 4);
-      out.insert(out.end(), b, b + 4);
-    };
-    u32(0x46546C67);  // "glTF"
-    u32(2);
-    u32(total);
-    u32(uint32_t(text.size()));
-    u32(0x4E4F534A);  // JSON
-    out.insert(out.end(), text.begin(), text.end());
-    if (!bin_.empty()) {
-      u32(uint32_t(bin_.size()));
-      u32(0x004E4942);  // BIN
-      out.insert(out.end(), bin_.begin(), bin_.end());
-    }
-    return out;
+    return GlbContainer(root.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), bin_.empty() ? nullptr : bin_.data(),
+                        bin_.size());
   }
 
  private:
@@ -363,6 +343,30 @@ class GlbWriter {
 }  // namespace
 
 std::string DracoVersion() { return draco::kDracoVersion; }
+
+Bytes GlbContainer(std::string_view json, const uint8_t* bin, size_t bin_length) {
+  const size_t json_padded = (json.size() + 3) / 4 * 4, bin_padded = (bin_length + 3) / 4 * 4;
+  const size_t total = 12 + 8 + json_padded + (bin ? 8 + bin_padded : 0);
+  Bytes out;
+  out.reserve(total);
+  auto u32 = [&](uint64_t v) {
+    for (int i = 0; i < 4; ++i) out.push_back(uint8_t(v >> (8 * i)));  // little-endian
+  };
+  u32(0x46546C67);  // "glTF"
+  u32(2);
+  u32(total);
+  u32(json_padded);
+  u32(0x4E4F534A);  // JSON
+  out.insert(out.end(), json.begin(), json.end());
+  out.resize(out.size() + json_padded - json.size(), ' ');
+  if (bin) {
+    u32(bin_padded);
+    u32(0x004E4942);  // BIN
+    out.insert(out.end(), bin, bin + bin_length);
+    out.resize(out.size() + bin_padded - bin_length, 0);
+  }
+  return out;
+}
 
 StatusOr<Bytes> ExportGlb(const Scene& scene, const ExportOptions& options) {
   if (options.draco) RETURN_IF_ERROR(ValidateDracoOptions(options.draco_options));

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "core/scene.h"
@@ -33,6 +34,10 @@ Status ValidateDracoOptions(const DracoOptions& options);
 std::string DracoVersion();
 
 StatusOr<Bytes> ExportGlb(const Scene& scene, const ExportOptions& options = {});
+
+// The GLB container (12-byte header, JSON chunk padded with spaces, BIN chunk padded with zeros)
+// around `json` and, when `bin` is not null, `bin_length` bytes of binary buffer.
+Bytes GlbContainer(std::string_view json, const uint8_t* bin, size_t bin_length);
 
 // The whole LOD chain in one GLB: one node per LOD (lod0 = the most detailed), the first carrying
 // MSFT_lod with the others' node ids and MSFT_screencoverage thresholds in its extras (one value

@@ -25,6 +25,7 @@
 #include <memory>
 #include <unordered_set>
 
+#include "io/export.h"
 #include "io/gltf_schema.h"
 #include "io/image_io.h"
 #include "io/import.h"
@@ -112,30 +113,6 @@ StatusOr<GlbParts> ParseGlbContainer(const Bytes& b) {
   if (offset != length && offset + 8 > length && offset < length)
     return InvalidArgument("GLB has " + std::to_string(length - offset) + " trailing bytes after its last chunk");
   return parts;
-}
-
-// A GLB container around `json` and, if given, a BIN chunk of `bin_length` bytes.
-Bytes MakeGlb(const std::string& json, const uint8_t* bin, uint64_t bin_length) {
-  const uint64_t json_padded = (json.size() + 3) / 4 * 4, bin_padded = (bin_length + 3) / 4 * 4;
-  Bytes out;
-  out.reserve(12 + 8 + json_padded + (bin ? 8 + bin_padded : 0));
-  auto u32 = [&](uint64_t v) {
-    for (int i = 0; i < 4; ++i) out.push_back(uint8_t(v >> (8 * i)));
-  };
-  out.insert(out.end(), {'g', 'l', 'T', 'F'});
-  u32(2);
-  u32(12 + 8 + json_padded + (bin ? 8 + bin_padded : 0));
-  u32(json_padded);
-  u32(0x4E4F534A);
-  out.insert(out.end(), json.begin(), json.end());
-  out.resize(out.size() + json_padded - json.size(), ' ');
-  if (bin) {
-    u32(bin_padded);
-    u32(0x004E4942);
-    out.insert(out.end(), bin, bin + bin_length);
-    out.resize(out.size() + bin_padded - bin_length, 0);
-  }
-  return out;
 }
 
 uint64_t JsonU64(const nlohmann::json& j, const char* key, uint64_t fallback = 0) {
@@ -833,7 +810,7 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
   Bytes rebuilt;  // the GLB again around the rewritten JSON
   if (!rewritten.empty()) {
     json_text = rewritten;
-    if (is_glb) rebuilt = MakeGlb(rewritten, glb.has_bin ? &bytes[glb.bin_offset] : nullptr, glb.bin_length);
+    if (is_glb) rebuilt = GlbContainer(rewritten, glb.has_bin ? &bytes[glb.bin_offset] : nullptr, glb.bin_length);
   }
   const Bytes& file = rebuilt.empty() ? bytes : rebuilt;
 

@@ -1,6 +1,7 @@
 #include "io/import.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -112,18 +113,19 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
   // A textured material on a primitive without TEXCOORD_0 (its texture reads a UV set the
   // primitive does not have) cannot be written as valid glTF: that primitive gets an untextured
   // copy of the material (one copy per material).
+  auto texture_refs = [](Material& m) {
+    return std::array<TextureRef*, 5>{&m.base_color, &m.metallic_roughness, &m.normal, &m.occlusion, &m.emissive};
+  };
   std::map<int, int> untextured;
   for (Primitive& p : scene.primitives) {
     if (!p.uv0.empty() || p.material < 0 || p.indices.empty()) continue;
-    const Material& m = scene.materials[p.material];
-    const bool textured = m.base_color.texture >= 0 || m.metallic_roughness.texture >= 0 || m.normal.texture >= 0 ||
-                          m.occlusion.texture >= 0 || m.emissive.texture >= 0;
-    if (!textured) continue;
+    Material& m = scene.materials[p.material];
+    const auto refs = texture_refs(m);
+    if (std::none_of(refs.begin(), refs.end(), [](const TextureRef* r) { return r->texture >= 0; })) continue;
     auto [it, fresh] = untextured.emplace(p.material, int(scene.materials.size()));
     if (fresh) {
       Material copy = m;
-      copy.base_color.texture = copy.metallic_roughness.texture = copy.normal.texture = copy.occlusion.texture =
-          copy.emissive.texture = -1;
+      for (TextureRef* r : texture_refs(copy)) r->texture = -1;
       copy.name += " (untextured)";
       scene.warnings.push_back("material " + std::to_string(p.material) + " ('" + m.name +
                                "') is textured but primitive '" + p.name +
