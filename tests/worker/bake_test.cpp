@@ -188,9 +188,8 @@ TEST(Bake, RealTexturedAssetsBakeAfter50And10PercentSimplification) {
       EXPECT_EQ(check.uv_outside, 0u);
       EXPECT_EQ(check.overlapping, 0u);
       EXPECT_EQ(check.background_inside, 0u);
-      // The issue asks 0.7; measured 0.60 (spider, thin limbs: 251 charts, gutters weigh) to 0.81
-      // (BoxTextured), 0.67-0.75 on the OGRE models (docs/NOTES.md).
-      EXPECT_GE(stats.atlas_use, 0.58) << stats.charts << " charts";
+      // Measured 0.72 (fish at 10%) to 0.82 (BoxTextured); spider 0.73 (docs/NOTES.md).
+      EXPECT_GE(stats.atlas_use, 0.7) << stats.charts << " charts";
       std::printf("%s %zu tris: %zu charts, atlas %dx%d, use %.3f\n", path.c_str(), lod.triangles, stats.charts, stats.width,
                   stats.height, stats.atlas_use);
     }
@@ -217,7 +216,7 @@ TEST(Bake, NoisyAndCurvedSurfacesUnwrapWithoutOverlaps) {
     const float r = 1.0f + 0.08f * (float(seed >> 8) / float(1 << 24) - 0.5f);
     for (float& c : p) c *= r;
   }
-  const double min_use[2] = {0.5, 0.25};  // the jitter turns every few triangles into a chart of their own
+  const double min_use[2] = {0.6, 0.45};  // measured 0.64, 0.49: the jitter turns every few triangles into a chart of their own
   for (size_t i = 0; i < meshes.size(); ++i) {
     const TriangleMesh& m = meshes[i];
     Primitive p;
@@ -264,6 +263,78 @@ TEST(Bake, BrokenMeshesStillUnwrapOneToOne) {
   EXPECT_EQ(check.overlapping, 0u) << stats.charts << " charts";
   EXPECT_EQ(check.uv_outside, 0u);
   EXPECT_EQ(check.background_inside, 0u);
+}
+
+// An open tube of `sides` flat facets, `length` long, radius 0.1 (a low-poly limb).
+Primitive Tube(int sides, float length) {
+  Primitive p;
+  for (int i = 0; i < sides; ++i) {
+    const float a = float(2 * M_PI * i / sides);
+    p.positions.push_back({0.1f * std::cos(a), 0.1f * std::sin(a), 0});
+    p.positions.push_back({0.1f * std::cos(a), 0.1f * std::sin(a), length});
+  }
+  for (int i = 0; i < sides; ++i) {
+    const uint32_t a = uint32_t(2 * i), b = uint32_t(2 * ((i + 1) % sides));
+    p.indices.insert(p.indices.end(), {a, b, b + 1, a, b + 1, a + 1});
+  }
+  return p;
+}
+
+TEST(Bake, AFacetedLimbsStripsAreMergedIntoBands) {
+  // Facets 60 degrees apart: normal-cone growth makes one chart per facet, each paying its own
+  // gutter; unfolded across their long shared edges, strips pack as fewer, wider bands.
+  BakeStats stats;
+  auto baked = BakeOntoItself(test::SceneOf(Tube(6, 2.0f)), &stats);
+  ASSERT_TRUE(baked.ok()) << baked.status().message();
+  const AtlasCheck check = CheckAtlas(*baked);
+  EXPECT_EQ(check.overlapping, 0u);
+  EXPECT_EQ(check.uv_outside, 0u);
+  EXPECT_EQ(check.background_inside, 0u);
+  EXPECT_LE(stats.charts, 3u);
+  EXPECT_GT(stats.atlas_use, 0.7);
+  std::printf("tube: %zu charts, atlas %dx%d, use %.3f\n", stats.charts, stats.width, stats.height, stats.atlas_use);
+}
+
+TEST(Bake, ABentStripIsCutAtItsCorner) {
+  // A flat L, arms 1 long and 0.1 wide: one chart (it is planar) whose bounding square is 81%
+  // empty; cut at the corner, its two arms pack side by side.
+  Primitive p;
+  const int n = 10;  // segments per arm
+  auto quad = [&](int x0, int y0) {  // a 0.1 square at (x0, y0) tenths (same floats for shared corners)
+    const uint32_t b = uint32_t(p.positions.size());
+    const float xa = 0.1f * float(x0), xb = 0.1f * float(x0 + 1), ya = 0.1f * float(y0), yb = 0.1f * float(y0 + 1);
+    p.positions.insert(p.positions.end(), {{xa, ya, 0}, {xb, ya, 0}, {xb, yb, 0}, {xa, yb, 0}});
+    p.indices.insert(p.indices.end(), {b, b + 1, b + 2, b, b + 2, b + 3});
+  };
+  quad(0, 0);  // the corner
+  for (int i = 1; i < n; ++i) quad(i, 0), quad(0, i);
+  BakeStats stats;
+  auto baked = BakeOntoItself(test::SceneOf(p), &stats);
+  ASSERT_TRUE(baked.ok()) << baked.status().message();
+  const AtlasCheck check = CheckAtlas(*baked);
+  EXPECT_EQ(check.overlapping, 0u);
+  EXPECT_EQ(check.uv_outside, 0u);
+  EXPECT_EQ(check.background_inside, 0u);
+  EXPECT_GE(stats.charts, 2u);
+  EXPECT_LE(stats.charts, 3u);
+  EXPECT_GT(stats.atlas_use, 0.5);  // uncut, the square's fill bounds it by 0.19
+  std::printf("L strip: %zu charts, atlas %dx%d, use %.3f\n", stats.charts, stats.width, stats.height, stats.atlas_use);
+}
+
+TEST(Bake, InconsistentWindingIsNeverFoldedOntoItself) {
+  // A flat kite whose second triangle is wound the other way (the shared edge runs the same
+  // direction in both): laid out across that edge, the second folds onto the first, inside it,
+  // where no border crosses. A merge must see the fold and keep them apart.
+  Primitive p;
+  p.positions = {{0, 0, 0}, {4, 0, 0}, {2, 4, 0}, {2, -1, 0}};
+  p.indices = {0, 1, 2, 0, 1, 3};
+  BakeStats stats;
+  auto baked = BakeOntoItself(test::SceneOf(p), &stats);
+  ASSERT_TRUE(baked.ok()) << baked.status().message();
+  const AtlasCheck check = CheckAtlas(*baked);
+  EXPECT_EQ(check.overlapping, 0u) << stats.charts << " charts";
+  EXPECT_EQ(check.background_inside, 0u);
+  EXPECT_EQ(stats.charts, 2u);
 }
 
 TEST(Bake, NeedleThinMeshesBakeWithoutOverflow) {
@@ -353,7 +424,8 @@ TEST(Bake, RealTexturedAssetBakesOntoItsSimplifiedMesh) {
   ASSERT_TRUE(baked.ok()) << baked.status().message();
   EXPECT_GT(stats.charts, 1u);
   EXPECT_EQ(baked->triangle_count(), jaiqua->triangle_count());
-  EXPECT_GT(stats.atlas_use, 0.5) << stats.charts << " charts";  // 0.54: 500 charts in 512^2, gutters weigh more
+  EXPECT_GT(stats.atlas_use, 0.6) << stats.charts << " charts";  // 0.64 at 512^2, where the gutters weigh more
+  std::printf("jaiqua at 512: %zu charts, use %.3f\n", stats.charts, stats.atlas_use);
   // The same bytes whatever the thread count (packing searches turns side by side, the bake
   // runs rows in bands).
   BakeOptions one = bo, two = bo;

@@ -34,6 +34,10 @@ uint64_t EdgeKey(uint32_t x, uint32_t y) { return (uint64_t(std::min(x, y)) << 3
 // borders have no holes under bilinear filtering).
 constexpr double kCoverReach = 0.7072;
 
+// Up to this many charts, the packing is also tried in two more orders (each packing costs
+// charts x atlas rows).
+constexpr size_t kMaxChartsForOrders = 1500;
+
 // Welded geometry and triangle adjacency (triangles sharing a welded edge).
 struct Topology {
   const TriangleMesh* mesh = nullptr;
@@ -186,6 +190,9 @@ bool ParametrizationIsValid(const Topology& topo, const Chart& ch) {
     size_t j = i;
     while (j < half.size() && half[j].key == half[i].key) ++j;
     if (j - i > 2) return false;
+    // Two triangles on one edge must run it in opposite directions, or the second folds back
+    // over the first (a mesh with inconsistent winding; the border test cannot see it).
+    if (j - i == 2 && !(half[i].a == half[i + 1].b && half[i].b == half[i + 1].a)) return false;
     if (j - i == 1) {
       const D2 &p = ch.at(half[i].a), &q = ch.at(half[i].b);
       border.push_back({p, q, half[i].a, half[i].b, std::min(p[0], q[0]), std::max(p[0], q[0])});
@@ -378,6 +385,159 @@ void GrowCharts(const Topology& topo, const std::vector<uint32_t>& subset, doubl
         FitRectangle(single);
         charts.push_back(std::move(single));
       }
+    }
+  }
+}
+
+// What a chart costs the packer at `density`: its bounding rectangle in texels with the half
+// gutter and the coverage reach around it (bays that small charts fill are not credited).
+double RectCost(const Chart& c, double density, int half_gutter) {
+  const double m = 2 * (half_gutter + kCoverReach);
+  return ((c.max_u - c.min_u) * density + m) * ((c.max_v - c.min_v) * density + m);
+}
+
+// Merges adjacent charts while a merge packs cheaper than its two parts: the union is
+// parametrized afresh (unfolded, else projected; same validity bounds as growth) and taken when
+// its rectangle with gutters costs under 0.95 of the two rectangles with theirs, best saving
+// first (at 1.0 marginal merges leave sprawling charts: measured 1-4% less atlas use).
+// Growth by normal cone cuts a low-poly limb into one chart per facet strip, each paying its own
+// gutter; unfolded across their shared edges the strips pack as one band. Deterministic: ties
+// go to the lower chart ids. Work is bounded: at most `budget` triangles are parametrized.
+void MergeCharts(const Topology& topo, double density, int half_gutter, std::vector<int>& chart_of, std::vector<Chart>& charts) {
+  const size_t n = charts.size();
+  if (n < 2) return;
+  std::vector<uint32_t> version(n, 0);
+  std::vector<uint8_t> alive(n, 1);
+  std::vector<double> cost(n);
+  for (size_t c = 0; c < n; ++c) cost[c] = RectCost(charts[c], density, half_gutter);
+  size_t budget = 64 * topo.area.size() + 4096;
+  struct Candidate {
+    double saving;
+    uint32_t a, b, va, vb;
+    Chart merged;
+  };
+  auto worse = [](const Candidate& x, const Candidate& y) {
+    if (x.saving != y.saving) return x.saving < y.saving;
+    return std::make_pair(x.a, x.b) > std::make_pair(y.a, y.b);
+  };
+  std::vector<Candidate> heap;
+  auto neighbours = [&](uint32_t a) {
+    std::vector<uint32_t> out;
+    for (uint32_t t : charts[a].tris)
+      for (uint32_t i = topo.adj_offset[t]; i < topo.adj_offset[t + 1]; ++i) {
+        const int c = chart_of[topo.adj[i]];
+        if (c >= 0 && uint32_t(c) != a) out.push_back(uint32_t(c));
+      }
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    return out;
+  };
+  auto evaluate = [&](uint32_t a, uint32_t b) {
+    if (a > b) std::swap(a, b);
+    const Chart &ca = charts[a], &cb = charts[b];
+    if (ca.tris.size() + cb.tris.size() > budget) return;
+    budget -= ca.tris.size() + cb.tris.size();
+    Chart u;
+    u.tris.reserve(ca.tris.size() + cb.tris.size());
+    std::merge(ca.tris.begin(), ca.tris.end(), cb.tris.begin(), cb.tris.end(), std::back_inserter(u.tris));
+    D3 sum{0, 0, 0};
+    for (uint32_t t : u.tris)
+      for (int k = 0; k < 3; ++k) sum[k] += topo.normal[t][k] * std::max(topo.area[t], 1e-30);
+    u.normal = Normalized(sum, ca.normal);
+    if (!Parametrize(topo, u)) return;
+    const double saving = 0.95 * (cost[a] + cost[b]) - RectCost(u, density, half_gutter);
+    if (!(saving > 0)) return;
+    heap.push_back({saving, a, b, version[a], version[b], std::move(u)});
+    std::push_heap(heap.begin(), heap.end(), worse);
+  };
+  for (uint32_t a = 0; a < n; ++a)
+    for (uint32_t b : neighbours(a))
+      if (b > a) evaluate(a, b);
+  while (!heap.empty()) {
+    std::pop_heap(heap.begin(), heap.end(), worse);
+    Candidate best = std::move(heap.back());
+    heap.pop_back();
+    if (!alive[best.a] || !alive[best.b] || version[best.a] != best.va || version[best.b] != best.vb) continue;
+    for (uint32_t t : charts[best.b].tris) chart_of[t] = int(best.a);
+    charts[best.a] = std::move(best.merged);
+    cost[best.a] = RectCost(charts[best.a], density, half_gutter);
+    charts[best.b] = Chart{};
+    alive[best.b] = 0;
+    ++version[best.a];
+    for (uint32_t c : neighbours(best.a)) evaluate(best.a, c);
+  }
+  // Survivors keep their order.
+  std::vector<int> renumber(n, -1);
+  std::vector<Chart> kept;
+  for (size_t c = 0; c < n; ++c)
+    if (alive[c]) renumber[c] = int(kept.size()), kept.push_back(std::move(charts[c]));
+  for (int& c : chart_of) c = renumber[c];
+  charts.swap(kept);
+}
+
+// Cuts a chart in two where its bounding rectangle is mostly empty, as for a bent strip (a limb's
+// side through a knee): triangles sorted along the rectangle's long side, cut at up to 31
+// places, each side kept only if edge-connected; the best cut is taken when the two rectangles
+// with their gutters cost under 0.9 of the one (a cut adds a seam), and the halves are cut
+// again. A part of a valid parametrization is valid, so the halves keep their coordinates (each
+// turned to its own rectangle).
+void SplitCharts(const Topology& topo, double density, int half_gutter, std::vector<int>& chart_of, std::vector<Chart>& charts) {
+  std::vector<int> side(topo.area.size(), -1);
+  auto part = [&](const Chart& parent, const std::vector<uint32_t>& tris) {
+    Chart c;
+    c.tris = tris;
+    std::sort(c.tris.begin(), c.tris.end());
+    c.normal = parent.normal;
+    for (uint32_t t : c.tris)
+      for (int k = 0; k < 3; ++k) c.coord.push_back({topo.corner(t, k), parent.corner(topo, t, k)});
+    std::sort(c.coord.begin(), c.coord.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+    c.coord.erase(std::unique(c.coord.begin(), c.coord.end(), [](const auto& x, const auto& y) { return x.first == y.first; }), c.coord.end());
+    FitRectangle(c);
+    return c;
+  };
+  auto connected = [&](const std::vector<uint32_t>& tris, int id) {
+    for (uint32_t t : tris) side[t] = id;
+    std::vector<uint32_t> queue{tris[0]};
+    side[tris[0]] = -id - 2;  // reached
+    for (size_t qi = 0; qi < queue.size(); ++qi)
+      for (uint32_t i = topo.adj_offset[queue[qi]]; i < topo.adj_offset[queue[qi] + 1]; ++i) {
+        const uint32_t nb = topo.adj[i];
+        if (side[nb] == id) side[nb] = -id - 2, queue.push_back(nb);
+      }
+    for (uint32_t t : tris) side[t] = -1;
+    return queue.size() == tris.size();
+  };
+  for (size_t ci = 0; ci < charts.size(); ++ci) {
+    for (;;) {
+      const Chart& c = charts[ci];
+      if (c.tris.size() < 2) break;
+      const bool along_u = c.max_u - c.min_u >= c.max_v - c.min_v;
+      std::vector<std::pair<double, uint32_t>> by_pos;
+      for (uint32_t t : c.tris) {
+        double pos = 0;
+        for (int k = 0; k < 3; ++k) pos += c.corner(topo, t, k)[along_u ? 0 : 1];
+        by_pos.push_back({pos, t});
+      }
+      std::sort(by_pos.begin(), by_pos.end());
+      const double whole = RectCost(c, density, half_gutter);
+      double best = 0.9 * whole;
+      size_t best_cut = 0;
+      const size_t n = by_pos.size(), cuts = std::min<size_t>(n - 1, 31);
+      for (size_t j = 1; j <= cuts; ++j) {
+        const size_t cut = j * n / (cuts + 1);
+        if (cut == 0 || cut >= n) continue;
+        std::vector<uint32_t> lo, hi;
+        for (size_t i = 0; i < n; ++i) (i < cut ? lo : hi).push_back(by_pos[i].second);
+        const double sum = RectCost(part(c, lo), density, half_gutter) + RectCost(part(c, hi), density, half_gutter);
+        if (sum < best && connected(lo, 0) && connected(hi, 1)) best = sum, best_cut = cut;
+      }
+      if (best_cut == 0) break;
+      std::vector<uint32_t> lo, hi;
+      for (size_t i = 0; i < n; ++i) (i < best_cut ? lo : hi).push_back(by_pos[i].second);
+      Chart a = part(c, lo), b = part(c, hi);
+      for (uint32_t t : b.tris) chart_of[t] = int(charts.size());
+      charts[ci] = std::move(a);
+      charts.push_back(std::move(b));
     }
   }
 }
@@ -619,12 +779,15 @@ class Occupancy {
 // Bottom-left packing of the charts' footprints (their texel masks, not their rectangles) into
 // a strip `width` texels wide: each chart, largest first, goes where the top of its footprint
 // ends lowest, so small charts fill the holes and bays that big ones leave; four quarter turns,
-// each also mirrored, are tried (a base colour atlas has no tangent frame to keep). Returns the
-// strip height used.
+// each also mirrored, are tried (a base colour atlas has no tangent frame to keep). The strip's
+// own edges need no gutter (the sampler clamps): footprints are packed into a strip one half
+// gutter wider on each side, whose outer half gutters are then cut off. Returns the strip height
+// the charts' texels use.
 int Pack(const Topology& topo, const std::vector<Chart>& charts, const std::vector<size_t>& order, double density, int width,
          int half_gutter, unsigned threads, std::vector<Placement>* placements) {
   placements->assign(charts.size(), {});
-  Occupancy occ(width, 2 * half_gutter + 1);
+  const int g = half_gutter, outer = width + 2 * g;
+  Occupancy occ(outer, 2 * g + 1);
   int used = 0;
   const double small = 0.002 * double(width) * width;  // footprints below this try 2 turns, not 8
   for (size_t ci : order) {
@@ -647,7 +810,7 @@ int Pack(const Topology& topo, const std::vector<Chart>& charts, const std::vect
     ParallelFor(size_t(turns), turns == 8 ? threads : 1, [&](size_t r0, size_t r1, unsigned) {
       std::vector<uint64_t> starts;
       for (size_t rot = r0; rot < r1; ++rot) {
-        Footprint f = Turn(mask, W, H, int(rot), width);
+        Footprint f = Turn(mask, W, H, int(rot), outer);
         if (f.first > f.last || f.x_min > f.x_max) continue;  // wider than the atlas this way round
         int last_hit = f.first;
         // Rows above the occupied height are free, so y = height() - first always fits.
@@ -668,10 +831,10 @@ int Pack(const Topology& topo, const std::vector<Chart>& charts, const std::vect
     if (best < 0) return INT32_MAX;
     const Found& b = found[best];
     occ.Place(b.f, b.x, b.y);
-    (*placements)[ci] = {best, b.x, b.y, W, H};
+    (*placements)[ci] = {best, b.x - g, b.y - g, W, H};
     used = std::max(used, b.top);
   }
-  return used;
+  return used - 2 * g;
 }
 
 // A chart-local texel point turned and placed as Pack decided.
@@ -697,8 +860,9 @@ struct Atlas {
 
 // The first guess comes from the footprints' total area; then each packing's height predicts
 // the next density, bracketed by the best that fitted and the least that did not.
-StatusOr<Atlas> PackAtlas(const Topology& topo, const std::vector<Chart>& charts, const std::vector<size_t>& order, int S, int g,
-                          const BakeOptions& o) {
+StatusOr<Atlas> PackAtlas(const Topology& topo, const std::vector<Chart>& charts, const std::vector<std::vector<size_t>>& orders,
+                          int S, int g, const BakeOptions& o) {
+  const std::vector<size_t>& order = orders[0];
   const double total_area = std::max(std::accumulate(topo.area.begin(), topo.area.end(), 0.0), 1e-30);
   // Above either bound nothing fits: the charts' area would exceed the atlas, or the longest
   // chart its width (a needle-thin mesh has little area and a long extent).
@@ -748,6 +912,18 @@ StatusOr<Atlas> PackAtlas(const Topology& topo, const std::vector<Chart>& charts
     prev_d = d, prev_h = h;
     d = fit == 0 ? std::min(predicted, d * 0.99) : (predicted > fit && predicted < fail ? predicted : std::sqrt(fit * fail));
   }
+  // Bottom-left packings are chaotic in the order: the other orders each try to beat the best
+  // density by 1% steps (a handful of packings, no search from scratch).
+  for (size_t k = 1; k < orders.size(); ++k) {
+    for (int step = 0; step < 4; ++step) {
+      if (o.cancelled && o.cancelled()) return Cancelled("bake cancelled");
+      const double dk = best.density * 1.01;
+      const int h = Pack(topo, charts, orders[k], dk, S, g, o.threads, &placements);
+      ++best.packings;
+      if (h > S) break;
+      best.density = dk, best.height = h, best.placements.swap(placements);
+    }
+  }
   return best;
 }
 
@@ -768,6 +944,15 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     std::iota(all.begin(), all.end(), 0u);
     GrowCharts(topo, all, o.chart_angle_degrees, chart_of, charts);
   }
+  {
+    // Growth leaves one chart per facet strip on low-poly limbs and bent strips through knees:
+    // strips are merged, then bent charts cut, both by what their rectangles cost the packer at
+    // the density the surface alone would have at 0.75 of the atlas.
+    const double total_area = std::max(std::accumulate(topo.area.begin(), topo.area.end(), 0.0), 1e-30);
+    const double density = std::sqrt(0.75 * double(o.texture_size) * o.texture_size / total_area);
+    MergeCharts(topo, density, (o.gutter + 1) / 2, chart_of, charts);
+    SplitCharts(topo, density, (o.gutter + 1) / 2, chart_of, charts);
+  }
   if (o.cancelled && o.cancelled()) return Cancelled("bake cancelled");
   // Packing order: largest surface area first, then longest side (object units, density-free).
   std::vector<size_t> order(charts.size());
@@ -776,12 +961,23 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
   std::vector<double> chart_area(charts.size(), 0.0);
   for (size_t c = 0; c < charts.size(); ++c)
     for (uint32_t t : charts[c].tris) chart_area[c] += topo.area[t];
-  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-    if (chart_area[a] != chart_area[b]) return chart_area[a] > chart_area[b];
-    return extent(charts[a]) > extent(charts[b]);
-  });
+  // Largest first, by three measures: surface area, bounding rectangle, shorter side (ties: the
+  // longer side).
+  std::vector<std::vector<size_t>> orders;
+  for (int mode = 0; mode < (charts.size() <= kMaxChartsForOrders ? 3 : 1); ++mode) {
+    auto key = [&](size_t c) {
+      const Chart& ch = charts[c];
+      const double w = ch.max_u - ch.min_u, h = ch.max_v - ch.min_v;
+      return mode == 0 ? chart_area[c] : mode == 1 ? w * h : std::min(w, h);
+    };
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+      if (key(a) != key(b)) return key(a) > key(b);
+      return extent(charts[a]) > extent(charts[b]);
+    });
+    orders.push_back(order);
+  }
   const int S = o.texture_size, g = (o.gutter + 1) / 2;
-  ASSIGN_OR_RETURN(const Atlas atlas, PackAtlas(topo, charts, order, S, g, o));
+  ASSIGN_OR_RETURN(const Atlas atlas, PackAtlas(topo, charts, orders, S, g, o));
   // The atlas is S wide and as tall as the packing needs (a multiple of 4 texels, for block
   // compression): a width-bound packing does not ship empty rows.
   const int SH = std::min(S, std::max(4, (atlas.height + 3) / 4 * 4));

@@ -9,9 +9,14 @@
 //    the chart's RMS within 1.1);
 //    otherwise the chart is grown again with half the cone angle. Turned to its minimal-area
 //    bounding rectangle; one texel density everywhere;
+//  - chart merging and cutting by packing cost: adjacent charts are merged (the union
+//    parametrized afresh, same bounds) while the union's bounding rectangle with gutters costs
+//    under 0.95 of the parts'; then a chart whose rectangle is mostly empty (a bent strip) is
+//    cut across its long side where the two rectangles cost under 0.9 of the one;
 //  - packing: bottom-left packing of the charts' texel footprints (not their rectangles, so small
 //    charts fill the bays of big ones), four quarter turns and their mirror images tried per
-//    chart, `gutter` texels between charts; the density is the largest that fits (searched);
+//    chart, `gutter` texels between charts (none at the atlas edges: the sampler clamps); the
+//    density is the largest that fits (searched), then two more chart orders try to beat it;
 //    the atlas is `texture_size` wide and only as tall as the packing needs;
 //  - bake: every texel covered by a triangle takes the colour grid's trilinear colour at its 3D
 //    point; colours are then dilated `dilate` texels into the gutters so mipmaps do not bleed.
