@@ -435,6 +435,9 @@ void MergeCharts(const Topology& topo, double density, int half_gutter, std::vec
   auto evaluate = [&](uint32_t a, uint32_t b) {
     if (a > b) std::swap(a, b);
     const Chart &ca = charts[a], &cb = charts[b];
+    // The union's rectangle holds either part's, so it costs at least the dearer part: a chart
+    // 19 times dearer than its neighbour cannot save the 5% (no parametrization needed).
+    if (std::max(cost[a], cost[b]) >= 0.95 * (cost[a] + cost[b])) return;
     if (ca.tris.size() + cb.tris.size() > budget) return;
     budget -= ca.tris.size() + cb.tris.size();
     Chart u;
@@ -521,6 +524,11 @@ void SplitCharts(const Topology& topo, double density, int half_gutter, std::vec
       std::sort(by_pos.begin(), by_pos.end());
       const double whole = RectCost(c, density, half_gutter);
       double best = 0.9 * whole;
+      // A part's rectangle holds at least its surface: a chart that fills 0.9 of its own cannot
+      // gain.
+      double surface = 0;
+      for (uint32_t t : c.tris) surface += topo.area[t];
+      if (surface * density * density >= best) break;
       size_t best_cut = 0;
       const size_t n = by_pos.size(), cuts = std::min<size_t>(n - 1, 31);
       for (size_t j = 1; j <= cuts; ++j) {
@@ -951,6 +959,7 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     const double total_area = std::max(std::accumulate(topo.area.begin(), topo.area.end(), 0.0), 1e-30);
     const double density = std::sqrt(0.75 * double(o.texture_size) * o.texture_size / total_area);
     MergeCharts(topo, density, (o.gutter + 1) / 2, chart_of, charts);
+    if (o.cancelled && o.cancelled()) return Cancelled("bake cancelled");
     SplitCharts(topo, density, (o.gutter + 1) / 2, chart_of, charts);
   }
   if (o.cancelled && o.cancelled()) return Cancelled("bake cancelled");
