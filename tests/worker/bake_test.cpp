@@ -96,6 +96,15 @@ AtlasCheck CheckAtlas(const Scene& baked) {
   return r;
 }
 
+// What every unwrap must keep: no texel inside two triangles, every UV in [0, 1], no texel
+// inside a triangle left at the background.
+void ExpectOneToOne(const Scene& baked, const BakeStats& stats) {
+  const AtlasCheck check = CheckAtlas(baked);
+  EXPECT_EQ(check.overlapping, 0u) << stats.charts << " charts";
+  EXPECT_EQ(check.uv_outside, 0u);
+  EXPECT_EQ(check.background_inside, 0u);
+}
+
 TEST(Bake, ACheckerboardCubeBakedOntoItselfAndOntoARemeshKeepsItsColours) {
   // A cube with a 3 x 3 checkerboard on every face (one texture, UVs 0..1 per face), so every
   // face centre lies in the middle of a square; the two square colours differ per face pair.
@@ -184,10 +193,7 @@ TEST(Bake, RealTexturedAssetsBakeAfter50And10PercentSimplification) {
       auto baked = BakeTexture(LodScene(*original, lod, false), *grid, {}, &stats);
       ASSERT_TRUE(baked.ok()) << baked.status().message();
       EXPECT_EQ(baked->triangle_count(), lod.triangles);
-      const AtlasCheck check = CheckAtlas(*baked);
-      EXPECT_EQ(check.uv_outside, 0u);
-      EXPECT_EQ(check.overlapping, 0u);
-      EXPECT_EQ(check.background_inside, 0u);
+      ExpectOneToOne(*baked, stats);
       // Measured 0.72 (fish at 10%) to 0.82 (BoxTextured); spider 0.73 (docs/NOTES.md).
       EXPECT_GE(stats.atlas_use, 0.7) << stats.charts << " charts";
       std::printf("%s %zu tris: %zu charts, atlas %dx%d, use %.3f\n", path.c_str(), lod.triangles, stats.charts, stats.width,
@@ -225,10 +231,7 @@ TEST(Bake, NoisyAndCurvedSurfacesUnwrapWithoutOverlaps) {
     BakeStats stats;
     auto baked = BakeOntoItself(test::SceneOf(p), &stats);
     ASSERT_TRUE(baked.ok()) << baked.status().message();
-    const AtlasCheck check = CheckAtlas(*baked);
-    EXPECT_EQ(check.overlapping, 0u) << stats.charts << " charts";
-    EXPECT_EQ(check.uv_outside, 0u);
-    EXPECT_EQ(check.background_inside, 0u);
+    ExpectOneToOne(*baked, stats);
     EXPECT_GT(stats.atlas_use, min_use[i]) << stats.charts << " charts";
     std::printf("surface %zu: %zu triangles, %zu charts, use %.3f\n", i, m.triangle_count(), stats.charts, stats.atlas_use);
   }
@@ -259,10 +262,7 @@ TEST(Bake, BrokenMeshesStillUnwrapOneToOne) {
   auto baked = BakeOntoItself(test::SceneOf(p), &stats);
   ASSERT_TRUE(baked.ok()) << baked.status().message();
   EXPECT_EQ(baked->triangle_count(), p.indices.size() / 3);
-  const AtlasCheck check = CheckAtlas(*baked);
-  EXPECT_EQ(check.overlapping, 0u) << stats.charts << " charts";
-  EXPECT_EQ(check.uv_outside, 0u);
-  EXPECT_EQ(check.background_inside, 0u);
+  ExpectOneToOne(*baked, stats);
 }
 
 // An open tube of `sides` flat facets, `length` long, radius 0.1 (a low-poly limb).
@@ -286,10 +286,7 @@ TEST(Bake, AFacetedLimbsStripsAreMergedIntoBands) {
   BakeStats stats;
   auto baked = BakeOntoItself(test::SceneOf(Tube(6, 2.0f)), &stats);
   ASSERT_TRUE(baked.ok()) << baked.status().message();
-  const AtlasCheck check = CheckAtlas(*baked);
-  EXPECT_EQ(check.overlapping, 0u);
-  EXPECT_EQ(check.uv_outside, 0u);
-  EXPECT_EQ(check.background_inside, 0u);
+  ExpectOneToOne(*baked, stats);
   EXPECT_LE(stats.charts, 3u);
   EXPECT_GT(stats.atlas_use, 0.7);
   std::printf("tube: %zu charts, atlas %dx%d, use %.3f\n", stats.charts, stats.width, stats.height, stats.atlas_use);
@@ -311,10 +308,7 @@ TEST(Bake, ABentStripIsCutAtItsCorner) {
   BakeStats stats;
   auto baked = BakeOntoItself(test::SceneOf(p), &stats);
   ASSERT_TRUE(baked.ok()) << baked.status().message();
-  const AtlasCheck check = CheckAtlas(*baked);
-  EXPECT_EQ(check.overlapping, 0u);
-  EXPECT_EQ(check.uv_outside, 0u);
-  EXPECT_EQ(check.background_inside, 0u);
+  ExpectOneToOne(*baked, stats);
   EXPECT_GE(stats.charts, 2u);
   EXPECT_LE(stats.charts, 3u);
   EXPECT_GT(stats.atlas_use, 0.5);  // uncut, the square's fill bounds it by 0.19
