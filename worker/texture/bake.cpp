@@ -414,13 +414,12 @@ void MergeCharts(const Topology& topo, double density, int half_gutter, std::vec
   struct Candidate {
     double saving;
     uint32_t a, b, va, vb;
-    Chart merged;
   };
   auto worse = [](const Candidate& x, const Candidate& y) {
     if (x.saving != y.saving) return x.saving < y.saving;
     return std::make_pair(x.a, x.b) > std::make_pair(y.a, y.b);
   };
-  std::vector<Candidate> heap;
+  std::vector<Candidate> heap;  // ids only: a taken merge is parametrized again (memory stays O(pairs))
   auto neighbours = [&](uint32_t a) {
     std::vector<uint32_t> out;
     for (uint32_t t : charts[a].tris)
@@ -432,25 +431,30 @@ void MergeCharts(const Topology& topo, double density, int half_gutter, std::vec
     out.erase(std::unique(out.begin(), out.end()), out.end());
     return out;
   };
+  auto unite = [&](uint32_t a, uint32_t b, Chart* u) {
+    const Chart &ca = charts[a], &cb = charts[b];
+    u->tris.reserve(ca.tris.size() + cb.tris.size());
+    std::merge(ca.tris.begin(), ca.tris.end(), cb.tris.begin(), cb.tris.end(), std::back_inserter(u->tris));
+    D3 sum{0, 0, 0};
+    for (uint32_t t : u->tris)
+      for (int k = 0; k < 3; ++k) sum[k] += topo.normal[t][k] * std::max(topo.area[t], 1e-30);
+    u->normal = Normalized(sum, ca.normal);
+    return Parametrize(topo, *u);
+  };
   auto evaluate = [&](uint32_t a, uint32_t b) {
     if (a > b) std::swap(a, b);
-    const Chart &ca = charts[a], &cb = charts[b];
-    // The union's rectangle holds either part's, so it costs at least the dearer part: a chart
-    // 19 times dearer than its neighbour cannot save the 5% (no parametrization needed).
+    // The union's rectangle holds either part's, so it costs (nearly: rectangles are fitted by
+    // area, costs add gutters) at least the dearer part: a chart 19 times dearer than its
+    // neighbour cannot save the 5%, and the pair is not parametrized.
     if (std::max(cost[a], cost[b]) >= 0.95 * (cost[a] + cost[b])) return;
-    if (ca.tris.size() + cb.tris.size() > budget) return;
-    budget -= ca.tris.size() + cb.tris.size();
+    const size_t size = charts[a].tris.size() + charts[b].tris.size();
+    if (size > budget) return;
+    budget -= size;
     Chart u;
-    u.tris.reserve(ca.tris.size() + cb.tris.size());
-    std::merge(ca.tris.begin(), ca.tris.end(), cb.tris.begin(), cb.tris.end(), std::back_inserter(u.tris));
-    D3 sum{0, 0, 0};
-    for (uint32_t t : u.tris)
-      for (int k = 0; k < 3; ++k) sum[k] += topo.normal[t][k] * std::max(topo.area[t], 1e-30);
-    u.normal = Normalized(sum, ca.normal);
-    if (!Parametrize(topo, u)) return;
+    if (!unite(a, b, &u)) return;
     const double saving = 0.95 * (cost[a] + cost[b]) - RectCost(u, density, half_gutter);
     if (!(saving > 0)) return;
-    heap.push_back({saving, a, b, version[a], version[b], std::move(u)});
+    heap.push_back({saving, a, b, version[a], version[b]});
     std::push_heap(heap.begin(), heap.end(), worse);
   };
   for (uint32_t a = 0; a < n; ++a)
@@ -458,11 +462,13 @@ void MergeCharts(const Topology& topo, double density, int half_gutter, std::vec
       if (b > a) evaluate(a, b);
   while (!heap.empty()) {
     std::pop_heap(heap.begin(), heap.end(), worse);
-    Candidate best = std::move(heap.back());
+    const Candidate best = heap.back();
     heap.pop_back();
     if (!alive[best.a] || !alive[best.b] || version[best.a] != best.va || version[best.b] != best.vb) continue;
+    Chart merged;
+    unite(best.a, best.b, &merged);  // the same parts as when evaluated: the same (valid) result
     for (uint32_t t : charts[best.b].tris) chart_of[t] = int(best.a);
-    charts[best.a] = std::move(best.merged);
+    charts[best.a] = std::move(merged);
     cost[best.a] = RectCost(charts[best.a], density, half_gutter);
     charts[best.b] = Chart{};
     alive[best.b] = 0;
