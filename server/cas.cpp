@@ -70,9 +70,15 @@ StatusOr<uint64_t> BlobStore::Size(const std::string& d) const {
 StatusOr<std::string> BlobStore::Put(const std::string& bytes, bool* existed) {
   const std::string d = Sha256Hex(bytes);
   if (existed) *existed = false;
-  if (Has(d)) {
-    if (existed) *existed = true;
-    return d;
+  {
+    // Stored again: the retention clock restarts. A blob removed just before is written anew.
+    std::lock_guard<std::mutex> lock(*renew_);
+    std::error_code ec;
+    if (Has(d)) fs::last_write_time(PathOf(d), fs::file_time_type::clock::now(), ec);
+    if (Has(d) && !ec) {
+      if (existed) *existed = true;
+      return d;
+    }
   }
   static std::atomic<uint64_t> counter{0};
   const fs::path tmp = root_ / "tmp" / (d + "." + std::to_string(::getpid()) + "." + std::to_string(counter++));
@@ -105,6 +111,27 @@ StatusOr<std::string> BlobStore::Get(const std::string& d) const {
   std::string bytes = s.str();
   if (Sha256Hex(bytes) != d) return Internal("blob " + d + " is corrupted (its digest does not match)");
   return bytes;
+}
+
+StatusOr<std::pair<uint64_t, uint64_t>> BlobStore::RemoveUnreferenced(const std::set<std::string>& keep, fs::file_time_type before) {
+  uint64_t blobs = 0, bytes = 0;
+  std::error_code ec;
+  for (const auto& dir : fs::directory_iterator(root_, ec)) {
+    const std::string prefix = dir.path().filename().string();
+    if (prefix.size() != 2 || !dir.is_directory(ec)) continue;  // tmp/ and anything foreign stay
+    for (const auto& f : fs::directory_iterator(dir.path(), ec)) {
+      const std::string d = prefix + f.path().filename().string();
+      if (!IsDigest(d) || keep.count(d)) continue;
+      std::lock_guard<std::mutex> lock(*renew_);
+      std::error_code fe;
+      const auto when = fs::last_write_time(f.path(), fe);
+      if (fe || when >= before) continue;
+      const uint64_t size = fs::file_size(f.path(), fe);
+      if (fs::remove(f.path(), fe) && !fe) ++blobs, bytes += size;
+    }
+  }
+  if (ec) return IoError(root_.string() + ": " + ec.message());
+  return std::make_pair(blobs, bytes);
 }
 
 }  // namespace lodsmith::server

@@ -5,6 +5,9 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <memory>
+#include <mutex>
+#include <set>
 #include <string>
 
 #include "job/job.h"
@@ -25,10 +28,17 @@ class BlobStore {
 
   static bool IsDigest(const std::string& s);  // 64 lowercase hex digits
 
+  // Removes the blobs not in `keep` that were last stored before `before` (a Put of an existing
+  // blob renews it). Returns the blobs and bytes removed.
+  StatusOr<std::pair<uint64_t, uint64_t>> RemoveUnreferenced(const std::set<std::string>& keep, std::filesystem::file_time_type before);
+
  private:
   explicit BlobStore(std::filesystem::path root) : root_(std::move(root)) {}
   std::filesystem::path PathOf(const std::string& sha256) const;
   std::filesystem::path root_;
+  // Orders a Put that renews an existing blob against RemoveUnreferenced's check and removal of
+  // it (a renewed blob is never removed under the caller that renewed it).
+  std::shared_ptr<std::mutex> renew_ = std::make_shared<std::mutex>();
 };
 
 }  // namespace lodsmith::server

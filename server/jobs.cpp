@@ -95,6 +95,37 @@ size_t JobManager::jobs_in_memory() const {
   return runs_.size();
 }
 
+void JobManager::Renew(v1::Job job) {
+  if (!IsTerminal(job.state())) return;  // a live job's record belongs to its run
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (runs_.count(job.id())) return;
+  }
+  job.set_updated_unix_ms(NowMs());
+  if (Status st = store_.Commit(&job, nullptr); !st.ok()) spdlog::warn("job {}: {}", job.id(), st.message());
+}
+
+StatusOr<JobManager::GcStats> JobManager::CollectGarbage(double retention_seconds) {
+  std::lock_guard<std::mutex> admission(submit_mutex_);
+  GcStats out;
+  const int64_t cutoff = NowMs() - int64_t(retention_seconds * 1000);
+  ASSIGN_OR_RETURN(std::vector<v1::Job> old, store_.FinishedBefore(cutoff));
+  std::vector<std::string> ids;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const v1::Job& j : old)
+      if (!runs_.count(j.id())) ids.push_back(j.id());  // its last tasks still hold it
+  }
+  RETURN_IF_ERROR(store_.Delete(ids));
+  out.jobs = ids.size();
+  ASSIGN_OR_RETURN(std::set<std::string> keep, store_.ReferencedBlobs());
+  const auto before = std::filesystem::file_time_type::clock::now() -
+                      std::chrono::duration_cast<std::filesystem::file_time_type::duration>(std::chrono::duration<double>(retention_seconds));
+  ASSIGN_OR_RETURN(auto removed, blobs_.RemoveUnreferenced(keep, before));
+  out.blobs = removed.first, out.bytes = removed.second;
+  return out;
+}
+
 Status JobManager::CheckLimits(const v1::SweepSpec& spec) const {
   const JobLimitsConfig& l = options_.limits;
   const bool voxel = std::find(spec.methods().begin(), spec.methods().end(), v1::VOXEL) != spec.methods().end();
@@ -117,6 +148,7 @@ StatusOr<v1::SubmitJobResponse> JobManager::Submit(const v1::SubmitJobRequest& r
   if (!request.request_id().empty()) {
     ASSIGN_OR_RETURN(std::optional<v1::Job> same, store_.FindByRequest(client, request.request_id()));
     if (same) {
+      Renew(*same);
       response.set_job_id(same->id());
       response.set_existing(true);
       response.set_state(same->state());
@@ -134,6 +166,7 @@ StatusOr<v1::SubmitJobResponse> JobManager::Submit(const v1::SubmitJobRequest& r
   if (!request.recompute()) {
     ASSIGN_OR_RETURN(std::optional<v1::Job> done, store_.FindSucceeded(key));
     if (done) {
+      Renew(*done);
       response.set_job_id(done->id());
       response.set_existing(true);
       response.set_state(done->state());

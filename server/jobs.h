@@ -66,6 +66,17 @@ class JobManager {
   // Unfinished jobs stay queued/running in the store and run again after a restart.
   void Drain(double grace_seconds);
 
+  // Retention: deletes the finished jobs (with their events) last updated more than
+  // `retention_seconds` ago, then the blobs no remaining job names (assets, results, remote
+  // workers' task results) that were last stored that long ago. Admission waits meanwhile, so a
+  // job is never admitted on an asset being removed. A finished job reused by SubmitJob counts
+  // as updated then.
+  struct GcStats {
+    size_t jobs = 0;
+    uint64_t blobs = 0, bytes = 0;
+  };
+  StatusOr<GcStats> CollectGarbage(double retention_seconds);
+
   const WorkerPool& pool() const { return pool_; }
   size_t jobs_in_memory() const;
 
@@ -92,6 +103,8 @@ class JobManager {
   Status Commit(const v1::Job* job, std::vector<v1::JobEvent> events);
   v1::JobEvent Event(const std::string& job) const;
   Status CheckLimits(const v1::SweepSpec& spec) const;
+  // A finished job handed out again by SubmitJob: its retention starts over.
+  void Renew(v1::Job job);
 
   Options options_;
   BlobStore& blobs_;

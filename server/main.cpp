@@ -11,6 +11,7 @@
 
 #include <CLI/CLI.hpp>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -43,6 +44,8 @@ struct Config {
   std::string port_file;
   std::string queue;  // redis://HOST:PORT: tasks go to lodsmith-worker processes
   double queue_patience = 30;
+  double retention_hours = 168;  // finished jobs and unreferenced blobs kept this long (0: forever)
+  double gc_interval = 600;      // seconds between retention passes
 };
 
 // JSON-escapes the log message (for --log-format json).
@@ -115,6 +118,8 @@ Status Validate(const Config& c) {
   if (spdlog::level::from_str(c.log_level) == spdlog::level::off && c.log_level != "off")
     return InvalidArgument("--log-level '" + c.log_level + "' is not trace, debug, info, warn, error or off");
   if (!(c.shutdown_grace >= 0 && c.shutdown_grace <= 300)) return InvalidArgument("--shutdown-grace must be in 0..300 s");
+  if (!(c.retention_hours >= 0 && c.retention_hours <= 1e6)) return InvalidArgument("--retention-hours must be in 0..1000000 (0: keep forever)");
+  if (!(c.gc_interval >= 0.1 && c.gc_interval <= 86400)) return InvalidArgument("--gc-interval must be in 0.1..86400 s");
   return Status();
 }
 
@@ -162,6 +167,10 @@ int main(int argc, char** argv) {
   app.add_option("--shutdown-grace", c.shutdown_grace, "Seconds running tasks get to finish on SIGTERM")->capture_default_str();
   app.add_option("--queue", c.queue, "redis://HOST:PORT: send tasks to lodsmith-worker processes over a Redis stream (default: the embedded pool)");
   app.add_option("--queue-patience", c.queue_patience, "Seconds to keep retrying a lost Redis connection before a job fails")->capture_default_str();
+  app.add_option("--retention-hours", c.retention_hours,
+                 "Finished jobs are deleted this long after their last update or reuse, then the blobs no job names (0 = keep forever)")
+      ->capture_default_str();
+  app.add_option("--gc-interval", c.gc_interval, "Seconds between retention passes")->capture_default_str();
   app.add_option("--port-file", c.port_file, "Once serving, write the bound gRPC port (line 1) and metrics port (line 2, 0 = off) to this file");
   try {
     app.parse(argc, argv);
@@ -274,8 +283,39 @@ int main(int argc, char** argv) {
     fs::rename(tmp, c.port_file, ec);
   }
 
+  // Retention on its own thread: a pass every --gc-interval seconds until shutdown.
+  std::mutex gc_mutex;
+  std::condition_variable gc_wake;
+  bool gc_stop = false;
+  std::thread gc;
+  if (c.retention_hours > 0) {
+    gc = std::thread([&] {
+      std::unique_lock<std::mutex> lock(gc_mutex);
+      while (!gc_wake.wait_for(lock, std::chrono::duration<double>(c.gc_interval), [&] { return gc_stop; })) {
+        lock.unlock();
+        StatusOr<JobManager::GcStats> r = jobs.CollectGarbage(c.retention_hours * 3600);
+        if (!r.ok()) {
+          spdlog::warn("retention: {}", r.status().message());
+        } else if (r->jobs || r->blobs) {
+          metrics.jobs_expired += r->jobs, metrics.blobs_expired += r->blobs, metrics.blob_bytes_expired += r->bytes;
+          spdlog::info("retention: {} finished jobs and {} blobs ({} bytes) older than {} h deleted", r->jobs, r->blobs, r->bytes, c.retention_hours);
+        }
+        lock.lock();
+      }
+    });
+  }
+  auto stop_gc = [&] {
+    {
+      std::lock_guard<std::mutex> lock(gc_mutex);
+      gc_stop = true;
+    }
+    gc_wake.notify_all();
+    if (gc.joinable()) gc.join();
+  };
+
   int sig = 0;
   sigwait(&signals, &sig);
+  stop_gc();
   spdlog::info("{}: draining (health NOT_SERVING, new jobs refused, {:.0f} s for running tasks)", sig == SIGTERM ? "SIGTERM" : "SIGINT",
                c.shutdown_grace);
   server->GetHealthCheckService()->SetServingStatus(false);

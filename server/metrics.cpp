@@ -31,6 +31,9 @@ std::string Metrics::Render() const {
   counter("lodsmith_upload_bytes_total", "Bytes of accepted uploads.", upload_bytes.load());
   counter("lodsmith_jobs_submitted_total", "Jobs accepted by SubmitJob (new or existing).", jobs_submitted.load());
   counter("lodsmith_jobs_rejected_total", "SubmitJob calls refused (full queue, limits).", jobs_rejected.load());
+  counter("lodsmith_jobs_expired_total", "Finished jobs deleted by retention.", jobs_expired.load());
+  counter("lodsmith_blobs_expired_total", "Blobs deleted by retention.", blobs_expired.load());
+  counter("lodsmith_blob_bytes_expired_total", "Bytes of blobs deleted by retention.", blob_bytes_expired.load());
   Gauges g;
   {
     std::lock_guard<std::mutex> lock(mutex_);

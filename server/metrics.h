@@ -21,6 +21,7 @@ namespace lodsmith::server {
 class Metrics {
  public:
   std::atomic<uint64_t> candidates_scored{0}, uploads{0}, upload_bytes{0}, jobs_submitted{0}, jobs_rejected{0};
+  std::atomic<uint64_t> jobs_expired{0}, blobs_expired{0}, blob_bytes_expired{0};  // retention
   // Task wall time by kind ("prepare", "rank", "run", "finish").
   void ObserveTask(const std::string& kind, double seconds);
   // Gauges, sampled when scraped: name -> (help, value); labelled series as name{labels}.

@@ -198,6 +198,50 @@ StatusOr<std::vector<std::pair<v1::JobState, size_t>>> JobStore::CountByState() 
   return out;
 }
 
+StatusOr<std::vector<v1::Job>> JobStore::FinishedBefore(int64_t before_ms) {
+  ASSIGN_OR_RETURN(std::vector<v1::Job> done, Query("SELECT record FROM jobs WHERE state IN (" + std::to_string(int(v1::SUCCEEDED)) + "," +
+                                                        std::to_string(int(v1::FAILED)) + "," + std::to_string(int(v1::CANCELLED)) +
+                                                        ") ORDER BY created", {}));
+  std::vector<v1::Job> out;
+  for (v1::Job& j : done)
+    if (j.updated_unix_ms() < before_ms) out.push_back(std::move(j));
+  return out;
+}
+
+Status JobStore::Delete(const std::vector<std::string>& ids) {
+  if (ids.empty()) return Status();
+  std::lock_guard<std::mutex> lock(mutex_);
+  RETURN_IF_ERROR(Exec("BEGIN IMMEDIATE"));
+  auto body = [&]() -> Status {
+    Stmt jobs(db_, "DELETE FROM jobs WHERE id=?"), events(db_, "DELETE FROM events WHERE job=?");
+    if (!jobs.ok() || !events.ok()) return jobs.Error("delete");
+    for (const std::string& id : ids) {
+      jobs.Text(1, id);
+      events.Text(1, id);
+      if (jobs.Step() != SQLITE_DONE || events.Step() != SQLITE_DONE) return jobs.Error("delete");
+      jobs.Reset();
+      events.Reset();
+    }
+    return Status();
+  };
+  Status st = body();
+  if (!st.ok()) {
+    (void)Exec("ROLLBACK");
+    return st;
+  }
+  return Exec("COMMIT");
+}
+
+StatusOr<std::set<std::string>> JobStore::ReferencedBlobs() {
+  ASSIGN_OR_RETURN(std::vector<v1::Job> all, Query("SELECT record FROM jobs", {}));
+  std::set<std::string> out;
+  for (const v1::Job& j : all) {
+    out.insert(j.asset_sha256());
+    for (const v1::ResultFile& f : j.files()) out.insert(f.sha256());
+  }
+  return out;
+}
+
 StatusOr<std::vector<v1::JobEvent>> JobStore::Events(const std::string& job, uint64_t after, size_t limit) {
   std::lock_guard<std::mutex> lock(mutex_);
   Stmt s(db_, "SELECT event FROM events WHERE job=? AND seq>? ORDER BY seq LIMIT ?");

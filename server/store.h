@@ -6,6 +6,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -35,6 +36,13 @@ class JobStore {
   StatusOr<size_t> CountActive(const std::string& client);
   // Jobs per state (for metrics).
   StatusOr<std::vector<std::pair<v1::JobState, size_t>>> CountByState();
+
+  // Finished jobs (succeeded, failed, cancelled) last updated before `before_ms`.
+  StatusOr<std::vector<v1::Job>> FinishedBefore(int64_t before_ms);
+  // Removes jobs and their events, in one transaction.
+  Status Delete(const std::vector<std::string>& ids);
+  // Every blob a stored job names: its asset and its result files.
+  StatusOr<std::set<std::string>> ReferencedBlobs();
 
   // Events of a job with sequence > after, in order, at most `limit`.
   StatusOr<std::vector<v1::JobEvent>> Events(const std::string& job, uint64_t after, size_t limit);

@@ -12,3 +12,4 @@ data:
     max-jobs-per-client = 16
     log-format = "json"
     shutdown-grace = 25
+    retention-hours = 168

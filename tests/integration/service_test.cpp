@@ -459,6 +459,78 @@ TEST(Service, BadUploadsFailTheirJobsByNameAndTheServerKeepsServing) {
   EXPECT_EQ(in_memory, 0);
 }
 
+// Blob files under the data folder's blobs/ (tmp/ excluded).
+size_t BlobFiles(const fs::path& data) {
+  size_t n = 0;
+  for (const auto& e : fs::recursive_directory_iterator(data / "blobs"))
+    if (e.is_regular_file() && e.path().parent_path().filename() != "tmp") ++n;
+  return n;
+}
+
+TEST(Service, RetentionDeletesOldFinishedJobsAndTheBlobsNoJobNames) {
+  // 7.2 s of retention, a pass every 0.2 s: a finished job, its asset, its results and an
+  // upload no job used all go once that long has passed; the server then serves as before.
+  const fs::path dir = TempDir("retention");
+  ServerProcess server(dir / "data", {"--retention-hours", "0.002", "--gc-interval", "0.2"});
+  auto stub = server.Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  v1::SubmitJobResponse job;
+  ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &job).ok());
+  auto ev = Events(*stub, job.job_id());
+  ASSERT_FALSE(ev.empty());
+  ASSERT_TRUE(ev.back().has_finished()) << ev.back().DebugString();
+  const std::string unused = UploadFile(*stub, kBox);  // after the job: its clock starts with the job's
+  grpc::Status st;
+  const auto files = Fetch(*stub, job.job_id(), &st);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  EXPECT_GE(BlobFiles(dir / "data"), files.size() + 2);  // results, the asset, the unused upload
+  // Expired: the job is gone (GetJob, WatchJob, GetResult say NOT_FOUND), and so are the blobs.
+  grpc::StatusCode code = grpc::StatusCode::OK;
+  for (int i = 0; i < 300 && code == grpc::StatusCode::OK; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    grpc::ClientContext ctx;
+    v1::GetJobRequest req;
+    req.set_job_id(job.job_id());
+    v1::Job j;
+    code = stub->GetJob(&ctx, req, &j).error_code();
+  }
+  EXPECT_EQ(code, grpc::StatusCode::NOT_FOUND);
+  Fetch(*stub, job.job_id(), &st);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::NOT_FOUND) << st.error_message();
+  EXPECT_TRUE(Events(*stub, job.job_id(), 0, SIZE_MAX, 10, &st).empty());
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::NOT_FOUND) << st.error_message();
+  for (int i = 0; i < 50 && BlobFiles(dir / "data") > 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_EQ(BlobFiles(dir / "data"), 0u);
+  EXPECT_GE(server.Metric("lodsmith_jobs_expired_total"), 1);
+  EXPECT_GE(server.Metric("lodsmith_blobs_expired_total"), double(files.size() + 2));
+  EXPECT_NE(server.log().find("retention:"), std::string::npos);
+  // A submit of the removed asset names it; uploaded again, the same spec runs anew.
+  v1::SubmitJobResponse again;
+  EXPECT_EQ(Submit(*stub, asset, SmallSpec(), &again).error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(UploadFile(*stub, kJaiqua), asset);
+  ASSERT_TRUE(Submit(*stub, asset, SmallSpec(), &again).ok());
+  EXPECT_FALSE(again.existing());
+  EXPECT_NE(again.job_id(), job.job_id());
+  ev = Events(*stub, again.job_id());
+  ASSERT_FALSE(ev.empty());
+  EXPECT_TRUE(ev.back().has_finished()) << ev.back().DebugString();
+  auto lods = [](std::map<std::string, std::string> f) {  // the reports hold wall times
+    std::erase_if(f, [](const auto& kv) { return kv.first.rfind("report", 0) == 0; });
+    return f;
+  };
+  EXPECT_EQ(lods(Fetch(*stub, again.job_id(), &st)), lods(files));
+  EXPECT_FALSE(unused.empty());
+}
+
+TEST(Service, RetentionFlagsAreValidated) {
+  const fs::path dir = TempDir("retention-flags");
+  for (const char* bad : {"--retention-hours -1", "--gc-interval 0"})
+    EXPECT_NE(Shell(std::string(LODSMITH_SERVER_BIN) + " " + bad + " --data " + (dir / "d").string() + " --listen 127.0.0.1:0 > " +
+                    (dir / "log").string() + " 2>&1"),
+              0)
+        << bad;
+}
+
 TEST(Service, ATaskThatThrowsFailsOnlyItsJob) {
   // The first prepare task throws (a test hook standing in for an allocation failure or a
   // library's exception): that job fails naming it, the next one finishes.
