@@ -2,6 +2,8 @@
 // redis-server (AOF on) + lodsmith-server --queue + three lodsmith-worker processes.
 #include <gtest/gtest.h>
 
+#include <set>
+
 #include <atomic>
 #include <mutex>
 #include <random>
@@ -314,6 +316,30 @@ TEST(Workers, APoisonTaskFailsItsJobAfterThreeAttemptsAndTheOthersFinish) {
   auto ok = Events(*stub, good_job.job_id(), 0, SIZE_MAX, 120);
   ASSERT_FALSE(ok.empty());
   EXPECT_TRUE(ok.back().has_finished()) << ok.back().DebugString();
+}
+
+TEST(Workers, TheAssetCacheKeepsOnlyTheMostRecentlyUsedAssets) {
+  // --cache-assets 2, three assets one after another: the worker's cache ends with the last two.
+  const fs::path dir = TempDir("workers-cache");
+  Redis redis(dir / "redis");
+  ServerProcess server(dir / "data", {"--queue", redis.url()});
+  auto stub = server.Stub();
+  Workers workers(dir, redis.url(), server.address(), 1, {}, {"--cache-assets", "2"});
+  v1::SweepSpec spec;
+  spec.add_methods(v1::DIRECT);
+  spec.set_score_grid(64);
+  std::vector<std::string> assets;
+  for (const char* name : {"jaiqua.obj", "penguin.obj", "fish.obj"}) {
+    assets.push_back(UploadFile(*stub, fs::path(LODSMITH_TEST_DATA) / "ogre" / name));
+    v1::SubmitJobResponse job;
+    ASSERT_TRUE(Submit(*stub, assets.back(), spec, &job).ok());
+    auto ev = Events(*stub, job.job_id(), 0, SIZE_MAX, 120);
+    ASSERT_FALSE(ev.empty());
+    ASSERT_TRUE(ev.back().has_finished()) << name << ": " << ev.back().DebugString();
+  }
+  std::set<std::string> cached;
+  for (const auto& e : fs::directory_iterator(dir / "cache0" / "blobs")) cached.insert(e.path().filename().string());
+  EXPECT_EQ(cached, (std::set<std::string>{assets[1], assets[2]}));
 }
 
 TEST(Workers, WorkersDrainOnSigtermAndEverythingSurvivesARedisRestart) {

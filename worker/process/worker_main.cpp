@@ -17,6 +17,8 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <vector>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -44,6 +46,7 @@ struct Config {
   double patience = 60;
   uint64_t task_memory_mb = 0;   // per-task address-space limit (0: none); tasks then run in a child process
   uint64_t task_cpu_seconds = 0; // per-task CPU-time limit (0: none)
+  size_t cache_assets = 8;       // assets kept in the cache folder
 };
 
 class Server {
@@ -249,6 +252,18 @@ class Consumer {
     (void)queue_.Ack(e.id);
   }
 
+  // The cache keeps the --cache-assets most recently used assets (`current` always): a worker
+  // that lives for months does not fill its disk with every asset it ever saw.
+  void TrimCache(const fs::path& dir, const fs::path& current) const {
+    std::error_code ec;
+    std::vector<std::pair<fs::file_time_type, fs::path>> files;
+    for (const auto& e : fs::directory_iterator(dir, ec))
+      if (e.is_regular_file(ec) && e.path() != current) files.push_back({e.last_write_time(ec), e.path()});
+    if (files.size() < c_.cache_assets) return;
+    std::sort(files.begin(), files.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    for (size_t i = c_.cache_assets - 1; i < files.size(); ++i) fs::remove(files[i].second, ec);
+  }
+
   Status Run(const v1::QueuedTask& task, std::atomic<bool>* cancelled, v1::TaskReport* report) {
     const std::string key = task.job_id() + "#" + std::to_string(task.attempt());
     if (key != job_key_) {
@@ -270,7 +285,10 @@ class Consumer {
         const fs::path tmp = blob.string() + ".tmp" + std::to_string(::getpid());
         std::ofstream(tmp, std::ios::binary).write(bytes.data(), std::streamsize(bytes.size()));
         fs::rename(tmp, blob, ec);
+      } else {
+        fs::last_write_time(blob, fs::file_time_type::clock::now(), ec);  // recently used
       }
+      TrimCache(blob.parent_path(), blob);
       ASSIGN_OR_RETURN(v1::AssetBundle bundle, ParseBundle(bytes, JobLimits{}));
       const fs::path dir = fs::path(c_.cache) / "work" / name_;
       fs::remove_all(dir, ec);
@@ -416,6 +434,9 @@ int main(int argc, char** argv) {
   app.add_option("--token", c.token, "Bearer token for the server (default $LODSMITH_TOKEN)");
   app.add_option("--tls-ca", c.tls_ca, "PEM CA: connect to the server with TLS");
   app.add_option("--cache", c.cache, "Folder for cached input blobs and work files")->capture_default_str();
+  app.add_option("--cache-assets", c.cache_assets, "Assets kept in the cache (the most recently used)")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   app.add_option("--consumer", c.consumer, "Name in the consumer group (default HOST-PID)");
   app.add_option("--claim-idle-ms", c.claim_idle_ms, "Reclaim a task idle this long (its worker died or hung)")->capture_default_str();
   app.add_option("--max-deliveries", c.max_deliveries, "Deliveries after which a task fails its job")->capture_default_str();
