@@ -86,10 +86,19 @@ Status JobStore::Insert(const v1::Job& job, const std::string& key) {
   return Status();
 }
 
+Status JobStore::Transaction(const std::function<Status()>& body) {
+  RETURN_IF_ERROR(Exec("BEGIN IMMEDIATE"));
+  Status st = body();
+  if (!st.ok()) {
+    (void)Exec("ROLLBACK");
+    return st;
+  }
+  return Exec("COMMIT");
+}
+
 Status JobStore::Commit(const v1::Job* job, std::vector<v1::JobEvent>* events) {
   std::lock_guard<std::mutex> lock(mutex_);
-  RETURN_IF_ERROR(Exec("BEGIN IMMEDIATE"));
-  auto body = [&]() -> Status {
+  return Transaction([&]() -> Status {
     if (job) {
       Stmt s(db_, "UPDATE jobs SET state=?, record=? WHERE id=?");
       if (!s.ok()) return s.Error("update");
@@ -120,13 +129,7 @@ Status JobStore::Commit(const v1::Job* job, std::vector<v1::JobEvent>* events) {
       }
     }
     return Status();
-  };
-  Status st = body();
-  if (!st.ok()) {
-    (void)Exec("ROLLBACK");
-    return st;
-  }
-  return Exec("COMMIT");
+  });
 }
 
 StatusOr<std::vector<v1::Job>> JobStore::Query(const std::string& sql, const std::vector<std::string>& args) {
@@ -211,8 +214,7 @@ StatusOr<std::vector<v1::Job>> JobStore::FinishedBefore(int64_t before_ms) {
 Status JobStore::Delete(const std::vector<std::string>& ids) {
   if (ids.empty()) return Status();
   std::lock_guard<std::mutex> lock(mutex_);
-  RETURN_IF_ERROR(Exec("BEGIN IMMEDIATE"));
-  auto body = [&]() -> Status {
+  return Transaction([&]() -> Status {
     Stmt jobs(db_, "DELETE FROM jobs WHERE id=?"), events(db_, "DELETE FROM events WHERE job=?");
     if (!jobs.ok() || !events.ok()) return jobs.Error("delete");
     for (const std::string& id : ids) {
@@ -223,13 +225,7 @@ Status JobStore::Delete(const std::vector<std::string>& ids) {
       events.Reset();
     }
     return Status();
-  };
-  Status st = body();
-  if (!st.ok()) {
-    (void)Exec("ROLLBACK");
-    return st;
-  }
-  return Exec("COMMIT");
+  });
 }
 
 StatusOr<std::set<std::string>> JobStore::ReferencedBlobs() {

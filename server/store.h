@@ -3,6 +3,7 @@
 // announces it land together or not at all (a SIGKILL leaves either the old or the new state).
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -50,6 +51,8 @@ class JobStore {
  private:
   explicit JobStore(sqlite3* db) : db_(db) {}
   Status Exec(const char* sql);
+  // BEGIN IMMEDIATE, `body`, COMMIT (ROLLBACK when it fails); the caller holds mutex_.
+  Status Transaction(const std::function<Status()>& body);
   StatusOr<std::vector<v1::Job>> Query(const std::string& sql, const std::vector<std::string>& args);
   std::mutex mutex_;
   sqlite3* db_;
