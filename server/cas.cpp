@@ -73,9 +73,9 @@ StatusOr<std::string> BlobStore::Put(const std::string& bytes, bool* existed) {
   {
     // Stored again: the retention clock restarts. A blob removed just before is written anew.
     std::lock_guard<std::mutex> lock(*renew_);
-    std::error_code ec;
-    if (Has(d)) fs::last_write_time(PathOf(d), fs::file_time_type::clock::now(), ec);
-    if (Has(d) && !ec) {
+    std::error_code ec;  // fails when the blob is not stored
+    fs::last_write_time(PathOf(d), fs::file_time_type::clock::now(), ec);
+    if (!ec) {
       if (existed) *existed = true;
       return d;
     }

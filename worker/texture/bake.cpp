@@ -6,6 +6,7 @@
 #include <cmath>
 #include <map>
 #include <numeric>
+#include <optional>
 
 #include "core/color.h"
 #include "core/parallel.h"
@@ -535,20 +536,20 @@ void SplitCharts(const Topology& topo, double density, int half_gutter, std::vec
       double surface = 0;
       for (uint32_t t : c.tris) surface += topo.area[t];
       if (surface * density * density >= best) break;
-      size_t best_cut = 0;
+      std::optional<std::pair<Chart, Chart>> halves;  // of the best cut so far
       const size_t n = by_pos.size(), cuts = std::min<size_t>(n - 1, 31);
       for (size_t j = 1; j <= cuts; ++j) {
         const size_t cut = j * n / (cuts + 1);
         if (cut == 0 || cut >= n) continue;
         std::vector<uint32_t> lo, hi;
         for (size_t i = 0; i < n; ++i) (i < cut ? lo : hi).push_back(by_pos[i].second);
-        const double sum = RectCost(part(c, lo), density, half_gutter) + RectCost(part(c, hi), density, half_gutter);
-        if (sum < best && connected(lo, 0) && connected(hi, 1)) best = sum, best_cut = cut;
+        Chart a = part(c, lo), b = part(c, hi);
+        const double sum = RectCost(a, density, half_gutter) + RectCost(b, density, half_gutter);
+        if (sum < best && connected(lo, 0) && connected(hi, 1)) best = sum, halves.emplace(std::move(a), std::move(b));
       }
-      if (best_cut == 0) break;
-      std::vector<uint32_t> lo, hi;
-      for (size_t i = 0; i < n; ++i) (i < best_cut ? lo : hi).push_back(by_pos[i].second);
-      Chart a = part(c, lo), b = part(c, hi);
+      if (!halves) break;
+      Chart& a = halves->first;
+      Chart& b = halves->second;
       for (uint32_t t : b.tris) chart_of[t] = int(charts.size());
       charts[ci] = std::move(a);
       charts.push_back(std::move(b));
