@@ -134,19 +134,23 @@ struct Candidate {
   V3 p{};
 };
 
-// Heap entries are 8 bytes (float cost, slot) so sifting stays in cache; the slot holds the pair
-// and the vertex versions it was computed at. Ties go to the lower slot (deterministic).
+// Heap entries are 16 bytes and self-contained: the key, the pair (u < v) and the low 16 bits of
+// the vertex versions it was keyed at, so a pop or a clean-up reads no side table (a version
+// that wrapped around only lets a stale duplicate through, which is evaluated afresh like any
+// other). Ties go to the lower pair (deterministic).
 struct HeapEntry {
   float cost;
-  uint32_t slot;
+  uint32_t u, v;
+  uint16_t ver_u, ver_v;
 };
-struct PairSlot {
-  uint32_t u, v, ver_u, ver_v;
-};
+static_assert(sizeof(HeapEntry) == 16);
 
-// 4-ary min-heap on (cost, slot): a node's children share one cache line, half the depth of a
+// 4-ary min-heap on (cost, u, v): a node's children share one cache line, half the depth of a
 // binary heap (the heap was the simplifier's top cost).
-inline bool Before(const HeapEntry& a, const HeapEntry& b) { return a.cost < b.cost || (a.cost == b.cost && a.slot < b.slot); }
+inline bool Before(const HeapEntry& a, const HeapEntry& b) {
+  if (a.cost != b.cost) return a.cost < b.cost;
+  return a.u != b.u ? a.u < b.u : a.v < b.v;
+}
 
 void SiftUp(std::vector<HeapEntry>& h, size_t i) {
   const HeapEntry x = h[i];
@@ -231,9 +235,9 @@ class BucketQueue {
     }
     return top;
   }
-  // Keeps the entries `keep` accepts (in place, in order); the others' slots go to `dropped`.
+  // Keeps the entries `keep` accepts (in place, in order).
   template <typename Keep>
-  void Filter(Keep keep, std::vector<uint32_t>* dropped) {
+  void Filter(Keep keep) {
     size_ = 0;
     for (size_t b = 0; b < kBuckets; ++b) {
       std::vector<HeapEntry>& h = buckets_[b];
@@ -241,7 +245,6 @@ class BucketQueue {
       size_t kept = 0;
       for (const HeapEntry& x : h) {
         if (keep(x)) h[kept++] = x;
-        else dropped->push_back(x.slot);
       }
       h.resize(kept);
       heaped_[b] = 0;
@@ -290,6 +293,22 @@ class BucketQueue {
   size_t size_ = 0;
 };
 
+// fn(i, out) for i in [0, count) on up to `threads` threads; the outputs concatenated in i order
+// (the same on any thread count).
+template <typename T, typename Fn>
+std::vector<T> GatherInOrder(size_t count, unsigned threads, Fn fn) {
+  std::vector<std::vector<T>> parts(ResolveThreads(threads));
+  ParallelFor(count, threads, [&](size_t b, size_t e, unsigned chunk) {
+    for (size_t i = b; i < e; ++i) fn(i, parts[chunk]);
+  });
+  size_t total = 0;
+  for (const auto& part : parts) total += part.size();
+  std::vector<T> out;
+  out.reserve(total);
+  for (const auto& part : parts) out.insert(out.end(), part.begin(), part.end());
+  return out;
+}
+
 struct EdgeInfo {
   uint32_t tris[2];
   int count = 0;
@@ -306,7 +325,8 @@ class Simplifier {
  private:
   Status Build();
   void Classify(uint32_t u);
-  void InitialQuadric(uint32_t u);
+  template <typename Border>
+  void InitialQuadric(uint32_t u, Border border);
   bool FindEdge(uint32_t u, uint32_t v, EdgeInfo* e) const;
   // The best collapse of edge (u, v); `edge` (optional) receives the edge's topology.
   Candidate Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge = nullptr) const;
@@ -362,6 +382,7 @@ class Simplifier {
   std::vector<float> attr_;                    // kAttr per wedge
   std::vector<std::array<float, kAttr>> weights_;  // per primitive
   std::vector<uint8_t> prim_has_normals_, prim_has_uv_, prim_has_colors_, prim_weighted_;
+  bool any_weighted_ = false;
 
   // Triangles (wedge triples).
   std::vector<uint32_t> tri_;
@@ -370,21 +391,24 @@ class Simplifier {
   size_t alive_tris_ = 0;
 
   BucketQueue queue_;
-  std::vector<PairSlot> slots_;
-  std::vector<uint32_t> free_slots_;
-  void HeapPush(double cost, const PairSlot& p) {
-    uint32_t slot;
-    if (!free_slots_.empty()) {
-      slot = free_slots_.back();
-      free_slots_.pop_back();
-      slots_[slot] = p;
-    } else {
-      slot = uint32_t(slots_.size());
-      slots_.push_back(p);
-    }
-    queue_.Push({float(cost), slot});
+  void HeapPush(double cost, uint32_t u, uint32_t v) {
+    queue_.Push({float(cost), u, v, uint16_t(version_[u]), uint16_t(version_[v])});
     ++stats_.heap_pushes;
   }
+  // Whether an entry was keyed on the current state of both its vertices (a vertex's version
+  // changes when it changes or dies).
+  bool Live(const HeapEntry& x) const { return uint16_t(version_[x.u]) == x.ver_u && uint16_t(version_[x.v]) == x.ver_v; }
+  // The last evaluation of a re-queued pair (u, memo_[u].v), valid while no collapse changed
+  // the neighbourhood of u or v: changed_[x] is the clock_ (collapse count) when x's last
+  // changed (x kept a collapse or is in the ring of the vertex that did).
+  struct Evaluation {
+    uint32_t v = UINT32_MAX, clock = 0;
+    Candidate c;
+    EdgeInfo e;
+  };
+  std::vector<Evaluation> memo_;
+  std::vector<uint32_t> changed_;
+  uint32_t clock_ = 0;
   mutable std::vector<uint32_t> mark_;
   mutable uint32_t epoch_ = 0;
   double max_error_ = 0;
@@ -460,6 +484,7 @@ Status Simplifier::Build() {
     for (int c = 0; c < 3; ++c) weights_[p][kNormal + c] = prim_has_normals_[p] ? float(opt_.normal_weight) : 0.f;
     for (int c = 0; c < 4; ++c) weights_[p][kColor + c] = prim_has_colors_[p] ? float(opt_.color_weight) : 0.f;
     prim_weighted_.push_back(std::any_of(weights_[p].begin(), weights_[p].end(), [](float x) { return x > 0; }));
+    any_weighted_ |= prim_weighted_.back() != 0;
   }
   auto wkey = [&](size_t i, uint32_t* k) {  // 8 words
     const Primitive& pr = in_[src_prim[i]];
@@ -561,9 +586,10 @@ Status Simplifier::Build() {
   kind_.assign(nv, kLocked);
   quadric_.assign(nv, Quadric{});
   mark_.assign(nv, 0);
+  changed_.assign(nv, 0);
   // Each vertex's kind and quadric read the mesh and write only that vertex's entries.
   ParallelFor(nv, opt_.threads, [&](size_t b, size_t e, unsigned) {
-    for (size_t v = b; v < e; ++v) Classify(uint32_t(v)), InitialQuadric(uint32_t(v));
+    for (size_t v = b; v < e; ++v) Classify(uint32_t(v));
   });
   for (size_t v = 0; v < nv; ++v) {
     if (vcount_[v] == 0) alive_[v] = 0;  // unreferenced
@@ -580,7 +606,8 @@ Status Simplifier::Build() {
   return Status();
 }
 
-// Edge topology around u: neighbours with their triangle counts and wedges at both ends.
+// Edge topology around u: neighbours with their triangle counts and wedges at both ends; then
+// u's kind and initial quadric.
 void Simplifier::Classify(uint32_t u) {
   struct Nb {
     uint32_t v, count, wu0, wu1, wv0, wv1, t0, t1;
@@ -597,7 +624,8 @@ void Simplifier::Classify(uint32_t u) {
     while (parent[x] != x) x = parent[x] = parent[parent[x]];
     return x;
   };
-  std::vector<uint32_t> wedges;
+  thread_local std::vector<uint32_t> wedges;
+  wedges.clear();
   for (size_t i = 0; i < local.size(); ++i) {
     const uint32_t t = local[i];
     const uint32_t wu = wedge_group_[WedgeAt(t, u)];
@@ -633,6 +661,10 @@ void Simplifier::Classify(uint32_t u) {
     else if (wedges.size() == 2 && border == 0 && useam == 2 && seam == 2) k = kSeam;
   }
   kind_[u] = k;
+  InitialQuadric(u, [&](uint32_t v) {
+    const auto it = std::find_if(nbs.begin(), nbs.end(), [&](const Nb& n) { return n.v == v; });
+    return it != nbs.end() && it->count == 1;
+  });
 }
 
 V3 Simplifier::Normal(uint32_t t, uint32_t moved, const V3& p) const {
@@ -644,8 +676,10 @@ V3 Simplifier::Normal(uint32_t t, uint32_t moved, const V3& p) const {
   return Cross(Sub(q[1], q[0]), Sub(q[2], q[0]));
 }
 
-// Plane quadrics of u's triangles, plus perpendicular planes along u's border edges.
-void Simplifier::InitialQuadric(uint32_t u) {
+// Plane quadrics of u's triangles, plus perpendicular planes along u's border edges (those to
+// the neighbours `border` names: edges of exactly one triangle).
+template <typename Border>
+void Simplifier::InitialQuadric(uint32_t u, Border border) {
   Quadric& q = quadric_[u];
   ForTris(u, [&](uint32_t t) {
     const V3& a = pos_[tri_v_[3 * t]];
@@ -659,12 +693,9 @@ void Simplifier::InitialQuadric(uint32_t u) {
     // Sides of this triangle at u that are borders or seams get a constraint plane.
     for (int c = 0; c < 3; ++c) {
       const uint32_t v = tri_v_[3 * t + c];
-      if (v == u) continue;
-      EdgeInfo e;
-      if (!FindEdge(u, v, &e)) continue;
       // Open borders only: seams are not geometric boundaries, and their vertices already move
       // only along the seam (planes there made seams 20x stiffer than the surface for nothing).
-      if (!e.border) continue;
+      if (v == u || !border(v)) continue;
       const V3 edge = Sub(pos_[v], pos_[u]);
       V3 m = Cross(edge, n);
       const double ml = Len(m);
@@ -751,8 +782,10 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
   e.tris[0] = edge_tri[0]->tri;
   if (edge_count == 2) e.tris[1] = edge_tri[1]->tri;
   e.border = edge_count == 1;
-  e.seam = edge_count == 2 && (wedge_group_[wedge_of(*edge_tri[0], u)] != wedge_group_[wedge_of(*edge_tri[1], u)] ||
-                               wedge_group_[wedge_of(*edge_tri[0], v)] != wedge_group_[wedge_of(*edge_tri[1], v)]);
+  // Whether the edge is a seam only matters to a seam vertex (CanMove).
+  e.seam = edge_count == 2 && (kind_[u] == kSeam || kind_[v] == kSeam) &&
+           (wedge_group_[wedge_of(*edge_tri[0], u)] != wedge_group_[wedge_of(*edge_tri[1], u)] ||
+            wedge_group_[wedge_of(*edge_tri[0], v)] != wedge_group_[wedge_of(*edge_tri[1], v)]);
   if (edge) *edge = e;
   const bool mu = CanMove(u, e), mv = CanMove(v, e);
   if (!mu && !mv) return best;
@@ -786,7 +819,8 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
       for (int j = 0; j < 3; ++j) g[j] += gk[j] / 6;
     }
   }
-  const bool weighted_u = prim_weighted_[wedge_prim_[wu[0]]], weighted_v = prim_weighted_[wedge_prim_[wv[0]]];
+  const bool weighted_u = any_weighted_ && prim_weighted_[wedge_prim_[wu[0]]];
+  const bool weighted_v = any_weighted_ && prim_weighted_[wedge_prim_[wv[0]]];
 
   // Attribute error: the attribute the simplified fan interpolates at a removed vertex's old
   // position, against the attribute it had (zero wherever the attribute is linear, as a planar
@@ -963,6 +997,7 @@ void Simplifier::Collapse(uint32_t u, uint32_t v, const Candidate& c, const Edge
   }
   quadric_[b] += quadric_[a];
   alive_[a] = 0;
+  ++version_[a];  // its entries are stale
   ++version_[b];
   // b's triangle list: its own and a's survivors.
   // Gathered first: appending to the arena while iterating a list inside it would read freed
@@ -995,7 +1030,7 @@ double Simplifier::LowerBound(uint32_t u, uint32_t v) const {
 void Simplifier::Push(uint32_t u, uint32_t v) {
   if (u > v) std::swap(u, v);
   if (!alive_[u] || !alive_[v] || (kind_[u] == kLocked && kind_[v] == kLocked)) return;
-  HeapPush(LowerBound(u, v), {u, v, version_[u], version_[v]});
+  HeapPush(LowerBound(u, v), u, v);
 }
 
 void Simplifier::PushEdgesOf(uint32_t x, uint32_t skip) {
@@ -1071,34 +1106,33 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
   if (next == order.size()) return Status();
 
   // Initial candidates: every edge once (u < v), costs in parallel, then one heap.
-  std::vector<std::pair<uint32_t, uint32_t>> edges;
-  const size_t nv = pos_.size();
-  for (uint32_t u = 0; u < nv; ++u) {
-    const uint32_t ep = ++epoch_;
-    ForTris(u, [&](uint32_t t) {
-      for (int c = 0; c < 3; ++c) {
-        const uint32_t v = tri_v_[3 * t + c];
-        if (v > u && mark_[v] != ep) mark_[v] = ep, edges.emplace_back(u, v);
-      }
-    });
-  }
+  std::vector<std::pair<uint32_t, uint32_t>> edges =
+      GatherInOrder<std::pair<uint32_t, uint32_t>>(pos_.size(), opt_.threads, [&](size_t x, auto& part) {
+        const uint32_t u = uint32_t(x);
+        const size_t first = part.size();
+        ForTris(u, [&](uint32_t t) {
+          for (int c = 0; c < 3; ++c) {
+            const uint32_t v = tri_v_[3 * t + c];
+            if (v <= u) continue;
+            bool seen = false;
+            for (size_t i = first; i < part.size() && !seen; ++i) seen = part[i].second == v;
+            if (!seen) part.emplace_back(u, v);
+          }
+        });
+      });
   std::vector<HeapEntry> initial(edges.size());
-  slots_.resize(edges.size());
   ParallelFor(edges.size(), opt_.threads, [&](size_t b, size_t e, unsigned) {
     for (size_t i = b; i < e; ++i) {
       const auto [u, v] = edges[i];
       const bool locked = kind_[u] == kLocked && kind_[v] == kLocked;
-      initial[i] = {locked ? std::numeric_limits<float>::infinity() : float(LowerBound(u, v)), uint32_t(i)};
-      slots_[i] = {u, v, 0, 0};
+      initial[i] = {locked ? std::numeric_limits<float>::infinity() : float(LowerBound(u, v)), u, v, 0, 0};
     }
   });
-  for (const HeapEntry& h : initial)
-    if (std::isinf(h.cost)) free_slots_.push_back(h.slot);
-  std::reverse(free_slots_.begin(), free_slots_.end());
   initial.erase(std::remove_if(initial.begin(), initial.end(), [](const HeapEntry& h) { return std::isinf(h.cost); }), initial.end());
   queue_.Build(std::move(initial));
   edges = {};
 
+  memo_.assign(pos_.size(), Evaluation{});
   const size_t start_tris = alive_tris_;
   const size_t last_target = targets[order.back()];
   size_t since_poll = 0, invalidated = 0;
@@ -1109,22 +1143,29 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
       if (opt_.progress && start_tris > last_target)
         opt_.progress(double(start_tris - alive_tris_) / double(start_tris - last_target));
     }
-    const HeapEntry top = queue_.Pop();
-    const float popped_cost = top.cost;
-    const PairSlot h = slots_[top.slot];
-    free_slots_.push_back(top.slot);
-    if (!alive_[h.u] || !alive_[h.v] || version_[h.u] != h.ver_u || version_[h.v] != h.ver_v) {
+    const HeapEntry h = queue_.Pop();
+    const float popped_cost = h.cost;
+    if (!Live(h)) {
       ++stats_.stale_pops;
       continue;
     }
     EdgeInfo e;
-    const Candidate c = Evaluate(h.u, h.v, &e);
+    Candidate c;
+    // A re-queued pair whose neighbourhood no collapse has changed since keeps its evaluation.
+    Evaluation& memo = memo_[h.u];
+    if (memo.v == h.v && memo.clock >= changed_[h.u] && memo.clock >= changed_[h.v]) {
+      c = memo.c, e = memo.e;
+      ++stats_.reused;
+    } else {
+      c = Evaluate(h.u, h.v, &e);
+    }
     if (c.mode < 0) continue;
     // Costlier than its key (a lower bound, or its neighbourhood changed since): re-queue at the
     // true cost (float keys: 1e-5 slack).
     if (c.cost > double(popped_cost) * (1 + 1e-5) + 1e-30) {
       ++stats_.requeued;
-      HeapPush(c.cost, h);
+      memo = {h.v, clock_, c, e};
+      HeapPush(c.cost, h.u, h.v);
       continue;
     }
     if (opt_.max_error >= 0 && c.error * scale_ > opt_.max_error) break;
@@ -1148,18 +1189,18 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     if (invalidated > queue_.size() / 2 && queue_.size() > 4096) {
       invalidated = 0;
       queue_.Filter(
-          [&](const HeapEntry& x) {
-            const PairSlot& ps = slots_[x.slot];
-            return alive_[ps.u] && alive_[ps.v] && version_[ps.u] == ps.ver_u && version_[ps.v] == ps.ver_v;
-          },
-          &free_slots_);
+          [&](const HeapEntry& x) { return Live(x); });
     }
-    // Neighbours whose candidates were rejected get another chance now that their ring changed.
+    // The collapse changed the neighbourhood of b and its ring (evaluations there are void);
+    // neighbours whose candidates were rejected get another chance now that their ring changed.
+    ++clock_;
+    changed_[b] = clock_;
     thread_local std::vector<uint32_t> retry;
     retry.clear();
     ForTris(b, [&](uint32_t t) {
       for (int k = 0; k < 3; ++k) {
         const uint32_t y = tri_v_[3 * t + k];
+        changed_[y] = clock_;
         if (y != b && blocked_[y]) blocked_[y] = 0, retry.push_back(y);
       }
     });

@@ -17,7 +17,8 @@
 // midpoint (endpoints are always candidates too); otherwise the kept endpoint. Cost = summed
 // quadric at the placement + weighted attribute residuals (what the new fan interpolates at each
 // removed vertex's old position against its value there) x area + weighted volume change^2 /
-// area. Candidates live in a binary heap with lazy invalidation (vertex versions). A collapse is
+// area. Candidates live in a min-queue (exact heap order) with lazy invalidation (vertex versions);
+// a re-queued pair keeps its evaluation while no collapse touches its neighbourhood. A collapse is
 // rejected when it would flip, rotate by more than ~78 degrees or degenerate a triangle, violate
 // the link condition (non-manifold result) or duplicate a triangle (so a tetrahedron stops at 4).
 //
@@ -94,6 +95,7 @@ struct SimplifyStats {
   size_t free = 0, border = 0, seam = 0, locked = 0;
   size_t collapses = 0, rejected = 0;
   size_t heap_pushes = 0, stale_pops = 0, requeued = 0;  // work counters (for tuning)
+  size_t reused = 0;  // pops of a re-queued pair that kept its evaluation
 };
 
 // The state after the first `collapses` records of a run on the same input and options: the
