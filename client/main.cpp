@@ -291,7 +291,7 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
                                         {"collapses", run->stats.collapses}, {"rejected", run->stats.rejected},
                                         {"dropped_triangles", run->stats.dropped_triangles},
                                         {"heap_pushes", run->stats.heap_pushes}, {"stale_pops", run->stats.stale_pops},
-                                        {"requeued", run->stats.requeued}}}};
+                                        {"requeued", run->stats.requeued}, {"reused", run->stats.reused}}}};
     std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
   } else {
     std::printf("%s: %s, %zu triangles in, %.3f s\n", input.c_str(), MethodName(method.method), original, seconds);

@@ -282,12 +282,22 @@ TEST(Simplify, SameResultOnAnyThreadCountAndRun) {
   Primitive p = FromMesh(test::Torus(1.0f, 0.35f, 64, 32));
   for (const Vec3& q : p.positions) p.uv0.push_back({q[0] * 0.5f + 0.5f, q[1] * 0.5f + 0.5f});
   std::vector<std::vector<Lod>> runs;
+  std::vector<SimplifyStats> stats;
   for (unsigned threads : {1u, 2u, 3u, 2u}) {
     SimplifyOptions o;
     o.threads = threads;
-    auto r = Simplify({p}, {2000, 500, 100}, o);
+    SimplifyStats st;
+    auto r = Simplify({p}, {2000, 500, 100}, o, &st);
     ASSERT_TRUE(r.ok());
     runs.push_back(std::move(*r));
+    stats.push_back(st);
+  }
+  // The same work too, re-used evaluations of re-queued pairs included (they are in play here).
+  EXPECT_GT(stats[0].reused, 0u);
+  for (const SimplifyStats& st : stats) {
+    EXPECT_EQ(st.collapses, stats[0].collapses);
+    EXPECT_EQ(st.reused, stats[0].reused);
+    EXPECT_EQ(st.heap_pushes, stats[0].heap_pushes);
   }
   for (size_t k = 1; k < runs.size(); ++k)
     for (size_t i = 0; i < 3; ++i) {
