@@ -399,8 +399,8 @@ class Simplifier {
   // changes when it changes or dies).
   bool Live(const HeapEntry& x) const { return uint16_t(version_[x.u]) == x.ver_u && uint16_t(version_[x.v]) == x.ver_v; }
   // The last evaluation of a re-queued pair (u, memo_[u].v), valid while no collapse changed
-  // the neighbourhood of u or v: changed_[x] is the clock_ (collapse count) when x's last
-  // changed (x kept a collapse or is in the ring of the vertex that did).
+  // the neighbourhood of u or v: changed_[x] is the clock_ (collapse count) when x last changed
+  // (x kept a collapse, is in the ring of the vertex that did, or lost a triangle to it).
   struct Evaluation {
     uint32_t v = UINT32_MAX, clock = 0;
     Candidate c;
@@ -1195,6 +1195,8 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     // neighbours whose candidates were rejected get another chance now that their ring changed.
     ++clock_;
     changed_[b] = clock_;
+    for (int i = 0; i < e.count; ++i)  // the removed triangles' apexes (one may leave b's ring)
+      for (int k = 0; k < 3; ++k) changed_[tri_v_[3 * e.tris[i] + k]] = clock_;
     thread_local std::vector<uint32_t> retry;
     retry.clear();
     ForTris(b, [&](uint32_t t) {
