@@ -764,6 +764,14 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
       fan.push_back(f);
     });
   };
+  // Ask for both fans' triangles before walking them (they are scattered over the arrays).
+  for (uint32_t x : {u, v}) {
+    const uint32_t* list = arena_.data() + vstart_[x];
+    for (uint32_t i = 0; i < vcount_[x]; ++i) {
+      __builtin_prefetch(&tri_v_[3 * size_t(list[i])]);
+      __builtin_prefetch(&tri_[3 * size_t(list[i])]);
+    }
+  }
   gather(u, v, 1);
   gather(v, u, 2);
   for (FanTri& f : fan)
@@ -1045,6 +1053,12 @@ void Simplifier::PushEdgesOf(uint32_t x, uint32_t skip) {
       if (mark_[y] != ep) mark_[y] = ep, nbs.push_back(y);
     }
   });
+  // The neighbours' quadrics are scattered: ask for all of them before the first is needed.
+  for (uint32_t y : nbs) {
+    const char* q = reinterpret_cast<const char*>(&quadric_[y]);
+    __builtin_prefetch(q);
+    __builtin_prefetch(q + sizeof(Quadric) - 1);
+  }
   for (uint32_t y : nbs) Push(x, y);
 }
 
