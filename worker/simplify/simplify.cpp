@@ -774,6 +774,8 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
   }
   gather(u, v, 1);
   gather(v, u, 2);
+  for (const FanTri& f : fan)
+    for (const V3* q : f.pos) __builtin_prefetch(q);
   for (FanTri& f : fan)
     if (f.edge) {
       if (edge_count < 2) edge_tri[edge_count] = &f;
@@ -941,25 +943,29 @@ bool Simplifier::Valid(uint32_t a, uint32_t b, const V3& p, bool move_b, const E
   check(a);
   if (move_b && ok) check(b);
   if (!ok) return false;
-  // No duplicate triangle: a triangle (a, x, y) must not meet an existing (b, x, y).
-  ForTris(a, [&](uint32_t t) {
-    if (!ok || on_edge(t)) return;
-    uint32_t o[2], k = 0;
-    for (int c = 0; c < 3; ++c) {
-      const uint32_t x = tri_v_[3 * t + c];
-      if (x != a) o[k++] = x;
-    }
-    ForTris(b, [&](uint32_t s) {
-      if (!ok || on_edge(s)) return;
-      int hit = 0;
+  // No duplicate triangle: a triangle (a, x, y) must not meet an existing (b, x, y). x and y
+  // would be common neighbours of a and b, which the link condition has just shown to be the
+  // edge's apexes: only an edge with two apexes c, d can make one, from (a, c, d) and (b, c, d).
+  if (e.count == 2) {
+    uint32_t apex[2];
+    for (int i = 0; i < 2; ++i)
       for (int c = 0; c < 3; ++c) {
-        const uint32_t x = tri_v_[3 * s + c];
-        hit += x == o[0] || x == o[1];
+        const uint32_t x = tri_v_[3 * e.tris[i] + c];
+        if (x != a && x != b) apex[i] = x;
       }
-      if (hit == 2) ok = false;
-    });
-  });
-  return ok;
+    auto spans_apexes = [&](uint32_t x) {
+      bool found = false;
+      ForTris(x, [&](uint32_t t) {
+        if (found || on_edge(t)) return;
+        int hit = 0;
+        for (int c = 0; c < 3; ++c) hit += tri_v_[3 * t + c] == apex[0] || tri_v_[3 * t + c] == apex[1];
+        found = hit == 2;
+      });
+      return found;
+    };
+    if (spans_apexes(a) && spans_apexes(b)) return false;
+  }
+  return true;
 }
 
 void Simplifier::Collapse(uint32_t u, uint32_t v, const Candidate& c, const EdgeInfo& e) {
@@ -1055,6 +1061,7 @@ void Simplifier::PushEdgesOf(uint32_t x, uint32_t skip) {
   });
   // The neighbours' quadrics are scattered: ask for all of them before the first is needed.
   for (uint32_t y : nbs) {
+    __builtin_prefetch(&version_[y]);
     const char* q = reinterpret_cast<const char*>(&quadric_[y]);
     __builtin_prefetch(q);
     __builtin_prefetch(q + sizeof(Quadric) - 1);
@@ -1159,6 +1166,7 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     }
     const HeapEntry h = queue_.Pop();
     const float popped_cost = h.cost;
+    __builtin_prefetch(&memo_[h.u]);  // needed if live: overlaps the version checks' misses
     if (!Live(h)) {
       ++stats_.stale_pops;
       continue;
