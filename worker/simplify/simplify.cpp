@@ -370,7 +370,7 @@ class Simplifier {
   std::vector<V3> pos_;
   std::vector<Vec3> pos_orig_;  // bit-exact output for vertices that never moved
   std::vector<uint8_t> moved_, alive_, kind_, blocked_;
-  std::vector<uint32_t> version_;
+  std::vector<uint16_t> version_;  // bumped when the vertex changes or dies (wraps: see HeapEntry)
   std::vector<Quadric> quadric_;
   std::vector<uint32_t> vstart_, vcount_, arena_;
 
@@ -392,12 +392,12 @@ class Simplifier {
 
   BucketQueue queue_;
   void HeapPush(double cost, uint32_t u, uint32_t v) {
-    queue_.Push({float(cost), u, v, uint16_t(version_[u]), uint16_t(version_[v])});
+    queue_.Push({float(cost), u, v, version_[u], version_[v]});
     ++stats_.heap_pushes;
   }
   // Whether an entry was keyed on the current state of both its vertices (a vertex's version
   // changes when it changes or dies).
-  bool Live(const HeapEntry& x) const { return uint16_t(version_[x.u]) == x.ver_u && uint16_t(version_[x.v]) == x.ver_v; }
+  bool Live(const HeapEntry& x) const { return version_[x.u] == x.ver_u && version_[x.v] == x.ver_v; }
   // The last evaluation of a re-queued pair (u, memo_[u].v), valid while no collapse changed
   // the neighbourhood of u or v: changed_[x] is the clock_ (collapse count) when x last changed
   // (x kept a collapse, is in the ring of the vertex that did, or lost a triangle to it).
