@@ -502,6 +502,8 @@ Status Simplifier::Build() {
   std::vector<uint32_t> wedge_of(total, UINT32_MAX);
   std::vector<uint32_t> group_head(total, UINT32_MAX), next_in_group;  // wedges of a group, linked
   std::vector<Vec3> first_normal;
+  for (auto* w : {&wedge_vertex_, &wedge_prim_, &wedge_group_, &next_in_group}) w->reserve(total);
+  first_normal.reserve(total);
   for (size_t i = 0; i < total; ++i) {
     const Primitive& pr = in_[src_prim[i]];
     const uint32_t l = src_local[i];
@@ -544,6 +546,10 @@ Status Simplifier::Build() {
   }
 
   // Triangles; those with a repeated welded vertex are dropped.
+  size_t corners = 0;
+  for (const Primitive& pr : in_) corners += pr.indices.size();
+  tri_.reserve(corners);
+  tri_v_.reserve(corners);
   for (size_t p = 0; p < in_.size(); ++p) {
     const auto& idx = in_[p].indices;
     for (size_t t = 0; t + 2 < idx.size(); t += 3) {
@@ -554,13 +560,12 @@ Status Simplifier::Build() {
         continue;
       }
       tri_.insert(tri_.end(), {w0, w1, w2});
+      tri_v_.insert(tri_v_.end(), {a, b, c});
     }
   }
   const size_t nt = tri_.size() / 3;
   tri_alive_.assign(nt, 1);
   alive_tris_ = nt;
-  tri_v_.resize(tri_.size());
-  for (size_t i = 0; i < tri_.size(); ++i) tri_v_[i] = wedge_vertex_[tri_[i]];
 
   // Vertex -> triangle lists (CSR; later lists are appended to the arena).
   vcount_.assign(nv, 0);
