@@ -52,7 +52,7 @@ endif()
 # Process-peak memory of a 512^3 run: its own executable so nothing else counts toward the peak.
 lodsmith_test(memory_test worker/memory_test.cpp)
 
-lodsmith_test(simplify_test worker/simplify_test.cpp)
+lodsmith_test(simplify_test worker/simplify_test.cpp worker/bucket_queue_test.cpp)
 
 lodsmith_test(sweep_test worker/sweep_test.cpp)
 lodsmith_test(surface_distance_test worker/surface_distance_test.cpp)

@@ -7,9 +7,13 @@
 #include <limits>
 
 #include "core/parallel.h"
+#include "simplify/bucket_queue.h"
 
 namespace lodsmith {
 namespace {
+
+using simplify_internal::BucketQueue;
+using simplify_internal::HeapEntry;
 
 using V3 = std::array<double, 3>;
 
@@ -132,165 +136,6 @@ struct Candidate {
   double error = 0;  // RMS plane distance (normalized units) at p
   int mode = -1;     // 0: u -> v, 1: v -> u, 2: both to p
   V3 p{};
-};
-
-// Heap entries are 16 bytes and self-contained: the key, the pair (u < v) and the low 16 bits of
-// the vertex versions it was keyed at, so a pop or a clean-up reads no side table (a version
-// that wrapped around only lets a stale duplicate through, which is evaluated afresh like any
-// other). Ties go to the lower pair (deterministic).
-struct HeapEntry {
-  float cost;
-  uint32_t u, v;
-  uint16_t ver_u, ver_v;
-};
-static_assert(sizeof(HeapEntry) == 16);
-
-// 4-ary min-heap on (cost, u, v): a node's children share one cache line, half the depth of a
-// binary heap (the heap was the simplifier's top cost).
-inline bool Before(const HeapEntry& a, const HeapEntry& b) {
-  if (a.cost != b.cost) return a.cost < b.cost;
-  return a.u != b.u ? a.u < b.u : a.v < b.v;
-}
-
-void SiftUp(std::vector<HeapEntry>& h, size_t i) {
-  const HeapEntry x = h[i];
-  while (i > 0) {
-    const size_t parent = (i - 1) / 4;
-    if (!Before(x, h[parent])) break;
-    h[i] = h[parent];
-    i = parent;
-  }
-  h[i] = x;
-}
-
-void SiftDown(std::vector<HeapEntry>& h, size_t i) {
-  const size_t n = h.size();
-  const HeapEntry x = h[i];
-  for (;;) {
-    const size_t first = 4 * i + 1;
-    if (first >= n) break;
-    size_t best = first;
-    const size_t last = std::min(first + 4, n);
-    for (size_t c = first + 1; c < last; ++c)
-      if (Before(h[c], h[best])) best = c;
-    if (!Before(h[best], x)) break;
-    h[i] = h[best];
-    i = best;
-  }
-  h[i] = x;
-}
-
-void MakeHeap(std::vector<HeapEntry>& h) {
-  if (h.size() < 2) return;
-  for (size_t i = (h.size() - 2) / 4 + 1; i-- > 0;) SiftDown(h, i);
-}
-
-HeapEntry PopHeap(std::vector<HeapEntry>& h) {
-  const HeapEntry top = h[0];
-  h[0] = h.back();
-  h.pop_back();
-  if (!h.empty()) SiftDown(h, 0);
-  return top;
-}
-
-// Exact min-queue on (cost, slot) for non-negative costs. Entries are spread over buckets by the
-// top 16 bits of their float cost (exponent and 7 mantissa bits: 128 buckets per octave; for
-// non-negative floats the bits order like the values), and only the lowest
-// non-empty bucket is kept as a 4-ary heap: pushes above it are appends, and pops sift inside a
-// bucket that fits in cache, where one heap over millions of entries missed the cache at every
-// level. Entries come out in the same order as from a single heap.
-class BucketQueue {
- public:
-  BucketQueue() : buckets_(kBuckets), heaped_(kBuckets, 0), nonempty_((kBuckets + 63) / 64, 0) {}
-  bool empty() const { return size_ == 0; }
-  size_t size() const { return size_; }
-
-  void Build(std::vector<HeapEntry>&& entries) {
-    std::vector<uint32_t> count(kBuckets, 0);
-    for (const HeapEntry& e : entries) ++count[BucketOf(e.cost)];
-    for (size_t b = 0; b < kBuckets; ++b) buckets_[b].reserve(count[b]);
-    for (const HeapEntry& e : entries) Append(e);
-    entries = {};
-    cur_ = NextNonEmpty(0);
-    Heapify();
-  }
-  void Push(const HeapEntry& e) {
-    const size_t b = Append(e);
-    if (b < cur_) {
-      cur_ = b;  // was empty: one entry is a heap
-      heaped_[b] = 1;
-    } else if (heaped_[b]) {
-      SiftUp(buckets_[b], buckets_[b].size() - 1);
-    }
-  }
-  HeapEntry Pop() {
-    std::vector<HeapEntry>& h = buckets_[cur_];
-    const HeapEntry top = PopHeap(h);
-    --size_;
-    if (h.empty()) {
-      heaped_[cur_] = 0;
-      nonempty_[cur_ / 64] &= ~(uint64_t(1) << (cur_ % 64));
-      cur_ = NextNonEmpty(cur_);
-      Heapify();
-    }
-    return top;
-  }
-  // Keeps the entries `keep` accepts (in place, in order).
-  template <typename Keep>
-  void Filter(Keep keep) {
-    size_ = 0;
-    for (size_t b = 0; b < kBuckets; ++b) {
-      std::vector<HeapEntry>& h = buckets_[b];
-      if (h.empty()) continue;
-      size_t kept = 0;
-      for (const HeapEntry& x : h) {
-        if (keep(x)) h[kept++] = x;
-      }
-      h.resize(kept);
-      heaped_[b] = 0;
-      size_ += kept;
-      if (kept == 0) nonempty_[b / 64] &= ~(uint64_t(1) << (b % 64));
-    }
-    cur_ = NextNonEmpty(0);
-    Heapify();
-  }
-
- private:
-  static constexpr int kShift = 16;
-  static constexpr size_t kBuckets = (0x7F800000u >> kShift) + 1;  // +inf is the last
-  static size_t BucketOf(float cost) {
-    if (!(cost > 0)) return 0;  // 0, -0 (and NaN) first
-    uint32_t u;
-    std::memcpy(&u, &cost, 4);
-    return std::min<size_t>(u >> kShift, kBuckets - 1);
-  }
-  size_t Append(const HeapEntry& e) {
-    const size_t b = BucketOf(e.cost);
-    buckets_[b].push_back(e);
-    nonempty_[b / 64] |= uint64_t(1) << (b % 64);
-    ++size_;
-    return b;
-  }
-  size_t NextNonEmpty(size_t from) const {
-    for (size_t w = from / 64; w < nonempty_.size(); ++w) {
-      uint64_t bits = nonempty_[w];
-      if (w == from / 64) bits &= ~uint64_t(0) << (from % 64);
-      if (bits) return w * 64 + size_t(__builtin_ctzll(bits));
-    }
-    return kBuckets;
-  }
-  void Heapify() {
-    if (cur_ < kBuckets && !heaped_[cur_]) {
-      MakeHeap(buckets_[cur_]);
-      heaped_[cur_] = 1;
-    }
-  }
-
-  std::vector<std::vector<HeapEntry>> buckets_;
-  std::vector<uint8_t> heaped_;      // the bucket is a heap (pushes sift up)
-  std::vector<uint64_t> nonempty_;   // one bit per bucket
-  size_t cur_ = kBuckets;            // the lowest non-empty bucket (always a heap)
-  size_t size_ = 0;
 };
 
 // fn(i, out) for i in [0, count) on up to `threads` threads; the outputs concatenated in i order
