@@ -1060,8 +1060,7 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     // all in one linear pass (the order of the live ones is unchanged).
     if (invalidated > queue_.size() / 2 && queue_.size() > 4096) {
       invalidated = 0;
-      queue_.Filter(
-          [&](const HeapEntry& x) { return Live(x); });
+      queue_.Filter([&](const HeapEntry& x) { return Live(x); });
     }
     // The collapse changed the neighbourhood of b and its ring (evaluations there are void);
     // neighbours whose candidates were rejected get another chance now that their ring changed.
