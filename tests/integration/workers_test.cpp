@@ -2,11 +2,10 @@
 // redis-server (AOF on) + lodsmith-server --queue + three lodsmith-worker processes.
 #include <gtest/gtest.h>
 
-#include <set>
-
 #include <atomic>
 #include <mutex>
 #include <random>
+#include <set>
 
 #include "server_process.h"
 

@@ -1,6 +1,7 @@
 // ParallelFor: splits [0, count) into contiguous chunks run on up to `threads` std::threads
 // (0 = hardware concurrency). Chunk boundaries depend only on count and the thread count, and
-// callers write disjoint outputs, so results never depend on scheduling.
+// callers write disjoint outputs, so results never depend on scheduling. GatherInOrder collects
+// variable-sized per-item outputs the same way, in item order.
 #pragma once
 
 #include <algorithm>
@@ -32,6 +33,22 @@ void ParallelFor(size_t count, unsigned threads, Fn&& fn) {
   }
   fn(size_t(0), std::min(count, step), 0u);
   for (auto& th : pool) th.join();
+}
+
+// fn(i, out) for i in [0, count) on up to `threads` threads; the outputs concatenated in i order
+// (the same on any thread count).
+template <typename T, typename Fn>
+std::vector<T> GatherInOrder(size_t count, unsigned threads, Fn fn) {
+  std::vector<std::vector<T>> parts(ResolveThreads(threads));
+  ParallelFor(count, threads, [&](size_t b, size_t e, unsigned chunk) {
+    for (size_t i = b; i < e; ++i) fn(i, parts[chunk]);
+  });
+  size_t total = 0;
+  for (const auto& part : parts) total += part.size();
+  std::vector<T> out;
+  out.reserve(total);
+  for (const auto& part : parts) out.insert(out.end(), part.begin(), part.end());
+  return out;
 }
 
 }  // namespace lodsmith

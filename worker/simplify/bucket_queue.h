@@ -80,7 +80,9 @@ inline HeapEntry PopHeap(std::vector<HeapEntry>& h) {
 // where a tail per bucket did not. Entries come out in the same order as from a single heap.
 class BucketQueue {
  public:
-  BucketQueue() : buckets_(kBuckets), heaped_(kBuckets, 0), nonempty_((kBuckets + 63) / 64, 0), pending_(kOctaves) {}
+  BucketQueue()
+      : buckets_(kBuckets), heaped_(kBuckets, 0), nonempty_((kBuckets + 63) / 64, 0), pending_(kOctaves),
+        waiting_((kOctaves + 63) / 64, 0) {}
   bool empty() const { return size_ == 0; }
   size_t size() const { return size_; }
 
@@ -115,7 +117,7 @@ class BucketQueue {
     --size_;
     if (h.empty()) {
       heaped_[cur_] = 0;
-      nonempty_[cur_ / 64] &= ~(uint64_t(1) << (cur_ % 64));
+      ClearBit(nonempty_, cur_);
       Advance(cur_);
     }
     return top;
@@ -135,10 +137,10 @@ class BucketQueue {
     for (size_t b = 0; b < kBuckets; ++b) {
       if (buckets_[b].empty()) continue;
       heaped_[b] = 0;
-      if (filter(buckets_[b]) == 0) nonempty_[b / 64] &= ~(uint64_t(1) << (b % 64));
+      if (filter(buckets_[b]) == 0) ClearBit(nonempty_, b);
     }
     for (size_t o = 0; o < kOctaves; ++o)
-      if (!pending_[o].empty() && filter(pending_[o]) == 0) pending_bits_[o / 64] &= ~(uint64_t(1) << (o % 64));
+      if (!pending_[o].empty() && filter(pending_[o]) == 0) ClearBit(waiting_, o);
     Advance(0);
   }
 
@@ -161,37 +163,35 @@ class BucketQueue {
     if (Far(b)) {
       const size_t o = OctaveOf(b);
       pending_[o].push_back(e);
-      pending_bits_[o / 64] |= uint64_t(1) << (o % 64);
+      SetBit(waiting_, o);
       return kBuckets;
     }
     buckets_[b].push_back(e);
-    nonempty_[b / 64] |= uint64_t(1) << (b % 64);
+    SetBit(nonempty_, b);
     if (heaped_[b]) SiftUp(buckets_[b], buckets_[b].size() - 1);
     return b;
   }
-  size_t NextNonEmpty(size_t from) const {
-    for (size_t w = from / 64; w < nonempty_.size(); ++w) {
-      uint64_t bits = nonempty_[w];
-      if (w == from / 64) bits &= ~uint64_t(0) << (from % 64);
-      if (bits) return w * 64 + size_t(__builtin_ctzll(bits));
+  static void SetBit(std::vector<uint64_t>& bits, size_t i) { bits[i / 64] |= uint64_t(1) << (i % 64); }
+  static void ClearBit(std::vector<uint64_t>& bits, size_t i) { bits[i / 64] &= ~(uint64_t(1) << (i % 64)); }
+  // The first set bit at or after `from`, or `none`.
+  static size_t FirstSet(const std::vector<uint64_t>& bits, size_t from, size_t none) {
+    for (size_t w = from / 64; w < bits.size(); ++w) {
+      uint64_t word = bits[w];
+      if (w == from / 64) word &= ~uint64_t(0) << (from % 64);
+      if (word) return w * 64 + size_t(__builtin_ctzll(word));
     }
-    return kBuckets;
-  }
-  size_t LowestPending() const {
-    for (size_t w = 0; w < 4; ++w)
-      if (pending_bits_[w]) return w * 64 + size_t(__builtin_ctzll(pending_bits_[w]));
-    return kOctaves;
+    return none;
   }
   // Makes cur_ the lowest non-empty bucket at or above `from`, first spreading every waiting
   // octave within one of it into its buckets.
   void Advance(size_t from) {
     for (;;) {
-      const size_t b = NextNonEmpty(from);
-      const size_t o = LowestPending();
+      const size_t b = FirstSet(nonempty_, from, kBuckets);
+      const size_t o = FirstSet(waiting_, 0, kOctaves);
       if (o < kOctaves && (b == kBuckets || o <= OctaveOf(b) + 1)) {
         std::vector<HeapEntry> list;
         list.swap(pending_[o]);
-        pending_bits_[o / 64] &= ~(uint64_t(1) << (o % 64));
+        ClearBit(waiting_, o);
         cur_ = kBuckets;  // nothing is far while spreading
         for (const HeapEntry& e : list) Place(e);
         continue;
@@ -209,7 +209,7 @@ class BucketQueue {
   std::vector<uint8_t> heaped_;      // the bucket is a heap (pushes sift up)
   std::vector<uint64_t> nonempty_;   // one bit per bucket
   std::vector<std::vector<HeapEntry>> pending_;  // per octave: entries not yet in their bucket
-  uint64_t pending_bits_[4] = {0, 0, 0, 0};      // one bit per octave
+  std::vector<uint64_t> waiting_;                // one bit per octave with pending entries
   size_t cur_ = kBuckets;            // the lowest non-empty bucket (always a heap)
   size_t size_ = 0;
 };

@@ -138,22 +138,6 @@ struct Candidate {
   V3 p{};
 };
 
-// fn(i, out) for i in [0, count) on up to `threads` threads; the outputs concatenated in i order
-// (the same on any thread count).
-template <typename T, typename Fn>
-std::vector<T> GatherInOrder(size_t count, unsigned threads, Fn fn) {
-  std::vector<std::vector<T>> parts(ResolveThreads(threads));
-  ParallelFor(count, threads, [&](size_t b, size_t e, unsigned chunk) {
-    for (size_t i = b; i < e; ++i) fn(i, parts[chunk]);
-  });
-  size_t total = 0;
-  for (const auto& part : parts) total += part.size();
-  std::vector<T> out;
-  out.reserve(total);
-  for (const auto& part : parts) out.insert(out.end(), part.begin(), part.end());
-  return out;
-}
-
 struct EdgeInfo {
   uint32_t tris[2];
   int count = 0;
@@ -540,7 +524,7 @@ void Simplifier::InitialQuadric(uint32_t u, Border border) {
     const double area = 0.5 * l;
     q.AddPlane(n[0], n[1], n[2], -Dot(n, a), area);
     q.w += area;
-    // Sides of this triangle at u that are borders or seams get a constraint plane.
+    // Sides of this triangle at u that are open borders get a constraint plane.
     for (int c = 0; c < 3; ++c) {
       const uint32_t v = tri_v_[3 * t + c];
       // Open borders only: seams are not geometric boundaries, and their vertices already move
@@ -976,32 +960,23 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
   if (stats) *stats = stats_;
   if (next == order.size()) return Status();
 
-  // Initial candidates: every edge once (u < v), costs in parallel, then one heap.
-  std::vector<std::pair<uint32_t, uint32_t>> edges =
-      GatherInOrder<std::pair<uint32_t, uint32_t>>(pos_.size(), opt_.threads, [&](size_t x, auto& part) {
-        const uint32_t u = uint32_t(x);
-        const size_t first = part.size();
-        ForTris(u, [&](uint32_t t) {
-          for (int c = 0; c < 3; ++c) {
-            const uint32_t v = tri_v_[3 * t + c];
-            if (v <= u) continue;
-            bool seen = false;
-            for (size_t i = first; i < part.size() && !seen; ++i) seen = part[i].second == v;
-            if (!seen) part.emplace_back(u, v);
-          }
-        });
-      });
-  std::vector<HeapEntry> initial(edges.size());
-  ParallelFor(edges.size(), opt_.threads, [&](size_t b, size_t e, unsigned) {
-    for (size_t i = b; i < e; ++i) {
-      const auto [u, v] = edges[i];
-      const bool locked = kind_[u] == kLocked && kind_[v] == kLocked;
-      initial[i] = {locked ? std::numeric_limits<float>::infinity() : float(LowerBound(u, v)), u, v, 0, 0};
-    }
+  // Initial candidates: every edge once (u < v) but those between two locked vertices, keyed in
+  // parallel, then one queue.
+  std::vector<HeapEntry> initial = GatherInOrder<HeapEntry>(pos_.size(), opt_.threads, [&](size_t x, auto& part) {
+    const uint32_t u = uint32_t(x);
+    const size_t first = part.size();
+    ForTris(u, [&](uint32_t t) {
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t v = tri_v_[3 * t + c];
+        if (v <= u || (kind_[u] == kLocked && kind_[v] == kLocked)) continue;
+        bool seen = false;
+        for (size_t i = first; i < part.size() && !seen; ++i) seen = part[i].v == v;
+        if (!seen) part.push_back({float(LowerBound(u, v)), u, v, 0, 0});
+      }
+    });
   });
   initial.erase(std::remove_if(initial.begin(), initial.end(), [](const HeapEntry& h) { return std::isinf(h.cost); }), initial.end());
   queue_.Build(std::move(initial));
-  edges = {};
 
   memo_.assign(pos_.size(), Evaluation{});
   const size_t start_tris = alive_tris_;
@@ -1065,8 +1040,7 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     // The collapse changed the neighbourhood of b and its ring (evaluations there are void);
     // neighbours whose candidates were rejected get another chance now that their ring changed.
     ++clock_;
-    changed_[b] = clock_;
-    for (int i = 0; i < e.count; ++i)  // the removed triangles' apexes (one may leave b's ring)
+    for (int i = 0; i < e.count; ++i)  // b and the removed triangles' apexes (one may leave b's ring)
       for (int k = 0; k < 3; ++k) changed_[tri_v_[3 * e.tris[i] + k]] = clock_;
     thread_local std::vector<uint32_t> retry;
     retry.clear();
