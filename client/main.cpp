@@ -291,7 +291,8 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
                                         {"collapses", run->stats.collapses}, {"rejected", run->stats.rejected},
                                         {"dropped_triangles", run->stats.dropped_triangles},
                                         {"heap_pushes", run->stats.heap_pushes}, {"stale_pops", run->stats.stale_pops},
-                                        {"requeued", run->stats.requeued}, {"reused", run->stats.reused}}}};
+                                        {"requeued", run->stats.requeued}, {"reused", run->stats.reused},
+                                        {"partitioned_phases", run->stats.partitioned_phases}}}};
     std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
   } else {
     std::printf("%s: %s, %zu triangles in, %.3f s\n", input.c_str(), MethodName(method.method), original, seconds);
@@ -384,6 +385,7 @@ int main(int argc, char** argv) {
   simplify->add_option("--volume-weight", method.simplify.volume_weight, "Weight of the volume a collapse changes")->check(CLI::NonNegativeNumber)->capture_default_str();
   simplify->add_option("--crease-angle", method.simplify.crease_angle_degrees, "Normals further apart than this (degrees) are hard edges and kept")->check(CLI::Range(0.0, 180.0))->capture_default_str();
   simplify->add_flag("--lock-border", method.simplify.lock_border, "Never move open-border vertices");
+  simplify->add_option("--slab-triangles", method.simplify.slab_triangles, "Meshes of twice this many triangles or more are collapsed slab by slab in parallel phases (0: one queue)")->capture_default_str();
   std::string texture_mode = "keep";
   BakeSettings bake_settings;
   simplify->add_option("--texture", texture_mode, "keep (direct/meshopt keep the original's UVs; voxel is untextured) | bake (every LOD gets a baked texture)")

@@ -426,6 +426,175 @@ TEST(Simplify, CancelAndProgress) {
   EXPECT_EQ(r.status().code(), StatusCode::kCancelled);
 }
 
+// Partitioned phases (slab_triangles): forced on small meshes with small slabs. The result is
+// defined as the slabs' collapses merged in key order, so it must not depend on threads or
+// targets, and it must keep every guarantee of the single queue.
+SimplifyOptions Slabs(size_t triangles, unsigned threads = 0) {
+  SimplifyOptions o;
+  o.slab_triangles = triangles;
+  o.threads = threads;
+  return o;
+}
+
+TEST(SimplifyPartitioned, SphereStaysManifoldOutwardAndCloseToTheSingleQueue) {
+  const Primitive sphere = FromMesh(test::Sphere({0, 0, 0}, 1, 96, 192));
+  const size_t n = sphere.indices.size() / 3;
+  const std::vector<double> ratios{0.5, 0.25, 0.1, 0.02};
+  SimplifyStats st, serial_st;
+  auto lods = Simplify({sphere}, TargetsFromRatios(n, ratios), Slabs(2048), &st);
+  auto serial = Simplify({sphere}, TargetsFromRatios(n, ratios), Slabs(0), &serial_st);
+  ASSERT_TRUE(lods.ok() && serial.ok());
+  EXPECT_EQ(st.partitioned_phases, 4u);  // 36480 -> 18240 -> 9120 -> 4560 -> 2280, then one queue
+  EXPECT_EQ(serial_st.partitioned_phases, 0u);
+  const double v0 = SignedVolume(sphere);
+  for (size_t i = 0; i < ratios.size(); ++i) {
+    const Lod& l = (*lods)[i];
+    EXPECT_EQ(l.triangles, (*serial)[i].triangles) << i;
+    // Frozen cuts cost little: the error reached stays near the single queue's (measured
+    // 1.00-1.24x here, where the cuts hold 5-10% of the vertices; on a 1.1 M-triangle remesh the
+    // same errors to 6 digits).
+    EXPECT_LE(l.error, 1.5 * (*serial)[i].error) << i;
+    const Primitive& p = l.primitives[0];
+    const EdgeCheck e = CheckEdges(p);
+    EXPECT_TRUE(e.manifold && e.oriented) << i;
+    EXPECT_EQ(e.border_edges, 0u) << i;
+    for (size_t t = 0; t < p.indices.size(); t += 3) {
+      const Vec3 &a = p.positions[p.indices[t]], &b = p.positions[p.indices[t + 1]], &c = p.positions[p.indices[t + 2]];
+      const auto nrm = TriNormal(p, t);
+      EXPECT_GT(nrm[0] * (a[0] + b[0] + c[0]) + nrm[1] * (a[1] + b[1] + c[1]) + nrm[2] * (a[2] + b[2] + c[2]), 0) << i;
+    }
+    EXPECT_NEAR(SignedVolume(p) / v0, 1.0, 0.003) << i;
+  }
+}
+
+TEST(SimplifyPartitioned, CubeStillReducesToTwelveExactTriangles) {
+  for (bool uv : {false, true}) {
+    const Primitive cube = TessellatedCube(24, uv);  // 6912 triangles
+    SimplifyStats st;
+    auto r = Simplify({cube}, {12}, Slabs(512), &st);
+    ASSERT_TRUE(r.ok());
+    EXPECT_GE(st.partitioned_phases, 2u) << "uv " << uv;
+    const Lod& l = (*r)[0];
+    EXPECT_EQ(Triangles(l), 12u) << "uv " << uv;
+    EXPECT_NEAR(l.error, 0.0, 1e-6);
+    for (const Vec3& q : l.primitives[0].positions)
+      for (float c : q) EXPECT_TRUE(c == 0 || c == 1) << "uv " << uv << ": vertex off a cube corner";
+    if (uv) {
+      ASSERT_EQ(l.primitives[0].uv0.size(), l.primitives[0].positions.size());
+    }
+  }
+}
+
+TEST(SimplifyPartitioned, SameBytesOnAnyThreadCount) {
+  // Big enough for several chunks per phase (a chunk is at least 2048 collapses).
+  Primitive p = FromMesh(test::Torus(1.0f, 0.35f, 320, 160));  // 102400 triangles
+  for (const Vec3& q : p.positions) p.uv0.push_back({q[0] * 0.5f + 0.5f, q[1] * 0.5f + 0.5f});
+  std::vector<std::vector<Lod>> runs;
+  std::vector<SimplifyStats> stats;
+  for (unsigned threads : {1u, 2u, 3u, 8u}) {
+    SimplifyStats st;
+    auto r = Simplify({p}, {70001, 30000, 10000, 200}, Slabs(6000, threads), &st);
+    ASSERT_TRUE(r.ok());
+    runs.push_back(std::move(*r));
+    stats.push_back(st);
+  }
+  EXPECT_GE(stats[0].partitioned_phases, 3u);
+  for (const SimplifyStats& st : stats) {
+    EXPECT_EQ(st.collapses, stats[0].collapses);
+    EXPECT_EQ(st.heap_pushes, stats[0].heap_pushes);
+    EXPECT_EQ(st.reused, stats[0].reused);
+  }
+  for (size_t k = 1; k < runs.size(); ++k)
+    for (size_t i = 0; i < 4; ++i) {
+      const Primitive &a = runs[0][i].primitives[0], &b = runs[k][i].primitives[0];
+      EXPECT_EQ(a.indices, b.indices) << k << "/" << i;
+      EXPECT_EQ(a.positions, b.positions) << k << "/" << i;
+      EXPECT_EQ(a.uv0, b.uv0) << k << "/" << i;
+      EXPECT_EQ(runs[0][i].error, runs[k][i].error) << k << "/" << i;
+    }
+}
+
+TEST(SimplifyPartitioned, ProgressiveRunEqualsOneTargetRuns) {
+  // Targets inside a phase's chunks (several per phase at this size), on a phase's end (half of
+  // 36480), just past one, and in the single-queue tail.
+  const Primitive sphere = FromMesh(test::Sphere({0, 0, 0}, 1, 96, 192));
+  const std::vector<size_t> targets{30001, 18240, 18237, 9000, 5555, 1500, 37};
+  auto all = Simplify({sphere}, targets, Slabs(1024));
+  ASSERT_TRUE(all.ok());
+  for (size_t i = 0; i < targets.size(); ++i) {
+    auto one = Simplify({sphere}, {targets[i]}, Slabs(1024));
+    ASSERT_TRUE(one.ok());
+    EXPECT_LE((*all)[i].triangles, targets[i]) << i;
+    EXPECT_GE((*all)[i].triangles + 2, targets[i]) << i;  // a collapse removes two
+    const Primitive &p = (*all)[i].primitives[0], &q = (*one)[0].primitives[0];
+    EXPECT_EQ(p.indices, q.indices) << i;
+    EXPECT_EQ(p.positions, q.positions) << i;
+    EXPECT_EQ((*all)[i].error, (*one)[0].error) << i;
+  }
+}
+
+TEST(SimplifyPartitioned, ReplayOfTheRecordGivesTheSameLods) {
+  Primitive p = FromMesh(test::Sphere({0, 0, 0}, 1, 48, 96));
+  for (const Vec3& q : p.positions) p.uv0.push_back({q[0] * 0.5f + 0.5f, q[2] * 0.5f + 0.5f});
+  std::vector<CollapseRecord> record;
+  SimplifyOptions o = Slabs(512);
+  o.record = &record;
+  const std::vector<size_t> targets{5000, 2304, 800};
+  auto run = Simplify({p}, targets, o);
+  ASSERT_TRUE(run.ok());
+  // The record counts down one collapse at a time, in the merged order.
+  for (size_t k = 1; k < record.size(); ++k) ASSERT_LT(record[k].triangles, record[k - 1].triangles) << k;
+  for (size_t i = 0; i < targets.size(); ++i) {
+    size_t k = 0;
+    while (k < record.size() && record[k].triangles > targets[i]) ++k;
+    auto replay = ReplayCollapses({p}, record, k + 1);
+    ASSERT_TRUE(replay.ok()) << replay.status().message();
+    EXPECT_EQ(replay->triangles, (*run)[i].triangles);
+    EXPECT_EQ(replay->primitives[0].indices, (*run)[i].primitives[0].indices);
+    EXPECT_EQ(replay->primitives[0].positions, (*run)[i].primitives[0].positions);
+    EXPECT_EQ(replay->primitives[0].uv0, (*run)[i].primitives[0].uv0);
+  }
+}
+
+TEST(SimplifyPartitioned, ErrorBoundStopsEveryTargetAtTheSamePlace) {
+  const Primitive sphere = FromMesh(test::Sphere({0, 0, 0}, 1, 48, 96));
+  auto free_run = Simplify({sphere}, {500}, Slabs(512));
+  ASSERT_TRUE(free_run.ok());
+  SimplifyOptions o = Slabs(512);
+  o.max_error = (*free_run)[0].error / 8;  // reached inside the partitioned phases
+  auto bounded = Simplify({sphere}, {6000, 1000, 500}, o);
+  ASSERT_TRUE(bounded.ok());
+  const Lod& last = (*bounded)[2];
+  EXPECT_GT(last.triangles, 500u);
+  EXPECT_LE(last.error, o.max_error);
+  EXPECT_EQ((*bounded)[1].primitives[0].indices, last.primitives[0].indices);
+  auto one = Simplify({sphere}, {500}, o);
+  ASSERT_TRUE(one.ok());
+  EXPECT_EQ((*one)[0].primitives[0].indices, last.primitives[0].indices);
+  EXPECT_EQ((*one)[0].primitives[0].positions, last.primitives[0].positions);
+}
+
+TEST(SimplifyPartitioned, CancelAndProgress) {
+  const Primitive sphere = FromMesh(test::Sphere({0, 0, 0}, 1, 96, 192));
+  SimplifyOptions o = Slabs(2048);
+  double last = -1;
+  bool monotone = true;
+  o.progress = [&](double f) {
+    monotone = monotone && f >= last;
+    last = f;
+  };
+  SimplifyStats st;
+  ASSERT_TRUE(Simplify({sphere}, {100}, o, &st).ok());
+  EXPECT_GE(st.partitioned_phases, 1u);
+  EXPECT_TRUE(monotone);
+  EXPECT_DOUBLE_EQ(last, 1.0);
+  int polls = 0;
+  o.cancelled = [&] { return ++polls > 2; };
+  auto r = Simplify({sphere}, {100}, o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kCancelled);
+}
+
 TEST(Simplify, BadInputIsRejectedWithAReason) {
   Primitive p = FlatGrid(2);
   p.indices.push_back(999);

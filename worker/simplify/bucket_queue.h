@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <vector>
 
 namespace lodsmith::simplify_internal {
@@ -85,6 +86,28 @@ class BucketQueue {
         waiting_((kOctaves + 63) / 64, 0) {}
   bool empty() const { return size_ == 0; }
   size_t size() const { return size_; }
+  // The next entry Pop() returns (not empty).
+  const HeapEntry& Top() const { return buckets_[cur_][0]; }
+
+  // Key histogram for choosing thresholds: hist[b] += entries in bucket b (an octave's waiting
+  // entries count at its first bucket); hist has kBuckets slots.
+  void AddCounts(std::vector<size_t>& hist) const {
+    hist.resize(kBuckets, 0);
+    for (size_t b = FirstSet(nonempty_, 0, kBuckets); b < kBuckets; b = FirstSet(nonempty_, b + 1, kBuckets))
+      hist[b] += buckets_[b].size();
+    for (size_t o = FirstSet(waiting_, 0, kOctaves); o < kOctaves; o = FirstSet(waiting_, o + 1, kOctaves))
+      hist[std::min(o * 128, kBuckets - 1)] += pending_[o].size();
+  }
+  static constexpr int kShift = 16;
+  static constexpr size_t kBuckets = (0x7F800000u >> kShift) + 1;  // +inf is the last
+  // The largest key of bucket b (every key in buckets <= b is <= it).
+  static float BucketTop(size_t b) {
+    if (b + 1 >= kBuckets) return std::numeric_limits<float>::infinity();
+    const uint32_t bits = uint32_t((b + 1) << kShift) - 1;
+    float f;
+    std::memcpy(&f, &bits, 4);
+    return f;
+  }
 
   void Build(std::vector<HeapEntry>&& entries) {
     cur_ = kBuckets;
@@ -145,8 +168,6 @@ class BucketQueue {
   }
 
  private:
-  static constexpr int kShift = 16;
-  static constexpr size_t kBuckets = (0x7F800000u >> kShift) + 1;  // +inf is the last
   static constexpr size_t kOctaves = kBuckets / 128 + 1;
   static size_t BucketOf(float cost) {
     if (!(cost > 0)) return 0;  // 0, -0 (and NaN) first

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -144,6 +145,54 @@ struct EdgeInfo {
   bool border = false, seam = false;
 };
 
+// What a pop did (for merging the lanes of a partitioned phase in key order).
+enum class Popped : uint8_t { kNothing, kCollapsed, kStop };
+
+// One lane of the collapse loop: a queue over the pairs it owns and its own scratch, so lanes of
+// disjoint regions run side by side. The serial loop is one lane owning every vertex.
+struct Lane {
+  static constexpr uint8_t kAll = 254;
+  uint8_t region = kAll;  // owns the pairs whose both ends lie inside this region (or all)
+  uint32_t arena = 0;     // arena it appends triangle lists to
+  BucketQueue queue;
+  std::vector<uint32_t> mark;  // scratch marks (epochs) per vertex
+  uint32_t epoch = 0;
+  uint32_t clock = 0;        // collapses so far (see Simplifier::memo_)
+  size_t invalidated = 0;    // roughly the stale entries in the queue
+  size_t removed = 0;        // triangles removed by this lane's collapses
+  double max_error = 0;      // largest collapse error
+  SimplifyStats stats;
+  // A partitioned chunk keeps every pop (to merge the lanes in key order), every collapse (to redo
+  // or record it) and, while `undoable`, what each collapse overwrote (to step back to a target).
+  bool logging = false, undoable = false;
+  struct Pop {
+    HeapEntry entry;
+    Popped kind;
+    uint8_t removed;
+  };
+  struct Done {
+    uint32_t u, v;
+    Candidate c;
+    EdgeInfo e;
+  };
+  struct Undo {
+    uint32_t a, b, tris[2], vcount_a, vcount_b;
+    uint64_t vstart_b;
+    int count;
+    V3 pos_b;
+    Quadric quadric_b;
+    double max_error;
+    uint8_t moved_b, attrs;
+    uint32_t wb[2];
+    float attr[2][kAttr];
+    size_t corners;  // start of its (corner, old wedge) pairs in `corners`
+  };
+  std::vector<Pop> pops;
+  std::vector<Done> done;
+  std::vector<Undo> undo;
+  std::vector<uint32_t> corners;
+};
+
 class Simplifier {
  public:
   Simplifier(const std::vector<Primitive>& input, const SimplifyOptions& options) : in_(input), opt_(options) {}
@@ -173,17 +222,53 @@ class Simplifier {
     return UINT32_MAX;
   }
   double AttrDistance2(uint32_t w, const float* s) const;
-  bool Valid(uint32_t a, uint32_t b, const V3& p, bool move_b, const EdgeInfo& e);
-  void Collapse(uint32_t u, uint32_t v, const Candidate& c, const EdgeInfo& e);
-  void PushEdgesOf(uint32_t x, uint32_t skip);
-  void Push(uint32_t u, uint32_t v);
+  bool Valid(Lane& lane, uint32_t a, uint32_t b, const V3& p, bool move_b, const EdgeInfo& e);
+  void Collapse(Lane& lane, uint32_t u, uint32_t v, const Candidate& c, const EdgeInfo& e);
+  // Collapse plus the lane's counters; Undo reverts the lane's last undoable collapse exactly.
+  void Apply(Lane& lane, uint32_t u, uint32_t v, const Candidate& c, const EdgeInfo& e);
+  void Undo(Lane& lane);
+  void PushEdgesOf(Lane& lane, uint32_t x, uint32_t skip);
+  void Push(Lane& lane, uint32_t u, uint32_t v);
   double LowerBound(uint32_t u, uint32_t v) const;
+  // Whether the lane may move x (x lies inside its region).
+  bool Owns(const Lane& lane, uint32_t x) const { return lane.region == Lane::kAll || region_[x] == lane.region; }
+  // One pop of the lane's queue: stale, re-queued, rejected, collapsed, or the error bound hit.
+  Popped Step(Lane& lane, uint8_t* removed);
+  // Fills the lanes' queues with every owned pair of the current mesh, keyed afresh.
+  void Seed(std::vector<Lane>& lanes);
+  // Slab regions for a partitioned phase (lanes - 1 cuts along the longest axis, shifted by
+  // half a slab on odd phases); vertices on a cut get kBorderRegion.
+  void Partition(size_t lanes, size_t phase);
+  // Rewrites every live triangle list into arena 0 and drops the lanes' arenas.
+  void CompactLists();
+  void ResetLoopState();
   void Emit(size_t target, Lod* lod) const;
+  // Emits every target the current count has reached (all: every remaining one).
+  void EmitReached(bool all);
+  void Record(const Lane::Done& d, size_t triangles);
+  // Cancellation and progress.
+  Status Poll();
+  // fn(lane) for lanes [0, count) on up to opt_.threads threads, each taking the next lane free.
+  template <typename Fn>
+  void ForEachLane(size_t count, Fn fn) {
+    const unsigned threads = unsigned(std::min<size_t>(ResolveThreads(opt_.threads), count));
+    std::atomic<size_t> next{0};
+    ParallelFor(threads, threads, [&](size_t, size_t, unsigned) {
+      for (size_t l; (l = next.fetch_add(1)) < count;) fn(l);
+    });
+  }
+  Status RunPartitioned(size_t slabs, size_t phase, bool* progressed, bool* stopped);
   V3 Normal(uint32_t t, uint32_t moved, const V3& p) const;
 
+  // Vertex x's triangle list (dead triangles included): vstart_ holds the arena in its top bits.
+  static constexpr int kArenaShift = 48;
+  const uint32_t* List(uint32_t x) const {
+    const uint64_t s = vstart_[x];
+    return arenas_[s >> kArenaShift].data() + (s & ((uint64_t(1) << kArenaShift) - 1));
+  }
   template <typename Fn>
   void ForTris(uint32_t x, Fn fn) const {
-    const uint32_t* list = arena_.data() + vstart_[x];
+    const uint32_t* list = List(x);
     for (uint32_t i = 0; i < vcount_[x]; ++i)
       if (tri_alive_[list[i]]) fn(list[i]);
   }
@@ -201,7 +286,12 @@ class Simplifier {
   std::vector<uint8_t> moved_, alive_, kind_, blocked_;
   std::vector<uint16_t> version_;  // bumped when the vertex changes or dies (wraps: see HeapEntry)
   std::vector<Quadric> quadric_;
-  std::vector<uint32_t> vstart_, vcount_, arena_;
+  std::vector<uint64_t> vstart_;
+  std::vector<uint32_t> vcount_;
+  std::vector<std::vector<uint32_t>> arenas_;  // 0: the base; a partitioned phase adds one per lane
+  // Partitioned phases: the lane region of each vertex (kBorderRegion: on a cut, frozen).
+  static constexpr uint8_t kBorderRegion = 255;
+  std::vector<uint8_t> region_;
 
   // Wedges (attribute vertices).
   std::vector<uint32_t> wedge_vertex_, wedge_prim_;
@@ -219,10 +309,9 @@ class Simplifier {
   std::vector<uint8_t> tri_alive_;
   size_t alive_tris_ = 0;
 
-  BucketQueue queue_;
-  void HeapPush(double cost, uint32_t u, uint32_t v) {
-    queue_.Push({float(cost), u, v, version_[u], version_[v]});
-    ++stats_.heap_pushes;
+  void HeapPush(Lane& lane, double cost, uint32_t u, uint32_t v) {
+    lane.queue.Push({float(cost), u, v, version_[u], version_[v]});
+    ++lane.stats.heap_pushes;
   }
   // Whether an entry was keyed on the current state of both its vertices (a vertex's version
   // changes when it changes or dies).
@@ -235,13 +324,22 @@ class Simplifier {
     Candidate c;
     EdgeInfo e;
   };
+  // Clocks are per lane: a lane stamps only vertices it owns, and a phase starts them afresh.
   std::vector<Evaluation> memo_;
   std::vector<uint32_t> changed_;
-  uint32_t clock_ = 0;
-  mutable std::vector<uint32_t> mark_;
-  mutable uint32_t epoch_ = 0;
   double max_error_ = 0;
   SimplifyStats stats_;
+  // Lanes of the partitioned phases (kept: their marks are sized once).
+  static constexpr size_t kMaxSlabs = 8;
+  std::vector<Lane> lanes_;
+  // Targets of the run: served in order_ (largest first), next_ is the next to emit.
+  std::vector<size_t> targets_, order_;
+  size_t next_ = 0, start_tris_ = 0;
+  std::vector<Lod>* out_ = nullptr;
+  void AddStats(const SimplifyStats& s) {
+    stats_.collapses += s.collapses, stats_.rejected += s.rejected, stats_.heap_pushes += s.heap_pushes;
+    stats_.stale_pops += s.stale_pops, stats_.requeued += s.requeued, stats_.reused += s.reused;
+  }
 };
 
 Status Simplifier::Build() {
@@ -401,15 +499,17 @@ Status Simplifier::Build() {
   for (uint32_t w : tri_) ++vcount_[wedge_vertex_[w]];
   vstart_.resize(nv);
   size_t acc = 0;
-  for (size_t v = 0; v < nv; ++v) vstart_[v] = uint32_t(acc), acc += vcount_[v];
-  arena_.resize(acc);
-  arena_.reserve(acc * 3);
+  for (size_t v = 0; v < nv; ++v) vstart_[v] = acc, acc += vcount_[v];
+  arenas_.assign(1, {});
+  std::vector<uint32_t>& arena = arenas_[0];
+  arena.resize(acc);
+  arena.reserve(acc * 3);
   {
     std::vector<uint32_t> fill(nv, 0);
     for (size_t t = 0; t < nt; ++t)
       for (int c = 0; c < 3; ++c) {
         const uint32_t v = tri_v_[3 * t + c];
-        arena_[vstart_[v] + fill[v]++] = uint32_t(t);
+        arena[vstart_[v] + fill[v]++] = uint32_t(t);
       }
   }
 
@@ -419,7 +519,6 @@ Status Simplifier::Build() {
   version_.assign(nv, 0);
   kind_.assign(nv, kLocked);
   quadric_.assign(nv, Quadric{});
-  mark_.assign(nv, 0);
   changed_.assign(nv, 0);
   // Each vertex's kind and quadric read the mesh and write only that vertex's entries.
   ParallelFor(nv, opt_.threads, [&](size_t b, size_t e, unsigned) {
@@ -600,7 +699,7 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
   };
   // Ask for both fans' triangles before walking them (they are scattered over the arrays).
   for (uint32_t x : {u, v}) {
-    const uint32_t* list = arena_.data() + vstart_[x];
+    const uint32_t* list = List(x);
     for (uint32_t i = 0; i < vcount_[x]; ++i) {
       __builtin_prefetch(&tri_v_[3 * size_t(list[i])]);
       __builtin_prefetch(&tri_[3 * size_t(list[i])]);
@@ -749,17 +848,18 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
 
 // Would moving a (and b, when move_b) to p keep the neighbourhood manifold, unflipped and
 // free of duplicates?
-bool Simplifier::Valid(uint32_t a, uint32_t b, const V3& p, bool move_b, const EdgeInfo& e) {
+bool Simplifier::Valid(Lane& lane, uint32_t a, uint32_t b, const V3& p, bool move_b, const EdgeInfo& e) {
   // Link condition: the common neighbours of a and b are exactly the apexes of the edge's triangles.
-  const uint32_t ea = ++epoch_, eb = ++epoch_;
+  std::vector<uint32_t>& mark = lane.mark;
+  const uint32_t ea = ++lane.epoch, eb = ++lane.epoch;
   ForTris(a, [&](uint32_t t) {
-    for (int c = 0; c < 3; ++c) mark_[tri_v_[3 * t + c]] = ea;
+    for (int c = 0; c < 3; ++c) mark[tri_v_[3 * t + c]] = ea;
   });
   int common = 0;
   ForTris(b, [&](uint32_t t) {
     for (int c = 0; c < 3; ++c) {
       const uint32_t x = tri_v_[3 * t + c];
-      if (x != a && x != b && mark_[x] == ea) mark_[x] = eb, ++common;
+      if (x != a && x != b && mark[x] == ea) mark[x] = eb, ++common;
     }
   });
   if (common != e.count) return false;
@@ -802,9 +902,17 @@ bool Simplifier::Valid(uint32_t a, uint32_t b, const V3& p, bool move_b, const E
   return true;
 }
 
-void Simplifier::Collapse(uint32_t u, uint32_t v, const Candidate& c, const EdgeInfo& e) {
+void Simplifier::Collapse(Lane& lane, uint32_t u, uint32_t v, const Candidate& c, const EdgeInfo& e) {
   // a disappears into b.
   const uint32_t a = c.mode == 1 ? v : u, b = c.mode == 1 ? u : v;
+  Lane::Undo* undo = nullptr;
+  if (lane.undoable) {
+    undo = &lane.undo.emplace_back();
+    undo->a = a, undo->b = b, undo->count = e.count, undo->tris[0] = e.tris[0], undo->tris[1] = e.tris[1];
+    undo->vcount_a = vcount_[a], undo->vcount_b = vcount_[b], undo->vstart_b = vstart_[b];
+    undo->pos_b = pos_[b], undo->quadric_b = quadric_[b], undo->moved_b = moved_[b];
+    undo->max_error = lane.max_error, undo->attrs = 0, undo->corners = lane.corners.size();
+  }
   // Wedge pairs and the interpolation parameter from a to b.
   double t = 1;
   if (c.mode == 2) {
@@ -819,6 +927,10 @@ void Simplifier::Collapse(uint32_t u, uint32_t v, const Candidate& c, const Edge
       if (i == 1 && wa[1] == wa[0] && wb[1] == wb[0]) break;
       float* x = &attr_[size_t(wa[i]) * kAttr];
       float* y = &attr_[size_t(wb[i]) * kAttr];
+      if (undo) {
+        undo->wb[undo->attrs] = wb[i];
+        std::memcpy(undo->attr[undo->attrs++], y, sizeof(float) * kAttr);
+      }
       for (int k = 0; k < kAttr; ++k) y[k] = float(x[k] + t * (y[k] - x[k]));
       const double l = std::sqrt(double(y[kNormal]) * y[kNormal] + double(y[kNormal + 1]) * y[kNormal + 1] +
                                  double(y[kNormal + 2]) * y[kNormal + 2]);
@@ -827,12 +939,12 @@ void Simplifier::Collapse(uint32_t u, uint32_t v, const Candidate& c, const Edge
     }
   }
   for (int i = 0; i < e.count; ++i) tri_alive_[e.tris[i]] = 0;
-  alive_tris_ -= size_t(e.count);
   // Re-point a's corners.
   ForTris(a, [&](uint32_t tr) {
     for (int k = 0; k < 3; ++k) {
       uint32_t& w = tri_[3 * tr + k];
       if (tri_v_[3 * tr + k] != a) continue;
+      if (undo) lane.corners.push_back(3 * tr + k), lane.corners.push_back(w);
       tri_v_[3 * tr + k] = b;
       if (w == wa[0]) w = wb[0];
       else if (e.count == 2 && w == wa[1]) w = wb[1];
@@ -854,13 +966,40 @@ void Simplifier::Collapse(uint32_t u, uint32_t v, const Candidate& c, const Edge
   merged.clear();
   ForTris(b, [&](uint32_t tr) { merged.push_back(tr); });
   ForTris(a, [&](uint32_t tr) { merged.push_back(tr); });
-  const uint32_t start = uint32_t(arena_.size());
-  arena_.insert(arena_.end(), merged.begin(), merged.end());
-  vstart_[b] = start;
-  vcount_[b] = uint32_t(arena_.size() - start);
+  std::vector<uint32_t>& arena = arenas_[lane.arena];
+  const size_t start = arena.size();
+  arena.insert(arena.end(), merged.begin(), merged.end());
+  vstart_[b] = (uint64_t(lane.arena) << kArenaShift) | start;
+  vcount_[b] = uint32_t(merged.size());
   vcount_[a] = 0;
-  max_error_ = std::max(max_error_, c.error);
-  ++stats_.collapses;
+}
+
+void Simplifier::Apply(Lane& lane, uint32_t u, uint32_t v, const Candidate& c, const EdgeInfo& e) {
+  Collapse(lane, u, v, c, e);
+  lane.removed += size_t(e.count);
+  lane.max_error = std::max(lane.max_error, c.error);
+  ++lane.stats.collapses;
+}
+
+void Simplifier::Undo(Lane& lane) {
+  const Lane::Undo& r = lane.undo.back();
+  for (int i = 0; i < r.attrs; ++i) std::memcpy(&attr_[size_t(r.wb[i]) * kAttr], r.attr[i], sizeof(float) * kAttr);
+  for (size_t i = r.corners; i < lane.corners.size(); i += 2) {
+    const uint32_t corner = lane.corners[i], w = lane.corners[i + 1];
+    tri_[corner] = w;
+    tri_v_[corner] = r.a;
+    wedge_vertex_[w] = r.a;
+  }
+  for (int i = 0; i < r.count; ++i) tri_alive_[r.tris[i]] = 1;
+  pos_[r.b] = r.pos_b, moved_[r.b] = r.moved_b, quadric_[r.b] = r.quadric_b;
+  alive_[r.a] = 1;
+  --version_[r.a], --version_[r.b];
+  vstart_[r.b] = r.vstart_b, vcount_[r.b] = r.vcount_b, vcount_[r.a] = r.vcount_a;
+  lane.removed -= size_t(r.count);
+  lane.max_error = r.max_error;
+  --lane.stats.collapses;
+  lane.corners.resize(r.corners);
+  lane.undo.pop_back();
 }
 
 // Lazy evaluation: a pair enters the heap at a cheap lower bound of its cost (the summed
@@ -875,22 +1014,23 @@ double Simplifier::LowerBound(uint32_t u, uint32_t v) const {
   return std::min({q.Eval(pos_[u]), q.Eval(pos_[v]), q.Eval(mid)});
 }
 
-void Simplifier::Push(uint32_t u, uint32_t v) {
+void Simplifier::Push(Lane& lane, uint32_t u, uint32_t v) {
   if (u > v) std::swap(u, v);
-  if (!alive_[u] || !alive_[v] || (kind_[u] == kLocked && kind_[v] == kLocked)) return;
-  HeapPush(LowerBound(u, v), u, v);
+  if (!alive_[u] || !alive_[v] || (kind_[u] == kLocked && kind_[v] == kLocked) || !Owns(lane, u) || !Owns(lane, v)) return;
+  HeapPush(lane, LowerBound(u, v), u, v);
 }
 
-void Simplifier::PushEdgesOf(uint32_t x, uint32_t skip) {
-  const uint32_t ep = ++epoch_;
-  mark_[x] = ep;
-  if (skip != UINT32_MAX) mark_[skip] = ep;
+void Simplifier::PushEdgesOf(Lane& lane, uint32_t x, uint32_t skip) {
+  std::vector<uint32_t>& mark = lane.mark;
+  const uint32_t ep = ++lane.epoch;
+  mark[x] = ep;
+  if (skip != UINT32_MAX) mark[skip] = ep;
   thread_local std::vector<uint32_t> nbs;
   nbs.clear();
   ForTris(x, [&](uint32_t t) {
     for (int c = 0; c < 3; ++c) {
       const uint32_t y = tri_v_[3 * t + c];
-      if (mark_[y] != ep) mark_[y] = ep, nbs.push_back(y);
+      if (mark[y] != ep) mark[y] = ep, nbs.push_back(y);
     }
   });
   // The neighbours' quadrics are scattered: ask for all of them before the first is needed.
@@ -900,7 +1040,7 @@ void Simplifier::PushEdgesOf(uint32_t x, uint32_t skip) {
     __builtin_prefetch(q);
     __builtin_prefetch(q + sizeof(Quadric) - 1);
   }
-  for (uint32_t y : nbs) Push(x, y);
+  for (uint32_t y : nbs) Push(lane, x, y);
 }
 
 void Simplifier::Emit(size_t target, Lod* lod) const {
@@ -942,119 +1082,405 @@ void Simplifier::Emit(size_t target, Lod* lod) const {
   for (const Primitive& o : lod->primitives) lod->vertices += o.positions.size();
 }
 
-Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out, SimplifyStats* stats) {
-  RETURN_IF_ERROR(Build());
-  // Targets served largest first; results returned in the caller's order.
-  std::vector<size_t> order(targets.size());
-  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::stable_sort(order.begin(), order.end(), [&](size_t x, size_t y) { return targets[x] > targets[y]; });
-  out->assign(targets.size(), Lod{});
-  size_t next = 0;
-  auto emit_reached = [&](bool all) {
-    while (next < order.size() && (all || alive_tris_ <= targets[order[next]])) {
-      Emit(targets[order[next]], &(*out)[order[next]]);
-      ++next;
+Popped Simplifier::Step(Lane& lane, uint8_t* removed) {
+  const HeapEntry h = lane.queue.Pop();
+  const float popped_cost = h.cost;
+  __builtin_prefetch(&memo_[h.u]);  // needed if live: overlaps the version checks' misses
+  if (!Live(h)) {
+    ++lane.stats.stale_pops;
+    return Popped::kNothing;
+  }
+  EdgeInfo e;
+  Candidate c;
+  // A re-queued pair whose neighbourhood no collapse has changed since keeps its evaluation.
+  Evaluation& memo = memo_[h.u];
+  if (memo.v == h.v && memo.clock >= changed_[h.u] && memo.clock >= changed_[h.v]) {
+    c = memo.c, e = memo.e;
+    ++lane.stats.reused;
+  } else {
+    c = Evaluate(h.u, h.v, &e);
+  }
+  if (c.mode < 0) return Popped::kNothing;
+  // Costlier than its key (a lower bound, or its neighbourhood changed since): re-queue at the
+  // true cost (float keys: 1e-5 slack).
+  if (c.cost > double(popped_cost) * (1 + 1e-5) + 1e-30) {
+    ++lane.stats.requeued;
+    memo = {h.v, lane.clock, c, e};
+    HeapPush(lane, c.cost, h.u, h.v);
+    return Popped::kNothing;
+  }
+  if (opt_.max_error >= 0 && c.error * scale_ > opt_.max_error) return Popped::kStop;
+  const uint32_t a = c.mode == 1 ? h.v : h.u, b = c.mode == 1 ? h.u : h.v;
+  if (!Valid(lane, a, b, c.mode == 0 ? pos_[b] : c.mode == 1 ? pos_[b] : c.p, c.mode == 2, e)) {
+    blocked_[h.u] = blocked_[h.v] = 1;
+    ++lane.stats.rejected;
+    return Popped::kNothing;
+  }
+  lane.invalidated += vcount_[a] + vcount_[b];  // roughly the entries this collapse makes stale
+  Apply(lane, h.u, h.v, c, e);
+  if (lane.logging) lane.done.push_back({h.u, h.v, c, e});
+  *removed = uint8_t(e.count);
+  PushEdgesOf(lane, b, UINT32_MAX);
+  // Stale entries cost a cache-missing pop each; once they are about half the queue, drop them
+  // all in one linear pass (the order of the live ones is unchanged).
+  if (lane.invalidated > lane.queue.size() / 2 && lane.queue.size() > 4096) {
+    lane.invalidated = 0;
+    lane.queue.Filter([&](const HeapEntry& x) { return Live(x); });
+  }
+  // The collapse changed the neighbourhood of b and its ring (evaluations there are void);
+  // neighbours whose candidates were rejected get another chance now that their ring changed.
+  // (A lane stamps only its own vertices: the others are frozen or another lane's.)
+  ++lane.clock;
+  for (int i = 0; i < e.count; ++i)  // b and the removed triangles' apexes (one may leave b's ring)
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t y = tri_v_[3 * e.tris[i] + k];
+      if (Owns(lane, y)) changed_[y] = lane.clock;
     }
-  };
-  emit_reached(false);
-  if (stats) *stats = stats_;
-  if (next == order.size()) return Status();
+  thread_local std::vector<uint32_t> retry;
+  retry.clear();
+  ForTris(b, [&](uint32_t t) {
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t y = tri_v_[3 * t + k];
+      if (!Owns(lane, y)) continue;
+      changed_[y] = lane.clock;
+      if (y != b && blocked_[y]) blocked_[y] = 0, retry.push_back(y);
+    }
+  });
+  for (uint32_t y : retry) PushEdgesOf(lane, y, b);
+  return Popped::kCollapsed;
+}
 
-  // Initial candidates: every edge once (u < v) but those between two locked vertices, keyed in
-  // parallel, then one queue.
-  std::vector<HeapEntry> initial = GatherInOrder<HeapEntry>(pos_.size(), opt_.threads, [&](size_t x, auto& part) {
-    const uint32_t u = uint32_t(x);
+void Simplifier::Seed(std::vector<Lane>& lanes) {
+  // Every edge once (u < v) but those between two locked vertices or not inside one lane's region.
+  auto pairs_of = [&](uint32_t u, uint8_t r, std::vector<HeapEntry>& part) {
     const size_t first = part.size();
     ForTris(u, [&](uint32_t t) {
       for (int c = 0; c < 3; ++c) {
         const uint32_t v = tri_v_[3 * t + c];
-        if (v <= u || (kind_[u] == kLocked && kind_[v] == kLocked)) continue;
+        if (v <= u || (kind_[u] == kLocked && kind_[v] == kLocked) || (r != Lane::kAll && region_[v] != r)) continue;
         bool seen = false;
         for (size_t i = first; i < part.size() && !seen; ++i) seen = part[i].v == v;
-        if (!seen) part.push_back({float(LowerBound(u, v)), u, v, 0, 0});
+        if (!seen) part.push_back({float(LowerBound(u, v)), u, v, version_[u], version_[v]});
       }
     });
-  });
-  initial.erase(std::remove_if(initial.begin(), initial.end(), [](const HeapEntry& h) { return std::isinf(h.cost); }), initial.end());
-  queue_.Build(std::move(initial));
-
-  memo_.assign(pos_.size(), Evaluation{});
-  const size_t start_tris = alive_tris_;
-  const size_t last_target = targets[order.back()];
-  size_t since_poll = 0, invalidated = 0;
-  while (next < order.size() && !queue_.empty()) {
-    if (++since_poll >= 4096) {
-      since_poll = 0;
-      if (opt_.cancelled && opt_.cancelled()) return Cancelled("simplification cancelled");
-      if (opt_.progress && start_tris > last_target)
-        opt_.progress(double(start_tris - alive_tris_) / double(start_tris - last_target));
-    }
-    const HeapEntry h = queue_.Pop();
-    const float popped_cost = h.cost;
-    __builtin_prefetch(&memo_[h.u]);  // needed if live: overlaps the version checks' misses
-    if (!Live(h)) {
-      ++stats_.stale_pops;
-      continue;
-    }
-    EdgeInfo e;
-    Candidate c;
-    // A re-queued pair whose neighbourhood no collapse has changed since keeps its evaluation.
-    Evaluation& memo = memo_[h.u];
-    if (memo.v == h.v && memo.clock >= changed_[h.u] && memo.clock >= changed_[h.v]) {
-      c = memo.c, e = memo.e;
-      ++stats_.reused;
-    } else {
-      c = Evaluate(h.u, h.v, &e);
-    }
-    if (c.mode < 0) continue;
-    // Costlier than its key (a lower bound, or its neighbourhood changed since): re-queue at the
-    // true cost (float keys: 1e-5 slack).
-    if (c.cost > double(popped_cost) * (1 + 1e-5) + 1e-30) {
-      ++stats_.requeued;
-      memo = {h.v, clock_, c, e};
-      HeapPush(c.cost, h.u, h.v);
-      continue;
-    }
-    if (opt_.max_error >= 0 && c.error * scale_ > opt_.max_error) break;
-    const uint32_t a = c.mode == 1 ? h.v : h.u, b = c.mode == 1 ? h.u : h.v;
-    if (!Valid(a, b, c.mode == 0 ? pos_[b] : c.mode == 1 ? pos_[b] : c.p, c.mode == 2, e)) {
-      blocked_[h.u] = blocked_[h.v] = 1;
-      ++stats_.rejected;
-      continue;
-    }
-    invalidated += vcount_[a] + vcount_[b];  // roughly the entries this collapse makes stale
-    Collapse(h.u, h.v, c, e);
-    if (opt_.record) {
-      CollapseRecord rec;
-      rec.u = h.u, rec.v = h.v, rec.mode = c.mode, rec.error = c.error, rec.triangles = alive_tris_;
-      for (int k = 0; k < 3; ++k) rec.p[k] = c.p[k];
-      opt_.record->push_back(rec);
-    }
-    PushEdgesOf(b, UINT32_MAX);
-    // Stale entries cost a cache-missing pop each; once they are about half the heap, drop them
-    // all in one linear pass (the order of the live ones is unchanged).
-    if (invalidated > queue_.size() / 2 && queue_.size() > 4096) {
-      invalidated = 0;
-      queue_.Filter([&](const HeapEntry& x) { return Live(x); });
-    }
-    // The collapse changed the neighbourhood of b and its ring (evaluations there are void);
-    // neighbours whose candidates were rejected get another chance now that their ring changed.
-    ++clock_;
-    for (int i = 0; i < e.count; ++i)  // b and the removed triangles' apexes (one may leave b's ring)
-      for (int k = 0; k < 3; ++k) changed_[tri_v_[3 * e.tris[i] + k]] = clock_;
-    thread_local std::vector<uint32_t> retry;
-    retry.clear();
-    ForTris(b, [&](uint32_t t) {
-      for (int k = 0; k < 3; ++k) {
-        const uint32_t y = tri_v_[3 * t + k];
-        changed_[y] = clock_;
-        if (y != b && blocked_[y]) blocked_[y] = 0, retry.push_back(y);
-      }
+  };
+  auto infinite = [](const HeapEntry& h) { return std::isinf(h.cost); };
+  if (lanes.size() == 1 && lanes[0].region == Lane::kAll) {
+    std::vector<HeapEntry> initial = GatherInOrder<HeapEntry>(pos_.size(), opt_.threads, [&](size_t x, auto& part) {
+      pairs_of(uint32_t(x), Lane::kAll, part);
     });
-    for (uint32_t y : retry) PushEdgesOf(y, b);
-    emit_reached(false);
+    initial.erase(std::remove_if(initial.begin(), initial.end(), infinite), initial.end());
+    lanes[0].queue.Build(std::move(initial));
+    return;
   }
-  emit_reached(true);
+  // One region per lane, side by side: each lane keys its own vertices' pairs, in vertex order.
+  std::vector<std::vector<uint32_t>> members(lanes.size());
+  for (size_t v = 0; v < pos_.size(); ++v)
+    if (alive_[v] && region_[v] < lanes.size()) members[region_[v]].push_back(uint32_t(v));
+  ForEachLane(lanes.size(), [&](size_t l) {
+    std::vector<HeapEntry> initial;
+    initial.reserve(members[l].size() * 3);
+    for (uint32_t u : members[l]) pairs_of(u, uint8_t(l), initial);
+    initial.erase(std::remove_if(initial.begin(), initial.end(), infinite), initial.end());
+    lanes[l].queue.Build(std::move(initial));
+  });
+}
+
+void Simplifier::Partition(size_t slabs, size_t phase) {
+  const size_t nv = pos_.size();
+  // Along the longest side of the live vertices' box; cuts at quantiles of a fine histogram of
+  // the vertex coordinates (so slabs hold about equal shares), every other phase shifted by half
+  // a slab so the last phase's frozen cuts are inside a region.
+  V3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+  for (size_t v = 0; v < nv; ++v)
+    if (alive_[v])
+      for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], pos_[v][k]), hi[k] = std::max(hi[k], pos_[v][k]);
+  int axis = 0;
+  for (int k = 1; k < 3; ++k)
+    if (hi[k] - lo[k] > hi[axis] - lo[axis]) axis = k;
+  constexpr size_t kBins = 4096;
+  const double width = std::max(hi[axis] - lo[axis], 1e-300);
+  auto bin = [&](double x) { return std::min(kBins - 1, size_t(std::max(0.0, (x - lo[axis]) / width * kBins))); };
+  std::vector<size_t> hist(kBins, 0);
+  size_t live = 0;
+  for (size_t v = 0; v < nv; ++v)
+    if (alive_[v]) ++hist[bin(pos_[v][axis])], ++live;
+  std::vector<double> cuts;
+  const double shift = phase % 2 ? 0.5 : 0.0;
+  size_t acc = 0, b = 0;
+  for (size_t j = 1; j <= slabs; ++j) {
+    const double f = (double(j) - shift) / double(slabs);
+    if (f >= 1) break;
+    while (b < kBins && double(acc) < f * double(live)) acc += hist[b++];
+    cuts.push_back(lo[axis] + width * double(b) / kBins);
+  }
+  // A triangle's slab is its centroid's; a vertex is inside a region when all its triangles are.
+  constexpr uint8_t kUnset = 253;
+  region_.assign(nv, kUnset);
+  const size_t nt = tri_v_.size() / 3;
+  for (size_t t = 0; t < nt; ++t) {
+    if (!tri_alive_[t]) continue;
+    const double x = (pos_[tri_v_[3 * t]][axis] + pos_[tri_v_[3 * t + 1]][axis] + pos_[tri_v_[3 * t + 2]][axis]) / 3;
+    const uint8_t r = uint8_t(std::upper_bound(cuts.begin(), cuts.end(), x) - cuts.begin());
+    for (int c = 0; c < 3; ++c) {
+      uint8_t& rv = region_[tri_v_[3 * t + c]];
+      if (rv == kUnset) rv = r;
+      else if (rv != r) rv = kBorderRegion;
+    }
+  }
+  lanes_.resize(cuts.size() + 1);
+}
+
+void Simplifier::CompactLists() {
+  const size_t nv = pos_.size();
+  size_t total = 0;
+  for (size_t v = 0; v < nv; ++v) total += vcount_[v];
+  std::vector<uint32_t> arena;
+  arena.reserve(total * 2);
+  for (size_t v = 0; v < nv; ++v) {
+    const size_t start = arena.size();
+    ForTris(uint32_t(v), [&](uint32_t t) { arena.push_back(t); });
+    vstart_[v] = start;
+    vcount_[v] = uint32_t(arena.size() - start);
+  }
+  arenas_.assign(1, {});
+  arenas_[0] = std::move(arena);
+}
+
+void Simplifier::ResetLoopState() {
+  memo_.assign(pos_.size(), Evaluation{});
+  changed_.assign(pos_.size(), 0);
+  blocked_.assign(pos_.size(), 0);
+}
+
+void Simplifier::Record(const Lane::Done& d, size_t triangles) {
+  CollapseRecord rec;
+  rec.u = d.u, rec.v = d.v, rec.mode = d.c.mode, rec.error = d.c.error, rec.triangles = triangles;
+  for (int k = 0; k < 3; ++k) rec.p[k] = d.c.p[k];
+  opt_.record->push_back(rec);
+}
+
+void Simplifier::EmitReached(bool all) {
+  while (next_ < order_.size() && (all || alive_tris_ <= targets_[order_[next_]])) {
+    Emit(targets_[order_[next_]], &(*out_)[order_[next_]]);
+    ++next_;
+  }
+}
+
+Status Simplifier::Poll() {
+  if (opt_.cancelled && opt_.cancelled()) return Cancelled("simplification cancelled");
+  const size_t last_target = targets_[order_.back()];
+  if (opt_.progress && start_tris_ > last_target)
+    opt_.progress(double(start_tris_ - std::max(alive_tris_, last_target)) / double(start_tris_ - last_target));
+  return Status();
+}
+
+// A partitioned phase: the lanes collapse their regions (cuts frozen) side by side, in chunks of
+// keys up to a threshold; the result is defined as the lanes' pops merged in key order, so after
+// each chunk the merge finds where a target (or the phase's end, half the triangles) was crossed
+// and the lanes step back to that point, exactly, to emit it. Chunks change nothing but how far
+// the lanes run apart, so the result depends neither on them nor on the thread count.
+Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* progressed, bool* stopped) {
+  if (phase > 0) CompactLists();
+  Partition(slabs, phase);
+  ResetLoopState();
+  const size_t nl = lanes_.size();
+  arenas_.resize(1 + nl);
+  for (size_t l = 0; l < nl; ++l) {
+    Lane& lane = lanes_[l];
+    lane.region = uint8_t(l), lane.arena = uint32_t(1 + l);
+    lane.queue = BucketQueue();
+    if (lane.mark.size() != pos_.size()) lane.mark.assign(pos_.size(), 0);
+    lane.clock = 0, lane.invalidated = 0, lane.removed = 0, lane.max_error = 0, lane.stats = {};
+    arenas_[1 + l].clear();
+  }
+  Seed(lanes_);
+  const size_t base_alive = alive_tris_;
+  const double base_error = max_error_;
+  const size_t phase_end = base_alive / 2;
+  auto sync = [&] {
+    alive_tris_ = base_alive, max_error_ = base_error;
+    for (const Lane& lane : lanes_) alive_tris_ -= lane.removed, max_error_ = std::max(max_error_, lane.max_error);
+  };
+  double per_entry = 0.25;  // collapses per queued entry at or below the threshold (adapted)
+  std::vector<size_t> hist;
+  size_t phase_collapses = 0;
+  bool terminal = false;
+  *stopped = false;
+  while (!terminal) {
+    RETURN_IF_ERROR(Poll());
+    // The threshold: keys holding about the collapses to half way to the next stop.
+    const size_t stop = std::max(targets_[order_[next_]], phase_end);
+    const size_t want = std::clamp<size_t>((alive_tris_ - stop) / 4, 2048, size_t(1) << 17);
+    hist.assign(BucketQueue::kBuckets, 0);
+    size_t total = 0;
+    for (const Lane& lane : lanes_) lane.queue.AddCounts(hist), total += lane.queue.size();
+    if (total == 0) break;  // every region is done
+    const size_t need = std::min(total, std::max<size_t>(1, size_t(double(want) / per_entry)));
+    size_t acc = 0, bucket = 0;
+    while (bucket < hist.size() && (acc += hist[bucket]) < need) ++bucket;
+    const float tau = BucketQueue::BucketTop(std::min(bucket, hist.size() - 1));
+    for (Lane& lane : lanes_) {
+      lane.pops.clear(), lane.done.clear(), lane.undo.clear(), lane.corners.clear();
+      lane.logging = lane.undoable = true;
+    }
+    ForEachLane(nl, [&](size_t l) {
+        Lane& lane = lanes_[l];
+        while (!lane.queue.empty() && lane.queue.Top().cost <= tau) {
+          const HeapEntry top = lane.queue.Top();
+          uint8_t removed = 0;
+          const Popped kind = Step(lane, &removed);
+          lane.pops.push_back({top, kind, removed});
+          if (kind == Popped::kStop) break;
+        }
+    });
+    // Merge the lanes' pops in key order: where the count crosses a target or the phase's end.
+    struct Cut {
+      std::vector<size_t> at;  // collapses of each lane before it
+      bool terminal;
+    };
+    std::vector<Cut> cuts;
+    std::vector<size_t> pi(nl, 0), ci(nl, 0);
+    struct Merged {
+      uint32_t lane, index;
+      size_t triangles;
+    };
+    std::vector<Merged> merged;
+    size_t count = alive_tris_, t = next_, chunk_collapses = 0;
+    // Nothing to find when the chunk ends above the next stop without hitting the error bound
+    // (and no record wants the merged order).
+    size_t end_count = alive_tris_;
+    bool any_stop = false;
+    for (const Lane& lane : lanes_) {
+      for (const Lane::Done& d : lane.done) end_count -= size_t(d.e.count);
+      any_stop = any_stop || (!lane.pops.empty() && lane.pops.back().kind == Popped::kStop);
+    }
+    const bool walk = opt_.record || any_stop || end_count <= stop;
+    if (!walk) {
+      count = end_count;
+      for (const Lane& lane : lanes_) chunk_collapses += lane.done.size();
+    }
+    while (walk) {
+      size_t best = nl;
+      for (size_t l = 0; l < nl; ++l)
+        if (pi[l] < lanes_[l].pops.size() &&
+            (best == nl || simplify_internal::Before(lanes_[l].pops[pi[l]].entry, lanes_[best].pops[pi[best]].entry)))
+          best = l;
+      if (best == nl) break;
+      const Lane::Pop& ev = lanes_[best].pops[pi[best]++];
+      if (ev.kind == Popped::kStop) {
+        cuts.push_back({ci, true});
+        *stopped = true;
+        break;
+      }
+      if (ev.kind != Popped::kCollapsed) continue;
+      ++ci[best], ++chunk_collapses;
+      count -= ev.removed;
+      if (opt_.record) merged.push_back({uint32_t(best), uint32_t(ci[best] - 1), count});
+      bool crossed = false;
+      while (t < order_.size() && count <= targets_[order_[t]]) ++t, crossed = true;
+      const bool end = t == order_.size() || count <= phase_end;
+      if (crossed || end) cuts.push_back({ci, end});
+      if (end) break;
+    }
+    for (Lane& lane : lanes_) lane.undoable = false;
+    if (!cuts.empty()) {
+      std::vector<size_t> at(nl);
+      for (size_t l = 0; l < nl; ++l) {
+        at[l] = lanes_[l].done.size();
+        while (at[l] > cuts[0].at[l]) Undo(lanes_[l]), --at[l];
+      }
+      for (const Cut& cut : cuts) {
+        for (size_t l = 0; l < nl; ++l)
+          for (; at[l] < cut.at[l]; ++at[l]) {
+            const Lane::Done& d = lanes_[l].done[at[l]];
+            Apply(lanes_[l], d.u, d.v, d.c, d.e);
+          }
+        sync();
+        EmitReached(cut.terminal && *stopped);
+        terminal = cut.terminal;
+        if (terminal) break;
+      }
+      if (!terminal)
+        for (size_t l = 0; l < nl; ++l)
+          for (; at[l] < lanes_[l].done.size(); ++at[l]) {
+            const Lane::Done& d = lanes_[l].done[at[l]];
+            Apply(lanes_[l], d.u, d.v, d.c, d.e);
+          }
+    }
+    sync();
+    if (opt_.record)
+      for (const Merged& m : merged) {
+        Record(lanes_[m.lane].done[m.index], m.triangles);
+      }
+    phase_collapses += chunk_collapses;
+    per_entry = std::clamp(double(chunk_collapses) / double(need), 0.01, 1.0);
+  }
+  for (Lane& lane : lanes_) {
+    AddStats(lane.stats);
+    lane.logging = false;
+    lane.pops = {}, lane.done = {}, lane.undo = {}, lane.corners = {};
+  }
+  *progressed = phase_collapses > 0;
+  ++stats_.partitioned_phases;
+  return Status();
+}
+
+Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out, SimplifyStats* stats) {
+  RETURN_IF_ERROR(Build());
+  // Targets served largest first; results returned in the caller's order.
+  targets_ = targets;
+  order_.resize(targets.size());
+  for (size_t i = 0; i < order_.size(); ++i) order_[i] = i;
+  std::stable_sort(order_.begin(), order_.end(), [&](size_t x, size_t y) { return targets[x] > targets[y]; });
+  out_ = out;
+  out->assign(targets.size(), Lod{});
+  next_ = 0;
+  EmitReached(false);
+  if (stats) *stats = stats_;
+  if (next_ == order_.size()) return Status();
+  start_tris_ = alive_tris_;
+
+  // Large meshes: partitioned phases while there are at least two slabs' worth of triangles.
+  bool stopped = false;
+  size_t phase = 0;
+  const size_t per_slab = opt_.slab_triangles;
+  while (!stopped && next_ < order_.size() && per_slab > 0 && alive_tris_ >= 2 * per_slab) {
+    bool progressed = false;
+    RETURN_IF_ERROR(RunPartitioned(std::min<size_t>(kMaxSlabs, alive_tris_ / per_slab), phase++, &progressed, &stopped));
+    if (!progressed) break;
+  }
+
+  // The rest in one lane over the whole mesh.
+  if (!stopped && next_ < order_.size()) {
+    if (phase > 0) CompactLists();
+    ResetLoopState();
+    std::vector<Lane> one(1);
+    Lane& lane = one[0];
+    lane.mark.assign(pos_.size(), 0);
+    lane.logging = opt_.record != nullptr;
+    Seed(one);
+    size_t since_poll = 0;
+    while (next_ < order_.size() && !lane.queue.empty()) {
+      if (++since_poll >= 4096) {
+        since_poll = 0;
+        RETURN_IF_ERROR(Poll());
+      }
+      uint8_t removed = 0;
+      const Popped kind = Step(lane, &removed);
+      if (kind == Popped::kStop) break;
+      if (kind != Popped::kCollapsed) continue;
+      alive_tris_ -= removed;
+      max_error_ = std::max(max_error_, lane.max_error);
+      if (opt_.record) {
+        Record(lane.done.back(), alive_tris_);
+        lane.done.clear();
+      }
+      EmitReached(false);
+    }
+    AddStats(lane.stats);
+  }
+  EmitReached(true);
   if (opt_.progress) opt_.progress(1.0);
   if (stats) *stats = stats_;
   return Status();
@@ -1062,6 +1488,7 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
 
 Status Simplifier::Replay(const std::vector<CollapseRecord>& record, size_t collapses, Lod* out) {
   RETURN_IF_ERROR(Build());
+  Lane lane;
   if (collapses > record.size()) return OutOfRange("replay: " + std::to_string(collapses) + " collapses asked, the record has " + std::to_string(record.size()));
   for (size_t k = 0; k < collapses; ++k) {
     const CollapseRecord& r = record[k];
@@ -1072,8 +1499,10 @@ Status Simplifier::Replay(const std::vector<CollapseRecord>& record, size_t coll
     c.mode = r.mode;
     c.error = r.error;
     c.p = {r.p[0], r.p[1], r.p[2]};
-    Collapse(r.u, r.v, c, e);
+    Apply(lane, r.u, r.v, c, e);
   }
+  alive_tris_ -= lane.removed;
+  max_error_ = lane.max_error;
   Emit(alive_tris_, out);
   return Status();
 }

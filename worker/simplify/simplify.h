@@ -22,9 +22,15 @@
 // rejected when it would flip, rotate by more than ~78 degrees or degenerate a triangle, violate
 // the link condition (non-manifold result) or duplicate a triangle (so a tetrahedron stops at 4).
 //
-// The collapse order never depends on the targets, so the state at a target is the same whether
-// it is reached alone or on the way to smaller ones: a progressive run emits byte-identical LODs.
-// Single-threaded and deterministic.
+// Large meshes (SimplifyOptions::slab_triangles) are collapsed in partitioned phases: slabs along
+// the longest side, each with its own queue over the pairs inside it (the vertices on a cut wait
+// for the next phase, whose cuts are shifted), run on parallel threads. The sequence is defined
+// as the slabs' pops merged in key order, so it is the single queue's except at the cuts; the
+// threads run ahead in chunks and step back exactly (undo) to a target or a phase's end.
+//
+// The collapse order never depends on the targets or the thread count, so the state at a target
+// is the same whether it is reached alone or on the way to smaller ones: a progressive run emits
+// byte-identical LODs, on any number of threads.
 #pragma once
 
 #include <cstddef>
@@ -71,8 +77,15 @@ struct SimplifyOptions {
   // Stop (for every remaining target) before the first collapse whose object-space error would
   // exceed this; < 0: no bound.
   double max_error = -1;
-  // Threads for the set-up (quadrics, initial costs); 0 = all cores. The collapse loop is
-  // sequential, and the result never depends on this.
+  // Meshes of at least twice this many triangles are collapsed in partitioned phases: the mesh is
+  // cut into up to 8 slabs of about this many triangles along its longest side, the slabs are
+  // collapsed side by side (one thread each, the cuts frozen) until the count has halved, and
+  // the next phase cuts again, shifted by half a slab, until fewer than two slabs' worth remain;
+  // the rest is one queue over the whole mesh. 0: one queue throughout. The result depends on
+  // this value (a frozen cut waits for the next phase), never on `threads`.
+  size_t slab_triangles = 131072;
+  // Threads for the set-up (quadrics, initial costs) and the slabs; 0 = all cores. The result
+  // never depends on this.
   unsigned threads = 0;
   std::function<bool()> cancelled;            // polled every few thousand collapses
   std::function<void(double)> progress;       // fraction of the way to the last target, 0..1
@@ -96,6 +109,7 @@ struct SimplifyStats {
   size_t collapses = 0, rejected = 0;
   size_t heap_pushes = 0, stale_pops = 0, requeued = 0;  // work counters (for tuning)
   size_t reused = 0;  // pops of a re-queued pair that kept its evaluation
+  size_t partitioned_phases = 0;  // phases collapsed slab by slab (see slab_triangles)
 };
 
 // The state after the first `collapses` records of a run on the same input and options: the
