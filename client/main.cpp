@@ -385,7 +385,8 @@ int main(int argc, char** argv) {
   simplify->add_option("--volume-weight", method.simplify.volume_weight, "Weight of the volume a collapse changes")->check(CLI::NonNegativeNumber)->capture_default_str();
   simplify->add_option("--crease-angle", method.simplify.crease_angle_degrees, "Normals further apart than this (degrees) are hard edges and kept")->check(CLI::Range(0.0, 180.0))->capture_default_str();
   simplify->add_flag("--lock-border", method.simplify.lock_border, "Never move open-border vertices");
-  simplify->add_option("--slab-triangles", method.simplify.slab_triangles, "Meshes of twice this many triangles or more are collapsed slab by slab in parallel phases (0: one queue)")->capture_default_str();
+  simplify->add_option("--partition-triangles", method.simplify.partition_triangles, "Meshes of this many triangles or more are collapsed slab by slab in parallel phases (0: one queue)")->capture_default_str();
+  simplify->add_option("--slab-triangles", method.simplify.slab_triangles, "Partitioned phases: the least triangles per slab (they go on while two slabs' worth remain)")->capture_default_str();
   std::string texture_mode = "keep";
   BakeSettings bake_settings;
   simplify->add_option("--texture", texture_mode, "keep (direct/meshopt keep the original's UVs; voxel is untextured) | bake (every LOD gets a baked texture)")

@@ -432,6 +432,7 @@ TEST(Simplify, CancelAndProgress) {
 SimplifyOptions Slabs(size_t triangles, unsigned threads = 0) {
   SimplifyOptions o;
   o.slab_triangles = triangles;
+  o.partition_triangles = 2 * triangles;
   o.threads = threads;
   return o;
 }

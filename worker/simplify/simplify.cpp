@@ -1445,7 +1445,8 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
   bool stopped = false;
   size_t phase = 0;
   const size_t per_slab = opt_.slab_triangles;
-  while (!stopped && next_ < order_.size() && per_slab > 0 && alive_tris_ >= 2 * per_slab) {
+  const bool partitioned = per_slab > 0 && opt_.partition_triangles > 0 && alive_tris_ >= opt_.partition_triangles;
+  while (partitioned && !stopped && next_ < order_.size() && alive_tris_ >= 2 * per_slab) {
     bool progressed = false;
     RETURN_IF_ERROR(RunPartitioned(std::min<size_t>(kMaxSlabs, alive_tris_ / per_slab), phase++, &progressed, &stopped));
     if (!progressed) break;

@@ -77,13 +77,16 @@ struct SimplifyOptions {
   // Stop (for every remaining target) before the first collapse whose object-space error would
   // exceed this; < 0: no bound.
   double max_error = -1;
-  // Meshes of at least twice this many triangles are collapsed in partitioned phases: the mesh is
-  // cut into up to 8 slabs of about this many triangles along its longest side, the slabs are
-  // collapsed side by side (one thread each, the cuts frozen) until the count has halved, and
-  // the next phase cuts again, shifted by half a slab, until fewer than two slabs' worth remain;
-  // the rest is one queue over the whole mesh. 0: one queue throughout. The result depends on
-  // this value (a frozen cut waits for the next phase), never on `threads`.
-  size_t slab_triangles = 131072;
+  // Meshes of at least `partition_triangles` are collapsed in partitioned phases: the mesh is cut
+  // into slabs along its longest side (at most 8, of at least `slab_triangles` each), the slabs
+  // are collapsed side by side (one thread each, the cuts frozen) until the count has halved,
+  // and the next phase cuts again, shifted by half a slab, while two slabs' worth remain; the
+  // rest is one queue over the whole mesh. 0 (either): one queue throughout. The result depends
+  // on these values (a frozen cut waits for the next phase), never on `threads`. Smaller meshes
+  // take well under a second on one queue, and a cut costs them a little quality (measured in
+  // docs/NOTES.md).
+  size_t partition_triangles = 262144;
+  size_t slab_triangles = 32768;
   // Threads for the set-up (quadrics, initial costs) and the slabs; 0 = all cores. The result
   // never depends on this.
   unsigned threads = 0;
