@@ -1,6 +1,8 @@
 // Simplifier throughput side by side with meshoptimizer on a >= 1 M-triangle mesh made from a
 // real asset (WusonOBJ remeshed through a 680^3 voxel grid): one target (50%), and a 4-target
 // progressive run (50/25/10/1%) against four meshopt_simplify runs. Ratio lines at the end.
+// `direct` uses every core (partitioned phases); the OneThread runs are the same work on one
+// core (same bytes), for the per-core comparison with meshoptimizer, which is single-threaded.
 // Run: build/bin/simplify_bench [--benchmark_repetitions=3]
 #include <sys/resource.h>
 
@@ -56,6 +58,20 @@ void BM_DirectProgressive4(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(Simplify({Mesh1M()}, t));
   Report(state);
 }
+void BM_Direct50OneThread(benchmark::State& state) {
+  const auto t = Targets({0.5});
+  SimplifyOptions o;
+  o.threads = 1;
+  for (auto _ : state) benchmark::DoNotOptimize(Simplify({Mesh1M()}, t, o));
+  Report(state);
+}
+void BM_DirectProgressive4OneThread(benchmark::State& state) {
+  const auto t = Targets({0.5, 0.25, 0.1, 0.01});
+  SimplifyOptions o;
+  o.threads = 1;
+  for (auto _ : state) benchmark::DoNotOptimize(Simplify({Mesh1M()}, t, o));
+  Report(state);
+}
 void BM_Meshopt4Runs(benchmark::State& state) {
   const auto t = Targets({0.5, 0.25, 0.1, 0.01});
   for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1M()}, t));  // one run per target
@@ -66,8 +82,12 @@ BENCHMARK(BM_Meshopt50)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Direct50)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Meshopt4Runs)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_DirectProgressive4)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Direct50OneThread)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_DirectProgressive4OneThread)->Unit(benchmark::kMillisecond)->UseRealTime();
 LODSMITH_BENCH_RATIO("BM_Meshopt50", "BM_Direct50");
 LODSMITH_BENCH_RATIO("BM_Meshopt4Runs", "BM_DirectProgressive4");
+LODSMITH_BENCH_RATIO("BM_Meshopt50", "BM_Direct50OneThread");
+LODSMITH_BENCH_RATIO("BM_Meshopt4Runs", "BM_DirectProgressive4OneThread");
 
 }  // namespace
 }  // namespace lodsmith

@@ -236,9 +236,9 @@ class Simplifier {
   Popped Step(Lane& lane, uint8_t* removed);
   // Fills the lanes' queues with every owned pair of the current mesh, keyed afresh.
   void Seed(std::vector<Lane>& lanes);
-  // Slab regions for a partitioned phase (lanes - 1 cuts along the longest axis, shifted by
-  // half a slab on odd phases); vertices on a cut get kBorderRegion.
-  void Partition(size_t lanes, size_t phase);
+  // Slab regions for a partitioned phase (slabs - 1 cuts along the longest axis, or slabs cuts
+  // shifted by half a slab on odd phases) and one lane each; vertices on a cut get kBorderRegion.
+  void Partition(size_t slabs, size_t phase);
   // Rewrites every live triangle list into arena 0 and drops the lanes' arenas.
   void CompactLists();
   void ResetLoopState();
