@@ -241,7 +241,9 @@ class Simplifier {
   void Partition(size_t slabs, size_t phase);
   // Rewrites every live triangle list into arena 0 and drops the lanes' arenas.
   void CompactLists();
-  void ResetLoopState();
+  // A fresh loop (a phase, or the single queue) on `lanes`: earlier evaluations and rejections
+  // no longer count.
+  void StartLoop(std::vector<Lane>& lanes);
   void Emit(size_t target, Lod* lod) const;
   // Emits every target the current count has reached (all: every remaining one).
   void EmitReached(bool all);
@@ -290,7 +292,7 @@ class Simplifier {
   std::vector<uint32_t> vcount_;
   std::vector<std::vector<uint32_t>> arenas_;  // 0: the base; a partitioned phase adds one per lane
   // Partitioned phases: the lane region of each vertex (kBorderRegion: on a cut, frozen).
-  static constexpr uint8_t kBorderRegion = 255;
+  static constexpr uint8_t kBorderRegion = 255, kNoRegion = 253;
   std::vector<uint8_t> region_;
 
   // Wedges (attribute vertices).
@@ -324,9 +326,11 @@ class Simplifier {
     Candidate c;
     EdgeInfo e;
   };
-  // Clocks are per lane: a lane stamps only vertices it owns, and a phase starts them afresh.
+  // Clocks are per lane: a lane stamps only vertices it owns; each loop's lanes start at
+  // clock_base_, after every earlier loop's clocks, so a memo from an earlier loop never counts.
   std::vector<Evaluation> memo_;
   std::vector<uint32_t> changed_;
+  uint32_t clock_base_ = 0;
   double max_error_ = 0;
   SimplifyStats stats_;
   // Lanes of the partitioned phases (kept: their marks are sized once).
@@ -1094,7 +1098,7 @@ Popped Simplifier::Step(Lane& lane, uint8_t* removed) {
   Candidate c;
   // A re-queued pair whose neighbourhood no collapse has changed since keeps its evaluation.
   Evaluation& memo = memo_[h.u];
-  if (memo.v == h.v && memo.clock >= changed_[h.u] && memo.clock >= changed_[h.v]) {
+  if (memo.v == h.v && memo.clock >= clock_base_ && memo.clock >= changed_[h.u] && memo.clock >= changed_[h.v]) {
     c = memo.c, e = memo.e;
     ++lane.stats.reused;
   } else {
@@ -1188,69 +1192,93 @@ void Simplifier::Seed(std::vector<Lane>& lanes) {
 
 void Simplifier::Partition(size_t slabs, size_t phase) {
   const size_t nv = pos_.size();
+  const unsigned parts = ResolveThreads(opt_.threads);
   // Along the longest side of the live vertices' box; cuts at quantiles of a fine histogram of
   // the vertex coordinates (so slabs hold about equal shares), every other phase shifted by half
-  // a slab so the last phase's frozen cuts are inside a region.
-  V3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
-  for (size_t v = 0; v < nv; ++v)
-    if (alive_[v])
-      for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], pos_[v][k]), hi[k] = std::max(hi[k], pos_[v][k]);
+  // a slab so the last phase's frozen cuts are inside a region. Per-thread boxes and counts,
+  // combined exactly.
+  std::vector<V3> lo(parts, V3{1e300, 1e300, 1e300}), hi(parts, V3{-1e300, -1e300, -1e300});
+  ParallelFor(nv, parts, [&](size_t b, size_t e, unsigned t) {
+    for (size_t v = b; v < e; ++v)
+      if (alive_[v])
+        for (int k = 0; k < 3; ++k) lo[t][k] = std::min(lo[t][k], pos_[v][k]), hi[t][k] = std::max(hi[t][k], pos_[v][k]);
+  });
+  for (unsigned t = 1; t < parts; ++t)
+    for (int k = 0; k < 3; ++k) lo[0][k] = std::min(lo[0][k], lo[t][k]), hi[0][k] = std::max(hi[0][k], hi[t][k]);
   int axis = 0;
   for (int k = 1; k < 3; ++k)
-    if (hi[k] - lo[k] > hi[axis] - lo[axis]) axis = k;
+    if (hi[0][k] - lo[0][k] > hi[0][axis] - lo[0][axis]) axis = k;
+  const double low = lo[0][axis], width = std::max(hi[0][axis] - lo[0][axis], 1e-300);
   constexpr size_t kBins = 4096;
-  const double width = std::max(hi[axis] - lo[axis], 1e-300);
-  auto bin = [&](double x) { return std::min(kBins - 1, size_t(std::max(0.0, (x - lo[axis]) / width * kBins))); };
+  auto bin = [&](double x) { return std::min(kBins - 1, size_t(std::max(0.0, (x - low) / width * kBins))); };
+  std::vector<std::vector<size_t>> counts(parts, std::vector<size_t>(kBins, 0));
+  ParallelFor(nv, parts, [&](size_t b, size_t e, unsigned t) {
+    for (size_t v = b; v < e; ++v)
+      if (alive_[v]) ++counts[t][bin(pos_[v][axis])];
+  });
   std::vector<size_t> hist(kBins, 0);
   size_t live = 0;
-  for (size_t v = 0; v < nv; ++v)
-    if (alive_[v]) ++hist[bin(pos_[v][axis])], ++live;
+  for (const auto& c : counts)
+    for (size_t i = 0; i < kBins; ++i) hist[i] += c[i], live += c[i];
   std::vector<double> cuts;
   const double shift = phase % 2 ? 0.5 : 0.0;
-  size_t acc = 0, b = 0;
+  size_t acc = 0, next_bin = 0;
   for (size_t j = 1; j <= slabs; ++j) {
     const double f = (double(j) - shift) / double(slabs);
     if (f >= 1) break;
-    while (b < kBins && double(acc) < f * double(live)) acc += hist[b++];
-    cuts.push_back(lo[axis] + width * double(b) / kBins);
+    while (next_bin < kBins && double(acc) < f * double(live)) acc += hist[next_bin++];
+    cuts.push_back(low + width * double(next_bin) / kBins);
   }
   // A triangle's slab is its centroid's; a vertex is inside a region when all its triangles are.
-  constexpr uint8_t kUnset = 253;
-  region_.assign(nv, kUnset);
-  const size_t nt = tri_v_.size() / 3;
-  for (size_t t = 0; t < nt; ++t) {
-    if (!tri_alive_[t]) continue;
+  auto slab_of = [&](uint32_t t) {
     const double x = (pos_[tri_v_[3 * t]][axis] + pos_[tri_v_[3 * t + 1]][axis] + pos_[tri_v_[3 * t + 2]][axis]) / 3;
-    const uint8_t r = uint8_t(std::upper_bound(cuts.begin(), cuts.end(), x) - cuts.begin());
-    for (int c = 0; c < 3; ++c) {
-      uint8_t& rv = region_[tri_v_[3 * t + c]];
-      if (rv == kUnset) rv = r;
-      else if (rv != r) rv = kBorderRegion;
+    return uint8_t(std::upper_bound(cuts.begin(), cuts.end(), x) - cuts.begin());
+  };
+  region_.resize(nv);
+  ParallelFor(nv, parts, [&](size_t b, size_t e, unsigned) {
+    for (size_t v = b; v < e; ++v) {
+      uint8_t r = kNoRegion;  // no live triangle
+      bool first = true;
+      ForTris(uint32_t(v), [&](uint32_t t) {
+        const uint8_t s = slab_of(t);
+        if (first) r = s, first = false;
+        else if (s != r) r = kBorderRegion;
+      });
+      region_[v] = r;
     }
-  }
+  });
   lanes_.resize(cuts.size() + 1);
 }
 
 void Simplifier::CompactLists() {
   const size_t nv = pos_.size();
-  size_t total = 0;
-  for (size_t v = 0; v < nv; ++v) total += vcount_[v];
-  std::vector<uint32_t> arena;
-  arena.reserve(total * 2);
-  for (size_t v = 0; v < nv; ++v) {
-    const size_t start = arena.size();
-    ForTris(uint32_t(v), [&](uint32_t t) { arena.push_back(t); });
-    vstart_[v] = start;
-    vcount_[v] = uint32_t(arena.size() - start);
-  }
+  // Live triangles per vertex, then each vertex's list copied to its place, in parallel.
+  std::vector<uint64_t> start(nv + 1, 0);
+  ParallelFor(nv, opt_.threads, [&](size_t b, size_t e, unsigned) {
+    for (size_t v = b; v < e; ++v) {
+      uint32_t n = 0;
+      ForTris(uint32_t(v), [&](uint32_t) { ++n; });
+      start[v + 1] = n;
+    }
+  });
+  for (size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
+  std::vector<uint32_t> arena(start[nv]);
+  arena.reserve(start[nv] * 2);
+  ParallelFor(nv, opt_.threads, [&](size_t b, size_t e, unsigned) {
+    for (size_t v = b; v < e; ++v) {
+      uint32_t* out = arena.data() + start[v];
+      ForTris(uint32_t(v), [&](uint32_t t) { *out++ = t; });
+    }
+  });
+  for (size_t v = 0; v < nv; ++v) vstart_[v] = start[v], vcount_[v] = uint32_t(start[v + 1] - start[v]);
   arenas_.assign(1, {});
   arenas_[0] = std::move(arena);
 }
 
-void Simplifier::ResetLoopState() {
-  memo_.assign(pos_.size(), Evaluation{});
-  changed_.assign(pos_.size(), 0);
-  blocked_.assign(pos_.size(), 0);
+void Simplifier::StartLoop(std::vector<Lane>& lanes) {
+  if (memo_.empty()) memo_.assign(pos_.size(), Evaluation{});
+  std::fill(blocked_.begin(), blocked_.end(), 0);
+  for (Lane& lane : lanes) lane.clock = clock_base_;
 }
 
 void Simplifier::Record(const Lane::Done& d, size_t triangles) {
@@ -1283,7 +1311,6 @@ Status Simplifier::Poll() {
 Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* progressed, bool* stopped) {
   if (phase > 0) CompactLists();
   Partition(slabs, phase);
-  ResetLoopState();
   const size_t nl = lanes_.size();
   arenas_.resize(1 + nl);
   for (size_t l = 0; l < nl; ++l) {
@@ -1291,9 +1318,10 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* progressed, 
     lane.region = uint8_t(l), lane.arena = uint32_t(1 + l);
     lane.queue = BucketQueue();
     if (lane.mark.size() != pos_.size()) lane.mark.assign(pos_.size(), 0);
-    lane.clock = 0, lane.invalidated = 0, lane.removed = 0, lane.max_error = 0, lane.stats = {};
+    lane.invalidated = 0, lane.removed = 0, lane.max_error = 0, lane.stats = {};
     arenas_[1 + l].clear();
   }
+  StartLoop(lanes_);
   Seed(lanes_);
   const size_t base_alive = alive_tris_;
   const double base_error = max_error_;
@@ -1418,6 +1446,7 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* progressed, 
   }
   for (Lane& lane : lanes_) {
     AddStats(lane.stats);
+    clock_base_ = std::max(clock_base_, lane.clock + 1);  // the next loop's memos start after these
     lane.logging = false;
     lane.pops = {}, lane.done = {}, lane.undo = {}, lane.corners = {};
   }
@@ -1455,11 +1484,11 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
   // The rest in one lane over the whole mesh.
   if (!stopped && next_ < order_.size()) {
     if (phase > 0) CompactLists();
-    ResetLoopState();
     std::vector<Lane> one(1);
     Lane& lane = one[0];
     lane.mark.assign(pos_.size(), 0);
     lane.logging = opt_.record != nullptr;
+    StartLoop(one);
     Seed(one);
     size_t since_poll = 0;
     while (next_ < order_.size() && !lane.queue.empty()) {
