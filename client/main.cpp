@@ -386,6 +386,7 @@ int main(int argc, char** argv) {
   simplify->add_option("--crease-angle", method.simplify.crease_angle_degrees, "Normals further apart than this (degrees) are hard edges and kept")->check(CLI::Range(0.0, 180.0))->capture_default_str();
   simplify->add_flag("--lock-border", method.simplify.lock_border, "Never move open-border vertices");
   simplify->add_option("--partition-triangles", method.simplify.partition_triangles, "Meshes of this many triangles or more are collapsed slab by slab in parallel phases (0: one queue)")->capture_default_str();
+  simplify->add_option("--threads", method.simplify.threads, "Threads (0: all cores); the LODs are the same on any count")->capture_default_str();
   simplify->add_option("--slab-triangles", method.simplify.slab_triangles, "Partitioned phases: the least triangles per slab (they go on while two slabs' worth remain)")->capture_default_str();
   std::string texture_mode = "keep";
   BakeSettings bake_settings;
