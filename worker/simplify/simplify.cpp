@@ -260,6 +260,23 @@ class Simplifier {
     });
   }
   Status RunPartitioned(size_t slabs, size_t phase, bool* progressed, bool* stopped);
+  // Partitioned phases: every lane pops while its next key is at most tau, logging (undoable).
+  void RunChunk(float tau);
+  // Where the lanes' logged pops, merged in key order, cross a target, the phase's end or the
+  // error bound (each cut: the collapses of each lane before it); `merged`: the collapses in
+  // that order up to the last cut or the chunk's end, when a record is kept.
+  struct Cut {
+    std::vector<size_t> at;
+    bool terminal = false;  // the phase's end, the last target or the error bound
+    bool stop = false;      // the error bound: every remaining target is emitted here
+  };
+  struct Merged {
+    uint32_t lane, index;
+    size_t triangles;  // after it
+  };
+  std::vector<Cut> MergeChunk(size_t phase_end, std::vector<Merged>* merged);
+  // Undoes or redoes each lane's logged collapses from at[l] to to[l].
+  void MoveLanesTo(std::vector<size_t>& at, const std::vector<size_t>& to);
   V3 Normal(uint32_t t, uint32_t moved, const V3& p) const;
 
   // Vertex x's triangle list (dead triangles included): vstart_ holds the arena in its top bits.
@@ -1347,100 +1364,47 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* progressed, 
     const size_t need = std::min(total, std::max<size_t>(1, size_t(double(want) / per_entry)));
     size_t acc = 0, bucket = 0;
     while (bucket < hist.size() && (acc += hist[bucket]) < need) ++bucket;
-    const float tau = BucketQueue::BucketTop(std::min(bucket, hist.size() - 1));
-    for (Lane& lane : lanes_) {
-      lane.pops.clear(), lane.done.clear(), lane.undo.clear(), lane.corners.clear();
-      lane.logging = lane.undoable = true;
-    }
-    ForEachLane(nl, [&](size_t l) {
-        Lane& lane = lanes_[l];
-        while (!lane.queue.empty() && lane.queue.Top().cost <= tau) {
-          const HeapEntry top = lane.queue.Top();
-          uint8_t removed = 0;
-          const Popped kind = Step(lane, &removed);
-          lane.pops.push_back({top, kind, removed});
-          if (kind == Popped::kStop) break;
-        }
-    });
-    // Merge the lanes' pops in key order: where the count crosses a target or the phase's end.
-    struct Cut {
-      std::vector<size_t> at;  // collapses of each lane before it
-      bool terminal;
-    };
-    std::vector<Cut> cuts;
-    std::vector<size_t> pi(nl, 0), ci(nl, 0);
-    struct Merged {
-      uint32_t lane, index;
-      size_t triangles;
-    };
-    std::vector<Merged> merged;
-    size_t count = alive_tris_, t = next_, chunk_collapses = 0;
-    // Nothing to find when the chunk ends above the next stop without hitting the error bound
-    // (and no record wants the merged order).
-    size_t end_count = alive_tris_;
+    RunChunk(BucketQueue::BucketTop(std::min(bucket, hist.size() - 1)));
+
+    // Nothing to look for when the chunk ends above the next stop without hitting the error
+    // bound (and no record wants the merged order).
+    size_t end_count = alive_tris_, chunk_collapses = 0;
     bool any_stop = false;
     for (const Lane& lane : lanes_) {
       for (const Lane::Done& d : lane.done) end_count -= size_t(d.e.count);
+      chunk_collapses += lane.done.size();
       any_stop = any_stop || (!lane.pops.empty() && lane.pops.back().kind == Popped::kStop);
     }
-    const bool walk = opt_.record || any_stop || end_count <= stop;
-    if (!walk) {
-      count = end_count;
-      for (const Lane& lane : lanes_) chunk_collapses += lane.done.size();
-    }
-    while (walk) {
-      size_t best = nl;
-      for (size_t l = 0; l < nl; ++l)
-        if (pi[l] < lanes_[l].pops.size() &&
-            (best == nl || simplify_internal::Before(lanes_[l].pops[pi[l]].entry, lanes_[best].pops[pi[best]].entry)))
-          best = l;
-      if (best == nl) break;
-      const Lane::Pop& ev = lanes_[best].pops[pi[best]++];
-      if (ev.kind == Popped::kStop) {
-        cuts.push_back({ci, true});
-        *stopped = true;
-        break;
+    std::vector<Cut> cuts;
+    std::vector<Merged> merged;
+    if (opt_.record || any_stop || end_count <= stop) {
+      cuts = MergeChunk(phase_end, &merged);
+      if (!cuts.empty() && cuts.back().terminal) {
+        chunk_collapses = 0;
+        for (size_t c : cuts.back().at) chunk_collapses += c;
       }
-      if (ev.kind != Popped::kCollapsed) continue;
-      ++ci[best], ++chunk_collapses;
-      count -= ev.removed;
-      if (opt_.record) merged.push_back({uint32_t(best), uint32_t(ci[best] - 1), count});
-      bool crossed = false;
-      while (t < order_.size() && count <= targets_[order_[t]]) ++t, crossed = true;
-      const bool end = t == order_.size() || count <= phase_end;
-      if (crossed || end) cuts.push_back({ci, end});
-      if (end) break;
     }
+    // Step back to each cut in turn to emit what it reached, then on to the chunk's end (or stay
+    // at a terminal cut: the phase's end, the last target, the error bound).
     for (Lane& lane : lanes_) lane.undoable = false;
-    if (!cuts.empty()) {
-      std::vector<size_t> at(nl);
-      for (size_t l = 0; l < nl; ++l) {
-        at[l] = lanes_[l].done.size();
-        while (at[l] > cuts[0].at[l]) Undo(lanes_[l]), --at[l];
-      }
-      for (const Cut& cut : cuts) {
-        for (size_t l = 0; l < nl; ++l)
-          for (; at[l] < cut.at[l]; ++at[l]) {
-            const Lane::Done& d = lanes_[l].done[at[l]];
-            Apply(lanes_[l], d.u, d.v, d.c, d.e);
-          }
-        sync();
-        EmitReached(cut.terminal && *stopped);
-        terminal = cut.terminal;
-        if (terminal) break;
-      }
-      if (!terminal)
-        for (size_t l = 0; l < nl; ++l)
-          for (; at[l] < lanes_[l].done.size(); ++at[l]) {
-            const Lane::Done& d = lanes_[l].done[at[l]];
-            Apply(lanes_[l], d.u, d.v, d.c, d.e);
-          }
+    std::vector<size_t> at(nl);
+    for (size_t l = 0; l < nl; ++l) at[l] = lanes_[l].done.size();
+    for (const Cut& cut : cuts) {
+      MoveLanesTo(at, cut.at);
+      sync();
+      EmitReached(cut.stop);
+      if (cut.stop) *stopped = true;
+      terminal = cut.terminal;
+      if (terminal) break;
+    }
+    if (!terminal) {
+      std::vector<size_t> end(nl);
+      for (size_t l = 0; l < nl; ++l) end[l] = lanes_[l].done.size();
+      MoveLanesTo(at, end);
     }
     sync();
     if (opt_.record)
-      for (const Merged& m : merged) {
-        Record(lanes_[m.lane].done[m.index], m.triangles);
-      }
+      for (const Merged& m : merged) Record(lanes_[m.lane].done[m.index], m.triangles);
     phase_collapses += chunk_collapses;
     per_entry = std::clamp(double(chunk_collapses) / double(need), 0.01, 1.0);
   }
@@ -1453,6 +1417,64 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* progressed, 
   *progressed = phase_collapses > 0;
   ++stats_.partitioned_phases;
   return Status();
+}
+
+void Simplifier::RunChunk(float tau) {
+  for (Lane& lane : lanes_) {
+    lane.pops.clear(), lane.done.clear(), lane.undo.clear(), lane.corners.clear();
+    lane.logging = lane.undoable = true;
+  }
+  ForEachLane(lanes_.size(), [&](size_t l) {
+    Lane& lane = lanes_[l];
+    while (!lane.queue.empty() && lane.queue.Top().cost <= tau) {
+      const HeapEntry top = lane.queue.Top();
+      uint8_t removed = 0;
+      const Popped kind = Step(lane, &removed);
+      lane.pops.push_back({top, kind, removed});
+      if (kind == Popped::kStop) break;
+    }
+  });
+}
+
+std::vector<Simplifier::Cut> Simplifier::MergeChunk(size_t phase_end, std::vector<Merged>* merged) {
+  const size_t nl = lanes_.size();
+  std::vector<Cut> cuts;
+  std::vector<size_t> pi(nl, 0), ci(nl, 0);
+  size_t count = alive_tris_, t = next_;
+  for (;;) {
+    size_t best = nl;
+    for (size_t l = 0; l < nl; ++l)
+      if (pi[l] < lanes_[l].pops.size() &&
+          (best == nl || simplify_internal::Before(lanes_[l].pops[pi[l]].entry, lanes_[best].pops[pi[best]].entry)))
+        best = l;
+    if (best == nl) break;
+    const Lane::Pop& ev = lanes_[best].pops[pi[best]++];
+    if (ev.kind == Popped::kStop) {
+      cuts.push_back({ci, true, true});
+      break;
+    }
+    if (ev.kind != Popped::kCollapsed) continue;
+    ++ci[best];
+    count -= ev.removed;
+    if (opt_.record) merged->push_back({uint32_t(best), uint32_t(ci[best] - 1), count});
+    bool crossed = false;
+    while (t < order_.size() && count <= targets_[order_[t]]) ++t, crossed = true;
+    const bool end = t == order_.size() || count <= phase_end;
+    if (crossed || end) cuts.push_back({ci, end, false});
+    if (end) break;
+  }
+  return cuts;
+}
+
+void Simplifier::MoveLanesTo(std::vector<size_t>& at, const std::vector<size_t>& to) {
+  for (size_t l = 0; l < lanes_.size(); ++l) {
+    Lane& lane = lanes_[l];
+    for (; at[l] > to[l]; --at[l]) Undo(lane);
+    for (; at[l] < to[l]; ++at[l]) {
+      const Lane::Done& d = lane.done[at[l]];
+      Apply(lane, d.u, d.v, d.c, d.e);
+    }
+  }
 }
 
 Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out, SimplifyStats* stats) {
