@@ -259,7 +259,10 @@ class Simplifier {
       for (size_t l; (l = next.fetch_add(1)) < count;) fn(l);
     });
   }
-  Status RunPartitioned(size_t slabs, size_t phase, bool* progressed, bool* stopped);
+  // One partitioned phase; *ended: it reached its end, the last target or the error bound (*stopped),
+  // rather than running out of candidates (then the rest goes to one queue: no string of phases
+  // that each find a few collapses along the last cuts).
+  Status RunPartitioned(size_t slabs, size_t phase, bool* ended, bool* stopped);
   // Partitioned phases: every lane pops while its next key is at most tau, logging (undoable).
   void RunChunk(float tau);
   // Where the lanes' logged pops, merged in key order, cross a target, the phase's end or the
@@ -1325,7 +1328,7 @@ Status Simplifier::Poll() {
 // each chunk the merge finds where a target (or the phase's end, half the triangles) was crossed
 // and the lanes step back to that point, exactly, to emit it. Chunks change nothing but how far
 // the lanes run apart, so the result depends neither on them nor on the thread count.
-Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* progressed, bool* stopped) {
+Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool* stopped) {
   if (phase > 0) CompactLists();
   Partition(slabs, phase);
   const size_t nl = lanes_.size();
@@ -1349,7 +1352,6 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* progressed, 
   };
   double per_entry = 0.25;  // collapses per queued entry at or below the threshold (adapted)
   std::vector<size_t> hist;
-  size_t phase_collapses = 0;
   bool terminal = false;
   *stopped = false;
   while (!terminal) {
@@ -1377,13 +1379,7 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* progressed, 
     }
     std::vector<Cut> cuts;
     std::vector<Merged> merged;
-    if (opt_.record || any_stop || end_count <= stop) {
-      cuts = MergeChunk(phase_end, &merged);
-      if (!cuts.empty() && cuts.back().terminal) {
-        chunk_collapses = 0;
-        for (size_t c : cuts.back().at) chunk_collapses += c;
-      }
-    }
+    if (opt_.record || any_stop || end_count <= stop) cuts = MergeChunk(phase_end, &merged);
     // Step back to each cut in turn to emit what it reached, then on to the chunk's end (or stay
     // at a terminal cut: the phase's end, the last target, the error bound).
     for (Lane& lane : lanes_) lane.undoable = false;
@@ -1405,7 +1401,6 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* progressed, 
     sync();
     if (opt_.record)
       for (const Merged& m : merged) Record(lanes_[m.lane].done[m.index], m.triangles);
-    phase_collapses += chunk_collapses;
     per_entry = std::clamp(double(chunk_collapses) / double(need), 0.01, 1.0);
   }
   for (Lane& lane : lanes_) {
@@ -1414,7 +1409,7 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* progressed, 
     lane.logging = false;
     lane.pops = {}, lane.done = {}, lane.undo = {}, lane.corners = {};
   }
-  *progressed = phase_collapses > 0;
+  *ended = terminal;
   ++stats_.partitioned_phases;
   return Status();
 }
@@ -1498,9 +1493,9 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
   const size_t per_slab = opt_.slab_triangles;
   const bool partitioned = per_slab > 0 && opt_.partition_triangles > 0 && alive_tris_ >= opt_.partition_triangles;
   while (partitioned && !stopped && next_ < order_.size() && alive_tris_ >= 2 * per_slab) {
-    bool progressed = false;
-    RETURN_IF_ERROR(RunPartitioned(std::min<size_t>(kMaxSlabs, alive_tris_ / per_slab), phase++, &progressed, &stopped));
-    if (!progressed) break;
+    bool ended = false;
+    RETURN_IF_ERROR(RunPartitioned(std::min<size_t>(kMaxSlabs, alive_tris_ / per_slab), phase++, &ended, &stopped));
+    if (!ended) break;
   }
 
   // The rest in one lane over the whole mesh.
