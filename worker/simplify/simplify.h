@@ -22,7 +22,7 @@
 // rejected when it would flip, rotate by more than ~78 degrees or degenerate a triangle, violate
 // the link condition (non-manifold result) or duplicate a triangle (so a tetrahedron stops at 4).
 //
-// Large meshes (SimplifyOptions::slab_triangles) are collapsed in partitioned phases: slabs along
+// Large meshes (SimplifyOptions::partition_triangles) are collapsed in partitioned phases: slabs along
 // the longest side, each with its own queue over the pairs inside it (the vertices on a cut wait
 // for the next phase, whose cuts are shifted), run on parallel threads. The sequence is defined
 // as the slabs' pops merged in key order, so it is the single queue's except at the cuts; the
