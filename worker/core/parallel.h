@@ -1,11 +1,15 @@
 // ParallelFor: splits [0, count) into contiguous chunks run on up to `threads` std::threads
 // (0 = hardware concurrency). Chunk boundaries depend only on count and the thread count, and
 // callers write disjoint outputs, so results never depend on scheduling. GatherInOrder collects
-// variable-sized per-item outputs the same way, in item order.
+// variable-sized per-item outputs the same way, in item order. An exception thrown in any chunk
+// (say std::bad_alloc under a memory limit) reaches the caller after every chunk has finished,
+// the lowest chunk's first; a thread that cannot be started runs its chunk on the caller's.
 #pragma once
 
 #include <algorithm>
 #include <cstddef>
+#include <exception>
+#include <system_error>
 #include <thread>
 #include <vector>
 
@@ -24,15 +28,29 @@ void ParallelFor(size_t count, unsigned threads, Fn&& fn) {
     fn(size_t(0), count, 0u);
     return;
   }
+  std::vector<std::exception_ptr> errors(threads);
+  auto guarded = [&fn, &errors](size_t b, size_t e, unsigned t) {
+    try {
+      fn(b, e, t);
+    } catch (...) {
+      errors[t] = std::current_exception();
+    }
+  };
   std::vector<std::thread> pool;
   pool.reserve(threads - 1);
   const size_t step = (count + threads - 1) / threads;
   for (unsigned t = 1; t < threads; ++t) {
     const size_t b = std::min(count, t * step), e = std::min(count, b + step);
-    pool.emplace_back([&fn, b, e, t] { fn(b, e, t); });
+    try {
+      pool.emplace_back([&guarded, b, e, t] { guarded(b, e, t); });
+    } catch (const std::system_error&) {
+      guarded(b, e, t);  // no thread to be had: this chunk on the caller's
+    }
   }
-  fn(size_t(0), std::min(count, step), 0u);
+  guarded(size_t(0), std::min(count, step), 0u);
   for (auto& th : pool) th.join();
+  for (const std::exception_ptr& error : errors)
+    if (error) std::rethrow_exception(error);
 }
 
 // fn(i, out) for i in [0, count) on up to `threads` threads; the outputs concatenated in i order
