@@ -43,35 +43,24 @@ void Report(benchmark::State& state) {
   state.counters["peak_rss_MiB"] = double(u.ru_maxrss) / 1024.0;
 }
 
-void BM_Direct50(benchmark::State& state) {
-  const auto t = Targets({0.5});
-  for (auto _ : state) benchmark::DoNotOptimize(Simplify({Mesh1M()}, t));
+// `direct` to the ratios, in one progressive run, on `threads` (0: every core).
+void RunDirect(benchmark::State& state, std::vector<double> ratios, unsigned threads) {
+  const auto t = Targets(std::move(ratios));
+  SimplifyOptions o;
+  o.threads = threads;
+  for (auto _ : state) benchmark::DoNotOptimize(Simplify({Mesh1M()}, t, o));
   Report(state);
 }
+
+void BM_Direct50(benchmark::State& state) { RunDirect(state, {0.5}, 0); }
 void BM_Meshopt50(benchmark::State& state) {
   const auto t = Targets({0.5});
   for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1M()}, t));
   Report(state);
 }
-void BM_DirectProgressive4(benchmark::State& state) {
-  const auto t = Targets({0.5, 0.25, 0.1, 0.01});
-  for (auto _ : state) benchmark::DoNotOptimize(Simplify({Mesh1M()}, t));
-  Report(state);
-}
-void BM_Direct50OneThread(benchmark::State& state) {
-  const auto t = Targets({0.5});
-  SimplifyOptions o;
-  o.threads = 1;
-  for (auto _ : state) benchmark::DoNotOptimize(Simplify({Mesh1M()}, t, o));
-  Report(state);
-}
-void BM_DirectProgressive4OneThread(benchmark::State& state) {
-  const auto t = Targets({0.5, 0.25, 0.1, 0.01});
-  SimplifyOptions o;
-  o.threads = 1;
-  for (auto _ : state) benchmark::DoNotOptimize(Simplify({Mesh1M()}, t, o));
-  Report(state);
-}
+void BM_DirectProgressive4(benchmark::State& state) { RunDirect(state, {0.5, 0.25, 0.1, 0.01}, 0); }
+void BM_Direct50OneThread(benchmark::State& state) { RunDirect(state, {0.5}, 1); }
+void BM_DirectProgressive4OneThread(benchmark::State& state) { RunDirect(state, {0.5, 0.25, 0.1, 0.01}, 1); }
 void BM_Meshopt4Runs(benchmark::State& state) {
   const auto t = Targets({0.5, 0.25, 0.1, 0.01});
   for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1M()}, t));  // one run per target

@@ -35,6 +35,15 @@ TEST(Parallel, GatherInOrderIsTheSameOnAnyThreadCount) {
   for (unsigned threads : {2u, 3u, 7u}) EXPECT_EQ(gather(threads), one) << threads;
 }
 
+TEST(Parallel, ForEachRunsEveryItemOnce) {
+  for (unsigned threads : {1u, 2u, 5u, 16u}) {
+    std::vector<int> seen(9, 0);
+    ParallelForEach(seen.size(), threads, [&](size_t i) { ++seen[i]; });
+    for (int s : seen) ASSERT_EQ(s, 1) << threads;
+  }
+  ParallelForEach(0, 4, [](size_t) { FAIL() << "no items"; });
+}
+
 TEST(Parallel, AnExceptionInAWorkerThreadReachesTheCaller) {
   // Chunk 2 of 4 runs on a worker thread: without propagation this would terminate the process.
   try {

@@ -278,6 +278,22 @@ TEST(Simplify, ProgressiveRunEqualsOneTargetRuns) {
   EXPECT_EQ((*reversed)[1].primitives[0].indices, (*all)[0].primitives[0].indices);
 }
 
+// Every run in `runs` did the same work (stats) and emitted the same LODs as the first.
+void ExpectSameRuns(const std::vector<std::vector<Lod>>& runs, const std::vector<SimplifyStats>& stats) {
+  for (const SimplifyStats& st : stats) {
+    EXPECT_EQ(st.collapses, stats[0].collapses);
+    EXPECT_EQ(st.reused, stats[0].reused);
+    EXPECT_EQ(st.heap_pushes, stats[0].heap_pushes);
+  }
+  for (size_t k = 1; k < runs.size(); ++k)
+    for (size_t i = 0; i < runs[0].size(); ++i) {
+      const Primitive &a = runs[0][i].primitives[0], &b = runs[k][i].primitives[0];
+      EXPECT_EQ(a.indices, b.indices) << k << "/" << i;
+      EXPECT_EQ(a.positions, b.positions) << k << "/" << i;
+      EXPECT_EQ(a.uv0, b.uv0) << k << "/" << i;
+    }
+}
+
 TEST(Simplify, SameResultOnAnyThreadCountAndRun) {
   Primitive p = FromMesh(test::Torus(1.0f, 0.35f, 64, 32));
   for (const Vec3& q : p.positions) p.uv0.push_back({q[0] * 0.5f + 0.5f, q[1] * 0.5f + 0.5f});
@@ -294,18 +310,7 @@ TEST(Simplify, SameResultOnAnyThreadCountAndRun) {
   }
   // The same work too, re-used evaluations of re-queued pairs included (they are in play here).
   EXPECT_GT(stats[0].reused, 0u);
-  for (const SimplifyStats& st : stats) {
-    EXPECT_EQ(st.collapses, stats[0].collapses);
-    EXPECT_EQ(st.reused, stats[0].reused);
-    EXPECT_EQ(st.heap_pushes, stats[0].heap_pushes);
-  }
-  for (size_t k = 1; k < runs.size(); ++k)
-    for (size_t i = 0; i < 3; ++i) {
-      const Primitive &a = runs[0][i].primitives[0], &b = runs[k][i].primitives[0];
-      EXPECT_EQ(a.indices, b.indices) << k << "/" << i;
-      EXPECT_EQ(a.positions, b.positions) << k << "/" << i;
-      EXPECT_EQ(a.uv0, b.uv0) << k << "/" << i;
-    }
+  ExpectSameRuns(runs, stats);
 }
 
 double SignedVolume(const Primitive& p) {
@@ -500,19 +505,9 @@ TEST(SimplifyPartitioned, SameBytesOnAnyThreadCount) {
     stats.push_back(st);
   }
   EXPECT_GE(stats[0].partitioned_phases, 3u);
-  for (const SimplifyStats& st : stats) {
-    EXPECT_EQ(st.collapses, stats[0].collapses);
-    EXPECT_EQ(st.heap_pushes, stats[0].heap_pushes);
-    EXPECT_EQ(st.reused, stats[0].reused);
-  }
+  ExpectSameRuns(runs, stats);
   for (size_t k = 1; k < runs.size(); ++k)
-    for (size_t i = 0; i < 4; ++i) {
-      const Primitive &a = runs[0][i].primitives[0], &b = runs[k][i].primitives[0];
-      EXPECT_EQ(a.indices, b.indices) << k << "/" << i;
-      EXPECT_EQ(a.positions, b.positions) << k << "/" << i;
-      EXPECT_EQ(a.uv0, b.uv0) << k << "/" << i;
-      EXPECT_EQ(runs[0][i].error, runs[k][i].error) << k << "/" << i;
-    }
+    for (size_t i = 0; i < 4; ++i) EXPECT_EQ(runs[0][i].error, runs[k][i].error) << k << "/" << i;
 }
 
 TEST(SimplifyPartitioned, ProgressiveRunEqualsOneTargetRuns) {

@@ -1,12 +1,14 @@
 // ParallelFor: splits [0, count) into contiguous chunks run on up to `threads` std::threads
 // (0 = hardware concurrency). Chunk boundaries depend only on count and the thread count, and
 // callers write disjoint outputs, so results never depend on scheduling. GatherInOrder collects
-// variable-sized per-item outputs the same way, in item order. An exception thrown in any chunk
+// variable-sized per-item outputs the same way, in item order; ParallelForEach hands out few
+// items of uneven cost one at a time. An exception thrown in any chunk
 // (say std::bad_alloc under a memory limit) reaches the caller after every chunk has finished,
 // the lowest chunk's first; a thread that cannot be started runs its chunk on the caller's.
 #pragma once
 
 #include <algorithm>
+#include <atomic>
 #include <cstddef>
 #include <exception>
 #include <system_error>
@@ -51,6 +53,17 @@ void ParallelFor(size_t count, unsigned threads, Fn&& fn) {
   for (auto& th : pool) th.join();
   for (const std::exception_ptr& error : errors)
     if (error) std::rethrow_exception(error);
+}
+
+// fn(i) for i in [0, count) on up to `threads` threads, each taking the next item no thread has
+// taken yet (for a few items of uneven cost; fn writes disjoint outputs).
+template <typename Fn>
+void ParallelForEach(size_t count, unsigned threads, Fn fn) {
+  threads = unsigned(std::min<size_t>(ResolveThreads(threads), std::max<size_t>(count, 1)));
+  std::atomic<size_t> next{0};
+  ParallelFor(threads, threads, [&](size_t, size_t, unsigned) {
+    for (size_t i; (i = next.fetch_add(1)) < count;) fn(i);
+  });
 }
 
 // fn(i, out) for i in [0, count) on up to `threads` threads; the outputs concatenated in i order

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -250,15 +249,6 @@ class Simplifier {
   void Record(const Lane::Done& d, size_t triangles);
   // Cancellation and progress.
   Status Poll();
-  // fn(lane) for lanes [0, count) on up to opt_.threads threads, each taking the next lane free.
-  template <typename Fn>
-  void ForEachLane(size_t count, Fn fn) {
-    const unsigned threads = unsigned(std::min<size_t>(ResolveThreads(opt_.threads), count));
-    std::atomic<size_t> next{0};
-    ParallelFor(threads, threads, [&](size_t, size_t, unsigned) {
-      for (size_t l; (l = next.fetch_add(1)) < count;) fn(l);
-    });
-  }
   // One partitioned phase; *ended: it reached its end, the last target or the error bound (*stopped),
   // rather than running out of candidates (then the rest goes to one queue: no string of phases
   // that each find a few collapses along the last cuts).
@@ -1201,7 +1191,7 @@ void Simplifier::Seed(std::vector<Lane>& lanes) {
   std::vector<std::vector<uint32_t>> members(lanes.size());
   for (size_t v = 0; v < pos_.size(); ++v)
     if (alive_[v] && region_[v] < lanes.size()) members[region_[v]].push_back(uint32_t(v));
-  ForEachLane(lanes.size(), [&](size_t l) {
+  ParallelForEach(lanes.size(), opt_.threads, [&](size_t l) {
     std::vector<HeapEntry> initial;
     initial.reserve(members[l].size() * 3);
     for (uint32_t u : members[l]) pairs_of(u, uint8_t(l), initial);
@@ -1346,9 +1336,14 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
   const size_t base_alive = alive_tris_;
   const double base_error = max_error_;
   const size_t phase_end = base_alive / 2;
+  auto alive_now = [&] {
+    size_t alive = base_alive;
+    for (const Lane& lane : lanes_) alive -= lane.removed;
+    return alive;
+  };
   auto sync = [&] {
-    alive_tris_ = base_alive, max_error_ = base_error;
-    for (const Lane& lane : lanes_) alive_tris_ -= lane.removed, max_error_ = std::max(max_error_, lane.max_error);
+    alive_tris_ = alive_now(), max_error_ = base_error;
+    for (const Lane& lane : lanes_) max_error_ = std::max(max_error_, lane.max_error);
   };
   double per_entry = 0.25;  // collapses per queued entry at or below the threshold (adapted)
   std::vector<size_t> hist;
@@ -1370,16 +1365,15 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
 
     // Nothing to look for when the chunk ends above the next stop without hitting the error
     // bound (and no record wants the merged order).
-    size_t end_count = alive_tris_, chunk_collapses = 0;
+    size_t chunk_collapses = 0;
     bool any_stop = false;
     for (const Lane& lane : lanes_) {
-      for (const Lane::Done& d : lane.done) end_count -= size_t(d.e.count);
       chunk_collapses += lane.done.size();
       any_stop = any_stop || (!lane.pops.empty() && lane.pops.back().kind == Popped::kStop);
     }
     std::vector<Cut> cuts;
     std::vector<Merged> merged;
-    if (opt_.record || any_stop || end_count <= stop) cuts = MergeChunk(phase_end, &merged);
+    if (opt_.record || any_stop || alive_now() <= stop) cuts = MergeChunk(phase_end, &merged);
     // Step back to each cut in turn to emit what it reached, then on to the chunk's end (or stay
     // at a terminal cut: the phase's end, the last target, the error bound).
     for (Lane& lane : lanes_) lane.undoable = false;
@@ -1419,7 +1413,7 @@ void Simplifier::RunChunk(float tau) {
     lane.pops.clear(), lane.done.clear(), lane.undo.clear(), lane.corners.clear();
     lane.logging = lane.undoable = true;
   }
-  ForEachLane(lanes_.size(), [&](size_t l) {
+  ParallelForEach(lanes_.size(), opt_.threads, [&](size_t l) {
     Lane& lane = lanes_[l];
     while (!lane.queue.empty() && lane.queue.Top().cost <= tau) {
       const HeapEntry top = lane.queue.Top();
