@@ -304,6 +304,7 @@ class Simplifier {
   // Partitioned phases: the lane region of each vertex (kBorderRegion: on a cut, frozen).
   static constexpr uint8_t kBorderRegion = 255, kNoRegion = 253;
   std::vector<uint8_t> region_;
+  std::vector<uint8_t> tri_slab_;  // Partition's scratch: each live triangle's slab
 
   // Wedges (attribute vertices).
   std::vector<uint32_t> wedge_vertex_, wedge_prim_;
@@ -1209,9 +1210,11 @@ void Simplifier::Partition(size_t slabs, size_t phase) {
   // combined exactly.
   std::vector<V3> lo(parts, V3{1e300, 1e300, 1e300}), hi(parts, V3{-1e300, -1e300, -1e300});
   ParallelFor(nv, parts, [&](size_t b, size_t e, unsigned t) {
+    V3 l = lo[t], h = hi[t];  // in registers: the threads' boxes share a cache line
     for (size_t v = b; v < e; ++v)
       if (alive_[v])
-        for (int k = 0; k < 3; ++k) lo[t][k] = std::min(lo[t][k], pos_[v][k]), hi[t][k] = std::max(hi[t][k], pos_[v][k]);
+        for (int k = 0; k < 3; ++k) l[k] = std::min(l[k], pos_[v][k]), h[k] = std::max(h[k], pos_[v][k]);
+    lo[t] = l, hi[t] = h;
   });
   for (unsigned t = 1; t < parts; ++t)
     for (int k = 0; k < 3; ++k) lo[0][k] = std::min(lo[0][k], lo[t][k]), hi[0][k] = std::max(hi[0][k], hi[t][k]);
@@ -1239,20 +1242,28 @@ void Simplifier::Partition(size_t slabs, size_t phase) {
     while (next_bin < kBins && double(acc) < f * double(live)) acc += hist[next_bin++];
     cuts.push_back(low + width * double(next_bin) / kBins);
   }
-  // A triangle's slab is its centroid's; a vertex is inside a region when all its triangles are.
-  auto slab_of = [&](uint32_t t) {
-    const double x = (pos_[tri_v_[3 * t]][axis] + pos_[tri_v_[3 * t + 1]][axis] + pos_[tri_v_[3 * t + 2]][axis]) / 3;
-    return uint8_t(std::upper_bound(cuts.begin(), cuts.end(), x) - cuts.begin());
-  };
+  // A triangle's slab is its centroid's (once per live triangle); a vertex is inside a region
+  // when all its triangles are.
+  const size_t nt = tri_alive_.size();
+  tri_slab_.resize(nt);
+  ParallelFor(nt, parts, [&](size_t b, size_t e, unsigned) {
+    for (size_t t = b; t < e; ++t) {
+      if (!tri_alive_[t]) continue;
+      const double x = (pos_[tri_v_[3 * t]][axis] + pos_[tri_v_[3 * t + 1]][axis] + pos_[tri_v_[3 * t + 2]][axis]) / 3;
+      uint8_t slab = 0;  // the cuts ascend: those at or below x (what upper_bound would find)
+      for (double c : cuts) slab += uint8_t(c <= x);
+      tri_slab_[t] = slab;
+    }
+  });
   region_.resize(nv);
   ParallelFor(nv, parts, [&](size_t b, size_t e, unsigned) {
     for (size_t v = b; v < e; ++v) {
       uint8_t r = kNoRegion;  // no live triangle
       bool first = true;
       ForTris(uint32_t(v), [&](uint32_t t) {
-        const uint8_t s = slab_of(t);
-        if (first) r = s, first = false;
-        else if (s != r) r = kBorderRegion;
+        const uint8_t slab = tri_slab_[t];
+        if (first) r = slab, first = false;
+        else if (slab != r) r = kBorderRegion;
       });
       region_[v] = r;
     }
