@@ -292,7 +292,9 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
                                         {"dropped_triangles", run->stats.dropped_triangles},
                                         {"heap_pushes", run->stats.heap_pushes}, {"stale_pops", run->stats.stale_pops},
                                         {"requeued", run->stats.requeued}, {"reused", run->stats.reused},
-                                        {"partitioned_phases", run->stats.partitioned_phases}}}};
+                                        {"partitioned_phases", run->stats.partitioned_phases},
+                                        {"renumbered_vertices", run->stats.renumbered_vertices},
+                                        {"renumbered_triangles", run->stats.renumbered_triangles}}}};
     std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
   } else {
     std::printf("%s: %s, %zu triangles in, %.3f s\n", input.c_str(), MethodName(method.method), original, seconds);

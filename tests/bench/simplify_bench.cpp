@@ -3,6 +3,7 @@
 // progressive run (50/25/10/1%) against four meshopt_simplify runs. Ratio lines at the end.
 // `direct` uses every core (partitioned phases); the OneThread runs are the same work on one
 // core (same bytes), for the per-core comparison with meshoptimizer, which is single-threaded.
+// The AlongX and ShuffledTriangles runs are the same mesh in a worse order (see Mesh1MAlongX).
 // Run: build/bin/simplify_bench [--benchmark_repetitions=3]
 #include <sys/resource.h>
 
@@ -30,6 +31,44 @@ const Primitive& Mesh1M() {
     q.positions = std::move(r.positions);
     q.indices = std::move(r.indices);
     return q;
+  }();
+  return p;
+}
+
+// The same mesh in orders a user's file may come in: vertices numbered along x (the slabs cut
+// along z, its longest side), or triangles in a random order.
+Primitive Renumbered(const Primitive& m, const std::vector<uint32_t>& vertices, const std::vector<uint32_t>& tris) {
+  std::vector<uint32_t> where(vertices.size());
+  Primitive q;
+  for (uint32_t i = 0; i < vertices.size(); ++i) where[vertices[i]] = i, q.positions.push_back(m.positions[vertices[i]]);
+  for (uint32_t t : tris)
+    for (int c = 0; c < 3; ++c) q.indices.push_back(where[m.indices[3 * t + c]]);
+  return q;
+}
+std::vector<uint32_t> Iota(size_t n) {
+  std::vector<uint32_t> v(n);
+  for (uint32_t i = 0; i < n; ++i) v[i] = i;
+  return v;
+}
+const Primitive& Mesh1MAlongX() {
+  static const Primitive p = [] {
+    const Primitive& m = Mesh1M();
+    std::vector<uint32_t> order = Iota(m.positions.size());
+    std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return m.positions[a][0] < m.positions[b][0]; });
+    return Renumbered(m, order, Iota(m.indices.size() / 3));
+  }();
+  return p;
+}
+const Primitive& Mesh1MShuffledTriangles() {
+  static const Primitive p = [] {
+    const Primitive& m = Mesh1M();
+    std::vector<uint32_t> order = Iota(m.indices.size() / 3);
+    uint64_t x = 12345;
+    for (size_t i = order.size() - 1; i > 0; --i) {
+      x = x * 6364136223846793005ull + 1442695040888963407ull;
+      std::swap(order[i], order[(x >> 33) % (i + 1)]);
+    }
+    return Renumbered(m, Iota(m.positions.size()), order);
   }();
   return p;
 }
@@ -67,16 +106,35 @@ void BM_Meshopt4Runs(benchmark::State& state) {
   Report(state);
 }
 
+void BM_Meshopt50AlongX(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1MAlongX()}, Targets({0.5})));
+}
+void BM_Direct50AlongX(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(Simplify({Mesh1MAlongX()}, Targets({0.5})));
+}
+void BM_Meshopt50ShuffledTriangles(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1MShuffledTriangles()}, Targets({0.5})));
+}
+void BM_Direct50ShuffledTriangles(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(Simplify({Mesh1MShuffledTriangles()}, Targets({0.5})));
+}
+
 BENCHMARK(BM_Meshopt50)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Direct50)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Meshopt4Runs)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_DirectProgressive4)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Direct50OneThread)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_DirectProgressive4OneThread)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Meshopt50AlongX)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Direct50AlongX)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Meshopt50ShuffledTriangles)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Direct50ShuffledTriangles)->Unit(benchmark::kMillisecond)->UseRealTime();
 LODSMITH_BENCH_RATIO("BM_Meshopt50", "BM_Direct50");
 LODSMITH_BENCH_RATIO("BM_Meshopt4Runs", "BM_DirectProgressive4");
 LODSMITH_BENCH_RATIO("BM_Meshopt50", "BM_Direct50OneThread");
 LODSMITH_BENCH_RATIO("BM_Meshopt4Runs", "BM_DirectProgressive4OneThread");
+LODSMITH_BENCH_RATIO("BM_Meshopt50AlongX", "BM_Direct50AlongX");
+LODSMITH_BENCH_RATIO("BM_Meshopt50ShuffledTriangles", "BM_Direct50ShuffledTriangles");
 
 }  // namespace
 }  // namespace lodsmith

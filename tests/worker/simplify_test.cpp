@@ -543,7 +543,7 @@ TEST(SimplifyPartitioned, ReplayOfTheRecordGivesTheSameLods) {
   for (size_t i = 0; i < targets.size(); ++i) {
     size_t k = 0;
     while (k < record.size() && record[k].triangles > targets[i]) ++k;
-    auto replay = ReplayCollapses({p}, record, k + 1);
+    auto replay = ReplayCollapses({p}, record, k + 1, o);  // the run's options: the same numbering
     ASSERT_TRUE(replay.ok()) << replay.status().message();
     EXPECT_EQ(replay->triangles, (*run)[i].triangles);
     EXPECT_EQ(replay->primitives[0].indices, (*run)[i].primitives[0].indices);
@@ -568,6 +568,103 @@ TEST(SimplifyPartitioned, ErrorBoundStopsEveryTargetAtTheSamePlace) {
   ASSERT_TRUE(one.ok());
   EXPECT_EQ((*one)[0].primitives[0].indices, last.primitives[0].indices);
   EXPECT_EQ((*one)[0].primitives[0].positions, last.primitives[0].positions);
+}
+
+// p with its vertices in `order` (the new i-th vertex is the old order[i]) and its triangles
+// in `tris` (the new t-th triangle is the old tris[t]).
+Primitive Renumbered(const Primitive& p, const std::vector<uint32_t>& order, const std::vector<uint32_t>& tris) {
+  Primitive q;
+  std::vector<uint32_t> where(order.size());
+  for (uint32_t i = 0; i < order.size(); ++i) {
+    where[order[i]] = i;
+    q.positions.push_back(p.positions[order[i]]);
+    q.uv0.push_back(p.uv0[order[i]]);
+  }
+  for (uint32_t t : tris)
+    for (int c = 0; c < 3; ++c) q.indices.push_back(where[p.indices[3 * t + c]]);
+  return q;
+}
+
+std::vector<uint32_t> Shuffled(size_t n, uint64_t seed) {
+  std::vector<uint32_t> order(n);
+  for (uint32_t i = 0; i < n; ++i) order[i] = i;
+  for (size_t i = n - 1; i > 0; --i) {
+    seed = seed * 6364136223846793005ull + 1442695040888963407ull;
+    std::swap(order[i], order[(seed >> 33) % (i + 1)]);
+  }
+  return order;
+}
+
+TEST(SimplifyPartitioned, InputInNoSpatialOrderIsRenumberedWithTheSameGuarantees) {
+  // An ellipsoid (longest side x, where the slabs cut) with UVs, once in x order (vertices
+  // sorted by x, triangles by their lowest vertex) and once shuffled (vertices and triangles).
+  Primitive base = FromMesh(test::Sphere({0, 0, 0}, 1, 96, 192));  // 36480 triangles
+  for (Vec3& q : base.positions) q[0] *= 2, base.uv0.push_back({q[0] * 0.25f + 0.5f, q[1] * 0.5f + 0.5f});
+  const size_t nv = base.positions.size(), nt = base.indices.size() / 3;
+  auto iota = [](size_t n) {
+    std::vector<uint32_t> v(n);
+    for (uint32_t i = 0; i < n; ++i) v[i] = i;
+    return v;
+  };
+  std::vector<uint32_t> by_x = iota(nv);
+  std::stable_sort(by_x.begin(), by_x.end(), [&](uint32_t a, uint32_t b) { return base.positions[a][0] < base.positions[b][0]; });
+  const Primitive x_sorted = Renumbered(base, by_x, iota(nt));
+  auto low = [&](uint32_t t) { return std::min({x_sorted.indices[3 * t], x_sorted.indices[3 * t + 1], x_sorted.indices[3 * t + 2]}); };
+  std::vector<uint32_t> by_low = iota(nt);
+  std::stable_sort(by_low.begin(), by_low.end(), [&](uint32_t a, uint32_t b) { return low(a) < low(b); });
+  const Primitive ordered = Renumbered(x_sorted, iota(nv), by_low);
+  const Primitive shuffled = Renumbered(base, Shuffled(nv, 1), Shuffled(nt, 2));
+
+  const std::vector<size_t> targets = TargetsFromRatios(nt, {0.5, 0.1, 0.02});
+  SimplifyStats ost;
+  auto o = Simplify({ordered}, targets, Slabs(2048), &ost);
+  ASSERT_TRUE(o.ok());
+  EXPECT_FALSE(ost.renumbered_vertices);
+  EXPECT_FALSE(ost.renumbered_triangles);
+  // Below partition_triangles nothing is renumbered, whatever the order.
+  SimplifyStats small_st;
+  ASSERT_TRUE(Simplify({shuffled}, targets, SimplifyOptions{}, &small_st).ok());
+  EXPECT_FALSE(small_st.renumbered_vertices || small_st.renumbered_triangles);
+
+  std::vector<std::vector<Lod>> runs;
+  std::vector<SimplifyStats> stats;
+  for (unsigned threads : {1u, 2u}) {
+    SimplifyStats st;
+    auto r = Simplify({shuffled}, targets, Slabs(2048, threads), &st);
+    ASSERT_TRUE(r.ok());
+    EXPECT_TRUE(st.renumbered_vertices);
+    EXPECT_TRUE(st.renumbered_triangles);
+    EXPECT_GE(st.partitioned_phases, 3u);
+    runs.push_back(std::move(*r));
+    stats.push_back(st);
+  }
+  ExpectSameRuns(runs, stats);
+  auto one = Simplify({shuffled}, {targets[1]}, Slabs(2048));
+  ASSERT_TRUE(one.ok());
+  EXPECT_EQ((*one)[0].primitives[0].indices, runs[0][1].primitives[0].indices);
+  EXPECT_EQ((*one)[0].primitives[0].positions, runs[0][1].primitives[0].positions);
+
+  const double v0 = SignedVolume(base);
+  for (size_t i = 0; i < targets.size(); ++i) {
+    const Lod& l = runs[0][i];
+    EXPECT_EQ(l.triangles, (*o)[i].triangles) << i;
+    // Renumbering changes only which of equal-cost collapses goes first.
+    EXPECT_LE(l.error, 1.25 * (*o)[i].error) << i;
+    EXPECT_GE(l.error, (*o)[i].error / 1.25) << i;
+    const Primitive& p = l.primitives[0];
+    ASSERT_EQ(p.uv0.size(), p.positions.size());
+    for (size_t k = 0; k < p.positions.size(); ++k)  // UVs follow their positions (linear here)
+      EXPECT_NEAR(p.uv0[k][0], p.positions[k][0] * 0.25f + 0.5f, 0.02) << i;
+    const EdgeCheck e = CheckEdges(p);
+    EXPECT_TRUE(e.manifold && e.oriented) << i;
+    EXPECT_EQ(e.border_edges, 0u) << i;
+    for (size_t t = 0; t < p.indices.size(); t += 3) {
+      const Vec3 &a = p.positions[p.indices[t]], &b = p.positions[p.indices[t + 1]], &c = p.positions[p.indices[t + 2]];
+      const auto nrm = TriNormal(p, t);
+      EXPECT_GT(nrm[0] * (a[0] + b[0] + c[0]) + nrm[1] * (a[1] + b[1] + c[1]) + nrm[2] * (a[2] + b[2] + c[2]), 0) << i;
+    }
+    EXPECT_NEAR(SignedVolume(p) / v0, 1.0, 0.005) << i;
+  }
 }
 
 TEST(SimplifyPartitioned, CancelAndProgress) {

@@ -93,6 +93,64 @@ enum Kind : uint8_t { kFree, kBorder, kSeam, kLocked };
 constexpr int kAttr = 9;
 constexpr int kUv = 0, kNormal = 2, kColor = 5;
 
+// Spreads the low 10 bits of x to the even bits.
+uint32_t Spread2(uint32_t x) {
+  x &= 0x3ff;
+  x = (x | (x << 8)) & 0x00ff00ff;
+  x = (x | (x << 4)) & 0x0f0f0f0f;
+  x = (x | (x << 2)) & 0x33333333;
+  x = (x | (x << 1)) & 0x55555555;
+  return x;
+}
+
+// Whether consecutive points jump far along the box's longest side: more than 1 in 64 steps
+// longer than 1/64 of that side (an order along another axis, or none). Slabs cut along that
+// side then share every cache line of the per-vertex arrays between lanes.
+bool Scattered(const std::vector<Vec3>& points, const Box& box) {
+  int axis = 0;
+  for (int c = 1; c < 3; ++c)
+    if (double(box.max[c]) - box.min[c] > double(box.max[axis]) - box.min[axis]) axis = c;
+  const double far = (double(box.max[axis]) - box.min[axis]) / 64;
+  size_t jumps = 0;
+  for (size_t v = 1; v < points.size(); ++v) jumps += std::fabs(double(points[v][axis]) - points[v - 1][axis]) > far;
+  return jumps > points.size() / 64;
+}
+
+// rank[v]: v's place when the points are ordered in 1024 layers along the box's longest side,
+// each layer in Morton order of the other two coordinates (1024^2), ties in index order: the
+// partitioned phases cut slabs along that side, so a slab is one run of indices, and
+// neighbours are close. An LSD radix sort of the 30-bit keys (stable).
+std::vector<uint32_t> SpatialRanks(const std::vector<Vec3>& points, const Box& box) {
+  const size_t n = points.size();
+  int axis = 0;
+  for (int c = 1; c < 3; ++c)
+    if (double(box.max[c]) - box.min[c] > double(box.max[axis]) - box.min[axis]) axis = c;
+  auto cell = [&](const Vec3& q, int c) {
+    const double extent = double(box.max[c]) - box.min[c];
+    const double f = extent > 0 ? (double(q[c]) - box.min[c]) / extent : 0.0;
+    return uint32_t(std::clamp(f * 1024.0, 0.0, 1023.0));
+  };
+  std::vector<uint64_t> keys(n), tmp(n);
+  for (size_t v = 0; v < n; ++v) {
+    const Vec3& q = points[v];
+    const uint32_t key = cell(q, axis) << 20 | Spread2(cell(q, (axis + 1) % 3)) | Spread2(cell(q, (axis + 2) % 3)) << 1;
+    keys[v] = uint64_t(key) << 32 | v;
+  }
+  constexpr int kDigit = 10;
+  std::vector<size_t> count(size_t(1) << kDigit);
+  for (int shift = 32; shift < 62; shift += kDigit) {
+    std::fill(count.begin(), count.end(), 0);
+    for (uint64_t k : keys) ++count[(k >> shift) & (count.size() - 1)];
+    size_t acc = 0;
+    for (size_t& c : count) acc += c, c = acc - c;
+    for (uint64_t k : keys) tmp[count[(k >> shift) & (count.size() - 1)]++] = k;
+    keys.swap(tmp);
+  }
+  std::vector<uint32_t> rank(n);
+  for (size_t i = 0; i < n; ++i) rank[uint32_t(keys[i])] = uint32_t(i);
+  return rank;
+}
+
 // Open-addressing weld: ids[i] = the first j <= i with equal(i, j). hash(i) and equal(i, j).
 template <typename Hash, typename Equal>
 std::vector<uint32_t> Weld(size_t count, Hash hash, Equal equal) {
@@ -406,6 +464,23 @@ Status Simplifier::Build() {
   }
   const size_t nv = pos_orig_.size();
   Box box = BoundsOf(pos_orig_);
+  // Large meshes whose vertices come in no order along the longest side (where the partitioned
+  // phases cut) are renumbered spatially (SpatialRanks), so each slab's vertices are one run in
+  // memory and neighbours are close (measured: a 1.1 M-triangle remesh numbered along another
+  // axis took 1.3x as long, one lane's vertices spread through every cache line). Others keep
+  // their first-occurrence numbering.
+  size_t input_triangles = 0;
+  for (const Primitive& pr : in_) input_triangles += pr.indices.size() / 3;
+  const bool large = opt_.partition_triangles > 0 && input_triangles >= opt_.partition_triangles;
+  const bool spatial = large && Scattered(pos_orig_, box);
+  if (spatial) {
+    const std::vector<uint32_t> rank = SpatialRanks(pos_orig_, box);
+    std::vector<Vec3> sorted(nv);
+    for (size_t v = 0; v < nv; ++v) sorted[rank[v]] = pos_orig_[v];
+    pos_orig_ = std::move(sorted);
+    for (uint32_t& v : vertex_of) v = rank[v];
+    stats_.renumbered_vertices = true;
+  }
   for (int c = 0; c < 3; ++c) origin_[c] = box.min[c];
   scale_ = std::max({double(box.max[0]) - box.min[0], double(box.max[1]) - box.min[1], double(box.max[2]) - box.min[2]});
   if (!(scale_ > 0)) scale_ = 1;
@@ -446,7 +521,18 @@ Status Simplifier::Build() {
   std::vector<Vec3> first_normal;
   for (auto* w : {&wedge_vertex_, &wedge_prim_, &wedge_group_, &next_in_group}) w->reserve(total);
   first_normal.reserve(total);
-  for (size_t i = 0; i < total; ++i) {
+  // Wedges are numbered as their sources come: in vertex order where the vertices were
+  // renumbered (a counting sort, stable), else in source order.
+  std::vector<uint32_t> src_order;
+  if (spatial) {
+    std::vector<uint32_t> at(nv + 1, 0);
+    for (size_t i = 0; i < total; ++i) ++at[vertex_of[i] + 1];
+    for (size_t v = 0; v < nv; ++v) at[v + 1] += at[v];
+    src_order.resize(total);
+    for (size_t i = 0; i < total; ++i) src_order[at[vertex_of[i]]++] = uint32_t(i);
+  }
+  for (size_t k = 0; k < total; ++k) {
+    const size_t i = spatial ? src_order[k] : k;
     const Primitive& pr = in_[src_prim[i]];
     const uint32_t l = src_local[i];
     Vec3 nrm{0, 0, 0};
@@ -506,6 +592,26 @@ Status Simplifier::Build() {
     }
   }
   const size_t nt = tri_.size() / 3;
+  // Large meshes whose triangles come in no spatial order (consecutive ones far apart in the
+  // vertex order) are renumbered by their lowest vertex (a stable counting sort), so a vertex's
+  // triangles sit close in memory. They are emitted in this order.
+  if (large) {
+    auto low = [&](size_t t) { return std::min({tri_v_[3 * t], tri_v_[3 * t + 1], tri_v_[3 * t + 2]}); };
+    size_t jumps = 0;
+    for (size_t t = 1; t < nt; ++t) jumps += std::max(low(t), low(t - 1)) - std::min(low(t), low(t - 1)) > nv / 64;
+    if (jumps > nt / 64) {
+      std::vector<uint32_t> at(nv + 1, 0);
+      for (size_t t = 0; t < nt; ++t) ++at[low(t) + 1];
+      for (size_t v = 0; v < nv; ++v) at[v + 1] += at[v];
+      std::vector<uint32_t> tri(tri_.size()), tri_v(tri_v_.size());
+      for (size_t t = 0; t < nt; ++t) {
+        const size_t o = at[low(t)]++;
+        for (int c = 0; c < 3; ++c) tri[3 * o + c] = tri_[3 * t + c], tri_v[3 * o + c] = tri_v_[3 * t + c];
+      }
+      tri_ = std::move(tri), tri_v_ = std::move(tri_v);
+      stats_.renumbered_triangles = true;
+    }
+  }
   tri_alive_.assign(nt, 1);
   alive_tris_ = nt;
 

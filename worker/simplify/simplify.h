@@ -113,6 +113,9 @@ struct SimplifyStats {
   size_t heap_pushes = 0, stale_pops = 0, requeued = 0;  // work counters (for tuning)
   size_t reused = 0;  // pops of a re-queued pair that kept its evaluation
   size_t partitioned_phases = 0;  // phases collapsed slab by slab (see slab_triangles)
+  // Large meshes in no spatial order (see partition_triangles) are renumbered internally:
+  // vertices in layers along the longest side, triangles by their lowest vertex.
+  bool renumbered_vertices = false, renumbered_triangles = false;
 };
 
 // The state after the first `collapses` records of a run on the same input and options: the
