@@ -889,7 +889,7 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
   // Attribute error: the attribute the simplified fan interpolates at a removed vertex's old
   // position, against the attribute it had (zero wherever the attribute is linear, as a planar
   // UV mapping is; this measures texture distortion, not edge length).
-  auto consider = [&](int mode, const V3& p) {
+  auto attr_of = [&](int mode, const V3& p) {
     double attr = 0;
     if ((mode != 1 && weighted_u) || (mode != 0 && weighted_v)) {
       const double t = mode == 0 ? 1.0 : mode == 1 ? 0.0 : [&] {
@@ -941,18 +941,27 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
       if (mode != 1 && weighted_u) residual(u, 1);
       if (mode != 0 && weighted_v) residual(v, 2);
     }
-    // Garland-Heckbert's area-weighted quadric (area x distance^2), the attribute residuals
-    // scaled by the same area, and the volume change as volume^2 / area (also area x distance^2).
-    const double dv = Dot(g, p) - v0;
-    const double geo = q.Eval(p);
-    const double cost = geo + attr * fan_area + opt_.volume_weight * dv * dv / fan_area;
-    // A new position must beat the kept endpoints clearly: exact original positions survive
-    // rounding (corners stay corners) and ties do not move vertices.
-    const double bar = mode == 2 ? best.cost * (1 - 1e-6) - 1e-30 : best.cost;
-    if (cost < bar) best = {cost, std::sqrt(geo / w), mode, p};
+    return attr;
   };
-  if (mu && !split_u) consider(0, pos_[v]);
-  if (mv && !split_v) consider(1, pos_[u]);
+  // The placements, in the order ties go: u -> v, v -> u, then (free pairs) a new position.
+  // Garland-Heckbert's area-weighted quadric (area x distance^2), the attribute residuals
+  // scaled by the same area, and the volume change as volume^2 / area (also area x distance^2).
+  struct Option {
+    int mode;
+    V3 p;
+    double geo, vol, base;
+  };
+  Option opts[3];
+  int n = 0;
+  auto add = [&](int mode, const V3& p) {
+    const double dv = Dot(g, p) - v0;
+    Option& o = opts[n++];
+    o.mode = mode, o.p = p, o.geo = q.Eval(p), o.vol = opt_.volume_weight * dv * dv / fan_area;
+    o.base = o.geo + o.vol;  // at most the full cost (its attribute term is >= 0; rounding is monotone)
+  };
+  auto full = [&](const Option& o) { return o.geo + attr_of(o.mode, o.p) * fan_area + o.vol; };
+  if (mu && !split_u) add(0, pos_[v]);
+  if (mv && !split_v) add(1, pos_[u]);
   // Optimal placement only between free vertices: border and seam vertices stay original
   // vertices (they slide to a neighbour along their border or seam), so outlines and UV seams
   // keep their exact geometry on both sides.
@@ -961,8 +970,30 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
     const V3 mid{0.5 * (pos_[u][0] + pos_[v][0]), 0.5 * (pos_[u][1] + pos_[v][1]), 0.5 * (pos_[u][2] + pos_[v][2])};
     const V3 d = Sub(pos_[v], pos_[u]);
     const bool ok = q.ConstrainedOptimum(g, v0, &p) || q.Optimum(&p);
-    if (ok && Dot(Sub(p, mid), Sub(p, mid)) <= 4.0 * Dot(d, d)) consider(2, p);
-    else consider(2, mid);  // singular: endpoints were already considered above
+    if (ok && Dot(Sub(p, mid), Sub(p, mid)) <= 4.0 * Dot(d, d)) add(2, p);
+    else add(2, mid);  // singular: endpoints were already considered above
+  }
+  // A new position must beat the kept endpoints clearly: exact original positions survive
+  // rounding (corners stay corners) and ties do not move vertices. It usually wins, so with
+  // attributes it is costed first: when it beats the endpoints' costs without their attribute
+  // residuals it is the answer, and those residuals (half the work) are never computed. Any
+  // placement whose cost without residuals already misses the bar is skipped. Same choice, same
+  // bits as costing every placement in order.
+  auto bar_after = [](double cost, int mode) { return mode == 2 ? cost * (1 - 1e-6) - 1e-30 : cost; };
+  double probe = -1;
+  if (n > 1 && opts[n - 1].mode == 2 && (weighted_u || weighted_v)) {
+    const Option& o = opts[n - 1];
+    probe = full(o);
+    double lo = opts[0].base;
+    for (int k = 1; k < n - 1; ++k) lo = std::min(lo, opts[k].base);
+    if (probe < bar_after(lo, 2)) return {probe, std::sqrt(o.geo / w), 2, o.p};
+  }
+  for (int k = 0; k < n; ++k) {
+    const Option& o = opts[k];
+    const double bar = bar_after(best.cost, o.mode);
+    if (o.base >= bar) continue;  // its full cost cannot be below the bar either
+    const double cost = k == n - 1 && probe >= 0 ? probe : full(o);
+    if (cost < bar) best = {cost, std::sqrt(o.geo / w), o.mode, o.p};
   }
   return best;
 }
