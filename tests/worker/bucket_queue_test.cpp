@@ -77,6 +77,16 @@ TEST(BucketQueue, PopsInExactOrderThroughPushesAndCleanUps) {
       }
       ASSERT_EQ(q.size(), m.size()) << "seed " << seed << " step " << step;
     }
+    // What is left, taken out (as the simplifier carries queues from one phase to the next) and
+    // built again, pops the same.
+    std::vector<HeapEntry> all = q.TakeAll();
+    EXPECT_TRUE(q.empty());
+    ASSERT_EQ(all.size(), m.size());
+    std::multiset<Key> taken;
+    for (const HeapEntry& e : all) taken.insert(KeyOf(e));
+    Model copy = m;
+    for (const Key& k : taken) ASSERT_EQ(k, copy.Pop());
+    q.Build(std::move(all));
     while (m.size() > 0) ASSERT_EQ(KeyOf(q.Pop()), m.Pop());
     EXPECT_TRUE(q.empty());
   }

@@ -504,15 +504,15 @@ TEST(SimplifyPartitioned, SameBytesOnAnyThreadCount) {
     runs.push_back(std::move(*r));
     stats.push_back(st);
   }
-  EXPECT_GE(stats[0].partitioned_phases, 3u);
+  EXPECT_EQ(stats[0].partitioned_phases, 4u) << "phases end near half the count: 102400, 51200, 25600, 12800, then one queue";
   ExpectSameRuns(runs, stats);
   for (size_t k = 1; k < runs.size(); ++k)
     for (size_t i = 0; i < 4; ++i) EXPECT_EQ(runs[0][i].error, runs[k][i].error) << k << "/" << i;
 }
 
 TEST(SimplifyPartitioned, ProgressiveRunEqualsOneTargetRuns) {
-  // Targets inside a phase's chunks (several per phase at this size), on a phase's end (half of
-  // 36480), just past one, and in the single-queue tail.
+  // Targets inside a phase's chunks (several per phase at this size), at half of 36480 (where
+  // the first phase's last chunk ends), just past it, and in the single-queue tail.
   const Primitive sphere = FromMesh(test::Sphere({0, 0, 0}, 1, 96, 192));
   const std::vector<size_t> targets{30001, 18240, 18237, 9000, 5555, 1500, 37};
   auto all = Simplify({sphere}, targets, Slabs(1024));
@@ -665,6 +665,22 @@ TEST(SimplifyPartitioned, InputInNoSpatialOrderIsRenumberedWithTheSameGuarantees
     }
     EXPECT_NEAR(SignedVolume(p) / v0, 1.0, 0.005) << i;
   }
+}
+
+TEST(SimplifyPartitioned, PhasesEndAtHalfWhereAttributesDominateTheCost) {
+  // UVs far from linear and heavily weighted: the quadric lower bounds that key new pairs are
+  // far below their costs, so a lane keeps finding keys under its threshold; each lane's share
+  // of what is left must still end the phase near half the count.
+  Primitive p = FromMesh(test::Sphere({0, 0, 0}, 1, 96, 192));  // 36480 triangles
+  for (const Vec3& q : p.positions) p.uv0.push_back({0.5f + 0.5f * std::sin(7 * q[0]), 0.5f + 0.5f * std::cos(7 * q[1])});
+  SimplifyOptions o = Slabs(2048);
+  o.uv_weight = 1;
+  SimplifyStats st;
+  auto r = Simplify({p}, {500}, o, &st);
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(st.partitioned_phases, 4u);  // 36480 -> 18240 -> 9120 -> 4560 -> 2280, then one queue
+  EXPECT_EQ((*r)[0].triangles, 500u);
+  EXPECT_TRUE(CheckEdges((*r)[0].primitives[0]).manifold);
 }
 
 TEST(SimplifyPartitioned, CancelAndProgress) {

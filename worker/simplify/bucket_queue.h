@@ -145,6 +145,17 @@ class BucketQueue {
     }
     return top;
   }
+  // Every entry, in no particular order; the queue is left empty.
+  std::vector<HeapEntry> TakeAll() {
+    std::vector<HeapEntry> all;
+    all.reserve(size_);
+    for (size_t b = FirstSet(nonempty_, 0, kBuckets); b < kBuckets; b = FirstSet(nonempty_, b + 1, kBuckets))
+      all.insert(all.end(), buckets_[b].begin(), buckets_[b].end());
+    for (size_t o = FirstSet(waiting_, 0, kOctaves); o < kOctaves; o = FirstSet(waiting_, o + 1, kOctaves))
+      all.insert(all.end(), pending_[o].begin(), pending_[o].end());
+    *this = BucketQueue();
+    return all;
+  }
   // Keeps the entries `keep` accepts (in place, in order).
   template <typename Keep>
   void Filter(Keep keep) {

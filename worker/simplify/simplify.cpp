@@ -293,13 +293,18 @@ class Simplifier {
   Popped Step(Lane& lane, uint8_t* removed);
   // Fills the lanes' queues with every owned pair of the current mesh, keyed afresh.
   void Seed(std::vector<Lane>& lanes);
+  // Fills the lanes' queues of a loop after a partitioned phase: the live entries the phase's
+  // queues held at its end (`carried`: keys already evaluated stay, so a pair the phase found
+  // dear is not evaluated again unless it comes up), each to the lane owning its pair (dropped
+  // where the pair touches a new cut), and, keyed afresh, every pair of the vertices that were
+  // on the phase's cuts (`was_cut`: never queued there) or had a pair rejected.
+  void Reseed(std::vector<Lane>& lanes, std::vector<HeapEntry>&& carried, const std::vector<uint8_t>& was_cut);
   // Slab regions for a partitioned phase (slabs - 1 cuts along the longest axis, or slabs cuts
   // shifted by half a slab on odd phases) and one lane each; vertices on a cut get kBorderRegion.
   void Partition(size_t slabs, size_t phase);
   // Rewrites every live triangle list into arena 0 and drops the lanes' arenas.
   void CompactLists();
-  // A fresh loop (a phase, or the single queue) on `lanes`: earlier evaluations and rejections
-  // no longer count.
+  // A fresh loop (a phase, or the single queue) on `lanes`: earlier evaluations no longer count.
   void StartLoop(std::vector<Lane>& lanes);
   void Emit(size_t target, Lod* lod) const;
   // Emits every target the current count has reached (all: every remaining one).
@@ -309,23 +314,27 @@ class Simplifier {
   Status Poll();
   // One partitioned phase; *ended: it reached its end, the last target or the error bound (*stopped),
   // rather than running out of candidates (then the rest goes to one queue: no string of phases
-  // that each find a few collapses along the last cuts).
+  // that each find a few collapses along the last cuts). Its queues are left in carried_ and its
+  // cuts in was_cut_, for the next loop's Reseed.
   Status RunPartitioned(size_t slabs, size_t phase, bool* ended, bool* stopped);
+  std::vector<HeapEntry> carried_;
+  std::vector<uint8_t> was_cut_;
   // Partitioned phases: every lane pops while its next key is at most tau, logging (undoable).
-  void RunChunk(float tau);
-  // Where the lanes' logged pops, merged in key order, cross a target, the phase's end or the
-  // error bound (each cut: the collapses of each lane before it); `merged`: the collapses in
-  // that order up to the last cut or the chunk's end, when a record is kept.
+  // A lane also stops after `budget` collapses.
+  void RunChunk(float tau, size_t budget);
+  // Where the lanes' logged pops, merged in key order, cross a target or the error bound (each
+  // cut: the collapses of each lane before it); `merged`: the collapses in that order up to the
+  // last cut or the chunk's end, when a record is kept.
   struct Cut {
     std::vector<size_t> at;
-    bool terminal = false;  // the phase's end, the last target or the error bound
+    bool terminal = false;  // the last target or the error bound
     bool stop = false;      // the error bound: every remaining target is emitted here
   };
   struct Merged {
     uint32_t lane, index;
     size_t triangles;  // after it
   };
-  std::vector<Cut> MergeChunk(size_t phase_end, std::vector<Merged>* merged);
+  std::vector<Cut> MergeChunk(std::vector<Merged>* merged);
   // Undoes or redoes each lane's logged collapses from at[l] to to[l].
   void MoveLanesTo(std::vector<size_t>& at, const std::vector<size_t>& to);
   V3 Normal(uint32_t t, uint32_t moved, const V3& p) const;
@@ -1338,6 +1347,48 @@ void Simplifier::Seed(std::vector<Lane>& lanes) {
   });
 }
 
+void Simplifier::Reseed(std::vector<Lane>& lanes, std::vector<HeapEntry>&& carried, const std::vector<uint8_t>& was_cut) {
+  const bool all = lanes.size() == 1 && lanes[0].region == Lane::kAll;
+  auto lane_of = [&](uint32_t u, uint32_t v) -> size_t {
+    if (all) return 0;
+    const uint8_t r = region_[u];
+    return r < lanes.size() && region_[v] == r ? r : lanes.size();
+  };
+  std::vector<std::vector<HeapEntry>> parts(lanes.size());
+  for (const HeapEntry& x : carried) {
+    const size_t l = lane_of(x.u, x.v);
+    if (l < lanes.size() && Live(x)) parts[l].push_back(x);
+  }
+  carried = {};
+  // Every pair of the cut vertices, and of the vertices whose pairs were rejected (as a new loop
+  // did before queues were carried over: a rejection next to a cut may wait for a ring change
+  // that never came there), keyed afresh (once each: from the lower vertex when both qualify).
+  auto again = [&](uint32_t x) { return was_cut[x] || blocked_[x]; };
+  std::vector<HeapEntry> fresh = GatherInOrder<HeapEntry>(pos_.size(), opt_.threads, [&](size_t x, auto& part) {
+    const uint32_t u = uint32_t(x);
+    if (!again(u) || !alive_[u]) return;
+    const size_t first = part.size();
+    ForTris(u, [&](uint32_t t) {
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t v = tri_v_[3 * t + c];
+        if (v == u || (again(v) && v < u) || (kind_[u] == kLocked && kind_[v] == kLocked)) continue;
+        bool seen = false;
+        for (size_t i = first; i < part.size() && !seen; ++i) seen = part[i].u == std::min(u, v) && part[i].v == std::max(u, v);
+        if (!seen) {
+          const uint32_t a = std::min(u, v), b = std::max(u, v);
+          part.push_back({float(LowerBound(a, b)), a, b, version_[a], version_[b]});
+        }
+      }
+    });
+  });
+  for (const HeapEntry& x : fresh) {
+    const size_t l = lane_of(x.u, x.v);
+    if (l < lanes.size() && !std::isinf(x.cost)) parts[l].push_back(x);
+  }
+  std::fill(blocked_.begin(), blocked_.end(), 0);
+  ParallelForEach(lanes.size(), opt_.threads, [&](size_t l) { lanes[l].queue.Build(std::move(parts[l])); });
+}
+
 void Simplifier::Partition(size_t slabs, size_t phase) {
   const size_t nv = pos_.size();
   const unsigned parts = ResolveThreads(opt_.threads);
@@ -1435,7 +1486,6 @@ void Simplifier::CompactLists() {
 
 void Simplifier::StartLoop(std::vector<Lane>& lanes) {
   if (memo_.empty()) memo_.assign(pos_.size(), Evaluation{});
-  std::fill(blocked_.begin(), blocked_.end(), 0);
   for (Lane& lane : lanes) lane.clock = clock_base_;
 }
 
@@ -1462,10 +1512,12 @@ Status Simplifier::Poll() {
 }
 
 // A partitioned phase: the lanes collapse their regions (cuts frozen) side by side, in chunks of
-// keys up to a threshold; the result is defined as the lanes' pops merged in key order, so after
-// each chunk the merge finds where a target (or the phase's end, half the triangles) was crossed
-// and the lanes step back to that point, exactly, to emit it. Chunks change nothing but how far
-// the lanes run apart, so the result depends neither on them nor on the thread count.
+// keys up to a threshold (and at most a share of what is left each); the result is defined as
+// each chunk's pops merged in key order, so after a chunk the merge finds where a target was
+// crossed and the lanes step back to that point, exactly, to emit it, then on to the chunk's end.
+// The chunks depend on the lanes' state and the phase's end (the chunk that reaches half the
+// count) only, never on the targets or the thread count, and so does the result; the phase's
+// queues go on into the next loop (Reseed).
 Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool* stopped) {
   if (phase > 0) CompactLists();
   Partition(slabs, phase);
@@ -1480,7 +1532,8 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
     arenas_[1 + l].clear();
   }
   StartLoop(lanes_);
-  Seed(lanes_);
+  if (phase == 0) Seed(lanes_);
+  else Reseed(lanes_, std::move(carried_), was_cut_);
   const size_t base_alive = alive_tris_;
   const double base_error = max_error_;
   const size_t phase_end = base_alive / 2;
@@ -1495,13 +1548,15 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
   };
   double per_entry = 0.25;  // collapses per queued entry at or below the threshold (adapted)
   std::vector<size_t> hist;
-  bool terminal = false;
+  bool terminal = false, done = false;
   *stopped = false;
-  while (!terminal) {
+  while (!terminal && !done) {
     RETURN_IF_ERROR(Poll());
-    // The threshold: keys holding about the collapses to half way to the next stop.
-    const size_t stop = std::max(targets_[order_[next_]], phase_end);
-    const size_t want = std::clamp<size_t>((alive_tris_ - stop) / 4, 2048, size_t(1) << 17);
+    // The threshold: keys holding about half the collapses left to the phase's end (at least
+    // 2 k, at most 128 k). The targets play no part, so the chunks, and the phase's end with the
+    // chunk that reaches half the count, are the same on every run whatever its targets.
+    const size_t left = alive_tris_ > phase_end ? (alive_tris_ - phase_end + 1) / 2 : 0;  // collapses
+    const size_t want = std::clamp<size_t>(left / 2, std::min<size_t>(2048, left), size_t(1) << 17);
     hist.assign(BucketQueue::kBuckets, 0);
     size_t total = 0;
     for (const Lane& lane : lanes_) lane.queue.AddCounts(hist), total += lane.queue.size();
@@ -1509,9 +1564,14 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
     const size_t need = std::min(total, std::max<size_t>(1, size_t(double(want) / per_entry)));
     size_t acc = 0, bucket = 0;
     while (bucket < hist.size() && (acc += hist[bucket]) < need) ++bucket;
-    RunChunk(BucketQueue::BucketTop(std::min(bucket, hist.size() - 1)));
+    // Each lane at most its share of what is left to the phase's end: a lane whose region is
+    // cheap would otherwise run on to the threshold, far past the end, as fresh keys (lower
+    // bounds, near zero where attributes dominate the cost) keep coming in under it, and take
+    // dear collapses while cheap ones wait on the cuts.
+    const size_t budget = std::max<size_t>(1, (left + nl - 1) / nl);
+    RunChunk(BucketQueue::BucketTop(std::min(bucket, hist.size() - 1)), budget);
 
-    // Nothing to look for when the chunk ends above the next stop without hitting the error
+    // Nothing to look for when the chunk ends above the next target without hitting the error
     // bound (and no record wants the merged order).
     size_t chunk_collapses = 0;
     bool any_stop = false;
@@ -1521,9 +1581,9 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
     }
     std::vector<Cut> cuts;
     std::vector<Merged> merged;
-    if (opt_.record || any_stop || alive_now() <= stop) cuts = MergeChunk(phase_end, &merged);
+    if (opt_.record || any_stop || alive_now() <= targets_[order_[next_]]) cuts = MergeChunk(&merged);
     // Step back to each cut in turn to emit what it reached, then on to the chunk's end (or stay
-    // at a terminal cut: the phase's end, the last target, the error bound).
+    // at a terminal cut: the last target, the error bound).
     for (Lane& lane : lanes_) lane.undoable = false;
     std::vector<size_t> at(nl);
     for (size_t l = 0; l < nl; ++l) at[l] = lanes_[l].done.size();
@@ -1544,6 +1604,7 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
     if (opt_.record)
       for (const Merged& m : merged) Record(lanes_[m.lane].done[m.index], m.triangles);
     per_entry = std::clamp(double(chunk_collapses) / double(need), 0.01, 1.0);
+    done = alive_tris_ <= phase_end;
   }
   for (Lane& lane : lanes_) {
     AddStats(lane.stats);
@@ -1551,19 +1612,30 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
     lane.logging = false;
     lane.pops = {}, lane.done = {}, lane.undo = {}, lane.corners = {};
   }
-  *ended = terminal;
+  *ended = terminal || done;
   ++stats_.partitioned_phases;
+  // What the next loop starts from: the queues (live entries), and the cuts.
+  carried_.clear();
+  if (!terminal) {
+    for (Lane& lane : lanes_) {
+      std::vector<HeapEntry> all = lane.queue.TakeAll();
+      for (const HeapEntry& x : all)
+        if (Live(x)) carried_.push_back(x);
+    }
+    was_cut_.resize(region_.size());
+    for (size_t v = 0; v < region_.size(); ++v) was_cut_[v] = region_[v] == kBorderRegion;
+  }
   return Status();
 }
 
-void Simplifier::RunChunk(float tau) {
+void Simplifier::RunChunk(float tau, size_t budget) {
   for (Lane& lane : lanes_) {
     lane.pops.clear(), lane.done.clear(), lane.undo.clear(), lane.corners.clear();
     lane.logging = lane.undoable = true;
   }
   ParallelForEach(lanes_.size(), opt_.threads, [&](size_t l) {
     Lane& lane = lanes_[l];
-    while (!lane.queue.empty() && lane.queue.Top().cost <= tau) {
+    while (!lane.queue.empty() && lane.queue.Top().cost <= tau && lane.done.size() < budget) {
       const HeapEntry top = lane.queue.Top();
       uint8_t removed = 0;
       const Popped kind = Step(lane, &removed);
@@ -1573,7 +1645,7 @@ void Simplifier::RunChunk(float tau) {
   });
 }
 
-std::vector<Simplifier::Cut> Simplifier::MergeChunk(size_t phase_end, std::vector<Merged>* merged) {
+std::vector<Simplifier::Cut> Simplifier::MergeChunk(std::vector<Merged>* merged) {
   const size_t nl = lanes_.size();
   std::vector<Cut> cuts;
   std::vector<size_t> pi(nl, 0), ci(nl, 0);
@@ -1596,8 +1668,8 @@ std::vector<Simplifier::Cut> Simplifier::MergeChunk(size_t phase_end, std::vecto
     if (opt_.record) merged->push_back({uint32_t(best), uint32_t(ci[best] - 1), count});
     bool crossed = false;
     while (t < order_.size() && count <= targets_[order_[t]]) ++t, crossed = true;
-    const bool end = t == order_.size() || count <= phase_end;
-    if (crossed || end) cuts.push_back({ci, end, false});
+    const bool end = t == order_.size();
+    if (crossed) cuts.push_back({ci, end, false});
     if (end) break;
   }
   return cuts;
@@ -1648,7 +1720,8 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     lane.mark.assign(pos_.size(), 0);
     lane.logging = opt_.record != nullptr;
     StartLoop(one);
-    Seed(one);
+    if (phase > 0) Reseed(one, std::move(carried_), was_cut_);
+    else Seed(one);
     size_t since_poll = 0;
     while (next_ < order_.size() && !lane.queue.empty()) {
       if (++since_poll >= 4096) {
