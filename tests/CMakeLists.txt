@@ -37,7 +37,7 @@ if(benchmark_FOUND)
   target_compile_definitions(color_bench PRIVATE LODSMITH_ASSIMP_MODELS="${LODSMITH_ASSIMP_MODELS}" LODSMITH_TEST_DATA="${LODSMITH_TEST_DATA}")
   add_executable(simplify_bench bench/simplify_bench.cpp)
   target_link_libraries(simplify_bench PRIVATE lodsmith_io benchmark::benchmark lodsmith_flags)
-  target_compile_definitions(simplify_bench PRIVATE LODSMITH_ASSIMP_MODELS="${LODSMITH_ASSIMP_MODELS}")
+  target_compile_definitions(simplify_bench PRIVATE LODSMITH_ASSIMP_MODELS="${LODSMITH_ASSIMP_MODELS}" LODSMITH_TEST_DATA="${LODSMITH_TEST_DATA}")
   # OpenVDB is the voxelizer's peer; Debian ships only a find module, in OpenVDB's own folder.
   list(APPEND CMAKE_MODULE_PATH /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB)
   find_package(OpenVDB QUIET)
