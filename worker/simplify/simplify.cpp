@@ -103,13 +103,18 @@ uint32_t Spread2(uint32_t x) {
   return x;
 }
 
+int LongestAxis(const Box& box) {
+  int axis = 0;
+  for (int c = 1; c < 3; ++c)
+    if (double(box.max[c]) - box.min[c] > double(box.max[axis]) - box.min[axis]) axis = c;
+  return axis;
+}
+
 // Whether consecutive points jump far along the box's longest side: more than 1 in 64 steps
 // longer than 1/64 of that side (an order along another axis, or none). Slabs cut along that
 // side then share every cache line of the per-vertex arrays between lanes.
 bool Scattered(const std::vector<Vec3>& points, const Box& box) {
-  int axis = 0;
-  for (int c = 1; c < 3; ++c)
-    if (double(box.max[c]) - box.min[c] > double(box.max[axis]) - box.min[axis]) axis = c;
+  const int axis = LongestAxis(box);
   const double far = (double(box.max[axis]) - box.min[axis]) / 64;
   size_t jumps = 0;
   for (size_t v = 1; v < points.size(); ++v) jumps += std::fabs(double(points[v][axis]) - points[v - 1][axis]) > far;
@@ -122,9 +127,7 @@ bool Scattered(const std::vector<Vec3>& points, const Box& box) {
 // neighbours are close. An LSD radix sort of the 30-bit keys (stable).
 std::vector<uint32_t> SpatialRanks(const std::vector<Vec3>& points, const Box& box) {
   const size_t n = points.size();
-  int axis = 0;
-  for (int c = 1; c < 3; ++c)
-    if (double(box.max[c]) - box.min[c] > double(box.max[axis]) - box.min[axis]) axis = c;
+  const int axis = LongestAxis(box);
   auto cell = [&](const Vec3& q, int c) {
     const double extent = double(box.max[c]) - box.min[c];
     const double f = extent > 0 ? (double(q[c]) - box.min[c]) / extent : 0.0;

@@ -24,9 +24,11 @@
 //
 // Large meshes (SimplifyOptions::partition_triangles) are collapsed in partitioned phases: slabs along
 // the longest side, each with its own queue over the pairs inside it (the vertices on a cut wait
-// for the next phase, whose cuts are shifted), run on parallel threads. The sequence is defined
-// as the slabs' pops merged in key order, so it is the single queue's except at the cuts; the
-// threads run ahead in chunks and step back exactly (undo) to a target or a phase's end.
+// for the next phase, whose cuts are shifted, and which starts from this one's queues), run on
+// parallel threads. The sequence is defined chunk by chunk (a chunk: every slab's pops up to a
+// key threshold and a share of the collapses left), each chunk's pops merged in key order, so it
+// is close to the single queue's; the threads run ahead through a chunk and step back exactly
+// (undo) to a target inside it.
 //
 // The collapse order never depends on the targets or the thread count, so the state at a target
 // is the same whether it is reached alone or on the way to smaller ones: a progressive run emits
@@ -79,7 +81,8 @@ struct SimplifyOptions {
   double max_error = -1;
   // Meshes of at least `partition_triangles` are collapsed in partitioned phases: the mesh is cut
   // into slabs along its longest side (at most 8, of at least `slab_triangles` each), the slabs
-  // are collapsed side by side (one thread each, the cuts frozen) until the count has halved,
+  // are collapsed side by side (one thread each, the cuts frozen) until the count has halved
+  // (at the end of a chunk),
   // and the next phase cuts again, shifted by half a slab, while two slabs' worth remain; the
   // rest is one queue over the whole mesh. 0 (either): one queue throughout. The result depends
   // on these values (a frozen cut waits for the next phase), never on `threads`. Smaller meshes
