@@ -11,6 +11,7 @@
 #include <map>
 #include <unordered_map>
 
+#include "../reorder.h"
 #include "bench_main.h"
 #include "core/triangle_mesh.h"
 #include "io/import.h"
@@ -21,6 +22,10 @@
 
 namespace lodsmith {
 namespace {
+
+using test::Iota;
+using test::Renumbered;
+using test::Shuffled;
 
 const Primitive& Mesh1M() {
   static const Primitive p = [] {
@@ -120,19 +125,6 @@ const Primitive& Mesh1MTextured() {
 
 // The same mesh in orders a user's file may come in: vertices numbered along x (the slabs cut
 // along z, its longest side), or triangles in a random order.
-Primitive Renumbered(const Primitive& m, const std::vector<uint32_t>& vertices, const std::vector<uint32_t>& tris) {
-  std::vector<uint32_t> where(vertices.size());
-  Primitive q;
-  for (uint32_t i = 0; i < vertices.size(); ++i) where[vertices[i]] = i, q.positions.push_back(m.positions[vertices[i]]);
-  for (uint32_t t : tris)
-    for (int c = 0; c < 3; ++c) q.indices.push_back(where[m.indices[3 * t + c]]);
-  return q;
-}
-std::vector<uint32_t> Iota(size_t n) {
-  std::vector<uint32_t> v(n);
-  for (uint32_t i = 0; i < n; ++i) v[i] = i;
-  return v;
-}
 const Primitive& Mesh1MAlongX() {
   static const Primitive p = [] {
     const Primitive& m = Mesh1M();
@@ -145,13 +137,7 @@ const Primitive& Mesh1MAlongX() {
 const Primitive& Mesh1MShuffledTriangles() {
   static const Primitive p = [] {
     const Primitive& m = Mesh1M();
-    std::vector<uint32_t> order = Iota(m.indices.size() / 3);
-    uint64_t x = 12345;
-    for (size_t i = order.size() - 1; i > 0; --i) {
-      x = x * 6364136223846793005ull + 1442695040888963407ull;
-      std::swap(order[i], order[(x >> 33) % (i + 1)]);
-    }
-    return Renumbered(m, Iota(m.positions.size()), order);
+    return Renumbered(m, Iota(m.positions.size()), Shuffled(m.indices.size() / 3, 12345));
   }();
   return p;
 }
@@ -200,16 +186,24 @@ void BM_DirectProgressive4Textured(benchmark::State& state) {
   state.counters["triangles"] = double(Mesh1MTextured().indices.size() / 3);
 }
 void BM_Meshopt50AlongX(benchmark::State& state) {
-  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1MAlongX()}, Targets({0.5})));
+  const Primitive& m = Mesh1MAlongX();  // built before the clock starts
+  const auto t = Targets({0.5});
+  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({m}, t));
 }
 void BM_Direct50AlongX(benchmark::State& state) {
-  for (auto _ : state) benchmark::DoNotOptimize(Simplify({Mesh1MAlongX()}, Targets({0.5})));
+  const Primitive& m = Mesh1MAlongX();  // built before the clock starts
+  const auto t = Targets({0.5});
+  for (auto _ : state) benchmark::DoNotOptimize(Simplify({m}, t));
 }
 void BM_Meshopt50ShuffledTriangles(benchmark::State& state) {
-  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1MShuffledTriangles()}, Targets({0.5})));
+  const Primitive& m = Mesh1MShuffledTriangles();  // built before the clock starts
+  const auto t = Targets({0.5});
+  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({m}, t));
 }
 void BM_Direct50ShuffledTriangles(benchmark::State& state) {
-  for (auto _ : state) benchmark::DoNotOptimize(Simplify({Mesh1MShuffledTriangles()}, Targets({0.5})));
+  const Primitive& m = Mesh1MShuffledTriangles();  // built before the clock starts
+  const auto t = Targets({0.5});
+  for (auto _ : state) benchmark::DoNotOptimize(Simplify({m}, t));
 }
 
 BENCHMARK(BM_Meshopt50)->Unit(benchmark::kMillisecond)->UseRealTime();

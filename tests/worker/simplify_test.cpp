@@ -8,6 +8,7 @@
 #include <map>
 #include <set>
 
+#include "reorder.h"
 #include "test_util.h"
 
 namespace lodsmith {
@@ -112,6 +113,19 @@ std::array<double, 3> TriNormal(const Primitive& p, size_t t) {
   return {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
 }
 
+// A closed manifold, consistently oriented, every triangle facing away from the origin (for a
+// convex shape around it): what a simplified sphere or ellipsoid must stay.
+void ExpectClosedAndOutward(const Primitive& p, size_t lod) {
+  const EdgeCheck e = CheckEdges(p);
+  EXPECT_TRUE(e.manifold && e.oriented) << lod;
+  EXPECT_EQ(e.border_edges, 0u) << lod;
+  for (size_t t = 0; t < p.indices.size(); t += 3) {
+    const Vec3 &a = p.positions[p.indices[t]], &b = p.positions[p.indices[t + 1]], &c = p.positions[p.indices[t + 2]];
+    const auto nrm = TriNormal(p, t);
+    EXPECT_GT(nrm[0] * (a[0] + b[0] + c[0]) + nrm[1] * (a[1] + b[1] + c[1]) + nrm[2] * (a[2] + b[2] + c[2]), 0) << lod;
+  }
+}
+
 TEST(Simplify, FlatGridBecomesTwoTrianglesWithZeroError) {
   const Lod l = SimplifyOne(FlatGrid(10), 2);
   EXPECT_EQ(Triangles(l), 2u);
@@ -166,16 +180,7 @@ TEST(Simplify, SphereErrorGrowsAsTargetShrinksAndStaysManifoldAndOutward) {
     EXPECT_GT(l.error, 0.0) << i;
     prev = l.error;
     const Primitive& p = l.primitives[0];
-    const EdgeCheck e = CheckEdges(p);
-    EXPECT_TRUE(e.manifold && e.oriented) << i;
-    EXPECT_EQ(e.border_edges, 0u) << i;
-    // Outward: each triangle's normal agrees with the radial direction at its centroid.
-    for (size_t t = 0; t < p.indices.size(); t += 3) {
-      const Vec3 &a = p.positions[p.indices[t]], &b = p.positions[p.indices[t + 1]], &c = p.positions[p.indices[t + 2]];
-      const auto nrm = TriNormal(p, t);
-      const double dot = nrm[0] * (a[0] + b[0] + c[0]) + nrm[1] * (a[1] + b[1] + c[1]) + nrm[2] * (a[2] + b[2] + c[2]);
-      EXPECT_GT(dot, 0) << "flipped triangle at ratio " << ratios[i];
-    }
+    ExpectClosedAndOutward(p, i);  // outward: each normal agrees with the radial direction
     // Vertices stay near the sphere.
     for (const Vec3& q : p.positions) EXPECT_NEAR(std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]), 1.0, 0.25);
   }
@@ -461,14 +466,7 @@ TEST(SimplifyPartitioned, SphereStaysManifoldOutwardAndCloseToTheSingleQueue) {
     // same errors to 6 digits).
     EXPECT_LE(l.error, 1.5 * (*serial)[i].error) << i;
     const Primitive& p = l.primitives[0];
-    const EdgeCheck e = CheckEdges(p);
-    EXPECT_TRUE(e.manifold && e.oriented) << i;
-    EXPECT_EQ(e.border_edges, 0u) << i;
-    for (size_t t = 0; t < p.indices.size(); t += 3) {
-      const Vec3 &a = p.positions[p.indices[t]], &b = p.positions[p.indices[t + 1]], &c = p.positions[p.indices[t + 2]];
-      const auto nrm = TriNormal(p, t);
-      EXPECT_GT(nrm[0] * (a[0] + b[0] + c[0]) + nrm[1] * (a[1] + b[1] + c[1]) + nrm[2] * (a[2] + b[2] + c[2]), 0) << i;
-    }
+    ExpectClosedAndOutward(p, i);
     EXPECT_NEAR(SignedVolume(p) / v0, 1.0, 0.003) << i;
   }
 }
@@ -570,50 +568,20 @@ TEST(SimplifyPartitioned, ErrorBoundStopsEveryTargetAtTheSamePlace) {
   EXPECT_EQ((*one)[0].primitives[0].positions, last.primitives[0].positions);
 }
 
-// p with its vertices in `order` (the new i-th vertex is the old order[i]) and its triangles
-// in `tris` (the new t-th triangle is the old tris[t]).
-Primitive Renumbered(const Primitive& p, const std::vector<uint32_t>& order, const std::vector<uint32_t>& tris) {
-  Primitive q;
-  std::vector<uint32_t> where(order.size());
-  for (uint32_t i = 0; i < order.size(); ++i) {
-    where[order[i]] = i;
-    q.positions.push_back(p.positions[order[i]]);
-    q.uv0.push_back(p.uv0[order[i]]);
-  }
-  for (uint32_t t : tris)
-    for (int c = 0; c < 3; ++c) q.indices.push_back(where[p.indices[3 * t + c]]);
-  return q;
-}
-
-std::vector<uint32_t> Shuffled(size_t n, uint64_t seed) {
-  std::vector<uint32_t> order(n);
-  for (uint32_t i = 0; i < n; ++i) order[i] = i;
-  for (size_t i = n - 1; i > 0; --i) {
-    seed = seed * 6364136223846793005ull + 1442695040888963407ull;
-    std::swap(order[i], order[(seed >> 33) % (i + 1)]);
-  }
-  return order;
-}
-
 TEST(SimplifyPartitioned, InputInNoSpatialOrderIsRenumberedWithTheSameGuarantees) {
   // An ellipsoid (longest side x, where the slabs cut) with UVs, once in x order (vertices
   // sorted by x, triangles by their lowest vertex) and once shuffled (vertices and triangles).
   Primitive base = FromMesh(test::Sphere({0, 0, 0}, 1, 96, 192));  // 36480 triangles
   for (Vec3& q : base.positions) q[0] *= 2, base.uv0.push_back({q[0] * 0.25f + 0.5f, q[1] * 0.5f + 0.5f});
   const size_t nv = base.positions.size(), nt = base.indices.size() / 3;
-  auto iota = [](size_t n) {
-    std::vector<uint32_t> v(n);
-    for (uint32_t i = 0; i < n; ++i) v[i] = i;
-    return v;
-  };
-  std::vector<uint32_t> by_x = iota(nv);
+  std::vector<uint32_t> by_x = test::Iota(nv);
   std::stable_sort(by_x.begin(), by_x.end(), [&](uint32_t a, uint32_t b) { return base.positions[a][0] < base.positions[b][0]; });
-  const Primitive x_sorted = Renumbered(base, by_x, iota(nt));
+  const Primitive x_sorted = test::Renumbered(base, by_x, test::Iota(nt));
   auto low = [&](uint32_t t) { return std::min({x_sorted.indices[3 * t], x_sorted.indices[3 * t + 1], x_sorted.indices[3 * t + 2]}); };
-  std::vector<uint32_t> by_low = iota(nt);
+  std::vector<uint32_t> by_low = test::Iota(nt);
   std::stable_sort(by_low.begin(), by_low.end(), [&](uint32_t a, uint32_t b) { return low(a) < low(b); });
-  const Primitive ordered = Renumbered(x_sorted, iota(nv), by_low);
-  const Primitive shuffled = Renumbered(base, Shuffled(nv, 1), Shuffled(nt, 2));
+  const Primitive ordered = test::Renumbered(x_sorted, test::Iota(nv), by_low);
+  const Primitive shuffled = test::Renumbered(base, test::Shuffled(nv, 1), test::Shuffled(nt, 2));
 
   const std::vector<size_t> targets = TargetsFromRatios(nt, {0.5, 0.1, 0.02});
   SimplifyStats ost;
@@ -655,14 +623,7 @@ TEST(SimplifyPartitioned, InputInNoSpatialOrderIsRenumberedWithTheSameGuarantees
     ASSERT_EQ(p.uv0.size(), p.positions.size());
     for (size_t k = 0; k < p.positions.size(); ++k)  // UVs follow their positions (linear here)
       EXPECT_NEAR(p.uv0[k][0], p.positions[k][0] * 0.25f + 0.5f, 0.02) << i;
-    const EdgeCheck e = CheckEdges(p);
-    EXPECT_TRUE(e.manifold && e.oriented) << i;
-    EXPECT_EQ(e.border_edges, 0u) << i;
-    for (size_t t = 0; t < p.indices.size(); t += 3) {
-      const Vec3 &a = p.positions[p.indices[t]], &b = p.positions[p.indices[t + 1]], &c = p.positions[p.indices[t + 2]];
-      const auto nrm = TriNormal(p, t);
-      EXPECT_GT(nrm[0] * (a[0] + b[0] + c[0]) + nrm[1] * (a[1] + b[1] + c[1]) + nrm[2] * (a[2] + b[2] + c[2]), 0) << i;
-    }
+    ExpectClosedAndOutward(p, i);
     EXPECT_NEAR(SignedVolume(p) / v0, 1.0, 0.005) << i;
   }
 }

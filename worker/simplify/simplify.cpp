@@ -154,6 +154,16 @@ std::vector<uint32_t> SpatialRanks(const std::vector<Vec3>& points, const Box& b
   return rank;
 }
 
+// The indices [0, n) ordered by key(i) (< buckets), stably: a counting sort.
+template <typename Key>
+std::vector<uint32_t> CountingOrder(size_t n, size_t buckets, Key key) {
+  std::vector<uint32_t> at(buckets + 1, 0), order(n);
+  for (size_t i = 0; i < n; ++i) ++at[key(i) + 1];
+  for (size_t b = 0; b < buckets; ++b) at[b + 1] += at[b];
+  for (size_t i = 0; i < n; ++i) order[at[key(i)]++] = uint32_t(i);
+  return order;
+}
+
 // Open-addressing weld: ids[i] = the first j <= i with equal(i, j). hash(i) and equal(i, j).
 template <typename Hash, typename Equal>
 std::vector<uint32_t> Weld(size_t count, Hash hash, Equal equal) {
@@ -294,6 +304,22 @@ class Simplifier {
   bool Owns(const Lane& lane, uint32_t x) const { return lane.region == Lane::kAll || region_[x] == lane.region; }
   // One pop of the lane's queue: stale, re-queued, rejected, collapsed, or the error bound hit.
   Popped Step(Lane& lane, uint8_t* removed);
+  // Appends u's pairs with the neighbours `take` accepts (not two locked vertices), once each,
+  // as (lower, higher vertex) keyed at their lower bound.
+  template <typename Take>
+  void KeyPairsOf(uint32_t u, Take take, std::vector<HeapEntry>& part) const {
+    const size_t first = part.size();
+    ForTris(u, [&](uint32_t t) {
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t v = tri_v_[3 * t + c];
+        if (v == u || (kind_[u] == kLocked && kind_[v] == kLocked) || !take(v)) continue;
+        const uint32_t a = std::min(u, v), b = std::max(u, v);
+        bool seen = false;
+        for (size_t i = first; i < part.size() && !seen; ++i) seen = part[i].u == a && part[i].v == b;
+        if (!seen) part.push_back({float(LowerBound(a, b)), a, b, version_[a], version_[b]});
+      }
+    });
+  }
   // Fills the lanes' queues with every owned pair of the current mesh, keyed afresh.
   void Seed(std::vector<Lane>& lanes);
   // Fills the lanes' queues of a loop after a partitioned phase: the live entries the phase's
@@ -536,13 +562,7 @@ Status Simplifier::Build() {
   // Wedges are numbered as their sources come: in vertex order where the vertices were
   // renumbered (a counting sort, stable), else in source order.
   std::vector<uint32_t> src_order;
-  if (spatial) {
-    std::vector<uint32_t> at(nv + 1, 0);
-    for (size_t i = 0; i < total; ++i) ++at[vertex_of[i] + 1];
-    for (size_t v = 0; v < nv; ++v) at[v + 1] += at[v];
-    src_order.resize(total);
-    for (size_t i = 0; i < total; ++i) src_order[at[vertex_of[i]]++] = uint32_t(i);
-  }
+  if (spatial) src_order = CountingOrder(total, nv, [&](size_t i) { return vertex_of[i]; });
   for (size_t k = 0; k < total; ++k) {
     const size_t i = spatial ? src_order[k] : k;
     const Primitive& pr = in_[src_prim[i]];
@@ -612,14 +632,10 @@ Status Simplifier::Build() {
     size_t jumps = 0;
     for (size_t t = 1; t < nt; ++t) jumps += std::max(low(t), low(t - 1)) - std::min(low(t), low(t - 1)) > nv / 64;
     if (jumps > nt / 64) {
-      std::vector<uint32_t> at(nv + 1, 0);
-      for (size_t t = 0; t < nt; ++t) ++at[low(t) + 1];
-      for (size_t v = 0; v < nv; ++v) at[v + 1] += at[v];
+      const std::vector<uint32_t> order = CountingOrder(nt, nv, low);
       std::vector<uint32_t> tri(tri_.size()), tri_v(tri_v_.size());
-      for (size_t t = 0; t < nt; ++t) {
-        const size_t o = at[low(t)]++;
-        for (int c = 0; c < 3; ++c) tri[3 * o + c] = tri_[3 * t + c], tri_v[3 * o + c] = tri_v_[3 * t + c];
-      }
+      for (size_t o = 0; o < nt; ++o)
+        for (int c = 0; c < 3; ++c) tri[3 * o + c] = tri_[3 * order[o] + c], tri_v[3 * o + c] = tri_v_[3 * order[o] + c];
       tri_ = std::move(tri), tri_v_ = std::move(tri_v);
       stats_.renumbered_triangles = true;
     }
@@ -1317,16 +1333,7 @@ Popped Simplifier::Step(Lane& lane, uint8_t* removed) {
 void Simplifier::Seed(std::vector<Lane>& lanes) {
   // Every edge once (u < v) but those between two locked vertices or not inside one lane's region.
   auto pairs_of = [&](uint32_t u, uint8_t r, std::vector<HeapEntry>& part) {
-    const size_t first = part.size();
-    ForTris(u, [&](uint32_t t) {
-      for (int c = 0; c < 3; ++c) {
-        const uint32_t v = tri_v_[3 * t + c];
-        if (v <= u || (kind_[u] == kLocked && kind_[v] == kLocked) || (r != Lane::kAll && region_[v] != r)) continue;
-        bool seen = false;
-        for (size_t i = first; i < part.size() && !seen; ++i) seen = part[i].v == v;
-        if (!seen) part.push_back({float(LowerBound(u, v)), u, v, version_[u], version_[v]});
-      }
-    });
+    KeyPairsOf(u, [&](uint32_t v) { return v > u && (r == Lane::kAll || region_[v] == r); }, part);
   };
   auto infinite = [](const HeapEntry& h) { return std::isinf(h.cost); };
   if (lanes.size() == 1 && lanes[0].region == Lane::kAll) {
@@ -1369,20 +1376,7 @@ void Simplifier::Reseed(std::vector<Lane>& lanes, std::vector<HeapEntry>&& carri
   auto again = [&](uint32_t x) { return was_cut[x] || blocked_[x]; };
   std::vector<HeapEntry> fresh = GatherInOrder<HeapEntry>(pos_.size(), opt_.threads, [&](size_t x, auto& part) {
     const uint32_t u = uint32_t(x);
-    if (!again(u) || !alive_[u]) return;
-    const size_t first = part.size();
-    ForTris(u, [&](uint32_t t) {
-      for (int c = 0; c < 3; ++c) {
-        const uint32_t v = tri_v_[3 * t + c];
-        if (v == u || (again(v) && v < u) || (kind_[u] == kLocked && kind_[v] == kLocked)) continue;
-        bool seen = false;
-        for (size_t i = first; i < part.size() && !seen; ++i) seen = part[i].u == std::min(u, v) && part[i].v == std::max(u, v);
-        if (!seen) {
-          const uint32_t a = std::min(u, v), b = std::max(u, v);
-          part.push_back({float(LowerBound(a, b)), a, b, version_[a], version_[b]});
-        }
-      }
-    });
+    if (again(u) && alive_[u]) KeyPairsOf(u, [&](uint32_t v) { return !again(v) || v > u; }, part);
   });
   for (const HeapEntry& x : fresh) {
     const size_t l = lane_of(x.u, x.v);

@@ -81,10 +81,9 @@ struct SimplifyOptions {
   double max_error = -1;
   // Meshes of at least `partition_triangles` are collapsed in partitioned phases: the mesh is cut
   // into slabs along its longest side (at most 8, of at least `slab_triangles` each), the slabs
-  // are collapsed side by side (one thread each, the cuts frozen) until the count has halved
-  // (at the end of a chunk),
-  // and the next phase cuts again, shifted by half a slab, while two slabs' worth remain; the
-  // rest is one queue over the whole mesh. 0 (either): one queue throughout. The result depends
+  // are collapsed side by side (one thread each, the cuts frozen) until the count has halved (at
+  // the end of a chunk), and the next phase cuts again, shifted by half a slab, while two slabs'
+  // worth remain; the rest is one queue over the whole mesh. 0 (either): one queue throughout. The result depends
   // on these values (a frozen cut waits for the next phase), never on `threads`. Smaller meshes
   // take well under a second on one queue, and a cut costs them a little quality (measured in
   // docs/NOTES.md).
