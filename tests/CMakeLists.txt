@@ -13,7 +13,7 @@ function(lodsmith_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endfunction()
 
-lodsmith_test(io_test io/bundle_test.cpp io/import_test.cpp io/export_test.cpp)
+lodsmith_test(io_test io/bundle_test.cpp io/import_test.cpp io/export_test.cpp io/alloc_budget_test.cpp)
 
 # The CLI as a user runs it: exit codes, messages, and every written GLB through the Khronos validator.
 add_test(NAME cli.convert_and_validate

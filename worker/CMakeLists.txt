@@ -24,6 +24,7 @@ target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE meshoptimize
 
 # lodsmith_io: the only target that includes tinygltf, Draco, OpenImageIO and tinyobjloader.
 add_library(lodsmith_io
+  io/alloc_budget.cpp
   io/bundle.cpp
   io/image_io.cpp
   io/import.cpp

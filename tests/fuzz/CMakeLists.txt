@@ -1,7 +1,8 @@
 # libFuzzer harnesses (clang only; configure with -DLODSMITH_FUZZ=ON, see tests/fuzz/run.sh).
 
-# fuzz_<name> from `source` linked with `library`; every input that ever crashed it
-# (regressions/<name>/) is replayed once by CTest.
+# fuzz_<name> from `source` linked with `library`; every input that ever crashed it, ran out of
+# memory or timed out (regressions/<name>/) is replayed once by CTest, under the fuzz run's
+# memory limits and a generous time limit.
 function(lodsmith_fuzzer name source library)
   add_executable(fuzz_${name} ${source})
   target_link_libraries(fuzz_${name} PRIVATE ${library} lodsmith_flags)
@@ -9,7 +10,7 @@ function(lodsmith_fuzzer name source library)
   target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
   set(regressions ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${name})
   if(EXISTS ${regressions})
-    add_test(NAME fuzz.${name}.regressions COMMAND fuzz_${name} -runs=1 ${regressions})
+    add_test(NAME fuzz.${name}.regressions COMMAND fuzz_${name} -runs=1 -rss_limit_mb=2048 -malloc_limit_mb=1024 -timeout=30 ${regressions})
   endif()
 endfunction()
 

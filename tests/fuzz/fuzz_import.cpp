@@ -11,6 +11,7 @@
 
 #include <unistd.h>
 
+#include "../draco_glb.h"
 #include "io/bundle.h"
 #include "io/export.h"
 #include "io/image_io.h"
@@ -34,6 +35,10 @@ lodsmith::ImportOptions FuzzOptions() {
   o.limits.max_decoded_image_bytes = 64 << 20;
   o.limits.max_nodes = 1 << 14;
   o.limits.max_instances = 1 << 14;
+  // Draco's decode budget (proportional to the stream's size) capped well under libFuzzer's
+  // -malloc_limit_mb and its -timeout: a budget spent on one-bit flags (vector<bool>) is 8 loop
+  // iterations a byte, about 4 s of ASan time for 32 MiB.
+  o.limits.max_draco_decode_bytes = 32 << 20;
   return o;
 }
 
@@ -44,21 +49,6 @@ const std::filesystem::path& EmptyBundle() {
     return d;
   }();
   return dir;
-}
-
-// A GLB whose one primitive is KHR_draco_mesh_compression over `draco` (the fuzz input): the
-// Draco decode path as import runs it (declared counts vs. decoded counts, attribute mapping).
-lodsmith::Bytes DracoGlb(const uint8_t* draco, size_t size) {
-  std::string json =
-      R"({"asset":{"version":"2.0"},"extensionsUsed":["KHR_draco_mesh_compression"],)"
-      R"("extensionsRequired":["KHR_draco_mesh_compression"],"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],)"
-      R"("meshes":[{"primitives":[{"attributes":{"POSITION":0},"indices":1,"extensions":{"KHR_draco_mesh_compression":)"
-      R"({"bufferView":0,"attributes":{"POSITION":0}}}}]}],)"
-      R"("accessors":[{"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,1]},)"
-      R"({"componentType":5125,"count":3,"type":"SCALAR"}],)"
-      R"("bufferViews":[{"buffer":0,"byteLength":)" + std::to_string(size) + R"(}],"buffers":[{"byteLength":)" +
-      std::to_string(size) + "}]}";
-  return lodsmith::GlbContainer(json, draco, size);
 }
 
 }  // namespace
@@ -94,7 +84,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   } else if (format == "stl") {
     (void)lodsmith::ImportStl(bytes, "fuzz.stl", options);
   } else if (format == "draco") {
-    (void)lodsmith::ImportGltf(DracoGlb(data, size), "fuzz-draco.glb", bundle, options);
+    (void)lodsmith::ImportGltf(lodsmith::test::DracoGlb(data, size), "fuzz-draco.glb", bundle, options);
   } else if (format == "image") {
     (void)lodsmith::DecodeImage(bytes, "fuzz.png", options.limits);
   }

@@ -11,6 +11,7 @@
 #include <functional>
 
 #include "io/export.h"
+#include "draco_glb.h"
 #include "io/image_io.h"
 #include "test_util.h"
 
@@ -225,10 +226,10 @@ Bytes MakeGlb(const std::string& json, const Bytes& bin, int64_t lie_json_len = 
   return out;
 }
 
-StatusOr<Scene> ImportBytes(const Bytes& bytes, const std::string& name) {
+StatusOr<Scene> ImportBytes(const Bytes& bytes, const std::string& name, const ImportOptions& options = {}) {
   auto dir = test::TempDir();
   std::ofstream(dir / name, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), bytes.size());
-  return ImportScene(dir / name);
+  return ImportScene(dir / name, options);
 }
 
 // A one-triangle GLB: 3 float3 positions then 3 uint16 indices.
@@ -321,6 +322,68 @@ TEST(ImportBad, TamperedDracoPrimitivesAreRefusedByName) {
   m = tampered([](auto&) {}, garbled);
   EXPECT_NE(m, "imported");
   EXPECT_FALSE(m.empty());
+}
+
+// A raw Draco stream (a Draco fuzz input) imported as the harness does: wrapped in a GLB.
+StatusOr<Scene> ImportDracoStream(const std::filesystem::path& path, const ImportOptions& options = {}) {
+  std::ifstream f(path, std::ios::binary);
+  const Bytes drc((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  return ImportBytes(test::DracoGlb(drc.data(), drc.size()), "draco-stream.glb", options);
+}
+
+// Draco sizes its buffers and loops from counts in the stream, unchecked against the data, so it
+// decodes under a budget proportional to the stream's size. fuzz_draco found this 323-byte stream:
+// its texture-coordinate prediction declares about 2^31 orientation flags, which Draco allocated
+// (256 MB) and looped over (32 s under ASan) before failing.
+TEST(ImportBad, DracoStreamDeclaringMoreThanItHoldsIsRefusedByItsDecodeBudget) {
+  const std::filesystem::path stream = Data("../fuzz/regressions/draco/texcoord-orientation-count");
+  ASSERT_EQ(std::filesystem::file_size(stream), 323u);
+  const long before = PeakRssKb();
+  auto s = ImportDracoStream(stream);
+  const long after = PeakRssKb();
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.status().code(), StatusCode::kResourceExhausted) << s.status().ToString();
+  const std::string& m = s.status().message();
+  EXPECT_NE(m.find("decoding the Draco data (323 bytes) needs more than 21 MiB, out of proportion to its size"), std::string::npos) << m;
+  EXPECT_NE(m.find("draco_decode_bytes_per_byte"), std::string::npos) << m;
+  EXPECT_LT(after - before, 64 * 1024) << "peak RSS grew by " << (after - before) << " kB";
+  // Under an absolute cap below the proportional budget, the message names that limit instead.
+  ImportOptions capped;
+  capped.limits.max_draco_decode_bytes = 8 << 20;
+  auto c = ImportDracoStream(stream, capped);
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.status().message().find("needs more than 8 MiB (limit max_draco_decode_bytes)"), std::string::npos)
+      << c.status().message();
+}
+
+// The budget admits what Draco legitimately needs. Regular meshes need the most per compressed
+// byte: a flat 1000 x 1000 grid (2 M triangles) at 11 position bits and level 10 compresses to
+// about 50 kB and takes over 3 kB per byte to decode; the default (16 kB per byte) imports it, a
+// budget of 1 kB per byte does not.
+TEST(ImportDraco, HighlyCompressibleMeshFitsTheDefaultDecodeBudget) {
+  constexpr uint32_t n = 1000;
+  Primitive grid;
+  for (uint32_t j = 0; j <= n; ++j)
+    for (uint32_t i = 0; i <= n; ++i) grid.positions.push_back({float(i) / n, float(j) / n, 0.f});
+  for (uint32_t j = 0; j < n; ++j)
+    for (uint32_t i = 0; i < n; ++i) {
+      const uint32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+      grid.indices.insert(grid.indices.end(), {a, b, d, a, d, c});
+    }
+  ExportOptions eo;
+  eo.draco_options.position_bits = 11;
+  eo.draco_options.level = 10;
+  auto glb = ExportGlb(test::SceneOf(grid), eo);
+  ASSERT_TRUE(glb.ok()) << glb.status().ToString();
+  ASSERT_LT(glb->size(), 200000u);  // the case this test is about: 2 M triangles in few bytes
+  auto s = ImportBytes(*glb, "grid.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_EQ(s->triangle_count(), 2u * n * n);
+  ImportOptions tight;
+  tight.limits.draco_decode_bytes_per_byte = 1024;
+  auto t = ImportBytes(*glb, "grid.glb", tight);
+  ASSERT_FALSE(t.ok());
+  EXPECT_NE(t.status().message().find("out of proportion to its size"), std::string::npos) << t.status().message();
 }
 
 TEST(ImportBad, BufferDeclaringFourGigabytesIsRefusedWithoutAllocating) {
@@ -578,12 +641,16 @@ TEST(ImportFuzzRegressions, EveryCrashInputIsRefusedWithAMessage) {
     if (!std::filesystem::exists(root / format)) continue;
     for (const auto& f : std::filesystem::directory_iterator(root / format)) {
       ++files;
-      auto s = ImportScene(f.path());
+      auto s = std::string(format) == "draco" ? ImportDracoStream(f.path()) : ImportScene(f.path());
       ASSERT_FALSE(s.ok()) << f.path();
       EXPECT_FALSE(s.status().message().empty());
     }
   }
   EXPECT_GE(files, 3u);
+  auto orientations = ImportDracoStream(root / "draco/texcoord-orientation-count");
+  EXPECT_NE(orientations.status().message().find("out of proportion to its size"), std::string::npos) << orientations.status().message();
+  auto boolean = ImportDracoStream(root / "draco/bool-attribute-byte-255");
+  EXPECT_NE(boolean.status().message().find("is not a number type"), std::string::npos) << boolean.status().message();
   auto glb = ImportScene(root / "glb/image-bufferview-past-buffer.glb");
   EXPECT_NE(glb.status().message().find("runs past buffer"), std::string::npos) << glb.status().message();
   auto ply = ImportScene(root / "ply/binary-face-index-out-of-range.ply");

@@ -23,8 +23,10 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <unordered_set>
 
+#include "io/alloc_budget.h"
 #include "io/export.h"
 #include "io/gltf_schema.h"
 #include "io/image_io.h"
@@ -393,6 +395,12 @@ Status ReadDracoAttribute(const tinygltf::Model& m, const draco::Mesh& mesh, int
   if (attr->num_components() != ncomp)
     return InvalidArgument(what + ": the Draco attribute has " + std::to_string(int(attr->num_components())) +
                            " components, the accessor " + std::to_string(ncomp));
+  // Numbers only: a bool attribute's bytes are read as C++ bool, which any byte but 0 or 1 is not
+  // (fuzz_draco).
+  const draco::DataType type = attr->data_type();
+  if (type == draco::DT_BOOL || type <= draco::DT_INVALID || type >= draco::DT_TYPES_COUNT)
+    return InvalidArgument(what + ": the Draco attribute's data type (" + std::to_string(int(type)) +
+                           ") is not a number type a glTF attribute can hold");
   const uint32_t points = mesh.num_points();
   out.resize(size_t(points) * ncomp);
   float v[4];
@@ -773,10 +781,35 @@ class GltfConverter {
     draco::DecoderBuffer in;
     in.Init(reinterpret_cast<const char*>(m_.buffers[view.buffer].data.data() + view.byteOffset), view.byteLength);
     draco::Decoder decoder;
-    auto decoded = decoder.DecodeMeshFromBuffer(&in);
-    if (!decoded.ok())
-      return InvalidArgument(what + ": the Draco data does not decode (" + decoded.status().error_msg_string() + ")");
-    std::unique_ptr<draco::Mesh> decoded_mesh = std::move(decoded).value();
+    // Draco trusts the counts in the stream (buffers and loops sized by them, unchecked against
+    // the data), so it decodes under an allocation budget proportional to the compressed size.
+    const ImportLimits& limits = options_.limits;
+    const uint64_t per_byte = limits.draco_decode_bytes_per_byte;
+    const uint64_t scaled = per_byte && view.byteLength > (UINT64_MAX >> 1) / per_byte ? UINT64_MAX >> 1 : view.byteLength * per_byte;
+    const uint64_t proportional = (16ull << 20) + scaled;
+    const uint64_t budget = std::min(limits.max_draco_decode_bytes, proportional);
+    // Nothing but the decoder runs inside the budget (the error text is built after it).
+    std::optional<draco::StatusOr<std::unique_ptr<draco::Mesh>>> decoded;
+    bool over_budget = false;
+    {
+      AllocationBudget scope(budget);
+      try {
+        decoded.emplace(decoder.DecodeMeshFromBuffer(&in));
+      } catch (const std::bad_alloc&) {
+        if (!scope.exceeded()) throw;
+        over_budget = true;
+      }
+    }
+    if (over_budget) {
+      const std::string head = what + ": decoding the Draco data (" + std::to_string(view.byteLength) + " bytes) needs more than " +
+                               std::to_string(budget >> 20) + " MiB";
+      if (budget < proportional) return ResourceExhausted(head + " (limit max_draco_decode_bytes)");
+      return ResourceExhausted(head + ", out of proportion to its size: the stream declares more than it holds "
+                               "(limit draco_decode_bytes_per_byte)");
+    }
+    if (!decoded->ok())
+      return InvalidArgument(what + ": the Draco data does not decode (" + decoded->status().error_msg_string() + ")");
+    std::unique_ptr<draco::Mesh> decoded_mesh = std::move(*decoded).value();
     if (decoded_mesh->num_faces() > options_.limits.max_triangles || decoded_mesh->num_points() > options_.limits.max_vertices)
       return ResourceExhausted(what + ": the Draco mesh has " + std::to_string(decoded_mesh->num_faces()) + " triangles and " +
                                std::to_string(decoded_mesh->num_points()) + " points, over the limits");

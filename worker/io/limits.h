@@ -19,6 +19,13 @@ struct ImportLimits {
   uint32_t max_nodes = 1u << 20;               // glTF nodes
   uint32_t max_node_depth = 256;               // glTF node hierarchy depth
   uint64_t max_instances = 1u << 20;           // mesh instances after expanding the node tree
+  // What Draco may allocate (cumulatively) to decode one compressed mesh: 16 MiB plus this many
+  // bytes per compressed byte, and never more than max_draco_decode_bytes. Draco sizes its
+  // buffers from counts in the stream; a legitimate stream needs 6-3,200 bytes per byte (3,190 on
+  // a flat 2 M-triangle grid at 11 bits, the most compressible case measured), a hostile one
+  // millions.
+  uint64_t draco_decode_bytes_per_byte = 16384;
+  uint64_t max_draco_decode_bytes = 16ull << 30;
 };
 
 }  // namespace lodsmith
