@@ -22,8 +22,10 @@ namespace {
 
 #ifdef LODSMITH_ASAN
 constexpr int kKillEveryMs = 4000;  // ASan makes tasks and worker start-up several times slower
+constexpr int kKillTestJobs = 10;   // 20 took 175-300+ s under ASan on 2 cores, near the 300 s limit
 #else
 constexpr int kKillEveryMs = 1500;
+constexpr int kKillTestJobs = 20;
 #endif
 
 const fs::path kJaiqua = fs::path(LODSMITH_TEST_DATA) / "ogre" / "jaiqua.obj";
@@ -205,7 +207,7 @@ TEST(Workers, KilledWorkersLoseNothingAndTheLodsMatchTheEmbeddedPool) {
   std::vector<std::map<std::string, std::string>> embedded;
   {
     ServerProcess plain(dir / "embedded", {"--max-jobs-per-client", "100"});
-    embedded = RunJobs(plain, 20, &failures);
+    embedded = RunJobs(plain, kKillTestJobs, &failures);
   }
   ASSERT_TRUE(failures.empty()) << failures.front();
   Redis redis(dir / "redis");
@@ -226,7 +228,7 @@ TEST(Workers, KilledWorkersLoseNothingAndTheLodsMatchTheEmbeddedPool) {
       ++kills;
     }
   });
-  auto distributed = RunJobs(server, 20, &failures);
+  auto distributed = RunJobs(server, kKillTestJobs, &failures);
   done = true;
   killer.join();
   for (const std::string& f : failures) ADD_FAILURE() << f;
