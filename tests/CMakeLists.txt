@@ -19,7 +19,8 @@ lodsmith_test(io_test io/bundle_test.cpp io/import_test.cpp io/export_test.cpp i
 add_test(NAME cli.convert_and_validate
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/client/cli_test.sh $<TARGET_FILE:lodsmith>
           ${CMAKE_CURRENT_SOURCE_DIR}/validator/validate.js ${LODSMITH_ASSIMP_MODELS} ${LODSMITH_TEST_DATA})
-set_tests_properties(cli.convert_and_validate PROPERTIES TIMEOUT 300)
+# 170 s under ASan in CI, 300+ s on a slower 2-core VM: the limit is for a hang, not for speed.
+set_tests_properties(cli.convert_and_validate PROPERTIES TIMEOUT 900)
 
 lodsmith_test(volume_test worker/voxelize_test.cpp worker/distance_test.cpp worker/marching_cubes_test.cpp)
 
