@@ -34,6 +34,19 @@ inline Primitive BoxPrimitive(Vec3 lo, Vec3 hi) {
   return p;
 }
 
+// n x n quads (2 n^2 triangles) on the unit square at z = 0, facing +z.
+inline Primitive FlatGrid(int n) {
+  Primitive p;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) p.positions.push_back({float(i) / n, float(j) / n, 0});
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const uint32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+      p.indices.insert(p.indices.end(), {a, b, d, a, d, c});
+    }
+  return p;
+}
+
 inline Scene SceneOf(Primitive p) {
   Scene s;
   s.primitives.push_back(std::move(p));

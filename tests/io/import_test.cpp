@@ -362,18 +362,10 @@ TEST(ImportBad, DracoStreamDeclaringMoreThanItHoldsIsRefusedByItsDecodeBudget) {
 // budget of 1 kB per byte does not.
 TEST(ImportDraco, HighlyCompressibleMeshFitsTheDefaultDecodeBudget) {
   constexpr uint32_t n = 1000;
-  Primitive grid;
-  for (uint32_t j = 0; j <= n; ++j)
-    for (uint32_t i = 0; i <= n; ++i) grid.positions.push_back({float(i) / n, float(j) / n, 0.f});
-  for (uint32_t j = 0; j < n; ++j)
-    for (uint32_t i = 0; i < n; ++i) {
-      const uint32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
-      grid.indices.insert(grid.indices.end(), {a, b, d, a, d, c});
-    }
   ExportOptions eo;
   eo.draco_options.position_bits = 11;
   eo.draco_options.level = 10;
-  auto glb = ExportGlb(test::SceneOf(grid), eo);
+  auto glb = ExportGlb(test::SceneOf(test::FlatGrid(n)), eo);
   ASSERT_TRUE(glb.ok()) << glb.status().ToString();
   ASSERT_LT(glb->size(), 200000u);  // the case this test is about: 2 M triangles in few bytes
   auto s = ImportBytes(*glb, "grid.glb");

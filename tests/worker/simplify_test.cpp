@@ -14,23 +14,12 @@
 namespace lodsmith {
 namespace {
 
+using test::FlatGrid;
+
 Primitive FromMesh(const TriangleMesh& m) {
   Primitive p;
   p.positions = m.positions;
   p.indices = m.indices;
-  return p;
-}
-
-// n x n quads (2 n^2 triangles) on the unit square at z = 0, facing +z.
-Primitive FlatGrid(int n) {
-  Primitive p;
-  for (int j = 0; j <= n; ++j)
-    for (int i = 0; i <= n; ++i) p.positions.push_back({float(i) / n, float(j) / n, 0});
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) {
-      const uint32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
-      p.indices.insert(p.indices.end(), {a, b, d, a, d, c});
-    }
   return p;
 }
 
