@@ -1,6 +1,7 @@
 // Simplifier throughput side by side with meshoptimizer on a >= 1 M-triangle mesh made from a
-// real asset (WusonOBJ remeshed through a 680^3 voxel grid): one target (50%), and a 4-target
-// progressive run (50/25/10/1%) against four meshopt_simplify runs. Ratio lines at the end.
+// real asset (WusonOBJ remeshed through a 680^3 voxel grid): each target alone (50, 25, 10, 1%),
+// and a 4-target progressive run (50/25/10/1%) against four meshopt_simplify runs. Ratio lines
+// at the end.
 // `direct` uses every core (partitioned phases); the OneThread runs are the same work on one
 // core (same bytes), for the per-core comparison with meshoptimizer, which is single-threaded.
 // The AlongX and ShuffledTriangles runs are the same mesh in a worse order (see Mesh1MAlongX).
@@ -175,6 +176,27 @@ void BM_Meshopt4Runs(benchmark::State& state) {
   Report(state);
 }
 
+// Each smaller target alone, side by side (the issue asks for throughput per target): `direct`
+// runs the whole way down to it, meshopt one run of its own.
+void BM_Meshopt25(benchmark::State& state) {
+  const auto t = Targets({0.25});
+  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1M()}, t));
+  Report(state);
+}
+void BM_Direct25(benchmark::State& state) { RunDirect(state, {0.25}, 0); }
+void BM_Meshopt10(benchmark::State& state) {
+  const auto t = Targets({0.1});
+  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1M()}, t));
+  Report(state);
+}
+void BM_Direct10(benchmark::State& state) { RunDirect(state, {0.1}, 0); }
+void BM_Meshopt1(benchmark::State& state) {
+  const auto t = Targets({0.01});
+  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1M()}, t));
+  Report(state);
+}
+void BM_Direct1(benchmark::State& state) { RunDirect(state, {0.01}, 0); }
+
 void BM_Meshopt4RunsTextured(benchmark::State& state) {
   const auto t = TargetsFromRatios(Mesh1MTextured().indices.size() / 3, {0.5, 0.25, 0.1, 0.01});
   for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1MTextured()}, t));
@@ -210,6 +232,12 @@ BENCHMARK(BM_Meshopt50)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Direct50)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Meshopt4Runs)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_DirectProgressive4)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Meshopt25)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Direct25)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Meshopt10)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Direct10)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Meshopt1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Direct1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Direct50OneThread)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_DirectProgressive4OneThread)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Meshopt4RunsTextured)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -220,6 +248,9 @@ BENCHMARK(BM_Meshopt50ShuffledTriangles)->Unit(benchmark::kMillisecond)->UseReal
 BENCHMARK(BM_Direct50ShuffledTriangles)->Unit(benchmark::kMillisecond)->UseRealTime();
 LODSMITH_BENCH_RATIO("BM_Meshopt50", "BM_Direct50");
 LODSMITH_BENCH_RATIO("BM_Meshopt4Runs", "BM_DirectProgressive4");
+LODSMITH_BENCH_RATIO("BM_Meshopt25", "BM_Direct25");
+LODSMITH_BENCH_RATIO("BM_Meshopt10", "BM_Direct10");
+LODSMITH_BENCH_RATIO("BM_Meshopt1", "BM_Direct1");
 LODSMITH_BENCH_RATIO("BM_Meshopt50", "BM_Direct50OneThread");
 LODSMITH_BENCH_RATIO("BM_Meshopt4Runs", "BM_DirectProgressive4OneThread");
 LODSMITH_BENCH_RATIO("BM_Meshopt4RunsTextured", "BM_DirectProgressive4Textured");

@@ -744,6 +744,7 @@ void Simplifier::Classify(uint32_t u) {
   }
   kind_[u] = k;
   InitialQuadric(u, [&](uint32_t v) {
+    if (border == 0) return false;  // most vertices: no open edge to look for
     const auto it = std::find_if(nbs.begin(), nbs.end(), [&](const Nb& n) { return n.v == v; });
     return it != nbs.end() && it->count == 1;
   });
@@ -1047,12 +1048,18 @@ bool Simplifier::Valid(Lane& lane, uint32_t a, uint32_t b, const V3& p, bool mov
   // Orientation and degeneracy of every triangle that changes shape.
   bool ok = true;
   auto check = [&](uint32_t x) {
-    ForTris(x, [&](uint32_t t) {
-      if (!ok || on_edge(t)) return;
-      const V3 n0 = Normal(t, UINT32_MAX, p), n1 = Normal(t, x, p);
+    const uint32_t* list = List(x);
+    for (uint32_t i = 0; ok && i < vcount_[x]; ++i) {
+      const uint32_t t = list[i];
+      if (!tri_alive_[t] || on_edge(t)) continue;
+      // Both normals (Normal's arithmetic) from one read of the corners: as is, and x at p.
+      const uint32_t* tv = &tri_v_[3 * size_t(t)];
+      const V3 &q0 = pos_[tv[0]], &q1 = pos_[tv[1]], &q2 = pos_[tv[2]];
+      const V3 &m0 = tv[0] == x ? p : q0, &m1 = tv[1] == x ? p : q1, &m2 = tv[2] == x ? p : q2;
+      const V3 n0 = Cross(Sub(q1, q0), Sub(q2, q0)), n1 = Cross(Sub(m1, m0), Sub(m2, m0));
       const double l0 = Len(n0), l1 = Len(n1);
       if (!(l1 > 1e-12 * std::max(l0, 1e-12)) || Dot(n0, n1) < 0.2 * l0 * l1) ok = false;
-    });
+    }
   };
   check(a);
   if (move_b && ok) check(b);
