@@ -161,40 +161,27 @@ void RunDirect(benchmark::State& state, std::vector<double> ratios, unsigned thr
   Report(state);
 }
 
-void BM_Direct50(benchmark::State& state) { RunDirect(state, {0.5}, 0); }
-void BM_Meshopt50(benchmark::State& state) {
-  const auto t = Targets({0.5});
+// meshopt_simplify to the ratios, one run per target.
+void RunMeshopt(benchmark::State& state, std::vector<double> ratios) {
+  const auto t = Targets(std::move(ratios));
   for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1M()}, t));
-  Report(state);
-}
-void BM_DirectProgressive4(benchmark::State& state) { RunDirect(state, {0.5, 0.25, 0.1, 0.01}, 0); }
-void BM_Direct50OneThread(benchmark::State& state) { RunDirect(state, {0.5}, 1); }
-void BM_DirectProgressive4OneThread(benchmark::State& state) { RunDirect(state, {0.5, 0.25, 0.1, 0.01}, 1); }
-void BM_Meshopt4Runs(benchmark::State& state) {
-  const auto t = Targets({0.5, 0.25, 0.1, 0.01});
-  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1M()}, t));  // one run per target
   Report(state);
 }
 
+void BM_Direct50(benchmark::State& state) { RunDirect(state, {0.5}, 0); }
+void BM_Meshopt50(benchmark::State& state) { RunMeshopt(state, {0.5}); }
+void BM_DirectProgressive4(benchmark::State& state) { RunDirect(state, {0.5, 0.25, 0.1, 0.01}, 0); }
+void BM_Direct50OneThread(benchmark::State& state) { RunDirect(state, {0.5}, 1); }
+void BM_DirectProgressive4OneThread(benchmark::State& state) { RunDirect(state, {0.5, 0.25, 0.1, 0.01}, 1); }
+void BM_Meshopt4Runs(benchmark::State& state) { RunMeshopt(state, {0.5, 0.25, 0.1, 0.01}); }
+
 // Each smaller target alone, side by side (the issue asks for throughput per target): `direct`
 // runs the whole way down to it, meshopt one run of its own.
-void BM_Meshopt25(benchmark::State& state) {
-  const auto t = Targets({0.25});
-  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1M()}, t));
-  Report(state);
-}
+void BM_Meshopt25(benchmark::State& state) { RunMeshopt(state, {0.25}); }
 void BM_Direct25(benchmark::State& state) { RunDirect(state, {0.25}, 0); }
-void BM_Meshopt10(benchmark::State& state) {
-  const auto t = Targets({0.1});
-  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1M()}, t));
-  Report(state);
-}
+void BM_Meshopt10(benchmark::State& state) { RunMeshopt(state, {0.1}); }
 void BM_Direct10(benchmark::State& state) { RunDirect(state, {0.1}, 0); }
-void BM_Meshopt1(benchmark::State& state) {
-  const auto t = Targets({0.01});
-  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1M()}, t));
-  Report(state);
-}
+void BM_Meshopt1(benchmark::State& state) { RunMeshopt(state, {0.01}); }
 void BM_Direct1(benchmark::State& state) { RunDirect(state, {0.01}, 0); }
 
 void BM_Meshopt4RunsTextured(benchmark::State& state) {
