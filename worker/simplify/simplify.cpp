@@ -73,7 +73,7 @@ struct Quadric {
     return std::isfinite((*p)[0]) && std::isfinite((*p)[1]) && std::isfinite((*p)[2]);
   }
   // Minimizer of the quadric, when the 3x3 system is well conditioned.
-  bool Optimum(V3* p) const {
+  [[gnu::always_inline]] bool Optimum(V3* p) const {
     const double c00 = b2 * c2 - bc * bc, c01 = ac * bc - ab * c2, c02 = ab * bc - ac * b2;
     const double det = a2 * c00 + ab * c01 + ac * c02;
     const double scale = std::max({a2, b2, c2});
@@ -274,7 +274,7 @@ class Simplifier {
   Status Build();
   void Classify(uint32_t u);
   template <typename Border>
-  void InitialQuadric(uint32_t u, Border border);
+  void InitialQuadric(uint32_t u, bool any_border, Border border);
   bool FindEdge(uint32_t u, uint32_t v, EdgeInfo* e) const;
   // The best collapse of edge (u, v); `edge` (optional) receives the edge's topology.
   Candidate Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge = nullptr) const;
@@ -366,7 +366,6 @@ class Simplifier {
   std::vector<Cut> MergeChunk(std::vector<Merged>* merged);
   // Undoes or redoes each lane's logged collapses from at[l] to to[l].
   void MoveLanesTo(std::vector<size_t>& at, const std::vector<size_t>& to);
-  V3 Normal(uint32_t t, uint32_t moved, const V3& p) const;
 
   // Vertex x's triangle list (dead triangles included): vstart_ holds the arena in its top bits.
   static constexpr int kArenaShift = 48;
@@ -417,6 +416,9 @@ class Simplifier {
   std::vector<uint32_t> tri_v_;  // the vertex of each corner (= wedge_vertex_[tri_[i]], kept in step)
   std::vector<uint8_t> tri_alive_;
   size_t alive_tris_ = 0;
+  // Build's scratch: each triangle's unit normal, plane offset (-n . first corner) and edge
+  // cross product length (twice its area; not above 0: degenerate), for its corners' quadrics.
+  std::vector<std::array<double, 5>> tri_plane_;
 
   void HeapPush(Lane& lane, double cost, uint32_t u, uint32_t v) {
     lane.queue.Push({float(cost), u, v, version_[u], version_[v]});
@@ -550,9 +552,24 @@ Status Simplifier::Build() {
     k[3] = pr.uv0.empty() ? 0 : FloatKey(pr.uv0[l][1]);
     for (int c = 0; c < 4; ++c) k[4 + c] = pr.colors.empty() ? 0 : FloatKey(pr.colors[l][c]);
   };
-  std::vector<uint32_t> gid = Weld(
-      total, [&](size_t i) { uint32_t k[8]; wkey(i, k); return HashWords(k, 8); },
-      [&](size_t i, size_t j) { uint32_t a[8], b[8]; wkey(i, a); wkey(j, b); return std::memcmp(a, b, 32) == 0; });
+  std::vector<uint32_t> gid;
+  if (std::any_of(in_.begin(), in_.end(), [](const Primitive& pr) { return !pr.uv0.empty() || !pr.colors.empty(); })) {
+    gid = Weld(
+        total, [&](size_t i) { uint32_t k[8]; wkey(i, k); return HashWords(k, 8); },
+        [&](size_t i, size_t j) { uint32_t a[8], b[8]; wkey(i, a); wkey(j, b); return std::memcmp(a, b, 32) == 0; });
+  } else {
+    // Without UVs and colours (scans, remeshes, the voxel method's surfaces) the key is the
+    // (vertex, primitive) pair: the same first occurrences as the weld, from one array. A
+    // primitive's sources are one run of indices, so an entry below the run is an earlier one's.
+    gid.resize(total);
+    std::vector<uint32_t> first(nv, UINT32_MAX);
+    for (size_t p = 0; p < in_.size(); ++p)
+      for (size_t i = base[p]; i < base[p] + in_[p].positions.size(); ++i) {
+        uint32_t& f = first[vertex_of[i]];
+        if (f == UINT32_MAX || f < base[p]) f = uint32_t(i);
+        gid[i] = f;
+      }
+  }
   const double cos_crease = std::cos(opt_.crease_angle_degrees * M_PI / 180.0);
   std::vector<uint32_t> wedge_of(total, UINT32_MAX);
   std::vector<uint32_t> group_head(total, UINT32_MAX), next_in_group;  // wedges of a group, linked
@@ -619,10 +636,13 @@ Status Simplifier::Build() {
         ++stats_.dropped_triangles;
         continue;
       }
-      tri_.insert(tri_.end(), {w0, w1, w2});
-      tri_v_.insert(tri_v_.end(), {a, b, c});
+      for (const uint32_t w : {w0, w1, w2}) tri_.push_back(w);
+      for (const uint32_t x : {a, b, c}) tri_v_.push_back(x);
     }
   }
+  // The source tables are done with: freed before the per-vertex and per-triangle arrays below.
+  src_pos = {}, first_normal = {};
+  for (auto* x : {&src_prim, &src_local, &pid, &vertex_of, &gid, &wedge_of, &group_head, &next_in_group, &src_order}) *x = {};
   const size_t nt = tri_.size() / 3;
   // Large meshes whose triangles come in no spatial order (consecutive ones far apart in the
   // vertex order) are renumbered by their lowest vertex (a stable counting sort), so a vertex's
@@ -669,10 +689,23 @@ Status Simplifier::Build() {
   kind_.assign(nv, kLocked);
   quadric_.assign(nv, Quadric{});
   changed_.assign(nv, 0);
-  // Each vertex's kind and quadric read the mesh and write only that vertex's entries.
+  // Each triangle's plane once (its three corners' quadrics share it), then each vertex's kind
+  // and quadric, which read the mesh and write only that vertex's entries.
+  tri_plane_.resize(nt);
+  ParallelFor(nt, opt_.threads, [&](size_t b, size_t e, unsigned) {
+    for (size_t t = b; t < e; ++t) {
+      const V3 &q0 = pos_[tri_v_[3 * t]], &q1 = pos_[tri_v_[3 * t + 1]], &q2 = pos_[tri_v_[3 * t + 2]];
+      V3 n = Cross(Sub(q1, q0), Sub(q2, q0));
+      const double l = Len(n);
+      if (l > 0)
+        for (double& c : n) c /= l;
+      tri_plane_[t] = {n[0], n[1], n[2], -Dot(n, q0), l};
+    }
+  });
   ParallelFor(nv, opt_.threads, [&](size_t b, size_t e, unsigned) {
     for (size_t v = b; v < e; ++v) Classify(uint32_t(v));
   });
+  tri_plane_ = {};
   for (size_t v = 0; v < nv; ++v) {
     if (vcount_[v] == 0) alive_[v] = 0;  // unreferenced
     switch (kind_[v]) {
@@ -743,38 +776,27 @@ void Simplifier::Classify(uint32_t u) {
     else if (wedges.size() == 2 && border == 0 && useam == 2 && seam == 2) k = kSeam;
   }
   kind_[u] = k;
-  InitialQuadric(u, [&](uint32_t v) {
-    if (border == 0) return false;  // most vertices: no open edge to look for
+  InitialQuadric(u, border > 0, [&](uint32_t v) {
     const auto it = std::find_if(nbs.begin(), nbs.end(), [&](const Nb& n) { return n.v == v; });
     return it != nbs.end() && it->count == 1;
   });
 }
 
-V3 Simplifier::Normal(uint32_t t, uint32_t moved, const V3& p) const {
-  V3 q[3];
-  for (int c = 0; c < 3; ++c) {
-    const uint32_t v = tri_v_[3 * t + c];
-    q[c] = v == moved ? p : pos_[v];
-  }
-  return Cross(Sub(q[1], q[0]), Sub(q[2], q[0]));
-}
-
 // Plane quadrics of u's triangles, plus perpendicular planes along u's border edges (those to
-// the neighbours `border` names: edges of exactly one triangle).
+// the neighbours `border` names: edges of exactly one triangle; none unless `any_border`).
 template <typename Border>
-void Simplifier::InitialQuadric(uint32_t u, Border border) {
+void Simplifier::InitialQuadric(uint32_t u, bool any_border, Border border) {
   Quadric& q = quadric_[u];
   ForTris(u, [&](uint32_t t) {
-    const V3& a = pos_[tri_v_[3 * t]];
-    V3 n = Normal(t, UINT32_MAX, a);
-    const double l = Len(n);
+    const std::array<double, 5>& plane = tri_plane_[t];
+    const double l = plane[4];
     if (!(l > 0)) return;
-    for (double& c : n) c /= l;
+    const V3 n{plane[0], plane[1], plane[2]};
     const double area = 0.5 * l;
-    q.AddPlane(n[0], n[1], n[2], -Dot(n, a), area);
+    q.AddPlane(n[0], n[1], n[2], plane[3], area);
     q.w += area;
     // Sides of this triangle at u that are open borders get a constraint plane.
-    for (int c = 0; c < 3; ++c) {
+    for (int c = 0; c < 3 && any_border; ++c) {
       const uint32_t v = tri_v_[3 * t + c];
       // Open borders only: seams are not geometric boundaries, and their vertices already move
       // only along the seam (planes there made seams 20x stiffer than the surface for nothing).
