@@ -23,6 +23,8 @@ V3 Cross(const V3& a, const V3& b) {
 }
 double Dot(const V3& a, const V3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 double Len(const V3& a) { return std::sqrt(Dot(a, a)); }
+// The normal of triangle (a, b, c), twice its area long.
+V3 Normal(const V3& a, const V3& b, const V3& c) { return Cross(Sub(b, a), Sub(c, a)); }
 
 // Symmetric 4x4 plane quadric; w is the summed plane weight (for the RMS error report).
 struct Quadric {
@@ -695,7 +697,7 @@ Status Simplifier::Build() {
   ParallelFor(nt, opt_.threads, [&](size_t b, size_t e, unsigned) {
     for (size_t t = b; t < e; ++t) {
       const V3 &q0 = pos_[tri_v_[3 * t]], &q1 = pos_[tri_v_[3 * t + 1]], &q2 = pos_[tri_v_[3 * t + 2]];
-      V3 n = Cross(Sub(q1, q0), Sub(q2, q0));
+      V3 n = Normal(q0, q1, q2);
       const double l = Len(n);
       if (l > 0)
         for (double& c : n) c /= l;
@@ -926,7 +928,7 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
   for (const FanTri& f : fan) {
     const V3 &p0 = *f.pos[0], &p1 = *f.pos[1], &p2 = *f.pos[2];
     v0 += Dot(p0, Cross(p1, p2)) / 6;
-    fan_area += 0.5 * Len(Cross(Sub(p1, p0), Sub(p2, p0)));
+    fan_area += 0.5 * Len(Normal(p0, p1, p2));
     if (f.edge) continue;
     for (int k = 0; k < 3; ++k) {
       if (f.vtx[k] != u && f.vtx[k] != v) continue;
@@ -1070,18 +1072,16 @@ bool Simplifier::Valid(Lane& lane, uint32_t a, uint32_t b, const V3& p, bool mov
   // Orientation and degeneracy of every triangle that changes shape.
   bool ok = true;
   auto check = [&](uint32_t x) {
-    const uint32_t* list = List(x);
-    for (uint32_t i = 0; ok && i < vcount_[x]; ++i) {
-      const uint32_t t = list[i];
-      if (!tri_alive_[t] || on_edge(t)) continue;
-      // Both normals (Normal's arithmetic) from one read of the corners: as is, and x at p.
+    ForTris(x, [&](uint32_t t) {
+      if (!ok || on_edge(t)) return;
+      // Both normals from one read of the corners: as is, and with x at p.
       const uint32_t* tv = &tri_v_[3 * size_t(t)];
       const V3 &q0 = pos_[tv[0]], &q1 = pos_[tv[1]], &q2 = pos_[tv[2]];
-      const V3 &m0 = tv[0] == x ? p : q0, &m1 = tv[1] == x ? p : q1, &m2 = tv[2] == x ? p : q2;
-      const V3 n0 = Cross(Sub(q1, q0), Sub(q2, q0)), n1 = Cross(Sub(m1, m0), Sub(m2, m0));
+      const V3 n0 = Normal(q0, q1, q2);
+      const V3 n1 = Normal(tv[0] == x ? p : q0, tv[1] == x ? p : q1, tv[2] == x ? p : q2);
       const double l0 = Len(n0), l1 = Len(n1);
       if (!(l1 > 1e-12 * std::max(l0, 1e-12)) || Dot(n0, n1) < 0.2 * l0 * l1) ok = false;
-    }
+    });
   };
   check(a);
   if (move_b && ok) check(b);
