@@ -283,8 +283,9 @@ TEST(Workers, AStoppedWorkersTaskIsReclaimedAndTheServerSurvivesSigkill) {
   server = std::make_unique<ServerProcess>(dir / "data", std::vector<std::string>{"--queue", redis.url()}, "127.0.0.1", port);
   stub = server->Stub();
   for (const std::string& id : ids) {
-    auto e = Events(*stub, id, 0, SIZE_MAX, 120);
-    ASSERT_FALSE(e.empty());
+    grpc::Status st;
+    auto e = Events(*stub, id, 0, SIZE_MAX, 120, &st);
+    ASSERT_FALSE(e.empty()) << id << ": " << st.error_code() << " " << st.error_message();
     EXPECT_TRUE(e.back().has_finished()) << id << ": " << e.back().DebugString();
   }
 }
