@@ -212,11 +212,11 @@ inline grpc::Status Submit(v1::Lodsmith::Stub& stub, const std::string& asset, c
 inline bool Terminal(const v1::JobEvent& e) { return e.has_finished() || e.has_failed() || e.has_cancelled(); }
 
 // Every event after `after` until the terminal one (or `max` events, or the deadline). Waits for
-// the channel to connect: after a server restart on the same address a new channel shares the
-// old one's subchannel, which may still be backing off from the refused reconnects while the
-// new server was starting (measured: an RPC 1.5 s after the kill failed at once with UNAVAILABLE
-// though the server was listening), and the tests mean "once it serves", as a client that
-// retries would.
+// the channel to connect (the tests mean "once it serves", as a client that retries would): after
+// a restart on the same address a new channel shares the old one's subchannel, and if the old
+// channel kept calling while the server was down, that subchannel is still backing off (measured:
+// a call 1.5 s into such an outage failed at once with UNAVAILABLE though the new server was
+// listening).
 inline std::vector<v1::JobEvent> Events(v1::Lodsmith::Stub& stub, const std::string& job, uint64_t after = 0, size_t max = SIZE_MAX,
                                         double timeout_s = 240, grpc::Status* status = nullptr) {
   grpc::ClientContext ctx;
