@@ -21,9 +21,9 @@ add_library(lodsmith_core
 )
 target_include_directories(lodsmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE meshoptimizer::meshoptimizer lodsmith_flags)
-# The simplifier at -O3 in optimized builds (its small fixed loops unrolled, the quadric sums
-# vectorized): 6-12% fewer instructions on the 1.1 M-triangle benchmark, the same output bytes
-# (no fast-math and no FMA at either level, so the IEEE results do not change; docs/NOTES.md).
+# The simplifier at -O3 in optimized builds: 6-7% fewer instructions than -O2 on the 1.1 M-triangle
+# benchmark (cachegrind), the same output bytes (no fast-math and no FMA at either level, so the
+# IEEE results do not change; docs/NOTES.md, Decisions, session 12).
 set_source_files_properties(simplify/simplify.cpp PROPERTIES COMPILE_OPTIONS "$<$<CONFIG:RelWithDebInfo,Release>:-O3>")
 
 # lodsmith_io: the only target that includes tinygltf, Draco, OpenImageIO and tinyobjloader.

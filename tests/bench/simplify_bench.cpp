@@ -5,7 +5,9 @@
 // `direct` uses every core (partitioned phases); the OneThread runs are the same work on one
 // core (same bytes), for the per-core comparison with meshoptimizer, which is single-threaded.
 // The AlongX and ShuffledTriangles runs are the same mesh in a worse order (see Mesh1MAlongX).
-// Run: build/bin/simplify_bench [--benchmark_repetitions=3]
+// Run: build/bin/simplify_bench [--benchmark_repetitions=3 --benchmark_enable_random_interleaving=true]
+// (interleaving shuffles the repetitions of all runs together, so a VM whose speed drifts during
+// the run shifts peer and ours alike instead of skewing their ratio).
 #include <sys/resource.h>
 
 #include <array>
