@@ -180,6 +180,13 @@ TEST(ImportBad, EveryAssimpInvalidInputIsRefusedQuicklyWithAClearMessage) {
       {"invalid/empty.3ds", "unsupported format"},
       {"invalid/empty.ply", "not a PLY file"},
       {"PLY/points.ply", "face"},
+      // glTF 1.0 (dictionaries instead of arrays): named by its version, not by the first
+      // 2.0 schema mismatch.
+      {"glTF2/glTF-Asset-Generator/Mesh_PrimitiveMode/Mesh_PrimitiveMode_00.gltf",
+       "no triangles (mesh 0 primitive 0: points/lines primitive skipped)"},
+      {"glTF/TwoBoxes/TwoBoxes.gltf", "glTF version 1.0 (only 2.x is supported)"},
+      {"glTF/CesiumMilkTruck/CesiumMilkTruck.gltf", "glTF version 1 (only 2.x is supported)"},
+      {"glTF/BoxTextured-glTF-Binary/BoxTextured.glb", "GLB version 1 (only 2 is supported)"},
   };
   for (const BadCase& c : cases) {
     const auto start = std::chrono::steady_clock::now();

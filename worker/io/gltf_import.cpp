@@ -164,6 +164,14 @@ Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundl
                std::string& rewritten) {
   nlohmann::json j = nlohmann::json::parse(json_text.begin(), json_text.end(), nullptr, false);
   if (j.is_discarded()) return InvalidArgument("the glTF JSON does not parse");
+  // A glTF 1.0 asset fails the 2.0 schema at its first dictionary ("/accessors: expected an
+  // array"): name the version instead (1.0 files say "1.0", some exporters wrote the number 1).
+  if (auto a = j.find("asset"); j.is_object() && a != j.end() && a->is_object() && a->contains("version")) {
+    const auto& v = (*a)["version"];
+    if (v.is_number()) return Unimplemented("glTF version " + v.dump() + " (only 2.x is supported)");
+    if (v.is_string() && v.get<std::string>().rfind("2.", 0) != 0)
+      return Unimplemented("glTF version " + v.get<std::string>() + " (only 2.x is supported)");
+  }
   RETURN_IF_ERROR(CheckGltfSchema(j));
   auto asset = j.find("asset");
   if (asset == j.end() || !asset->is_object()) return InvalidArgument("missing required 'asset' object");

@@ -136,7 +136,13 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
   }
   // Primitives without triangles are removed.
   std::erase_if(scene.primitives, [](const Primitive& p) { return p.indices.empty(); });
-  if (scene.primitives.empty()) return InvalidArgument("the asset contains no triangles");
+  if (scene.primitives.empty()) {
+    // The warnings say why (points or lines, no POSITION, ...): they are lost with the scene.
+    std::string why;
+    for (size_t i = 0; i < scene.warnings.size() && i < 3; ++i) why += (i ? "; " : " (") + scene.warnings[i];
+    if (scene.warnings.size() > 3) why += "; " + std::to_string(scene.warnings.size() - 3) + " more";
+    return InvalidArgument("the asset contains no triangles" + why + (why.empty() ? "" : ")"));
+  }
   return Status::Ok();
 }
 
