@@ -392,7 +392,25 @@ class Simplifier {
   // Vertices (welded positions).
   std::vector<V3> pos_;
   std::vector<Vec3> pos_orig_;  // bit-exact output for vertices that never moved
-  std::vector<uint8_t> moved_, alive_, kind_, blocked_;
+  std::vector<uint8_t> moved_, alive_, kind_;
+  // Rejected pairs wait for a ring change of either end: blocked_[x] is 1 when x's rejected
+  // partners are in rejected_[2x], rejected_[2x + 1] (UINT32_MAX: empty), 2 when there were more
+  // (then every pair of x is keyed again).
+  std::vector<uint8_t> blocked_;
+  std::vector<uint32_t> rejected_;
+  void Reject(uint32_t x, uint32_t partner) {
+    uint8_t& b = blocked_[x];
+    uint32_t* r = &rejected_[2 * size_t(x)];
+    if (b == 2 || r[0] == partner || r[1] == partner) return;
+    b = 1;
+    if (r[0] == UINT32_MAX) r[0] = partner;
+    else if (r[1] == UINT32_MAX) r[1] = partner;
+    else b = 2;
+  }
+  void Unblock(uint32_t x) {
+    blocked_[x] = 0;
+    rejected_[2 * size_t(x)] = rejected_[2 * size_t(x) + 1] = UINT32_MAX;
+  }
   std::vector<uint16_t> version_;  // bumped when the vertex changes or dies (wraps: see HeapEntry)
   std::vector<Quadric> quadric_;
   std::vector<uint64_t> vstart_;
@@ -687,6 +705,7 @@ Status Simplifier::Build() {
   alive_.assign(nv, 1);
   moved_.assign(nv, 0);
   blocked_.assign(nv, 0);
+  rejected_.assign(2 * nv, UINT32_MAX);
   version_.assign(nv, 0);
   kind_.assign(nv, kLocked);
   quadric_.assign(nv, Quadric{});
@@ -1321,7 +1340,7 @@ Popped Simplifier::Step(Lane& lane, uint8_t* removed) {
   if (opt_.max_error >= 0 && c.error * scale_ > opt_.max_error) return Popped::kStop;
   const uint32_t a = c.mode == 1 ? h.v : h.u, b = c.mode == 1 ? h.u : h.v;
   if (!Valid(lane, a, b, c.mode == 0 ? pos_[b] : c.mode == 1 ? pos_[b] : c.p, c.mode == 2, e)) {
-    blocked_[h.u] = blocked_[h.v] = 1;
+    Reject(h.u, h.v), Reject(h.v, h.u);
     ++lane.stats.rejected;
     return Popped::kNothing;
   }
@@ -1352,10 +1371,31 @@ Popped Simplifier::Step(Lane& lane, uint8_t* removed) {
       const uint32_t y = tri_v_[3 * t + k];
       if (!Owns(lane, y)) continue;
       changed_[y] = lane.clock;
-      if (y != b && blocked_[y]) blocked_[y] = 0, retry.push_back(y);
+      if (y != b && blocked_[y]) retry.push_back(y);
     }
   });
-  for (uint32_t y : retry) PushEdgesOf(lane, y, b);
+  // Only the rejected pairs are keyed again (the others are still queued), each once: the
+  // partner forgets it.
+  for (uint32_t y : retry) {
+    if (!blocked_[y]) continue;  // listed twice, or unblocked as a partner
+    if (blocked_[y] == 2) {
+      Unblock(y);
+      PushEdgesOf(lane, y, b);
+      continue;
+    }
+    const uint32_t partners[2] = {rejected_[2 * size_t(y)], rejected_[2 * size_t(y) + 1]};
+    Unblock(y);
+    for (uint32_t p : partners) {
+      if (p == UINT32_MAX || p == b) continue;
+      if (blocked_[p] == 1) {
+        uint32_t* r = &rejected_[2 * size_t(p)];
+        if (r[0] == y) r[0] = r[1], r[1] = UINT32_MAX;
+        else if (r[1] == y) r[1] = UINT32_MAX;
+        if (r[0] == UINT32_MAX) blocked_[p] = 0;
+      }
+      Push(lane, y, p);
+    }
+  }
   return Popped::kCollapsed;
 }
 
@@ -1412,6 +1452,7 @@ void Simplifier::Reseed(std::vector<Lane>& lanes, std::vector<HeapEntry>&& carri
     if (l < lanes.size() && !std::isinf(x.cost)) parts[l].push_back(x);
   }
   std::fill(blocked_.begin(), blocked_.end(), 0);
+  std::fill(rejected_.begin(), rejected_.end(), UINT32_MAX);
   ParallelForEach(lanes.size(), opt_.threads, [&](size_t l) { lanes[l].queue.Build(std::move(parts[l])); });
 }
 
