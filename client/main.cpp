@@ -114,11 +114,16 @@ int RunInfo(const std::string& input, bool as_json) {
   return kExitOk;
 }
 
+// The importer's warnings (textures dropped, skins, degenerate triangles, ...) on stderr.
+void PrintImportWarnings(const std::string& input, const Scene& s) {
+  for (const std::string& w : s.warnings) std::fprintf(stderr, "lodsmith: %s: warning: %s\n", input.c_str(), w.c_str());
+}
+
 int RunConvert(const std::string& input, const std::string& output, const ExportOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   auto scene = ImportScene(input);
   if (!scene.ok()) return Fail(scene.status());
-  for (const std::string& w : scene->warnings) std::fprintf(stderr, "lodsmith: %s: warning: %s\n", input.c_str(), w.c_str());
+  PrintImportWarnings(input, *scene);
   auto glb = ExportGlb(*scene, options);
   if (!glb.ok()) return Fail(glb.status().WithContext(output));
   Status st = WriteFileBytes(output, *glb);
@@ -136,6 +141,7 @@ StatusOr<TriangleMesh> LoadGeometry(const std::string& path) {
   options.decode_images = false;
   auto scene = ImportScene(path, options);
   if (!scene.ok()) return scene.status();
+  PrintImportWarnings(path, *scene);
   return FlattenScene(*scene);
 }
 
@@ -214,10 +220,12 @@ int RunBake(const std::string& original, const std::string& simplified, const st
   const auto start = std::chrono::steady_clock::now();
   auto src = ImportScene(original);
   if (!src.ok()) return Fail(src.status());
+  PrintImportWarnings(original, *src);
   ImportOptions io;
   io.decode_images = false;
   auto dst = ImportScene(simplified, io);
   if (!dst.ok()) return Fail(dst.status());
+  PrintImportWarnings(simplified, *dst);
   ColorGridOptions co;
   co.grid = settings.color_grid;
   auto grid = BuildColorGrid(*src, co);
@@ -248,6 +256,7 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
   const auto start = std::chrono::steady_clock::now();
   auto scene = ImportScene(input);
   if (!scene.ok()) return Fail(scene.status());
+  PrintImportWarnings(input, *scene);
   const size_t original = scene->triangle_count();
   if (original == 0) return Fail(InvalidArgument(input + ": no triangles to simplify"));
   std::vector<size_t> targets = counts.empty() ? TargetsFromRatios(original, ratios) : counts;

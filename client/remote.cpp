@@ -2,6 +2,7 @@
 
 #include <google/protobuf/util/json_util.h>
 #include <grpcpp/grpcpp.h>
+#include <nlohmann/json.hpp>
 #include <signal.h>
 #include <unistd.h>
 
@@ -374,6 +375,14 @@ int RunSubmit(const SweepFlags& sweep, const ExportOptions& export_flags, const 
   std::vector<v1::LodSelected> selected;
   if (int code = Fetch(*client, resp.job_id(), sweep.output_dir, &selected); code != 0) return code;
   if (!remote.json) {
+    // The import's warnings, from the report the job wrote (skins, dropped textures, ...).
+    std::ifstream rf(fs::path(sweep.output_dir) / "report.json");
+    const nlohmann::json report = nlohmann::json::parse(rf, nullptr, false);
+    if (report.is_object() && report.contains("input") && report["input"].is_object() &&
+        report["input"].contains("warnings") && report["input"]["warnings"].is_array())
+      for (const auto& warning : report["input"]["warnings"])
+        if (warning.is_string())
+          std::fprintf(stderr, "lodsmith submit: %s: warning: %s\n", sweep.input.c_str(), warning.get<std::string>().c_str());
     if (w.last.has_finished())
       std::printf("%s: job %s, %llu candidates in %.2f s -> %s/report.json\n", sweep.input.c_str(), resp.job_id().c_str(),
                   (unsigned long long)w.last.finished().candidates(), w.last.finished().seconds(), sweep.output_dir.c_str());

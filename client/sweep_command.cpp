@@ -131,6 +131,7 @@ int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) 
   auto out = j.Finish();
   if (!out.ok()) return fail(out.status().WithContext(flags.input), 1);
   if (Status st = WriteArtifacts(flags.output_dir, out->artifacts); !st.ok()) return fail(st, 1);
+  for (const std::string& w : out->warnings) std::fprintf(stderr, "lodsmith sweep: %s: warning: %s\n", flags.input.c_str(), w.c_str());
   if (flags.json) {
     for (const JobArtifact& a : out->artifacts)
       if (a.name == "report.json") std::cout << nlohmann::json::parse(a.bytes).dump() << "\n";

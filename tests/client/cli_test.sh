@@ -141,6 +141,14 @@ echo '{"methods": ["NOPE"]}' > "$OUT/bad-spec.json"
 "$LODSMITH" sweep "$M/OBJ/regr01.obj" -o "$OUT/sweep-latin1" --methods direct --score-grid 64 --json > "$OUT/sweep-latin1.json" 2>&1 && ok || bad "sweep of regr01.obj: $(tail -3 "$OUT/sweep-latin1.json")"
 python3 -c 'import json, sys; json.load(open(sys.argv[1], encoding="utf-8")); json.load(open(sys.argv[2], encoding="utf-8"))' "$OUT/sweep-latin1/report.json" "$OUT/sweep-latin1.json" && ok || bad "regr01 report is not UTF-8 JSON"
 node "$VALIDATE" "$OUT"/sweep-latin1/*.glb > "$OUT/validation.txt" && ok || { bad "validator (regr01):"; grep -v '"errors":0' "$OUT/validation.txt"; }
+# What static LODs cannot carry (a skin, its animation) is said on stderr by simplify and sweep,
+# and sweep's report.json lists it under input.warnings; the LODs are still written.
+"$LODSMITH" simplify "$M/glTF2/simple_skin/simple_skin.gltf" -o "$OUT/skin.glb" --ratio 0.5 > /dev/null 2> "$OUT/skin.err" && ok || bad "simplify simple_skin"
+grep -q "warning: 1 skinned mesh instance(s)" "$OUT/skin.err" && ok || bad "simplify did not warn about the skin: $(cat "$OUT/skin.err")"
+"$LODSMITH" sweep "$M/glTF2/simple_skin/simple_skin.gltf" -o "$OUT/sweep-skin" --methods direct --score-grid 64 > /dev/null 2> "$OUT/sweep-skin.err" && ok || bad "sweep simple_skin"
+grep -q "lodsmith sweep: .*warning: 1 animation(s) are not carried over" "$OUT/sweep-skin.err" && ok || bad "sweep did not warn: $(cat "$OUT/sweep-skin.err")"
+python3 -c 'import json, sys; w = json.load(open(sys.argv[1]))["input"]["warnings"]; assert any("skinned" in x for x in w), w' "$OUT/sweep-skin/report.json" && ok || bad "report.json input.warnings"
+python3 -c 'import json, sys; assert json.load(open(sys.argv[1]))["input"]["warnings"] == []' "$OUT/sweep-a/report.json" && ok || bad "a static asset's report has warnings"
 # A texture bound to a UV set its primitive lacks (assimp's texcoord_crash.gltf): the output is
 # still valid glTF (that primitive's material goes untextured).
 "$LODSMITH" convert "$M/glTF2/issue_3269/texcoord_crash.gltf" -o "$OUT/texcoord.glb" > /dev/null 2>&1 && ok || bad "convert texcoord_crash.gltf"

@@ -128,6 +128,15 @@ TEST(Service, SubmitWatchFetchGivesTheBytesOfALocalSweep) {
   // `jobs` lists it; `fetch` gets the same files again.
   EXPECT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " jobs --server " + server.address() + " > " + (dir / "jobs.txt").string()), 0);
   EXPECT_NE(ReadAll(dir / "jobs.txt").find("succeeded"), std::string::npos);
+  // What the LODs cannot carry (a skin and its animation) reaches the submitting user from the
+  // job's report.
+  const fs::path skin = fs::path(LODSMITH_ASSIMP_MODELS) / "glTF2" / "simple_skin" / "simple_skin.gltf";
+  ASSERT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " submit " + skin.string() + " --server " + server.address() + " -o " +
+                  (dir / "skin").string() + " --methods direct --score-grid 64 > /dev/null 2> " + (dir / "skin.txt").string()),
+            0)
+      << ReadAll(dir / "skin.txt");
+  EXPECT_NE(ReadAll(dir / "skin.txt").find("warning: 1 skinned mesh instance(s)"), std::string::npos) << ReadAll(dir / "skin.txt");
+  EXPECT_EQ(ReadAll(dir / "submit.txt").find("warning:"), std::string::npos) << "jaiqua has nothing to warn about";
 }
 
 TEST(Service, SubmitIsIdempotentAndFinishedWorkIsReused) {

@@ -155,6 +155,29 @@ TEST(ImportReal, BoxTexcoordsKeepsItsUvs) {
   EXPECT_FALSE(s->primitives[0].uv0.empty());
 }
 
+// Skins, morph targets and animations cannot be carried into static LODs: each is named once.
+TEST(ImportReal, SkinsMorphTargetsAndAnimationsAreReportedNotSilentlyDropped) {
+  auto has = [](const Scene& s, const std::string& what) {
+    return std::any_of(s.warnings.begin(), s.warnings.end(),
+                       [&](const std::string& w) { return w.find(what) != std::string::npos; });
+  };
+  auto skin = ImportScene(Assimp("glTF2/simple_skin/simple_skin.gltf"));
+  ASSERT_TRUE(skin.ok()) << skin.status().ToString();
+  EXPECT_EQ(skin->triangle_count(), 8u);
+  EXPECT_TRUE(has(*skin, "1 skinned mesh instance(s) (first: node 0)"));
+  EXPECT_TRUE(has(*skin, "1 animation(s) are not carried over"));
+  EXPECT_FALSE(has(*skin, "morph"));
+  auto morph = ImportScene(Assimp("glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf"));
+  ASSERT_TRUE(morph.ok()) << morph.status().ToString();
+  EXPECT_EQ(morph->triangle_count(), 12u);
+  EXPECT_TRUE(has(*morph, "1 primitive(s) with morph targets"));
+  EXPECT_FALSE(has(*morph, "skinned"));
+  // A static asset warns about none of them.
+  auto box = ImportScene(Assimp("glTF2/BoxTextured-glTF/BoxTextured.gltf"));
+  ASSERT_TRUE(box.ok()) << box.status().ToString();
+  EXPECT_FALSE(has(*box, "skinned") || has(*box, "morph") || has(*box, "animation"));
+}
+
 struct BadCase {
   const char* file;
   const char* message;  // a substring the error must contain

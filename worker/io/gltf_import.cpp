@@ -474,6 +474,17 @@ class GltfConverter {
     }
     std::vector<uint8_t> on_path(m_.nodes.size(), 0);
     for (int r : roots) RETURN_IF_ERROR(Visit(r, Identity(), 0, on_path));
+    // What a static mesh pipeline cannot carry over, said once each rather than dropped silently.
+    if (skinned_ > 0)
+      scene_.warnings.push_back(std::to_string(skinned_) + " skinned mesh instance(s) (first: node " +
+                                std::to_string(first_skinned_) +
+                                "): joints, weights and skeleton are not carried over; the LODs are static meshes "
+                                "in the bind pose, placed by the node's transform");
+    if (morph_primitives_ > 0)
+      scene_.warnings.push_back(std::to_string(morph_primitives_) +
+                                " primitive(s) with morph targets: the targets are dropped (the LODs keep the base shape)");
+    if (!m_.animations.empty())
+      scene_.warnings.push_back(std::to_string(m_.animations.size()) + " animation(s) are not carried over");
     return Status::Ok();
   }
 
@@ -488,6 +499,7 @@ class GltfConverter {
     if (node.mesh >= 0) {
       if (node.mesh >= int(m_.meshes.size())) return OutOfRange("node " + std::to_string(index) + " references mesh " + std::to_string(node.mesh) + " which does not exist");
       if (++instances_ > options_.limits.max_instances) return ResourceExhausted("more than " + std::to_string(options_.limits.max_instances) + " mesh instances");
+      if (node.skin >= 0 && skinned_++ == 0) first_skinned_ = index;
       RETURN_IF_ERROR(AddMesh(node.mesh, world));
     }
     for (int c : node.children) RETURN_IF_ERROR(Visit(c, world, depth + 1, on_path));
@@ -511,6 +523,7 @@ class GltfConverter {
         scene_.warnings.push_back(what + ": no POSITION attribute, skipped");
         continue;
       }
+      if (!src.targets.empty()) ++morph_primitives_;
       Primitive p;
       p.name = name;
       if (src.material >= int(scene_.materials.size()))
@@ -831,6 +844,9 @@ class GltfConverter {
   std::map<int, std::unique_ptr<draco::Mesh>> draco_;
   Scene& scene_;
   uint64_t instances_ = 0;
+  size_t skinned_ = 0;           // instances of a mesh with a skin
+  int first_skinned_ = -1;       // the first such node
+  size_t morph_primitives_ = 0;  // primitive instances with morph targets
 };
 
 }  // namespace

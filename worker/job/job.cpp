@@ -554,6 +554,7 @@ StatusOr<JobOutput> SweepJob::Finish() {
   out.skipped_candidates = result.skipped_candidates;
   out.coarse_grid = result.coarse_grid;
   out.seconds = result.seconds;
+  out.warnings = im.original.warnings;
   auto add = [&](std::string name, std::string bytes) {
     const std::string sha = Sha256Hex(bytes);
     out.artifacts.push_back({std::move(name), std::move(bytes), sha});
@@ -568,7 +569,8 @@ StatusOr<JobOutput> SweepJob::Finish() {
   report["versions"] = {{"lodsmith", "0.1.0"}, {"draco", DracoVersion()}, {"meshoptimizer", MeshoptimizerVersion()},
                         {"protobuf", google::protobuf::internal::VersionString(GOOGLE_PROTOBUF_VERSION)}};
   report["input"] = {{"file", im.input_name}, {"sha256", im.input_sha256},
-                     {"triangles", result.original_triangles}, {"textured", result.original_textured}};
+                     {"triangles", result.original_triangles}, {"textured", result.original_textured},
+                     {"warnings", im.original.warnings}};
   report["spec"] = nlohmann::json::parse(spec_json);
   report["spec_sha256"] = Sha256Hex(spec_json);
   nlohmann::json settings = nlohmann::json::array();

@@ -44,6 +44,7 @@ struct JobOutput {
   size_t settings = 0, candidates = 0, skipped_candidates = 0;
   int coarse_grid = 0;
   double seconds = 0;
+  std::vector<std::string> warnings;  // the import's (also in report.json, input.warnings)
 };
 
 struct JobLimits {
