@@ -178,7 +178,11 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
   if (!b.ok()) return Fail(b.status());
   ScoreOptions options;
   options.grid = grid_n;
-  auto r = Score(*a, *b, options);
+  auto ref = MakeScoreReference(*a, options);
+  if (!ref.ok()) return Fail(ref.status().WithContext(original));
+  if (const std::string w = ScoreReferenceWarning(ref->filled, ref->rays_hit, ref->rays_discarded); !w.empty())
+    std::fprintf(stderr, "lodsmith: %s: warning: %s\n", original.c_str(), w.c_str());
+  auto r = ScoreAgainst(*ref, *b, options);
   if (!r.ok()) return Fail(r.status().WithContext(original));
   const double secs = Seconds(start);
   if (as_json) {
@@ -187,6 +191,8 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
                         {"both", r->both},
                         {"only_original", r->only_a},
                         {"only_candidate", r->only_b},
+                        {"rays_hit_original", r->rays_hit_a},
+                        {"rays_hit_candidate", r->rays_hit_b},
                         {"rays_discarded_original", r->rays_discarded_a},
                         {"rays_discarded_candidate", r->rays_discarded_b},
                         {"seconds", secs}};

@@ -149,6 +149,14 @@ grep -q "warning: 1 skinned mesh instance(s)" "$OUT/skin.err" && ok || bad "simp
 grep -q "lodsmith sweep: .*warning: 1 animation(s) are not carried over" "$OUT/sweep-skin.err" && ok || bad "sweep did not warn: $(cat "$OUT/sweep-skin.err")"
 python3 -c 'import json, sys; w = json.load(open(sys.argv[1]))["input"]["warnings"]; assert any("skinned" in x for x in w), w' "$OUT/sweep-skin/report.json" && ok || bad "report.json input.warnings"
 python3 -c 'import json, sys; assert json.load(open(sys.argv[1]))["input"]["warnings"] == []' "$OUT/sweep-a/report.json" && ok || bad "a static asset's report has warnings"
+# An original with no inside (a flat card): every candidate scores 1, and the user is told the
+# volumetric score cannot rank them (stderr, report.json); score says so too.
+printf 'v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 0.5 0\nf 1 2 5\nf 2 3 5\nf 3 4 5\nf 4 1 5\n' > "$OUT/card.obj"
+"$LODSMITH" sweep "$OUT/card.obj" -o "$OUT/sweep-card" --score-grid 64 > /dev/null 2> "$OUT/sweep-card.err" && ok || bad "sweep card.obj"
+grep -q "warning: the original encloses no volume" "$OUT/sweep-card.err" && ok || bad "sweep of a card did not warn: $(cat "$OUT/sweep-card.err")"
+python3 -c 'import json, sys; i = json.load(open(sys.argv[1]))["input"]; assert i["score_reference"]["filled_voxels"] == 0 and any("no volume" in w for w in i["warnings"]), i' "$OUT/sweep-card/report.json" && ok || bad "card report.json"
+python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["input"]["score_reference"]; assert r["filled_voxels"] > 0 and 0 <= r["rays_discarded"] <= r["rays_hit"], r' "$OUT/sweep-a/report.json" && ok || bad "WusonOBJ score_reference"
+"$LODSMITH" score "$OUT/card.obj" "$OUT/card.obj" --grid 64 2>&1 >/dev/null | grep -q "encloses no volume" && ok || bad "score of a card did not warn"
 # A texture bound to a UV set its primitive lacks (assimp's texcoord_crash.gltf): the output is
 # still valid glTF (that primitive's material goes untextured).
 "$LODSMITH" convert "$M/glTF2/issue_3269/texcoord_crash.gltf" -o "$OUT/texcoord.glb" > /dev/null 2>&1 && ok || bad "convert texcoord_crash.gltf"

@@ -1,6 +1,7 @@
 // The distributed pool as deploy/docker-compose.yml runs it, as plain processes on loopback:
 // redis-server (AOF on) + lodsmith-server --queue + three lodsmith-worker processes.
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <atomic>
 #include <mutex>
@@ -194,6 +195,11 @@ std::vector<std::map<std::string, std::string>> RunJobs(ServerProcess& server, i
       continue;
     }
     auto files = Fetch(*stub, id);
+    // The report's timings differ; what it says of the original's scoring solid (carried back
+    // in each task's result by remote workers) must not.
+    const nlohmann::json report = nlohmann::json::parse(files["report.json"], nullptr, false);
+    EXPECT_TRUE(report.is_object() && report["input"].contains("score_reference")) << id;
+    if (report.is_object()) files["score_reference"] = report["input"].value("score_reference", nlohmann::json()).dump();
     files.erase("report.json");
     files.erase("report.html");
     out.push_back(files);
@@ -236,7 +242,7 @@ TEST(Workers, KilledWorkersLoseNothingAndTheLodsMatchTheEmbeddedPool) {
   EXPECT_GE(workers.deaths(), 3);
   ASSERT_EQ(distributed.size(), embedded.size());
   for (size_t i = 0; i < embedded.size(); ++i) {
-    EXPECT_EQ(distributed[i].size(), 3u) << "job " << i;  // lod1, lod2, lods
+    EXPECT_EQ(distributed[i].size(), 4u) << "job " << i;  // lod1, lod2, lods, the score reference
     EXPECT_TRUE(distributed[i] == embedded[i]) << "job " << i << ": the LODs differ from the embedded pool's";
   }
 }

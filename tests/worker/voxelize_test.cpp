@@ -104,19 +104,49 @@ TEST(Voxelize, RotatedCubeVolumeWithinPointOnePercent) {
   EXPECT_NEAR(volume / 8.0, 1.0, 0.001);
 }
 
+ScoreOptions GridOf(int n) {
+  ScoreOptions o;
+  o.grid = n;
+  return o;
+}
+
 TEST(Voxelize, OpenMeshDiscardsRaysAndReportsThem) {
   TriangleMesh b = test::BoxMesh({2, 2, 2}, {12, 12, 12});
   b.indices.resize(b.indices.size() - 6);  // drop the +x face
   auto v = Voxelize(b, UnitGrid(16, 0, 16));
   ASSERT_TRUE(v.ok());
   EXPECT_EQ(v->rays_discarded, 100u);  // the 10 x 10 x-rays through the missing face
+  EXPECT_EQ(v->rays_hit, 300u);        // 10 x 10 rays per axis meet the box
   EXPECT_EQ(v->solid.count(), 1000u);  // the y and z rays still fill the box
 }
 
-ScoreOptions GridOf(int n) {
-  ScoreOptions o;
-  o.grid = n;
-  return o;
+// When the volumetric score can be trusted: a closed box yes; the box without a face loses a
+// third of its rays (warned); a flat square has no inside (every candidate would score 1).
+TEST(Score, ReferenceWarningsNameOpenAndFlatOriginals) {
+  const TriangleMesh closed = test::BoxMesh({2, 2, 2}, {12, 12, 12});
+  TriangleMesh open = closed;
+  open.indices.resize(open.indices.size() - 6);
+  TriangleMesh flat;
+  flat.positions = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  flat.indices = {0, 1, 2, 0, 2, 3};
+  auto warning = [](const TriangleMesh& m) {
+    auto ref = MakeScoreReference(m, GridOf(64));
+    EXPECT_TRUE(ref.ok());
+    if (!ref.ok()) return std::string("error");
+    EXPECT_EQ(ref->filled, ref->solid.count());
+    return ScoreReferenceWarning(ref->filled, ref->rays_hit, ref->rays_discarded);
+  };
+  EXPECT_EQ(warning(closed), "");
+  EXPECT_NE(warning(open).find("33% of the scoring voxelizer's rays"), std::string::npos) << warning(open);
+  EXPECT_NE(warning(flat).find("encloses no volume"), std::string::npos) << warning(flat);
+  // The threshold: a fifth of the rays dropped is still trusted, a little more is not.
+  EXPECT_EQ(ScoreReferenceWarning(100, 1000, 200), "");
+  EXPECT_NE(ScoreReferenceWarning(100, 1000, 201), "");
+  // The flat square scores 1 against anything flat: the number the warning is about.
+  auto r = Score(flat, flat, GridOf(64));
+  ASSERT_TRUE(r.ok());
+  EXPECT_DOUBLE_EQ(r->score, 1.0);
+  EXPECT_EQ(r->both + r->only_a + r->only_b, 0u);
 }
 
 TEST(Score, KnownAnswers) {

@@ -20,6 +20,7 @@
 #include "pipeline/sweep.h"
 #include "render/preview.h"
 #include "simplify/meshopt_method.h"
+#include "volume/score.h"
 
 namespace lodsmith {
 
@@ -489,6 +490,9 @@ StatusOr<std::string> SweepJob::RunToBytes(size_t setting, bool ranking, unsigne
   ASSIGN_OR_RETURN(SettingOutcome o, impl_->context->RunSetting(setting, threads));
   for (v1::Candidate& c : impl_->CandidatesOf(o)) *r.add_candidates() = std::move(c);
   r.set_textured(o.textured);
+  r.set_reference_filled(o.reference.filled);
+  r.set_reference_rays_hit(o.reference.rays_hit);
+  r.set_reference_rays_discarded(o.reference.rays_discarded);
   for (size_t l = 0; l < o.best.size(); ++l) {
     r.add_best(o.best[l]);
     r.add_fewest(o.fewest[l]);
@@ -513,6 +517,9 @@ StatusOr<std::vector<v1::Candidate>> SweepJob::Merge(const std::string& bytes) {
   SettingOutcome o;
   o.setting = setting;
   o.textured = r.textured();
+  if (r.reference_rays_discarded() > r.reference_rays_hit())
+    return InvalidArgument("task result: more rays discarded than met the original");
+  o.reference = {true, r.reference_filled(), r.reference_rays_hit(), r.reference_rays_discarded()};
   for (const v1::Candidate& c : r.candidates()) {
     if (c.setting() != setting) return InvalidArgument("task result: a candidate of another setting");
     o.candidates.push_back(CandidateFrom(c));
@@ -555,6 +562,10 @@ StatusOr<JobOutput> SweepJob::Finish() {
   out.coarse_grid = result.coarse_grid;
   out.seconds = result.seconds;
   out.warnings = im.original.warnings;
+  if (result.reference.known)
+    if (std::string w = ScoreReferenceWarning(result.reference.filled, result.reference.rays_hit, result.reference.rays_discarded);
+        !w.empty())
+      out.warnings.push_back(std::move(w));
   auto add = [&](std::string name, std::string bytes) {
     const std::string sha = Sha256Hex(bytes);
     out.artifacts.push_back({std::move(name), std::move(bytes), sha});
@@ -570,7 +581,11 @@ StatusOr<JobOutput> SweepJob::Finish() {
                         {"protobuf", google::protobuf::internal::VersionString(GOOGLE_PROTOBUF_VERSION)}};
   report["input"] = {{"file", im.input_name}, {"sha256", im.input_sha256},
                      {"triangles", result.original_triangles}, {"textured", result.original_textured},
-                     {"warnings", im.original.warnings}};
+                     {"warnings", out.warnings}};
+  if (result.reference.known)
+    report["input"]["score_reference"] = {{"filled_voxels", result.reference.filled},
+                                          {"rays_hit", result.reference.rays_hit},
+                                          {"rays_discarded", result.reference.rays_discarded}};
   report["spec"] = nlohmann::json::parse(spec_json);
   report["spec_sha256"] = Sha256Hex(spec_json);
   nlohmann::json settings = nlohmann::json::array();

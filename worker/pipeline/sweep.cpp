@@ -238,6 +238,7 @@ StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) c
   const size_t budgets = spec_.lods.size();
   SettingOutcome out;
   out.setting = si;
+  out.reference = {true, im.reference->filled, im.reference->rays_hit, im.reference->rays_discarded};
   out.best.assign(budgets, -1);
   out.fewest.assign(budgets, -1);
   out.best_prims.resize(budgets);
@@ -396,6 +397,7 @@ void SweepMerger::Skip(size_t) { skipped_ += context_.plan().targets.size(); }
 
 void SweepMerger::Add(SettingOutcome o) {
   const size_t si = o.setting;
+  if (o.reference.known) reference_ = o.reference;
   // Total orders (ties: the earlier setting), so the winner does not depend on arrival order.
   for (size_t l = 0; l < best_.size(); ++l) {
     if (l < o.best.size() && o.best[l] >= 0) {
@@ -424,6 +426,7 @@ StatusOr<SweepResult> SweepMerger::Finish() {
   const SweepSpecPlain& spec = context_.spec();
   const SweepPlan& plan = context_.plan();
   SweepResult result;
+  result.reference = reference_;
   result.original_triangles = plan.original_triangles;
   result.original_textured = plan.original_textured;
   result.settings = plan.settings;

@@ -85,7 +85,14 @@ struct SweepSelected {
   Scene scene;             // the LOD, ready to export (textured when its method keeps materials)
 };
 
+// The original's scoring solid, for judging whether its scores mean anything (ScoreReferenceWarning).
+struct ReferenceStats {
+  bool known = false;  // false until a full-pass setting has built the solid
+  uint64_t filled = 0, rays_hit = 0, rays_discarded = 0;
+};
+
 struct SweepResult {
+  ReferenceStats reference;
   size_t original_triangles = 0;
   bool original_textured = false;
   std::vector<SweepSetting> settings;
@@ -121,6 +128,7 @@ struct SettingOutcome {
   std::vector<int> best, fewest;  // index into candidates per LOD budget, -1 = none
   std::vector<std::vector<Primitive>> best_prims, fewest_prims;
   bool textured = false;  // the meshes carry the original's materials and UVs
+  ReferenceStats reference;  // the same for every setting of a job
 };
 
 class SweepContext {
@@ -172,6 +180,7 @@ class SweepMerger {
  private:
   const SweepContext& context_;
   std::vector<std::vector<SweepCandidate>> candidates_;  // per setting
+  ReferenceStats reference_;
   std::vector<bool> textured_;                           // per setting
   size_t skipped_ = 0;
   struct Pick {

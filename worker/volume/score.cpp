@@ -1,6 +1,7 @@
 #include "volume/score.h"
 
 #include <bit>
+#include <cstdio>
 
 namespace lodsmith {
 
@@ -28,6 +29,8 @@ StatusOr<ScoreReference> MakeScoreReference(const TriangleMesh& original, const 
   vo.cancelled = options.cancelled;
   ASSIGN_OR_RETURN(VoxelizeResult v, Voxelize(original, ref.grid, vo));
   ref.solid = std::move(v.solid);
+  ref.filled = ref.solid.count();
+  ref.rays_hit = v.rays_hit;
   ref.rays_discarded = v.rays_discarded;
   return ref;
 }
@@ -39,9 +42,25 @@ StatusOr<ScoreResult> ScoreAgainst(const ScoreReference& reference, const Triang
   vo.cancelled = options.cancelled;
   ASSIGN_OR_RETURN(VoxelizeResult v, Voxelize(candidate, reference.grid, vo));
   ScoreResult r = CompareVolumes(reference.solid, v.solid);
+  r.rays_hit_a = reference.rays_hit;
+  r.rays_hit_b = v.rays_hit;
   r.rays_discarded_a = reference.rays_discarded;
   r.rays_discarded_b = v.rays_discarded;
   return r;
+}
+
+std::string ScoreReferenceWarning(uint64_t filled, uint64_t rays_hit, uint64_t rays_discarded) {
+  if (filled == 0)
+    return "the original encloses no volume at the scoring grid (an open surface such as a card, a plane or a "
+           "single-sided shell), so every candidate scores 1 and the volumetric score cannot rank them "
+           "(--surface-metric adds a surface distance per candidate)";
+  const double share = rays_hit ? double(rays_discarded) / double(rays_hit) : 0.0;
+  if (share <= kMaxDiscardedShare) return {};
+  char pct[16];
+  std::snprintf(pct, sizeof pct, "%.0f%%", 100 * share);
+  return std::string(pct) +
+         " of the scoring voxelizer's rays that meet the original cross it an odd number of times (holes, open or "
+         "single-sided parts) and are dropped: the volumetric score sees only its closed parts";
 }
 
 StatusOr<ScoreResult> Score(const TriangleMesh& original, const TriangleMesh& candidate, const ScoreOptions& options) {

@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <string>
 
 #include "core/status.h"
 #include "core/triangle_mesh.h"
@@ -26,7 +27,9 @@ struct ScoreResult {
   uint64_t both = 0;      // voxels filled in both
   uint64_t only_a = 0;    // filled in the original only
   uint64_t only_b = 0;    // filled in the candidate only
-  uint64_t rays_discarded_a = 0;
+  uint64_t rays_hit_a = 0;        // voxelizer rays that met the original
+  uint64_t rays_hit_b = 0;        // ... the candidate
+  uint64_t rays_discarded_a = 0;  // of those, the ones with an odd hit count
   uint64_t rays_discarded_b = 0;
   int grid = 0;
 };
@@ -38,10 +41,20 @@ ScoreResult CompareVolumes(const BitVolume& a, const BitVolume& b);
 struct ScoreReference {
   VoxelGrid grid;
   BitVolume solid;
-  uint64_t rays_discarded = 0;
+  uint64_t filled = 0;          // voxels inside the original
+  uint64_t rays_hit = 0;        // voxelizer rays that met the original
+  uint64_t rays_discarded = 0;  // of those, the ones with an odd hit count (not closed there)
 };
 StatusOr<ScoreReference> MakeScoreReference(const TriangleMesh& original, const ScoreOptions& options = {});
 StatusOr<ScoreResult> ScoreAgainst(const ScoreReference& reference, const TriangleMesh& candidate, const ScoreOptions& options = {});
+
+// Whether an original's voxelization can carry a volumetric score (the method assumes closed
+// meshes): empty when it can, else what is wrong, in words for the user. `filled`: voxels inside
+// it; `rays_hit` / `rays_discarded`: the voxelizer's rays that met it / crossed it an odd number
+// of times (dropped). Warns when nothing is inside (every candidate would score 1) or when more
+// than `kMaxDiscardedShare` of the rays that meet it are dropped.
+inline constexpr double kMaxDiscardedShare = 0.2;
+std::string ScoreReferenceWarning(uint64_t filled, uint64_t rays_hit, uint64_t rays_discarded);
 
 // Convenience: voxelize both in the original's grid and compare.
 StatusOr<ScoreResult> Score(const TriangleMesh& original, const TriangleMesh& candidate, const ScoreOptions& options = {});

@@ -154,10 +154,10 @@ StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& gri
     // Sort, check parity and fill. Rays of one slab write disjoint rows, so slabs run in parallel:
     // x-rays (y, z) fill row (y, z); y-rays (z, x) and z-rays (x, y) are split by the slab index
     // that selects disjoint rows (z for y-rays, y for z-rays).
-    std::atomic<uint64_t> discarded{0};
+    std::atomic<uint64_t> discarded{0}, hit{0};
     BitVolume& solid = result.solid;
     ParallelFor(size_t(n), threads, [&](size_t sb, size_t se, unsigned) {
-      uint64_t local_discarded = 0;
+      uint64_t local_discarded = 0, local_hit = 0;
       for (size_t s = sb; s < se; ++s) {
         for (int w = 0; w < n; ++w) {
           // axis x: ray (u=y=w, v=z=s); axis y: ray (u=z=s, v=x=w); axis z: ray (u=x=w, v=y=s)
@@ -167,6 +167,7 @@ StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& gri
           std::sort(b, e);
           const size_t k = size_t(e - b);
           if (k == 0) continue;
+          ++local_hit;
           if (k % 2) {
             ++local_discarded;
             continue;
@@ -187,8 +188,10 @@ StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& gri
         }
       }
       discarded += local_discarded;
+      hit += local_hit;
     });
     result.rays += rays;
+    result.rays_hit += hit.load();
     result.rays_discarded += discarded.load();
     result.hits_total += total;
     if (options.keep_hits) result.hits.axis[axis] = std::move(h);

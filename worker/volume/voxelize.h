@@ -51,6 +51,7 @@ struct VoxelizeResult {
   BitVolume solid;
   SurfaceHits hits;              // empty when !keep_hits
   uint64_t rays = 0;             // rays cast, over all voting axes
+  uint64_t rays_hit = 0;         // rays with at least one hit
   uint64_t rays_discarded = 0;   // rays with an odd hit count
   uint64_t hits_total = 0;
 };
