@@ -275,6 +275,8 @@ class Simplifier {
  private:
   Status Build();
   void Classify(uint32_t u);
+  // Whether u is plainly free: see Classify.
+  bool ClosedFanOfOneGroup(uint32_t u) const;
   template <typename Border>
   void InitialQuadric(uint32_t u, bool any_border, Border border);
   bool FindEdge(uint32_t u, uint32_t v, EdgeInfo* e) const;
@@ -744,7 +746,51 @@ Status Simplifier::Build() {
 
 // Edge topology around u: neighbours with their triangle counts and wedges at both ends; then
 // u's kind and initial quadric.
+bool Simplifier::ClosedFanOfOneGroup(uint32_t u) const {
+  constexpr uint32_t kMax = 32;
+  uint32_t src[kMax], dst[kMax], gsrc[kMax], gdst[kMax];
+  uint32_t n = 0, gu = UINT32_MAX;
+  bool ok = true;
+  ForTris(u, [&](uint32_t t) {
+    if (!ok) return;
+    if (n == kMax) {
+      ok = false;
+      return;
+    }
+    int k = 0;
+    while (k < 3 && tri_v_[3 * size_t(t) + k] != u) ++k;
+    const uint32_t a = 3 * t + (k + 1) % 3, b = 3 * t + (k + 2) % 3;
+    const uint32_t g = wedge_group_[tri_[3 * size_t(t) + k]];
+    if (gu == UINT32_MAX) gu = g;
+    src[n] = tri_v_[a], dst[n] = tri_v_[b];
+    gsrc[n] = wedge_group_[tri_[a]], gdst[n] = wedge_group_[tri_[b]];
+    ok = g == gu && src[n] != u && dst[n] != u && src[n] != dst[n];
+    ++n;
+  });
+  if (!ok || n < 3) return false;
+  // Walk the fan: each triangle's far side leads to the first one starting there, with the same
+  // wedge group on both sides of that neighbour. A walk through all n triangles, each once, back
+  // to the start is a single closed cycle: every neighbour once on each side (a neighbour twice on
+  // one side leaves a triangle the first match never reaches).
+  uint32_t at = 0, visited = 1;
+  for (uint32_t step = 1; step < n; ++step) {
+    uint32_t next = 0;
+    while (next < n && src[next] != dst[at]) ++next;
+    if (next == n || (visited >> next & 1) || gsrc[next] != gdst[at]) return false;
+    visited |= 1u << next;
+    at = next;
+  }
+  return dst[at] == src[0] && gdst[at] == gsrc[0];
+}
+
 void Simplifier::Classify(uint32_t u) {
+  // Most vertices of a mesh are interior, on one wedge group: a closed fan found by one walk is
+  // free with no border planes, exactly what the general classification below concludes for it.
+  if (ClosedFanOfOneGroup(u)) {
+    kind_[u] = kFree;
+    InitialQuadric(u, false, [](uint32_t) { return false; });
+    return;
+  }
   struct Nb {
     uint32_t v, count, wu0, wu1, wv0, wv1, t0, t1;
   };
