@@ -312,6 +312,19 @@ class Simplifier {
   // as (lower, higher vertex) keyed at their lower bound.
   template <typename Take>
   void KeyPairsOf(uint32_t u, Take take, std::vector<HeapEntry>& part) const {
+    if (!plain_.empty() && plain_[u]) {
+      // A closed fan walked once (ClosedFanOfOneGroup): each neighbour is the next corner after u
+      // in exactly one of its triangles, so no pair repeats.
+      ForTris(u, [&](uint32_t t) {
+        int k = 0;
+        while (tri_v_[3 * size_t(t) + k] != u) ++k;
+        const uint32_t v = tri_v_[3 * size_t(t) + (k + 1) % 3];
+        if ((kind_[u] == kLocked && kind_[v] == kLocked) || !take(v)) return;
+        const uint32_t a = std::min(u, v), b = std::max(u, v);
+        part.push_back({float(LowerBound(a, b)), a, b, version_[a], version_[b]});
+      });
+      return;
+    }
     const size_t first = part.size();
     ForTris(u, [&](uint32_t t) {
       for (int c = 0; c < 3; ++c) {
@@ -395,6 +408,8 @@ class Simplifier {
   std::vector<V3> pos_;
   std::vector<Vec3> pos_orig_;  // bit-exact output for vertices that never moved
   std::vector<uint8_t> moved_, alive_, kind_;
+  // Until the first queue is seeded: the vertex's fan passed ClosedFanOfOneGroup (KeyPairsOf).
+  std::vector<uint8_t> plain_;
   // Rejected pairs wait for a ring change of either end: blocked_[x] is 1 when x's rejected
   // partners are in rejected_[2x], rejected_[2x + 1] (UINT32_MAX: empty), 2 when there were more
   // (then every pair of x is keyed again).
@@ -708,6 +723,7 @@ Status Simplifier::Build() {
   moved_.assign(nv, 0);
   blocked_.assign(nv, 0);
   rejected_.assign(2 * nv, UINT32_MAX);
+  plain_.assign(nv, 0);
   version_.assign(nv, 0);
   kind_.assign(nv, kLocked);
   quadric_.assign(nv, Quadric{});
@@ -788,6 +804,7 @@ void Simplifier::Classify(uint32_t u) {
   // free with no border planes, exactly what the general classification below concludes for it.
   if (ClosedFanOfOneGroup(u)) {
     kind_[u] = kFree;
+    plain_[u] = 1;
     InitialQuadric(u, false, [](uint32_t) { return false; });
     return;
   }
@@ -1645,7 +1662,7 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
     arenas_[1 + l].clear();
   }
   StartLoop(lanes_);
-  if (phase == 0) Seed(lanes_);
+  if (phase == 0) Seed(lanes_), plain_ = {};
   else Reseed(lanes_, std::move(carried_), was_cut_);
   const size_t base_alive = alive_tris_;
   const double base_error = max_error_;
@@ -1834,7 +1851,7 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     lane.logging = opt_.record != nullptr;
     StartLoop(one);
     if (phase > 0) Reseed(one, std::move(carried_), was_cut_);
-    else Seed(one);
+    else Seed(one), plain_ = {};
     size_t since_poll = 0;
     while (next_ < order_.size() && !lane.queue.empty()) {
       if (++since_poll >= 4096) {
