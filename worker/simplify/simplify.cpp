@@ -662,8 +662,9 @@ Status Simplifier::Build() {
   // Triangles; those with a repeated welded vertex are dropped.
   size_t corners = 0;
   for (const Primitive& pr : in_) corners += pr.indices.size();
-  tri_.reserve(corners);
-  tri_v_.reserve(corners);
+  tri_.resize(corners);
+  tri_v_.resize(corners);
+  size_t kept = 0;  // corners written
   for (size_t p = 0; p < in_.size(); ++p) {
     const auto& idx = in_[p].indices;
     for (size_t t = 0; t + 2 < idx.size(); t += 3) {
@@ -673,10 +674,13 @@ Status Simplifier::Build() {
         ++stats_.dropped_triangles;
         continue;
       }
-      for (const uint32_t w : {w0, w1, w2}) tri_.push_back(w);
-      for (const uint32_t x : {a, b, c}) tri_v_.push_back(x);
+      tri_[kept] = w0, tri_[kept + 1] = w1, tri_[kept + 2] = w2;
+      tri_v_[kept] = a, tri_v_[kept + 1] = b, tri_v_[kept + 2] = c;
+      kept += 3;
     }
   }
+  tri_.resize(kept);
+  tri_v_.resize(kept);
   // The source tables are done with: freed before the per-vertex and per-triangle arrays below.
   src_pos = {}, first_normal = {};
   for (auto* x : {&src_prim, &src_local, &pid, &vertex_of, &gid, &wedge_of, &group_head, &next_in_group, &src_order}) *x = {};
