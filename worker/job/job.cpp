@@ -519,7 +519,8 @@ StatusOr<std::vector<v1::Candidate>> SweepJob::Merge(const std::string& bytes) {
   o.textured = r.textured();
   if (r.reference_rays_discarded() > r.reference_rays_hit())
     return InvalidArgument("task result: more rays discarded than met the original");
-  o.reference = {true, r.reference_filled(), r.reference_rays_hit(), r.reference_rays_discarded()};
+  // A worker that predates these fields sends none (no ray met the original): unknown, not empty.
+  o.reference = {r.reference_rays_hit() > 0, r.reference_filled(), r.reference_rays_hit(), r.reference_rays_discarded()};
   for (const v1::Candidate& c : r.candidates()) {
     if (c.setting() != setting) return InvalidArgument("task result: a candidate of another setting");
     o.candidates.push_back(CandidateFrom(c));
