@@ -300,6 +300,7 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
   if (as_json) {
     nlohmann::json j = {{"input", input}, {"method", MethodName(method.method)}, {"input_triangles", original},
                         {"source_triangles", run->source_triangles}, {"lods", lods}, {"seconds", seconds},
+                        {"warnings", scene->warnings},
                         {"simplifier", {{"vertices", run->stats.vertices}, {"wedges", run->stats.wedges},
                                         {"free", run->stats.free}, {"border", run->stats.border},
                                         {"seam", run->stats.seam}, {"locked", run->stats.locked},

@@ -145,6 +145,7 @@ node "$VALIDATE" "$OUT"/sweep-latin1/*.glb > "$OUT/validation.txt" && ok || { ba
 # and sweep's report.json lists it under input.warnings; the LODs are still written.
 "$LODSMITH" simplify "$M/glTF2/simple_skin/simple_skin.gltf" -o "$OUT/skin.glb" --ratio 0.5 > /dev/null 2> "$OUT/skin.err" && ok || bad "simplify simple_skin"
 grep -q "warning: 1 skinned mesh instance(s)" "$OUT/skin.err" && ok || bad "simplify did not warn about the skin: $(cat "$OUT/skin.err")"
+"$LODSMITH" simplify "$M/glTF2/simple_skin/simple_skin.gltf" -o "$OUT/skin.glb" --ratio 0.5 --json 2> /dev/null | python3 -c 'import json, sys; w = json.load(sys.stdin)["warnings"]; assert len(w) == 2 and "skinned" in w[0], w' && ok || bad "simplify --json warnings"
 "$LODSMITH" sweep "$M/glTF2/simple_skin/simple_skin.gltf" -o "$OUT/sweep-skin" --methods direct --score-grid 64 > /dev/null 2> "$OUT/sweep-skin.err" && ok || bad "sweep simple_skin"
 grep -q "lodsmith sweep: .*warning: 1 animation(s) are not carried over" "$OUT/sweep-skin.err" && ok || bad "sweep did not warn: $(cat "$OUT/sweep-skin.err")"
 python3 -c 'import json, sys; w = json.load(open(sys.argv[1]))["input"]["warnings"]; assert any("skinned" in x for x in w), w' "$OUT/sweep-skin/report.json" && ok || bad "report.json input.warnings"

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <set>
@@ -153,6 +154,52 @@ TEST(Simplify, TetrahedronStopsAtFourTriangles) {
   const Lod l = SimplifyOne(p, 1);
   EXPECT_EQ(Triangles(l), 4u);
   EXPECT_EQ(l.triangles, 4u);
+}
+
+// A vertex where two closed surfaces touch (a bowtie: two separate fans, welded by position)
+// stays exactly where it is and keeps the surfaces apart; so does a fin (an edge of three
+// triangles). Small fans (12 and 3 triangles) go through Classify's fast path and must be
+// turned away there.
+TEST(Simplify, NonManifoldVerticesStayAndKeepTheirSurfacesApart) {
+  TriangleMesh a = test::Sphere({0, 0, 1}, 1, 12, 12), b = test::Sphere({0, 0, -1}, 1, 12, 12);
+  Primitive p = FromMesh(a);
+  const uint32_t off = uint32_t(p.positions.size());
+  for (const Vec3& x : b.positions) p.positions.push_back(x);
+  for (uint32_t i : b.indices) p.indices.push_back(i + off);
+  // A fin: one more triangle on an edge of the upper sphere's equator band.
+  const uint32_t fin = uint32_t(p.positions.size());
+  p.positions.push_back({3, 3, 1});
+  p.indices.insert(p.indices.end(), {a.indices[3 * 40], a.indices[3 * 40 + 1], fin});
+  const Lod l = SimplifyOne(p, p.indices.size() / 3 / 5);
+  ASSERT_EQ(l.primitives.size(), 1u);
+  const Primitive& o = l.primitives[0];
+  EXPECT_LT(Triangles(l), p.indices.size() / 3 / 2);
+  // The touching point survives exactly, and the spheres stay two surfaces: linked through any
+  // vertex but that point, the triangles fall into two groups.
+  const Vec3 touch{0, 0, 0};
+  EXPECT_NE(std::find(o.positions.begin(), o.positions.end(), touch), o.positions.end());
+  std::map<Vec3, uint32_t> id;
+  for (const Vec3& x : o.positions) id.emplace(x, uint32_t(id.size()));
+  std::vector<uint32_t> parent(id.size());
+  for (uint32_t i = 0; i < parent.size(); ++i) parent[i] = i;
+  auto find = [&](uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  for (size_t t = 0; t < o.indices.size(); t += 3) {
+    std::vector<uint32_t> c;
+    for (int k = 0; k < 3; ++k)
+      if (o.positions[o.indices[t + k]] != touch) c.push_back(id[o.positions[o.indices[t + k]]]);
+    for (size_t k = 1; k < c.size(); ++k) parent[find(c[k])] = find(c[0]);
+  }
+  std::set<uint32_t> groups;
+  for (const auto& [x, i] : id)
+    if (x != touch) groups.insert(find(i));
+  EXPECT_EQ(groups.size(), 2u);
+  // The fin's apex and the edge it stands on are still there.
+  EXPECT_NE(std::find(o.positions.begin(), o.positions.end(), Vec3{3, 3, 1}), o.positions.end());
+  for (uint32_t i : {a.indices[3 * 40], a.indices[3 * 40 + 1]})
+    EXPECT_NE(std::find(o.positions.begin(), o.positions.end(), a.positions[i]), o.positions.end());
 }
 
 TEST(Simplify, SphereErrorGrowsAsTargetShrinksAndStaysManifoldAndOutward) {

@@ -764,8 +764,8 @@ Status Simplifier::Build() {
   return Status();
 }
 
-// Edge topology around u: neighbours with their triangle counts and wedges at both ends; then
-// u's kind and initial quadric.
+// Whether u's triangles form one closed, consistently oriented fan on one wedge group, with the
+// same wedge group on both sides of every neighbour (Classify's fast path).
 bool Simplifier::ClosedFanOfOneGroup(uint32_t u) const {
   constexpr uint32_t kMax = 32;
   uint32_t src[kMax], dst[kMax], gsrc[kMax], gdst[kMax];
@@ -803,6 +803,8 @@ bool Simplifier::ClosedFanOfOneGroup(uint32_t u) const {
   return dst[at] == src[0] && gdst[at] == gsrc[0];
 }
 
+// Edge topology around u: neighbours with their triangle counts and wedges at both ends; then
+// u's kind and initial quadric.
 void Simplifier::Classify(uint32_t u) {
   // Most vertices of a mesh are interior, on one wedge group: a closed fan found by one walk is
   // free with no border planes, exactly what the general classification below concludes for it.
