@@ -155,6 +155,34 @@ TEST(ImportReal, BoxTexcoordsKeepsItsUvs) {
   EXPECT_FALSE(s->primitives[0].uv0.empty());
 }
 
+// One UV set is imported: a texture on another one is dropped with a warning, never mapped by
+// the wrong coordinates (BoxTexcoords has its metallic-roughness map on TEXCOORD_1).
+TEST(ImportReal, TexturesOnAnotherUvSetAreDroppedAndNamed) {
+  auto s = ImportScene(Assimp("glTF2/BoxTexcoords-glTF/boxTexcoords.gltf"));
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ASSERT_EQ(s->materials.size(), 1u);
+  EXPECT_GE(s->materials[0].base_color.texture, 0);
+  EXPECT_EQ(s->materials[0].metallic_roughness.texture, -1);
+  ASSERT_EQ(s->warnings.size(), 1u);
+  EXPECT_NE(s->warnings[0].find("metallic-roughness (TEXCOORD_1) texture(s) dropped"), std::string::npos) << s->warnings[0];
+  // Without a base color texture TEXCOORD_0 is the set imported: a map there stays, one on set 1 goes.
+  const auto dir = test::TempDir();
+  for (const char* f : {"boxTexcoords.bin", "texture.png"})
+    std::filesystem::copy_file(Assimp(std::string("glTF2/BoxTexcoords-glTF/") + f), dir / f);
+  nlohmann::json j = nlohmann::json::parse(std::ifstream(Assimp("glTF2/BoxTexcoords-glTF/boxTexcoords.gltf")));
+  auto& pbr = j["materials"][0]["pbrMetallicRoughness"];
+  pbr.erase("baseColorTexture");
+  for (int set : {0, 1}) {
+    pbr["metallicRoughnessTexture"]["texCoord"] = set;
+    std::ofstream(dir / "box.gltf") << j.dump();
+    auto t = ImportScene((dir / "box.gltf").string());
+    ASSERT_TRUE(t.ok()) << t.status().ToString();
+    EXPECT_EQ(t->materials[0].metallic_roughness.texture >= 0, set == 0) << set;
+    EXPECT_EQ(t->warnings.size(), set == 0 ? 0u : 1u) << set;
+  }
+  std::filesystem::remove_all(dir);
+}
+
 // Skins, morph targets and animations cannot be carried into static LODs: each is named once.
 TEST(ImportReal, SkinsMorphTargetsAndAnimationsAreReportedNotSilentlyDropped) {
   auto has = [](const Scene& s, const std::string& what) {

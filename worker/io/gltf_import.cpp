@@ -745,12 +745,27 @@ class GltfConverter {
       d.alpha_mode = src.alphaMode == "MASK" ? AlphaMode::kMask : src.alphaMode == "BLEND" ? AlphaMode::kBlend : AlphaMode::kOpaque;
       d.alpha_cutoff = float(src.alphaCutoff);
       d.double_sided = src.doubleSided;
-      // Only the base color's UV set is imported (as TEXCOORD_0); textures on other sets are dropped.
-      auto uses_other_set = [&](int texcoord) { return texcoord != pbr.baseColorTexture.texCoord && pbr.baseColorTexture.index >= 0; };
-      if (d.metallic_roughness.texture >= 0 && uses_other_set(pbr.metallicRoughnessTexture.texCoord)) d.metallic_roughness.texture = -1;
-      if (d.normal.texture >= 0 && uses_other_set(src.normalTexture.texCoord)) d.normal.texture = -1;
-      if (d.occlusion.texture >= 0 && uses_other_set(src.occlusionTexture.texCoord)) d.occlusion.texture = -1;
-      if (d.emissive.texture >= 0 && uses_other_set(src.emissiveTexture.texCoord)) d.emissive.texture = -1;
+      // One UV set is imported (as TEXCOORD_0): the base color texture's (AddMesh picks the same),
+      // else set 0. A texture on another set cannot be mapped by it: dropped, and said so.
+      auto set_of = [](const auto& info) {
+        const UvTransform t = ReadTextureTransform(info.extensions);
+        return t.texcoord >= 0 ? t.texcoord : info.texCoord;
+      };
+      const int imported = pbr.baseColorTexture.index >= 0 ? set_of(pbr.baseColorTexture) : 0;
+      std::string dropped;
+      auto keep_on_set = [&](TextureRef& ref, int set, const char* what) {
+        if (ref.texture < 0 || set == imported) return;
+        ref.texture = -1;
+        dropped += std::string(dropped.empty() ? "" : ", ") + what + " (TEXCOORD_" + std::to_string(set) + ")";
+      };
+      keep_on_set(d.metallic_roughness, set_of(pbr.metallicRoughnessTexture), "metallic-roughness");
+      keep_on_set(d.normal, set_of(src.normalTexture), "normal");
+      keep_on_set(d.occlusion, set_of(src.occlusionTexture), "occlusion");
+      keep_on_set(d.emissive, set_of(src.emissiveTexture), "emissive");
+      if (!dropped.empty())
+        scene_.warnings.push_back("material " + std::to_string(scene_.materials.size()) + " ('" + d.name + "'): " + dropped +
+                                  " texture(s) dropped: they use a UV set other than the imported TEXCOORD_" +
+                                  std::to_string(imported));
       scene_.materials.push_back(d);
     }
     return Status::Ok();
