@@ -114,9 +114,13 @@ int RunInfo(const std::string& input, bool as_json) {
   return kExitOk;
 }
 
+void PrintWarning(const std::string& input, const std::string& w) {
+  std::fprintf(stderr, "lodsmith: %s: warning: %s\n", input.c_str(), w.c_str());
+}
+
 // The importer's warnings (textures dropped, skins, degenerate triangles, ...) on stderr.
 void PrintImportWarnings(const std::string& input, const Scene& s) {
-  for (const std::string& w : s.warnings) std::fprintf(stderr, "lodsmith: %s: warning: %s\n", input.c_str(), w.c_str());
+  for (const std::string& w : s.warnings) PrintWarning(input, w);
 }
 
 int RunConvert(const std::string& input, const std::string& output, const ExportOptions& options) {
@@ -181,7 +185,7 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
   auto ref = MakeScoreReference(*a, options);
   if (!ref.ok()) return Fail(ref.status().WithContext(original));
   if (const std::string w = ScoreReferenceWarning(ref->filled, ref->rays_hit, ref->rays_discarded); !w.empty())
-    std::fprintf(stderr, "lodsmith: %s: warning: %s\n", original.c_str(), w.c_str());
+    PrintWarning(original, w);
   auto r = ScoreAgainst(*ref, *b, options);
   if (!r.ok()) return Fail(r.status().WithContext(original));
   const double secs = Seconds(start);
