@@ -336,6 +336,8 @@ void AddSweepFlags(CLI::App* cmd, SweepFlags& f) {
   cmd->add_option("--select", f.select, "highest (score at the budget) | fewest (triangles reaching --min-score)")
       ->check(CLI::IsMember({"highest", "fewest"}));
   cmd->add_option("--min-score", f.min_score, "with --select fewest: the score each LOD must reach")->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--rank-by", f.rank_by, "auto (the volumetric score, or the mean surface distance when the original has no closed volume to score) | volume | surface")
+      ->check(CLI::IsMember({"auto", "volume", "surface"}));
   cmd->add_flag("--surface-metric", f.surface_metric, "Also measure each candidate's symmetric Hausdorff and mean surface distance");
   cmd->add_option("--search", f.search, "full (every setting) | adaptive (a cheap first pass picks the settings worth the full run)")
       ->check(CLI::IsMember({"full", "adaptive"}));

@@ -324,8 +324,13 @@ int RunSubmit(const SweepFlags& sweep, const ExportOptions& export_flags, const 
   sa.sa_handler = OnSigint;
   sigaction(SIGINT, &sa, nullptr);
   const size_t budgets = size_t(spec->lods_size());
+  // The live line shows the best candidate per LOD by what ranks them: the score, or the mean
+  // surface distance (asked for, or measured unasked: the job fell back to it for an original
+  // its score cannot rank).
   std::vector<double> best(budgets, -1);
   std::vector<std::string> best_label(budgets);
+  const bool surface_asked = spec->surface_metric();
+  bool by_distance = spec->selection_metric() == v1::METRIC_SURFACE;
   size_t scored = 0, settings_done = 0, settings = 0;
   const auto start = std::chrono::steady_clock::now();
   WatchOutcome w = Follow(*client, resp.job_id(), 0, [&](const v1::JobEvent& e) {
@@ -338,7 +343,15 @@ int RunSubmit(const SweepFlags& sweep, const ExportOptions& export_flags, const 
     if (e.has_candidate_scored()) {
       ++scored;
       const v1::Candidate& c = e.candidate_scored();
-      if (c.lod() >= 0 && size_t(c.lod()) < budgets && c.score() > best[c.lod()]) best[c.lod()] = c.score(), best_label[c.lod()] = c.label();
+      if (c.has_surface() && !surface_asked && spec->selection_metric() != v1::METRIC_VOLUME && !by_distance) {
+        by_distance = true;
+        std::fill(best.begin(), best.end(), -1);
+      }
+      if (c.lod() >= 0 && size_t(c.lod()) < budgets) {
+        const double m = by_distance ? (c.has_surface() ? c.surface().mean_of_diagonal() : -1) : c.score();
+        const double cur = best[c.lod()];
+        if (m >= 0 && (cur < 0 || (by_distance ? m < cur : m > cur))) best[c.lod()] = m, best_label[c.lod()] = c.label();
+      }
     }
     if (e.has_setting_finished() && !e.setting_finished().ranking()) ++settings_done;
     if (remote.json) return;
@@ -350,7 +363,8 @@ int RunSubmit(const SweepFlags& sweep, const ExportOptions& export_flags, const 
       line = b;
       for (size_t l = 0; l < budgets; ++l) {
         if (best[l] < 0) continue;
-        std::snprintf(b, sizeof b, " LOD%zu %.4f (%s)", l + 1, best[l], best_label[l].c_str());
+        if (by_distance) std::snprintf(b, sizeof b, " LOD%zu d=%.2e (%s)", l + 1, best[l], best_label[l].c_str());
+        else std::snprintf(b, sizeof b, " LOD%zu %.4f (%s)", l + 1, best[l], best_label[l].c_str());
         line += b;
       }
       std::fprintf(stderr, "%-110s", line.c_str());

@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -55,6 +56,9 @@ StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& f, const ExportOptions& expo
   if (f.select == "highest") spec.set_selection(v1::HIGHEST_SCORE);
   if (f.select == "fewest") spec.set_selection(v1::FEWEST_TRIANGLES);
   if (f.surface_metric) spec.set_surface_metric(true);
+  if (f.rank_by == "auto") spec.set_selection_metric(v1::METRIC_AUTO);
+  if (f.rank_by == "volume") spec.set_selection_metric(v1::METRIC_VOLUME);
+  if (f.rank_by == "surface") spec.set_selection_metric(v1::METRIC_SURFACE);
   if (f.search == "adaptive") spec.set_adaptive(true);
   if (f.search == "full") spec.set_adaptive(false);
   if (f.texture == "auto") spec.set_texture(v1::TEXTURE_AUTO);
@@ -89,10 +93,18 @@ Status WriteArtifacts(const std::string& dir, const std::vector<JobArtifact>& ar
 }
 
 void PrintSelection(const std::vector<v1::LodSelected>& selected) {
-  std::printf("%-5s %-22s %10s %10s %9s  %s\n", "LOD", "setting", "target", "triangles", "score", "file");
-  for (const v1::LodSelected& s : selected)
-    std::printf("%-5u %-22s %10llu %10llu %9.6f  %s\n", s.lod() + 1, s.label().c_str(), (unsigned long long)s.target(),
-                (unsigned long long)s.triangles(), s.score(), s.file().c_str());
+  // The surface distance (of the box diagonal) is shown when it was measured.
+  const bool surface = std::any_of(selected.begin(), selected.end(), [](const v1::LodSelected& s) { return s.has_surface(); });
+  if (std::any_of(selected.begin(), selected.end(), [](const v1::LodSelected& s) { return s.by_surface(); }))
+    std::printf("selected by mean surface distance (lower is better), not by score\n");
+  std::printf("%-5s %-22s %10s %10s %9s%s  %s\n", "LOD", "setting", "target", "triangles", "score", surface ? "  mean/diag" : "", "file");
+  for (const v1::LodSelected& s : selected) {
+    char dist[32] = "";
+    if (surface && s.has_surface()) std::snprintf(dist, sizeof dist, "  %9.3e", s.surface().mean_of_diagonal());
+    else if (surface) std::snprintf(dist, sizeof dist, "  %9s", "-");
+    std::printf("%-5u %-22s %10llu %10llu %9.6f%s  %s\n", s.lod() + 1, s.label().c_str(), (unsigned long long)s.target(),
+                (unsigned long long)s.triangles(), s.score(), dist, s.file().c_str());
+  }
 }
 
 int RunSweepCommand(const SweepFlags& flags, const ExportOptions& export_flags) {

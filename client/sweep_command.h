@@ -20,6 +20,7 @@ struct SweepFlags {
   unsigned curve = 0;
   bool curve_set = false;
   std::string select;                       // "highest" | "fewest"
+  std::string rank_by;                      // "auto" | "volume" | "surface" (SelectionMetric)
   std::string texture;                      // "auto" | "none" | "bake"
   std::string texture_format;               // "png" | "jpeg" (baked atlases)
   std::string search;                       // "full" | "adaptive"

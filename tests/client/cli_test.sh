@@ -158,6 +158,17 @@ grep -q "warning: the original encloses no volume" "$OUT/sweep-card.err" && ok |
 python3 -c 'import json, sys; i = json.load(open(sys.argv[1]))["input"]; assert i["score_reference"]["filled_voxels"] == 0 and any("no volume" in w for w in i["warnings"]), i' "$OUT/sweep-card/report.json" && ok || bad "card report.json"
 python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["input"]["score_reference"]; assert r["filled_voxels"] > 0 and 0 <= r["rays_discarded"] <= r["rays_hit"], r' "$OUT/sweep-a/report.json" && ok || bad "WusonOBJ score_reference"
 "$LODSMITH" score "$OUT/card.obj" "$OUT/card.obj" --grid 64 2>&1 >/dev/null | grep -q "encloses no volume" && ok || bad "score of a card did not warn"
+# ... so the sweep ranks the card's candidates by surface distance instead, and says so; asked for
+# the volumetric score it keeps it. A closed asset keeps the score; --rank-by surface cannot go
+# with a min_score (a volumetric score).
+grep -q "selected by mean surface distance instead" "$OUT/sweep-card.err" && ok || bad "sweep of a card did not say how it selected: $(cat "$OUT/sweep-card.err")"
+python3 -c 'import json, sys; r = json.load(open(sys.argv[1])); assert r["selection_metric"] == "surface" and all("surface" in s for s in r["selected"]), r["selected"]' "$OUT/sweep-card/report.json" && ok || bad "card report.json selection_metric"
+"$LODSMITH" sweep "$OUT/card.obj" -o "$OUT/sweep-card-volume" --score-grid 64 --rank-by volume > "$OUT/sweep-card-volume.out" 2> "$OUT/sweep-card-volume.err" && ok || bad "sweep --rank-by volume"
+grep -q "encloses no volume" "$OUT/sweep-card-volume.err" && ! grep -q "surface distance" "$OUT/sweep-card-volume.err" "$OUT/sweep-card-volume.out" && ok || bad "--rank-by volume: $(cat "$OUT/sweep-card-volume.err")"
+python3 -c 'import json, sys; assert json.load(open(sys.argv[1]))["selection_metric"] == "volume"' "$OUT/sweep-card-volume/report.json" && ok || bad "card --rank-by volume report.json"
+python3 -c 'import json, sys; assert json.load(open(sys.argv[1]))["selection_metric"] == "volume"' "$OUT/sweep-a/report.json" && ok || bad "WusonOBJ was not ranked by its volumetric score"
+"$LODSMITH" sweep "$OUT/card.obj" -o "$OUT/sweep-card-bad" --rank-by surface --select fewest --min-score 0.9 > /dev/null 2> "$OUT/sweep-card-bad.err"
+[ $? -eq 2 ] && grep -q "FEWEST_TRIANGLES" "$OUT/sweep-card-bad.err" && ok || bad "--rank-by surface with --select fewest: $(cat "$OUT/sweep-card-bad.err")"
 # A texture bound to a UV set its primitive lacks (assimp's texcoord_crash.gltf): the output is
 # still valid glTF (that primitive's material goes untextured).
 "$LODSMITH" convert "$M/glTF2/issue_3269/texcoord_crash.gltf" -o "$OUT/texcoord.glb" > /dev/null 2>&1 && ok || bad "convert texcoord_crash.gltf"

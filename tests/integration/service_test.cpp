@@ -1,6 +1,8 @@
 // lodsmith-server as users meet it: real processes on loopback, the wire API and the CLI.
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include <atomic>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
@@ -137,6 +139,21 @@ TEST(Service, SubmitWatchFetchGivesTheBytesOfALocalSweep) {
       << ReadAll(dir / "skin.txt");
   EXPECT_NE(ReadAll(dir / "skin.txt").find("warning: 1 skinned mesh instance(s)"), std::string::npos) << ReadAll(dir / "skin.txt");
   EXPECT_EQ(ReadAll(dir / "submit.txt").find("warning:"), std::string::npos) << "jaiqua has nothing to warn about";
+  EXPECT_EQ(out.find("surface distance"), std::string::npos) << "jaiqua is ranked by its volumetric score";
+  // A flat card has no inside to score: the job ranks by surface distance, and the user's table
+  // and warnings say so.
+  {
+    std::ofstream card(dir / "card.obj");
+    card << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 0.5 0\nf 1 2 5\nf 2 3 5\nf 3 4 5\nf 4 1 5\n";
+  }
+  ASSERT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " submit " + (dir / "card.obj").string() + " --server " + server.address() +
+                  " -o " + (dir / "card").string() + " --methods direct,meshopt --score-grid 64 > " + (dir / "card.txt").string() +
+                  " 2> " + (dir / "card.err").string()),
+            0)
+      << ReadAll(dir / "card.err");
+  EXPECT_NE(ReadAll(dir / "card.err").find("selected by mean surface distance instead"), std::string::npos) << ReadAll(dir / "card.err");
+  EXPECT_NE(ReadAll(dir / "card.txt").find("selected by mean surface distance"), std::string::npos) << ReadAll(dir / "card.txt");
+  EXPECT_NE(ReadAll(dir / "card.txt").find("mean/diag"), std::string::npos) << ReadAll(dir / "card.txt");
 }
 
 TEST(Service, SubmitIsIdempotentAndFinishedWorkIsReused) {

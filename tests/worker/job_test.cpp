@@ -3,7 +3,11 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <cmath>
 #include <cstring>
+#include <fstream>
 
 #include <nlohmann/json.hpp>
 
@@ -48,43 +52,100 @@ std::map<std::string, std::string> Artifacts(const JobOutput& out) {
 }
 
 // A remote worker runs every task of a job to bytes; the server merges them into its own job:
-// the artifacts are the ones of a job that ran everything itself.
-TEST(SweepJob, TasksRunElsewhereAndMergedGiveTheSameArtifacts) {
-  auto local = SweepJob::Create(kJaiqua, Spec(), {});
-  auto worker = SweepJob::Create(kJaiqua, Spec(), {});
-  auto server = SweepJob::Create(kJaiqua, Spec(), {});
-  ASSERT_TRUE(local.ok() && worker.ok() && server.ok()) << local.status().message();
+// the artifacts are the ones of a job that ran everything itself. Returns the local job's output.
+JobOutput ExpectMergedTasksGiveTheSameArtifacts(const std::filesystem::path& asset, const v1::SweepSpec& spec) {
+  auto local = SweepJob::Create(asset, spec, {});
+  auto worker = SweepJob::Create(asset, spec, {});
+  auto server = SweepJob::Create(asset, spec, {});
+  EXPECT_TRUE(local.ok() && worker.ok() && server.ok()) << local.status().message();
+  if (!local.ok() || !worker.ok() || !server.ok()) return {};
   const size_t n = (*local)->setting_count();
-  ASSERT_EQ(n, 3u);
   for (size_t si = 0; si < n; ++si) {
-    ASSERT_TRUE((*local)->Rank(si, 1).ok());
+    EXPECT_TRUE((*local)->Rank(si, 1).ok());
     auto bytes = (*worker)->RunToBytes(si, /*ranking=*/true, 1);
-    ASSERT_TRUE(bytes.ok()) << bytes.status().message();
-    ASSERT_TRUE((*server)->Merge(*bytes).ok());
+    EXPECT_TRUE(bytes.ok()) << bytes.status().message();
+    if (!bytes.ok()) return {};
+    EXPECT_TRUE((*server)->Merge(*bytes).ok());
   }
   const std::vector<bool> run = (*local)->SettingsToRun();
-  ASSERT_EQ((*server)->SettingsToRun(), run);
+  EXPECT_EQ((*server)->SettingsToRun(), run);
   for (size_t k = n; k-- > 0;) {  // results arrive in another order
     if (!run[k]) continue;
     auto cands = (*local)->Run(k, 1);
-    ASSERT_TRUE(cands.ok()) << cands.status().message();
+    EXPECT_TRUE(cands.ok()) << cands.status().message();
     auto bytes = (*worker)->RunToBytes(k, false, 2);
-    ASSERT_TRUE(bytes.ok()) << bytes.status().message();
+    EXPECT_TRUE(bytes.ok()) << bytes.status().message();
+    if (!cands.ok() || !bytes.ok()) return {};
     auto merged = (*server)->Merge(*bytes);
-    ASSERT_TRUE(merged.ok()) << merged.status().message();
-    ASSERT_EQ(merged->size(), cands->size());
-    ASSERT_TRUE((*server)->Merge(*bytes).ok());  // a duplicate delivery counts once
+    EXPECT_TRUE(merged.ok()) << merged.status().message();
+    if (!merged.ok()) return {};
+    EXPECT_EQ(merged->size(), cands->size());
+    EXPECT_TRUE((*server)->Merge(*bytes).ok());  // a duplicate delivery counts once
   }
   auto a = (*local)->Finish();
   auto b = (*server)->Finish();
-  ASSERT_TRUE(a.ok() && b.ok()) << b.status().message();
+  EXPECT_TRUE(a.ok() && b.ok()) << b.status().message();
+  if (!a.ok() || !b.ok()) return {};
   EXPECT_EQ(Artifacts(*a), Artifacts(*b));
   EXPECT_EQ(a->candidates, b->candidates);
+  EXPECT_EQ(a->warnings, b->warnings);
   // A result that is not one is refused with a reason.
   EXPECT_FALSE((*server)->Merge("garbage").ok());
   v1::TaskResult bad;
   bad.set_setting(99);
   EXPECT_FALSE((*server)->Merge(bad.SerializeAsString()).ok());
+  return std::move(*a);
+}
+
+TEST(SweepJob, TasksRunElsewhereAndMergedGiveTheSameArtifacts) {
+  const JobOutput out = ExpectMergedTasksGiveTheSameArtifacts(kJaiqua, Spec());
+  EXPECT_EQ(out.settings, 3u);
+  ASSERT_EQ(out.selected.size(), 2u);
+  for (const v1::LodSelected& s : out.selected) EXPECT_FALSE(s.by_surface());
+}
+
+// An open original (a heightfield: most scoring rays are dropped) is ranked by surface distance,
+// on remote workers too (they carry the reference's counts back); the user is told, and a
+// fewest-triangles budget is selected at its target.
+TEST(SweepJob, AnOpenOriginalIsSelectedBySurfaceDistanceAndSaysSo) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("lodsmith-job-open-" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const std::filesystem::path terrain = dir / "terrain.obj";
+  {
+    std::ofstream f(terrain);
+    const int n = 32;
+    for (int j = 0; j <= n; ++j)
+      for (int i = 0; i <= n; ++i) {
+        const double x = double(i) / n, y = double(j) / n;
+        f << "v " << x << " " << 0.15 * std::sin(6 * x) * std::cos(5 * y) << " " << y << "\n";
+      }
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const int a = j * (n + 1) + i + 1, b = a + 1, c = a + n + 1, d = c + 1;
+        f << "f " << a << " " << c << " " << b << "\nf " << b << " " << c << " " << d << "\n";
+      }
+  }
+  const JobOutput out = ExpectMergedTasksGiveTheSameArtifacts(terrain, Spec());
+  ASSERT_EQ(out.selected.size(), 2u);
+  for (const v1::LodSelected& s : out.selected) {
+    EXPECT_TRUE(s.by_surface());
+    EXPECT_TRUE(s.has_surface());
+  }
+  bool warned = false;
+  for (const std::string& w : out.warnings)
+    warned |= w.find("selected by mean surface distance") != std::string::npos && w.find("FEWEST_TRIANGLES") != std::string::npos;
+  EXPECT_TRUE(warned) << ::testing::PrintToString(out.warnings);
+  for (const JobArtifact& a : out.artifacts)
+    if (a.name == "report.json") {
+      const nlohmann::json j = nlohmann::json::parse(a.bytes);
+      EXPECT_EQ(j["selection_metric"], "surface");
+      for (const auto& c : j["candidates"]) {
+        EXPECT_TRUE(c.contains("surface")) << c.dump();
+        EXPECT_FALSE(c["probe"].get<bool>()) << "a bisection ran on a volumetric min_score";
+      }
+      for (const auto& s : j["selected"]) EXPECT_TRUE(s.contains("surface")) << s.dump();
+    }
+  std::filesystem::remove_all(dir);
 }
 
 // texture_format: a bad value is refused by name; JPEG embeds the baked atlas as JPEG and leaves

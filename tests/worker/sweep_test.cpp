@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <thread>
 
 #include "io/import.h"
@@ -291,6 +292,220 @@ TEST(Sweep, SettingsRunAsTasksInAnyOrderGiveRunSweepsResult) {
     for (size_t p = 0; p < parts->selected[l].scene.primitives.size(); ++p) {
       EXPECT_EQ(parts->selected[l].scene.primitives[p].positions, whole->selected[l].scene.primitives[p].positions);
       EXPECT_EQ(parts->selected[l].scene.primitives[p].indices, whole->selected[l].scene.primitives[p].indices);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+// An open, hilly heightfield (no inside: the scoring voxelizer drops most rays that meet it).
+Scene TerrainScene(int n = 48) {
+  Primitive p;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) {
+      const float x = float(i) / float(n), y = float(j) / float(n);
+      p.positions.push_back({x, 0.15f * std::sin(6 * x) * std::cos(5 * y) + 0.05f * std::sin(17 * x + 3 * y), y});
+    }
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const uint32_t a = uint32_t(j * (n + 1) + i), b = a + 1, c = a + uint32_t(n + 1), d = c + 1;
+      p.indices.insert(p.indices.end(), {a, c, b, b, c, d});
+    }
+  return test::SceneOf(p);
+}
+
+// Each selected LOD is its budget's closest candidate (mean, then Hausdorff distance).
+void ExpectClosestSelected(const SweepResult& r) {
+  for (const SweepSelected& s : r.selected) {
+    const SweepCandidate& chosen = r.candidates[s.candidate];
+    EXPECT_EQ(chosen.lod, int(s.lod));
+    EXPECT_FALSE(chosen.probe);
+    for (const SweepCandidate& c : r.candidates) {
+      ASSERT_GE(c.mean_distance, 0.0) << "every candidate is measured when the distance ranks";
+      if (c.lod == int(s.lod)) {
+        EXPECT_LE(std::pair(chosen.mean_distance, chosen.hausdorff), std::pair(c.mean_distance, c.hausdorff))
+            << "LOD " << s.lod << ": " << r.settings[c.setting].Label() << " is closer than the selected "
+            << r.settings[chosen.setting].Label();
+      }
+    }
+  }
+}
+
+TEST(Sweep, OpenOriginalsAreRankedBySurfaceDistance) {
+  const Scene terrain = TerrainScene();
+  SweepSpecPlain s = SmallSpec();
+  s.curve_points = 0;
+  auto r = RunSweep(terrain, s);  // kAuto, no surface samples asked
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  ASSERT_TRUE(r->reference.known);
+  EXPECT_GT(double(r->reference.rays_discarded), 0.2 * double(r->reference.rays_hit));
+  EXPECT_TRUE(r->surface_ranked);
+  ExpectClosestSelected(*r);
+
+  // Asked for the volumetric score, the same original is ranked by it and not measured.
+  s.metric = SweepMetric::kVolume;
+  auto v = RunSweep(terrain, s);
+  ASSERT_TRUE(v.ok()) << v.status().message();
+  EXPECT_FALSE(v->surface_ranked);
+  for (const SweepSelected& sel : v->selected) {
+    const SweepCandidate& chosen = v->candidates[sel.candidate];
+    for (const SweepCandidate& c : v->candidates) {
+      EXPECT_EQ(c.mean_distance, -1.0);
+      if (c.lod == int(sel.lod)) {
+        EXPECT_GE(chosen.score, c.score);
+      }
+    }
+  }
+
+  // A fewest-triangles budget cannot use its min_score here: it takes the budget's closest
+  // candidate, and no bisection runs.
+  s.metric = SweepMetric::kAuto;
+  s.lods = {{.ratio = 0.5, .min_score = 0.99, .selection = SweepSelection::kFewestTriangles}, {.ratio = 0.1}};
+  auto f = RunSweep(terrain, s);
+  ASSERT_TRUE(f.ok()) << f.status().message();
+  EXPECT_TRUE(f->surface_ranked);
+  for (const SweepCandidate& c : f->candidates) EXPECT_FALSE(c.probe);
+  ExpectClosestSelected(*f);
+}
+
+TEST(Sweep, ClosedOriginalsKeepTheVolumetricScoreUnlessTheDistanceIsAsked) {
+  const Scene torus = TorusScene();
+  SweepSpecPlain s = SmallSpec();
+  s.curve_points = 0;
+  auto a = RunSweep(torus, s);
+  ASSERT_TRUE(a.ok()) << a.status().message();
+  EXPECT_FALSE(a->surface_ranked);
+  for (const SweepCandidate& c : a->candidates) EXPECT_EQ(c.hausdorff, -1.0) << "measured without being asked";
+
+  s.metric = SweepMetric::kSurface;
+  auto d = RunSweep(torus, s);
+  ASSERT_TRUE(d.ok()) << d.status().message();
+  EXPECT_TRUE(d->surface_ranked);
+  ExpectClosestSelected(*d);
+
+  // min_score is a volumetric score: asking for both is refused, naming the budget.
+  s.lods = {{.ratio = 0.5}, {.ratio = 0.1, .min_score = 0.9, .selection = SweepSelection::kFewestTriangles}};
+  const Status st = ValidateSweep(s);
+  EXPECT_FALSE(st.ok());
+  EXPECT_NE(st.message().find("lods[1]"), std::string::npos) << st.message();
+  EXPECT_FALSE(RunSweep(torus, s).ok());
+}
+
+// Ranked by distance, the tasks' merge in any order and the adaptive pass give the whole run's
+// choices.
+TEST(Sweep, SurfaceRankingIsTheSameInTasksAndInTheAdaptivePass) {
+  const Scene terrain = TerrainScene();
+  SweepSpecPlain s = SmallSpec();
+  s.curve_points = 0;
+  auto whole = RunSweep(terrain, s);
+  ASSERT_TRUE(whole.ok()) << whole.status().message();
+  ASSERT_TRUE(whole->surface_ranked);
+
+  auto ctx = SweepContext::Create(terrain, s);
+  ASSERT_TRUE(ctx.ok()) << ctx.status().message();
+  const size_t n = (*ctx)->plan().settings.size();
+  SweepMerger merger(**ctx);
+  for (size_t k = n; k-- > 0;) {  // last setting first
+    auto o = (*ctx)->RunSetting(k, 1);
+    ASSERT_TRUE(o.ok()) << o.status().message();
+    merger.Add(std::move(*o));
+  }
+  auto parts = merger.Finish();
+  ASSERT_TRUE(parts.ok()) << parts.status().message();
+  EXPECT_TRUE(parts->surface_ranked);
+  for (size_t l = 0; l < whole->selected.size(); ++l) EXPECT_EQ(parts->selected[l].candidate, whole->selected[l].candidate);
+
+  s.adaptive = true;
+  s.adaptive_keep = 2;
+  auto actx = SweepContext::Create(terrain, s);
+  ASSERT_TRUE(actx.ok());
+  for (size_t si = 0; si < n; ++si) {
+    auto rank = (*actx)->RankSetting(si, 1);
+    ASSERT_TRUE(rank.ok()) << rank.status().message();
+    for (double x : *rank) {
+      EXPECT_GT(x, 0.0);
+      EXPECT_LE(x, 1.0);
+    }
+  }
+  auto adaptive = RunSweep(terrain, s);
+  ASSERT_TRUE(adaptive.ok()) << adaptive.status().message();
+  EXPECT_GT(adaptive->skipped_candidates, 0u);
+  for (size_t l = 0; l < whole->selected.size(); ++l) {
+    const SweepCandidate& w = whole->candidates[whole->selected[l].candidate];
+    const SweepCandidate& a = adaptive->candidates[adaptive->selected[l].candidate];
+    EXPECT_EQ(whole->settings[w.setting].Label(), adaptive->settings[a.setting].Label()) << "LOD " << l;
+    EXPECT_EQ(w.mean_distance, a.mean_distance);
+  }
+}
+
+}  // namespace
+}  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+// The merger's ranking on hand-made outcomes: setting 0 scores higher, setting 1 is closer.
+TEST(Sweep, TheMergerRanksByTheMetricTheReferenceCalls) {
+  const Scene terrain = TerrainScene(8);
+  struct Case {
+    SweepMetric metric;
+    ReferenceStats reference;
+    double mean1, hausdorff1;  // setting 1's distances (setting 0: mean 0.1, Hausdorff 0.2)
+    size_t expected;           // the selected candidate (= its setting)
+    bool by_surface;
+  };
+  const ReferenceStats closed{true, 1000, 5000, 0}, card{true, 0, 5000, 0}, holed{true, 1000, 5000, 1500};
+  const Case cases[] = {
+      {SweepMetric::kAuto, closed, 0.01, 0.05, 0, false},   // the score ranks
+      {SweepMetric::kAuto, card, 0.01, 0.05, 1, true},      // no inside: the distance ranks
+      {SweepMetric::kAuto, holed, 0.01, 0.05, 1, true},     // 30% of the rays dropped
+      {SweepMetric::kAuto, {}, 0.01, 0.05, 0, false},       // unknown reference (an old worker)
+      {SweepMetric::kVolume, card, 0.01, 0.05, 0, false},
+      {SweepMetric::kSurface, closed, 0.01, 0.05, 1, true},
+      {SweepMetric::kSurface, closed, -1, -1, 0, true},     // unmeasured ranks last
+      {SweepMetric::kSurface, closed, 0.1, 0.1, 1, true},   // equal means: the Hausdorff distance
+      {SweepMetric::kSurface, closed, 0.1, 0.3, 0, true},
+  };
+  for (const Case& k : cases) {
+    SweepSpecPlain s = SmallSpec();
+    s.methods = {LodMethod::kDirect, LodMethod::kMeshopt};
+    s.lods = {{.ratio = 0.5}};
+    s.curve_points = 0;
+    s.metric = k.metric;
+    auto ctx = SweepContext::Create(terrain, s);
+    ASSERT_TRUE(ctx.ok()) << ctx.status().message();
+    for (bool reversed : {false, true}) {
+      SweepMerger merger(**ctx);
+      for (size_t step = 0; step < 2; ++step) {
+        const size_t si = reversed ? 1 - step : step;
+        SettingOutcome o;
+        o.setting = si;
+        o.reference = k.reference;
+        SweepCandidate c;
+        c.setting = si;
+        c.lod = 0;
+        c.target = c.triangles = 100;
+        c.score = si == 0 ? 0.9 : 0.8;
+        c.mean_distance = si == 0 ? 0.1 : k.mean1;
+        c.hausdorff = si == 0 ? 0.2 : k.hausdorff1;
+        o.candidates = {c};
+        o.best = {0};
+        o.fewest = {-1};
+        o.best_prims = {terrain.primitives};
+        o.fewest_prims.resize(1);
+        merger.Add(std::move(o));
+      }
+      auto r = merger.Finish();
+      ASSERT_TRUE(r.ok()) << r.status().message();
+      EXPECT_EQ(r->surface_ranked, k.by_surface);
+      ASSERT_EQ(r->selected.size(), 1u);
+      EXPECT_EQ(r->selected[0].candidate, k.expected)
+          << "metric " << int(k.metric) << ", filled " << k.reference.filled << ", setting 1 at " << k.mean1 << "/"
+          << k.hausdorff1 << (reversed ? ", added last first" : "");
     }
   }
 }

@@ -86,6 +86,12 @@ StatusOr<SweepSpecPlain> ToPlain(const v1::SweepSpec& spec) {
   if (spec.texture_size()) p.texture_size = int(spec.texture_size());
   if (spec.color_grid()) p.color_grid = int(spec.color_grid());
   p.surface_samples = spec.surface_metric() ? spec.surface_samples() : 0;
+  switch (spec.selection_metric()) {
+    case v1::METRIC_AUTO: p.metric = SweepMetric::kAuto; break;
+    case v1::METRIC_VOLUME: p.metric = SweepMetric::kVolume; break;
+    case v1::METRIC_SURFACE: p.metric = SweepMetric::kSurface; break;
+    default: return InvalidArgument("sweep: selection_metric holds an unknown value (" + std::to_string(spec.selection_metric()) + ")");
+  }
   p.adaptive = spec.adaptive();
   p.adaptive_keep = spec.adaptive_keep() ? spec.adaptive_keep() : 3;
   return p;
@@ -150,6 +156,8 @@ std::string ReportHtml(const std::string& input, const Scene& original, const Sw
        "</style></head><body><h1>lodsmith sweep</h1><p>"
     << Escape(input) << ": " << r.original_triangles << " triangles, " << r.settings.size() << " settings, "
     << r.candidates.size() << " candidates, " << std::fixed << std::setprecision(2) << r.seconds << " s</p>";
+  if (r.surface_ranked)
+    o << "<p><b>Selected by mean surface distance</b> (lower is better), not by the volumetric score plotted below.</p>";
   o << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H << "\" font-size=\"12\">";
   o << "<rect x=\"" << L << "\" y=\"" << T << "\" width=\"" << (W - L - R) << "\" height=\"" << (H - T - B)
     << "\" fill=\"none\" stroke=\"#888\"/>";
@@ -179,12 +187,13 @@ std::string ReportHtml(const std::string& input, const Scene& original, const Sw
     o << "<circle cx=\"" << std::setprecision(1) << X(double(c.triangles)) << "\" cy=\"" << Y(c.score)
       << "\" r=\"5\" fill=\"none\" stroke=\"#000\" stroke-width=\"2\"><title>LOD " << (s.lod + 1) << "</title></circle>";
   }
-  o << "</svg><h2>Selected LODs</h2><table><tr><th>LOD</th><th>setting</th><th>target</th><th>triangles</th><th>vertices</th><th>score</th><th>file</th></tr>";
+  o << "</svg><h2>Selected LODs</h2><table><tr><th>LOD</th><th>setting</th><th>target</th><th>triangles</th><th>vertices</th><th>score</th><th>mean distance</th><th>file</th></tr>";
   for (const SweepSelected& s : r.selected) {
     const SweepCandidate& c = r.candidates[s.candidate];
     o << "<tr><td>" << (s.lod + 1) << "</td><td class=\"l\">" << Escape(r.settings[c.setting].Label()) << "</td><td>" << c.target
-      << "</td><td>" << c.triangles << "</td><td>" << c.vertices << "</td><td>" << std::setprecision(6) << c.score
-      << "</td><td class=\"l\">lod" << (s.lod + 1) << ".glb</td></tr>";
+      << "</td><td>" << c.triangles << "</td><td>" << c.vertices << "</td><td>" << std::setprecision(6) << c.score << "</td><td>";
+    if (c.mean_distance >= 0) o << std::scientific << std::setprecision(3) << c.mean_distance << std::fixed;
+    o << "</td><td class=\"l\">lod" << (s.lod + 1) << ".glb</td></tr>";
   }
   o << "</table><h2>Best score per setting at each LOD budget</h2><table><tr><th>setting</th>";
   for (const SweepSelected& s : r.selected) o << "<th>LOD " << (s.lod + 1) << "</th>";
@@ -371,6 +380,23 @@ std::vector<bool> SweepJob::SettingsToRun() const {
 
 namespace {
 
+// A measured candidate's surface metric (hausdorff >= 0), absolute and as a fraction of the
+// original's box diagonal.
+v1::SurfaceMetric SurfaceProto(const SweepCandidate& c, double diagonal) {
+  v1::SurfaceMetric s;
+  s.set_hausdorff(c.hausdorff);
+  s.set_mean(c.mean_distance);
+  s.set_hausdorff_of_diagonal(diagonal > 0 ? c.hausdorff / diagonal : 0);
+  s.set_mean_of_diagonal(diagonal > 0 ? c.mean_distance / diagonal : 0);
+  return s;
+}
+
+nlohmann::json SurfaceJson(const SweepCandidate& c, double diagonal) {
+  const v1::SurfaceMetric s = SurfaceProto(c, diagonal);
+  return {{"hausdorff", s.hausdorff()}, {"mean", s.mean()}, {"hausdorff_of_diagonal", s.hausdorff_of_diagonal()},
+          {"mean_of_diagonal", s.mean_of_diagonal()}};
+}
+
 v1::Candidate CandidateProto(const SweepPlan& plan, const SweepCandidate& c, double diagonal) {
   v1::Candidate p;
   p.set_setting(uint32_t(c.setting));
@@ -384,13 +410,7 @@ v1::Candidate CandidateProto(const SweepPlan& plan, const SweepCandidate& c, dou
   p.set_error(c.error);
   p.set_seconds(c.seconds);
   p.set_probe(c.probe);
-  if (c.hausdorff >= 0) {
-    v1::SurfaceMetric* s = p.mutable_surface();
-    s->set_hausdorff(c.hausdorff);
-    s->set_mean(c.mean_distance);
-    s->set_hausdorff_of_diagonal(diagonal > 0 ? c.hausdorff / diagonal : 0);
-    s->set_mean_of_diagonal(diagonal > 0 ? c.mean_distance / diagonal : 0);
-  }
+  if (c.hausdorff >= 0) *p.mutable_surface() = SurfaceProto(c, diagonal);
   return p;
 }
 
@@ -565,8 +585,16 @@ StatusOr<JobOutput> SweepJob::Finish() {
   out.warnings = im.original.warnings;
   if (result.reference.known)
     if (std::string w = ScoreReferenceWarning(result.reference.filled, result.reference.rays_hit, result.reference.rays_discarded);
-        !w.empty())
+        !w.empty()) {
+      if (result.surface_ranked && spec.selection_metric() == v1::METRIC_AUTO) {
+        w += "; the LODs are selected by mean surface distance instead (selection_metric METRIC_AUTO)";
+        bool fewest = false;
+        for (size_t l = 0; l < im.plain.lods.size(); ++l)
+          fewest |= im.plain.lods[l].selection.value_or(im.plain.selection) == SweepSelection::kFewestTriangles;
+        if (fewest) w += ", and FEWEST_TRIANGLES budgets as HIGHEST_SCORE ones: their min_score is a volumetric score";
+      }
       out.warnings.push_back(std::move(w));
+    }
   auto add = [&](std::string name, std::string bytes) {
     const std::string sha = Sha256Hex(bytes);
     out.artifacts.push_back({std::move(name), std::move(bytes), sha});
@@ -600,10 +628,7 @@ StatusOr<JobOutput> SweepJob::Finish() {
                          {"label", result.settings[c.setting].Label()}, {"target", c.target}, {"lod", c.lod},
                          {"triangles", c.triangles}, {"vertices", c.vertices}, {"score", c.score}, {"error", c.error},
                          {"seconds", c.seconds}, {"probe", c.probe}};
-    if (c.hausdorff >= 0)
-      jc["surface"] = {{"hausdorff", c.hausdorff}, {"mean", c.mean_distance},
-                       {"hausdorff_of_diagonal", diagonal > 0 ? c.hausdorff / diagonal : 0},
-                       {"mean_of_diagonal", diagonal > 0 ? c.mean_distance / diagonal : 0}};
+    if (c.hausdorff >= 0) jc["surface"] = SurfaceJson(c, diagonal);
     cands.push_back(jc);
   }
   report["candidates"] = cands;
@@ -615,9 +640,11 @@ StatusOr<JobOutput> SweepJob::Finish() {
     if (!exported.ok()) return exported.status().WithContext(file);
     const Bytes& glb = *exported;
     const std::string sha = Sha256Hex(glb.data(), glb.size());
-    selected.push_back({{"lod", s.lod}, {"file", file}, {"candidate", s.candidate}, {"label", result.settings[c.setting].Label()},
-                        {"target", c.target}, {"triangles", c.triangles}, {"score", c.score}, {"bytes", glb.size()},
-                        {"sha256", sha}});
+    nlohmann::json js = {{"lod", s.lod}, {"file", file}, {"candidate", s.candidate}, {"label", result.settings[c.setting].Label()},
+                         {"target", c.target}, {"triangles", c.triangles}, {"score", c.score}, {"bytes", glb.size()},
+                         {"sha256", sha}};
+    if (c.hausdorff >= 0) js["surface"] = SurfaceJson(c, diagonal);
+    selected.push_back(std::move(js));
     v1::LodSelected p;
     p.set_lod(uint32_t(s.lod));
     p.set_file(file);
@@ -627,10 +654,14 @@ StatusOr<JobOutput> SweepJob::Finish() {
     p.set_score(c.score);
     p.set_bytes(glb.size());
     p.set_sha256(sha);
+    if (c.hausdorff >= 0) *p.mutable_surface() = SurfaceProto(c, diagonal);
+    p.set_by_surface(result.surface_ranked);
     out.selected.push_back(p);
     add(file, std::string(glb.begin(), glb.end()));
   }
   report["selected"] = selected;
+  // What ranked the candidates: "volume" (the score) or "surface" (mean surface distance).
+  report["selection_metric"] = result.surface_ranked ? "surface" : "volume";
   report["search"] = {{"mode", spec.adaptive() ? "adaptive" : "full"}, {"skipped_candidates", result.skipped_candidates},
                       {"coarse_grid", result.coarse_grid}};
   // lods.glb: the original as lod0, then every selected LOD, with MSFT_lod and screen-coverage

@@ -61,6 +61,12 @@ Status ValidateSweep(const SweepSpecPlain& spec) {
   if (spec.curve_points > 1000) return InvalidArgument("sweep: curve_points " + std::to_string(spec.curve_points) + " is over 1000");
   if (spec.adaptive && spec.adaptive_keep == 0) return InvalidArgument("sweep: adaptive_keep must be at least 1");
   if (spec.surface_samples > 10000000) return InvalidArgument("sweep: surface_samples is over 10,000,000");
+  if (spec.metric == SweepMetric::kSurface)
+    for (size_t i = 0; i < spec.lods.size(); ++i)
+      if (spec.lods[i].selection.value_or(spec.selection) == SweepSelection::kFewestTriangles)
+        return InvalidArgument("sweep: lods[" + std::to_string(i) +
+                               "] selects FEWEST_TRIANGLES, whose min_score is a volumetric score: it cannot be ranked by "
+                               "METRIC_SURFACE (use HIGHEST_SCORE, or METRIC_AUTO / METRIC_VOLUME)");
   if (spec.texture == SweepTexture::kBake) {
     if (spec.texture_size < 16 || spec.texture_size > 8192) return InvalidArgument("sweep: texture_size " + std::to_string(spec.texture_size) + " is outside 16..8192");
     if (spec.color_grid < 8 || spec.color_grid > 512) return InvalidArgument("sweep: color_grid " + std::to_string(spec.color_grid) + " is outside 8..512");
@@ -74,6 +80,9 @@ struct SweepContext::Impl {
   std::optional<ScoreReference> reference, coarse_reference;
   ScoreOptions coarse;
   std::optional<SurfaceReference> surface_ref;
+  size_t surface_samples = 0;   // per surface, when surface_ref is built
+  bool surface_ranked = false;  // SurfaceRanked(spec.metric, the reference's stats)
+  double diagonal = 0;          // of the original's box (RankSetting's distance-based rank)
   // The voxel front half, computed lazily and shared: one voxelization, one opening per
   // distance, one remesh per setting (guarded: settings may run on several threads).
   mutable std::mutex mutex;
@@ -122,6 +131,7 @@ StatusOr<std::unique_ptr<SweepContext>> SweepContext::Create(const Scene& origin
 
   Impl& im = *ctx->impl_;
   im.original_mesh = FlattenScene(original);
+  im.diagonal = double(original.bounds().diagonal());
   im.so.grid = spec.score_grid;
   im.so.threads = spec.threads;
   im.so_candidate = im.so;
@@ -139,9 +149,12 @@ Status SweepContext::References() const {
     im.references_status = [&]() -> Status {
       ASSIGN_OR_RETURN(ScoreReference reference, MakeScoreReference(im.original_mesh, im.so));
       im.reference = std::move(reference);
-      if (spec_.surface_samples > 0) {
+      im.surface_ranked =
+          SurfaceRanked(spec_.metric, {true, im.reference->filled, im.reference->rays_hit, im.reference->rays_discarded});
+      if (spec_.surface_samples > 0 || im.surface_ranked) {
+        im.surface_samples = spec_.surface_samples > 0 ? spec_.surface_samples : kDefaultSurfaceSamples;
         SurfaceDistanceOptions dopt;
-        dopt.samples = spec_.surface_samples;
+        dopt.samples = im.surface_samples;
         ASSIGN_OR_RETURN(SurfaceReference r, SurfaceReference::Make(im.original_mesh, dopt));
         im.surface_ref = std::move(r);
       }
@@ -220,9 +233,21 @@ StatusOr<std::vector<double>> SweepContext::RankSetting(size_t si, unsigned thre
   const std::vector<size_t> lod_targets(plan_.targets.begin(), plan_.targets.begin() + spec_.lods.size());
   ASSIGN_OR_RETURN(SettingRun run, MakeLods(*this, *impl_, si, lod_targets, simplify, threads, nullptr));
   std::vector<double> sc(spec_.lods.size(), -1);
+  const Impl& im = *impl_;
   ParallelFor(run.lods.size(), threads, [&](size_t b, size_t e, unsigned) {
     for (size_t i = b; i < e; ++i) {
-      auto r = ScoreAgainst(*impl_->coarse_reference, FlattenPrimitives(run.lods[i].primitives), impl_->coarse);
+      const TriangleMesh mesh = FlattenPrimitives(run.lods[i].primitives);
+      if (im.surface_ranked) {
+        // Ranked by distance: a rank in (0, 1], higher for closer surfaces (AdaptiveKeep keeps
+        // the highest).
+        SurfaceDistanceOptions dopt;
+        dopt.samples = im.surface_samples;
+        dopt.threads = 1;
+        auto d = MeasureSurfaceDistance(*im.surface_ref, mesh, dopt);
+        if (d.ok()) sc[i] = 1 / (1 + d->mean / std::max(im.diagonal, 1e-300));
+        continue;
+      }
+      auto r = ScoreAgainst(*im.coarse_reference, mesh, im.coarse);
       if (r.ok()) sc[i] = r->score;
     }
   });
@@ -251,6 +276,9 @@ StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) c
   auto rule = [&](size_t l) { return spec_.lods[l].selection.value_or(spec_.selection); };
   bool fewest = false;
   for (size_t l = 0; l < budgets; ++l) fewest |= rule(l) == SweepSelection::kFewestTriangles;
+  // Ranked by distance, min_score (a volumetric score) means nothing: every budget takes its own
+  // target's candidate (Finish falls back to it when no fewest-triangles state was offered).
+  if (im.surface_ranked) fewest = false;
 
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<CollapseRecord> record;
@@ -275,7 +303,7 @@ StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) c
       scores[i] = ScoreAgainst(*im.reference, mesh, im.so_candidate);
       if (im.surface_ref) {
         SurfaceDistanceOptions dopt;
-        dopt.samples = spec_.surface_samples;
+        dopt.samples = im.surface_samples;
         dopt.threads = 1;
         auto d = MeasureSurfaceDistance(*im.surface_ref, mesh, dopt);
         if (d.ok()) distances[i] = *d, measured[i] = true;
@@ -373,6 +401,11 @@ StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) c
   return out;
 }
 
+bool SurfaceRanked(SweepMetric metric, const ReferenceStats& reference) {
+  if (metric != SweepMetric::kAuto) return metric == SweepMetric::kSurface;
+  return reference.known && !ScoreReferenceWarning(reference.filled, reference.rays_hit, reference.rays_discarded).empty();
+}
+
 std::vector<bool> AdaptiveKeep(const std::vector<std::vector<double>>& coarse, size_t budgets, unsigned keep) {
   std::vector<bool> run(coarse.size(), false);
   for (size_t l = 0; l < budgets; ++l) {
@@ -398,14 +431,26 @@ void SweepMerger::Skip(size_t) { skipped_ += context_.plan().targets.size(); }
 void SweepMerger::Add(SettingOutcome o) {
   const size_t si = o.setting;
   if (o.reference.known) reference_ = o.reference;
-  // Total orders (ties: the earlier setting), so the winner does not depend on arrival order.
+  // Every setting of a job has the same reference, so the ranking is fixed by the first one.
+  const bool by_surface = SurfaceRanked(context_.spec().metric, reference_);
+  // -1 between c and b when c ranks higher, 1 when lower, 0 on a tie (score, or distance).
+  auto rank = [&](const SweepCandidate& c, const SweepCandidate& b) {
+    if (!by_surface) return c.score > b.score ? -1 : c.score < b.score ? 1 : 0;
+    // Unmeasured (an empty mesh) ranks last.
+    auto key = [](const SweepCandidate& x) {
+      return x.mean_distance < 0 ? std::pair(HUGE_VAL, HUGE_VAL) : std::pair(x.mean_distance, x.hausdorff);
+    };
+    return key(c) < key(b) ? -1 : key(b) < key(c) ? 1 : 0;
+  };
+  // Total orders (ties: fewer triangles, then the earlier setting), so the winner does not
+  // depend on arrival order.
   for (size_t l = 0; l < best_.size(); ++l) {
     if (l < o.best.size() && o.best[l] >= 0) {
       const SweepCandidate& c = o.candidates[o.best[l]];
       const std::optional<Pick>& cur = best_[l];
       const SweepCandidate* b = cur ? &candidates_[cur->setting][cur->index] : nullptr;
-      if (!b || c.score > b->score || (c.score == b->score && (c.triangles < b->triangles ||
-                                                               (c.triangles == b->triangles && si < cur->setting))))
+      const int r = b ? rank(c, *b) : -1;
+      if (r < 0 || (r == 0 && (c.triangles < b->triangles || (c.triangles == b->triangles && si < cur->setting))))
         best_[l] = Pick{si, size_t(o.best[l]), std::move(o.best_prims[l]), o.textured};
     }
     if (l < o.fewest.size() && o.fewest[l] >= 0) {
@@ -427,6 +472,7 @@ StatusOr<SweepResult> SweepMerger::Finish() {
   const SweepPlan& plan = context_.plan();
   SweepResult result;
   result.reference = reference_;
+  result.surface_ranked = SurfaceRanked(spec.metric, reference_);
   result.original_triangles = plan.original_triangles;
   result.original_textured = plan.original_textured;
   result.settings = plan.settings;

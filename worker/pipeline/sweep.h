@@ -20,6 +20,14 @@ namespace lodsmith {
 
 enum class SweepSelection { kHighestScore, kFewestTriangles };
 
+// What ranks a budget's candidates: the volumetric score, or the symmetric mean surface distance
+// (lower wins; ties: Hausdorff distance). kAuto: the score, unless the original's scoring solid
+// says it cannot rank (ScoreReferenceWarning: no inside, or most rays dropped), then the distance.
+enum class SweepMetric { kAuto, kVolume, kSurface };
+
+// Surface samples per surface when the surface distance ranks and the spec asked for none.
+inline constexpr size_t kDefaultSurfaceSamples = 20000;
+
 struct LodBudgetSpec {
   double ratio = 0;         // of the original's triangles, used when triangles == 0
   size_t triangles = 0;
@@ -50,6 +58,11 @@ struct SweepSpecPlain {
   // Also measure every candidate's Metro-style surface distance to the original (symmetric
   // Hausdorff and mean, object space) with this many samples per surface; 0 = off.
   size_t surface_samples = 0;
+  // Ranking by surface distance measures every candidate's surface metric (with surface_samples,
+  // or kDefaultSurfaceSamples when 0). Fewest-triangles budgets need the volumetric score: with
+  // kSurface they are rejected, under kAuto's fallback they are selected by the distance at the
+  // budget instead.
+  SweepMetric metric = SweepMetric::kAuto;
   SimplifyOptions simplify;
   unsigned threads = 0;
   std::function<bool()> cancelled;
@@ -91,8 +104,13 @@ struct ReferenceStats {
   uint64_t filled = 0, rays_hit = 0, rays_discarded = 0;
 };
 
+// Whether a sweep with `metric` ranks by surface distance, given the original's scoring solid
+// (an unknown one: by the score, unless kSurface).
+bool SurfaceRanked(SweepMetric metric, const ReferenceStats& reference);
+
 struct SweepResult {
   ReferenceStats reference;
+  bool surface_ranked = false;  // the selection ranked by mean surface distance (SurfaceRanked)
   size_t original_triangles = 0;
   bool original_textured = false;
   std::vector<SweepSetting> settings;
