@@ -336,6 +336,8 @@ void AddSweepFlags(CLI::App* cmd, SweepFlags& f) {
   cmd->add_option("--select", f.select, "highest (score at the budget) | fewest (triangles reaching --min-score)")
       ->check(CLI::IsMember({"highest", "fewest"}));
   cmd->add_option("--min-score", f.min_score, "with --select fewest: the score each LOD must reach")->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--max-distance", f.max_distance, "with --select fewest: the largest Hausdorff distance each LOD may have from the original, as a fraction of its box diagonal")
+      ->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--rank-by", f.rank_by, "auto (the volumetric score, or the mean surface distance when the original has no closed volume to score) | volume | surface")
       ->check(CLI::IsMember({"auto", "volume", "surface"}));
   cmd->add_flag("--surface-metric", f.surface_metric, "Also measure each candidate's symmetric Hausdorff and mean surface distance");

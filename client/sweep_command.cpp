@@ -42,6 +42,8 @@ StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& f, const ExportOptions& expo
   }
   if (f.min_score >= 0)
     for (auto& l : *spec.mutable_lods()) l.set_min_score(f.min_score);
+  if (f.max_distance >= 0)
+    for (auto& l : *spec.mutable_lods()) l.set_max_distance(f.max_distance);
   if (!f.open.empty()) {
     spec.mutable_voxel()->clear_open();
     for (double d : f.open) spec.mutable_voxel()->add_open(d);

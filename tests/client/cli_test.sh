@@ -167,6 +167,9 @@ python3 -c 'import json, sys; r = json.load(open(sys.argv[1])); assert r["select
 grep -q "encloses no volume" "$OUT/sweep-card-volume.err" && ! grep -q "surface distance" "$OUT/sweep-card-volume.err" "$OUT/sweep-card-volume.out" && ok || bad "--rank-by volume: $(cat "$OUT/sweep-card-volume.err")"
 python3 -c 'import json, sys; assert json.load(open(sys.argv[1]))["selection_metric"] == "volume"' "$OUT/sweep-card-volume/report.json" && ok || bad "card --rank-by volume report.json"
 python3 -c 'import json, sys; assert json.load(open(sys.argv[1]))["selection_metric"] == "volume"' "$OUT/sweep-a/report.json" && ok || bad "WusonOBJ was not ranked by its volumetric score"
+# Fewest triangles within a distance (a fraction of the box diagonal), on any original.
+"$LODSMITH" sweep "$M/OBJ/WusonOBJ.obj" -o "$OUT/sweep-dist" --methods direct,meshopt --lods 0.5 --score-grid 64 --select fewest --max-distance 0.05 > /dev/null 2>&1 && ok || bad "sweep --max-distance"
+python3 -c 'import json, sys; r = json.load(open(sys.argv[1])); s = r["selected"][0]; assert r["selection_metric"] == "volume" and s["surface"]["hausdorff_of_diagonal"] <= 0.05 and s["triangles"] < r["input"]["triangles"] // 2, s' "$OUT/sweep-dist/report.json" && ok || bad "sweep --max-distance report.json"
 "$LODSMITH" sweep "$OUT/card.obj" -o "$OUT/sweep-card-bad" --rank-by surface --select fewest --min-score 0.9 > /dev/null 2> "$OUT/sweep-card-bad.err"
 [ $? -eq 2 ] && grep -q "FEWEST_TRIANGLES" "$OUT/sweep-card-bad.err" && ok || bad "--rank-by surface with --select fewest: $(cat "$OUT/sweep-card-bad.err")"
 # A texture bound to a UV set its primitive lacks (assimp's texcoord_crash.gltf): the output is

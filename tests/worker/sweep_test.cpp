@@ -401,6 +401,7 @@ TEST(Sweep, SurfaceRankingIsTheSameInTasksAndInTheAdaptivePass) {
   const Scene terrain = TerrainScene();
   SweepSpecPlain s = SmallSpec();
   s.curve_points = 0;
+  s.surface_samples = 4000;  // also measured when asked; the fallback is what ranks
   auto whole = RunSweep(terrain, s);
   ASSERT_TRUE(whole.ok()) << whole.status().message();
   ASSERT_TRUE(whole->surface_ranked);
@@ -508,6 +509,74 @@ TEST(Sweep, TheMergerRanksByTheMetricTheReferenceCalls) {
           << k.hausdorff1 << (reversed ? ", added last first" : "");
     }
   }
+}
+
+}  // namespace
+}  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+// A fewest-triangles budget bounded by distance: the selected LOD is within the bound, has fewer
+// triangles than the budget, and every state the search visited with fewer triangles breaks it.
+void ExpectFewestWithin(const SweepResult& r, size_t lod, double max_distance, double diagonal, size_t budget) {
+  const SweepCandidate& chosen = r.candidates[r.selected[lod].candidate];
+  ASSERT_GE(chosen.hausdorff, 0.0);
+  EXPECT_LE(chosen.hausdorff, max_distance * diagonal);
+  EXPECT_LT(chosen.triangles, budget);
+  size_t probes = 0;
+  for (const SweepCandidate& c : r.candidates) {
+    if (!c.probe) continue;
+    ++probes;
+    ASSERT_GE(c.hausdorff, 0.0) << "a probe was not measured";
+    if (c.triangles < chosen.triangles) {
+      EXPECT_GT(c.hausdorff, max_distance * diagonal) << r.settings[c.setting].Label() << " at " << c.triangles;
+    }
+  }
+  EXPECT_GT(probes, 0u);
+}
+
+TEST(Sweep, FewestTrianglesWithinADistance) {
+  const Scene torus = TorusScene();
+  const double diagonal = double(torus.bounds().diagonal());
+  SweepSpecPlain s = SmallSpec();
+  s.curve_points = 0;
+  s.surface_samples = 4000;
+  s.lods = {{.ratio = 0.5, .max_distance = 0.01, .selection = SweepSelection::kFewestTriangles}, {.ratio = 0.1}};
+  auto r = RunSweep(torus, s);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_FALSE(r->surface_ranked);  // a closed original keeps its score; only the bound is a distance
+  ExpectFewestWithin(*r, 0, 0.01, diagonal, r->original_triangles / 2);
+  // A tighter bound keeps more triangles.
+  s.lods[0].max_distance = 0.002;
+  auto tight = RunSweep(torus, s);
+  ASSERT_TRUE(tight.ok()) << tight.status().message();
+  ExpectFewestWithin(*tight, 0, 0.002, diagonal, r->original_triangles / 2);
+  EXPECT_GT(tight->candidates[tight->selected[0].candidate].triangles, r->candidates[r->selected[0].candidate].triangles);
+
+  // Ranked by distance (asked, or an open original's fallback) the bound still applies and a
+  // min_score does not.
+  s.lods[0].max_distance = 0.01;
+  s.metric = SweepMetric::kSurface;
+  auto d = RunSweep(torus, s);
+  ASSERT_TRUE(d.ok()) << d.status().message();
+  ExpectFewestWithin(*d, 0, 0.01, diagonal, r->original_triangles / 2);
+  const Scene terrain = TerrainScene();
+  s.metric = SweepMetric::kAuto;
+  s.lods[0].min_score = 0.9999;
+  auto open = RunSweep(terrain, s);
+  ASSERT_TRUE(open.ok()) << open.status().message();
+  ASSERT_TRUE(open->surface_ranked);
+  ExpectFewestWithin(*open, 0, 0.01, double(terrain.bounds().diagonal()), open->original_triangles / 2);
+  EXPECT_LT(open->candidates[open->selected[0].candidate].score, 0.9999) << "the min_score was applied";
+
+  // Bounds out of range, and METRIC_SURFACE searches without a distance bound, are refused.
+  s.lods[0].max_distance = 1.5;
+  EXPECT_NE(ValidateSweep(s).message().find("lods[0].max_distance"), std::string::npos) << ValidateSweep(s).message();
+  s.lods[0].max_distance = 0;
+  s.lods[0].min_score = 0;
+  s.metric = SweepMetric::kSurface;
+  EXPECT_NE(ValidateSweep(s).message().find("no max_distance"), std::string::npos) << ValidateSweep(s).message();
 }
 
 }  // namespace

@@ -73,6 +73,7 @@ StatusOr<SweepSpecPlain> ToPlain(const v1::SweepSpec& spec) {
     if (l.target_case() == v1::LodBudget::kTriangles) b.triangles = l.triangles();
     else if (l.target_case() == v1::LodBudget::kRatio) b.ratio = l.ratio();
     b.min_score = l.min_score();
+    b.max_distance = l.max_distance();
     if (l.selection() == v1::HIGHEST_SCORE) b.selection = SweepSelection::kHighestScore;
     if (l.selection() == v1::FEWEST_TRIANGLES) b.selection = SweepSelection::kFewestTriangles;
     p.lods.push_back(b);
@@ -588,10 +589,14 @@ StatusOr<JobOutput> SweepJob::Finish() {
         !w.empty()) {
       if (result.surface_ranked && spec.selection_metric() == v1::METRIC_AUTO) {
         w += "; the LODs are selected by mean surface distance instead (selection_metric METRIC_AUTO)";
-        bool fewest = false;
-        for (size_t l = 0; l < im.plain.lods.size(); ++l)
-          fewest |= im.plain.lods[l].selection.value_or(im.plain.selection) == SweepSelection::kFewestTriangles;
-        if (fewest) w += ", and FEWEST_TRIANGLES budgets as HIGHEST_SCORE ones: their min_score is a volumetric score";
+        bool min_score = false, unbounded = false;  // fewest-triangles budgets with a min_score / no max_distance
+        for (const LodBudgetSpec& l : im.plain.lods)
+          if (l.selection.value_or(im.plain.selection) == SweepSelection::kFewestTriangles) {
+            min_score |= l.min_score > 0;
+            unbounded |= l.max_distance == 0;
+          }
+        if (min_score) w += "; min_score, a volumetric score, is not applied";
+        if (unbounded) w += "; FEWEST_TRIANGLES budgets without a max_distance are selected as HIGHEST_SCORE ones";
       }
       out.warnings.push_back(std::move(w));
     }

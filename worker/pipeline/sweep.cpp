@@ -45,6 +45,8 @@ Status ValidateSweep(const SweepSpecPlain& spec) {
     if (l.triangles == 0 && !(l.ratio > 0 && l.ratio <= 1))
       return InvalidArgument("sweep: lods[" + std::to_string(i) + "] needs a ratio in (0, 1] or a triangle count");
     if (!(l.min_score >= 0 && l.min_score <= 1)) return InvalidArgument("sweep: lods[" + std::to_string(i) + "].min_score must be in [0, 1]");
+    if (!(l.max_distance >= 0 && l.max_distance <= 1))
+      return InvalidArgument("sweep: lods[" + std::to_string(i) + "].max_distance must be in [0, 1] (a fraction of the box diagonal)");
   }
   const bool voxel = std::find(spec.methods.begin(), spec.methods.end(), LodMethod::kVoxel) != spec.methods.end();
   if (voxel) {
@@ -62,11 +64,14 @@ Status ValidateSweep(const SweepSpecPlain& spec) {
   if (spec.adaptive && spec.adaptive_keep == 0) return InvalidArgument("sweep: adaptive_keep must be at least 1");
   if (spec.surface_samples > 10000000) return InvalidArgument("sweep: surface_samples is over 10,000,000");
   if (spec.metric == SweepMetric::kSurface)
-    for (size_t i = 0; i < spec.lods.size(); ++i)
-      if (spec.lods[i].selection.value_or(spec.selection) == SweepSelection::kFewestTriangles)
+    for (size_t i = 0; i < spec.lods.size(); ++i) {
+      const LodBudgetSpec& l = spec.lods[i];
+      if (l.selection.value_or(spec.selection) != SweepSelection::kFewestTriangles) continue;
+      if (l.min_score > 0 || l.max_distance == 0)
         return InvalidArgument("sweep: lods[" + std::to_string(i) +
-                               "] selects FEWEST_TRIANGLES, whose min_score is a volumetric score: it cannot be ranked by "
-                               "METRIC_SURFACE (use HIGHEST_SCORE, or METRIC_AUTO / METRIC_VOLUME)");
+                               "] selects FEWEST_TRIANGLES by " + (l.min_score > 0 ? "min_score, a volumetric score," : "no max_distance") +
+                               ": under METRIC_SURFACE it needs a max_distance and no min_score");
+    }
   if (spec.texture == SweepTexture::kBake) {
     if (spec.texture_size < 16 || spec.texture_size > 8192) return InvalidArgument("sweep: texture_size " + std::to_string(spec.texture_size) + " is outside 16..8192");
     if (spec.color_grid < 8 || spec.color_grid > 512) return InvalidArgument("sweep: color_grid " + std::to_string(spec.color_grid) + " is outside 8..512");
@@ -151,7 +156,8 @@ Status SweepContext::References() const {
       im.reference = std::move(reference);
       im.surface_ranked =
           SurfaceRanked(spec_.metric, {true, im.reference->filled, im.reference->rays_hit, im.reference->rays_discarded});
-      if (spec_.surface_samples > 0 || im.surface_ranked) {
+      const bool bounded = std::any_of(spec_.lods.begin(), spec_.lods.end(), [](const LodBudgetSpec& l) { return l.max_distance > 0; });
+      if (spec_.surface_samples > 0 || im.surface_ranked || bounded) {
         im.surface_samples = spec_.surface_samples > 0 ? spec_.surface_samples : kDefaultSurfaceSamples;
         SurfaceDistanceOptions dopt;
         dopt.samples = im.surface_samples;
@@ -180,6 +186,16 @@ struct SettingRun {
 };
 
 }  // namespace
+
+// -1 when c ranks above b, 1 below, 0 on a tie: by score, or (by_surface) by mean then Hausdorff
+// distance, an unmeasured candidate (an empty mesh) last.
+static int RankOf(bool by_surface, const SweepCandidate& c, const SweepCandidate& b) {
+  if (!by_surface) return c.score > b.score ? -1 : c.score < b.score ? 1 : 0;
+  auto key = [](const SweepCandidate& x) {
+    return x.mean_distance < 0 ? std::pair(HUGE_VAL, HUGE_VAL) : std::pair(x.mean_distance, x.hausdorff);
+  };
+  return key(c) < key(b) ? -1 : key(b) < key(c) ? 1 : 0;
+}
 
 // Defined here (not in Impl) so it can see the spec and the plan.
 static StatusOr<SettingRun> MakeLods(const SweepContext& ctx, const SweepContext::Impl& im, size_t si,
@@ -273,12 +289,16 @@ StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) c
   SimplifyOptions simplify = spec_.simplify;
   simplify.threads = threads;
   simplify.cancelled = spec_.cancelled;
-  auto rule = [&](size_t l) { return spec_.lods[l].selection.value_or(spec_.selection); };
-  bool fewest = false;
-  for (size_t l = 0; l < budgets; ++l) fewest |= rule(l) == SweepSelection::kFewestTriangles;
-  // Ranked by distance, min_score (a volumetric score) means nothing: every budget takes its own
+  // The fewest-triangles searches. Ranked by distance, a min_score (a volumetric score) is not
+  // applied: a budget with a max_distance is searched by that alone, one without takes its own
   // target's candidate (Finish falls back to it when no fewest-triangles state was offered).
-  if (im.surface_ranked) fewest = false;
+  std::vector<bool> search(budgets, false);
+  bool fewest = false;
+  for (size_t l = 0; l < budgets; ++l) {
+    const LodBudgetSpec& b = spec_.lods[l];
+    search[l] = b.selection.value_or(spec_.selection) == SweepSelection::kFewestTriangles && (!im.surface_ranked || b.max_distance > 0);
+    fewest |= search[l];
+  }
 
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<CollapseRecord> record;
@@ -337,21 +357,26 @@ StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) c
     const int b = out.fewest[l];
     const SweepCandidate& c = out.candidates[candidate];
     if (b < 0 || c.triangles < out.candidates[b].triangles ||
-        (c.triangles == out.candidates[b].triangles && c.score > out.candidates[b].score)) {
+        (c.triangles == out.candidates[b].triangles && RankOf(im.surface_ranked, c, out.candidates[b]) < 0)) {
       out.fewest[l] = int(candidate);
       out.fewest_prims[l] = std::move(prims);
     }
   };
   const size_t planned = lods.size();
   for (size_t l = 0; l < budgets; ++l) {
-    if (rule(l) != SweepSelection::kFewestTriangles) continue;
+    if (!search[l]) continue;
     const size_t budget = targets[l];
-    const double need = spec_.lods[l].min_score;
+    const double need = im.surface_ranked ? 0.0 : spec_.lods[l].min_score;
+    const double max_d = spec_.lods[l].max_distance * im.diagonal;
+    // Whether a state reaches the budget's bounds (an unmeasured one never meets a distance bound).
+    auto reaches = [&](const SweepCandidate& c) {
+      return c.score >= need && (max_d <= 0 || (c.hausdorff >= 0 && c.hausdorff <= max_d));
+    };
     if (!bisect) {
       // meshopt is not progressive: its scored candidates are all there is.
       for (size_t i = 0; i < planned; ++i) {
         const SweepCandidate& c = out.candidates[i];
-        if (c.score >= need && c.triangles <= budget) offer(l, i, lods[i].primitives);
+        if (reaches(c) && c.triangles <= budget) offer(l, i, lods[i].primitives);
       }
       continue;
     }
@@ -368,8 +393,16 @@ StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) c
       auto it = probes.find(m);
       if (it == probes.end()) {
         ASSIGN_OR_RETURN(Lod lod, ReplayCollapses(input, record, m, simplify));
-        ASSIGN_OR_RETURN(ScoreResult sr, ScoreAgainst(*im.reference, FlattenPrimitives(lod.primitives), im.so_candidate));
+        const TriangleMesh mesh = FlattenPrimitives(lod.primitives);
+        ASSIGN_OR_RETURN(ScoreResult sr, ScoreAgainst(*im.reference, mesh, im.so_candidate));
         SweepCandidate c;
+        if (im.surface_ref) {
+          SurfaceDistanceOptions dopt;
+          dopt.samples = im.surface_samples;
+          dopt.threads = threads;
+          auto d = MeasureSurfaceDistance(*im.surface_ref, mesh, dopt);
+          if (d.ok()) c.hausdorff = d->hausdorff, c.mean_distance = d->mean;
+        }
         c.setting = si;
         c.target = lod.triangles;
         c.triangles = lod.triangles;
@@ -380,7 +413,7 @@ StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) c
         out.candidates.push_back(c);
         it = probes.emplace(m, std::make_pair(out.candidates.size() - 1, std::move(lod))).first;
       }
-      return out.candidates[it->second.first].score >= need;
+      return reaches(out.candidates[it->second.first]);
     };
     ASSIGN_OR_RETURN(bool ok_lo, probe(m_lo));
     if (!ok_lo) continue;
@@ -433,15 +466,6 @@ void SweepMerger::Add(SettingOutcome o) {
   if (o.reference.known) reference_ = o.reference;
   // Every setting of a job has the same reference, so the ranking is fixed by the first one.
   const bool by_surface = SurfaceRanked(context_.spec().metric, reference_);
-  // -1 between c and b when c ranks higher, 1 when lower, 0 on a tie (score, or distance).
-  auto rank = [&](const SweepCandidate& c, const SweepCandidate& b) {
-    if (!by_surface) return c.score > b.score ? -1 : c.score < b.score ? 1 : 0;
-    // Unmeasured (an empty mesh) ranks last.
-    auto key = [](const SweepCandidate& x) {
-      return x.mean_distance < 0 ? std::pair(HUGE_VAL, HUGE_VAL) : std::pair(x.mean_distance, x.hausdorff);
-    };
-    return key(c) < key(b) ? -1 : key(b) < key(c) ? 1 : 0;
-  };
   // Total orders (ties: fewer triangles, then the earlier setting), so the winner does not
   // depend on arrival order.
   for (size_t l = 0; l < best_.size(); ++l) {
@@ -449,7 +473,7 @@ void SweepMerger::Add(SettingOutcome o) {
       const SweepCandidate& c = o.candidates[o.best[l]];
       const std::optional<Pick>& cur = best_[l];
       const SweepCandidate* b = cur ? &candidates_[cur->setting][cur->index] : nullptr;
-      const int r = b ? rank(c, *b) : -1;
+      const int r = b ? RankOf(by_surface, c, *b) : -1;
       if (r < 0 || (r == 0 && (c.triangles < b->triangles || (c.triangles == b->triangles && si < cur->setting))))
         best_[l] = Pick{si, size_t(o.best[l]), std::move(o.best_prims[l]), o.textured};
     }
@@ -457,8 +481,8 @@ void SweepMerger::Add(SettingOutcome o) {
       const SweepCandidate& c = o.candidates[o.fewest[l]];
       const std::optional<Pick>& cur = fewest_[l];
       const SweepCandidate* b = cur ? &candidates_[cur->setting][cur->index] : nullptr;
-      if (!b || c.triangles < b->triangles || (c.triangles == b->triangles && (c.score > b->score ||
-                                                                               (c.score == b->score && si < cur->setting))))
+      if (!b || c.triangles < b->triangles ||
+          (c.triangles == b->triangles && (RankOf(by_surface, c, *b) < 0 || (RankOf(by_surface, c, *b) == 0 && si < cur->setting))))
         fewest_[l] = Pick{si, size_t(o.fewest[l]), std::move(o.fewest_prims[l]), o.textured};
     }
   }

@@ -32,6 +32,9 @@ struct LodBudgetSpec {
   double ratio = 0;         // of the original's triangles, used when triangles == 0
   size_t triangles = 0;
   double min_score = 0;     // for SweepSelection::kFewestTriangles
+  // kFewestTriangles: the largest symmetric Hausdorff distance to the original, as a fraction of
+  // its box diagonal (0 = no bound).
+  double max_distance = 0;
   std::optional<SweepSelection> selection = std::nullopt;  // this budget's rule; unset: the spec's
 };
 
@@ -58,10 +61,10 @@ struct SweepSpecPlain {
   // Also measure every candidate's Metro-style surface distance to the original (symmetric
   // Hausdorff and mean, object space) with this many samples per surface; 0 = off.
   size_t surface_samples = 0;
-  // Ranking by surface distance measures every candidate's surface metric (with surface_samples,
-  // or kDefaultSurfaceSamples when 0). Fewest-triangles budgets need the volumetric score: with
-  // kSurface they are rejected, under kAuto's fallback they are selected by the distance at the
-  // budget instead.
+  // Ranking by surface distance (or any max_distance) measures every candidate's surface metric
+  // (with surface_samples, or kDefaultSurfaceSamples when 0). A min_score is a volumetric score:
+  // with kSurface a fewest-triangles budget needs a max_distance and no min_score; under kAuto's
+  // fallback its min_score is not applied (without a max_distance it is selected at its target).
   SweepMetric metric = SweepMetric::kAuto;
   SimplifyOptions simplify;
   unsigned threads = 0;
