@@ -9,6 +9,9 @@
 #include <map>
 #include <set>
 
+#include "core/triangle_mesh.h"
+#include "io/import.h"
+#include "metric/surface_distance.h"
 #include "reorder.h"
 #include "test_util.h"
 
@@ -259,6 +262,91 @@ TEST(Simplify, BorderVerticesStayOnTheBorder) {
     }
   }
   EXPECT_GE(border, 4u);
+}
+
+// An L-shaped flat pillow: a front and a back sheet joined along their outline, the back's inner
+// vertices a hair behind the front's (a zero-thickness fin or a card closed at its rim, as in
+// WusonOBJ). All faces lie in nearly one plane, so only the fold along the outline says where it
+// ends: the outline must keep its corners and the notch stay empty.
+TEST(Simplify, FlatPillowsKeepTheirOutline) {
+  const int n = 16;
+  Primitive p;
+  std::map<std::pair<int, int>, uint32_t> front, back;
+  auto inside = [&](int i, int j) { return !(2 * i > n && 2 * j > n); };  // [0,1]^2 minus (0.5,1]^2
+  auto rim = [&](int i, int j) {
+    return i == 0 || j == 0 || i == n || j == n || (2 * i == n && 2 * j >= n) || (2 * j == n && 2 * i >= n);
+  };
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i)
+      if (inside(i, j)) {
+        front[{i, j}] = uint32_t(p.positions.size());
+        p.positions.push_back({float(i) / n, float(j) / n, 0});
+        if (rim(i, j)) {
+          back[{i, j}] = front[{i, j}];
+        } else {
+          back[{i, j}] = uint32_t(p.positions.size());
+          p.positions.push_back({float(i) / n, float(j) / n, -1e-4f});
+        }
+      }
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      if (!front.count({i + 1, j + 1}) || !front.count({i, j}) || !front.count({i + 1, j}) || !front.count({i, j + 1})) continue;
+      // The diagonal avoids joining two rim vertices (the sheets would share that triangle).
+      const bool flip = rim(i, j) && rim(i + 1, j + 1);
+      for (auto* m : {&front, &back}) {
+        const uint32_t a = (*m)[{i, j}], b = (*m)[{i + 1, j}], c = (*m)[{i, j + 1}], d = (*m)[{i + 1, j + 1}];
+        std::array<uint32_t, 6> t = flip ? std::array<uint32_t, 6>{a, b, c, b, d, c} : std::array<uint32_t, 6>{a, b, d, a, d, c};
+        if (m == &back) std::swap(t[1], t[2]), std::swap(t[4], t[5]);  // -z
+        p.indices.insert(p.indices.end(), t.begin(), t.end());
+      }
+    }
+  ASSERT_TRUE(CheckEdges(p).manifold) << CheckEdges(p).border_edges;
+  // Every target down to 18 triangles keeps the outline (below that the L's two sheets run out of
+  // distinct triangulations of the hexagon and a corner has to give). Without the fold planes the
+  // outline goes at 18: a corner slides off and a triangle covers the notch, at zero quadric cost.
+  for (size_t target : {76, 40, 24, 18}) {
+    SCOPED_TRACE(target);
+    const Lod l = SimplifyOne(p, target);
+    const Primitive& o = l.primitives[0];
+    EXPECT_EQ(Triangles(l), target);
+    const EdgeCheck e = CheckEdges(o);
+    EXPECT_TRUE(e.manifold && e.oriented);
+    EXPECT_EQ(e.border_edges, 0u);
+    for (const Vec2 corner : {Vec2{0, 0}, Vec2{1, 0}, Vec2{1, 0.5f}, Vec2{0.5f, 0.5f}, Vec2{0.5f, 1}, Vec2{0, 1}}) {
+      const bool kept = std::any_of(o.positions.begin(), o.positions.end(), [&](const Vec3& q) {
+        return std::fabs(q[0] - corner[0]) < 1e-6f && std::fabs(q[1] - corner[1]) < 1e-6f && std::fabs(q[2]) < 1e-6f;
+      });
+      EXPECT_TRUE(kept) << "outline corner (" << corner[0] << ", " << corner[1] << ") moved";
+    }
+    // No part of any triangle (corners, edge midpoints, centroid) lies in the notch or off the card.
+    for (size_t t = 0; t < o.indices.size(); t += 3) {
+      const Vec3 &a = o.positions[o.indices[t]], &b = o.positions[o.indices[t + 1]], &c = o.positions[o.indices[t + 2]];
+      for (const auto& w : {std::array<float, 3>{1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {0.5f, 0.5f, 0}, {0, 0.5f, 0.5f},
+                            {0.5f, 0, 0.5f}, {1 / 3.f, 1 / 3.f, 1 / 3.f}}) {
+        const float x = w[0] * a[0] + w[1] * b[0] + w[2] * c[0], y = w[0] * a[1] + w[1] * b[1] + w[2] * c[1];
+        EXPECT_FALSE(x > 0.5f + 1e-4f && y > 0.5f + 1e-4f) << "a triangle covers the notch at " << x << ", " << y;
+        EXPECT_TRUE(x >= -1e-5f && x <= 1 + 1e-5f && y >= -1e-5f && y <= 1 + 1e-5f) << x << ", " << y;
+      }
+    }
+  }
+}
+
+// WusonOBJ has such a fin on its midline (56 faces in the plane x = 0, both sides): before the
+// fold planes its first collapses, all nearly free, bridged the fin's outline 7.7 cm (2.1% of the
+// diagonal) off the original surface at 50%. Now the farthest point of the LOD is 0.4%.
+TEST(Simplify, WusonObjsMidlineFinKeepsItsOutline) {
+  ImportOptions io;
+  io.decode_images = false;
+  auto scene = ImportScene(test::Assimp("OBJ/WusonOBJ.obj"), io);
+  ASSERT_TRUE(scene.ok()) << scene.status().message();
+  const TriangleMesh original = FlattenScene(*scene);
+  auto lods = Simplify(scene->primitives, TargetsFromRatios(original.triangle_count(), {0.5}));
+  ASSERT_TRUE(lods.ok()) << lods.status().message();
+  SurfaceDistanceOptions so;
+  so.samples = 200000;
+  auto d = MeasureSurfaceDistance(original, FlattenPrimitives((*lods)[0].primitives), so);
+  ASSERT_TRUE(d.ok()) << d.status().message();
+  EXPECT_LT(d->b_to_a_max, 0.01 * d->diagonal) << "the LOD strays " << d->b_to_a_max << " from the original";
 }
 
 TEST(Simplify, TexturedCubeKeepsItsCornerUvs) {

@@ -91,6 +91,9 @@ struct Quadric {
 
 enum Kind : uint8_t { kFree, kBorder, kSeam, kLocked };
 
+// Faces whose unit normals have a dot product below this meet at a fold (InitialQuadric).
+constexpr double kFoldCos = -0.5;
+
 // Attribute slots per wedge: TEXCOORD_0 (2), normal (3), COLOR_0 (4).
 constexpr int kAttr = 9;
 constexpr int kUv = 0, kNormal = 2, kColor = 5;
@@ -277,8 +280,23 @@ class Simplifier {
   void Classify(uint32_t u);
   // Whether u is plainly free: see Classify.
   bool ClosedFanOfOneGroup(uint32_t u) const;
+  // A fold edge: where the surface turns back on itself, its two faces' unit normals less than
+  // kFoldCos apart (120 degrees), as along the outline of a zero-thickness fin or of a card
+  // closed at its rim. Both faces lie in nearly one plane, so their quadrics let an outline vertex
+  // slide anywhere in it; a perpendicular plane along the edge (as on open borders) keeps the
+  // outline. Without it the first, nearly free collapses cut the outline's notches (WusonOBJ:
+  // 7.7 cm off the original at 50%, 2.1% of the diagonal). `dir`: the plane holds the edge and
+  // is normal to it (the two normals' difference).
+  struct Fold {
+    uint32_t v;
+    V3 dir;
+  };
+  bool IsFold(uint32_t t0, uint32_t t1) const {
+    const std::array<double, 5>&p0 = tri_plane_[t0], &p1 = tri_plane_[t1];
+    return p0[0] * p1[0] + p0[1] * p1[1] + p0[2] * p1[2] < kFoldCos;
+  }
   template <typename Border>
-  void InitialQuadric(uint32_t u, bool any_border, Border border);
+  void InitialQuadric(uint32_t u, bool any_border, Border border, const std::vector<Fold>& folds);
   bool FindEdge(uint32_t u, uint32_t v, EdgeInfo* e) const;
   // The best collapse of edge (u, v); `edge` (optional) receives the edge's topology.
   Candidate Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge = nullptr) const;
@@ -765,10 +783,10 @@ Status Simplifier::Build() {
 }
 
 // Whether u's triangles form one closed, consistently oriented fan on one wedge group, with the
-// same wedge group on both sides of every neighbour (Classify's fast path).
+// same wedge group on both sides of every neighbour and no fold (Classify's fast path).
 bool Simplifier::ClosedFanOfOneGroup(uint32_t u) const {
   constexpr uint32_t kMax = 32;
-  uint32_t src[kMax], dst[kMax], gsrc[kMax], gdst[kMax];
+  uint32_t src[kMax], dst[kMax], gsrc[kMax], gdst[kMax], tri[kMax];
   uint32_t n = 0, gu = UINT32_MAX;
   bool ok = true;
   ForTris(u, [&](uint32_t t) {
@@ -782,7 +800,7 @@ bool Simplifier::ClosedFanOfOneGroup(uint32_t u) const {
     const uint32_t a = 3 * t + (k + 1) % 3, b = 3 * t + (k + 2) % 3;
     const uint32_t g = wedge_group_[tri_[3 * size_t(t) + k]];
     if (gu == UINT32_MAX) gu = g;
-    src[n] = tri_v_[a], dst[n] = tri_v_[b];
+    src[n] = tri_v_[a], dst[n] = tri_v_[b], tri[n] = t;
     gsrc[n] = wedge_group_[tri_[a]], gdst[n] = wedge_group_[tri_[b]];
     ok = g == gu && src[n] != u && dst[n] != u && src[n] != dst[n];
     ++n;
@@ -796,11 +814,11 @@ bool Simplifier::ClosedFanOfOneGroup(uint32_t u) const {
   for (uint32_t step = 1; step < n; ++step) {
     uint32_t next = 0;
     while (next < n && src[next] != dst[at]) ++next;
-    if (next == n || (visited >> next & 1) || gsrc[next] != gdst[at]) return false;
+    if (next == n || (visited >> next & 1) || gsrc[next] != gdst[at] || IsFold(tri[at], tri[next])) return false;
     visited |= 1u << next;
     at = next;
   }
-  return dst[at] == src[0] && gdst[at] == gsrc[0];
+  return dst[at] == src[0] && gdst[at] == gsrc[0] && !IsFold(tri[at], tri[0]);
 }
 
 // Edge topology around u: neighbours with their triangle counts and wedges at both ends; then
@@ -811,7 +829,7 @@ void Simplifier::Classify(uint32_t u) {
   if (ClosedFanOfOneGroup(u)) {
     kind_[u] = kFree;
     plain_[u] = 1;
-    InitialQuadric(u, false, [](uint32_t) { return false; });
+    InitialQuadric(u, false, [](uint32_t) { return false; }, {});
     return;
   }
   struct Nb {
@@ -866,17 +884,39 @@ void Simplifier::Classify(uint32_t u) {
     else if (wedges.size() == 2 && border == 0 && useam == 2 && seam == 2) k = kSeam;
   }
   kind_[u] = k;
-  InitialQuadric(u, border > 0, [&](uint32_t v) {
-    const auto it = std::find_if(nbs.begin(), nbs.end(), [&](const Nb& n) { return n.v == v; });
-    return it != nbs.end() && it->count == 1;
-  });
+  thread_local std::vector<Fold> folds;
+  folds.clear();
+  for (const Nb& n : nbs)
+    if (n.count == 2 && IsFold(local[n.t0], local[n.t1])) {
+      const std::array<double, 5>&p0 = tri_plane_[local[n.t0]], &p1 = tri_plane_[local[n.t1]];
+      folds.push_back({n.v, V3{p0[0] - p1[0], p0[1] - p1[1], p0[2] - p1[2]}});
+    }
+  InitialQuadric(
+      u, border > 0,
+      [&](uint32_t v) {
+        const auto it = std::find_if(nbs.begin(), nbs.end(), [&](const Nb& n) { return n.v == v; });
+        return it != nbs.end() && it->count == 1;
+      },
+      folds);
 }
 
 // Plane quadrics of u's triangles, plus perpendicular planes along u's border edges (those to
-// the neighbours `border` names: edges of exactly one triangle; none unless `any_border`).
+// the neighbours `border` names: edges of exactly one triangle; none unless `any_border`) and
+// along its fold edges (`folds`, see IsFold).
 template <typename Border>
-void Simplifier::InitialQuadric(uint32_t u, bool any_border, Border border) {
+void Simplifier::InitialQuadric(uint32_t u, bool any_border, Border border, const std::vector<Fold>& folds) {
   Quadric& q = quadric_[u];
+  auto constrain = [&](uint32_t v, const V3& dir) {  // a plane through u and its edge to v, normal to dir
+    const V3 edge = Sub(pos_[v], pos_[u]);
+    V3 m = Cross(edge, dir);
+    const double ml = Len(m);
+    if (!(ml > 0)) return;
+    for (double& x : m) x /= ml;
+    const double weight = opt_.boundary_weight * Dot(edge, edge);
+    q.AddPlane(m[0], m[1], m[2], -Dot(m, pos_[u]), weight);
+    q.w += weight;
+  };
+  for (const Fold& f : folds) constrain(f.v, f.dir);
   ForTris(u, [&](uint32_t t) {
     const std::array<double, 5>& plane = tri_plane_[t];
     const double l = plane[4];
@@ -891,14 +931,7 @@ void Simplifier::InitialQuadric(uint32_t u, bool any_border, Border border) {
       // Open borders only: seams are not geometric boundaries, and their vertices already move
       // only along the seam (planes there made seams 20x stiffer than the surface for nothing).
       if (v == u || !border(v)) continue;
-      const V3 edge = Sub(pos_[v], pos_[u]);
-      V3 m = Cross(edge, n);
-      const double ml = Len(m);
-      if (!(ml > 0)) continue;
-      for (double& x : m) x /= ml;
-      const double weight = opt_.boundary_weight * Dot(edge, edge);
-      q.AddPlane(m[0], m[1], m[2], -Dot(m, pos_[u]), weight);
-      q.w += weight;
+      constrain(v, n);
     }
   });
 }
