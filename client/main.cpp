@@ -13,6 +13,7 @@
 #include "io/export.h"
 #include "io/image_io.h"
 #include "io/import.h"
+#include "metric/surface_distance.h"
 #include "client/remote.h"
 #include "client/sweep_command.h"
 #include "pipeline/lod_methods.h"
@@ -174,7 +175,9 @@ int RunVoxelize(const std::string& input, const std::string& output, int grid_n,
   return kExitOk;
 }
 
-int RunScore(const std::string& original, const std::string& candidate, int grid_n, bool as_json) {
+// `surface_samples` > 0: also the symmetric surface distance (Hausdorff and mean), the measure
+// for originals the volumetric score cannot rank (open surfaces, cards).
+int RunScore(const std::string& original, const std::string& candidate, int grid_n, size_t surface_samples, bool as_json) {
   const auto start = std::chrono::steady_clock::now();
   auto a = LoadGeometry(original);
   if (!a.ok()) return Fail(a.status());
@@ -185,9 +188,17 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
   auto ref = MakeScoreReference(*a, options);
   if (!ref.ok()) return Fail(ref.status().WithContext(original));
   if (const std::string w = ScoreReferenceWarning(ref->filled, ref->rays_hit, ref->rays_discarded); !w.empty())
-    PrintWarning(original, w);
+    PrintWarning(original, w + (surface_samples ? "" : " (--surface measures the surface distance)"));
   auto r = ScoreAgainst(*ref, *b, options);
   if (!r.ok()) return Fail(r.status().WithContext(original));
+  std::optional<SurfaceDistance> d;
+  if (surface_samples) {
+    SurfaceDistanceOptions so;
+    so.samples = surface_samples;
+    auto m = MeasureSurfaceDistance(*a, *b, so);
+    if (!m.ok()) return Fail(m.status().WithContext(candidate));
+    d = *m;
+  }
   const double secs = Seconds(start);
   if (as_json) {
     nlohmann::json j = {{"score", r->score},
@@ -200,12 +211,23 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
                         {"rays_discarded_original", r->rays_discarded_a},
                         {"rays_discarded_candidate", r->rays_discarded_b},
                         {"seconds", secs}};
+    if (d) {
+      const double diag = d->diagonal > 0 ? d->diagonal : 1;
+      j["surface"] = {{"hausdorff", d->hausdorff}, {"mean", d->mean}, {"hausdorff_of_diagonal", d->hausdorff / diag},
+                      {"mean_of_diagonal", d->mean / diag}, {"original_to_candidate_max", d->a_to_b_max},
+                      {"candidate_to_original_max", d->b_to_a_max}};
+    }
     std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
   } else {
     std::printf("grid %d^3: %llu voxels in both, %llu only in %s, %llu only in %s; rays discarded %llu / %llu; %.3f s\n",
                 r->grid, (unsigned long long)r->both, (unsigned long long)r->only_a, original.c_str(),
                 (unsigned long long)r->only_b, candidate.c_str(), (unsigned long long)r->rays_discarded_a,
                 (unsigned long long)r->rays_discarded_b, secs);
+    if (d) {
+      const double diag = d->diagonal > 0 ? d->diagonal : 1;
+      std::printf("surface distance: Hausdorff %.6g (%.3g%% of the diagonal; original -> candidate %.6g, candidate -> original %.6g), mean %.6g (%.3g%%)\n",
+                  d->hausdorff, 100 * d->hausdorff / diag, d->a_to_b_max, d->b_to_a_max, d->mean, 100 * d->mean / diag);
+    }
     std::printf("%.6f\n", r->score);
   }
   return kExitOk;
@@ -387,6 +409,10 @@ int main(int argc, char** argv) {
   score->add_option("CANDIDATE", candidate, "Asset to score")->required();
   score->add_option("--grid", score_grid, "Voxels along the longest side of the original")->check(CLI::Range(2, kMaxGrid))->capture_default_str();
   score->add_flag("--json", as_json, "Print one JSON object with the score, grid, counts, discarded rays and time");
+  bool score_surface = false;
+  size_t score_surface_samples = 20000;
+  score->add_flag("--surface", score_surface, "Also measure the symmetric surface distance (Hausdorff and mean), for originals the volumetric score cannot rank");
+  score->add_option("--surface-samples", score_surface_samples, "Sample points per surface for --surface")->check(CLI::Range(size_t(1), size_t(10000000)))->capture_default_str();
 
   std::vector<double> ratios;
   std::vector<size_t> counts;
@@ -506,7 +532,7 @@ int main(int argc, char** argv) {
   if (info->parsed()) return RunInfo(input, as_json);
   if (convert->parsed()) return RunConvert(input, output, export_options);
   if (voxelize->parsed()) return RunVoxelize(input, output, grid_n, open_d, close_d, export_options);
-  if (score->parsed()) return RunScore(input, candidate, score_grid, as_json);
+  if (score->parsed()) return RunScore(input, candidate, score_grid, score_surface ? score_surface_samples : 0, as_json);
   if (sweep->parsed()) return RunSweepCommand(sweep_flags, export_options);
   if (bake->parsed()) return RunBake(input, bake_target, output, bake_settings, export_options);
   if (simplify->parsed()) {

@@ -158,6 +158,11 @@ grep -q "warning: the original encloses no volume" "$OUT/sweep-card.err" && ok |
 python3 -c 'import json, sys; i = json.load(open(sys.argv[1]))["input"]; assert i["score_reference"]["filled_voxels"] == 0 and any("no volume" in w for w in i["warnings"]), i' "$OUT/sweep-card/report.json" && ok || bad "card report.json"
 python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["input"]["score_reference"]; assert r["filled_voxels"] > 0 and 0 <= r["rays_discarded"] <= r["rays_hit"], r' "$OUT/sweep-a/report.json" && ok || bad "WusonOBJ score_reference"
 "$LODSMITH" score "$OUT/card.obj" "$OUT/card.obj" --grid 64 2>&1 >/dev/null | grep -q "encloses no volume" && ok || bad "score of a card did not warn"
+# score --surface: the surface distance as well (zero against itself, the WusonOBJ sweep's LOD
+# a little off), the score still the last line.
+"$LODSMITH" score "$OUT/card.obj" "$OUT/card.obj" --grid 64 --surface --json 2>/dev/null | python3 -c 'import json, sys; j = json.load(sys.stdin); assert j["surface"]["hausdorff"] < 1e-9 and j["score"] == 1, j' && ok || bad "score --surface of a card against itself"
+"$LODSMITH" score "$M/OBJ/WusonOBJ.obj" "$OUT/sweep-a/lod2.glb" --grid 64 --surface > "$OUT/score-surface.txt" 2>&1 && grep -q "^surface distance: Hausdorff" "$OUT/score-surface.txt" && tail -1 "$OUT/score-surface.txt" | grep -Eq "^0\.[0-9]{6}$" && ok || bad "score --surface: $(cat "$OUT/score-surface.txt")"
+python3 -c 'import json, subprocess, sys; j = json.loads(subprocess.check_output([sys.argv[1], "score", sys.argv[2], sys.argv[3], "--grid", "64", "--surface", "--json"])); s = j["surface"]; assert 0 < s["mean"] < s["hausdorff"] and s["hausdorff"] == max(s["original_to_candidate_max"], s["candidate_to_original_max"]), s' "$LODSMITH" "$M/OBJ/WusonOBJ.obj" "$OUT/sweep-a/lod2.glb" && ok || bad "score --surface --json"
 # ... so the sweep ranks the card's candidates by surface distance instead, and says so; asked for
 # the volumetric score it keeps it. A closed asset keeps the score; --rank-by surface cannot go
 # with a min_score (a volumetric score).
