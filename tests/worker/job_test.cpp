@@ -102,6 +102,11 @@ TEST(SweepJob, TasksRunElsewhereAndMergedGiveTheSameArtifacts) {
   EXPECT_EQ(out.settings, 3u);
   ASSERT_EQ(out.selected.size(), 2u);
   for (const v1::LodSelected& s : out.selected) EXPECT_FALSE(s.by_surface());
+  for (const JobArtifact& a : out.artifacts) {
+    if (a.name == "report.html") {
+      EXPECT_EQ(a.bytes.find("mean distance"), std::string::npos) << "nothing was measured";
+    }
+  }
 }
 
 // An open original (a heightfield: most scoring rays are dropped) is ranked by surface distance,
@@ -144,6 +149,9 @@ TEST(SweepJob, AnOpenOriginalIsSelectedBySurfaceDistanceAndSaysSo) {
         EXPECT_FALSE(c["probe"].get<bool>()) << "a bisection ran on a volumetric min_score";
       }
       for (const auto& s : j["selected"]) EXPECT_TRUE(s.contains("surface")) << s.dump();
+    } else if (a.name == "report.html") {
+      EXPECT_NE(a.bytes.find("Selected by mean surface distance"), std::string::npos);
+      EXPECT_NE(a.bytes.find("<th>mean distance</th>"), std::string::npos);
     }
   std::filesystem::remove_all(dir);
 }

@@ -188,13 +188,21 @@ std::string ReportHtml(const std::string& input, const Scene& original, const Sw
     o << "<circle cx=\"" << std::setprecision(1) << X(double(c.triangles)) << "\" cy=\"" << Y(c.score)
       << "\" r=\"5\" fill=\"none\" stroke=\"#000\" stroke-width=\"2\"><title>LOD " << (s.lod + 1) << "</title></circle>";
   }
-  o << "</svg><h2>Selected LODs</h2><table><tr><th>LOD</th><th>setting</th><th>target</th><th>triangles</th><th>vertices</th><th>score</th><th>mean distance</th><th>file</th></tr>";
+  // The mean surface distance, where the candidates were measured.
+  const bool measured = std::any_of(r.selected.begin(), r.selected.end(),
+                                    [&](const SweepSelected& s) { return r.candidates[s.candidate].mean_distance >= 0; });
+  o << "</svg><h2>Selected LODs</h2><table><tr><th>LOD</th><th>setting</th><th>target</th><th>triangles</th><th>vertices</th><th>score</th>"
+    << (measured ? "<th>mean distance</th>" : "") << "<th>file</th></tr>";
   for (const SweepSelected& s : r.selected) {
     const SweepCandidate& c = r.candidates[s.candidate];
     o << "<tr><td>" << (s.lod + 1) << "</td><td class=\"l\">" << Escape(r.settings[c.setting].Label()) << "</td><td>" << c.target
-      << "</td><td>" << c.triangles << "</td><td>" << c.vertices << "</td><td>" << std::setprecision(6) << c.score << "</td><td>";
-    if (c.mean_distance >= 0) o << std::scientific << std::setprecision(3) << c.mean_distance << std::fixed;
-    o << "</td><td class=\"l\">lod" << (s.lod + 1) << ".glb</td></tr>";
+      << "</td><td>" << c.triangles << "</td><td>" << c.vertices << "</td><td>" << std::setprecision(6) << c.score << "</td>";
+    if (measured) {
+      o << "<td>";
+      if (c.mean_distance >= 0) o << std::scientific << std::setprecision(3) << c.mean_distance << std::fixed;
+      o << "</td>";
+    }
+    o << "<td class=\"l\">lod" << (s.lod + 1) << ".glb</td></tr>";
   }
   o << "</table><h2>Best score per setting at each LOD budget</h2><table><tr><th>setting</th>";
   for (const SweepSelected& s : r.selected) o << "<th>LOD " << (s.lod + 1) << "</th>";
