@@ -17,6 +17,7 @@
 #include "client/remote.h"
 #include "client/sweep_command.h"
 #include "pipeline/lod_methods.h"
+#include "pipeline/sweep.h"
 #include "texture/bake.h"
 #include "texture/color_grid.h"
 #include "volume/remesh.h"
@@ -410,7 +411,7 @@ int main(int argc, char** argv) {
   score->add_option("--grid", score_grid, "Voxels along the longest side of the original")->check(CLI::Range(2, kMaxGrid))->capture_default_str();
   score->add_flag("--json", as_json, "Print one JSON object with the score, grid, counts, discarded rays and time");
   bool score_surface = false;
-  size_t score_surface_samples = 20000;
+  size_t score_surface_samples = kDefaultSurfaceSamples;
   score->add_flag("--surface", score_surface, "Also measure the symmetric surface distance (Hausdorff and mean), for originals the volumetric score cannot rank");
   score->add_option("--surface-samples", score_surface_samples, "Sample points per surface for --surface")->check(CLI::Range(size_t(1), size_t(10000000)))->capture_default_str();
 

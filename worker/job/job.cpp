@@ -47,7 +47,7 @@ void ApplySpecDefaults(v1::SweepSpec* spec) {
   if (spec->voxel().close().empty()) spec->mutable_voxel()->add_close(0);
   if (spec->score_grid() == 0) spec->set_score_grid(256);
   if (spec->selection() == v1::SELECTION_UNSPECIFIED) spec->set_selection(v1::HIGHEST_SCORE);
-  if (spec->surface_metric() && spec->surface_samples() == 0) spec->set_surface_samples(20000);
+  if (spec->surface_metric() && spec->surface_samples() == 0) spec->set_surface_samples(uint32_t(kDefaultSurfaceSamples));
   if (spec->adaptive() && spec->adaptive_keep() == 0) spec->set_adaptive_keep(3);
 }
 

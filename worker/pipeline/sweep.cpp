@@ -88,6 +88,13 @@ struct SweepContext::Impl {
   size_t surface_samples = 0;   // per surface, when surface_ref is built
   bool surface_ranked = false;  // SurfaceRanked(spec.metric, the reference's stats)
   double diagonal = 0;          // of the original's box (RankSetting's distance-based rank)
+  // A mesh's surface distance to the original (surface_ref must be built).
+  StatusOr<SurfaceDistance> Distance(const TriangleMesh& mesh, unsigned threads) const {
+    SurfaceDistanceOptions dopt;
+    dopt.samples = surface_samples;
+    dopt.threads = threads;
+    return MeasureSurfaceDistance(*surface_ref, mesh, dopt);
+  }
   // The voxel front half, computed lazily and shared: one voxelization, one opening per
   // distance, one remesh per setting (guarded: settings may run on several threads).
   mutable std::mutex mutex;
@@ -256,10 +263,7 @@ StatusOr<std::vector<double>> SweepContext::RankSetting(size_t si, unsigned thre
       if (im.surface_ranked) {
         // Ranked by distance: a rank in (0, 1], higher for closer surfaces (AdaptiveKeep keeps
         // the highest).
-        SurfaceDistanceOptions dopt;
-        dopt.samples = im.surface_samples;
-        dopt.threads = 1;
-        auto d = MeasureSurfaceDistance(*im.surface_ref, mesh, dopt);
+        auto d = im.Distance(mesh, 1);
         if (d.ok()) sc[i] = 1 / (1 + d->mean / std::max(im.diagonal, 1e-300));
         continue;
       }
@@ -322,10 +326,7 @@ StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) c
       const TriangleMesh mesh = FlattenPrimitives(lods[i].primitives);
       scores[i] = ScoreAgainst(*im.reference, mesh, im.so_candidate);
       if (im.surface_ref) {
-        SurfaceDistanceOptions dopt;
-        dopt.samples = im.surface_samples;
-        dopt.threads = 1;
-        auto d = MeasureSurfaceDistance(*im.surface_ref, mesh, dopt);
+        auto d = im.Distance(mesh, 1);
         if (d.ok()) distances[i] = *d, measured[i] = true;
       }
     }
@@ -397,10 +398,7 @@ StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) c
         ASSIGN_OR_RETURN(ScoreResult sr, ScoreAgainst(*im.reference, mesh, im.so_candidate));
         SweepCandidate c;
         if (im.surface_ref) {
-          SurfaceDistanceOptions dopt;
-          dopt.samples = im.surface_samples;
-          dopt.threads = threads;
-          auto d = MeasureSurfaceDistance(*im.surface_ref, mesh, dopt);
+          auto d = im.Distance(mesh, threads);
           if (d.ok()) c.hausdorff = d->hausdorff, c.mean_distance = d->mean;
         }
         c.setting = si;
