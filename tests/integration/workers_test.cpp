@@ -267,14 +267,20 @@ TEST(Workers, AStoppedWorkersTaskIsReclaimedAndTheServerSurvivesSigkill) {
   ASSERT_TRUE(first[1].has_setting_started());
   workers.Signal(0, SIGSTOP);
   workers.Signal(1, SIGSTOP);
-  workers.Signal(1, SIGCONT);  // worker 1 keeps working; worker 0 is frozen
-  const auto t0 = std::chrono::steady_clock::now();
-  auto ev = Events(*stub, job.job_id(), first.back().sequence(), SIZE_MAX, 120);
-  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  workers.Signal(0, SIGCONT);
-  ASSERT_FALSE(ev.empty());
-  ASSERT_TRUE(ev.back().has_finished()) << ev.back().DebugString();
-  EXPECT_LT(took, 60) << "the frozen worker's task was not reclaimed";
+  // Freeze the worker that logged taking the task (it logs before it reports the start); the
+  // other one goes on and has to reclaim it. What proves the reclaim is the job finishing while
+  // the holder is still frozen, and the second delivery in the other worker's log; how long that
+  // takes depends on the machine (ASan beside other tests), so it is not asserted.
+  const std::string taken = "job " + job.job_id() + " setting";
+  const size_t frozen = workers.log(0).find(taken) != std::string::npos ? 0 : 1;
+  const size_t live = 1 - frozen;
+  ASSERT_NE(workers.log(frozen).find(taken), std::string::npos) << "no worker logged the task:\n" << workers.log(0) << workers.log(1);
+  workers.Signal(live, SIGCONT);
+  auto ev = Events(*stub, job.job_id(), first.back().sequence(), SIZE_MAX, 240);
+  workers.Signal(frozen, SIGCONT);
+  ASSERT_FALSE(ev.empty()) << "the frozen worker's task was not reclaimed";
+  ASSERT_TRUE(ev.back().has_finished()) << "the frozen worker's task was not reclaimed: " << ev.back().DebugString();
+  EXPECT_NE(workers.log(live).find("(delivery 2)"), std::string::npos) << workers.log(live);
 
   // SIGKILL the server with jobs queued in Redis; after the restart they all finish.
   std::vector<std::string> ids;
