@@ -331,6 +331,92 @@ TEST(Simplify, FlatPillowsKeepTheirOutline) {
   }
 }
 
+// A double-sided card as foliage and cloth are modelled: the n x n grid and its twin in the
+// opposite order, on the same vertices or (`own_back`) on duplicates at the same positions with
+// their normals turned back (both weld into one vertex). Every inner edge is in four triangles.
+Primitive DoubleSidedCard(int n, bool own_back, float wave) {
+  Primitive p = FlatGrid(n);
+  for (Vec3& q : p.positions) q[2] = wave * std::sin(7 * q[0]) * std::cos(5 * q[1]);
+  const size_t nv = p.positions.size(), front = p.indices.size();
+  p.normals.assign(nv, Vec3{0, 0, 1});
+  p.uv0.resize(nv);
+  for (size_t v = 0; v < nv; ++v) p.uv0[v] = {p.positions[v][0], p.positions[v][1]};
+  const uint32_t base = own_back ? uint32_t(nv) : 0;
+  if (own_back)
+    for (size_t v = 0; v < nv; ++v) {
+      p.positions.push_back(p.positions[v]);
+      p.normals.push_back({0, 0, -1});
+      p.uv0.push_back(p.uv0[v]);
+    }
+  for (size_t t = 0; t < front; t += 3) p.indices.insert(p.indices.end(), {base + p.indices[t], base + p.indices[t + 2], base + p.indices[t + 1]});
+  return p;
+}
+
+// Both sides of a double-sided card simplify (before, its four-triangle edges locked every
+// vertex and the card stayed as it was), each as an open sheet: the flat one down to two
+// triangles a side with zero error, every triangle facing its own side with its own normals, the
+// outline on original vertices, both sides covering the whole card.
+TEST(Simplify, DoubleSidedCardsSimplifyOnBothSides) {
+  for (bool own_back : {false, true}) {
+    SCOPED_TRACE(own_back ? "back on its own vertices" : "back on the front's vertices");
+    SimplifyStats stats;
+    auto flat = Simplify({DoubleSidedCard(10, own_back, 0)}, {4}, {}, &stats);
+    ASSERT_TRUE(flat.ok()) << flat.status().message();
+    EXPECT_EQ(stats.back_triangles, 200u);
+    const Primitive& o = (*flat)[0].primitives[0];
+    ASSERT_EQ(Triangles((*flat)[0]), 4u);
+    EXPECT_NEAR((*flat)[0].error, 0.0, 1e-6);
+    double area[2] = {0, 0};
+    for (size_t t = 0; t < o.indices.size(); t += 3) {
+      const double nz = TriNormal(o, t)[2];
+      area[nz < 0] += std::fabs(nz) / 2;
+      for (int c = 0; c < 3; ++c) {
+        const Vec3& q = o.positions[o.indices[t + c]];
+        EXPECT_TRUE((q[0] == 0 || q[0] == 1) && (q[1] == 0 || q[1] == 1)) << q[0] << "," << q[1];
+        if (own_back) {
+          EXPECT_EQ(o.normals[o.indices[t + c]][2], nz > 0 ? 1.f : -1.f);
+        }
+        EXPECT_EQ(o.uv0[o.indices[t + c]][0], q[0]);
+      }
+    }
+    EXPECT_NEAR(area[0], 1.0, 1e-6) << "the front";
+    EXPECT_NEAR(area[1], 1.0, 1e-6) << "the back";
+
+    // A wavy card: both sides come down to the target together, their outlines stay on the
+    // card's, and the LOD stays close to it.
+    const Primitive wavy = DoubleSidedCard(24, own_back, 0.05f);
+    const Lod l = SimplifyOne(wavy, 300);
+    const Primitive& w = l.primitives[0];
+    EXPECT_EQ(Triangles(l), 300u);
+    size_t back = 0;
+    for (size_t t = 0; t < w.indices.size(); t += 3) back += TriNormal(w, t)[2] < 0;
+    EXPECT_NEAR(double(back), 150.0, 10.0);
+    std::map<std::pair<uint32_t, uint32_t>, int> count;
+    for (size_t t = 0; t < w.indices.size(); t += 3)
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t a = w.indices[t + c], b = w.indices[t + (c + 1) % 3];
+        ++count[{std::min(a, b), std::max(a, b)}];
+      }
+    for (const auto& [e, n] : count) {
+      EXPECT_LE(n, 2);
+      if (n == 1)
+        for (uint32_t v : {e.first, e.second}) {
+          const Vec3& q = w.positions[v];
+          EXPECT_TRUE(q[0] == 0 || q[0] == 1 || q[1] == 0 || q[1] == 1) << q[0] << "," << q[1];
+        }
+    }
+    SurfaceDistanceOptions so;
+    so.samples = 50000;
+    TriangleMesh a, b;
+    a.positions = wavy.positions, a.indices = wavy.indices;
+    b.positions = w.positions, b.indices = w.indices;
+    auto d = MeasureSurfaceDistance(a, b, so);
+    ASSERT_TRUE(d.ok()) << d.status().message();
+    EXPECT_LT(d->b_to_a_max, 0.01 * d->diagonal);
+    EXPECT_LT(d->a_to_b_max, 0.01 * d->diagonal);
+  }
+}
+
 // WusonOBJ has such a fin on its midline (56 faces in the plane x = 0, both sides): before the
 // fold planes its first collapses, all nearly free, bridged the fin's outline 7.7 cm (2.1% of the
 // diagonal) off the original surface at 50%. Now the farthest point of the LOD is 0.4%.

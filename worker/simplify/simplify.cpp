@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <unordered_map>
 
 #include "core/parallel.h"
 #include "simplify/bucket_queue.h"
@@ -277,6 +278,12 @@ class Simplifier {
 
  private:
   Status Build();
+  // Vertex triangle lists, the per-vertex arrays, and every vertex's kind and quadric (reads
+  // tri_plane_).
+  void BuildTopology();
+  // Double-sided cards: see the definition. Whether any back triangle was split off (then the
+  // topology is built again).
+  bool SplitBackSheets();
   void Classify(uint32_t u);
   // Whether u is plainly free: see Classify.
   bool ClosedFanOfOneGroup(uint32_t u) const;
@@ -426,6 +433,8 @@ class Simplifier {
   std::vector<V3> pos_;
   std::vector<Vec3> pos_orig_;  // bit-exact output for vertices that never moved
   std::vector<uint8_t> moved_, alive_, kind_;
+  // Build's scratch: Classify found an edge of three or more triangles at the vertex.
+  std::vector<uint8_t> nonmanifold_;
   // Until the first queue is seeded: the vertex's fan passed ClosedFanOfOneGroup (KeyPairsOf).
   std::vector<uint8_t> plain_;
   // Rejected pairs wait for a ring change of either end: blocked_[x] is 1 when x's rejected
@@ -722,6 +731,41 @@ Status Simplifier::Build() {
   tri_alive_.assign(nt, 1);
   alive_tris_ = nt;
 
+  // Each triangle's plane once (its three corners' quadrics share it), then each vertex's kind
+  // and quadric, which read the mesh and write only that vertex's entries.
+  tri_plane_.resize(nt);
+  ParallelFor(nt, opt_.threads, [&](size_t b, size_t e, unsigned) {
+    for (size_t t = b; t < e; ++t) {
+      const V3 &q0 = pos_[tri_v_[3 * t]], &q1 = pos_[tri_v_[3 * t + 1]], &q2 = pos_[tri_v_[3 * t + 2]];
+      V3 n = Normal(q0, q1, q2);
+      const double l = Len(n);
+      if (l > 0)
+        for (double& c : n) c /= l;
+      tri_plane_[t] = {n[0], n[1], n[2], -Dot(n, q0), l};
+    }
+  });
+  BuildTopology();
+  if (SplitBackSheets()) BuildTopology();
+  tri_plane_ = {};
+  nonmanifold_ = {};
+  const size_t nv_split = pos_.size();
+  for (size_t v = 0; v < nv_split; ++v) {
+    if (vcount_[v] == 0) alive_[v] = 0;  // unreferenced
+    switch (kind_[v]) {
+      case kFree: ++stats_.free; break;
+      case kBorder: ++stats_.border; break;
+      case kSeam: ++stats_.seam; break;
+      default: ++stats_.locked; break;
+    }
+  }
+  stats_.vertices = nv_split;
+  stats_.wedges = wedge_vertex_.size();
+  stats_.input_triangles = nt;
+  return Status();
+}
+
+void Simplifier::BuildTopology() {
+  const size_t nv = pos_.size(), nt = tri_.size() / 3;
   // Vertex -> triangle lists (CSR; later lists are appended to the arena).
   vcount_.assign(nv, 0);
   for (uint32_t w : tri_) ++vcount_[wedge_vertex_[w]];
@@ -750,36 +794,93 @@ Status Simplifier::Build() {
   kind_.assign(nv, kLocked);
   quadric_.assign(nv, Quadric{});
   changed_.assign(nv, 0);
-  // Each triangle's plane once (its three corners' quadrics share it), then each vertex's kind
-  // and quadric, which read the mesh and write only that vertex's entries.
-  tri_plane_.resize(nt);
-  ParallelFor(nt, opt_.threads, [&](size_t b, size_t e, unsigned) {
-    for (size_t t = b; t < e; ++t) {
-      const V3 &q0 = pos_[tri_v_[3 * t]], &q1 = pos_[tri_v_[3 * t + 1]], &q2 = pos_[tri_v_[3 * t + 2]];
-      V3 n = Normal(q0, q1, q2);
-      const double l = Len(n);
-      if (l > 0)
-        for (double& c : n) c /= l;
-      tri_plane_[t] = {n[0], n[1], n[2], -Dot(n, q0), l};
-    }
-  });
+  nonmanifold_.assign(nv, 0);
   ParallelFor(nv, opt_.threads, [&](size_t b, size_t e, unsigned) {
     for (size_t v = b; v < e; ++v) Classify(uint32_t(v));
   });
-  tri_plane_ = {};
-  for (size_t v = 0; v < nv; ++v) {
-    if (vcount_[v] == 0) alive_[v] = 0;  // unreferenced
-    switch (kind_[v]) {
-      case kFree: ++stats_.free; break;
-      case kBorder: ++stats_.border; break;
-      case kSeam: ++stats_.seam; break;
-      default: ++stats_.locked; break;
-    }
+}
+
+// Double-sided cards (foliage, cloth, paper) are often modelled as a triangle and its twin: the
+// same three vertices in the opposite order, on the front's vertices or on duplicates the weld
+// merged. Every inner edge of such a card is in four triangles, so the card's vertices would lock
+// and it would not simplify at all. The back triangles get vertices of their own instead (a copy
+// of each vertex they touch, numbered right after it, and of each wedge they use): front and back
+// become two open sheets that simplify side by side, their outlines kept as every border is (on
+// original vertices). Twins are looked for at the vertices Classify found on an edge of three or
+// more triangles: every twin pair of a card with more than one triangle has a corner on an inner
+// edge. Of each pair the later triangle is the back one; a triangle is in one pair at most.
+bool Simplifier::SplitBackSheets() {
+  const size_t nv = pos_.size(), nt = tri_.size() / 3;
+  auto twins = [&](uint32_t t1, uint32_t t2) {
+    const uint32_t* a = &tri_v_[3 * size_t(t1)];
+    const uint32_t* b = &tri_v_[3 * size_t(t2)];
+    for (int k = 0; k < 3; ++k)
+      if (b[k] == a[0]) return b[(k + 1) % 3] == a[2] && b[(k + 2) % 3] == a[1];
+    return false;
+  };
+  std::vector<std::pair<uint32_t, uint32_t>> pairs;
+  for (size_t u = 0; u < nv; ++u) {
+    if (!nonmanifold_[u]) continue;
+    const uint32_t* list = List(uint32_t(u));
+    for (uint32_t i = 0; i < vcount_[u]; ++i)
+      for (uint32_t j = i + 1; j < vcount_[u]; ++j)
+        if (twins(list[i], list[j])) pairs.emplace_back(std::min(list[i], list[j]), std::max(list[i], list[j]));
   }
-  stats_.vertices = nv;
-  stats_.wedges = nw;
-  stats_.input_triangles = nt;
-  return Status();
+  if (pairs.empty()) return false;
+  std::sort(pairs.begin(), pairs.end());
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+  std::vector<uint8_t> role(nt, 0);  // 1: front of a pair, 2: back
+  for (const auto& [f, b] : pairs)
+    if (role[f] == 0 && role[b] == 0) role[f] = 1, role[b] = 2;
+
+  // Vertices and wedges the back triangles use, and whether anything else uses those wedges.
+  std::vector<uint8_t> split(nv, 0), wedge_use(wedge_vertex_.size(), 0);  // bit 0: a back corner, bit 1: another
+  for (size_t t = 0; t < nt; ++t)
+    for (int c = 0; c < 3; ++c) {
+      if (role[t] == 2) split[tri_v_[3 * t + c]] = 1;
+      wedge_use[tri_[3 * t + c]] |= role[t] == 2 ? 1 : 2;
+    }
+  std::vector<uint32_t> renum(nv);
+  uint32_t next = 0;
+  for (size_t v = 0; v < nv; ++v) renum[v] = next, next += 1 + split[v];
+  std::vector<V3> pos(next);
+  std::vector<Vec3> pos_orig(next);
+  for (size_t v = 0; v < nv; ++v)
+    for (uint32_t k = 0; k <= split[v]; ++k) pos[renum[v] + k] = pos_[v], pos_orig[renum[v] + k] = pos_orig_[v];
+  pos_ = std::move(pos), pos_orig_ = std::move(pos_orig);
+
+  // Back wedges: a wedge only back triangles use moves to the back vertex; one shared with the
+  // front is copied. Each wedge group at a split vertex gets a back group (ids above every source
+  // index, which are below UINT32_MAX / 2).
+  const size_t nw = wedge_vertex_.size();
+  std::vector<uint32_t> back_wedge(nw, UINT32_MAX);
+  std::unordered_map<uint32_t, uint32_t> back_group;
+  for (size_t w = 0; w < nw; ++w) wedge_vertex_[w] = renum[wedge_vertex_[w]];
+  auto back_of = [&](uint32_t w) {
+    if (back_wedge[w] != UINT32_MAX) return back_wedge[w];
+    const uint32_t group = back_group.try_emplace(wedge_group_[w], uint32_t(UINT32_MAX / 2 + back_group.size())).first->second;
+    uint32_t b = w;
+    if (wedge_use[w] & 2) {
+      b = uint32_t(wedge_vertex_.size());
+      wedge_vertex_.push_back(wedge_vertex_[w]);
+      wedge_prim_.push_back(wedge_prim_[w]);
+      wedge_group_.push_back(wedge_group_[w]);
+      std::array<float, kAttr> a;
+      std::copy_n(&attr_[size_t(w) * kAttr], kAttr, a.begin());
+      attr_.insert(attr_.end(), a.begin(), a.end());
+    }
+    ++wedge_vertex_[b];  // the back vertex follows the front one
+    wedge_group_[b] = group;
+    return back_wedge[w] = b;
+  };
+  for (size_t t = 0; t < nt; ++t)
+    for (int c = 0; c < 3; ++c) {
+      uint32_t& w = tri_[3 * t + c];
+      if (role[t] == 2) w = back_of(w);
+      tri_v_[3 * t + c] = wedge_vertex_[w];
+    }
+  for (uint8_t r : role) stats_.back_triangles += r == 2;
+  return true;
 }
 
 // Whether u's triangles form one closed, consistently oriented fan on one wedge group, with the
@@ -877,6 +978,7 @@ void Simplifier::Classify(uint32_t u) {
     if (n.count == 2 && (n.wu0 != n.wu1 || n.wv0 != n.wv1)) ++seam;
   }
   for (size_t i = 0; i < local.size(); ++i) components += find(uint32_t(i)) == i;
+  nonmanifold_[u] = nonmanifold;
   Kind k = kLocked;
   if (!nonmanifold && components == 1) {
     if (wedges.size() == 1 && border == 0 && seam == 0) k = kFree;

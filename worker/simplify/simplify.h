@@ -5,6 +5,8 @@
 // reference wedges: a vertex's attribute set (normal, TEXCOORD_0, COLOR_0) inside one primitive.
 // Wedges that differ only by their normal (hard edges wider than the crease angle) share a
 // group; topology is decided on groups, so hard edges keep their normals but never block.
+// The back faces of double-sided cards (a triangle's twin in the opposite order, on the same
+// welded vertices) get vertices of their own, so both sides simplify as open sheets.
 // Vertices are classified once:
 //   free   - one group, closed disc fan: may move anywhere;
 //   border - one group, one open fan: may only collapse into a neighbour along a border edge;
@@ -109,6 +111,7 @@ struct Lod {
 struct SimplifyStats {
   size_t input_triangles = 0;       // after dropping triangles with a repeated vertex
   size_t dropped_triangles = 0;     // input triangles with a repeated (welded) vertex
+  size_t back_triangles = 0;        // back faces of double-sided cards, given vertices of their own
   size_t vertices = 0, wedges = 0;  // welded positions, attribute vertices
   size_t free = 0, border = 0, seam = 0, locked = 0;
   size_t collapses = 0, rejected = 0;
