@@ -158,6 +158,26 @@ grep -q "warning: the original encloses no volume" "$OUT/sweep-card.err" && ok |
 python3 -c 'import json, sys; i = json.load(open(sys.argv[1]))["input"]; assert i["score_reference"]["filled_voxels"] == 0 and any("no volume" in w for w in i["warnings"]), i' "$OUT/sweep-card/report.json" && ok || bad "card report.json"
 python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["input"]["score_reference"]; assert r["filled_voxels"] > 0 and 0 <= r["rays_discarded"] <= r["rays_hit"], r' "$OUT/sweep-a/report.json" && ok || bad "WusonOBJ score_reference"
 "$LODSMITH" score "$OUT/card.obj" "$OUT/card.obj" --grid 64 2>&1 >/dev/null | grep -q "encloses no volume" && ok || bad "score of a card did not warn"
+# Its voxel setting has nothing to remesh: the sweep says so instead of leaving it out silently.
+grep -q "warning: setting 'voxel g128 o0 c0' gave no candidates: its voxel remesh is empty" "$OUT/sweep-card.err" && ok || bad "sweep of a card did not say why voxel gave nothing: $(cat "$OUT/sweep-card.err")"
+# A double-sided card (every face again in the opposite order, as foliage is modelled): direct
+# simplifies both sides, each still covering the card.
+python3 - "$OUT/card2.obj" <<'PY'
+import math, sys
+n = 12
+with open(sys.argv[1], "w") as f:
+    for j in range(n + 1):
+        for i in range(n + 1):
+            f.write("v %f %f %f\n" % (i / n, j / n, 0.05 * math.sin(6 * i / n) * math.cos(4 * j / n)))
+    for j in range(n):
+        for i in range(n):
+            a = j * (n + 1) + i + 1; b = a + 1; c = a + n + 1; d = c + 1
+            f.write("f %d %d %d\nf %d %d %d\nf %d %d %d\nf %d %d %d\n" % (a, b, d, a, d, c, a, d, b, a, c, d))
+PY
+"$LODSMITH" simplify "$OUT/card2.obj" -o "$OUT/card2.glb" --ratio 0.1 --json > "$OUT/card2.json" 2>&1 && ok || bad "simplify of a double-sided card: $(cat "$OUT/card2.json")"
+python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); assert j["simplifier"]["back_triangles"] == 288 and j["lods"][0]["triangles"] <= 58, j' "$OUT/card2.json" && ok || bad "the double-sided card did not simplify: $(cat "$OUT/card2.json")"
+"$LODSMITH" score "$OUT/card2.obj" "$OUT/card2.glb" --grid 64 --surface --json 2>/dev/null | python3 -c 'import json, sys; s = json.load(sys.stdin)["surface"]; assert s["hausdorff_of_diagonal"] < 0.03, s' && ok || bad "the double-sided card's LOD strays from it (meshopt: 17% of the diagonal, direct 1.5%)"
+node "$VALIDATE" "$OUT/card2.glb" > /dev/null && ok || bad "the double-sided card's LOD does not validate"
 # score --surface: the surface distance as well (zero against itself, the WusonOBJ sweep's LOD
 # a little off), the score still the last line.
 "$LODSMITH" score "$OUT/card.obj" "$OUT/card.obj" --grid 64 --surface --json 2>/dev/null | python3 -c 'import json, sys; j = json.load(sys.stdin); assert j["surface"]["hausdorff"] < 1e-9 and j["score"] == 1, j' && ok || bad "score --surface of a card against itself"

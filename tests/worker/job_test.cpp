@@ -109,6 +109,30 @@ TEST(SweepJob, TasksRunElsewhereAndMergedGiveTheSameArtifacts) {
   }
 }
 
+// A card encloses nothing, so its voxel settings have nothing to remesh: each is named in a
+// warning (with the reason), locally and through tasks, and direct still gives the LODs.
+TEST(SweepJob, SettingsThatGiveNoCandidatesAreNamed) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("lodsmith-job-card-" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const std::filesystem::path card = dir / "card.obj";
+  {
+    std::ofstream f(card);
+    f << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 0.5 0\nf 1 2 5\nf 2 3 5\nf 3 4 5\nf 4 1 5\n";
+  }
+  // Adaptive (Spec()): the empty settings are found by the first pass and not run; the CLI test
+  // covers a full sweep.
+  const JobOutput out = ExpectMergedTasksGiveTheSameArtifacts(card, Spec());
+  EXPECT_EQ(out.selected.size(), 2u);
+  std::vector<std::string> named;
+  for (const std::string& w : out.warnings)
+    if (w.find("gave no candidates") != std::string::npos) named.push_back(w);
+  ASSERT_EQ(named.size(), 2u) << ::testing::PrintToString(out.warnings);
+  EXPECT_NE(named[0].find("setting 'voxel g48 o0 c0' gave no candidates: its voxel remesh is empty"), std::string::npos) << named[0];
+  EXPECT_NE(named[1].find("setting 'voxel g48 o1 c0'"), std::string::npos) << named[1];
+  EXPECT_NE(named[1].find("or the opening removed all of it"), std::string::npos) << named[1];
+  std::filesystem::remove_all(dir);
+}
+
 // An open original (a heightfield: most scoring rays are dropped) is ranked by surface distance,
 // on remote workers too (they carry the reference's counts back); the user is told, and a
 // fewest-triangles budget is selected at its target.

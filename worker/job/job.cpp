@@ -608,6 +608,26 @@ StatusOr<JobOutput> SweepJob::Finish() {
       }
       out.warnings.push_back(std::move(w));
     }
+  // A setting that gave no candidate: only a voxel remesh can come out empty (nothing
+  // encloses a volume at its grid, or its opening removed everything). Say so rather than leave
+  // the setting silently missing from the report.
+  {
+    std::vector<size_t> per_setting(result.settings.size(), 0);
+    for (const SweepCandidate& c : result.candidates) ++per_setting[c.setting];
+    for (size_t si = 0; si < result.settings.size(); ++si) {
+      // Adaptive: a setting whose first pass gave nothing is not run (nothing to rank).
+      const bool empty = run[si] ? per_setting[si] == 0
+                                 : spec.adaptive() && si < im.coarse.size() &&
+                                       std::all_of(im.coarse[si].begin(), im.coarse[si].end(), [](double r) { return r < 0; });
+      if (!empty) continue;
+      const SweepSetting& s = result.settings[si];
+      std::string w = "setting '" + s.Label() + "' gave no candidates";
+      if (s.method == LodMethod::kVoxel)
+        w += ": its voxel remesh is empty (nothing encloses a volume at grid " + std::to_string(s.voxel_grid) +
+             (s.open > 0 ? ", or the opening removed all of it" : ", as on a card or an open shell") + ")";
+      out.warnings.push_back(std::move(w));
+    }
+  }
   auto add = [&](std::string name, std::string bytes) {
     const std::string sha = Sha256Hex(bytes);
     out.artifacts.push_back({std::move(name), std::move(bytes), sha});

@@ -52,7 +52,8 @@ StatusOr<ScoreResult> ScoreAgainst(const ScoreReference& reference, const Triang
 std::string ScoreReferenceWarning(uint64_t filled, uint64_t rays_hit, uint64_t rays_discarded) {
   if (filled == 0)
     return "the original encloses no volume at the scoring grid (an open surface such as a card, a plane or a "
-           "single-sided shell), so every candidate scores 1 and the volumetric score cannot rank them";
+           "single-sided shell), so a candidate scores 1 when it encloses none either and 0 when it does: the "
+           "volumetric score cannot rank them";
   const double share = rays_hit ? double(rays_discarded) / double(rays_hit) : 0.0;
   if (share <= kMaxDiscardedShare) return {};
   char pct[16];
