@@ -352,6 +352,25 @@ Primitive DoubleSidedCard(int n, bool own_back, float wave) {
   return p;
 }
 
+// Every edge of the output (by vertex index: each side of a card has its own) is in one or two
+// triangles, and those in one lie on the outline of the unit square.
+void ExpectBordersOnTheUnitSquaresOutline(const Primitive& w) {
+  std::map<std::pair<uint32_t, uint32_t>, int> count;
+  for (size_t t = 0; t < w.indices.size(); t += 3)
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t a = w.indices[t + c], b = w.indices[t + (c + 1) % 3];
+      ++count[{std::min(a, b), std::max(a, b)}];
+    }
+  for (const auto& [e, n] : count) {
+    EXPECT_LE(n, 2);
+    if (n == 1)
+      for (uint32_t v : {e.first, e.second}) {
+        const Vec3& q = w.positions[v];
+        EXPECT_TRUE(q[0] == 0 || q[0] == 1 || q[1] == 0 || q[1] == 1) << q[0] << "," << q[1];
+      }
+  }
+}
+
 // Both sides of a double-sided card simplify (before, its four-triangle edges locked every
 // vertex and the card stayed as it was), each as an open sheet: the flat one down to two
 // triangles a side with zero error, every triangle facing its own side with its own normals, the
@@ -391,20 +410,7 @@ TEST(Simplify, DoubleSidedCardsSimplifyOnBothSides) {
     size_t back = 0;
     for (size_t t = 0; t < w.indices.size(); t += 3) back += TriNormal(w, t)[2] < 0;
     EXPECT_NEAR(double(back), 150.0, 10.0);
-    std::map<std::pair<uint32_t, uint32_t>, int> count;
-    for (size_t t = 0; t < w.indices.size(); t += 3)
-      for (int c = 0; c < 3; ++c) {
-        const uint32_t a = w.indices[t + c], b = w.indices[t + (c + 1) % 3];
-        ++count[{std::min(a, b), std::max(a, b)}];
-      }
-    for (const auto& [e, n] : count) {
-      EXPECT_LE(n, 2);
-      if (n == 1)
-        for (uint32_t v : {e.first, e.second}) {
-          const Vec3& q = w.positions[v];
-          EXPECT_TRUE(q[0] == 0 || q[0] == 1 || q[1] == 0 || q[1] == 1) << q[0] << "," << q[1];
-        }
-    }
+    ExpectBordersOnTheUnitSquaresOutline(w);
     SurfaceDistanceOptions so;
     so.samples = 50000;
     TriangleMesh a, b;
@@ -716,6 +722,33 @@ TEST(SimplifyPartitioned, SameBytesOnAnyThreadCount) {
   ExpectSameRuns(runs, stats);
   for (size_t k = 1; k < runs.size(); ++k)
     for (size_t i = 0; i < 4; ++i) EXPECT_EQ(runs[0][i].error, runs[k][i].error) << k << "/" << i;
+}
+
+// Double-sided cards split into sheets before the slabs are cut: the same bytes on any thread
+// count and with one queue's guarantees (both sides simplified, each outline on the card's).
+TEST(SimplifyPartitioned, DoubleSidedCardsGiveTheSameBytesOnAnyThreadCount) {
+  const Primitive card = DoubleSidedCard(100, true, 0.05f);  // 40000 triangles
+  std::vector<std::vector<Lod>> runs;
+  std::vector<SimplifyStats> stats;
+  for (unsigned threads : {1u, 2u, 3u}) {
+    SimplifyStats st;
+    auto r = Simplify({card}, {20000, 4000, 400}, Slabs(4000, threads), &st);
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    runs.push_back(std::move(*r));
+    stats.push_back(st);
+  }
+  EXPECT_EQ(stats[0].back_triangles, 20000u);
+  EXPECT_GE(stats[0].partitioned_phases, 1u);
+  ExpectSameRuns(runs, stats);
+  for (const Lod& l : runs[0]) {
+    SCOPED_TRACE(l.target_triangles);
+    EXPECT_EQ(Triangles(l), l.target_triangles);
+    size_t back = 0;
+    const Primitive& o = l.primitives[0];
+    for (size_t t = 0; t < o.indices.size(); t += 3) back += TriNormal(o, t)[2] < 0;
+    EXPECT_NEAR(double(back) / double(Triangles(l)), 0.5, 0.05);
+    ExpectBordersOnTheUnitSquaresOutline(o);
+  }
 }
 
 TEST(SimplifyPartitioned, ProgressiveRunEqualsOneTargetRuns) {
