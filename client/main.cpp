@@ -333,7 +333,7 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
                                         {"seam", run->stats.seam}, {"locked", run->stats.locked},
                                         {"collapses", run->stats.collapses}, {"rejected", run->stats.rejected},
                                         {"dropped_triangles", run->stats.dropped_triangles},
-                                        {"back_triangles", run->stats.back_triangles},
+                                        {"back_triangles", run->stats.back_triangles}, {"hubs", run->stats.hubs},
                                         {"heap_pushes", run->stats.heap_pushes}, {"stale_pops", run->stats.stale_pops},
                                         {"requeued", run->stats.requeued}, {"reused", run->stats.reused},
                                         {"partitioned_phases", run->stats.partitioned_phases},

@@ -47,6 +47,23 @@ inline Primitive FlatGrid(int n) {
   return p;
 }
 
+// Two cones base to base, apexes at z = +-1 and the rim (radius 1) at z = 0 in `slices` segments:
+// closed, convex around the origin, each apex in `slices` triangles (a hub past a thousand).
+inline Primitive Bicone(int slices) {
+  Primitive p;
+  p.positions.push_back({0, 0, 1});
+  p.positions.push_back({0, 0, -1});
+  for (int i = 0; i < slices; ++i) {
+    const double a = 2 * M_PI * i / slices;
+    p.positions.push_back({float(std::cos(a)), float(std::sin(a)), 0});
+  }
+  for (int i = 0; i < slices; ++i) {
+    const uint32_t r0 = 2 + uint32_t(i), r1 = 2 + uint32_t((i + 1) % slices);
+    p.indices.insert(p.indices.end(), {0, r0, r1, 1, r1, r0});
+  }
+  return p;
+}
+
 inline Scene SceneOf(Primitive p) {
   Scene s;
   s.primitives.push_back(std::move(p));

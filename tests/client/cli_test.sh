@@ -178,6 +178,22 @@ PY
 python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); assert j["simplifier"]["back_triangles"] == 288 and j["lods"][0]["triangles"] <= 58, j' "$OUT/card2.json" && ok || bad "the double-sided card did not simplify: $(cat "$OUT/card2.json")"
 "$LODSMITH" score "$OUT/card2.obj" "$OUT/card2.glb" --grid 64 --surface --json 2>/dev/null | python3 -c 'import json, sys; s = json.load(sys.stdin)["surface"]; assert s["hausdorff_of_diagonal"] < 0.03, s' && ok || bad "the double-sided card's LOD strays from it (meshopt: 17% of the diagonal, direct 1.5%)"
 node "$VALIDATE" "$OUT/card2.glb" > /dev/null && ok || bad "the double-sided card's LOD does not validate"
+# Hubs (a bicone whose apexes are in 40,000 triangles each): direct simplifies the rim and keeps
+# them; meshopt (quadratic there) is skipped with the reason, and the sweep goes on.
+python3 -c '
+import math, sys
+n = 40000
+with open(sys.argv[1], "w") as f:
+    f.write("v 0 0 1\nv 0 0 -1\n")
+    for i in range(n): f.write("v %f %f 0\n" % (math.cos(2 * math.pi * i / n), math.sin(2 * math.pi * i / n)))
+    for i in range(n):
+        a, b = i + 3, (i + 1) % n + 3
+        f.write("f 1 %d %d\nf 2 %d %d\n" % (a, b, b, a))' "$OUT/bicone.obj"
+"$LODSMITH" sweep "$OUT/bicone.obj" -o "$OUT/sweep-bicone" --methods direct,meshopt --lods 0.1 --score-grid 64 > /dev/null 2> "$OUT/sweep-bicone.err" && ok || bad "sweep of a bicone: $(cat "$OUT/sweep-bicone.err")"
+grep -q "warning: setting 'meshopt' gave no candidates: vertices in tens of thousands of triangles" "$OUT/sweep-bicone.err" && ok || bad "the bicone's meshopt setting was not explained: $(cat "$OUT/sweep-bicone.err")"
+python3 -c 'import json, sys; s = json.load(open(sys.argv[1]))["selected"]; assert len(s) == 1 and s[0]["triangles"] == 8000 and s[0]["label"] == "direct", s' "$OUT/sweep-bicone/report.json" && ok || bad "bicone report.json"
+"$LODSMITH" simplify "$OUT/bicone.obj" -o "$OUT/bicone-mo.glb" --ratio 0.1 --method meshopt > /dev/null 2> "$OUT/bicone-mo.err"; [ $? -ne 0 ] && grep -q "quadratic time" "$OUT/bicone-mo.err" && ok || bad "simplify --method meshopt of a bicone: $(cat "$OUT/bicone-mo.err")"
+node "$VALIDATE" "$OUT/sweep-bicone/lod1.glb" > /dev/null && ok || bad "the bicone's LOD does not validate"
 # score --surface: the surface distance as well (zero against itself, the WusonOBJ sweep's LOD
 # a little off), the score still the last line.
 "$LODSMITH" score "$OUT/card.obj" "$OUT/card.obj" --grid 64 --surface --json 2>/dev/null | python3 -c 'import json, sys; j = json.load(sys.stdin); assert j["surface"]["hausdorff"] < 1e-9 and j["score"] == 1, j' && ok || bad "score --surface of a card against itself"

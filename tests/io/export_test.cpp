@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <string_view>
 
 #include "io/import.h"
 #include "test_util.h"
@@ -101,6 +102,32 @@ TEST(ExportDraco, FewerPositionBitsGiveASmallerFile) {
   ASSERT_TRUE(a.ok() && b.ok() && c.ok());
   EXPECT_LT(b->size(), a->size());
   EXPECT_LT(a->size(), c->size());
+}
+
+// The Draco method byte of the first Draco stream in a GLB: 0 sequential, 1 edgebreaker (the
+// header is "DRACO", major, minor, geometry type, method).
+int DracoMethod(const Bytes& glb) {
+  const std::string_view bytes(reinterpret_cast<const char*>(glb.data()), glb.size());
+  const size_t at = bytes.find("DRACO");
+  return at == std::string_view::npos || at + 8 >= bytes.size() ? -1 : int(uint8_t(bytes[at + 8]));
+}
+
+// Edgebreaker takes time quadratic in a vertex's triangle count (a vertex in 100,000 triangles:
+// 12 s): a primitive with such hubs is coded sequentially, every triangle kept; ordinary meshes
+// stay on edgebreaker.
+TEST(ExportDraco, HubVerticesAreCodedSequentially) {
+  auto spider = ImportScene(test::Assimp("OBJ/spider.obj"));
+  ASSERT_TRUE(spider.ok());
+  auto plain = ExportGlb(*spider, {});
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(DracoMethod(*plain), 1);
+  const Scene cone = test::SceneOf(test::Bicone(40000));  // two apexes in 40,000 triangles each
+  auto glb = ExportGlb(cone, {});
+  ASSERT_TRUE(glb.ok()) << glb.status().message();
+  EXPECT_EQ(DracoMethod(*glb), 0);
+  auto back = RoundTrip(cone, {});
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  EXPECT_EQ(back->triangle_count(), 80000u);
 }
 
 TEST(ExportPlain, RoundTripIsExact) {

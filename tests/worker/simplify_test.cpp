@@ -13,6 +13,7 @@
 #include "io/import.h"
 #include "metric/surface_distance.h"
 #include "reorder.h"
+#include "simplify/meshopt_method.h"
 #include "test_util.h"
 
 namespace lodsmith {
@@ -421,6 +422,48 @@ TEST(Simplify, DoubleSidedCardsSimplifyOnBothSides) {
     EXPECT_LT(d->b_to_a_max, 0.01 * d->diagonal);
     EXPECT_LT(d->a_to_b_max, 0.01 * d->diagonal);
   }
+}
+
+// Hubs (vertices in more than 1024 triangles) are in no pair: around them every step costs time
+// in their triangle count, so a 100,000-page book (triangles sharing one edge) ran for hours.
+// The rest simplifies as before: a bicone's rim comes down with its apexes fixed.
+TEST(Simplify, HubVerticesStayAndTheRestSimplifies) {
+  SimplifyStats stats;
+  auto cone = Simplify({test::Bicone(3000)}, {600}, {}, &stats);
+  ASSERT_TRUE(cone.ok()) << cone.status().message();
+  EXPECT_EQ(stats.hubs, 2u);
+  const Primitive& o = (*cone)[0].primitives[0];
+  EXPECT_EQ(Triangles((*cone)[0]), 600u);
+  ExpectClosedAndOutward(o, 0);
+  for (const Vec3 apex : {Vec3{0, 0, 1}, Vec3{0, 0, -1}})
+    EXPECT_NE(std::find(o.positions.begin(), o.positions.end(), apex), o.positions.end()) << "an apex moved";
+
+  Primitive book;  // 5000 pages on the spine (0,0,0)-(0,0,1): every page tip's edges lead to a hub
+  book.positions = {{0, 0, 0}, {0, 0, 1}};
+  for (uint32_t i = 0; i < 5000; ++i) {
+    const double a = 2 * M_PI * i / 5000;
+    book.positions.push_back({float(std::cos(a)), float(std::sin(a)), 0.5f});
+    book.indices.insert(book.indices.end(), {0, 1, 2 + i});
+  }
+  SimplifyStats bs;
+  auto pages = Simplify({book}, {100}, {}, &bs);
+  ASSERT_TRUE(pages.ok()) << pages.status().message();
+  EXPECT_EQ(bs.hubs, 2u);
+  EXPECT_EQ(bs.heap_pushes, 0u);
+  EXPECT_EQ(Triangles((*pages)[0]), 5000u);
+}
+
+// The meshopt method refuses hubs that would take meshoptimizer quadratic time (a bicone of
+// 100,000 slices took it 41 s), by name and with kUnimplemented (a sweep then skips the setting
+// and says why); ordinary fans pass.
+TEST(Meshopt, HubsAreRefusedWithTheReason) {
+  auto refused = MeshoptSimplify({test::Bicone(40000)}, {8000});
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), StatusCode::kUnimplemented);
+  EXPECT_NE(refused.status().message().find("quadratic time"), std::string::npos) << refused.status().message();
+  auto fine = MeshoptSimplify({test::Bicone(3000)}, {600});
+  ASSERT_TRUE(fine.ok()) << fine.status().message();
+  EXPECT_LE(Triangles((*fine)[0]), 600u);
 }
 
 // WusonOBJ has such a fin on its midline (56 faces in the plane x = 0, both sides): before the

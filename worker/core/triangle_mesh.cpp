@@ -32,4 +32,14 @@ Scene SceneFromMesh(TriangleMesh mesh) {
   return s;
 }
 
+uint64_t HubFanWork(const std::vector<uint32_t>& ids, size_t vertex_count, uint32_t above) {
+  std::vector<uint32_t> corners(vertex_count, 0);
+  for (uint32_t i : ids)
+    if (i < vertex_count) ++corners[i];
+  uint64_t work = 0;
+  for (uint32_t d : corners)
+    if (d > above) work += uint64_t(d) * d;
+  return work;
+}
+
 }  // namespace lodsmith

@@ -27,4 +27,10 @@ Primitive PrimitiveFromMesh(TriangleMesh mesh, std::string name);
 // A scene with one untextured primitive holding `mesh` (for export of volumetric results).
 Scene SceneFromMesh(TriangleMesh mesh);
 
+// Hub vertices: `ids` names each corner's vertex (in [0, vertex_count)). The sum of d^2 over the
+// vertices in d > `above` triangles, which is what libraries whose work around a vertex grows
+// with its fan size on every change there (Draco's edgebreaker, meshoptimizer's simplifier)
+// spend, up to a constant; 0 for ordinary meshes.
+uint64_t HubFanWork(const std::vector<uint32_t>& ids, size_t vertex_count, uint32_t above = 1024);
+
 }  // namespace lodsmith

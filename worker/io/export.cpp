@@ -19,6 +19,7 @@
 #include <string_view>
 #include <limits>
 
+#include "core/triangle_mesh.h"
 #include "io/image_io.h"
 
 namespace lodsmith {
@@ -27,6 +28,9 @@ namespace {
 using json = nlohmann::json;
 
 constexpr int kFloat = 5126, kUShort = 5123, kUInt = 5125;
+// See the Draco branch of the primitive export: about half a second of edgebreaker (one vertex
+// in 20,000 triangles).
+constexpr uint64_t kMaxDracoFanWork = 400'000'000;
 constexpr int kArrayBuffer = 34962, kElementArrayBuffer = 34963;
 
 class GlbBuilder {
@@ -243,12 +247,16 @@ class GlbWriter {
       if (mat >= 0) jp["material"] = mat;
       json attrs = json::object();
       if (options_.draco) {
-        // Edgebreaker drops degenerate faces; the sequential coder keeps every triangle.
-        ASSIGN_OR_RETURN(EncodedPrimitive e, EncodeDraco(p, options_.draco_options, false));
-        if (e.num_faces != p.indices.size() / 3) {
+        // Edgebreaker drops degenerate faces; the sequential coder keeps every triangle. Edgebreaker
+        // also takes time quadratic in a vertex's triangle count (about 1.2 ns x d^2: a vertex in
+        // 100,000 triangles took 12 s, 50,000 3.3 s), so a primitive whose hubs would cost more
+        // than kMaxDracoFanWork goes sequential from the start (larger, but linear).
+        const bool hub = HubFanWork(p.indices, p.positions.size()) > kMaxDracoFanWork;
+        ASSIGN_OR_RETURN(EncodedPrimitive e, EncodeDraco(p, options_.draco_options, hub));
+        if (e.num_faces != p.indices.size() / 3 && !hub) {
           ASSIGN_OR_RETURN(e, EncodeDraco(p, options_.draco_options, true));
-          if (e.num_faces != p.indices.size() / 3) return Internal("Draco lost triangles of primitive '" + p.name + "'");
         }
+        if (e.num_faces != p.indices.size() / 3) return Internal("Draco lost triangles of primitive '" + p.name + "'");
         const int view = glb.AddView(e.draco.data(), e.draco.size());
         json pos = {{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC3"}};
         pos.update(MinMaxAccessor(e.decoded_positions, e.num_points));

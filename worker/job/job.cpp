@@ -608,9 +608,9 @@ StatusOr<JobOutput> SweepJob::Finish() {
       }
       out.warnings.push_back(std::move(w));
     }
-  // A setting that gave no candidate: only a voxel remesh can come out empty (nothing
-  // encloses a volume at its grid, or its opening removed everything). Say so rather than leave
-  // the setting silently missing from the report.
+  // A setting that gave no candidate: a voxel remesh that came out empty (nothing encloses a
+  // volume at its grid, or its opening removed everything), or meshopt refusing a hub vertex
+  // (kMeshoptMaxValence). Say so rather than leave the setting silently missing from the report.
   {
     std::vector<size_t> per_setting(result.settings.size(), 0);
     for (const SweepCandidate& c : result.candidates) ++per_setting[c.setting];
@@ -625,6 +625,8 @@ StatusOr<JobOutput> SweepJob::Finish() {
       if (s.method == LodMethod::kVoxel)
         w += ": its voxel remesh is empty (nothing encloses a volume at grid " + std::to_string(s.voxel_grid) +
              (s.open > 0 ? ", or the opening removed all of it" : ", as on a card or an open shell") + ")";
+      else if (s.method == LodMethod::kMeshopt)
+        w += ": vertices in tens of thousands of triangles, where meshoptimizer's simplifier takes quadratic time";
       out.warnings.push_back(std::move(w));
     }
   }

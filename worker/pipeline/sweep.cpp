@@ -219,7 +219,10 @@ static StatusOr<SettingRun> MakeLods(const SweepContext& ctx, const SweepContext
     return run;
   }
   if (set.method == LodMethod::kMeshopt) {
-    ASSIGN_OR_RETURN(run.lods, MeshoptSimplify(ctx.original().primitives, targets));
+    auto lods = MeshoptSimplify(ctx.original().primitives, targets);
+    // A mesh meshoptimizer would take quadratic time on: no candidates (the job says why).
+    if (!lods.ok() && lods.status().code() == StatusCode::kUnimplemented) return run;
+    ASSIGN_OR_RETURN(run.lods, std::move(lods));
     run.textured = true;
     return run;
   }

@@ -5,6 +5,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <string>
+
+#include "core/triangle_mesh.h"
 
 namespace lodsmith {
 namespace {
@@ -62,6 +65,17 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
       if (i >= input[p].positions.size()) return OutOfRange("primitive " + std::to_string(p) + ": index out of range");
   }
   const Welded w = Weld(input);
+  // meshoptimizer 0.18 takes time quadratic in a position's triangle count (about 4 ns x d^2: a
+  // bicone of 100,000 slices took 41 s): refused past kMeshoptMaxFanWork.
+  {
+    std::vector<uint32_t> by_position(w.prim.size());
+    meshopt_generateVertexRemap(by_position.data(), nullptr, w.prim.size(), w.positions.data(), w.prim.size(), 3 * sizeof(float));
+    std::vector<uint32_t> ids(w.indices.size());
+    for (size_t c = 0; c < ids.size(); ++c) ids[c] = by_position[w.indices[c]];
+    if (HubFanWork(ids, w.prim.size()) > kMeshoptMaxFanWork)
+      return Unimplemented("meshopt: vertices in tens of thousands of triangles (hubs: a huge fan's apex, many triangles "
+                           "on one edge), where meshoptimizer's simplifier takes quadratic time; the direct method handles them");
+  }
   std::vector<Vec3> all;
   for (const Primitive& p : input) all.insert(all.end(), p.positions.begin(), p.positions.end());
   const Box box = BoundsOf(all);

@@ -3,6 +3,7 @@
 // run from the full mesh. Attributes are carried (vertices are kept, not re-placed).
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,10 @@ struct MeshoptOptions {
 
 // meshoptimizer's version, e.g. "0.18" (for reports).
 std::string MeshoptimizerVersion();
+
+// Meshes whose hub positions (HubFanWork) would cost meshoptimizer's simplifier more than this
+// (about 4 s: one vertex in 16,000 triangles) are refused with kUnimplemented.
+constexpr uint64_t kMeshoptMaxFanWork = 1'000'000'000;
 
 // One Lod per target, in the order given. Lod::error is meshoptimizer's own (relative) error
 // scaled to object space by the bounding box's longest side.

@@ -90,7 +90,14 @@ struct Quadric {
   }
 };
 
-enum Kind : uint8_t { kFree, kBorder, kSeam, kLocked };
+enum Kind : uint8_t { kFree, kBorder, kSeam, kLocked, kHub };
+
+// A vertex in more triangles than this (a hub: the apex of a huge fan, the spine of a "book" of
+// triangles sharing one edge) is locked and in no pair: classifying, evaluating and checking the
+// collapses around a vertex cost time in its triangle count, so pairs with it would make the
+// run quadratic (a 100,000-page book ran for hours). Its neighbours still collapse among
+// themselves. Real meshes stay far below (UV sphere poles: the slice count).
+constexpr uint32_t kMaxValence = 1024;
 
 // Faces whose unit normals have a dot product below this meet at a fold (InitialQuadric).
 constexpr double kFoldCos = -0.5;
@@ -285,6 +292,10 @@ class Simplifier {
   // topology is built again).
   bool SplitBackSheets();
   void Classify(uint32_t u);
+  // Whether u and v may form a pair: not both locked, neither a hub.
+  bool Pairable(uint32_t u, uint32_t v) const {
+    return kind_[u] != kHub && kind_[v] != kHub && !(kind_[u] == kLocked && kind_[v] == kLocked);
+  }
   // Whether u is plainly free: see Classify.
   bool ClosedFanOfOneGroup(uint32_t u) const;
   // A fold edge: where the surface turns back on itself, its two faces' unit normals less than
@@ -344,7 +355,7 @@ class Simplifier {
         int k = 0;
         while (tri_v_[3 * size_t(t) + k] != u) ++k;
         const uint32_t v = tri_v_[3 * size_t(t) + (k + 1) % 3];
-        if ((kind_[u] == kLocked && kind_[v] == kLocked) || !take(v)) return;
+        if (!Pairable(u, v) || !take(v)) return;
         const uint32_t a = std::min(u, v), b = std::max(u, v);
         part.push_back({float(LowerBound(a, b)), a, b, version_[a], version_[b]});
       });
@@ -354,7 +365,7 @@ class Simplifier {
     ForTris(u, [&](uint32_t t) {
       for (int c = 0; c < 3; ++c) {
         const uint32_t v = tri_v_[3 * t + c];
-        if (v == u || (kind_[u] == kLocked && kind_[v] == kLocked) || !take(v)) continue;
+        if (v == u || !Pairable(u, v) || !take(v)) continue;
         const uint32_t a = std::min(u, v), b = std::max(u, v);
         bool seen = false;
         for (size_t i = first; i < part.size() && !seen; ++i) seen = part[i].u == a && part[i].v == b;
@@ -755,6 +766,7 @@ Status Simplifier::Build() {
       case kFree: ++stats_.free; break;
       case kBorder: ++stats_.border; break;
       case kSeam: ++stats_.seam; break;
+      case kHub: ++stats_.hubs, ++stats_.locked; break;
       default: ++stats_.locked; break;
     }
   }
@@ -925,6 +937,11 @@ bool Simplifier::ClosedFanOfOneGroup(uint32_t u) const {
 // Edge topology around u: neighbours with their triangle counts and wedges at both ends; then
 // u's kind and initial quadric.
 void Simplifier::Classify(uint32_t u) {
+  if (vcount_[u] > kMaxValence) {  // see kMaxValence: its plane quadric only
+    kind_[u] = kHub;
+    InitialQuadric(u, false, [](uint32_t) { return false; }, {});
+    return;
+  }
   // Most vertices of a mesh are interior, on one wedge group: a closed fan found by one walk is
   // free with no border planes, exactly what the general classification below concludes for it.
   if (ClosedFanOfOneGroup(u)) {
@@ -1448,7 +1465,7 @@ double Simplifier::LowerBound(uint32_t u, uint32_t v) const {
 
 void Simplifier::Push(Lane& lane, uint32_t u, uint32_t v) {
   if (u > v) std::swap(u, v);
-  if (!alive_[u] || !alive_[v] || (kind_[u] == kLocked && kind_[v] == kLocked) || !Owns(lane, u) || !Owns(lane, v)) return;
+  if (!alive_[u] || !alive_[v] || !Pairable(u, v) || !Owns(lane, u) || !Owns(lane, v)) return;
   HeapPush(lane, LowerBound(u, v), u, v);
 }
 

@@ -13,7 +13,7 @@
 //   seam   - two groups (UV seam, colour seam or material boundary), closed fan: may only
 //            collapse into a neighbour along a seam edge, each side keeping its own attributes;
 //   locked - anything else (non-manifold, bowtie, seam meets border, three or more groups, a
-//            seam's end point): never moves.
+//            seam's end point): never moves; one in more than 1024 triangles is in no pair at all.
 // Only mesh edges are collapse candidates. Placement: for two free vertices the quadric's
 // minimizer on the volume-preserving plane (Lindstrom-Turk), else the plain minimizer, else the
 // midpoint (endpoints are always candidates too); otherwise the kept endpoint. Cost = summed
@@ -114,6 +114,7 @@ struct SimplifyStats {
   size_t back_triangles = 0;        // back faces of double-sided cards, given vertices of their own
   size_t vertices = 0, wedges = 0;  // welded positions, attribute vertices
   size_t free = 0, border = 0, seam = 0, locked = 0;
+  size_t hubs = 0;  // of the locked: vertices in more than 1024 triangles, in no pair (see kMaxValence)
   size_t collapses = 0, rejected = 0;
   size_t heap_pushes = 0, stale_pops = 0, requeued = 0;  // work counters (for tuning)
   size_t reused = 0;  // pops of a re-queued pair that kept its evaluation
