@@ -819,8 +819,9 @@ void Simplifier::BuildTopology() {
 // of each vertex they touch, numbered right after it, and of each wedge they use): front and back
 // become two open sheets that simplify side by side, their outlines kept as every border is (on
 // original vertices). Twins are looked for at the vertices Classify found on an edge of three or
-// more triangles: every twin pair of a card with more than one triangle has a corner on an inner
-// edge. Of each pair the later triangle is the back one; a triangle is in one pair at most.
+// more triangles (hubs aside: kMaxValence bounds this search too): every twin pair of a card with
+// more than one triangle has a corner on an inner edge. Of each pair the later triangle is the
+// back one; a triangle is in one pair at most.
 bool Simplifier::SplitBackSheets() {
   const size_t nv = pos_.size(), nt = tri_.size() / 3;
   auto twins = [&](uint32_t t1, uint32_t t2) {
