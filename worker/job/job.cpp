@@ -610,7 +610,7 @@ StatusOr<JobOutput> SweepJob::Finish() {
     }
   // A setting that gave no candidate: a voxel remesh that came out empty (nothing encloses a
   // volume at its grid, or its opening removed everything), or meshopt refusing a hub vertex
-  // (kMeshoptMaxValence). Say so rather than leave the setting silently missing from the report.
+  // (kMeshoptMaxFanWork). Say so rather than leave the setting silently missing from the report.
   {
     std::vector<size_t> per_setting(result.settings.size(), 0);
     for (const SweepCandidate& c : result.candidates) ++per_setting[c.setting];
