@@ -461,6 +461,18 @@ TEST(Meshopt, HubsAreRefusedWithTheReason) {
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), StatusCode::kUnimplemented);
   EXPECT_NE(refused.status().message().find("quadratic time"), std::string::npos) << refused.status().message();
+  // The apexes split by UV (a copy per triangle, as texture atlases do) are still one position.
+  Primitive split = test::Bicone(40000);
+  split.uv0.assign(split.positions.size(), Vec2{0.5f, 0.5f});
+  for (size_t c = 0; c < split.indices.size(); c += 3) {
+    const uint32_t apex = split.indices[c];
+    split.indices[c] = uint32_t(split.positions.size());
+    split.positions.push_back(split.positions[apex]);
+    split.uv0.push_back({float(c) / float(split.indices.size()), float(apex)});
+  }
+  auto split_refused = MeshoptSimplify({split}, {8000});
+  ASSERT_FALSE(split_refused.ok());
+  EXPECT_EQ(split_refused.status().code(), StatusCode::kUnimplemented);
   auto fine = MeshoptSimplify({test::Bicone(3000)}, {600});
   ASSERT_TRUE(fine.ok()) << fine.status().message();
   EXPECT_LE(Triangles((*fine)[0]), 600u);

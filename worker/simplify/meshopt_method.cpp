@@ -68,11 +68,17 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
   // meshoptimizer 0.18 takes time quadratic in a position's triangle count (about 4 ns x d^2: a
   // bicone of 100,000 slices took 41 s): refused past kMeshoptMaxFanWork.
   {
-    std::vector<uint32_t> by_position(w.prim.size());
-    meshopt_generateVertexRemap(by_position.data(), nullptr, w.prim.size(), w.positions.data(), w.prim.size(), 3 * sizeof(float));
-    std::vector<uint32_t> ids(w.indices.size());
-    for (size_t c = 0; c < ids.size(); ++c) ids[c] = by_position[w.indices[c]];
-    if (HubFanWork(ids, w.prim.size()) > kMeshoptMaxFanWork)
+    // One primitive with positions only is welded by position already; otherwise equal positions
+    // (across UVs, colours, primitives) are counted together, as meshoptimizer sees them.
+    const bool by_position_already = input.size() == 1 && input[0].uv0.empty() && input[0].colors.empty();
+    std::vector<uint32_t> ids;
+    if (!by_position_already) {
+      std::vector<uint32_t> by_position(w.prim.size());
+      meshopt_generateVertexRemap(by_position.data(), nullptr, w.prim.size(), w.positions.data(), w.prim.size(), 3 * sizeof(float));
+      ids.resize(w.indices.size());
+      for (size_t c = 0; c < ids.size(); ++c) ids[c] = by_position[w.indices[c]];
+    }
+    if (HubFanWork(by_position_already ? w.indices : ids, w.prim.size()) > kMeshoptMaxFanWork)
       return Unimplemented("meshopt: vertices in tens of thousands of triangles (hubs: a huge fan's apex, many triangles "
                            "on one edge), where meshoptimizer's simplifier takes quadratic time; the direct method handles them");
   }
