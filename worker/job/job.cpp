@@ -626,7 +626,7 @@ StatusOr<JobOutput> SweepJob::Finish() {
         w += ": its voxel remesh is empty (nothing encloses a volume at grid " + std::to_string(s.voxel_grid) +
              (s.open > 0 ? ", or the opening removed all of it" : ", as on a card or an open shell") + ")";
       else if (s.method == LodMethod::kMeshopt)
-        w += ": vertices in tens of thousands of triangles, where meshoptimizer's simplifier takes quadratic time";
+        w += std::string(": ") + kMeshoptHubReason;
       out.warnings.push_back(std::move(w));
     }
   }

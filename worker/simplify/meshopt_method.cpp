@@ -79,8 +79,7 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
       for (size_t c = 0; c < ids.size(); ++c) ids[c] = by_position[w.indices[c]];
     }
     if (HubFanWork(by_position_already ? w.indices : ids, w.prim.size()) > kMeshoptMaxFanWork)
-      return Unimplemented("meshopt: vertices in tens of thousands of triangles (hubs: a huge fan's apex, many triangles "
-                           "on one edge), where meshoptimizer's simplifier takes quadratic time; the direct method handles them");
+      return Unimplemented(std::string("meshopt: ") + kMeshoptHubReason + " (a huge fan's apex, many triangles on one edge); the direct method handles them");
   }
   std::vector<Vec3> all;
   for (const Primitive& p : input) all.insert(all.end(), p.positions.begin(), p.positions.end());

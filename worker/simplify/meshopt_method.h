@@ -21,6 +21,9 @@ std::string MeshoptimizerVersion();
 // Meshes whose hub positions (HubFanWork) would cost meshoptimizer's simplifier more than this
 // (about 4 s: one vertex in 16,000 triangles) are refused with kUnimplemented.
 constexpr uint64_t kMeshoptMaxFanWork = 1'000'000'000;
+// Why such a mesh is refused (the error's message and the sweep's warning).
+inline constexpr const char* kMeshoptHubReason =
+    "vertices in tens of thousands of triangles, where meshoptimizer's simplifier takes quadratic time";
 
 // One Lod per target, in the order given. Lod::error is meshoptimizer's own (relative) error
 // scaled to object space by the bounding box's longest side.
