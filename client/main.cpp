@@ -334,6 +334,7 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
                                         {"collapses", run->stats.collapses}, {"rejected", run->stats.rejected},
                                         {"dropped_triangles", run->stats.dropped_triangles},
                                         {"back_triangles", run->stats.back_triangles}, {"hubs", run->stats.hubs},
+                                        {"parts", run->stats.parts}, {"parts_removed", run->stats.parts_removed},
                                         {"heap_pushes", run->stats.heap_pushes}, {"stale_pops", run->stats.stale_pops},
                                         {"requeued", run->stats.requeued}, {"reused", run->stats.reused},
                                         {"partitioned_phases", run->stats.partitioned_phases},
@@ -439,6 +440,8 @@ int main(int argc, char** argv) {
   simplify->add_option("--volume-weight", method.simplify.volume_weight, "Weight of the volume a collapse changes")->check(CLI::NonNegativeNumber)->capture_default_str();
   simplify->add_option("--crease-angle", method.simplify.crease_angle_degrees, "Normals further apart than this (degrees) are hard edges and kept")->check(CLI::Range(0.0, 180.0))->capture_default_str();
   simplify->add_flag("--lock-border", method.simplify.lock_border, "Never move open-border vertices");
+  simplify->add_flag("--keep-parts", [&](int64_t) { method.simplify.remove_parts = false; },
+                     "Never remove a connected part whole (by default a small part goes when that is the cheapest step)");
   simplify->add_option("--partition-triangles", method.simplify.partition_triangles, "Meshes of this many triangles or more are collapsed slab by slab in parallel phases (0: one queue)")->capture_default_str();
   simplify->add_option("--threads", method.simplify.threads, "Threads (0: all cores); the LODs are the same on any count")->capture_default_str();
   simplify->add_option("--slab-triangles", method.simplify.slab_triangles, "Partitioned phases: the least triangles per slab (they go on while two slabs' worth remain)")->capture_default_str();

@@ -178,6 +178,16 @@ PY
 python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); assert j["simplifier"]["back_triangles"] == 288 and j["lods"][0]["triangles"] <= 58, j' "$OUT/card2.json" && ok || bad "the double-sided card did not simplify: $(cat "$OUT/card2.json")"
 "$LODSMITH" score "$OUT/card2.obj" "$OUT/card2.glb" --grid 64 --surface --json 2>/dev/null | python3 -c 'import json, sys; s = json.load(sys.stdin)["surface"]; assert s["hausdorff_of_diagonal"] < 0.03, s' && ok || bad "the double-sided card's LOD strays from it (meshopt: 17% of the diagonal, direct 1.5%)"
 node "$VALIDATE" "$OUT/card2.glb" > /dev/null && ok || bad "the double-sided card's LOD does not validate"
+# Parts: the spider (STL: 18 parts, a body, an abdomen and leg segments) at 5%. Kept, every part
+# sits at its floor (4 triangles each, 68 in all) and the body is a wreck (score 0.27 at 128^3,
+# meshopt 0.57); with small parts removed whole the body keeps its shape.
+"$LODSMITH" simplify "$M/STL/Spider_binary.stl" -o "$OUT/spider5.glb" --ratio 0.05 --json > "$OUT/spider5.json" 2>&1 && ok || bad "simplify of the spider to 5%: $(cat "$OUT/spider5.json")"
+python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); s = j["simplifier"]; assert s["parts"] == 18 and s["parts_removed"] >= 1 and j["lods"][0]["triangles"] <= 72, j' "$OUT/spider5.json" && ok || bad "the spider's small parts were not removed: $(cat "$OUT/spider5.json")"
+"$LODSMITH" score "$M/STL/Spider_binary.stl" "$OUT/spider5.glb" --grid 128 --json 2>/dev/null | python3 -c 'import json, sys; s = json.load(sys.stdin)["score"]; assert s > 0.6, s' && ok || bad "the spider's 5% LOD lost its body (score at or below 0.6)"
+node "$VALIDATE" "$OUT/spider5.glb" > /dev/null && ok || bad "the spider's 5% LOD does not validate"
+"$LODSMITH" simplify "$M/STL/Spider_binary.stl" -o "$OUT/spider5k.glb" --ratio 0.05 --keep-parts --json > "$OUT/spider5k.json" 2>&1 && ok || bad "simplify --keep-parts: $(cat "$OUT/spider5k.json")"
+python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); assert j["simplifier"]["parts_removed"] == 0 and j["lods"][0]["triangles"] == 68, j' "$OUT/spider5k.json" && ok || bad "--keep-parts removed a part: $(cat "$OUT/spider5k.json")"
+"$LODSMITH" score "$M/STL/Spider_binary.stl" "$OUT/spider5k.glb" --grid 128 --json 2>/dev/null | python3 -c 'import json, sys; s = json.load(sys.stdin)["score"]; assert s < 0.4, s' && ok || bad "--keep-parts: the spider's 5% LOD should be the wreck every part at its floor leaves"
 # Hubs (a bicone whose apexes are in 40,000 triangles each): direct simplifies the rim and keeps
 # them; meshopt (quadratic there) is skipped with the reason, and the sweep goes on.
 python3 -c '

@@ -72,8 +72,8 @@ size_t Triangles(const Lod& l) {
   return t;
 }
 
-Lod SimplifyOne(const Primitive& p, size_t target, const SimplifyOptions& o = {}) {
-  auto r = Simplify({p}, {target}, o);
+Lod SimplifyOne(const Primitive& p, size_t target, const SimplifyOptions& o = {}, SimplifyStats* stats = nullptr) {
+  auto r = Simplify({p}, {target}, o, stats);
   EXPECT_TRUE(r.ok()) << r.status().message();
   return r.ok() ? (*r)[0] : Lod{};
 }
@@ -427,6 +427,121 @@ TEST(Simplify, DoubleSidedCardsSimplifyOnBothSides) {
 // Hubs (vertices in more than 1024 triangles) are in no pair: around them every step costs time
 // in their triangle count, so a 100,000-page book (triangles sharing one edge) ran for hours.
 // The rest simplifies as before: a bicone's rim comes down with its apexes fixed.
+// Parts: a body (sphere r = 1, 960 triangles) and eight small spheres around it (r = 0.1, 224
+// triangles each: bolts, eyes, leg segments).
+Primitive BodyWithSmallParts() {
+  TriangleMesh m = test::Sphere({0, 0, 0}, 1, 16, 32);
+  for (int k = 0; k < 8; ++k) {
+    const float a = float(2 * M_PI * k / 8);
+    const TriangleMesh s = test::Sphere({2 * std::cos(a), 2 * std::sin(a), 0}, 0.1f, 8, 16);
+    const uint32_t base = uint32_t(m.positions.size());
+    m.positions.insert(m.positions.end(), s.positions.begin(), s.positions.end());
+    for (uint32_t i : s.indices) m.indices.push_back(base + i);
+  }
+  return FromMesh(m);
+}
+
+TEST(Simplify, SmallPartsGoWholeWhereCollapsesCostMore) {
+  const Primitive p = BodyWithSmallParts();
+  SimplifyStats half_stats, low_stats, kept_stats;
+  auto half = Simplify({p}, {p.indices.size() / 6}, {}, &half_stats);
+  ASSERT_TRUE(half.ok());
+  EXPECT_EQ(half_stats.parts, 9u);
+  EXPECT_EQ(half_stats.parts_removed, 0u);  // cheap collapses everywhere: every part stays
+  auto low = Simplify({p}, {40}, {}, &low_stats);
+  ASSERT_TRUE(low.ok());
+  EXPECT_EQ(low_stats.parts_removed, 8u);
+  const Primitive& body = (*low)[0].primitives[0];
+  EXPECT_GE(body.indices.size() / 3, 36u);
+  EXPECT_LE(body.indices.size() / 3, 40u);
+  ExpectClosedAndOutward(body, 0);
+  for (const Vec3& q : body.positions) EXPECT_LT(std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]), 1.25f);
+  // Kept, the eight parts take 32 of the 40 triangles at their floor (tetrahedra) and the body
+  // gets what is left: it strays much further from the sphere.
+  SimplifyOptions keep;
+  keep.remove_parts = false;
+  auto kept = Simplify({p}, {40}, keep, &kept_stats);
+  ASSERT_TRUE(kept.ok());
+  EXPECT_EQ(kept_stats.parts_removed, 0u);
+  const Primitive& kept_all = (*kept)[0].primitives[0];
+  Primitive kept_body;
+  for (size_t t = 0; t < kept_all.indices.size(); t += 3) {
+    const Vec3& a = kept_all.positions[kept_all.indices[t]];
+    if (a[0] * a[0] + a[1] * a[1] > 2.25f) continue;  // a small part's tetrahedron
+    for (int c = 0; c < 3; ++c) {
+      kept_body.indices.push_back(uint32_t(kept_body.positions.size()));
+      kept_body.positions.push_back(kept_all.positions[kept_all.indices[t + c]]);
+    }
+  }
+  EXPECT_LE(kept_body.indices.size() / 3, 8u);
+  TriangleMesh sphere = test::Sphere({0, 0, 0}, 1, 16, 32), with_mesh, without_mesh;
+  with_mesh.positions = body.positions, with_mesh.indices = body.indices;
+  without_mesh.positions = kept_body.positions, without_mesh.indices = kept_body.indices;
+  SurfaceDistanceOptions so;
+  so.samples = 20000;
+  auto with = MeasureSurfaceDistance(sphere, with_mesh, so), without = MeasureSurfaceDistance(sphere, without_mesh, so);
+  ASSERT_TRUE(with.ok() && without.ok());
+  EXPECT_LT(with->hausdorff, 0.25) << with->hausdorff;
+  EXPECT_GT(without->hausdorff, 2 * with->hausdorff) << without->hausdorff;
+}
+
+TEST(Simplify, TheCostliestPartAlwaysStays) {
+  TriangleMesh m = test::Sphere({0, 0, 0}, 1, 8, 16);
+  const TriangleMesh s = test::Sphere({3, 0, 0}, 0.9f, 8, 16);
+  const uint32_t base = uint32_t(m.positions.size());
+  m.positions.insert(m.positions.end(), s.positions.begin(), s.positions.end());
+  for (uint32_t i : s.indices) m.indices.push_back(base + i);
+  SimplifyStats stats;
+  const Lod lod = SimplifyOne(FromMesh(m), 1, {}, &stats);
+  EXPECT_EQ(Triangles(lod), 4u);
+  EXPECT_EQ(stats.parts_removed, 1u);
+  for (const Vec3& q : lod.primitives[0].positions) EXPECT_LT(q[0], 1.5f);  // the larger sphere's
+}
+
+TEST(Simplify, PartRemovalsAreProgressiveAndReplayed) {
+  const Primitive p = BodyWithSmallParts();
+  const std::vector<size_t> targets{800, 200, 60, 40, 20};
+  std::vector<CollapseRecord> record;
+  SimplifyOptions o;
+  o.record = &record;
+  auto all = Simplify({p}, targets, o);
+  ASSERT_TRUE(all.ok());
+  const size_t removals = size_t(std::count_if(record.begin(), record.end(), [](const CollapseRecord& r) { return r.mode == 3; }));
+  EXPECT_EQ(removals, 8u);
+  for (size_t i = 0; i < targets.size(); ++i) {
+    auto one = Simplify({p}, {targets[i]});
+    ASSERT_TRUE(one.ok());
+    EXPECT_EQ((*all)[i].primitives[0].indices, (*one)[0].primitives[0].indices) << i;
+    EXPECT_EQ((*all)[i].primitives[0].positions, (*one)[0].primitives[0].positions) << i;
+    EXPECT_EQ((*all)[i].error, (*one)[0].error) << i;
+    size_t k = 0;
+    while (k < record.size() && record[k].triangles > targets[i]) ++k;
+    auto replay = ReplayCollapses({p}, record, k + 1);
+    ASSERT_TRUE(replay.ok()) << replay.status().message();
+    EXPECT_EQ(replay->triangles, (*all)[i].triangles) << i;
+    EXPECT_EQ(replay->primitives[0].indices, (*all)[i].primitives[0].indices) << i;
+    EXPECT_EQ(replay->primitives[0].positions, (*all)[i].primitives[0].positions) << i;
+  }
+}
+
+TEST(Simplify, ADoubleSidedCardIsOnePart) {
+  // A card far from a sphere: whatever goes, both of its sides go together.
+  TriangleMesh m = test::Sphere({0.5f, 0.5f, 4}, 2, 12, 24);
+  const Primitive card = DoubleSidedCard(8, false, 0);
+  SimplifyStats stats;
+  auto lods = Simplify({FromMesh(m), card}, {300, 40, 10, 8, 6, 4}, {}, &stats);
+  ASSERT_TRUE(lods.ok());
+  EXPECT_EQ(stats.parts, 2u);
+  EXPECT_EQ(stats.parts_removed, 1u);
+  for (const Lod& lod : *lods) {
+    const Primitive& c = lod.primitives[1];
+    size_t up = 0, down = 0;
+    for (size_t t = 0; t < c.indices.size(); t += 3) (TriNormal(c, t)[2] > 0 ? up : down) += 1;
+    EXPECT_EQ(up, down) << lod.target_triangles;
+  }
+  EXPECT_TRUE((*lods).back().primitives[1].indices.empty());
+}
+
 TEST(Simplify, HubVerticesStayAndTheRestSimplifies) {
   SimplifyStats stats;
   auto cone = Simplify({test::Bicone(3000)}, {600}, {}, &stats);

@@ -27,6 +27,19 @@ double Len(const V3& a) { return std::sqrt(Dot(a, a)); }
 // The normal of triangle (a, b, c), twice its area long.
 V3 Normal(const V3& a, const V3& b, const V3& c) { return Cross(Sub(b, a), Sub(c, a)); }
 
+// The largest eigenvalue of the symmetric 3x3 matrix {xx, yy, zz, xy, xz, yz} (closed form,
+// O. K. Smith 1961).
+double LargestEigenvalue(const std::array<double, 6>& m) {
+  const double q = (m[0] + m[1] + m[2]) / 3;
+  const double a = m[0] - q, b = m[1] - q, c = m[2] - q;
+  const double p2 = a * a + b * b + c * c + 2 * (m[3] * m[3] + m[4] * m[4] + m[5] * m[5]);
+  if (!(p2 > 0)) return q;
+  const double p = std::sqrt(p2 / 6);
+  const double b00 = a / p, b11 = b / p, b22 = c / p, b01 = m[3] / p, b02 = m[4] / p, b12 = m[5] / p;
+  const double det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02);
+  return q + 2 * p * std::cos(std::acos(std::clamp(det / 2, -1.0, 1.0)) / 3);
+}
+
 // Symmetric 4x4 plane quadric; w is the summed plane weight (for the RMS error report).
 struct Quadric {
   double a2 = 0, ab = 0, ac = 0, ad = 0, b2 = 0, bc = 0, bd = 0, c2 = 0, cd = 0, d2 = 0, w = 0;
@@ -339,11 +352,18 @@ class Simplifier {
   void Undo(Lane& lane);
   void PushEdgesOf(Lane& lane, uint32_t x, uint32_t skip);
   void Push(Lane& lane, uint32_t u, uint32_t v);
+  // Parts (see simplify.h): finds the connected parts of the current mesh and queues the removal
+  // of each but the costliest, at its cost (HeapEntry{cost, part, kPartEntry}).
+  void SeedParts(Lane& lane);
+  // Removes what is left of a part; *first: its first live vertex (for the record).
+  size_t RemovePart(uint32_t part, uint32_t* first);
+  // Replay: removes the part holding vertex x (found by walking its triangles).
+  size_t RemovePartOf(uint32_t x);
   double LowerBound(uint32_t u, uint32_t v) const;
   // Whether the lane may move x (x lies inside its region).
   bool Owns(const Lane& lane, uint32_t x) const { return lane.region == Lane::kAll || region_[x] == lane.region; }
   // One pop of the lane's queue: stale, re-queued, rejected, collapsed, or the error bound hit.
-  Popped Step(Lane& lane, uint8_t* removed);
+  Popped Step(Lane& lane, size_t* removed);
   // Appends u's pairs with the neighbours `take` accepts (not two locked vertices), once each,
   // as (lower, higher vertex) keyed at their lower bound.
   template <typename Take>
@@ -501,7 +521,18 @@ class Simplifier {
   }
   // Whether an entry was keyed on the current state of both its vertices (a vertex's version
   // changes when it changes or dies).
-  bool Live(const HeapEntry& x) const { return version_[x.u] == x.ver_u && version_[x.v] == x.ver_v; }
+  bool Live(const HeapEntry& x) const {
+    if (x.v == kPartEntry) return part_alive_[x.u] != 0;
+    return version_[x.u] == x.ver_u && version_[x.v] == x.ver_v;
+  }
+  // Parts, from SeedParts: each part's vertices (CSR), the RMS distance of its surface to its
+  // principal axis (its removal's error, normalized units), whether it is still there.
+  static constexpr uint32_t kPartEntry = UINT32_MAX;  // HeapEntry::v of a part's removal
+  std::vector<uint32_t> part_start_, part_verts_;
+  std::vector<double> part_error_;
+  std::vector<uint8_t> part_alive_;
+  // has_back_[v]: v + 1 is the back copy of v (SplitBackSheets); a card's two sides are one part.
+  std::vector<uint8_t> has_back_;
   // The last evaluation of a re-queued pair (u, memo_[u].v), valid while no collapse changed
   // the neighbourhood of u or v: changed_[x] is the clock_ (collapse count) when x last changed
   // (x kept a collapse, is in the ring of the vertex that did, or lost a triangle to it).
@@ -526,6 +557,7 @@ class Simplifier {
   std::vector<Lod>* out_ = nullptr;
   void AddStats(const SimplifyStats& s) {
     stats_.collapses += s.collapses, stats_.rejected += s.rejected, stats_.heap_pushes += s.heap_pushes;
+    stats_.parts_removed += s.parts_removed;
     stats_.stale_pops += s.stale_pops, stats_.requeued += s.requeued, stats_.reused += s.reused;
   }
 };
@@ -856,6 +888,8 @@ bool Simplifier::SplitBackSheets() {
   std::vector<uint32_t> renum(nv);
   uint32_t next = 0;
   for (size_t v = 0; v < nv; ++v) renum[v] = next, next += 1 + split[v];
+  has_back_.assign(next, 0);
+  for (size_t v = 0; v < nv; ++v) has_back_[renum[v]] = split[v];
   std::vector<V3> pos(next);
   std::vector<Vec3> pos_orig(next);
   for (size_t v = 0; v < nv; ++v)
@@ -1532,13 +1566,25 @@ void Simplifier::Emit(size_t target, Lod* lod) const {
   for (const Primitive& o : lod->primitives) lod->vertices += o.positions.size();
 }
 
-Popped Simplifier::Step(Lane& lane, uint8_t* removed) {
+Popped Simplifier::Step(Lane& lane, size_t* removed) {
   const HeapEntry h = lane.queue.Pop();
   const float popped_cost = h.cost;
   __builtin_prefetch(&memo_[h.u]);  // needed if live: overlaps the version checks' misses
   if (!Live(h)) {
     ++lane.stats.stale_pops;
     return Popped::kNothing;
+  }
+  if (h.v == kPartEntry) {
+    Candidate c;
+    c.mode = 3, c.cost = h.cost, c.error = part_error_[h.u];
+    if (opt_.max_error >= 0 && c.error * scale_ > opt_.max_error) return Popped::kStop;
+    uint32_t first = UINT32_MAX;
+    *removed = RemovePart(h.u, &first);
+    lane.removed += *removed;
+    lane.max_error = std::max(lane.max_error, c.error);
+    ++lane.stats.parts_removed;
+    if (lane.logging) lane.done.push_back({first, kPartEntry, c, EdgeInfo{}});
+    return Popped::kCollapsed;
   }
   EdgeInfo e;
   Candidate c;
@@ -1619,6 +1665,133 @@ Popped Simplifier::Step(Lane& lane, uint8_t* removed) {
     }
   }
   return Popped::kCollapsed;
+}
+
+// Parts. Removing a connected part is costed as collapsing it onto its principal axis (the line
+// through its centroid along which its surface spreads most), in the quadric's units: the second
+// moment of its area about that axis (the smaller two eigenvalues of its area's second-moment
+// tensor: area x RMS distance^2 to the axis), plus the volume term for the volume it enclosed.
+// A thin leg or bolt costs about area x radius^2 (its width is what a viewer loses), a sphere
+// about 0.67 x area x radius^2 plus its volume, a flat card area x width^2 / 12: cheap parts go
+// where the collapses left cost more, the costliest part never goes. Found on the mesh the last
+// queue starts from (collapses neither join nor split parts), so a part's cost and membership
+// do not depend on the targets.
+void Simplifier::SeedParts(Lane& lane) {
+  const size_t nv = pos_.size(), nt = tri_.size() / 3;
+  std::vector<uint32_t> root(nv);
+  for (size_t v = 0; v < nv; ++v) root[v] = uint32_t(v);
+  auto find = [&](uint32_t x) {
+    while (root[x] != x) x = root[x] = root[root[x]];
+    return x;
+  };
+  auto unite = [&](uint32_t a, uint32_t b) {
+    a = find(a), b = find(b);
+    if (a != b) root[std::max(a, b)] = std::min(a, b);
+  };
+  for (size_t t = 0; t < nt; ++t)
+    if (tri_alive_[t]) unite(tri_v_[3 * t], tri_v_[3 * t + 1]), unite(tri_v_[3 * t], tri_v_[3 * t + 2]);
+  for (size_t v = 0; v < has_back_.size(); ++v)
+    if (has_back_[v] && alive_[v] && alive_[v + 1]) unite(uint32_t(v), uint32_t(v + 1));
+  std::vector<uint32_t> of(nv, UINT32_MAX), id(nv, UINT32_MAX);
+  uint32_t parts = 0;
+  for (size_t v = 0; v < nv; ++v) {
+    if (!alive_[v]) continue;
+    uint32_t& p = id[find(uint32_t(v))];
+    if (p == UINT32_MAX) p = parts++;
+    of[v] = p;
+  }
+  stats_.parts = parts;
+  if (parts < 2) return;
+  part_start_.assign(size_t(parts) + 1, 0);
+  for (size_t v = 0; v < nv; ++v)
+    if (of[v] != UINT32_MAX) ++part_start_[of[v] + 1];
+  for (uint32_t p = 0; p < parts; ++p) part_start_[p + 1] += part_start_[p];
+  part_verts_.resize(part_start_[parts]);
+  {
+    std::vector<uint32_t> fill(part_start_.begin(), part_start_.end() - 1);
+    for (size_t v = 0; v < nv; ++v)
+      if (of[v] != UINT32_MAX) part_verts_[fill[of[v]]++] = uint32_t(v);
+  }
+  // Area and centroid, then about the centroid the second moment (a triangle's: area / 12 x
+  // (sum of d_i d_i^T + (sum of d_i)(sum of d_i)^T), d_i its corners' offsets) and the volume.
+  std::vector<double> area(parts, 0), volume(parts, 0);
+  std::vector<V3> centre(parts, V3{0, 0, 0});
+  std::vector<std::array<double, 6>> moment(parts, std::array<double, 6>{});
+  for (size_t t = 0; t < nt; ++t) {
+    if (!tri_alive_[t]) continue;
+    const uint32_t p = of[tri_v_[3 * t]];
+    const V3 &q0 = pos_[tri_v_[3 * t]], &q1 = pos_[tri_v_[3 * t + 1]], &q2 = pos_[tri_v_[3 * t + 2]];
+    const double a = 0.5 * Len(Normal(q0, q1, q2));
+    area[p] += a;
+    for (int k = 0; k < 3; ++k) centre[p][k] += a * (q0[k] + q1[k] + q2[k]) / 3;
+  }
+  for (uint32_t p = 0; p < parts; ++p)
+    for (int k = 0; k < 3; ++k) centre[p][k] = area[p] > 0 ? centre[p][k] / area[p] : pos_[part_verts_[part_start_[p]]][k];
+  for (size_t t = 0; t < nt; ++t) {
+    if (!tri_alive_[t]) continue;
+    const uint32_t p = of[tri_v_[3 * t]];
+    const V3 d0 = Sub(pos_[tri_v_[3 * t]], centre[p]), d1 = Sub(pos_[tri_v_[3 * t + 1]], centre[p]),
+             d2 = Sub(pos_[tri_v_[3 * t + 2]], centre[p]);
+    const double a = 0.5 * Len(Normal(d0, d1, d2)) / 12;
+    const V3 sum{d0[0] + d1[0] + d2[0], d0[1] + d1[1] + d2[1], d0[2] + d1[2] + d2[2]};
+    static constexpr int kI[6] = {0, 1, 2, 0, 0, 1}, kJ[6] = {0, 1, 2, 1, 2, 2};
+    for (int k = 0; k < 6; ++k) {
+      const int i = kI[k], j = kJ[k];
+      moment[p][k] += a * (d0[i] * d0[j] + d1[i] * d1[j] + d2[i] * d2[j] + sum[i] * sum[j]);
+    }
+    volume[p] += Dot(d0, Cross(d1, d2)) / 6;
+  }
+  std::vector<double> cost(parts);
+  part_error_.assign(parts, 0);
+  uint32_t keep = 0;
+  for (uint32_t p = 0; p < parts; ++p) {
+    const std::array<double, 6>& m = moment[p];
+    const double spread = std::max(0.0, m[0] + m[1] + m[2] - LargestEigenvalue(m));
+    cost[p] = spread + (area[p] > 0 ? opt_.volume_weight * volume[p] * volume[p] / area[p] : 0);
+    part_error_[p] = area[p] > 0 ? std::sqrt(spread / area[p]) : 0;
+    if (cost[p] > cost[keep]) keep = p;
+  }
+  part_alive_.assign(parts, 1);
+  for (uint32_t p = 0; p < parts; ++p) {
+    if (p == keep) continue;
+    lane.queue.Push({float(cost[p]), p, kPartEntry, 0, 0});
+    ++lane.stats.heap_pushes;
+  }
+}
+
+size_t Simplifier::RemovePart(uint32_t part, uint32_t* first) {
+  part_alive_[part] = 0;
+  size_t removed = 0;
+  for (uint32_t i = part_start_[part]; i < part_start_[part + 1]; ++i) {
+    const uint32_t v = part_verts_[i];
+    if (!alive_[v]) continue;
+    if (*first == UINT32_MAX) *first = v;
+    ForTris(v, [&](uint32_t t) { tri_alive_[t] = 0, ++removed; });
+    alive_[v] = 0;
+    ++version_[v];
+  }
+  return removed;
+}
+
+size_t Simplifier::RemovePartOf(uint32_t x) {
+  size_t removed = 0;
+  std::vector<uint32_t> stack{x};
+  alive_[x] = 0;
+  auto reach = [&](uint32_t y) {
+    if (alive_[y]) alive_[y] = 0, stack.push_back(y);
+  };
+  while (!stack.empty()) {
+    const uint32_t y = stack.back();
+    stack.pop_back();
+    ++version_[y];
+    ForTris(y, [&](uint32_t t) {
+      tri_alive_[t] = 0, ++removed;
+      for (int c = 0; c < 3; ++c) reach(tri_v_[3 * t + c]);
+    });
+    if (y < has_back_.size() && has_back_[y]) reach(y + 1);
+    if (y > 0 && y - 1 < has_back_.size() && has_back_[y - 1]) reach(y - 1);
+  }
+  return removed;
 }
 
 void Simplifier::Seed(std::vector<Lane>& lanes) {
@@ -1926,9 +2099,9 @@ void Simplifier::RunChunk(float tau, size_t budget) {
     Lane& lane = lanes_[l];
     while (!lane.queue.empty() && lane.queue.Top().cost <= tau && lane.done.size() < budget) {
       const HeapEntry top = lane.queue.Top();
-      uint8_t removed = 0;
+      size_t removed = 0;  // at most 2: parts are removed only on the last queue (SeedParts)
       const Popped kind = Step(lane, &removed);
-      lane.pops.push_back({top, kind, removed});
+      lane.pops.push_back({top, kind, uint8_t(removed)});
       if (kind == Popped::kStop) break;
     }
   });
@@ -2011,13 +2184,14 @@ Status Simplifier::Run(const std::vector<size_t>& targets, std::vector<Lod>* out
     StartLoop(one);
     if (phase > 0) Reseed(one, std::move(carried_), was_cut_);
     else Seed(one), plain_ = {};
+    if (opt_.remove_parts) SeedParts(lane);
     size_t since_poll = 0;
     while (next_ < order_.size() && !lane.queue.empty()) {
       if (++since_poll >= 4096) {
         since_poll = 0;
         RETURN_IF_ERROR(Poll());
       }
-      uint8_t removed = 0;
+      size_t removed = 0;
       const Popped kind = Step(lane, &removed);
       if (kind == Popped::kStop) break;
       if (kind != Popped::kCollapsed) continue;
@@ -2043,6 +2217,13 @@ Status Simplifier::Replay(const std::vector<CollapseRecord>& record, size_t coll
   if (collapses > record.size()) return OutOfRange("replay: " + std::to_string(collapses) + " collapses asked, the record has " + std::to_string(record.size()));
   for (size_t k = 0; k < collapses; ++k) {
     const CollapseRecord& r = record[k];
+    if (r.mode == 3) {
+      if (r.u >= pos_.size() || !alive_[r.u])
+        return InvalidArgument("replay: part removal " + std::to_string(k) + " does not match this input (another input or options?)");
+      lane.removed += RemovePartOf(r.u);
+      lane.max_error = std::max(lane.max_error, r.error);
+      continue;
+    }
     EdgeInfo e;
     if (r.u >= pos_.size() || r.v >= pos_.size() || !alive_[r.u] || !alive_[r.v] || !FindEdge(r.u, r.v, &e))
       return InvalidArgument("replay: collapse " + std::to_string(k) + " does not match this input (another input or options?)");

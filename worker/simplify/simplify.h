@@ -23,6 +23,11 @@
 // a re-queued pair keeps its evaluation while no collapse touches its neighbourhood. A collapse is
 // rejected when it would flip, rotate by more than ~78 degrees or degenerate a triangle, violate
 // the link condition (non-manifold result) or duplicate a triangle (so a tetrahedron stops at 4).
+// Parts: a connected part of the mesh (bolts, eyes, leg segments, leaf cards) can be removed as a
+// whole, queued with the collapses at what removing it costs in the same units (its area's
+// second moment about its principal axis, i.e. collapsing it onto that axis, plus the volume
+// term for the volume it held), so a LOD far down spends its triangles on what holds the shape
+// instead of keeping every small part at its floor. The costliest part always stays.
 //
 // Large meshes (SimplifyOptions::partition_triangles) are collapsed in partitioned phases: slabs along
 // the longest side, each with its own queue over the pairs inside it (the vertices on a cut wait
@@ -50,7 +55,7 @@ namespace lodsmith {
 // One collapse of a progressive run: enough to redo it without evaluating anything.
 struct CollapseRecord {
   uint32_t u = 0, v = 0;
-  int mode = 0;          // 0: u -> v, 1: v -> u, 2: both to p
+  int mode = 0;          // 0: u -> v, 1: v -> u, 2: both to p, 3: the part holding u is removed
   double p[3] = {0, 0, 0};
   double error = 0;      // normalized RMS error of this collapse
   size_t triangles = 0;  // triangles after it
@@ -78,6 +83,9 @@ struct SimplifyOptions {
   double crease_angle_degrees = 60.0;
   // Open borders never move.
   bool lock_border = false;
+  // Connected parts may be removed whole when that is the cheapest step (see the top of this
+  // file); false: every part stays (each at least at its floor, e.g. 4 triangles for a closed one).
+  bool remove_parts = true;
   // Stop (for every remaining target) before the first collapse whose object-space error would
   // exceed this; < 0: no bound.
   double max_error = -1;
@@ -116,6 +124,7 @@ struct SimplifyStats {
   size_t free = 0, border = 0, seam = 0, locked = 0;
   size_t hubs = 0;  // of the locked: vertices in more than 1024 triangles, in no pair (see kMaxValence)
   size_t collapses = 0, rejected = 0;
+  size_t parts = 0, parts_removed = 0;  // connected parts when the last queue started; removed of them
   size_t heap_pushes = 0, stale_pops = 0, requeued = 0;  // work counters (for tuning)
   size_t reused = 0;  // pops of a re-queued pair that kept its evaluation
   size_t partitioned_phases = 0;  // phases collapsed slab by slab (see slab_triangles)
