@@ -112,7 +112,7 @@ struct Lod {
   size_t target_triangles = 0;  // what was asked
   size_t triangles = 0;         // what was reached (above the target when the mesh cannot go lower)
   size_t vertices = 0;          // output vertices (wedges) over all primitives
-  double error = 0;             // largest object-space quadric error (RMS distance) of any collapse so far
+  double error = 0;             // largest object-space error (RMS distance) of any collapse or part removal so far
   std::vector<Primitive> primitives;  // same order and materials as the input; empty ones kept
 };
 
