@@ -362,7 +362,8 @@ class Simplifier {
   double LowerBound(uint32_t u, uint32_t v) const;
   // Whether the lane may move x (x lies inside its region).
   bool Owns(const Lane& lane, uint32_t x) const { return lane.region == Lane::kAll || region_[x] == lane.region; }
-  // One pop of the lane's queue: stale, re-queued, rejected, collapsed, or the error bound hit.
+  // One pop of the lane's queue: stale, re-queued, rejected, collapsed, a part removed (kCollapsed;
+  // *removed: the triangles that went), or the error bound hit.
   Popped Step(Lane& lane, size_t* removed);
   // Appends u's pairs with the neighbours `take` accepts (not two locked vertices), once each,
   // as (lower, higher vertex) keyed at their lower bound.

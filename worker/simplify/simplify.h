@@ -124,7 +124,7 @@ struct SimplifyStats {
   size_t free = 0, border = 0, seam = 0, locked = 0;
   size_t hubs = 0;  // of the locked: vertices in more than 1024 triangles, in no pair (see kMaxValence)
   size_t collapses = 0, rejected = 0;
-  size_t parts = 0, parts_removed = 0;  // connected parts when the last queue started; removed of them
+  size_t parts = 0, parts_removed = 0;  // connected parts when the last queue started (0: remove_parts off); removed of them
   size_t heap_pushes = 0, stale_pops = 0, requeued = 0;  // work counters (for tuning)
   size_t reused = 0;  // pops of a re-queued pair that kept its evaluation
   size_t partitioned_phases = 0;  // phases collapsed slab by slab (see slab_triangles)
