@@ -921,6 +921,43 @@ TEST(SimplifyPartitioned, DoubleSidedCardsGiveTheSameBytesOnAnyThreadCount) {
   }
 }
 
+TEST(SimplifyPartitioned, PartsGoOnTheLastQueueWithTheSameGuarantees) {
+  // 2,752 triangles in 256-triangle slabs: phases down to under 512, then the last queue, where
+  // the small parts are found and removed. Same bytes on any thread count, progressive runs equal
+  // single ones, and the record replays.
+  const Primitive p = BodyWithSmallParts();
+  const std::vector<size_t> targets{1200, 400, 60, 40, 20};
+  std::vector<std::vector<Lod>> runs;
+  std::vector<SimplifyStats> stats;
+  std::vector<CollapseRecord> record;
+  for (unsigned threads : {1u, 2u, 3u}) {
+    SimplifyOptions o = Slabs(256, threads);
+    if (threads == 2) o.record = &record;
+    SimplifyStats st;
+    auto r = Simplify({p}, targets, o, &st);
+    ASSERT_TRUE(r.ok());
+    EXPECT_GT(st.partitioned_phases, 0u);
+    EXPECT_EQ(st.parts, 9u);
+    EXPECT_EQ(st.parts_removed, 8u);
+    runs.push_back(std::move(*r));
+    stats.push_back(st);
+  }
+  ExpectSameRuns(runs, stats);
+  for (size_t i = 0; i < targets.size(); ++i) {
+    auto one = Simplify({p}, {targets[i]}, Slabs(256));
+    ASSERT_TRUE(one.ok());
+    EXPECT_EQ((*one)[0].primitives[0].indices, runs[0][i].primitives[0].indices) << i;
+    EXPECT_EQ((*one)[0].primitives[0].positions, runs[0][i].primitives[0].positions) << i;
+    size_t k = 0;
+    while (k < record.size() && record[k].triangles > targets[i]) ++k;
+    auto replay = ReplayCollapses({p}, record, k + 1, Slabs(256));
+    ASSERT_TRUE(replay.ok()) << replay.status().message();
+    EXPECT_EQ(replay->primitives[0].indices, runs[0][i].primitives[0].indices) << i;
+    EXPECT_EQ(replay->primitives[0].positions, runs[0][i].primitives[0].positions) << i;
+  }
+  ExpectClosedAndOutward(runs[0].back().primitives[0], 0);
+}
+
 TEST(SimplifyPartitioned, ProgressiveRunEqualsOneTargetRuns) {
   // Targets inside a phase's chunks (several per phase at this size), at half of 36480 (where
   // the first phase's last chunk ends), just past it, and in the single-queue tail.
