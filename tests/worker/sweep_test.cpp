@@ -511,6 +511,58 @@ TEST(Sweep, TheMergerRanksByTheMetricTheReferenceCalls) {
   }
 }
 
+// A budget is a ceiling: a candidate that stopped above its target (a method that cannot go that
+// low) loses to any within it, whatever their scores, and of two above it the one with fewer
+// triangles wins; in any order of arrival.
+TEST(Sweep, ACandidateOverTheBudgetLosesToOneWithinIt) {
+  const Scene terrain = TerrainScene(8);
+  struct Case {
+    size_t triangles0, triangles1;  // at a target of 100; setting 0 scores 0.9, setting 1 0.8
+    size_t expected;
+  };
+  const Case cases[] = {
+      {100, 100, 0},  // both within: the score
+      {150, 100, 1},  // 0 stopped above the target
+      {100, 150, 0},
+      {150, 120, 1},  // both above: the fewer triangles
+      {120, 150, 0},
+      {150, 150, 0},  // both above with as many: the score
+  };
+  for (const Case& k : cases) {
+    SweepSpecPlain s = SmallSpec();
+    s.methods = {LodMethod::kDirect, LodMethod::kMeshopt};
+    s.lods = {{.ratio = 0.5}};
+    s.curve_points = 0;
+    auto ctx = SweepContext::Create(terrain, s);
+    ASSERT_TRUE(ctx.ok()) << ctx.status().message();
+    for (bool reversed : {false, true}) {
+      SweepMerger merger(**ctx);
+      for (size_t step = 0; step < 2; ++step) {
+        const size_t si = reversed ? 1 - step : step;
+        SettingOutcome o;
+        o.setting = si;
+        SweepCandidate c;
+        c.setting = si;
+        c.lod = 0;
+        c.target = 100;
+        c.triangles = si == 0 ? k.triangles0 : k.triangles1;
+        c.score = si == 0 ? 0.9 : 0.8;
+        o.candidates = {c};
+        o.best = {0};
+        o.fewest = {-1};
+        o.best_prims = {terrain.primitives};
+        o.fewest_prims.resize(1);
+        merger.Add(std::move(o));
+      }
+      auto r = merger.Finish();
+      ASSERT_TRUE(r.ok()) << r.status().message();
+      ASSERT_EQ(r->selected.size(), 1u);
+      EXPECT_EQ(r->selected[0].candidate, k.expected)
+          << k.triangles0 << " / " << k.triangles1 << (reversed ? ", added last first" : "");
+    }
+  }
+}
+
 }  // namespace
 }  // namespace lodsmith
 

@@ -204,6 +204,16 @@ static int RankOf(bool by_surface, const SweepCandidate& c, const SweepCandidate
   return key(c) < key(b) ? -1 : key(b) < key(c) ? 1 : 0;
 }
 
+// A budget is a ceiling: a candidate within it (at most its target's triangles) comes before one
+// over it (a method that stops above the target: UV seams, locked vertices, a part's floor), and
+// of two over it the one with fewer triangles comes first; otherwise RankOf.
+static int RankAtBudget(bool by_surface, const SweepCandidate& c, const SweepCandidate& b) {
+  const bool c_over = c.triangles > c.target, b_over = b.triangles > b.target;
+  if (c_over != b_over) return c_over ? 1 : -1;
+  if (c_over && c.triangles != b.triangles) return c.triangles < b.triangles ? -1 : 1;
+  return RankOf(by_surface, c, b);
+}
+
 // Defined here (not in Impl) so it can see the spec and the plan.
 static StatusOr<SettingRun> MakeLods(const SweepContext& ctx, const SweepContext::Impl& im, size_t si,
                                      const std::vector<size_t>& targets, const SimplifyOptions& simplify,
@@ -474,7 +484,7 @@ void SweepMerger::Add(SettingOutcome o) {
       const SweepCandidate& c = o.candidates[o.best[l]];
       const std::optional<Pick>& cur = best_[l];
       const SweepCandidate* b = cur ? &candidates_[cur->setting][cur->index] : nullptr;
-      const int r = b ? RankOf(by_surface, c, *b) : -1;
+      const int r = b ? RankAtBudget(by_surface, c, *b) : -1;
       if (r < 0 || (r == 0 && (c.triangles < b->triangles || (c.triangles == b->triangles && si < cur->setting))))
         best_[l] = Pick{si, size_t(o.best[l]), std::move(o.best_prims[l]), o.textured};
     }
