@@ -424,21 +424,41 @@ TEST(Simplify, DoubleSidedCardsSimplifyOnBothSides) {
   }
 }
 
-// Hubs (vertices in more than 1024 triangles) are in no pair: around them every step costs time
-// in their triangle count, so a 100,000-page book (triangles sharing one edge) ran for hours.
-// The rest simplifies as before: a bicone's rim comes down with its apexes fixed.
 // Parts: a body (sphere r = 1, 960 triangles) and eight small spheres around it (r = 0.1, 224
 // triangles each: bolts, eyes, leg segments).
+void Append(TriangleMesh& m, const TriangleMesh& part) {
+  const uint32_t base = uint32_t(m.positions.size());
+  m.positions.insert(m.positions.end(), part.positions.begin(), part.positions.end());
+  for (uint32_t i : part.indices) m.indices.push_back(base + i);
+}
+
 Primitive BodyWithSmallParts() {
   TriangleMesh m = test::Sphere({0, 0, 0}, 1, 16, 32);
   for (int k = 0; k < 8; ++k) {
     const float a = float(2 * M_PI * k / 8);
-    const TriangleMesh s = test::Sphere({2 * std::cos(a), 2 * std::sin(a), 0}, 0.1f, 8, 16);
-    const uint32_t base = uint32_t(m.positions.size());
-    m.positions.insert(m.positions.end(), s.positions.begin(), s.positions.end());
-    for (uint32_t i : s.indices) m.indices.push_back(base + i);
+    Append(m, test::Sphere({2 * std::cos(a), 2 * std::sin(a), 0}, 0.1f, 8, 16));
   }
   return FromMesh(m);
+}
+
+// `runs` (the same targets) match runs to each target alone and the first `record` entries up to
+// each target, replayed.
+void ExpectProgressiveAndReplayed(const Primitive& p, const std::vector<size_t>& targets, const std::vector<Lod>& run,
+                                  const std::vector<CollapseRecord>& record, const SimplifyOptions& o) {
+  for (size_t i = 0; i < targets.size(); ++i) {
+    auto one = Simplify({p}, {targets[i]}, o);
+    ASSERT_TRUE(one.ok());
+    EXPECT_EQ((*one)[0].primitives[0].indices, run[i].primitives[0].indices) << i;
+    EXPECT_EQ((*one)[0].primitives[0].positions, run[i].primitives[0].positions) << i;
+    EXPECT_EQ((*one)[0].error, run[i].error) << i;
+    size_t k = 0;
+    while (k < record.size() && record[k].triangles > targets[i]) ++k;
+    auto replay = ReplayCollapses({p}, record, k + 1, o);
+    ASSERT_TRUE(replay.ok()) << replay.status().message();
+    EXPECT_EQ(replay->triangles, run[i].triangles) << i;
+    EXPECT_EQ(replay->primitives[0].indices, run[i].primitives[0].indices) << i;
+    EXPECT_EQ(replay->primitives[0].positions, run[i].primitives[0].positions) << i;
+  }
 }
 
 TEST(Simplify, SmallPartsGoWholeWhereCollapsesCostMore) {
@@ -487,10 +507,7 @@ TEST(Simplify, SmallPartsGoWholeWhereCollapsesCostMore) {
 
 TEST(Simplify, TheCostliestPartAlwaysStays) {
   TriangleMesh m = test::Sphere({0, 0, 0}, 1, 8, 16);
-  const TriangleMesh s = test::Sphere({3, 0, 0}, 0.9f, 8, 16);
-  const uint32_t base = uint32_t(m.positions.size());
-  m.positions.insert(m.positions.end(), s.positions.begin(), s.positions.end());
-  for (uint32_t i : s.indices) m.indices.push_back(base + i);
+  Append(m, test::Sphere({3, 0, 0}, 0.9f, 8, 16));
   SimplifyStats stats;
   const Lod lod = SimplifyOne(FromMesh(m), 1, {}, &stats);
   EXPECT_EQ(Triangles(lod), 4u);
@@ -508,20 +525,7 @@ TEST(Simplify, PartRemovalsAreProgressiveAndReplayed) {
   ASSERT_TRUE(all.ok());
   const size_t removals = size_t(std::count_if(record.begin(), record.end(), [](const CollapseRecord& r) { return r.mode == 3; }));
   EXPECT_EQ(removals, 8u);
-  for (size_t i = 0; i < targets.size(); ++i) {
-    auto one = Simplify({p}, {targets[i]});
-    ASSERT_TRUE(one.ok());
-    EXPECT_EQ((*all)[i].primitives[0].indices, (*one)[0].primitives[0].indices) << i;
-    EXPECT_EQ((*all)[i].primitives[0].positions, (*one)[0].primitives[0].positions) << i;
-    EXPECT_EQ((*all)[i].error, (*one)[0].error) << i;
-    size_t k = 0;
-    while (k < record.size() && record[k].triangles > targets[i]) ++k;
-    auto replay = ReplayCollapses({p}, record, k + 1);
-    ASSERT_TRUE(replay.ok()) << replay.status().message();
-    EXPECT_EQ(replay->triangles, (*all)[i].triangles) << i;
-    EXPECT_EQ(replay->primitives[0].indices, (*all)[i].primitives[0].indices) << i;
-    EXPECT_EQ(replay->primitives[0].positions, (*all)[i].primitives[0].positions) << i;
-  }
+  ExpectProgressiveAndReplayed(p, targets, *all, record, {});
 }
 
 TEST(Simplify, ADoubleSidedCardIsOnePart) {
@@ -542,6 +546,9 @@ TEST(Simplify, ADoubleSidedCardIsOnePart) {
   EXPECT_TRUE((*lods).back().primitives[1].indices.empty());
 }
 
+// Hubs (vertices in more than 1024 triangles) are in no pair: around them every step costs time
+// in their triangle count, so a 100,000-page book (triangles sharing one edge) ran for hours.
+// The rest simplifies as before: a bicone's rim comes down with its apexes fixed.
 TEST(Simplify, HubVerticesStayAndTheRestSimplifies) {
   SimplifyStats stats;
   auto cone = Simplify({test::Bicone(3000)}, {600}, {}, &stats);
@@ -943,18 +950,7 @@ TEST(SimplifyPartitioned, PartsGoOnTheLastQueueWithTheSameGuarantees) {
     stats.push_back(st);
   }
   ExpectSameRuns(runs, stats);
-  for (size_t i = 0; i < targets.size(); ++i) {
-    auto one = Simplify({p}, {targets[i]}, Slabs(256));
-    ASSERT_TRUE(one.ok());
-    EXPECT_EQ((*one)[0].primitives[0].indices, runs[0][i].primitives[0].indices) << i;
-    EXPECT_EQ((*one)[0].primitives[0].positions, runs[0][i].primitives[0].positions) << i;
-    size_t k = 0;
-    while (k < record.size() && record[k].triangles > targets[i]) ++k;
-    auto replay = ReplayCollapses({p}, record, k + 1, Slabs(256));
-    ASSERT_TRUE(replay.ok()) << replay.status().message();
-    EXPECT_EQ(replay->primitives[0].indices, runs[0][i].primitives[0].indices) << i;
-    EXPECT_EQ(replay->primitives[0].positions, runs[0][i].primitives[0].positions) << i;
-  }
+  ExpectProgressiveAndReplayed(p, targets, runs[0], record, Slabs(256));
   ExpectClosedAndOutward(runs[0].back().primitives[0], 0);
 }
 

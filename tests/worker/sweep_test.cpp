@@ -450,6 +450,34 @@ namespace lodsmith {
 namespace {
 
 // The merger's ranking on hand-made outcomes: setting 0 scores higher, setting 1 is closer.
+// Feeds a merger one candidate per setting (setting si's from make(si), at LOD 0), in order or
+// reversed, and returns the selected candidate of LOD 0.
+template <typename Make>
+size_t SelectedOfTwo(const SweepContext& ctx, const Scene& scene, const ReferenceStats& reference, bool reversed,
+                     Make make, bool* by_surface = nullptr) {
+  SweepMerger merger(ctx);
+  for (size_t step = 0; step < 2; ++step) {
+    const size_t si = reversed ? 1 - step : step;
+    SettingOutcome o;
+    o.setting = si;
+    o.reference = reference;
+    SweepCandidate c = make(si);
+    c.setting = si;
+    c.lod = 0;
+    o.candidates = {c};
+    o.best = {0};
+    o.fewest = {-1};
+    o.best_prims = {scene.primitives};
+    o.fewest_prims.resize(1);
+    merger.Add(std::move(o));
+  }
+  auto r = merger.Finish();
+  EXPECT_TRUE(r.ok()) << r.status().message();
+  if (!r.ok() || r->selected.size() != 1) return SIZE_MAX;
+  if (by_surface) *by_surface = r->surface_ranked;
+  return r->selected[0].candidate;
+}
+
 TEST(Sweep, TheMergerRanksByTheMetricTheReferenceCalls) {
   const Scene terrain = TerrainScene(8);
   struct Case {
@@ -480,31 +508,17 @@ TEST(Sweep, TheMergerRanksByTheMetricTheReferenceCalls) {
     auto ctx = SweepContext::Create(terrain, s);
     ASSERT_TRUE(ctx.ok()) << ctx.status().message();
     for (bool reversed : {false, true}) {
-      SweepMerger merger(**ctx);
-      for (size_t step = 0; step < 2; ++step) {
-        const size_t si = reversed ? 1 - step : step;
-        SettingOutcome o;
-        o.setting = si;
-        o.reference = k.reference;
+      bool by_surface = !k.by_surface;
+      const size_t selected = SelectedOfTwo(**ctx, terrain, k.reference, reversed, [&](size_t si) {
         SweepCandidate c;
-        c.setting = si;
-        c.lod = 0;
         c.target = c.triangles = 100;
         c.score = si == 0 ? 0.9 : 0.8;
         c.mean_distance = si == 0 ? 0.1 : k.mean1;
         c.hausdorff = si == 0 ? 0.2 : k.hausdorff1;
-        o.candidates = {c};
-        o.best = {0};
-        o.fewest = {-1};
-        o.best_prims = {terrain.primitives};
-        o.fewest_prims.resize(1);
-        merger.Add(std::move(o));
-      }
-      auto r = merger.Finish();
-      ASSERT_TRUE(r.ok()) << r.status().message();
-      EXPECT_EQ(r->surface_ranked, k.by_surface);
-      ASSERT_EQ(r->selected.size(), 1u);
-      EXPECT_EQ(r->selected[0].candidate, k.expected)
+        return c;
+      }, &by_surface);
+      EXPECT_EQ(by_surface, k.by_surface);
+      EXPECT_EQ(selected, k.expected)
           << "metric " << int(k.metric) << ", filled " << k.reference.filled << ", setting 1 at " << k.mean1 << "/"
           << k.hausdorff1 << (reversed ? ", added last first" : "");
     }
@@ -536,28 +550,14 @@ TEST(Sweep, ACandidateOverTheBudgetLosesToOneWithinIt) {
     auto ctx = SweepContext::Create(terrain, s);
     ASSERT_TRUE(ctx.ok()) << ctx.status().message();
     for (bool reversed : {false, true}) {
-      SweepMerger merger(**ctx);
-      for (size_t step = 0; step < 2; ++step) {
-        const size_t si = reversed ? 1 - step : step;
-        SettingOutcome o;
-        o.setting = si;
+      const size_t selected = SelectedOfTwo(**ctx, terrain, {}, reversed, [&](size_t si) {
         SweepCandidate c;
-        c.setting = si;
-        c.lod = 0;
         c.target = 100;
         c.triangles = si == 0 ? k.triangles0 : k.triangles1;
         c.score = si == 0 ? 0.9 : 0.8;
-        o.candidates = {c};
-        o.best = {0};
-        o.fewest = {-1};
-        o.best_prims = {terrain.primitives};
-        o.fewest_prims.resize(1);
-        merger.Add(std::move(o));
-      }
-      auto r = merger.Finish();
-      ASSERT_TRUE(r.ok()) << r.status().message();
-      ASSERT_EQ(r->selected.size(), 1u);
-      EXPECT_EQ(r->selected[0].candidate, k.expected)
+        return c;
+      });
+      EXPECT_EQ(selected, k.expected)
           << k.triangles0 << " / " << k.triangles1 << (reversed ? ", added last first" : "");
     }
   }

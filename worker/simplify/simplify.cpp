@@ -352,13 +352,13 @@ class Simplifier {
   void Undo(Lane& lane);
   void PushEdgesOf(Lane& lane, uint32_t x, uint32_t skip);
   void Push(Lane& lane, uint32_t u, uint32_t v);
-  // Parts (see simplify.h): finds the connected parts of the current mesh and queues the removal
-  // of each but the costliest, at its cost (HeapEntry{cost, part, kPartEntry}).
+  // Parts (see simplify.h): FindParts numbers the connected parts of the current mesh (part_*_);
+  // SeedParts finds them and queues the removal of each but the costliest, at its cost
+  // (HeapEntry{cost, part, kPartEntry}), noting in the record where the parts were found.
+  uint32_t FindParts(std::vector<uint32_t>* part_of = nullptr);  // part_of: each vertex's (UINT32_MAX: dead)
   void SeedParts(Lane& lane);
-  // Removes what is left of a part; *first: its first live vertex (for the record).
-  size_t RemovePart(uint32_t part, uint32_t* first);
-  // Replay: removes the part holding vertex x (found by walking its triangles).
-  size_t RemovePartOf(uint32_t x);
+  // Removes what is left of a part; the triangles that went.
+  size_t RemovePart(uint32_t part);
   double LowerBound(uint32_t u, uint32_t v) const;
   // Whether the lane may move x (x lies inside its region).
   bool Owns(const Lane& lane, uint32_t x) const { return lane.region == Lane::kAll || region_[x] == lane.region; }
@@ -1579,12 +1579,11 @@ Popped Simplifier::Step(Lane& lane, size_t* removed) {
     Candidate c;
     c.mode = 3, c.cost = h.cost, c.error = part_error_[h.u];
     if (opt_.max_error >= 0 && c.error * scale_ > opt_.max_error) return Popped::kStop;
-    uint32_t first = UINT32_MAX;
-    *removed = RemovePart(h.u, &first);
+    *removed = RemovePart(h.u);
     lane.removed += *removed;
     lane.max_error = std::max(lane.max_error, c.error);
     ++lane.stats.parts_removed;
-    if (lane.logging) lane.done.push_back({first, kPartEntry, c, EdgeInfo{}});
+    if (lane.logging) lane.done.push_back({h.u, kPartEntry, c, EdgeInfo{}});
     return Popped::kCollapsed;
   }
   EdgeInfo e;
@@ -1675,9 +1674,9 @@ Popped Simplifier::Step(Lane& lane, size_t* removed) {
 // A thin leg or bolt costs about area x radius^2 (its width is what a viewer loses), a sphere
 // about 0.67 x area x radius^2 plus its volume, a flat card area x width^2 / 12: cheap parts go
 // where the collapses left cost more, the costliest part never goes. Found on the mesh the last
-// queue starts from (collapses neither join nor split parts), so a part's cost and membership
-// do not depend on the targets.
-void Simplifier::SeedParts(Lane& lane) {
+// queue starts from, so a part's cost and membership do not depend on the targets (and a replay
+// finds the same parts where the record says they were found).
+uint32_t Simplifier::FindParts(std::vector<uint32_t>* part_of) {
   const size_t nv = pos_.size(), nt = tri_.size() / 3;
   std::vector<uint32_t> root(nv);
   for (size_t v = 0; v < nv; ++v) root[v] = uint32_t(v);
@@ -1702,7 +1701,6 @@ void Simplifier::SeedParts(Lane& lane) {
     of[v] = p;
   }
   stats_.parts = parts;
-  if (parts < 2) return;
   part_start_.assign(size_t(parts) + 1, 0);
   for (size_t v = 0; v < nv; ++v)
     if (of[v] != UINT32_MAX) ++part_start_[of[v] + 1];
@@ -1713,6 +1711,22 @@ void Simplifier::SeedParts(Lane& lane) {
     for (size_t v = 0; v < nv; ++v)
       if (of[v] != UINT32_MAX) part_verts_[fill[of[v]]++] = uint32_t(v);
   }
+  part_alive_.assign(parts, 1);
+  if (part_of) *part_of = std::move(of);
+  return parts;
+}
+
+void Simplifier::SeedParts(Lane& lane) {
+  if (opt_.record) {
+    CollapseRecord found;
+    found.mode = 4;
+    found.triangles = alive_tris_;
+    opt_.record->push_back(found);
+  }
+  std::vector<uint32_t> of;
+  const uint32_t parts = FindParts(&of);
+  if (parts < 2) return;
+  const size_t nt = tri_.size() / 3;
   // Area and centroid, then about the centroid the second moment (a triangle's: area / 12 x
   // (sum of d_i d_i^T + (sum of d_i)(sum of d_i)^T), d_i its corners' offsets) and the volume.
   std::vector<double> area(parts, 0), volume(parts, 0);
@@ -1752,7 +1766,6 @@ void Simplifier::SeedParts(Lane& lane) {
     part_error_[p] = area[p] > 0 ? std::sqrt(spread / area[p]) : 0;
     if (cost[p] > cost[keep]) keep = p;
   }
-  part_alive_.assign(parts, 1);
   for (uint32_t p = 0; p < parts; ++p) {
     if (p == keep) continue;
     lane.queue.Push({float(cost[p]), p, kPartEntry, 0, 0});
@@ -1760,37 +1773,15 @@ void Simplifier::SeedParts(Lane& lane) {
   }
 }
 
-size_t Simplifier::RemovePart(uint32_t part, uint32_t* first) {
+size_t Simplifier::RemovePart(uint32_t part) {
   part_alive_[part] = 0;
   size_t removed = 0;
   for (uint32_t i = part_start_[part]; i < part_start_[part + 1]; ++i) {
     const uint32_t v = part_verts_[i];
     if (!alive_[v]) continue;
-    if (*first == UINT32_MAX) *first = v;
     ForTris(v, [&](uint32_t t) { tri_alive_[t] = 0, ++removed; });
     alive_[v] = 0;
     ++version_[v];
-  }
-  return removed;
-}
-
-size_t Simplifier::RemovePartOf(uint32_t x) {
-  size_t removed = 0;
-  std::vector<uint32_t> stack{x};
-  alive_[x] = 0;
-  auto reach = [&](uint32_t y) {
-    if (alive_[y]) alive_[y] = 0, stack.push_back(y);
-  };
-  while (!stack.empty()) {
-    const uint32_t y = stack.back();
-    stack.pop_back();
-    ++version_[y];
-    ForTris(y, [&](uint32_t t) {
-      tri_alive_[t] = 0, ++removed;
-      for (int c = 0; c < 3; ++c) reach(tri_v_[3 * t + c]);
-    });
-    if (y < has_back_.size() && has_back_[y]) reach(y + 1);
-    if (y > 0 && y - 1 < has_back_.size() && has_back_[y - 1]) reach(y - 1);
   }
   return removed;
 }
@@ -2218,10 +2209,14 @@ Status Simplifier::Replay(const std::vector<CollapseRecord>& record, size_t coll
   if (collapses > record.size()) return OutOfRange("replay: " + std::to_string(collapses) + " collapses asked, the record has " + std::to_string(record.size()));
   for (size_t k = 0; k < collapses; ++k) {
     const CollapseRecord& r = record[k];
+    if (r.mode == 4) {
+      FindParts();
+      continue;
+    }
     if (r.mode == 3) {
-      if (r.u >= pos_.size() || !alive_[r.u])
+      if (r.u >= part_alive_.size() || !part_alive_[r.u])
         return InvalidArgument("replay: part removal " + std::to_string(k) + " does not match this input (another input or options?)");
-      lane.removed += RemovePartOf(r.u);
+      lane.removed += RemovePart(r.u);
       lane.max_error = std::max(lane.max_error, r.error);
       continue;
     }

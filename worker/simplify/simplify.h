@@ -55,7 +55,8 @@ namespace lodsmith {
 // One collapse of a progressive run: enough to redo it without evaluating anything.
 struct CollapseRecord {
   uint32_t u = 0, v = 0;
-  int mode = 0;          // 0: u -> v, 1: v -> u, 2: both to p, 3: the part holding u is removed
+  int mode = 0;          // 0: u -> v, 1: v -> u, 2: both to p, 3: part u is removed, 4: the parts are found
+                         // (numbered) here, on the mesh as it is (no change)
   double p[3] = {0, 0, 0};
   double error = 0;      // normalized RMS error of this collapse
   size_t triangles = 0;  // triangles after it
