@@ -705,6 +705,13 @@ TEST(ImportFuzzRegressions, EveryCrashInputIsRefusedWithAMessage) {
   EXPECT_NE(glb.status().message().find("runs past buffer"), std::string::npos) << glb.status().message();
   auto ply = ImportScene(root / "ply/binary-face-index-out-of-range.ply");
   EXPECT_NE(ply.status().message().find("references vertex"), std::string::npos) << ply.status().message();
+  // Float-typed index lists: indices outside every integer type (UBSan caught the conversion in the message) and NaN.
+  auto huge = ImportScene(root / "ply/ascii-face-index-1e30.ply");
+  EXPECT_NE(huge.status().message().find("references vertex 1e+30"), std::string::npos) << huge.status().message();
+  auto negative = ImportScene(root / "ply/binary-face-index-minus-1e300.ply");
+  EXPECT_NE(negative.status().message().find("references vertex -1"), std::string::npos) << negative.status().message();
+  auto nan = ImportScene(root / "ply/ascii-face-index-nan.ply");
+  EXPECT_NE(nan.status().message().find("not a whole number"), std::string::npos) << nan.status().message();
   auto dup = ImportScene(root / "ply/duplicate-vertex-element.ply");
   EXPECT_NE(dup.status().message().find("PLY format"), std::string::npos) << dup.status().message();  // a garbled format line, then a repeated element
 }

@@ -7,6 +7,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <iomanip>
 #include <sstream>
 #include <string_view>
 
@@ -212,9 +213,17 @@ StatusOr<Primitive> ParsePly(const Bytes& bytes, const ImportLimits& limits) {
           double idx;
           if (!r.Read(prop.type, &idx)) return InvalidArgument("PLY " + e.name + " " + std::to_string(k) + ": data ends early");
           if (is_face && (prop.name == "vertex_indices" || prop.name == "vertex_index")) {
-            if (!(idx >= 0) || idx >= double(vertex->count))
-              return OutOfRange("PLY face " + std::to_string(k) + " references vertex " + std::to_string(int64_t(idx)) +
-                                " but there are only " + std::to_string(vertex->count));
+            if (idx != std::floor(idx)) {  // NaN, infinities and fractions, which a float-typed index list can hold
+              std::ostringstream v;
+              v << idx;
+              return InvalidArgument("PLY face " + std::to_string(k) + " has vertex index " + v.str() + ", which is not a whole number");
+            }
+            if (idx < 0 || idx >= double(vertex->count)) {
+              std::ostringstream v;  // printed as a double: a corrupt index can lie outside every integer type
+              v << std::setprecision(17) << idx;
+              return OutOfRange("PLY face " + std::to_string(k) + " references vertex " + v.str() + " but there are only " +
+                                std::to_string(vertex->count));
+            }
             corners.push_back(uint32_t(idx));
           }
         }
