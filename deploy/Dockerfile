@@ -13,7 +13,7 @@ RUN apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-ins
 WORKDIR /src
 COPY . .
 RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DLODSMITH_BUILD_TESTS=OFF \
-    && cmake --build /build --target lodsmith lodsmith-server lodsmith-worker
+    && cmake --build /build --target lodsmith lodsmith-server lodsmith-worker lodsmith_oiio
 
 FROM debian:bookworm-slim AS runtime
 # The shared libraries the binaries link (runtime packages of the -dev ones above).
@@ -24,6 +24,8 @@ RUN apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-ins
     && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin lodsmith \
     && mkdir -p /data /cache && chown lodsmith:lodsmith /data /cache
 COPY --from=build /build/bin/lodsmith /build/bin/lodsmith-server /build/bin/lodsmith-worker /usr/local/bin/
+# The OpenImageIO module, loaded on the first image, from ../lib/lodsmith/ beside the binaries.
+COPY --from=build /build/bin/liblodsmith_oiio.so /usr/local/lib/lodsmith/
 USER lodsmith
 VOLUME ["/data"]
 EXPOSE 50051 9464

@@ -45,7 +45,7 @@ check("redis://redis:6379" in svc["server"]["command"], "compose: the server que
 
 # Dockerfile: the binaries it copies are the ones built; the default command is valid.
 docker = open(os.path.join(root, "Dockerfile")).read()
-for b in re.findall(r"/build/bin/([a-z-]+)", docker):
+for b in re.findall(r"/build/bin/([a-z][a-z0-9_.-]*)", docker):
     check(os.path.exists(os.path.join(bins, b)), f"Dockerfile copies {b}, which the build does not make")
 check("USER lodsmith" in docker, "Dockerfile: runs as the non-root user")
 cmd = re.search(r'^CMD (\[.*\])$', docker, re.M)

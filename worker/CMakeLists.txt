@@ -26,7 +26,8 @@ target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE meshoptimize
 # IEEE results do not change; docs/NOTES.md, Decisions, session 12).
 set_source_files_properties(simplify/simplify.cpp PROPERTIES COMPILE_OPTIONS "$<$<CONFIG:RelWithDebInfo,Release>:-O3>")
 
-# lodsmith_io: the only target that includes tinygltf, Draco, OpenImageIO and tinyobjloader.
+# lodsmith_io (with its module lodsmith_oiio): the only targets that include tinygltf, Draco,
+# OpenImageIO and tinyobjloader.
 add_library(lodsmith_io
   io/alloc_budget.cpp
   io/bundle.cpp
@@ -40,7 +41,17 @@ add_library(lodsmith_io
 )
 target_link_libraries(lodsmith_io
   PUBLIC lodsmith_core
-  PRIVATE draco::draco tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json PkgConfig::OIIO lodsmith_flags)
+  PRIVATE draco::draco tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS} lodsmith_flags)
+# OpenImageIO lives in a module that image_io.cpp loads on the first image (oiio_codec.h): linked
+# into the binaries, its ~260 libraries cost every process 0.3-0.4 s of start-up. It is built into
+# bin/ beside the executables, where image_io.cpp looks for it (or in ../lib/lodsmith/ from them).
+add_library(lodsmith_oiio MODULE io/oiio_codec.cpp)
+set_target_properties(lodsmith_oiio PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+target_include_directories(lodsmith_oiio PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(lodsmith_oiio PRIVATE PkgConfig::OIIO lodsmith_flags)
+target_compile_definitions(lodsmith_io PRIVATE LODSMITH_OIIO_MODULE="$<TARGET_FILE_NAME:lodsmith_oiio>")
+add_dependencies(lodsmith_io lodsmith_oiio)
 # tinygltf's own sources are not ours to warn about.
 set_source_files_properties(io/gltf_import.cpp PROPERTIES COMPILE_OPTIONS "-Wno-shadow;-Wno-unused-parameter")
 

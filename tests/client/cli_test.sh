@@ -52,6 +52,14 @@ python3 -c "import sys; v=float('$s'); sys.exit(0 if 0.9 < v < 1.0 else 1)" && o
 "$LODSMITH" score "$M/OBJ/WusonOBJ.obj" "$M/invalid/empty.obj" > /dev/null 2>&1; [ $? -eq 1 ] && ok || bad "score of a bad candidate should exit 1"
 "$LODSMITH" voxelize "$M/OBJ/WusonOBJ.obj" -o "$OUT/x.glb" --grid 5000 > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "grid 5000 should exit 2"
 
+# OpenImageIO is loaded on the first image only (worker/io/oiio_codec.h): the binary does not link
+# it, and a binary without its module still does mesh work and names the missing module for images.
+ldd "$LODSMITH" | grep -q OpenImageIO && bad "lodsmith links OpenImageIO at start-up" || ok
+mkdir -p "$OUT/alone" && cp "$LODSMITH" "$OUT/alone/lodsmith"
+"$OUT/alone/lodsmith" convert "$M/PLY/Wuson.ply" -o "$OUT/alone/wuson.glb" > /dev/null 2>&1 && ok || bad "convert of an untextured mesh without the image module"
+"$OUT/alone/lodsmith" convert "$M/glTF2/BoxTextured-glTF/BoxTextured.gltf" -o "$OUT/alone/box.glb" > /dev/null 2> "$OUT/alone/err.txt"
+[ $? -eq 1 ] && grep -q "image support is not installed: no liblodsmith_oiio.so" "$OUT/alone/err.txt" && ok || bad "a missing image module: $(cat "$OUT/alone/err.txt")"
+
 # Bad inputs: exit 1, quickly (no hang, no pathological work: under 5 s, where a refusal takes
 # about 0.1 s, and up to a second for a sanitizer build's start-up on a busy 2-core machine;
 # the fresh-machine run saw 1.1 s), the message names the file.
@@ -235,10 +243,11 @@ mkdir -p "$OUT/bake"
 "$LODSMITH" simplify "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/plain.glb" --method voxel --voxel-grid 96 --ratio 0.1 > /dev/null 2>&1 && ok || bad "simplify voxel (for bake)"
 "$LODSMITH" bake "$DATA/ogre/jaiqua.obj" "$OUT/bake/plain.glb" -o "$OUT/bake/baked.glb" --texture-size 256 > /dev/null 2>&1 && ok || bad "lodsmith bake"
 "$LODSMITH" sweep "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/sweep" --methods voxel --voxel-grid 64 --lods 0.25 --score-grid 96 --texture bake --texture-size 256 > /dev/null 2>&1 && ok || bad "sweep --texture bake"
-# Every textured test asset baked after 50% and 10% simplification (one progressive run each).
+# Every textured test asset baked after 50% and 10% simplification (one progressive run each), at
+# a 256-texel atlas: the default size, on the same assets, is Bake.RealTexturedAssetsBakeAfter50And10PercentSimplification's.
 for a in "$DATA/ogre/jaiqua.obj" "$DATA/ogre/fish.obj" "$DATA/ogre/penguin.obj" "$M/OBJ/spider.obj" "$M/glTF2/BoxTextured-glTF-Binary/BoxTextured.glb" "$M/glTF2/BoxTextured-glTF/BoxTextured.gltf"; do
   name=$(basename "$a"); name=${name%.*}
-  "$LODSMITH" simplify "$a" -o "$OUT/bake/asset-$name.glb" --ratio 0.5,0.1 --texture bake > /dev/null 2>&1 && ok || bad "simplify --texture bake $a"
+  "$LODSMITH" simplify "$a" -o "$OUT/bake/asset-$name.glb" --ratio 0.5,0.1 --texture bake --texture-size 256 > /dev/null 2>&1 && ok || bad "simplify --texture bake $a"
   for i in 1 2; do
     "$LODSMITH" info --json "$OUT/bake/asset-$name-lod$i.glb" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["textures"]) == 1, j["textures"]' && ok || bad "$name lod$i is not textured"
   done

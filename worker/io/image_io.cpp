@@ -1,10 +1,13 @@
 #include "io/image_io.h"
 
-#include <OpenImageIO/filesystem.h>
-#include <OpenImageIO/imageio.h>
+#include <dlfcn.h>
 
 #include <algorithm>
 #include <cstring>
+#include <filesystem>
+#include <system_error>
+
+#include "io/oiio_codec.h"
 
 namespace lodsmith {
 
@@ -73,6 +76,42 @@ StatusOr<Bytes> CheckedPng(const Bytes& b, const std::string& name) {
   return out;
 }
 
+// liblodsmith_oiio.so, loaded once on first use: beside the executable (the build tree, bin/) or
+// in ../lib/lodsmith/ from it (an installed layout such as the container's /usr/local).
+struct Codec {
+  LodsmithOiioDecode decode = nullptr;
+  LodsmithOiioEncode encode = nullptr;
+  std::string error;  // why the module is not there, when it is not
+};
+
+const Codec& LoadCodec() {
+  static const Codec codec = [] {
+    Codec c;
+    std::error_code ec;
+    const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+    std::string tried;
+    for (const std::filesystem::path& candidate :
+         {exe.parent_path() / LODSMITH_OIIO_MODULE, exe.parent_path() / "../lib/lodsmith" / LODSMITH_OIIO_MODULE}) {
+      if (!std::filesystem::exists(candidate, ec)) {
+        tried += (tried.empty() ? "" : ", ") + candidate.lexically_normal().string();
+        continue;
+      }
+      void* module = dlopen(candidate.c_str(), RTLD_NOW | RTLD_LOCAL);  // never closed: it lives as long as the process
+      if (!module) {
+        c.error = "cannot load " + candidate.string() + ": " + dlerror();
+        return c;
+      }
+      c.decode = reinterpret_cast<LodsmithOiioDecode>(dlsym(module, "lodsmith_oiio_decode"));
+      c.encode = reinterpret_cast<LodsmithOiioEncode>(dlsym(module, "lodsmith_oiio_encode"));
+      if (!c.decode || !c.encode) c.error = candidate.string() + " lacks the lodsmith_oiio entry points";
+      return c;
+    }
+    c.error = std::string("image support is not installed: no ") + LODSMITH_OIIO_MODULE + " at " + tried;
+    return c;
+  }();
+  return codec;
+}
+
 Status CheckDimensions(uint64_t w, uint64_t h, const std::string& name, const ImportLimits& limits) {
   if (w > limits.max_image_dimension || h > limits.max_image_dimension || w * h > limits.max_image_pixels)
     return ResourceExhausted("image '" + name + "' declares " + std::to_string(w) + " x " + std::to_string(h) +
@@ -83,46 +122,50 @@ Status CheckDimensions(uint64_t w, uint64_t h, const std::string& name, const Im
 
 }  // namespace
 
+Status LoadImageCodec() {
+  const Codec& codec = LoadCodec();
+  return codec.decode ? Status::Ok() : Internal(codec.error);
+}
+
 StatusOr<Image> DecodeImage(const Bytes& file, const std::string& name_hint, const ImportLimits& limits) {
   const std::string ext = SniffExtension(file, name_hint);
   if (ext.empty()) return InvalidArgument("image '" + name_hint + "': unknown image format");
   if (file.empty()) return InvalidArgument("image '" + name_hint + "': empty file");
   if (uint64_t w = 0, h = 0; SniffDimensions(file, w, h)) RETURN_IF_ERROR(CheckDimensions(w, h, name_hint, limits));
   ASSIGN_OR_RETURN(const Bytes bytes, CheckedPng(file, name_hint));
-  OIIO::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
+  const Codec& codec = LoadCodec();
+  if (!codec.decode) return Internal("image '" + name_hint + "': " + codec.error);
+  struct Accept {
+    const std::string& name;
+    const ImportLimits& limits;
+    Image image;
+    Status refusal;
+  } accept{name_hint, limits, {}, Status::Ok()};
+  auto on_header = [](void* context, const LodsmithImageHeader* header) -> uint8_t* {
+    Accept& a = *static_cast<Accept*>(context);
+    if (header->width <= 0 || header->height <= 0 || header->channels <= 0) {
+      a.refusal = InvalidArgument("image '" + a.name + "': empty or malformed header");
+      return nullptr;
+    }
+    a.refusal = CheckDimensions(uint64_t(header->width), uint64_t(header->height), a.name, a.limits);
+    if (!a.refusal.ok()) return nullptr;
+    if (header->depth > 1) {
+      a.refusal = Unimplemented("image '" + a.name + "': volume images are not supported");
+      return nullptr;
+    }
+    a.image.width = header->width;
+    a.image.height = header->height;
+    a.image.channels = header->channels;
+    a.image.pixels.resize(size_t(header->width) * size_t(header->height) * size_t(header->channels));
+    return a.image.pixels.data();
+  };
+  char error[512] = "";
   const std::string fake_name = "image." + ext;
-  std::unique_ptr<OIIO::ImageInput> in;
-  try {
-    in = OIIO::ImageInput::open(fake_name, nullptr, &proxy);
-  } catch (const std::exception& e) {
-    return InvalidArgument("image '" + name_hint + "': " + e.what());
-  }
-  if (!in) {
-    std::string err = OIIO::geterror();
-    if (err.empty()) err = "cannot decode";
-    return InvalidArgument("image '" + name_hint + "': " + err);
-  }
-  const OIIO::ImageSpec spec = in->spec();
-  const uint64_t w = spec.width > 0 ? uint64_t(spec.width) : 0;
-  const uint64_t h = spec.height > 0 ? uint64_t(spec.height) : 0;
-  if (w == 0 || h == 0 || spec.nchannels <= 0)
-    return InvalidArgument("image '" + name_hint + "': empty or malformed header");
-  RETURN_IF_ERROR(CheckDimensions(w, h, name_hint, limits));
-  if (spec.depth > 1) return Unimplemented("image '" + name_hint + "': volume images are not supported");
-  Image image;
+  const int result = codec.decode(bytes.data(), bytes.size(), fake_name.c_str(), on_header, &accept, error, sizeof error);
+  if (result == kLodsmithCodecRefused) return accept.refusal;
+  if (result != kLodsmithCodecOk) return InvalidArgument("image '" + name_hint + "': " + (error[0] ? error : "cannot decode"));
+  Image image = std::move(accept.image);
   image.name = name_hint;
-  image.width = int(w);
-  image.height = int(h);
-  image.channels = std::min(spec.nchannels, 4);
-  image.pixels.resize(w * h * image.channels);
-  bool ok = false;
-  try {
-    ok = in->read_image(0, 0, 0, image.channels, OIIO::TypeDesc::UINT8, image.pixels.data());
-  } catch (const std::exception& e) {
-    return InvalidArgument("image '" + name_hint + "': " + e.what());
-  }
-  if (!ok) return InvalidArgument("image '" + name_hint + "': " + in->geterror());
-  in->close();
   if (ext == "png" || ext == "jpg") {
     image.mime_type = ext == "png" ? "image/png" : "image/jpeg";
     image.encoded = bytes;
@@ -134,31 +177,16 @@ StatusOr<Bytes> EncodeImage(const Image& image, ImageFormat format, int jpeg_qua
   if (image.width <= 0 || image.height <= 0 || image.channels < 1 || image.channels > 4 ||
       image.pixels.size() != size_t(image.width) * image.height * image.channels)
     return InvalidArgument("EncodeImage: inconsistent image '" + image.name + "'");
-  OIIO::Filesystem::IOVecOutput proxy;
-  const char* name = format == ImageFormat::kPng ? "out.png" : "out.jpg";
-  auto out = OIIO::ImageOutput::create(name);
-  if (!out) return Internal("OpenImageIO has no writer for " + std::string(name));
-  // JPEG has no alpha: drop it (and keep gray as gray).
-  int channels = image.channels;
-  if (format == ImageFormat::kJpeg && (channels == 2 || channels == 4)) channels -= 1;
-  OIIO::ImageSpec spec(image.width, image.height, channels, OIIO::TypeDesc::UINT8);
-  if (format == ImageFormat::kJpeg) spec.attribute("Compression", "jpeg:" + std::to_string(jpeg_quality));
-  void* proxy_ptr = &proxy;
-  spec.attribute("oiio:ioproxy", OIIO::TypeDesc::PTR, &proxy_ptr);
-  if (!out->open(name, spec)) return Internal("image encode: " + out->geterror());
-  bool ok;
-  if (channels == image.channels) {
-    ok = out->write_image(OIIO::TypeDesc::UINT8, image.pixels.data());
-  } else {
-    std::vector<uint8_t> px(size_t(image.width) * image.height * channels);
-    for (size_t i = 0, n = size_t(image.width) * image.height; i < n; ++i)
-      for (int c = 0; c < channels; ++c) px[i * channels + c] = image.pixels[i * image.channels + c];
-    ok = out->write_image(OIIO::TypeDesc::UINT8, px.data());
-  }
-  if (!ok) return Internal("image encode: " + out->geterror());
-  out->close();
-  const auto& buf = proxy.buffer();
-  return Bytes(buf.begin(), buf.end());
+  const Codec& codec = LoadCodec();
+  if (!codec.encode) return Internal("image encode: " + codec.error);
+  Bytes file;
+  auto sink = [](void* context, const uint8_t* data, size_t size) { static_cast<Bytes*>(context)->assign(data, data + size); };
+  char error[512] = "";
+  const int quality = format == ImageFormat::kJpeg ? std::clamp(jpeg_quality, 1, 100) : 0;
+  if (codec.encode(image.pixels.data(), image.width, image.height, image.channels, quality, sink, &file, error, sizeof error) !=
+      kLodsmithCodecOk)
+    return Internal(std::string("image encode: ") + error);
+  return file;
 }
 
 Status EncodeNewImages(Scene* scene, ImageFormat format) {

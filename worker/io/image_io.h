@@ -1,4 +1,4 @@
-// Image decode/encode through OpenImageIO, from and to memory. The header is read first and its
+// Image decode/encode through OpenImageIO (in a module loaded on first use), from and to memory. The header is read first and its
 // declared size checked against the limits, so a small file claiming 65535 x 65535 pixels is
 // refused before any pixel memory is allocated.
 #pragma once
@@ -16,6 +16,10 @@ namespace lodsmith {
 // magic number is not PNG or JPEG). Output is 8-bit with 1..4 channels. PNG and JPEG keep their
 // encoded bytes in Image::encoded for lossless re-embedding.
 StatusOr<Image> DecodeImage(const Bytes& bytes, const std::string& name_hint, const ImportLimits& limits);
+
+// Loads the OpenImageIO module (liblodsmith_oiio.so, oiio_codec.h) if it is not loaded yet;
+// DecodeImage and EncodeImage do so on first use. Fails with the reason when it is missing.
+Status LoadImageCodec();
 
 enum class ImageFormat { kPng, kJpeg };
 

@@ -24,6 +24,8 @@
 
 namespace lodsmith {
 
+Status PreloadImageSupport() { return LoadImageCodec(); }
+
 std::string Sha256Hex(const void* data, size_t size) {
   unsigned char md[EVP_MAX_MD_SIZE];
   unsigned int len = 0;

@@ -465,6 +465,11 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  // Task children inherit the image libraries mapped here, before their address-space limit,
+  // instead of mapping them under it (what the process maps already is not the task's).
+  if (c.task_memory_mb) {
+    if (Status st = PreloadImageSupport(); !st.ok()) spdlog::warn("{}: textured assets will fail: {}", c.consumer, st.message());
+  }
   Server server(c);
   std::vector<std::unique_ptr<Consumer>> consumers;
   std::vector<std::thread> threads;
