@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstring>
 #include <filesystem>
+#include <new>
 #include <system_error>
 
 #include "io/oiio_codec.h"
@@ -89,6 +90,10 @@ const Codec& LoadCodec() {
     Codec c;
     std::error_code ec;
     const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+    if (ec || !exe.is_absolute()) {  // never a relative path: that would load a module from the working folder
+      c.error = "image support: cannot find the executable's folder (/proc/self/exe: " + ec.message() + ")";
+      return c;
+    }
     std::string tried;
     for (const std::filesystem::path& candidate :
          {exe.parent_path() / LODSMITH_OIIO_MODULE, exe.parent_path() / "../lib/lodsmith" / LODSMITH_OIIO_MODULE}) {
@@ -156,7 +161,12 @@ StatusOr<Image> DecodeImage(const Bytes& file, const std::string& name_hint, con
     a.image.width = header->width;
     a.image.height = header->height;
     a.image.channels = header->channels;
-    a.image.pixels.resize(size_t(header->width) * size_t(header->height) * size_t(header->channels));
+    try {  // nothing is thrown into the module
+      a.image.pixels.resize(size_t(header->width) * size_t(header->height) * size_t(header->channels));
+    } catch (const std::bad_alloc&) {
+      a.refusal = ResourceExhausted("image '" + a.name + "': out of memory for its pixels (std::bad_alloc)");
+      return nullptr;
+    }
     return a.image.pixels.data();
   };
   char error[512] = "";
