@@ -526,6 +526,62 @@ TEST(ImportBad, PngChunksPastTheFileAreRefusedAndTextChunksDropped) {
   EXPECT_FALSE(DecodeImage(truncated, "truncated.png", limits).ok());
 }
 
+// Formats without a dimension sniffer (BMP here) are checked in the codec module's header
+// callback, before any pixel memory: a 54-byte BMP declaring 30000 x 30000 pixels.
+TEST(ImportBad, ABmpBombIsRefusedFromItsHeader) {
+  Bytes bmp(54, 0);
+  auto le32 = [&](size_t at, uint32_t v) {
+    for (int k = 0; k < 4; ++k) bmp[at + k] = uint8_t(v >> (8 * k));
+  };
+  bmp[0] = 'B', bmp[1] = 'M';
+  le32(2, 54), le32(10, 54), le32(14, 40), le32(18, 30000), le32(22, 30000);
+  bmp[26] = 1, bmp[28] = 24;  // one plane, 24 bits per pixel
+  ImportLimits limits;
+  limits.max_image_dimension = 4096;
+  ASSERT_TRUE(LoadImageCodec().ok());  // its libraries mapped first: they are not the image's memory
+  const long before = PeakRssKb();
+  auto s = DecodeImage(bmp, "bomb.bmp", limits);
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.status().code(), StatusCode::kResourceExhausted) << s.status().ToString();
+  EXPECT_NE(s.status().message().find("30000 x 30000"), std::string::npos) << s.status().message();
+  EXPECT_LT(PeakRssKb() - before, 64 * 1024);
+}
+
+// EncodeImage and DecodeImage through the module: PNG is lossless for 1-4 channels, alpha kept
+// straight (OpenImageIO premultiplied it on read and divided on write before); JPEG drops alpha.
+TEST(ImageCodec, PngRoundTripsAndJpegDropsAlpha) {
+  Image image;
+  image.name = "ramp";
+  image.width = 37, image.height = 11;
+  for (int channels = 1; channels <= 4; ++channels) {
+    image.channels = channels;
+    image.pixels.resize(size_t(image.width) * image.height * channels);
+    for (size_t i = 0; i < image.pixels.size(); ++i) image.pixels[i] = uint8_t((i * 7) % 251);
+    auto png = EncodeImage(image, ImageFormat::kPng);
+    ASSERT_TRUE(png.ok()) << png.status().ToString();
+    auto back = DecodeImage(*png, "ramp.png", ImportLimits());
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    EXPECT_EQ(back->width, image.width);
+    EXPECT_EQ(back->channels, channels);
+    EXPECT_EQ(back->pixels, image.pixels) << channels << " channels";
+    EXPECT_EQ(back->mime_type, "image/png");
+  }
+  image.channels = 4;
+  image.pixels.assign(size_t(image.width) * image.height * 4, 0);
+  for (size_t i = 0; i < image.pixels.size(); i += 4) image.pixels[i] = 200, image.pixels[i + 1] = 40, image.pixels[i + 2] = 90, image.pixels[i + 3] = 7;
+  auto jpeg = EncodeImage(image, ImageFormat::kJpeg, 95);
+  ASSERT_TRUE(jpeg.ok()) << jpeg.status().ToString();
+  auto back = DecodeImage(*jpeg, "flat.jpg", ImportLimits());
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->channels, 3);
+  EXPECT_EQ(back->mime_type, "image/jpeg");
+  for (size_t i = 0; i < back->pixels.size(); i += 3) {
+    ASSERT_NEAR(back->pixels[i], 200, 4);
+    ASSERT_NEAR(back->pixels[i + 1], 40, 4);
+    ASSERT_NEAR(back->pixels[i + 2], 90, 4);
+  }
+}
+
 TEST(ImportObj, TriangulatesPolygonsAndFlipsV) {
   auto dir = test::TempDir();
   std::ofstream(dir / "quad.obj") << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"

@@ -30,7 +30,14 @@ extern "C" __attribute__((visibility("default"))) int lodsmith_oiio_decode(const
                                                                           char* error, size_t error_size) {
   try {
     OIIO::Filesystem::IOMemReader proxy(data, size);
-    std::unique_ptr<OIIO::ImageInput> in = OIIO::ImageInput::open(fake_name, nullptr, &proxy);
+    // glTF images hold straight (unassociated) alpha, as PNG does: without this hint OpenImageIO
+    // premultiplies the colour by alpha on read (and divides on write), changing every texel
+    // that is not opaque.
+    OIIO::ImageSpec config;
+    config.attribute("oiio:UnassociatedAlpha", 1);
+    void* proxy_ptr = &proxy;  // with a config, the reader takes its proxy from there
+    config.attribute("oiio:ioproxy", OIIO::TypeDesc::PTR, &proxy_ptr);
+    std::unique_ptr<OIIO::ImageInput> in = OIIO::ImageInput::open(fake_name, &config, &proxy);
     if (!in) {
       std::string err = OIIO::geterror();
       return Fail(kLodsmithCodecBadInput, err.empty() ? "cannot decode" : err, error, error_size);
@@ -66,6 +73,7 @@ extern "C" __attribute__((visibility("default"))) int lodsmith_oiio_encode(const
     if (jpeg_quality > 0 && (channels == 2 || channels == 4)) written -= 1;
     OIIO::ImageSpec spec(width, height, written, OIIO::TypeDesc::UINT8);
     if (jpeg_quality > 0) spec.attribute("Compression", "jpeg:" + std::to_string(jpeg_quality));
+    spec.attribute("oiio:UnassociatedAlpha", 1);  // the pixels are straight alpha (see decode)
     void* proxy_ptr = &proxy;
     spec.attribute("oiio:ioproxy", OIIO::TypeDesc::PTR, &proxy_ptr);
     if (!out->open(name, spec)) return Fail(kLodsmithCodecInternal, out->geterror(), error, error_size);
