@@ -55,14 +55,17 @@ if cmd:
 
 # Every Debian package the image installs exists (this machine is the image's Debian release).
 import shutil
-def apt_has(pkg):
-    r = subprocess.run(["apt-cache", "show", pkg], capture_output=True, text=True)
-    return r.returncode == 0 and r.stdout.strip() != ""
-if shutil.which("apt-cache") and apt_has("ca-certificates"):  # package lists present
+def apt_known(pkgs):  # the ones Debian has, from one apt-cache call (each call reads the lists: ~1 s)
+    r = subprocess.run(["apt-cache", "show", "--no-all-versions", *pkgs], capture_output=True, text=True)
+    return set(re.findall(r"^Package: (\S+)$", r.stdout, re.M))
+if shutil.which("apt-cache") and apt_known(["ca-certificates"]):  # package lists present
+    wanted = []
     for m in re.finditer(r"apt-get install", docker):
         words = docker[m.end():].split("&&", 1)[0].replace("\\", " ").split()
-        for pkg in (w for w in words if not w.startswith("-")):
-            check(apt_has(pkg), f"Dockerfile installs {pkg}, which Debian does not have")
+        wanted += [w for w in words if not w.startswith("-")]
+    known = apt_known(wanted)
+    for pkg in wanted:
+        check(pkg in known, f"Dockerfile installs {pkg}, which Debian does not have")
 
 # Kubernetes manifests.
 kinds = {}
