@@ -753,23 +753,28 @@ TEST(ImportFuzzRegressions, EveryCrashInputIsRefusedWithAMessage) {
     }
   }
   EXPECT_GE(files, 3u);
-  auto orientations = ImportDracoStream(root / "draco/texcoord-orientation-count");
-  EXPECT_NE(orientations.status().message().find("out of proportion to its size"), std::string::npos) << orientations.status().message();
-  auto boolean = ImportDracoStream(root / "draco/bool-attribute-byte-255");
-  EXPECT_NE(boolean.status().message().find("is not a number type"), std::string::npos) << boolean.status().message();
-  auto glb = ImportScene(root / "glb/image-bufferview-past-buffer.glb");
-  EXPECT_NE(glb.status().message().find("runs past buffer"), std::string::npos) << glb.status().message();
-  auto ply = ImportScene(root / "ply/binary-face-index-out-of-range.ply");
-  EXPECT_NE(ply.status().message().find("references vertex"), std::string::npos) << ply.status().message();
-  // Float-typed index lists: indices outside every integer type (UBSan caught the conversion in the message) and NaN.
-  auto huge = ImportScene(root / "ply/ascii-face-index-1e30.ply");
-  EXPECT_NE(huge.status().message().find("references vertex 1e+30"), std::string::npos) << huge.status().message();
-  auto negative = ImportScene(root / "ply/binary-face-index-minus-1e300.ply");
-  EXPECT_NE(negative.status().message().find("references vertex -1"), std::string::npos) << negative.status().message();
-  auto nan = ImportScene(root / "ply/ascii-face-index-nan.ply");
-  EXPECT_NE(nan.status().message().find("not a whole number"), std::string::npos) << nan.status().message();
-  auto dup = ImportScene(root / "ply/duplicate-vertex-element.ply");
-  EXPECT_NE(dup.status().message().find("PLY format"), std::string::npos) << dup.status().message();  // a garbled format line, then a repeated element
+  // What each named input's message says.
+  const struct {
+    const char* file;
+    const char* says;
+  } named[] = {
+      {"draco/texcoord-orientation-count", "out of proportion to its size"},
+      {"draco/bool-attribute-byte-255", "is not a number type"},
+      {"glb/image-bufferview-past-buffer.glb", "runs past buffer"},
+      {"ply/binary-face-index-out-of-range.ply", "references vertex"},
+      // Float-typed index lists: indices outside every integer type (UBSan caught their
+      // conversion for the message) and NaN.
+      {"ply/ascii-face-index-1e30.ply", "references vertex 1e+30"},
+      {"ply/binary-face-index-minus-1e300.ply", "references vertex -1"},
+      {"ply/ascii-face-index-nan.ply", "not a whole number"},
+      {"ply/duplicate-vertex-element.ply", "PLY format"},  // a garbled format line, then a repeated element
+  };
+  for (const auto& n : named) {
+    const std::filesystem::path path = root / n.file;
+    auto s = path.parent_path().filename() == "draco" ? ImportDracoStream(path) : ImportScene(path);
+    ASSERT_FALSE(s.ok()) << n.file;
+    EXPECT_NE(s.status().message().find(n.says), std::string::npos) << n.file << ": " << s.status().message();
+  }
 }
 
 TEST(ImportPlyStl, BinaryBigEndianPolygonsAndColoursAreRead) {
