@@ -213,7 +213,7 @@ StatusOr<Primitive> ParsePly(const Bytes& bytes, const ImportLimits& limits) {
           double idx;
           if (!r.Read(prop.type, &idx)) return InvalidArgument("PLY " + e.name + " " + std::to_string(k) + ": data ends early");
           if (is_face && (prop.name == "vertex_indices" || prop.name == "vertex_index")) {
-            if (idx != std::floor(idx)) {  // NaN, infinities and fractions, which a float-typed index list can hold
+            if (idx != std::floor(idx)) {  // NaN and fractions, which a float-typed index list can hold (infinities fail the range check)
               std::ostringstream v;
               v << idx;
               return InvalidArgument("PLY face " + std::to_string(k) + " has vertex index " + v.str() + ", which is not a whole number");
