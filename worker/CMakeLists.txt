@@ -67,4 +67,4 @@ target_link_libraries(lodsmith_job
 # lodsmith-worker: the process shell around lodsmith_job for the Redis-fed pool (gRPC client,
 # Redis stream consumer from the server library); no algorithm lives here.
 add_executable(lodsmith-worker process/worker_main.cpp)
-target_link_libraries(lodsmith-worker PRIVATE lodsmith_server_lib lodsmith_job lodsmith_grpc CLI11::CLI11 lodsmith_flags)
+target_link_libraries(lodsmith-worker PRIVATE lodsmith_server_lib lodsmith_job lodsmith_io lodsmith_grpc CLI11::CLI11 lodsmith_flags)

@@ -18,7 +18,9 @@ namespace lodsmith {
 StatusOr<Image> DecodeImage(const Bytes& bytes, const std::string& name_hint, const ImportLimits& limits);
 
 // Loads the OpenImageIO module (liblodsmith_oiio.so, oiio_codec.h) if it is not loaded yet;
-// DecodeImage and EncodeImage do so on first use. Fails with the reason when it is missing.
+// DecodeImage and EncodeImage do so on first use. A process that limits its own address space
+// calls this first, so the module's ~260 libraries are mapped before the limit and not counted
+// against it. Fails with the reason when the module is missing or broken.
 Status LoadImageCodec();
 
 enum class ImageFormat { kPng, kJpeg };

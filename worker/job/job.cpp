@@ -24,8 +24,6 @@
 
 namespace lodsmith {
 
-Status PreloadImageSupport() { return LoadImageCodec(); }
-
 std::string Sha256Hex(const void* data, size_t size) {
   unsigned char md[EVP_MAX_MD_SIZE];
   unsigned int len = 0;

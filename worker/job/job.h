@@ -28,11 +28,6 @@ Status ValidateSpec(const v1::SweepSpec& spec);
 // How many settings (tasks of the full pass) a spec makes.
 size_t CountSettings(const v1::SweepSpec& spec);
 
-// Loads the image codec (OpenImageIO, a module loaded on the first image otherwise) now. A process
-// that limits its own address space calls this first, so the ~260 libraries are mapped before the
-// limit and not counted against the task. The status names a missing or broken module.
-Status PreloadImageSupport();
-
 // SHA-256 as lowercase hex.
 std::string Sha256Hex(const void* data, size_t size);
 inline std::string Sha256Hex(const std::string& s) { return Sha256Hex(s.data(), s.size()); }

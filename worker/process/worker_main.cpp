@@ -27,6 +27,7 @@
 #include <thread>
 #include <vector>
 
+#include "io/image_io.h"
 #include "job/job.h"
 #include "lodsmith/v1/service.grpc.pb.h"
 #include "server/redis_queue.h"
@@ -468,7 +469,7 @@ int main(int argc, char** argv) {
   // Task children inherit the image libraries mapped here, before their address-space limit,
   // instead of mapping them under it (what the process maps already is not the task's).
   if (c.task_memory_mb) {
-    if (Status st = PreloadImageSupport(); !st.ok()) spdlog::warn("{}: textured assets will fail: {}", c.consumer, st.message());
+    if (Status st = LoadImageCodec(); !st.ok()) spdlog::warn("{}: textured assets will fail: {}", c.consumer, st.message());
   }
   Server server(c);
   std::vector<std::unique_ptr<Consumer>> consumers;
