@@ -973,6 +973,26 @@ TEST(SimplifyPartitioned, ProgressiveRunEqualsOneTargetRuns) {
   }
 }
 
+TEST(SimplifyPartitioned, AHighLastTargetStopsTheLanesSoonAfterIt) {
+  // 36480 triangles, chunks of thousands of collapses: a run to 36000 (240 collapses) used to
+  // run its first chunk to the end and step back. Now the lanes stop soon after the last target,
+  // with the LOD a longer run passes through on its way down.
+  const Primitive sphere = FromMesh(test::Sphere({0, 0, 0}, 1, 96, 192));
+  SimplifyStats high, low;
+  auto one = Simplify({sphere}, {36000}, Slabs(1024), &high);
+  auto all = Simplify({sphere}, {36000, 30001}, Slabs(1024), &low);
+  ASSERT_TRUE(one.ok() && all.ok());
+  EXPECT_EQ((*one)[0].triangles, 36000u);
+  EXPECT_EQ((*one)[0].primitives[0].indices, (*all)[0].primitives[0].indices);
+  EXPECT_EQ((*one)[0].primitives[0].positions, (*all)[0].primitives[0].positions);
+  EXPECT_EQ((*one)[0].error, (*all)[0].error);
+  // Pops beyond the kept collapses (stale, re-queued, rejected, evaluations reused): a few per
+  // collapse, not the thousands of the whole chunk stepped back.
+  auto pops = [](const SimplifyStats& s) { return s.stale_pops + s.requeued + s.rejected + s.reused; };
+  EXPECT_LT(pops(high), 10 * high.collapses) << pops(high) << " pops for " << high.collapses;
+  EXPECT_LT(10 * pops(high), pops(low));
+}
+
 TEST(SimplifyPartitioned, ReplayOfTheRecordGivesTheSameLods) {
   Primitive p = FromMesh(test::Sphere({0, 0, 0}, 1, 48, 96));
   for (const Vec3& q : p.positions) p.uv0.push_back({q[0] * 0.5f + 0.5f, q[2] * 0.5f + 0.5f});

@@ -423,8 +423,9 @@ class Simplifier {
   std::vector<HeapEntry> carried_;
   std::vector<uint8_t> was_cut_;
   // Partitioned phases: every lane pops while its next key is at most tau, logging (undoable).
-  // A lane also stops after `budget` collapses.
-  void RunChunk(float tau, size_t budget);
+  // A lane also stops after `budget` collapses. `resume`: go on with the logs of the chunk so far
+  // to a higher tau (the same pops as one chunk to that tau; lanes that hit the error bound stay).
+  void RunChunk(float tau, size_t budget, bool resume = false);
   // Where the lanes' logged pops, merged in key order, cross a target or the error bound (each
   // cut: the collapses of each lane before it); `merged`: the collapses in that order up to the
   // last cut or the chunk's end, when a record is kept.
@@ -2015,15 +2016,45 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
     size_t total = 0;
     for (const Lane& lane : lanes_) lane.queue.AddCounts(hist), total += lane.queue.size();
     if (total == 0) break;  // every region is done
-    const size_t need = std::min(total, std::max<size_t>(1, size_t(double(want) / per_entry)));
-    size_t acc = 0, bucket = 0;
-    while (bucket < hist.size() && (acc += hist[bucket]) < need) ++bucket;
+    // The key below which about `collapses` collapses wait, by the histogram.
+    auto threshold = [&](size_t collapses) {
+      const size_t need = std::min(total, std::max<size_t>(1, size_t(double(collapses) / per_entry)));
+      size_t acc = 0, bucket = 0;
+      while (bucket < hist.size() && (acc += hist[bucket]) < need) ++bucket;
+      return std::pair{BucketQueue::BucketTop(std::min(bucket, hist.size() - 1)), need};
+    };
+    const auto [tau, need] = threshold(want);
     // Each lane at most its share of what is left to the phase's end: a lane whose region is
     // cheap would otherwise run on to the threshold, far past the end, as fresh keys (lower
     // bounds, near zero where attributes dominate the cost) keep coming in under it, and take
     // dear collapses while cheap ones wait on the cuts.
     const size_t budget = std::max<size_t>(1, (left + nl - 1) / nl);
-    RunChunk(BucketQueue::BucketTop(std::min(bucket, hist.size() - 1)), budget);
+    // Where the last target may lie inside the chunk, the lanes first go to lower thresholds
+    // aimed at it, and stop there once it is reached: nothing after the last target is needed,
+    // and a chunk can run 128 k collapses past it and step them all back (a target of 99.9%).
+    // Exact: a lane stopped at a threshold has only larger keys left, so the logs so far, merged,
+    // are the start of the whole chunk's merged order, and the same cuts are found in them.
+    const size_t last = targets_[order_.back()];
+    auto stopped_now = [&] {  // a lane hit the error bound: the chunk's end is known too
+      for (const Lane& lane : lanes_)
+        if (!lane.pops.empty() && lane.pops.back().kind == Popped::kStop) return true;
+      return false;
+    };
+    bool started = false;
+    for (int step = 0; step < 4; ++step) {
+      const size_t to_last = (alive_now() - last + 1) / 2;  // collapses
+      if (to_last >= want) break;
+      const float tau_last = threshold(to_last).first;
+      if (!(tau_last < tau)) break;
+      RunChunk(tau_last, budget, started);
+      started = true;
+      if (alive_now() <= last || stopped_now()) break;
+      hist.assign(BucketQueue::kBuckets, 0);
+      total = 0;
+      for (const Lane& lane : lanes_) lane.queue.AddCounts(hist), total += lane.queue.size();
+      if (total == 0) break;
+    }
+    if (!started || (alive_now() > last && !stopped_now())) RunChunk(tau, budget, started);
 
     // Nothing to look for when the chunk ends above the next target without hitting the error
     // bound (and no record wants the merged order).
@@ -2082,13 +2113,15 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
   return Status();
 }
 
-void Simplifier::RunChunk(float tau, size_t budget) {
-  for (Lane& lane : lanes_) {
-    lane.pops.clear(), lane.done.clear(), lane.undo.clear(), lane.corners.clear();
-    lane.logging = lane.undoable = true;
-  }
+void Simplifier::RunChunk(float tau, size_t budget, bool resume) {
+  if (!resume)
+    for (Lane& lane : lanes_) {
+      lane.pops.clear(), lane.done.clear(), lane.undo.clear(), lane.corners.clear();
+      lane.logging = lane.undoable = true;
+    }
   ParallelForEach(lanes_.size(), opt_.threads, [&](size_t l) {
     Lane& lane = lanes_[l];
+    if (!lane.pops.empty() && lane.pops.back().kind == Popped::kStop) return;
     while (!lane.queue.empty() && lane.queue.Top().cost <= tau && lane.done.size() < budget) {
       const HeapEntry top = lane.queue.Top();
       size_t removed = 0;  // at most 2: parts are removed only on the last queue (SeedParts)
