@@ -986,8 +986,8 @@ TEST(SimplifyPartitioned, AHighLastTargetStopsTheLanesSoonAfterIt) {
   EXPECT_EQ((*one)[0].primitives[0].indices, (*all)[0].primitives[0].indices);
   EXPECT_EQ((*one)[0].primitives[0].positions, (*all)[0].primitives[0].positions);
   EXPECT_EQ((*one)[0].error, (*all)[0].error);
-  // Pops beyond the kept collapses (stale, re-queued, rejected, evaluations reused): a few per
-  // collapse, not the thousands of the whole chunk stepped back.
+  // The loop's work counters (stale pops, re-queues, rejections, reused evaluations; they keep
+  // what was stepped back): a few per kept collapse, not a whole chunk's worth.
   auto pops = [](const SimplifyStats& s) { return s.stale_pops + s.requeued + s.rejected + s.reused; };
   EXPECT_LT(pops(high), 10 * high.collapses) << pops(high) << " pops for " << high.collapses;
   EXPECT_LT(10 * pops(high), pops(low));
