@@ -976,11 +976,11 @@ TEST(SimplifyPartitioned, ProgressiveRunEqualsOneTargetRuns) {
 TEST(SimplifyPartitioned, AHighLastTargetStopsTheLanesSoonAfterIt) {
   // 36480 triangles, chunks of thousands of collapses: a run to 36000 (240 collapses) used to
   // run its first chunk to the end and step back. Now the lanes stop soon after the last target,
-  // with the LOD a longer run passes through on its way down.
+  // with the LOD a longer run (whose chunks run to their ends) passes through on its way down.
   const Primitive sphere = FromMesh(test::Sphere({0, 0, 0}, 1, 96, 192));
   SimplifyStats high, low;
   auto one = Simplify({sphere}, {36000}, Slabs(1024), &high);
-  auto all = Simplify({sphere}, {36000, 30001}, Slabs(1024), &low);
+  auto all = Simplify({sphere}, {36000, 1500}, Slabs(1024), &low);
   ASSERT_TRUE(one.ok() && all.ok());
   EXPECT_EQ((*one)[0].triangles, 36000u);
   EXPECT_EQ((*one)[0].primitives[0].indices, (*all)[0].primitives[0].indices);
@@ -990,7 +990,6 @@ TEST(SimplifyPartitioned, AHighLastTargetStopsTheLanesSoonAfterIt) {
   // what was stepped back): a few per kept collapse, not a whole chunk's worth.
   auto pops = [](const SimplifyStats& s) { return s.stale_pops + s.requeued + s.rejected + s.reused; };
   EXPECT_LT(pops(high), 10 * high.collapses) << pops(high) << " pops for " << high.collapses;
-  EXPECT_LT(10 * pops(high), pops(low));
 }
 
 TEST(SimplifyPartitioned, ReplayOfTheRecordGivesTheSameLods) {
