@@ -1,6 +1,6 @@
-// Image decode/encode through OpenImageIO (in a module loaded on first use), from and to memory. The header is read first and its
-// declared size checked against the limits, so a small file claiming 65535 x 65535 pixels is
-// refused before any pixel memory is allocated.
+// Image decode/encode through OpenImageIO (in a module loaded on first use), from and to memory.
+// The header is read first and its declared size checked against the limits, so a small file
+// claiming 65535 x 65535 pixels is refused before any pixel memory is allocated.
 #pragma once
 
 #include <string>

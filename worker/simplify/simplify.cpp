@@ -284,6 +284,8 @@ struct Lane {
     size_t corners;  // start of its (corner, old wedge) pairs in `corners`
   };
   std::vector<Pop> pops;
+  // Whether this chunk's pops ended at the error bound (the lane pops no further).
+  bool HitErrorBound() const { return !pops.empty() && pops.back().kind == Popped::kStop; }
   std::vector<Done> done;
   std::vector<Undo> undo;
   std::vector<uint32_t> corners;
@@ -2012,9 +2014,13 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
     // chunk that reaches half the count, are the same on every run whatever its targets.
     const size_t left = alive_tris_ > phase_end ? (alive_tris_ - phase_end + 1) / 2 : 0;  // collapses
     const size_t want = std::clamp<size_t>(left / 2, std::min<size_t>(2048, left), size_t(1) << 17);
-    hist.assign(BucketQueue::kBuckets, 0);
     size_t total = 0;
-    for (const Lane& lane : lanes_) lane.queue.AddCounts(hist), total += lane.queue.size();
+    auto count_keys = [&] {  // the lanes' key histogram (hist) and entry count (total)
+      hist.assign(BucketQueue::kBuckets, 0);
+      total = 0;
+      for (const Lane& lane : lanes_) lane.queue.AddCounts(hist), total += lane.queue.size();
+    };
+    count_keys();
     if (total == 0) break;  // every region is done
     // The key below which about `collapses` collapses wait, by the histogram.
     auto threshold = [&](size_t collapses) {
@@ -2036,9 +2042,7 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
     // are the start of the whole chunk's merged order, and the same cuts are found in them.
     const size_t last = targets_[order_.back()];
     auto stopped_now = [&] {  // a lane hit the error bound: the chunk's end is known too
-      for (const Lane& lane : lanes_)
-        if (!lane.pops.empty() && lane.pops.back().kind == Popped::kStop) return true;
-      return false;
+      return std::any_of(lanes_.begin(), lanes_.end(), [](const Lane& lane) { return lane.HitErrorBound(); });
     };
     bool started = false;
     for (int step = 0; step < 4; ++step) {
@@ -2049,9 +2053,7 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
       RunChunk(tau_last, budget, started);
       started = true;
       if (alive_now() <= last || stopped_now()) break;
-      hist.assign(BucketQueue::kBuckets, 0);
-      total = 0;
-      for (const Lane& lane : lanes_) lane.queue.AddCounts(hist), total += lane.queue.size();
+      count_keys();
       if (total == 0) break;
     }
     if (!started || (alive_now() > last && !stopped_now())) RunChunk(tau, budget, started);
@@ -2059,11 +2061,8 @@ Status Simplifier::RunPartitioned(size_t slabs, size_t phase, bool* ended, bool*
     // Nothing to look for when the chunk ends above the next target without hitting the error
     // bound (and no record wants the merged order).
     size_t chunk_collapses = 0;
-    bool any_stop = false;
-    for (const Lane& lane : lanes_) {
-      chunk_collapses += lane.done.size();
-      any_stop = any_stop || (!lane.pops.empty() && lane.pops.back().kind == Popped::kStop);
-    }
+    for (const Lane& lane : lanes_) chunk_collapses += lane.done.size();
+    const bool any_stop = stopped_now();
     std::vector<Cut> cuts;
     std::vector<Merged> merged;
     if (opt_.record || any_stop || alive_now() <= targets_[order_[next_]]) cuts = MergeChunk(&merged);
@@ -2121,7 +2120,7 @@ void Simplifier::RunChunk(float tau, size_t budget, bool resume) {
     }
   ParallelForEach(lanes_.size(), opt_.threads, [&](size_t l) {
     Lane& lane = lanes_[l];
-    if (!lane.pops.empty() && lane.pops.back().kind == Popped::kStop) return;
+    if (lane.HitErrorBound()) return;
     while (!lane.queue.empty() && lane.queue.Top().cost <= tau && lane.done.size() < budget) {
       const HeapEntry top = lane.queue.Top();
       size_t removed = 0;  // at most 2: parts are removed only on the last queue (SeedParts)
