@@ -453,7 +453,7 @@ void ExpectProgressiveAndReplayed(const Primitive& p, const std::vector<size_t>&
     EXPECT_EQ((*one)[0].error, run[i].error) << i;
     size_t k = 0;
     while (k < record.size() && record[k].triangles > targets[i]) ++k;
-    auto replay = ReplayCollapses({p}, record, k + 1, o);
+    auto replay = ReplayCollapses({p}, record, std::min(k + 1, record.size()), o);  // all of it where the run stopped above
     ASSERT_TRUE(replay.ok()) << replay.status().message();
     EXPECT_EQ(replay->triangles, run[i].triangles) << i;
     EXPECT_EQ(replay->primitives[0].indices, run[i].primitives[0].indices) << i;
@@ -513,6 +513,55 @@ TEST(Simplify, TheCostliestPartAlwaysStays) {
   EXPECT_EQ(Triangles(lod), 4u);
   EXPECT_EQ(stats.parts_removed, 1u);
   for (const Vec3& q : lod.primitives[0].positions) EXPECT_LT(q[0], 1.5f);  // the larger sphere's
+}
+
+// A house on its ground plate: the plate (a large open sheet of 8 triangles) costs more to remove
+// than the finely tessellated body (a sphere of 960 triangles). Asked for less than the body's
+// floor, the body must not go whole: that would leave the plate alone, far below the target
+// (regr01.obj at 10% went from 369 triangles to its 22-triangle ground plate). A part holding
+// more than half of the live triangles stays; the run stops above the target instead.
+TEST(Simplify, APartHoldingMostOfWhatIsLeftIsNotRemoved) {
+  TriangleMesh m = test::Sphere({0, 0, 1.2f}, 1, 16, 32);
+  const Primitive plate = FlatGrid(2);
+  TriangleMesh ground;
+  for (const Vec3& q : plate.positions) ground.positions.push_back({40 * q[0] - 20, 40 * q[1] - 20, 0});
+  ground.indices = plate.indices;
+  Append(m, ground);
+  const Primitive body_on_plate = FromMesh(m);
+  SimplifyStats stats;
+  auto lods = Simplify({body_on_plate}, {200, 20, 4}, {}, &stats);
+  ASSERT_TRUE(lods.ok());
+  EXPECT_EQ(stats.parts, 2u);
+  EXPECT_EQ(stats.parts_removed, 0u);
+  auto body_of = [](const Lod& lod) {  // the sphere's triangles
+    size_t body = 0;
+    const Primitive& q = lod.primitives[0];
+    for (size_t t = 0; t < q.indices.size(); t += 3) body += q.positions[q.indices[t]][2] > 0.05f;
+    return body;
+  };
+  for (const Lod& lod : *lods) {
+    EXPECT_GE(body_of(lod), 4u) << lod.target_triangles;
+    EXPECT_LE(Triangles(lod), std::max<size_t>(lod.target_triangles, 4 + 2)) << lod.target_triangles;
+  }
+  // A part down to half of what is left still goes: with the plate's border locked (its floor is
+  // then 6 triangles), the body is collapsed to its floor (4) first and then goes whole.
+  SimplifyOptions lock;
+  lock.lock_border = true;
+  SimplifyStats lock_stats;
+  const std::vector<size_t> targets{100, 20, 12, 10, 4};
+  std::vector<CollapseRecord> record;
+  SimplifyOptions recorded = lock;
+  recorded.record = &record;
+  auto down = Simplify({body_on_plate}, targets, recorded, &lock_stats);
+  ASSERT_TRUE(down.ok());
+  for (size_t i = 0; i + 1 < targets.size(); ++i) {  // on target, the body there
+    EXPECT_GT(body_of((*down)[i]), 0u) << targets[i];
+    EXPECT_EQ(Triangles((*down)[i]), targets[i]);
+  }
+  EXPECT_EQ(body_of(down->back()), 0u);  // then it went, the plate at its floor
+  EXPECT_EQ(Triangles(down->back()), 6u);
+  EXPECT_EQ(lock_stats.parts_removed, 1u);
+  ExpectProgressiveAndReplayed(body_on_plate, targets, *down, record, lock);
 }
 
 TEST(Simplify, PartRemovalsAreProgressiveAndReplayed) {

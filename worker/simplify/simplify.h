@@ -27,7 +27,9 @@
 // whole, queued with the collapses at what removing it costs in the same units (its area's
 // second moment about its principal axis, i.e. collapsing it onto that axis, plus the volume
 // term for the volume it held), so a LOD far down spends its triangles on what holds the shape
-// instead of keeping every small part at its floor. The costliest part always stays.
+// instead of keeping every small part at its floor. The costliest part always stays, and so does a
+// part holding more than half of the live triangles when its removal comes up (a removal never
+// takes away more than half of what is left; the LOD stops above its target instead).
 //
 // Large meshes (SimplifyOptions::partition_triangles) are collapsed in partitioned phases: slabs along
 // the longest side, each with its own queue over the pairs inside it (the vertices on a cut wait
