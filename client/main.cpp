@@ -373,6 +373,8 @@ void AddSweepFlags(CLI::App* cmd, SweepFlags& f) {
   cmd->add_option("--texture-size", f.texture_size, "Baked atlases: width, and largest height (default 1024)")->check(CLI::Range(16, 8192));
   cmd->add_option("--color-grid", f.color_grid, "Baking: colour grid N^3 (default 128)")->check(CLI::Range(8, 512));
   cmd->add_option("--texture-format", f.texture_format, "Baked atlases: png (default) | jpeg")->check(CLI::IsMember({"png", "jpeg"}));
+  cmd->add_flag("--keep-parts", f.keep_parts, "direct, voxel: never remove a connected part whole");
+  cmd->add_flag("--lock-border", f.lock_border, "direct, meshopt: never move open-border vertices (tiles, modular pieces)");
 }
 
 }  // namespace
@@ -439,7 +441,7 @@ int main(int argc, char** argv) {
   simplify->add_option("--boundary-weight", method.simplify.boundary_weight, "Weight of the planes that hold borders and seams in place")->check(CLI::NonNegativeNumber)->capture_default_str();
   simplify->add_option("--volume-weight", method.simplify.volume_weight, "Weight of the volume a collapse changes")->check(CLI::NonNegativeNumber)->capture_default_str();
   simplify->add_option("--crease-angle", method.simplify.crease_angle_degrees, "Normals further apart than this (degrees) are hard edges and kept")->check(CLI::Range(0.0, 180.0))->capture_default_str();
-  simplify->add_flag("--lock-border", method.simplify.lock_border, "Never move open-border vertices");
+  simplify->add_flag("--lock-border", method.simplify.lock_border, "Never move open-border vertices (direct, meshopt)");
   simplify->add_flag("--keep-parts", [&](int64_t) { method.simplify.remove_parts = false; },
                      "Never remove a connected part whole (by default a small part goes when that is the cheapest step)");
   simplify->add_option("--partition-triangles", method.simplify.partition_triangles, "Meshes of this many triangles or more are collapsed slab by slab in parallel phases (0: one queue)")->capture_default_str();

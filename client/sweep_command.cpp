@@ -70,6 +70,8 @@ StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& f, const ExportOptions& expo
   if (f.color_grid) spec.set_color_grid(uint32_t(f.color_grid));
   if (f.texture_format == "png") spec.set_texture_format(v1::TEXTURE_PNG);
   if (f.texture_format == "jpeg") spec.set_texture_format(v1::TEXTURE_JPEG);
+  if (f.keep_parts) spec.mutable_simplifier()->set_keep_parts(true);
+  if (f.lock_border) spec.mutable_simplifier()->set_lock_border(true);
   // Draco flags given on the command line override the spec's.
   const DracoOptions defaults;
   v1::DracoSettings* d = spec.mutable_draco();

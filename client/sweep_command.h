@@ -29,6 +29,7 @@ struct SweepFlags {
   double max_distance = -1;
   bool json = false;
   bool surface_metric = false;
+  bool keep_parts = false, lock_border = false;  // set: on in the spec (off: as the spec says)
 };
 
 // The spec from --spec JSON and the flags (flags win; Draco flags override spec.draco), with

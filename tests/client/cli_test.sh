@@ -196,6 +196,15 @@ node "$VALIDATE" "$OUT/spider5.glb" > /dev/null && ok || bad "the spider's 5% LO
 "$LODSMITH" simplify "$M/STL/Spider_binary.stl" -o "$OUT/spider5k.glb" --ratio 0.05 --keep-parts --json > "$OUT/spider5k.json" 2>&1 && ok || bad "simplify --keep-parts: $(cat "$OUT/spider5k.json")"
 python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); assert j["simplifier"]["parts_removed"] == 0 and j["lods"][0]["triangles"] == 68, j' "$OUT/spider5k.json" && ok || bad "--keep-parts removed a part: $(cat "$OUT/spider5k.json")"
 "$LODSMITH" score "$M/STL/Spider_binary.stl" "$OUT/spider5k.glb" --grid 128 --json 2>/dev/null | python3 -c 'import json, sys; s = json.load(sys.stdin)["score"]; assert s < 0.4, s' && ok || bad "--keep-parts: the spider's 5% LOD should be the wreck every part at its floor leaves"
+# --lock-border reaches meshopt too (it was dropped for --method meshopt before session 19): the
+# open sphere's hole keeps its rim, so the LOD differs from the free one. The sweep's flags land in
+# the spec (report.json) and its direct candidate keeps the spider's parts (68 triangles at their
+# floors; removed, 26 at 2%).
+"$LODSMITH" simplify "$M/STL/sphereWithHole.stl" -o "$OUT/hole-free.glb" --ratio 0.1 --method meshopt --no-draco > /dev/null 2>&1 \
+  && "$LODSMITH" simplify "$M/STL/sphereWithHole.stl" -o "$OUT/hole-locked.glb" --ratio 0.1 --method meshopt --lock-border --no-draco > /dev/null 2>&1 && ok || bad "simplify --method meshopt --lock-border"
+cmp -s "$OUT/hole-free.glb" "$OUT/hole-locked.glb" && bad "meshopt ignored --lock-border" || ok
+"$LODSMITH" sweep "$M/STL/Spider_binary.stl" -o "$OUT/sweep-kept" --methods direct --lods 0.02 --score-grid 64 --keep-parts --lock-border > "$OUT/sweep-kept.txt" 2>&1 && ok || bad "sweep --keep-parts: $(cat "$OUT/sweep-kept.txt")"
+python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); s = j["spec"]["simplifier"]; assert s["keepParts"] and s["lockBorder"], s; assert j["candidates"][0]["triangles"] >= 68, j["candidates"][0]' "$OUT/sweep-kept/report.json" && ok || bad "sweep --keep-parts: not in the spec, or a part went"
 # Hubs (a bicone whose apexes are in 40,000 triangles each): direct simplifies the rim and keeps
 # them; meshopt (quadratic there) is skipped with the reason, and the sweep goes on.
 python3 -c '

@@ -8,8 +8,12 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <map>
+#include <set>
 
 #include <nlohmann/json.hpp>
+
+#include "io/import.h"
 
 namespace lodsmith {
 namespace {
@@ -214,6 +218,93 @@ TEST(SweepJob, TextureFormatIsValidatedAndJpegEmbedsTheAtlasAsJpeg) {
   EXPECT_EQ(mime_of(files[0].at("lod1.glb")), "image/png");
   EXPECT_EQ(mime_of(files[1].at("lod1.glb")), "image/jpeg");
   EXPECT_LT(files[1].at("lod1.glb").size(), files[0].at("lod1.glb").size());
+}
+
+// simplifier.keep_parts and simplifier.lock_border reach the simplifiers of every setting. spider.obj
+// (one body, its legs separate parts) at 5%: with parts removed direct reaches the target, with
+// every part kept it stops at the parts' floors above it. An open sheet at 10%: with the border
+// locked every border vertex is still in the LODs of direct and meshopt, where without it most
+// go (a straight border collapses for free).
+TEST(SweepJob, SimplifierSettingsKeepPartsAndLockTheBorder) {
+  const std::filesystem::path models(LODSMITH_ASSIMP_MODELS);
+  auto direct_triangles = [](const JobOutput& out) {
+    nlohmann::json report;
+    for (const JobArtifact& a : out.artifacts)
+      if (a.name == "report.json") report = nlohmann::json::parse(a.bytes);
+    return report["candidates"][0]["triangles"].get<size_t>();
+  };
+  auto run = [](const std::filesystem::path& asset, const v1::SweepSpec& spec) -> JobOutput {
+    auto job = SweepJob::Create(asset, spec, {});
+    EXPECT_TRUE(job.ok()) << job.status().message();
+    if (!job.ok()) return {};
+    for (size_t si = 0; si < (*job)->setting_count(); ++si) EXPECT_TRUE((*job)->Run(si, 1).ok());
+    auto out = (*job)->Finish();
+    EXPECT_TRUE(out.ok()) << out.status().message();
+    return out.ok() ? std::move(*out) : JobOutput{};
+  };
+  v1::SweepSpec spec;
+  spec.add_methods(v1::DIRECT);
+  spec.add_lods()->set_ratio(0.05);
+  spec.set_score_grid(64);
+  const JobOutput removed = run(models / "OBJ" / "spider.obj", spec);
+  spec.mutable_simplifier()->set_keep_parts(true);
+  const JobOutput kept = run(models / "OBJ" / "spider.obj", spec);
+  EXPECT_LE(direct_triangles(removed), 1368 / 20);
+  EXPECT_GT(direct_triangles(kept), 1368 / 20 + 10);
+
+  // An open sheet: a 16 x 16 grid of quads with a bump, written as OBJ; its border is the rim.
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("lodsmith_job_border_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const std::filesystem::path sheet = dir / "sheet.obj";
+  std::set<std::array<float, 3>> rim;
+  {
+    std::ofstream obj(sheet);
+    const int n = 16;
+    for (int j = 0; j <= n; ++j)
+      for (int i = 0; i <= n; ++i) {
+        const float x = float(i) / n, y = float(j) / n, z = 0.2f * std::exp(-20 * ((x - 0.5f) * (x - 0.5f) + (y - 0.5f) * (y - 0.5f)));
+        obj << "v " << x << " " << y << " " << z << "\n";
+      }
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const int a = j * (n + 1) + i + 1, b = a + 1, c = a + n + 1, d = c + 1;
+        obj << "f " << a << " " << b << " " << d << "\nf " << a << " " << d << " " << c << "\n";
+      }
+  }
+  auto original = ImportScene(sheet);  // the rim as read back (z rounded by the OBJ text)
+  ASSERT_TRUE(original.ok()) << original.status().message();
+  for (const Vec3& q : original->primitives[0].positions)
+    if (q[0] == 0 || q[0] == 1 || q[1] == 0 || q[1] == 1) rim.insert({q[0], q[1], q[2]});
+  ASSERT_EQ(rim.size(), 64u);
+  auto rim_kept = [&](const JobOutput& out) {
+    size_t found = 0;
+    for (const JobArtifact& a : out.artifacts) {
+      if (a.name != "lod1.glb") continue;
+      auto lod = ImportScene("lod1.glb", Bytes(a.bytes.begin(), a.bytes.end()));
+      EXPECT_TRUE(lod.ok()) << lod.status().message();
+      if (!lod.ok()) return size_t(0);
+      std::set<std::array<float, 3>> at;
+      for (const Primitive& p : lod->primitives)
+        for (const Vec3& q : p.positions) at.insert({q[0], q[1], q[2]});
+      for (const auto& r : rim) found += at.count(r);
+    }
+    return found;
+  };
+  v1::SweepSpec open;
+  open.add_lods()->set_ratio(0.1);
+  open.set_score_grid(64);
+  open.mutable_draco()->set_disabled(true);  // positions exactly as the simplifier left them
+  for (v1::Method m : {v1::DIRECT, v1::MESHOPT}) {
+    open.clear_methods();
+    open.add_methods(m);
+    open.mutable_simplifier()->set_lock_border(false);
+    const size_t free_rim = rim_kept(run(sheet, open));
+    open.mutable_simplifier()->set_lock_border(true);
+    const size_t locked_rim = rim_kept(run(sheet, open));
+    EXPECT_EQ(locked_rim, rim.size()) << v1::Method_Name(m);
+    EXPECT_LT(free_rim, rim.size() / 2) << v1::Method_Name(m);
+  }
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

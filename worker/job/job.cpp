@@ -93,6 +93,8 @@ StatusOr<SweepSpecPlain> ToPlain(const v1::SweepSpec& spec) {
     case v1::METRIC_SURFACE: p.metric = SweepMetric::kSurface; break;
     default: return InvalidArgument("sweep: selection_metric holds an unknown value (" + std::to_string(spec.selection_metric()) + ")");
   }
+  p.simplify.remove_parts = !spec.simplifier().keep_parts();
+  p.simplify.lock_border = spec.simplifier().lock_border();
   p.adaptive = spec.adaptive();
   p.adaptive_keep = spec.adaptive_keep() ? spec.adaptive_keep() : 3;
   return p;

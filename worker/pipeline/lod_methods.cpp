@@ -35,7 +35,9 @@ StatusOr<MethodResult> RunMethod(const Scene& original, const std::vector<size_t
     }
     case LodMethod::kMeshopt: {
       r.source_triangles = original.triangle_count();
-      ASSIGN_OR_RETURN(r.lods, MeshoptSimplify(original.primitives, targets));
+      MeshoptOptions mo;
+      mo.lock_border = so.lock_border;
+      ASSIGN_OR_RETURN(r.lods, MeshoptSimplify(original.primitives, targets, mo));
       r.textured = true;
       return r;
     }

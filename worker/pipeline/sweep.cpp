@@ -229,7 +229,9 @@ static StatusOr<SettingRun> MakeLods(const SweepContext& ctx, const SweepContext
     return run;
   }
   if (set.method == LodMethod::kMeshopt) {
-    auto lods = MeshoptSimplify(ctx.original().primitives, targets);
+    MeshoptOptions mo;
+    mo.lock_border = simplify.lock_border;
+    auto lods = MeshoptSimplify(ctx.original().primitives, targets, mo);
     // A mesh meshoptimizer would take quadratic time on: no candidates (the job says why).
     if (!lods.ok() && lods.status().code() == StatusCode::kUnimplemented) return run;
     ASSIGN_OR_RETURN(run.lods, std::move(lods));
