@@ -1589,8 +1589,8 @@ Popped Simplifier::Step(Lane& lane, size_t* removed) {
   if (h.v == kPartEntry) {
     Candidate c;
     c.mode = 3, c.cost = h.cost, c.error = part_error_[h.u];
+    if (2 * size_t(part_tris_[h.u]) > alive_tris_) return Popped::kNothing;  // stays: no error bound to hit
     if (opt_.max_error >= 0 && c.error * scale_ > opt_.max_error) return Popped::kStop;
-    if (2 * size_t(part_tris_[h.u]) > alive_tris_) return Popped::kNothing;
     *removed = RemovePart(h.u);
     lane.removed += *removed;
     lane.max_error = std::max(lane.max_error, c.error);
