@@ -47,6 +47,7 @@ struct JobManager::Run {
   size_t outstanding = 0;  // tasks posted and not finished
   size_t reserved = 0;     // pool slots still held
   size_t phase_left = 0;   // tasks of the current phase not finished
+  unsigned task_threads = 1;  // threads per task of the current phase (TaskThreads)
   std::vector<char> rank_done, run_done;  // per setting (a remote task may report twice)
   fs::path workdir;
 };
@@ -56,6 +57,10 @@ JobManager::JobManager(Options options, BlobStore& blobs, JobStore& store, Metri
       pool_(options_.workers, options_.queue_capacity) {}
 
 JobManager::~JobManager() { pool_.Stop(); }
+
+unsigned JobManager::TaskThreads(size_t tasks) const {
+  return std::max(1u, unsigned(pool_.threads() / std::max<size_t>(tasks, 1)));
+}
 
 v1::JobEvent JobManager::Event(const std::string& job) const {
   v1::JobEvent e;
@@ -363,6 +368,7 @@ void JobManager::Prepare(Run& run) {
     std::lock_guard<std::mutex> lock(mutex_);
     self = runs_.at(run.job.id());
     run.phase_left = n;
+    run.task_threads = TaskThreads(n);
   }
   for (size_t si = 0; si < n; ++si) Dispatch(self, si, spec.adaptive());
 }
@@ -389,19 +395,25 @@ void JobManager::Dispatch(const std::shared_ptr<Run>& run, size_t si, bool ranki
   if (Status st = options_.publish(t); !st.ok()) Fail(*run, st.WithContext("queueing " + t.label()));
 }
 
-void JobManager::Started(Run& run, size_t si, bool ranking) {
+void JobManager::Started(Run& run, size_t si, bool ranking, unsigned threads) {
   std::lock_guard<std::mutex> jl(run.m);
   if (run.terminal) return;
   v1::JobEvent e = Event(run.job.id());
   e.mutable_setting_started()->set_setting(uint32_t(si));
   e.mutable_setting_started()->set_label(run.sweep->setting_label(si));
   e.mutable_setting_started()->set_ranking(ranking);
+  e.mutable_setting_started()->set_threads(threads);
   (void)Commit(nullptr, {e});
 }
 
 void JobManager::RankSetting(Run& run, size_t si) {
-  Started(run, si, true);
-  if (Status st = run.sweep->Rank(si, 1); !st.ok()) {
+  unsigned threads;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    threads = run.task_threads;
+  }
+  Started(run, si, true, threads);
+  if (Status st = run.sweep->Rank(si, threads); !st.ok()) {
     if (!force_stop_ && !(st.code() == StatusCode::kCancelled && run.cancel)) Fail(run, st.WithContext(run.sweep->setting_label(si)));
     return;
   }
@@ -458,6 +470,7 @@ void JobManager::RankDone(Run& run, size_t si) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     run.phase_left = kept;
+    run.task_threads = TaskThreads(kept);
     const size_t unused = std::min(run.reserved, skipped);  // skipped settings free their slots
     run.reserved -= unused;
     pool_.Release(unused);
@@ -467,8 +480,13 @@ void JobManager::RankDone(Run& run, size_t si) {
 }
 
 void JobManager::RunSetting(Run& run, size_t si) {
-  Started(run, si, false);
-  StatusOr<std::vector<v1::Candidate>> cands = run.sweep->Run(si, 1);
+  unsigned threads;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    threads = run.task_threads;
+  }
+  Started(run, si, false, threads);
+  StatusOr<std::vector<v1::Candidate>> cands = run.sweep->Run(si, threads);
   if (!cands.ok()) {
     if (!force_stop_ && !(cands.status().code() == StatusCode::kCancelled && run.cancel))
       Fail(run, cands.status().WithContext(run.sweep->setting_label(si)));
@@ -546,7 +564,7 @@ StatusOr<v1::TaskReportResponse> JobManager::Report(const v1::TaskReport& report
   }
   const size_t si = report.setting();
   if (report.started()) {
-    Started(*run, si, report.ranking());
+    Started(*run, si, report.ranking(), 0);
     return resp;
   }
   if (!report.error().empty()) {

@@ -90,7 +90,10 @@ class JobManager {
   void Dispatch(const std::shared_ptr<Run>& run, size_t setting, bool ranking);
   void RankSetting(Run& run, size_t setting);
   void RunSetting(Run& run, size_t setting);
-  void Started(Run& run, size_t setting, bool ranking);
+  // threads: the task's in the embedded pool, 0 for a remote worker's.
+  void Started(Run& run, size_t setting, bool ranking, unsigned threads);
+  // Threads per task when `tasks` tasks of one job's pass share the pool (at least 1).
+  unsigned TaskThreads(size_t tasks) const;
   void RankDone(Run& run, size_t setting);
   void SettingDone(Run& run, size_t setting, std::vector<v1::Candidate> candidates);
   void MaybeErase(const std::shared_ptr<Run>& run);

@@ -156,6 +156,42 @@ TEST(Service, SubmitWatchFetchGivesTheBytesOfALocalSweep) {
   EXPECT_NE(ReadAll(dir / "card.txt").find("mean/diag"), std::string::npos) << ReadAll(dir / "card.txt");
 }
 
+// The embedded pool shares its threads among the settings of a job's pass: with two threads, a
+// job of one setting runs it on both, a job of two settings each on one; the LODs are the bytes
+// of the same sweep run locally (the results do not depend on the thread count).
+TEST(Service, APassWithFewerSettingsThanThreadsGivesEachSeveral) {
+  const fs::path dir = TempDir("threads");
+  ServerProcess server(dir / "data", {"--workers", "2"});
+  auto stub = server.Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  auto threads_of = [&](const v1::SweepSpec& spec, std::map<std::string, std::string>* files) {
+    v1::SubmitJobResponse job;
+    EXPECT_TRUE(Submit(*stub, asset, spec, &job).ok());
+    std::set<uint32_t> threads;
+    const auto events = Events(*stub, job.job_id());
+    EXPECT_TRUE(!events.empty() && events.back().has_finished()) << (events.empty() ? "no events" : events.back().DebugString());
+    for (const v1::JobEvent& e : events)
+      if (e.has_setting_started()) threads.insert(e.setting_started().threads());
+    if (files) *files = Fetch(*stub, job.job_id());
+    return threads;
+  };
+  v1::SweepSpec one;
+  one.add_methods(v1::DIRECT);
+  one.add_lods()->set_ratio(0.5);
+  one.add_lods()->set_ratio(0.2);
+  one.set_score_grid(64);
+  std::map<std::string, std::string> remote;
+  EXPECT_EQ(threads_of(one, &remote), std::set<uint32_t>{2});
+  EXPECT_EQ(threads_of(SmallSpec(), nullptr), std::set<uint32_t>{1});
+  ASSERT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " sweep " + kJaiqua.string() + " -o " + (dir / "local").string() +
+                  " --methods direct --lods 0.5,0.2 --score-grid 64 > /dev/null"),
+            0);
+  for (const char* f : {"lod1.glb", "lod2.glb"}) {
+    ASSERT_FALSE(remote[f].empty()) << f;
+    EXPECT_EQ(remote[f], ReadAll(dir / "local" / f)) << f;
+  }
+}
+
 TEST(Service, SubmitIsIdempotentAndFinishedWorkIsReused) {
   const fs::path dir = TempDir("idem");
   ServerProcess server(dir / "data");
