@@ -5,10 +5,12 @@
 
 #include <sys/resource.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstring>
 #include <fstream>
 #include <functional>
+#include <thread>
 
 #include "io/export.h"
 #include "draco_glb.h"
@@ -580,6 +582,39 @@ TEST(ImageCodec, PngRoundTripsAndJpegDropsAlpha) {
     ASSERT_NEAR(back->pixels[i + 1], 40, 4);
     ASSERT_NEAR(back->pixels[i + 2], 90, 4);
   }
+}
+
+// OpenImageIO 2.4 reads a JPEG's ICC profile in ImageInput::open with shared state: two threads
+// opening JPEGs at once could crash it (OpenImageIO issue #3756; a server preparing two jobs of
+// the OGRE jaiqua at once died in decode_icc_profile under ASan). The module serializes its
+// decodes: many at once on every core all succeed, with the same pixels.
+TEST(ImageCodec, JpegsWithIccProfilesDecodeOnManyThreadsAtOnce) {
+  Bytes jpeg;
+  {
+    std::ifstream in(std::string(LODSMITH_TEST_DATA) + "/ogre/blue_jaiqua.jpg", std::ios::binary);
+    jpeg.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  ASSERT_NE(std::string(jpeg.begin(), jpeg.end()).find("ICC_PROFILE"), std::string::npos);
+  ASSERT_TRUE(LoadImageCodec().ok());
+  // The first decodes of the process at once (what crashed was a first use), then many more.
+  constexpr int kThreads = 8, kEach = 20;
+  std::vector<std::vector<uint8_t>> pixels(kThreads * kEach);
+  std::atomic<int> failures{0}, ready{0};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t)
+    threads.emplace_back([&, t] {
+      ++ready;
+      while (ready.load() < kThreads) std::this_thread::yield();
+      for (int i = 0; i < kEach; ++i) {
+        auto img = DecodeImage(jpeg, "blue_jaiqua.jpg", ImportLimits());
+        if (!img.ok()) ++failures;
+        else pixels[size_t(t) * kEach + i] = std::move(img->pixels);
+      }
+    });
+  for (std::thread& t : threads) t.join();
+  EXPECT_EQ(failures.load(), 0);
+  for (const auto& p : pixels) ASSERT_EQ(p, pixels[0]);
+  EXPECT_FALSE(pixels[0].empty());
 }
 
 TEST(ImportObj, TriangulatesPolygonsAndFlipsV) {

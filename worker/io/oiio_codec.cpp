@@ -8,6 +8,7 @@
 #include <cstring>
 #include <exception>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,13 @@ int Fail(int code, const std::string& message, char* error, size_t error_size) {
   return code;
 }
 
+// OpenImageIO 2.4 (Debian 12) is not thread-safe when opening JPEGs: reading the ICC profile in
+// ImageInput::open uses shared state, and two threads opening JPEGs at once can crash in
+// decode_icc_profile (OpenImageIO issue #3756; seen here when a server prepared two jobs of a
+// JPEG-textured asset at once). Decodes are serialized: a texture decode is milliseconds, once
+// per image per job.
+std::mutex decode_mutex;
+
 }  // namespace
 
 extern "C" __attribute__((visibility("default"))) int lodsmith_oiio_decode(const uint8_t* data, size_t size,
@@ -29,6 +37,7 @@ extern "C" __attribute__((visibility("default"))) int lodsmith_oiio_decode(const
                                                                           LodsmithImageAccept accept, void* context,
                                                                           char* error, size_t error_size) {
   try {
+    const std::lock_guard<std::mutex> lock(decode_mutex);
     OIIO::Filesystem::IOMemReader proxy(data, size);
     // glTF images hold straight (unassociated) alpha, as PNG does: without this hint OpenImageIO
     // premultiplies the colour by alpha on read (and divides on write), changing every texel
