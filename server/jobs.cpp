@@ -47,7 +47,6 @@ struct JobManager::Run {
   size_t outstanding = 0;  // tasks posted and not finished
   size_t reserved = 0;     // pool slots still held
   size_t phase_left = 0;   // tasks of the current phase not finished
-  unsigned task_threads = 1;  // threads per task of the current phase (TaskThreads)
   std::vector<char> rank_done, run_done;  // per setting (a remote task may report twice)
   fs::path workdir;
 };
@@ -368,15 +367,14 @@ void JobManager::Prepare(Run& run) {
     std::lock_guard<std::mutex> lock(mutex_);
     self = runs_.at(run.job.id());
     run.phase_left = n;
-    run.task_threads = TaskThreads(n);
   }
-  for (size_t si = 0; si < n; ++si) Dispatch(self, si, spec.adaptive());
+  for (size_t si = 0; si < n; ++si) Dispatch(self, si, spec.adaptive(), TaskThreads(n));
 }
 
-void JobManager::Dispatch(const std::shared_ptr<Run>& run, size_t si, bool ranking) {
+void JobManager::Dispatch(const std::shared_ptr<Run>& run, size_t si, bool ranking, unsigned threads) {
   if (!options_.publish) {
-    if (ranking) PostTask(run, "rank", [this, si](Run& r) { RankSetting(r, si); });
-    else PostTask(run, "run", [this, si](Run& r) { RunSetting(r, si); });
+    if (ranking) PostTask(run, "rank", [this, si, threads](Run& r) { RankSetting(r, si, threads); });
+    else PostTask(run, "run", [this, si, threads](Run& r) { RunSetting(r, si, threads); });
     return;
   }
   v1::QueuedTask t;
@@ -406,12 +404,7 @@ void JobManager::Started(Run& run, size_t si, bool ranking, unsigned threads) {
   (void)Commit(nullptr, {e});
 }
 
-void JobManager::RankSetting(Run& run, size_t si) {
-  unsigned threads;
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    threads = run.task_threads;
-  }
+void JobManager::RankSetting(Run& run, size_t si, unsigned threads) {
   Started(run, si, true, threads);
   if (Status st = run.sweep->Rank(si, threads); !st.ok()) {
     if (!force_stop_ && !(st.code() == StatusCode::kCancelled && run.cancel)) Fail(run, st.WithContext(run.sweep->setting_label(si)));
@@ -470,21 +463,15 @@ void JobManager::RankDone(Run& run, size_t si) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     run.phase_left = kept;
-    run.task_threads = TaskThreads(kept);
     const size_t unused = std::min(run.reserved, skipped);  // skipped settings free their slots
     run.reserved -= unused;
     pool_.Release(unused);
   }
   for (size_t s = 0; s < keep.size(); ++s)
-    if (keep[s]) Dispatch(self, s, false);
+    if (keep[s]) Dispatch(self, s, false, TaskThreads(kept));
 }
 
-void JobManager::RunSetting(Run& run, size_t si) {
-  unsigned threads;
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    threads = run.task_threads;
-  }
+void JobManager::RunSetting(Run& run, size_t si, unsigned threads) {
   Started(run, si, false, threads);
   StatusOr<std::vector<v1::Candidate>> cands = run.sweep->Run(si, threads);
   if (!cands.ok()) {

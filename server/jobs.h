@@ -87,9 +87,10 @@ class JobManager {
   void Start(std::shared_ptr<Run> run);
   void PostTask(std::shared_ptr<Run> run, const char* kind, std::function<void(Run&)> body);
   void Prepare(Run& run);
-  void Dispatch(const std::shared_ptr<Run>& run, size_t setting, bool ranking);
-  void RankSetting(Run& run, size_t setting);
-  void RunSetting(Run& run, size_t setting);
+  // threads: each task's in the embedded pool (TaskThreads of the pass; unused when publishing).
+  void Dispatch(const std::shared_ptr<Run>& run, size_t setting, bool ranking, unsigned threads);
+  void RankSetting(Run& run, size_t setting, unsigned threads);
+  void RunSetting(Run& run, size_t setting, unsigned threads);
   // threads: the task's in the embedded pool, 0 for a remote worker's.
   void Started(Run& run, size_t setting, bool ranking, unsigned threads);
   // Threads per task when `tasks` tasks of one job's pass share the pool (at least 1).

@@ -12,6 +12,7 @@
 #include <functional>
 #include <thread>
 
+#include "io/bundle.h"
 #include "io/export.h"
 #include "draco_glb.h"
 #include "io/image_io.h"
@@ -589,11 +590,9 @@ TEST(ImageCodec, PngRoundTripsAndJpegDropsAlpha) {
 // the OGRE jaiqua at once died in decode_icc_profile under ASan). The module serializes its
 // decodes: many at once on every core all succeed, with the same pixels.
 TEST(ImageCodec, JpegsWithIccProfilesDecodeOnManyThreadsAtOnce) {
-  Bytes jpeg;
-  {
-    std::ifstream in(std::string(LODSMITH_TEST_DATA) + "/ogre/blue_jaiqua.jpg", std::ios::binary);
-    jpeg.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  }
+  auto read = ReadFileCapped(std::string(LODSMITH_TEST_DATA) + "/ogre/blue_jaiqua.jpg", 1 << 20);
+  ASSERT_TRUE(read.ok()) << read.status().ToString();
+  const Bytes& jpeg = *read;
   ASSERT_NE(std::string(jpeg.begin(), jpeg.end()).find("ICC_PROFILE"), std::string::npos);
   ASSERT_TRUE(LoadImageCodec().ok());
   // The first decodes of the process at once (what crashed was a first use), then many more.

@@ -13,7 +13,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "io/bundle.h"
+#include "io/export.h"
 #include "io/import.h"
+#include "test_util.h"
 
 namespace lodsmith {
 namespace {
@@ -252,30 +255,20 @@ TEST(SweepJob, SimplifierSettingsKeepPartsAndLockTheBorder) {
   EXPECT_LE(direct_triangles(removed), 1368 / 20);
   EXPECT_GT(direct_triangles(kept), 1368 / 20 + 10);
 
-  // An open sheet: a 16 x 16 grid of quads with a bump, written as OBJ; its border is the rim.
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("lodsmith_job_border_" + std::to_string(getpid()));
-  std::filesystem::create_directories(dir);
-  const std::filesystem::path sheet = dir / "sheet.obj";
+  // An open sheet: a 16 x 16 grid of quads with a bump, written as a plain GLB; its border is the rim.
+  Primitive grid = test::FlatGrid(16);
   std::set<std::array<float, 3>> rim;
-  {
-    std::ofstream obj(sheet);
-    const int n = 16;
-    for (int j = 0; j <= n; ++j)
-      for (int i = 0; i <= n; ++i) {
-        const float x = float(i) / n, y = float(j) / n, z = 0.2f * std::exp(-20 * ((x - 0.5f) * (x - 0.5f) + (y - 0.5f) * (y - 0.5f)));
-        obj << "v " << x << " " << y << " " << z << "\n";
-      }
-    for (int j = 0; j < n; ++j)
-      for (int i = 0; i < n; ++i) {
-        const int a = j * (n + 1) + i + 1, b = a + 1, c = a + n + 1, d = c + 1;
-        obj << "f " << a << " " << b << " " << d << "\nf " << a << " " << d << " " << c << "\n";
-      }
-  }
-  auto original = ImportScene(sheet);  // the rim as read back (z rounded by the OBJ text)
-  ASSERT_TRUE(original.ok()) << original.status().message();
-  for (const Vec3& q : original->primitives[0].positions)
+  for (Vec3& q : grid.positions) {
+    q[2] = 0.2f * std::exp(-20 * ((q[0] - 0.5f) * (q[0] - 0.5f) + (q[1] - 0.5f) * (q[1] - 0.5f)));
     if (q[0] == 0 || q[0] == 1 || q[1] == 0 || q[1] == 1) rim.insert({q[0], q[1], q[2]});
+  }
   ASSERT_EQ(rim.size(), 64u);
+  ExportOptions plain;
+  plain.draco = false;
+  auto glb = ExportGlb(test::SceneOf(grid), plain);
+  ASSERT_TRUE(glb.ok()) << glb.status().message();
+  const std::filesystem::path sheet = test::TempDir() / "sheet.glb";
+  ASSERT_TRUE(WriteFileBytes(sheet, *glb).ok());
   auto rim_kept = [&](const JobOutput& out) {
     size_t found = 0;
     for (const JobArtifact& a : out.artifacts) {
@@ -304,7 +297,7 @@ TEST(SweepJob, SimplifierSettingsKeepPartsAndLockTheBorder) {
     EXPECT_EQ(locked_rim, rim.size()) << v1::Method_Name(m);
     EXPECT_LT(free_rim, rim.size() / 2) << v1::Method_Name(m);
   }
-  std::filesystem::remove_all(dir);
+  std::filesystem::remove_all(sheet.parent_path());
 }
 
 }  // namespace

@@ -361,6 +361,7 @@ class Simplifier {
   void SeedParts(Lane& lane);
   // Removes what is left of a part; the triangles that went.
   size_t RemovePart(uint32_t part);
+  size_t PartTriangles(uint32_t part) const;  // its live triangles
   double LowerBound(uint32_t u, uint32_t v) const;
   // Whether the lane may move x (x lies inside its region).
   bool Owns(const Lane& lane, uint32_t x) const { return lane.region == Lane::kAll || region_[x] == lane.region; }
@@ -535,13 +536,6 @@ class Simplifier {
   std::vector<uint32_t> part_start_, part_verts_;
   std::vector<double> part_error_;
   std::vector<uint8_t> part_alive_;
-  // From SeedParts on (empty before, and in a replay): each vertex's part and each part's live
-  // triangles. A part holding more than half of the live triangles when its removal comes up
-  // stays (a removal never takes away more than half of what is left: the LOD would land far
-  // below its target, the model gone but for what was costlier to remove, as a house's ground
-  // plate). Its entry is dropped: a compact part's removal comes up only near its floor, so it
-  // would not come down to half later.
-  std::vector<uint32_t> part_of_, part_tris_;
   // has_back_[v]: v + 1 is the back copy of v (SplitBackSheets); a card's two sides are one part.
   std::vector<uint8_t> has_back_;
   // The last evaluation of a re-queued pair (u, memo_[u].v), valid while no collapse changed
@@ -1472,7 +1466,6 @@ void Simplifier::Collapse(Lane& lane, uint32_t u, uint32_t v, const Candidate& c
 void Simplifier::Apply(Lane& lane, uint32_t u, uint32_t v, const Candidate& c, const EdgeInfo& e) {
   Collapse(lane, u, v, c, e);
   lane.removed += size_t(e.count);
-  if (!part_tris_.empty()) part_tris_[part_of_[u]] -= uint32_t(e.count);
   lane.max_error = std::max(lane.max_error, c.error);
   ++lane.stats.collapses;
 }
@@ -1589,7 +1582,12 @@ Popped Simplifier::Step(Lane& lane, size_t* removed) {
   if (h.v == kPartEntry) {
     Candidate c;
     c.mode = 3, c.cost = h.cost, c.error = part_error_[h.u];
-    if (2 * size_t(part_tris_[h.u]) > alive_tris_) return Popped::kNothing;  // stays: no error bound to hit
+    // A part holding more than half of the live triangles stays (a removal never takes away more
+    // than half of what is left: the LOD would land far below its target, the model gone but for
+    // what was costlier to remove, as a house's ground plate), and no error bound is hit. Its
+    // entry is dropped: a compact part's removal comes up only near its floor, so it would not
+    // come down to half later. (Counted here: each part's entry comes up once.)
+    if (2 * PartTriangles(h.u) > alive_tris_) return Popped::kNothing;
     if (opt_.max_error >= 0 && c.error * scale_ > opt_.max_error) return Popped::kStop;
     *removed = RemovePart(h.u);
     lane.removed += *removed;
@@ -1742,7 +1740,6 @@ void Simplifier::SeedParts(Lane& lane) {
   // Area and centroid, then about the centroid the second moment (a triangle's: area / 12 x
   // (sum of d_i d_i^T + (sum of d_i)(sum of d_i)^T), d_i its corners' offsets) and the volume.
   std::vector<double> area(parts, 0), volume(parts, 0);
-  std::vector<uint32_t> tris(parts, 0);
   std::vector<V3> centre(parts, V3{0, 0, 0});
   std::vector<std::array<double, 6>> moment(parts, std::array<double, 6>{});
   for (size_t t = 0; t < nt; ++t) {
@@ -1750,7 +1747,6 @@ void Simplifier::SeedParts(Lane& lane) {
     const uint32_t p = of[tri_v_[3 * t]];
     const V3 &q0 = pos_[tri_v_[3 * t]], &q1 = pos_[tri_v_[3 * t + 1]], &q2 = pos_[tri_v_[3 * t + 2]];
     const double a = 0.5 * Len(Normal(q0, q1, q2));
-    ++tris[p];
     area[p] += a;
     for (int k = 0; k < 3; ++k) centre[p][k] += a * (q0[k] + q1[k] + q2[k]) / 3;
   }
@@ -1785,13 +1781,20 @@ void Simplifier::SeedParts(Lane& lane) {
     lane.queue.Push({float(cost[p]), p, kPartEntry, 0, 0});
     ++lane.stats.heap_pushes;
   }
-  part_of_ = std::move(of);
-  part_tris_ = std::move(tris);
+}
+
+size_t Simplifier::PartTriangles(uint32_t part) const {
+  size_t n = 0;  // each live triangle once, at its lowest corner
+  for (uint32_t i = part_start_[part]; i < part_start_[part + 1]; ++i) {
+    const uint32_t v = part_verts_[i];
+    if (!alive_[v]) continue;
+    ForTris(v, [&](uint32_t t) { n += v == std::min({tri_v_[3 * t], tri_v_[3 * t + 1], tri_v_[3 * t + 2]}); });
+  }
+  return n;
 }
 
 size_t Simplifier::RemovePart(uint32_t part) {
   part_alive_[part] = 0;
-  if (!part_tris_.empty()) part_tris_[part] = 0;
   size_t removed = 0;
   for (uint32_t i = part_start_[part]; i < part_start_[part + 1]; ++i) {
     const uint32_t v = part_verts_[i];
