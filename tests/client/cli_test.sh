@@ -38,6 +38,11 @@ for f in glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb glTF2/BoxTextured
   [ "$(stat -c %s "$OUT/$name")" -lt "$(stat -c %s "$M/$f")" ] && ok || bad "$f did not shrink"
 done
 if node "$VALIDATE" "$OUT"/*.glb > "$OUT/validation.txt"; then ok; else bad "validator:"; grep -v '"errors":0' "$OUT/validation.txt"; fi
+# BoxTexcoords' metallic-roughness map reads TEXCOORD_1: both sets and the texCoord are kept.
+for name in glTF2_BoxTexcoords-glTF_boxTexcoords.gltf.glb plain_glTF2_BoxTexcoords-glTF_boxTexcoords.gltf.glb; do
+  glb_check "$OUT/$name" 'p = j["meshes"][0]["primitives"][0]; assert {"TEXCOORD_0", "TEXCOORD_1"} <= set(p["attributes"]), p
+assert j["materials"][0]["pbrMetallicRoughness"]["metallicRoughnessTexture"]["texCoord"] == 1' && ok || bad "TEXCOORD_1 lost in $name"
+done
 # Draco is really used (and required).
 grep -q KHR_draco_mesh_compression "$OUT/OBJ_spider.obj.glb" && ok || bad "no Draco extension in output"
 

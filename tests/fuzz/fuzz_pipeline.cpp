@@ -46,6 +46,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (flags & 1) q[2] = 0;
     p.positions.push_back(q);
     if (flags & 2) p.uv0.push_back({float(in.Byte()) / 255.0f, float(in.Byte()) / 255.0f});
+    if ((flags & 2) && (flags & 16)) p.uv1.push_back({float(in.Byte()) / 255.0f, float(in.Byte()) / 255.0f});  // a second set
   }
   while (!in.done() && p.indices.size() < 3 * 256)
     for (int k = 0; k < 3; ++k) p.indices.push_back(uint32_t(in.Byte() % nv));

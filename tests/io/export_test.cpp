@@ -141,6 +141,48 @@ TEST(ExportPlain, RoundTripIsExact) {
   EXPECT_EQ(back->primitives[0].indices, s.primitives[0].indices);
 }
 
+// A second UV set and the textures reading it survive export and import, plain (exact) and
+// Draco (within the texcoord quantization step), with texCoord 1 on those textures only.
+TEST(Export, SecondUvSetAndItsTexturesRoundTrip) {
+  auto s = ImportScene(test::Assimp("glTF2/BoxTexcoords-glTF/boxTexcoords.gltf"));
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  const Primitive& in = s->primitives[0];
+  ASSERT_EQ(in.uv1.size(), in.positions.size());
+  for (bool draco : {false, true}) {
+    ExportOptions options;
+    options.draco = draco;
+    auto glb = ExportGlb(*s, options);
+    ASSERT_TRUE(glb.ok()) << glb.status().ToString();
+    uint32_t json_len;
+    std::memcpy(&json_len, glb->data() + 12, 4);
+    const auto j = nlohmann::json::parse(glb->begin() + 20, glb->begin() + 20 + json_len);
+    const auto& pbr = j["materials"][0]["pbrMetallicRoughness"];
+    EXPECT_FALSE(pbr["baseColorTexture"].contains("texCoord")) << draco;
+    EXPECT_EQ(pbr["metallicRoughnessTexture"].value("texCoord", 0), 1) << draco;
+    EXPECT_TRUE(j["meshes"][0]["primitives"][0]["attributes"].contains("TEXCOORD_1")) << draco;
+    auto back = RoundTrip(*s, options);
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    const Primitive& out = back->primitives[0];
+    ASSERT_EQ(out.uv1.size(), out.positions.size()) << draco;
+    EXPECT_EQ(back->materials[out.material].metallic_roughness.uv_set, 1);
+    EXPECT_GE(back->materials[out.material].metallic_roughness.texture, 0);
+    // Each output vertex has an input vertex with the same position and both UVs (within Draco's
+    // steps: positions over the extent, UVs over theirs, at the default bits).
+    const float tol_p = draco ? 2.0f / ((1 << 14) - 1) : 0, tol_uv = draco ? 1.0f / ((1 << 12) - 1) : 0;
+    for (size_t i = 0; i < out.positions.size(); ++i) {
+      bool found = false;
+      for (size_t k = 0; k < in.positions.size() && !found; ++k) {
+        bool same = true;
+        for (int c = 0; c < 3; ++c) same &= std::abs(out.positions[i][c] - in.positions[k][c]) <= tol_p;
+        for (int c = 0; c < 2; ++c)
+          same &= std::abs(out.uv0[i][c] - in.uv0[k][c]) <= tol_uv && std::abs(out.uv1[i][c] - in.uv1[k][c]) <= tol_uv;
+        found = same;
+      }
+      EXPECT_TRUE(found) << (draco ? "draco" : "plain") << " vertex " << i;
+    }
+  }
+}
+
 TEST(Export, RefusesEmptyScenesAndBadOptions) {
   EXPECT_FALSE(ExportGlb(Scene{}).ok());
   Scene s = test::SceneOf(test::BoxPrimitive({0, 0, 0}, {1, 1, 1}));

@@ -158,31 +158,113 @@ TEST(ImportReal, BoxTexcoordsKeepsItsUvs) {
   EXPECT_FALSE(s->primitives[0].uv0.empty());
 }
 
-// One UV set is imported: a texture on another one is dropped with a warning, never mapped by
-// the wrong coordinates (BoxTexcoords has its metallic-roughness map on TEXCOORD_1).
-TEST(ImportReal, TexturesOnAnotherUvSetAreDroppedAndNamed) {
+// Two UV sets are imported: the base color texture's as uv0 and the next one a texture reads as
+// uv1 (BoxTexcoords has its metallic-roughness map on TEXCOORD_1); a texture on a third set is
+// dropped with a warning, never mapped by the wrong coordinates.
+TEST(ImportReal, TexturesOnASecondUvSetAreKeptAndAThirdSetIsDroppedAndNamed) {
   auto s = ImportScene(Assimp("glTF2/BoxTexcoords-glTF/boxTexcoords.gltf"));
   ASSERT_TRUE(s.ok()) << s.status().ToString();
   ASSERT_EQ(s->materials.size(), 1u);
-  EXPECT_GE(s->materials[0].base_color.texture, 0);
-  EXPECT_EQ(s->materials[0].metallic_roughness.texture, -1);
-  ASSERT_EQ(s->warnings.size(), 1u);
-  EXPECT_NE(s->warnings[0].find("metallic-roughness (TEXCOORD_1) texture(s) dropped"), std::string::npos) << s->warnings[0];
-  // Without a base color texture TEXCOORD_0 is the set imported: a map there stays, one on set 1 goes.
+  EXPECT_TRUE(s->warnings.empty()) << s->warnings[0];
+  const Material& m = s->materials[0];
+  EXPECT_GE(m.base_color.texture, 0);
+  EXPECT_EQ(m.base_color.uv_set, 0);
+  EXPECT_GE(m.metallic_roughness.texture, 0);
+  EXPECT_EQ(m.metallic_roughness.uv_set, 1);
+  // The sets' values, read from the file's own accessors.
   const auto dir = test::TempDir();
   for (const char* f : {"boxTexcoords.bin", "texture.png"})
     std::filesystem::copy_file(Assimp(std::string("glTF2/BoxTexcoords-glTF/") + f), dir / f);
   nlohmann::json j = nlohmann::json::parse(std::ifstream(Assimp("glTF2/BoxTexcoords-glTF/boxTexcoords.gltf")));
+  const auto bin = ReadFileCapped((dir / "boxTexcoords.bin").string(), 1 << 20);
+  ASSERT_TRUE(bin.ok());
+  auto values = [&](int set) {
+    const auto& a = j["accessors"][j["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_" + std::to_string(set)].get<int>()];
+    const auto& v = j["bufferViews"][a["bufferView"].get<int>()];
+    std::vector<Vec2> out(a["count"].get<size_t>());
+    std::memcpy(out.data(), bin->data() + v.value("byteOffset", 0) + a.value("byteOffset", 0), out.size() * sizeof(Vec2));
+    return out;
+  };
+  const std::vector<Vec2> set0 = values(0), set1 = values(1);
+  ASSERT_NE(set0, set1);
+  EXPECT_EQ(s->primitives[0].uv0, set0);
+  EXPECT_EQ(s->primitives[0].uv1, set1);
   auto& pbr = j["materials"][0]["pbrMetallicRoughness"];
-  pbr.erase("baseColorTexture");
-  for (int set : {0, 1}) {
-    pbr["metallicRoughnessTexture"]["texCoord"] = set;
+  auto import = [&]() {
     std::ofstream(dir / "box.gltf") << j.dump();
     auto t = ImportScene((dir / "box.gltf").string());
-    ASSERT_TRUE(t.ok()) << t.status().ToString();
-    EXPECT_EQ(t->materials[0].metallic_roughness.texture >= 0, set == 0) << set;
-    EXPECT_EQ(t->warnings.size(), set == 0 ? 0u : 1u) << set;
+    EXPECT_TRUE(t.ok()) << t.status().ToString();
+    return t;
+  };
+  // The base color texture's set is uv0 whatever its number: swapped sets swap the arrays.
+  pbr["baseColorTexture"]["texCoord"] = 1;
+  pbr["metallicRoughnessTexture"]["texCoord"] = 0;
+  auto t = import();
+  ASSERT_TRUE(t.ok());
+  EXPECT_EQ(t->primitives[0].uv0, set1);
+  EXPECT_EQ(t->primitives[0].uv1, set0);
+  EXPECT_EQ(t->materials[0].metallic_roughness.uv_set, 1);
+  EXPECT_TRUE(t->warnings.empty());
+  // The second set takes its texture's KHR_texture_transform; a texture on the same set with
+  // another transform is named (the first one's is applied).
+  pbr["baseColorTexture"]["texCoord"] = 0;
+  pbr["metallicRoughnessTexture"]["texCoord"] = 1;
+  pbr["metallicRoughnessTexture"]["extensions"]["KHR_texture_transform"] = {{"offset", {0.5, 0.25}}};
+  t = import();
+  ASSERT_TRUE(t.ok());
+  ASSERT_EQ(t->primitives[0].uv1.size(), set1.size());
+  for (size_t i = 0; i < set1.size(); ++i) {
+    EXPECT_FLOAT_EQ(t->primitives[0].uv1[i][0], set1[i][0] + 0.5f);
+    EXPECT_FLOAT_EQ(t->primitives[0].uv1[i][1], set1[i][1] + 0.25f);
   }
+  EXPECT_EQ(t->primitives[0].uv0, set0);
+  EXPECT_TRUE(t->warnings.empty());
+  j["materials"][0]["emissiveTexture"] = {{"index", 0}, {"texCoord", 1}};
+  t = import();
+  ASSERT_TRUE(t.ok());
+  ASSERT_EQ(t->warnings.size(), 1u);
+  EXPECT_NE(t->warnings[0].find("emissive texture(s) share a UV set with another texture but have a different KHR_texture_transform"),
+            std::string::npos)
+      << t->warnings[0];
+  j["materials"][0].erase("emissiveTexture");
+  pbr["metallicRoughnessTexture"].erase("extensions");
+  // A third set: dropped and named (the two imported sets too).
+  j["materials"][0]["occlusionTexture"] = {{"index", 0}, {"texCoord", 2}};
+  t = import();
+  ASSERT_TRUE(t.ok());
+  EXPECT_GE(t->materials[0].metallic_roughness.texture, 0);
+  EXPECT_EQ(t->materials[0].occlusion.texture, -1);
+  ASSERT_EQ(t->warnings.size(), 1u);
+  EXPECT_NE(t->warnings[0].find("occlusion (TEXCOORD_2) texture(s) dropped: they use a third UV set (TEXCOORD_0 and TEXCOORD_1"),
+            std::string::npos)
+      << t->warnings[0];
+  // Without a base color texture, TEXCOORD_0 is still uv0 and a map on set 1 reads uv1.
+  j["materials"][0].erase("occlusionTexture");
+  pbr.erase("baseColorTexture");
+  t = import();
+  ASSERT_TRUE(t.ok());
+  EXPECT_EQ(t->primitives[0].uv0, set0);
+  EXPECT_EQ(t->primitives[0].uv1, set1);
+  EXPECT_EQ(t->materials[0].metallic_roughness.uv_set, 1);
+  // No texture on set 1: the primitive still keeps it (lightmap UVs are read by the engine, not
+  // by a texture of the file).
+  pbr.erase("metallicRoughnessTexture");
+  t = import();
+  ASSERT_TRUE(t.ok());
+  EXPECT_EQ(t->primitives[0].uv1, set1);
+  // A material reading set 1 on a primitive without it: a copy without that texture.
+  pbr["baseColorTexture"] = {{"index", 0}};
+  pbr["metallicRoughnessTexture"] = {{"index", 0}, {"texCoord", 1}};
+  j["meshes"][0]["primitives"][0]["attributes"].erase("TEXCOORD_1");
+  t = import();
+  ASSERT_TRUE(t.ok());
+  EXPECT_TRUE(t->primitives[0].uv1.empty());
+  const Material& copy = t->materials[t->primitives[0].material];
+  EXPECT_EQ(copy.metallic_roughness.texture, -1);
+  EXPECT_GE(copy.base_color.texture, 0);
+  EXPECT_EQ(copy.name, "Material (without TEXCOORD_1 textures)");
+  ASSERT_EQ(t->warnings.size(), 1u);
+  EXPECT_NE(t->warnings[0].find("has no second UV set for some of its textures"), std::string::npos) << t->warnings[0];
   std::filesystem::remove_all(dir);
 }
 

@@ -223,6 +223,71 @@ TEST(SweepJob, TextureFormatIsValidatedAndJpegEmbedsTheAtlasAsJpeg) {
   EXPECT_LT(files[1].at("lod1.glb").size(), files[0].at("lod1.glb").size());
 }
 
+// A second UV set (here with an occlusion map on it) reaches the selected LODs, locally and
+// through tasks run elsewhere (the task result carries it).
+TEST(SweepJob, ASecondUvSetAndItsTexturesReachTheLods) {
+  Primitive p;
+  const TriangleMesh sphere = test::Sphere({0, 0, 0}, 1, 24, 48);
+  p.positions = sphere.positions;
+  p.indices = sphere.indices;
+  for (const Vec3& q : p.positions) {
+    p.uv0.push_back({0.5f + 0.5f * q[0], 0.5f + 0.5f * q[1]});
+    p.uv1.push_back({0.5f + 0.5f * q[2], 0.5f + 0.25f * q[0]});
+  }
+  p.material = 0;
+  Scene scene = test::SceneOf(p);
+  Image img;
+  img.width = img.height = 4;
+  img.channels = 4;
+  for (int i = 0; i < 16; ++i) img.pixels.insert(img.pixels.end(), {uint8_t(16 * i), 128, uint8_t(255 - 16 * i), 255});
+  scene.images.push_back(img);
+  scene.textures.push_back({0, -1});
+  Material m;
+  m.base_color.texture = 0;
+  m.occlusion.texture = 0;
+  m.occlusion.uv_set = 1;
+  scene.materials.push_back(m);
+  ExportOptions eo;
+  eo.draco = false;
+  auto glb = ExportGlb(scene, eo);
+  ASSERT_TRUE(glb.ok()) << glb.status().message();
+  const auto dir = test::TempDir();
+  ASSERT_TRUE(WriteFileBytes(dir / "sphere.glb", *glb).ok());
+  v1::SweepSpec spec;
+  spec.add_methods(v1::DIRECT);
+  spec.add_methods(v1::MESHOPT);
+  spec.add_lods()->set_ratio(0.25);
+  spec.set_score_grid(48);
+  spec.set_adaptive(true);  // (the merge helper ranks first)
+  spec.set_adaptive_keep(2);
+  const JobOutput out = ExpectMergedTasksGiveTheSameArtifacts(dir / "sphere.glb", spec);
+  bool found = false;
+  for (const JobArtifact& a : out.artifacts) {
+    if (a.name != "lod1.glb") continue;
+    found = true;
+    uint32_t n = 0;
+    std::memcpy(&n, a.bytes.data() + 12, 4);
+    const auto j = nlohmann::json::parse(a.bytes.substr(20, n));
+    EXPECT_EQ(j["materials"][0]["occlusionTexture"].value("texCoord", 0), 1) << j["materials"].dump();
+    EXPECT_TRUE(j["meshes"][0]["primitives"][0]["attributes"].contains("TEXCOORD_1"));
+    auto back = ImportScene("lod1.glb", Bytes(a.bytes.begin(), a.bytes.end()));
+    ASSERT_TRUE(back.ok()) << back.status().message();
+    ASSERT_EQ(back->primitives.size(), 1u);
+    const Primitive& lod = back->primitives[0];
+    EXPECT_LT(lod.triangle_count(), p.triangle_count() / 2);
+    ASSERT_EQ(lod.uv1.size(), lod.positions.size());
+    // uv1's v and uv0's u are one affine function of x: interpolation keeps their relation
+    // exactly (up to Draco's steps), and uv1 still follows z near the surface.
+    ASSERT_EQ(lod.uv0.size(), lod.positions.size());
+    for (size_t i = 0; i < lod.positions.size(); ++i) {
+      EXPECT_NEAR(lod.uv1[i][1], 0.25f + 0.5f * lod.uv0[i][0], 1e-3) << i;
+      EXPECT_NEAR(lod.uv1[i][0], 0.5f + 0.5f * lod.positions[i][2], 0.05) << i;
+    }
+  }
+  EXPECT_TRUE(found);
+  std::filesystem::remove_all(dir);
+}
+
 // simplifier.keep_parts and simplifier.lock_border reach the simplifiers of every setting. spider.obj
 // (one body, its legs separate parts) at 5%: with parts removed direct reaches the target, with
 // every part kept it stops at the parts' floors above it. An open sheet at 10%: with the border

@@ -687,6 +687,48 @@ TEST(Simplify, TexturedCubeKeepsItsCornerUvs) {
   EXPECT_LT(Triangles(l), 200u);
 }
 
+// A second UV set (lightmaps, occlusion) is a wedge attribute like the first: its seams split
+// vertices and stay, its values are interpolated, under direct and meshopt alike.
+TEST(Simplify, SecondUvSetKeepsItsSeamsAndValues) {
+  Primitive cube = TessellatedCube(8, true);
+  // uv1: an affine map of uv0 on every face chart, so interpolation must keep the relation.
+  for (const Vec2& t : cube.uv0) cube.uv1.push_back({0.5f * t[0] + 0.25f, 0.5f * t[1]});
+  auto check = [&](const Primitive& o, bool with_uv0, const char* what) {
+    ASSERT_EQ(o.uv1.size(), o.positions.size()) << what;
+    ASSERT_EQ(o.uv0.size(), with_uv0 ? o.positions.size() : 0u) << what;
+    std::set<std::pair<Vec3, Vec2>> input;
+    for (size_t i = 0; i < cube.positions.size(); ++i) input.insert({cube.positions[i], cube.uv1[i]});
+    size_t corners = 0;
+    for (size_t i = 0; i < o.positions.size(); ++i) {
+      const Vec3& q = o.positions[i];
+      if ((q[0] == 0 || q[0] == 1) && (q[1] == 0 || q[1] == 1) && (q[2] == 0 || q[2] == 1)) {
+        ++corners;
+        EXPECT_TRUE(input.count({q, o.uv1[i]})) << what << ": corner uv1 changed at " << q[0] << "," << q[1] << "," << q[2];
+      }
+      if (with_uv0) {
+        EXPECT_NEAR(o.uv1[i][0], 0.5f * o.uv0[i][0] + 0.25f, 1e-5) << what;
+        EXPECT_NEAR(o.uv1[i][1], 0.5f * o.uv0[i][1], 1e-5) << what;
+      }
+    }
+    EXPECT_EQ(corners, 24u) << what;  // 8 corners x 3 face charts: the uv1 seams split them
+  };
+  const Lod both = SimplifyOne(cube, 60);
+  EXPECT_LT(Triangles(both), 200u);
+  check(both.primitives[0], true, "direct");
+  auto m = MeshoptSimplify({cube}, {60});
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  EXPECT_LT((*m)[0].triangles, 200u);
+  check((*m)[0].primitives[0], true, "meshopt");
+  // uv1 alone splits the faces' vertices too (without it the cube's positions weld into 8 wedges).
+  Primitive only = cube;
+  only.uv0.clear();
+  const Lod alone = SimplifyOne(only, 60);
+  check(alone.primitives[0], false, "direct, uv1 alone");
+  auto ma = MeshoptSimplify({only}, {60});
+  ASSERT_TRUE(ma.ok());
+  check((*ma)[0].primitives[0], false, "meshopt, uv1 alone");
+}
+
 TEST(Simplify, MaterialBoundaryIsKept) {
   // Two primitives sharing a border: the shared edge line must stay closed (no cracks).
   Primitive a = FlatGrid(12), b = FlatGrid(12);

@@ -41,10 +41,11 @@ struct Texture {
 };
 
 // A reference from a material to a texture. KHR_texture_transform is applied to the
-// primitive's TEXCOORD_0 on import, so references here use untransformed UVs.
+// primitive's UV sets on import, so references here use untransformed UVs.
 struct TextureRef {
   int texture = -1;  // index into Scene::textures, -1 = none
   float scale = 1.0f;  // normalTexture.scale or occlusionTexture.strength
+  int uv_set = 0;      // 0: the primitive's uv0 (TEXCOORD_0), 1: its uv1 (TEXCOORD_1)
 };
 
 enum class AlphaMode { kOpaque, kMask, kBlend };
@@ -71,6 +72,7 @@ struct Primitive {
   std::vector<Vec3> positions;
   std::vector<Vec3> normals;
   std::vector<Vec2> uv0;     // TEXCOORD_0, glTF convention (origin top-left)
+  std::vector<Vec2> uv1;     // TEXCOORD_1: a second UV set (lightmaps, occlusion, detail maps)
   std::vector<Vec4> colors;  // COLOR_0 as linear RGBA
   std::vector<uint32_t> indices;  // 3 per triangle
   int material = -1;              // index into Scene::materials, -1 = default material

@@ -94,7 +94,7 @@ struct EncodedPrimitive {
   uint32_t num_points = 0;
   uint32_t num_faces = 0;
   std::vector<float> decoded_positions;  // for min/max
-  int pos_id = -1, normal_id = -1, uv_id = -1, color_id = -1;
+  int pos_id = -1, normal_id = -1, uv_id = -1, uv1_id = -1, color_id = -1;
 };
 
 StatusOr<EncodedPrimitive> EncodeDraco(const Primitive& p, const DracoOptions& o, bool sequential) {
@@ -104,6 +104,7 @@ StatusOr<EncodedPrimitive> EncodeDraco(const Primitive& p, const DracoOptions& o
   e.pos_id = AddGenericAttribute(mesh, draco::GeometryAttribute::POSITION, p.positions);
   if (!p.normals.empty()) e.normal_id = AddGenericAttribute(mesh, draco::GeometryAttribute::NORMAL, p.normals);
   if (!p.uv0.empty()) e.uv_id = AddGenericAttribute(mesh, draco::GeometryAttribute::TEX_COORD, p.uv0);
+  if (!p.uv1.empty()) e.uv1_id = AddGenericAttribute(mesh, draco::GeometryAttribute::TEX_COORD, p.uv1);
   if (!p.colors.empty()) e.color_id = AddGenericAttribute(mesh, draco::GeometryAttribute::COLOR, p.colors);
   const size_t nf = p.indices.size() / 3;
   mesh.SetNumFaces(nf);
@@ -220,17 +221,23 @@ class GlbWriter {
       if (!src.name.empty()) jm["name"] = src.name;
       json pbr = {{"baseColorFactor", src.base_color_factor}, {"metallicFactor", src.metallic_factor},
                   {"roughnessFactor", src.roughness_factor}};
+      // A texture info: its index, and texCoord when it reads the second UV set.
+      auto info = [&](const TextureRef& ref, int index) {
+        json j = {{"index", index}};
+        if (ref.uv_set != 0) j["texCoord"] = 1;
+        return j;
+      };
       ASSIGN_OR_RETURN(int base, texture_index(src.base_color));
-      if (base >= 0) pbr["baseColorTexture"] = {{"index", base}};
+      if (base >= 0) pbr["baseColorTexture"] = info(src.base_color, base);
       ASSIGN_OR_RETURN(int mr, texture_index(src.metallic_roughness));
-      if (mr >= 0) pbr["metallicRoughnessTexture"] = {{"index", mr}};
+      if (mr >= 0) pbr["metallicRoughnessTexture"] = info(src.metallic_roughness, mr);
       jm["pbrMetallicRoughness"] = pbr;
       ASSIGN_OR_RETURN(int normal, texture_index(src.normal));
-      if (normal >= 0) jm["normalTexture"] = {{"index", normal}, {"scale", src.normal.scale}};
+      if (normal >= 0) (jm["normalTexture"] = info(src.normal, normal))["scale"] = src.normal.scale;
       ASSIGN_OR_RETURN(int occlusion, texture_index(src.occlusion));
-      if (occlusion >= 0) jm["occlusionTexture"] = {{"index", occlusion}, {"strength", src.occlusion.scale}};
+      if (occlusion >= 0) (jm["occlusionTexture"] = info(src.occlusion, occlusion))["strength"] = src.occlusion.scale;
       ASSIGN_OR_RETURN(int emissive, texture_index(src.emissive));
-      if (emissive >= 0) jm["emissiveTexture"] = {{"index", emissive}};
+      if (emissive >= 0) jm["emissiveTexture"] = info(src.emissive, emissive);
       if (src.emissive_factor != Vec3{0, 0, 0}) jm["emissiveFactor"] = src.emissive_factor;
       if (src.alpha_mode != AlphaMode::kOpaque) jm["alphaMode"] = AlphaModeName(src.alpha_mode);
       if (src.alpha_mode == AlphaMode::kMask) jm["alphaCutoff"] = src.alpha_cutoff;
@@ -270,6 +277,10 @@ class GlbWriter {
           attrs["TEXCOORD_0"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC2"}});
           ext_attrs["TEXCOORD_0"] = e.uv_id;
         }
+        if (e.uv1_id >= 0) {
+          attrs["TEXCOORD_1"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC2"}});
+          ext_attrs["TEXCOORD_1"] = e.uv1_id;
+        }
         if (e.color_id >= 0) {
           attrs["COLOR_0"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC4"}});
           ext_attrs["COLOR_0"] = e.color_id;
@@ -291,6 +302,9 @@ class GlbWriter {
                                              {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}});
         if (!p.uv0.empty())
           attrs["TEXCOORD_0"] = glb.AddAccessor({{"bufferView", glb.AddView(p.uv0.data(), n * sizeof(Vec2), kArrayBuffer)},
+                                                 {"componentType", kFloat}, {"count", n}, {"type", "VEC2"}});
+        if (!p.uv1.empty())
+          attrs["TEXCOORD_1"] = glb.AddAccessor({{"bufferView", glb.AddView(p.uv1.data(), n * sizeof(Vec2), kArrayBuffer)},
                                                  {"componentType", kFloat}, {"count", n}, {"type", "VEC2"}});
         if (!p.colors.empty())
           attrs["COLOR_0"] = glb.AddAccessor({{"bufferView", glb.AddView(p.colors.data(), n * sizeof(Vec4), kArrayBuffer)},

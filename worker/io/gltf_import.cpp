@@ -452,6 +452,21 @@ UvTransform ReadTextureTransform(const tinygltf::ExtensionMap& ext) {
   return t;
 }
 
+bool SameTransform(const UvTransform& a, const UvTransform& b) {
+  return a.offset[0] == b.offset[0] && a.offset[1] == b.offset[1] && a.rotation == b.rotation && a.scale[0] == b.scale[0] &&
+         a.scale[1] == b.scale[1];
+}
+
+// The two UV sets of a material, as the scene's uv0 and uv1: source[0] is the base color
+// texture's set (else TEXCOORD_0), source[1] the first other set another texture reads (-1:
+// none; the primitive then keeps its lowest other set, such as lightmap UVs no texture of the
+// file reads). Each with the KHR_texture_transform of the first texture on it.
+struct MaterialUvSets {
+  int source[2] = {0, -1};
+  UvTransform transform[2];
+  bool fixed[2] = {false, false};  // a texture has given the set its transform
+};
+
 class GltfConverter {
  public:
   GltfConverter(const tinygltf::Model& m, const ImportOptions& options, Scene& scene)
@@ -567,21 +582,22 @@ class GltfConverter {
           for (int k = 0; k < 3; ++k) p.normals[v][k] = len > 0 ? float(n[k] / len) : 0.0f;
         }
       }
-      // TEXCOORD: the base color texture's set (usually 0), with KHR_texture_transform applied.
-      int uv_set = 0;
-      UvTransform tt;
-      if (p.material >= 0) {
-        const auto& info = m_.materials[p.material].pbrMetallicRoughness.baseColorTexture;
-        if (info.index >= 0) {
-          uv_set = info.texCoord;
-          tt = ReadTextureTransform(info.extensions);
-          if (tt.texcoord >= 0) uv_set = tt.texcoord;
-        }
-      }
-      if (auto it = src.attributes.find("TEXCOORD_" + std::to_string(uv_set)); it != src.attributes.end()) {
+      // UV sets: the material's two (MaterialUvSets), each with its KHR_texture_transform applied.
+      const MaterialUvSets sets = p.material >= 0 ? uv_sets_[p.material] : MaterialUvSets{};
+      int second = sets.source[1];
+      if (second < 0)  // no texture on another set: keep the lowest other one (lightmap UVs)
+        for (int k = 0; k < 8 && second < 0; ++k)
+          if (k != sets.source[0] && src.attributes.count("TEXCOORD_" + std::to_string(k))) second = k;
+      for (int slot = 0; slot < 2; ++slot) {
+        const int set = slot == 0 ? sets.source[0] : second;
+        if (set < 0) continue;
+        auto it = src.attributes.find("TEXCOORD_" + std::to_string(set));
+        if (it == src.attributes.end()) continue;
         RETURN_IF_ERROR(read(it->first, it->second, data, nc));
-        if (nc != 2 || data.size() != nv * 2) return InvalidArgument(what + ": TEXCOORD is not VEC2 with one entry per vertex");
-        p.uv0.resize(nv);
+        if (nc != 2 || data.size() != nv * 2) return InvalidArgument(what + ": " + it->first + " is not VEC2 with one entry per vertex");
+        const UvTransform& tt = sets.transform[slot];
+        std::vector<Vec2>& uv = slot == 0 ? p.uv0 : p.uv1;
+        uv.resize(nv);
         const double c = std::cos(tt.rotation), s = std::sin(tt.rotation);
         for (size_t v = 0; v < nv; ++v) {
           double u = data[v * 2], w = data[v * 2 + 1];
@@ -591,7 +607,7 @@ class GltfConverter {
             u = c * su + s * sw + tt.offset[0];
             w = -s * su + c * sw + tt.offset[1];
           }
-          p.uv0[v] = {float(u), float(w)};
+          uv[v] = {float(u), float(w)};
         }
       }
       if (auto it = src.attributes.find("COLOR_0"); it != src.attributes.end()) {
@@ -745,27 +761,41 @@ class GltfConverter {
       d.alpha_mode = src.alphaMode == "MASK" ? AlphaMode::kMask : src.alphaMode == "BLEND" ? AlphaMode::kBlend : AlphaMode::kOpaque;
       d.alpha_cutoff = float(src.alphaCutoff);
       d.double_sided = src.doubleSided;
-      // One UV set is imported (as TEXCOORD_0): the base color texture's (AddMesh picks the same),
-      // else set 0. A texture on another set cannot be mapped by it: dropped, and said so.
-      auto set_of = [](const auto& info) {
+      // Two UV sets are imported (MaterialUvSets); a texture on a third cannot be mapped by
+      // either: dropped, and said so.
+      MaterialUvSets sets;
+      // Set 0 is the base color texture's set, else TEXCOORD_0.
+      if (pbr.baseColorTexture.index >= 0) sets.source[0] = -1;
+      std::string dropped, mixed;
+      auto place = [&](TextureRef& ref, const auto& info, const char* what) {
+        if (info.index < 0) return;
         const UvTransform t = ReadTextureTransform(info.extensions);
-        return t.texcoord >= 0 ? t.texcoord : info.texCoord;
-      };
-      const int imported = pbr.baseColorTexture.index >= 0 ? set_of(pbr.baseColorTexture) : 0;
-      std::string dropped;
-      auto keep_on_set = [&](TextureRef& ref, int set, const char* what) {
-        if (ref.texture < 0 || set == imported) return;
+        const int set = t.texcoord >= 0 ? t.texcoord : info.texCoord;
+        for (int slot = 0; slot < 2 && set >= 0; ++slot) {
+          if (sets.source[slot] < 0) sets.source[slot] = set;
+          if (sets.source[slot] != set) continue;
+          if (!sets.fixed[slot]) sets.transform[slot] = t, sets.fixed[slot] = true;
+          else if (!SameTransform(sets.transform[slot], t)) mixed += std::string(mixed.empty() ? "" : ", ") + what;
+          ref.uv_set = slot;
+          return;
+        }
+        if (ref.texture >= 0) dropped += std::string(dropped.empty() ? "" : ", ") + what + " (TEXCOORD_" + std::to_string(set) + ")";
         ref.texture = -1;
-        dropped += std::string(dropped.empty() ? "" : ", ") + what + " (TEXCOORD_" + std::to_string(set) + ")";
       };
-      keep_on_set(d.metallic_roughness, set_of(pbr.metallicRoughnessTexture), "metallic-roughness");
-      keep_on_set(d.normal, set_of(src.normalTexture), "normal");
-      keep_on_set(d.occlusion, set_of(src.occlusionTexture), "occlusion");
-      keep_on_set(d.emissive, set_of(src.emissiveTexture), "emissive");
+      place(d.base_color, pbr.baseColorTexture, "base color");
+      place(d.metallic_roughness, pbr.metallicRoughnessTexture, "metallic-roughness");
+      place(d.normal, src.normalTexture, "normal");
+      place(d.occlusion, src.occlusionTexture, "occlusion");
+      place(d.emissive, src.emissiveTexture, "emissive");
       if (!dropped.empty())
         scene_.warnings.push_back("material " + std::to_string(scene_.materials.size()) + " ('" + d.name + "'): " + dropped +
-                                  " texture(s) dropped: they use a UV set other than the imported TEXCOORD_" +
-                                  std::to_string(imported));
+                                  " texture(s) dropped: they use a third UV set (TEXCOORD_" + std::to_string(sets.source[0]) +
+                                  " and TEXCOORD_" + std::to_string(sets.source[1]) + " are imported)");
+      if (!mixed.empty())
+        scene_.warnings.push_back("material " + std::to_string(scene_.materials.size()) + " ('" + d.name + "'): " + mixed +
+                                  " texture(s) share a UV set with another texture but have a different KHR_texture_transform;"
+                                  " the first texture's transform is applied to the set");
+      uv_sets_.push_back(sets);
       scene_.materials.push_back(d);
     }
     return Status::Ok();
@@ -861,6 +891,7 @@ class GltfConverter {
   uint64_t instances_ = 0;
   size_t skinned_ = 0;           // instances of a mesh with a skin
   int first_skinned_ = -1;       // the first such node
+  std::vector<MaterialUvSets> uv_sets_;  // per material
   size_t morph_primitives_ = 0;  // primitive instances with morph targets
 };
 

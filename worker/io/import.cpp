@@ -81,6 +81,7 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
     const size_t n = p.positions.size();
     if (!p.normals.empty() && p.normals.size() != n) return Internal(where + ": normal count mismatch");
     if (!p.uv0.empty() && p.uv0.size() != n) return Internal(where + ": uv count mismatch");
+    if (!p.uv1.empty() && p.uv1.size() != n) return Internal(where + ": uv1 count mismatch");
     if (!p.colors.empty() && p.colors.size() != n) return Internal(where + ": color count mismatch");
     if (p.indices.size() % 3 != 0) return InvalidArgument(where + ": index count is not a multiple of 3");
     for (size_t v = 0; v < n; ++v) {
@@ -89,9 +90,9 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
         return InvalidArgument(where + ": vertex " + std::to_string(v) + " has a non-finite position (NaN or Inf)");
     }
     RepairNormals(p);
-    for (Vec2& t : p.uv0) {
-      if (!std::isfinite(t[0]) || !std::isfinite(t[1])) t = {0, 0};
-    }
+    for (auto* uv : {&p.uv0, &p.uv1})
+      for (Vec2& t : *uv)
+        if (!std::isfinite(t[0]) || !std::isfinite(t[1])) t = {0, 0};
     // Triangles that repeat an index carry no area; they are kept (a converter must not lose
     // triangles) and counted, and the algorithms that need clean input skip them.
     for (size_t t = 0; t < p.indices.size(); t += 3) {
@@ -110,26 +111,34 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
     if (p.material >= int(scene.materials.size())) return Internal(where + ": material index out of range");
   }
   if (degenerate) scene.warnings.push_back(std::to_string(degenerate) + " degenerate triangles (repeated vertex indices)");
-  // A textured material on a primitive without TEXCOORD_0 (its texture reads a UV set the
-  // primitive does not have) cannot be written as valid glTF: that primitive gets an untextured
-  // copy of the material (one copy per material).
+  // A textured material on a primitive without the UV set a texture reads cannot be written as
+  // valid glTF: that primitive gets a copy of the material without those textures (one copy per
+  // material and missing set). A second set without a first becomes no set (glTF numbers its
+  // sets from 0).
   auto texture_refs = [](Material& m) {
     return std::array<TextureRef*, 5>{&m.base_color, &m.metallic_roughness, &m.normal, &m.occlusion, &m.emissive};
   };
-  std::map<int, int> untextured;
+  std::map<std::pair<int, int>, int> stripped;
   for (Primitive& p : scene.primitives) {
-    if (!p.uv0.empty() || p.material < 0 || p.indices.empty()) continue;
+    if (p.uv0.empty()) p.uv1.clear();
+    if (p.material < 0 || p.indices.empty()) continue;
+    const bool missing[2] = {p.uv0.empty(), p.uv1.empty()};
+    const int mask = int(missing[0]) | int(missing[1]) << 1;
+    if (mask == 0) continue;
     Material& m = scene.materials[p.material];
     const auto refs = texture_refs(m);
-    if (std::none_of(refs.begin(), refs.end(), [](const TextureRef* r) { return r->texture >= 0; })) continue;
-    auto [it, fresh] = untextured.emplace(p.material, int(scene.materials.size()));
+    auto lost = [&](const TextureRef* r) { return r->texture >= 0 && missing[r->uv_set != 0]; };
+    if (std::none_of(refs.begin(), refs.end(), lost)) continue;
+    auto [it, fresh] = stripped.emplace(std::make_pair(p.material, mask), int(scene.materials.size()));
     if (fresh) {
       Material copy = m;
-      for (TextureRef* r : texture_refs(copy)) r->texture = -1;
-      copy.name += " (untextured)";
-      scene.warnings.push_back("material " + std::to_string(p.material) + " ('" + m.name +
-                               "') is textured but primitive '" + p.name +
-                               "' has no TEXCOORD_0 for it: its textures are dropped there");
+      for (TextureRef* r : texture_refs(copy))
+        if (lost(r)) r->texture = -1;
+      const bool all = std::none_of(refs.begin(), refs.end(), [&](const TextureRef* r) { return r->texture >= 0 && !lost(r); });
+      copy.name += all ? " (untextured)" : " (without TEXCOORD_1 textures)";
+      scene.warnings.push_back("material " + std::to_string(p.material) + " ('" + m.name + "') is textured but primitive '" +
+                               p.name + "' has no " + (missing[0] ? "TEXCOORD_0" : "second UV set") + " for " +
+                               (all ? "it: its textures are" : "some of its textures: those are") + " dropped there");
       scene.materials.push_back(std::move(copy));
     }
     p.material = it->second;

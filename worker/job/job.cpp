@@ -465,6 +465,7 @@ void MeshesTo(const std::vector<Primitive>& prims, v1::MeshList* out) {
     PutFloats(p.positions, m->mutable_positions());
     PutFloats(p.normals, m->mutable_normals());
     PutFloats(p.uv0, m->mutable_uv0());
+    PutFloats(p.uv1, m->mutable_uv1());
     PutFloats(p.colors, m->mutable_colors());
     m->mutable_indices()->Add(p.indices.begin(), p.indices.end());
     m->set_material(p.material);
@@ -481,6 +482,7 @@ StatusOr<std::vector<Primitive>> MeshesFrom(const v1::MeshList& in, size_t mater
     RETURN_IF_ERROR(GetFloats<3>(m.positions(), n, false, &p.positions, "positions"));
     RETURN_IF_ERROR(GetFloats<3>(m.normals(), n, true, &p.normals, "normals"));
     RETURN_IF_ERROR(GetFloats<2>(m.uv0(), n, true, &p.uv0, "uv0"));
+    RETURN_IF_ERROR(GetFloats<2>(m.uv1(), n, true, &p.uv1, "uv1"));
     RETURN_IF_ERROR(GetFloats<4>(m.colors(), n, true, &p.colors, "colors"));
     if (m.indices_size() % 3) return InvalidArgument("task result: indices is not triangles");
     for (uint32_t i : m.indices())

@@ -26,10 +26,11 @@ Welded Weld(const std::vector<Primitive>& in) {
   for (size_t p = 0; p < in.size(); ++p) {
     const Primitive& pr = in[p];
     w.prim_begin.push_back(w.prim.size());
-    // Welded on position, UV and colour; normals would keep faceted meshes (one normal per
+    // Welded on position, UV sets and colour; normals would keep faceted meshes (one normal per
     // corner) from welding at all, so the first vertex's normal stands for its welded group.
     std::vector<meshopt_Stream> streams{{pr.positions.data(), sizeof(Vec3), sizeof(Vec3)}};
     if (!pr.uv0.empty()) streams.push_back({pr.uv0.data(), sizeof(Vec2), sizeof(Vec2)});
+    if (!pr.uv1.empty()) streams.push_back({pr.uv1.data(), sizeof(Vec2), sizeof(Vec2)});
     if (!pr.colors.empty()) streams.push_back({pr.colors.data(), sizeof(Vec4), sizeof(Vec4)});
     std::vector<uint32_t> remap(pr.positions.size());
     const size_t unique = meshopt_generateVertexRemapMulti(remap.data(), pr.indices.data(), pr.indices.size(),
@@ -70,7 +71,7 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
   {
     // One primitive with positions only is welded by position already; otherwise equal positions
     // (across UVs, colours, primitives) are counted together, as meshoptimizer sees them.
-    const bool by_position_already = input.size() == 1 && input[0].uv0.empty() && input[0].colors.empty();
+    const bool by_position_already = input.size() == 1 && input[0].uv0.empty() && input[0].uv1.empty() && input[0].colors.empty();
     std::vector<uint32_t> ids;
     if (!by_position_already) {
       std::vector<uint32_t> by_position(w.prim.size());
@@ -113,6 +114,7 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
           o.positions.push_back(src.positions[s]);
           if (!input[p].normals.empty()) o.normals.push_back(src.normals.empty() ? Vec3{0, 0, 1} : src.normals[s]);
           if (!input[p].uv0.empty()) o.uv0.push_back(src.uv0.empty() ? Vec2{0, 0} : src.uv0[s]);
+          if (!input[p].uv1.empty()) o.uv1.push_back(src.uv1.empty() ? Vec2{0, 0} : src.uv1[s]);
           if (!input[p].colors.empty()) o.colors.push_back(src.colors.empty() ? Vec4{1, 1, 1, 1} : src.colors[s]);
           if (w.prim[v] != p) {
             o.indices.push_back(id);

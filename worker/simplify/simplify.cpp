@@ -115,9 +115,9 @@ constexpr uint32_t kMaxValence = 1024;
 // Faces whose unit normals have a dot product below this meet at a fold (InitialQuadric).
 constexpr double kFoldCos = -0.5;
 
-// Attribute slots per wedge: TEXCOORD_0 (2), normal (3), COLOR_0 (4).
-constexpr int kAttr = 9;
-constexpr int kUv = 0, kNormal = 2, kColor = 5;
+// Attribute slots per wedge: TEXCOORD_0 (2), normal (3), COLOR_0 (4), TEXCOORD_1 (2).
+constexpr int kAttr = 11;
+constexpr int kUv = 0, kNormal = 2, kColor = 5, kUv1 = 9;
 
 // Spreads the low 10 bits of x to the even bits.
 uint32_t Spread2(uint32_t x) {
@@ -508,7 +508,7 @@ class Simplifier {
   std::vector<uint32_t> wedge_group_;
   std::vector<float> attr_;                    // kAttr per wedge
   std::vector<std::array<float, kAttr>> weights_;  // per primitive
-  std::vector<uint8_t> prim_has_normals_, prim_has_uv_, prim_has_colors_, prim_weighted_;
+  std::vector<uint8_t> prim_has_normals_, prim_has_uv_, prim_has_uv1_, prim_has_colors_, prim_weighted_;
   bool any_weighted_ = false;
 
   // Triangles (wedge triples).
@@ -583,6 +583,7 @@ Status Simplifier::Build() {
         return InvalidArgument("primitive " + std::to_string(p) + ": non-finite position");
     if ((!pr.normals.empty() && pr.normals.size() != pr.positions.size()) ||
         (!pr.uv0.empty() && pr.uv0.size() != pr.positions.size()) ||
+        (!pr.uv1.empty() && pr.uv1.size() != pr.positions.size()) ||
         (!pr.colors.empty() && pr.colors.size() != pr.positions.size()))
       return InvalidArgument("primitive " + std::to_string(p) + ": attribute count differs from position count");
   }
@@ -640,22 +641,25 @@ Status Simplifier::Build() {
   for (size_t v = 0; v < nv; ++v)
     for (int c = 0; c < 3; ++c) pos_[v][c] = (double(pos_orig_[v][c]) - origin_[c]) / scale_;
 
-  // Wedges: same vertex, primitive, TEXCOORD_0 and colour; normals clustered by crease angle.
+  // Wedges: same vertex, primitive, UV sets and colour; normals clustered by crease angle.
   prim_has_normals_.resize(in_.size());
   prim_has_uv_.resize(in_.size());
+  prim_has_uv1_.resize(in_.size());
   prim_has_colors_.resize(in_.size());
   weights_.assign(in_.size(), {});
   for (size_t p = 0; p < in_.size(); ++p) {
     prim_has_normals_[p] = !in_[p].normals.empty();
     prim_has_uv_[p] = !in_[p].uv0.empty();
+    prim_has_uv1_[p] = !in_[p].uv1.empty();
     prim_has_colors_[p] = !in_[p].colors.empty();
     for (int c = 0; c < 2; ++c) weights_[p][kUv + c] = prim_has_uv_[p] ? float(opt_.uv_weight) : 0.f;
     for (int c = 0; c < 3; ++c) weights_[p][kNormal + c] = prim_has_normals_[p] ? float(opt_.normal_weight) : 0.f;
     for (int c = 0; c < 4; ++c) weights_[p][kColor + c] = prim_has_colors_[p] ? float(opt_.color_weight) : 0.f;
+    for (int c = 0; c < 2; ++c) weights_[p][kUv1 + c] = prim_has_uv1_[p] ? float(opt_.uv_weight) : 0.f;
     prim_weighted_.push_back(std::any_of(weights_[p].begin(), weights_[p].end(), [](float x) { return x > 0; }));
     any_weighted_ |= prim_weighted_.back() != 0;
   }
-  auto wkey = [&](size_t i, uint32_t* k) {  // 8 words
+  auto wkey = [&](size_t i, uint32_t* k) {  // 10 words
     const Primitive& pr = in_[src_prim[i]];
     const uint32_t l = src_local[i];
     k[0] = vertex_of[i];
@@ -663,12 +667,14 @@ Status Simplifier::Build() {
     k[2] = pr.uv0.empty() ? 0 : FloatKey(pr.uv0[l][0]);
     k[3] = pr.uv0.empty() ? 0 : FloatKey(pr.uv0[l][1]);
     for (int c = 0; c < 4; ++c) k[4 + c] = pr.colors.empty() ? 0 : FloatKey(pr.colors[l][c]);
+    k[8] = pr.uv1.empty() ? 0 : FloatKey(pr.uv1[l][0]);
+    k[9] = pr.uv1.empty() ? 0 : FloatKey(pr.uv1[l][1]);
   };
   std::vector<uint32_t> gid;
-  if (std::any_of(in_.begin(), in_.end(), [](const Primitive& pr) { return !pr.uv0.empty() || !pr.colors.empty(); })) {
+  if (std::any_of(in_.begin(), in_.end(), [](const Primitive& pr) { return !pr.uv0.empty() || !pr.uv1.empty() || !pr.colors.empty(); })) {
     gid = Weld(
-        total, [&](size_t i) { uint32_t k[8]; wkey(i, k); return HashWords(k, 8); },
-        [&](size_t i, size_t j) { uint32_t a[8], b[8]; wkey(i, a); wkey(j, b); return std::memcmp(a, b, 32) == 0; });
+        total, [&](size_t i) { uint32_t k[10]; wkey(i, k); return HashWords(k, 10); },
+        [&](size_t i, size_t j) { uint32_t a[10], b[10]; wkey(i, a); wkey(j, b); return std::memcmp(a, b, 40) == 0; });
   } else {
     // Without UVs and colours (scans, remeshes, the voxel method's surfaces) the key is the
     // (vertex, primitive) pair: the same first occurrences as the weld, from one array. A
@@ -719,6 +725,7 @@ Status Simplifier::Build() {
       attr_.resize(attr_.size() + kAttr, 0.f);
       float* a = &attr_[size_t(found) * kAttr];
       if (!pr.uv0.empty()) a[kUv] = pr.uv0[l][0], a[kUv + 1] = pr.uv0[l][1];
+      if (!pr.uv1.empty()) a[kUv1] = pr.uv1[l][0], a[kUv1 + 1] = pr.uv1[l][1];
       if (!pr.colors.empty())
         for (int c = 0; c < 4; ++c) a[kColor + c] = pr.colors[l][c];
     }
@@ -1543,7 +1550,7 @@ void Simplifier::Emit(size_t target, Lod* lod) const {
     Primitive& o = lod->primitives[p];
     o.name = in_[p].name;
     o.material = in_[p].material;
-    o.positions.clear(), o.normals.clear(), o.uv0.clear(), o.colors.clear(), o.indices.clear();
+    o.positions.clear(), o.normals.clear(), o.uv0.clear(), o.uv1.clear(), o.colors.clear(), o.indices.clear();
   }
   const size_t nt = tri_.size() / 3;
   for (size_t t = 0; t < nt; ++t) {
@@ -1563,6 +1570,7 @@ void Simplifier::Emit(size_t target, Lod* lod) const {
         if (prim_has_normals_[p]) o.normals.push_back({a[kNormal], a[kNormal + 1], a[kNormal + 2]});
         if (prim_has_uv_[p]) o.uv0.push_back({a[kUv], a[kUv + 1]});
         if (prim_has_colors_[p]) o.colors.push_back({a[kColor], a[kColor + 1], a[kColor + 2], a[kColor + 3]});
+        if (prim_has_uv1_[p]) o.uv1.push_back({a[kUv1], a[kUv1 + 1]});
       }
       o.indices.push_back(remap[w]);
     }
