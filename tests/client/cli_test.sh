@@ -43,6 +43,25 @@ for name in glTF2_BoxTexcoords-glTF_boxTexcoords.gltf.glb plain_glTF2_BoxTexcoor
   glb_check "$OUT/$name" 'p = j["meshes"][0]["primitives"][0]; assert {"TEXCOORD_0", "TEXCOORD_1"} <= set(p["attributes"]), p
 assert j["materials"][0]["pbrMetallicRoughness"]["metallicRoughnessTexture"]["texCoord"] == 1' && ok || bad "TEXCOORD_1 lost in $name"
 done
+# A WebP texture (EXT_texture_webp, required; a data URI): read, and written back as PNG.
+python3 -c 'import base64, json, struct, sys
+buf = struct.pack("<15f", 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 1)
+webp = "UklGRhoAAABXRUJQVlA4TA0AAAAvAAAAEAcQERGIiP4HAA=="
+json.dump({"asset": {"version": "2.0"}, "extensionsUsed": ["EXT_texture_webp"], "extensionsRequired": ["EXT_texture_webp"],
+  "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+  "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "material": 0}]}],
+  "materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}],
+  "textures": [{"extensions": {"EXT_texture_webp": {"source": 0}}}],
+  "images": [{"uri": "data:image/webp;base64," + webp, "mimeType": "image/webp"}],
+  "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]},
+                {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"}],
+  "bufferViews": [{"buffer": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 24}],
+  "buffers": [{"byteLength": 60, "uri": "data:application/octet-stream;base64," + base64.b64encode(buf).decode()}]},
+  open(sys.argv[1], "w"))' "$OUT/webp.gltf"
+"$LODSMITH" convert "$OUT/webp.gltf" -o "$OUT/webp.glb" > /dev/null 2>&1 && ok || bad "convert of a WebP-textured glTF"
+glb_check "$OUT/webp.glb" 'assert j["images"][0]["mimeType"] == "image/png", j["images"]
+assert "EXT_texture_webp" not in json.dumps(j)' && ok || bad "WebP texture not written back as PNG"
+node "$VALIDATE" "$OUT/webp.glb" > /dev/null && ok || bad "the WebP asset's GLB does not validate"
 # Draco is really used (and required).
 grep -q KHR_draco_mesh_compression "$OUT/OBJ_spider.obj.glb" && ok || bad "no Draco extension in output"
 

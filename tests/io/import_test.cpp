@@ -632,6 +632,133 @@ TEST(ImportBad, ABmpBombIsRefusedFromItsHeader) {
   EXPECT_LT(PeakRssKb() - before, 64 * 1024);
 }
 
+// WebP images (the 1 x 1 lossy, lossless and alpha samples of Google's WebP FAQ). A WebP bomb
+// is refused from its header, before any decoder runs, whichever of the three first chunks
+// declares the size.
+const char kBase64Alphabet[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+Bytes Base64(const std::string& s) {
+  Bytes out;
+  uint32_t acc = 0;
+  int bits = 0;
+  for (char c : s) {
+    const char* at = std::strchr(kBase64Alphabet, c);
+    if (c == '=' || !at || !c) break;
+    acc = acc << 6 | uint32_t(at - kBase64Alphabet), bits += 6;
+    if (bits >= 8) bits -= 8, out.push_back(uint8_t(acc >> bits));
+  }
+  return out;
+}
+std::string Base64Encode(const Bytes& b) {
+  std::string out;
+  for (size_t i = 0; i < b.size(); i += 3) {
+    const size_t n = std::min<size_t>(3, b.size() - i);
+    uint32_t v = 0;
+    for (size_t k = 0; k < 3; ++k) v = v << 8 | (k < n ? b[i + k] : 0);
+    for (size_t k = 0; k < 4; ++k) out += k <= n ? kBase64Alphabet[v >> (18 - 6 * k) & 63] : '=';
+  }
+  return out;
+}
+const char* kWebpSamples[3][2] = {{"lossy", "UklGRiIAAABXRUJQVlA4IBYAAAAwAQCdASoBAAEADsD+JaQAA3AAAAAA"},
+                                  {"lossless", "UklGRhoAAABXRUJQVlA4TA0AAAAvAAAAEAcQERGIiP4HAA=="},
+                                  {"alpha", "UklGRkoAAABXRUJQVlA4WAoAAAAQAAAAAAAAAAAAQUxQSAwAAAARBxAR/Q9ERP8DAABWUDggGAAAABQBAJ0BKgEAAQAAAP4AAA3AAP7mtQAAAA=="}};
+
+TEST(ImageCodec, WebpDecodesAndAWebpBombIsRefusedFromItsHeader) {
+  for (const auto& [name, b64] : kWebpSamples) {
+    auto img = DecodeImage(Base64(b64), name, {});  // no extension in the name: sniffed
+    ASSERT_TRUE(img.ok()) << name << ": " << img.status().ToString();
+    EXPECT_EQ(img->width, 1);
+    EXPECT_EQ(img->height, 1);
+    EXPECT_EQ(img->channels, std::string(name) == "lossy" ? 3 : 4) << name;
+    EXPECT_TRUE(img->encoded.empty());  // re-encoded as PNG on export (glTF core has no WebP)
+  }
+  ImportLimits limits;
+  limits.max_image_dimension = 4096;
+  ASSERT_TRUE(LoadImageCodec().ok());
+  auto le = [](Bytes& b, size_t at, uint32_t v, int n) {
+    for (int k = 0; k < n; ++k) b[at + k] = uint8_t(v >> (8 * k));
+  };
+  auto riff = [&](const char* chunk) {
+    Bytes b(40, 0);
+    std::memcpy(b.data(), "RIFF", 4), std::memcpy(&b[8], "WEBP", 4), std::memcpy(&b[12], chunk, 4);
+    le(b, 4, 32, 4), le(b, 16, 20, 4);
+    return b;
+  };
+  Bytes vp8x = riff("VP8X");
+  le(vp8x, 24, 29999, 3), le(vp8x, 27, 29999, 3);  // canvas 30000 x 30000
+  Bytes vp8l = riff("VP8L");
+  vp8l[20] = 0x2f;
+  le(vp8l, 21, 16383 | 16383u << 14, 4);  // 16384 x 16384
+  Bytes vp8 = riff("VP8 ");
+  vp8[23] = 0x9d, vp8[24] = 0x01, vp8[25] = 0x2a;
+  le(vp8, 26, 16000, 2), le(vp8, 28, 16000, 2);
+  for (const auto& [bytes, size] : {std::pair{vp8x, "30000 x 30000"}, {vp8l, "16384 x 16384"}, {vp8, "16000 x 16000"}}) {
+    const long before = PeakRssKb();
+    auto s = DecodeImage(bytes, "bomb", limits);
+    ASSERT_FALSE(s.ok());
+    EXPECT_EQ(s.status().code(), StatusCode::kResourceExhausted) << s.status().ToString();
+    EXPECT_NE(s.status().message().find(size), std::string::npos) << s.status().message();
+    EXPECT_LT(PeakRssKb() - before, 64 * 1024);
+  }
+}
+
+// EXT_texture_webp: the image named by the extension, from a bufferView or a data URI (tinygltf
+// leaves WebP data URIs to us); the core source, when there is one, is the fallback and wins.
+TEST(ImportGltf, WebpTexturesAreReadFromBufferViewsAndDataUris) {
+  const Bytes webp = Base64(kWebpSamples[1][1]);
+  const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0}, uv[6] = {0, 0, 1, 0, 0, 1};
+  Bytes bin(60);
+  std::memcpy(bin.data(), pos, 36);
+  std::memcpy(bin.data() + 36, uv, 24);
+  bin.insert(bin.end(), webp.begin(), webp.end());
+  while (bin.size() % 4) bin.push_back(0);
+  nlohmann::json j = nlohmann::json::parse(R"({"asset":{"version":"2.0"},
+    "extensionsUsed":["EXT_texture_webp"],"extensionsRequired":["EXT_texture_webp"],
+    "scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
+    "meshes":[{"primitives":[{"attributes":{"POSITION":0,"TEXCOORD_0":1},"material":0}]}],
+    "materials":[{"pbrMetallicRoughness":{"baseColorTexture":{"index":0}}}],
+    "textures":[{"extensions":{"EXT_texture_webp":{"source":0}}}],
+    "images":[{"bufferView":2,"mimeType":"image/webp"}],
+    "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]},
+                 {"bufferView":1,"componentType":5126,"count":3,"type":"VEC2"}],
+    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":24},
+                   {"buffer":0,"byteOffset":60,"byteLength":0}],
+    "buffers":[{"byteLength":0}]})");
+  j["bufferViews"][2]["byteLength"] = webp.size();
+  j["buffers"][0]["byteLength"] = bin.size();
+  auto texture_of = [](const Scene& s) -> const Image* {
+    const int t = s.materials.at(0).base_color.texture;
+    return t < 0 ? nullptr : &s.images.at(size_t(s.textures.at(size_t(t)).image));
+  };
+  auto s = ImportBytes(MakeGlb(j.dump(), bin), "webp.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ASSERT_NE(texture_of(*s), nullptr);
+  EXPECT_EQ(texture_of(*s)->width, 1);
+  EXPECT_EQ(texture_of(*s)->channels, 4);
+  // The same image as a data URI.
+  nlohmann::json u = j;
+  u["images"][0] = {{"uri", "data:image/webp;base64," + std::string(kWebpSamples[1][1])}, {"mimeType", "image/webp"}};
+  auto t = ImportBytes(MakeGlb(u.dump(), bin), "webp-uri.glb");
+  ASSERT_TRUE(t.ok()) << t.status().ToString();
+  ASSERT_NE(texture_of(*t), nullptr);
+  EXPECT_EQ(texture_of(*t)->pixels, texture_of(*s)->pixels);
+  u["images"][0]["uri"] = "data:image/webp,not-base64";
+  auto bad = ImportBytes(MakeGlb(u.dump(), bin), "webp-bad.glb");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("a data URI that is not base64"), std::string::npos) << bad.status().message();
+  // A PNG fallback in the core source is used instead of the WebP.
+  Image red;
+  red.width = 2, red.height = 1, red.channels = 3, red.pixels = {255, 0, 0, 255, 0, 0};
+  auto png = EncodeImage(red, ImageFormat::kPng);
+  ASSERT_TRUE(png.ok());
+  nlohmann::json f = j;
+  f["images"].push_back({{"uri", "data:image/png;base64," + Base64Encode(*png)}});
+  f["textures"][0]["source"] = 1;
+  auto fb = ImportBytes(MakeGlb(f.dump(), bin), "fallback.glb");
+  ASSERT_TRUE(fb.ok()) << fb.status().ToString();
+  ASSERT_NE(texture_of(*fb), nullptr);
+  EXPECT_EQ(texture_of(*fb)->width, 2);
+}
+
 // EncodeImage and DecodeImage through the module: PNG is lossless for 1-4 channels, alpha kept
 // straight (OpenImageIO premultiplied it on read and divided on write before); JPEG drops alpha.
 TEST(ImageCodec, PngRoundTripsAndJpegDropsAlpha) {

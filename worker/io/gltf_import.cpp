@@ -706,12 +706,20 @@ class GltfConverter {
           return OutOfRange("image " + std::to_string(i) + ": bufferView runs past its buffer");
         const auto& d = m_.buffers[view.buffer].data;
         bytes.assign(d.begin() + view.byteOffset, d.begin() + view.byteOffset + view.byteLength);
+      } else if (src.image.empty() && src.uri.rfind("data:", 0) == 0) {
+        // tinygltf decodes data URIs of PNG, JPEG, BMP and GIF only (a WebP one comes back empty).
+        const size_t comma = src.uri.find(',');
+        if (comma == std::string::npos || comma < 12 || src.uri.compare(comma - 7, 7, ";base64") != 0)
+          return InvalidArgument("image " + std::to_string(i) + ": a data URI that is not base64");
+        const std::string decoded = tinygltf::base64_decode(src.uri.substr(comma + 1));
+        bytes.assign(decoded.begin(), decoded.end());
       } else {
         bytes.assign(src.image.begin(), src.image.end());
       }
       std::string hint = dst.name;
       if (src.mimeType == "image/png") hint = "image.png";
       if (src.mimeType == "image/jpeg") hint = "image.jpg";
+      if (src.mimeType == "image/webp") hint = "image.webp";
       auto img = DecodeImage(bytes, hint, options_.limits);
       if (!img.ok()) return img.status().WithContext("image " + std::to_string(i));
       decoded_bytes += img->pixels.size();
@@ -731,7 +739,13 @@ class GltfConverter {
     for (size_t i = 0; i < m_.textures.size(); ++i) {
       const auto& t = m_.textures[i];
       Texture d;
-      d.image = t.source >= 0 && t.source < int(m_.images.size()) ? t.source : -1;
+      // EXT_texture_webp names its WebP image in the extension; the core source, when there is
+      // one, is the fallback (PNG or JPEG) and is preferred.
+      int source = t.source;
+      if (auto it = t.extensions.find("EXT_texture_webp"); source < 0 && it != t.extensions.end() && it->second.IsObject() &&
+                                                            it->second.Get("source").IsInt())
+        source = it->second.Get("source").GetNumberAsInt();
+      d.image = source >= 0 && source < int(m_.images.size()) ? source : -1;
       d.sampler = t.sampler >= 0 && t.sampler < int(m_.samplers.size()) ? t.sampler : -1;
       if (!options_.decode_images) d.image = -1;
       scene_.textures.push_back(d);
@@ -942,8 +956,9 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
   }
   Scene scene;
   for (const auto& req : model.extensionsRequired) {
-    static const char* kGeometry[] = {"KHR_draco_mesh_compression", "KHR_mesh_quantization", "KHR_texture_transform"};
-    if (std::find(std::begin(kGeometry), std::end(kGeometry), req) != std::end(kGeometry)) continue;
+    static const char* kSupported[] = {"KHR_draco_mesh_compression", "KHR_mesh_quantization", "KHR_texture_transform",
+                                       "EXT_texture_webp"};
+    if (std::find(std::begin(kSupported), std::end(kSupported), req) != std::end(kSupported)) continue;
     // Material and shading extensions do not change geometry: the core material is used instead.
     if (req.rfind("KHR_materials_", 0) == 0 || req == "KHR_technique_webgl") {
       scene.warnings.push_back("required extension " + req + " is not supported; its core material fallback is used");

@@ -17,6 +17,7 @@ namespace {
 std::string SniffExtension(const Bytes& b, const std::string& name_hint) {
   if (b.size() >= 8 && std::memcmp(b.data(), "\x89PNG\r\n\x1a\n", 8) == 0) return "png";
   if (b.size() >= 3 && b[0] == 0xFF && b[1] == 0xD8 && b[2] == 0xFF) return "jpg";
+  if (b.size() >= 12 && std::memcmp(b.data(), "RIFF", 4) == 0 && std::memcmp(&b[8], "WEBP", 4) == 0) return "webp";
   const size_t dot = name_hint.rfind('.');
   if (dot == std::string::npos) return "";
   std::string ext = name_hint.substr(dot + 1);
@@ -24,11 +25,30 @@ std::string SniffExtension(const Bytes& b, const std::string& name_hint) {
   return ext;
 }
 
-// Width and height from a PNG IHDR or a JPEG SOFn marker, read without any decoder, so that
-// a bomb is refused before the decoder allocates anything. Returns false when not found.
+// Width and height from a PNG IHDR, a JPEG SOFn marker or a WebP's first chunk (VP8X canvas,
+// VP8L or VP8 frame header), read without any decoder, so that a bomb is refused before the
+// decoder allocates anything. Returns false when not found.
 bool SniffDimensions(const Bytes& b, uint64_t& w, uint64_t& h) {
   auto be16 = [&](size_t i) { return uint64_t(b[i]) << 8 | b[i + 1]; };
   auto be32 = [&](size_t i) { return be16(i) << 16 | be16(i + 2); };
+  auto le16 = [&](size_t i) { return uint64_t(b[i]) | uint64_t(b[i + 1]) << 8; };
+  auto le24 = [&](size_t i) { return le16(i) | uint64_t(b[i + 2]) << 16; };
+  if (b.size() >= 30 && std::memcmp(b.data(), "RIFF", 4) == 0 && std::memcmp(&b[8], "WEBP", 4) == 0) {
+    if (std::memcmp(&b[12], "VP8X", 4) == 0) {
+      w = le24(24) + 1, h = le24(27) + 1;
+      return true;
+    }
+    if (std::memcmp(&b[12], "VP8L", 4) == 0 && b[20] == 0x2f) {
+      const uint64_t bits = le16(21) | le16(23) << 16;
+      w = (bits & 0x3fff) + 1, h = (bits >> 14 & 0x3fff) + 1;
+      return true;
+    }
+    if (std::memcmp(&b[12], "VP8 ", 4) == 0) {
+      w = le16(26) & 0x3fff, h = le16(28) & 0x3fff;
+      return true;
+    }
+    return false;
+  }
   if (b.size() >= 24 && std::memcmp(b.data(), "\x89PNG\r\n\x1a\n", 8) == 0 && std::memcmp(&b[12], "IHDR", 4) == 0) {
     w = be32(16);
     h = be32(20);
