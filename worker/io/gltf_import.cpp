@@ -785,7 +785,7 @@ class GltfConverter {
         if (info.index < 0) return;
         const UvTransform t = ReadTextureTransform(info.extensions);
         const int set = t.texcoord >= 0 ? t.texcoord : info.texCoord;
-        for (int slot = 0; slot < 2 && set >= 0; ++slot) {
+        for (int slot = 0; slot < 2; ++slot) {  // (the schema check refuses a negative texCoord)
           if (sets.source[slot] < 0) sets.source[slot] = set;
           if (sets.source[slot] != set) continue;
           if (!sets.fixed[slot]) sets.transform[slot] = t, sets.fixed[slot] = true;
@@ -801,10 +801,13 @@ class GltfConverter {
       place(d.normal, src.normalTexture, "normal");
       place(d.occlusion, src.occlusionTexture, "occlusion");
       place(d.emissive, src.emissiveTexture, "emissive");
-      if (!dropped.empty())
+      if (!dropped.empty()) {
+        std::string imported;
+        for (int set : sets.source)
+          if (set >= 0) imported += (imported.empty() ? "TEXCOORD_" : " and TEXCOORD_") + std::to_string(set);
         scene_.warnings.push_back("material " + std::to_string(scene_.materials.size()) + " ('" + d.name + "'): " + dropped +
-                                  " texture(s) dropped: they use a third UV set (TEXCOORD_" + std::to_string(sets.source[0]) +
-                                  " and TEXCOORD_" + std::to_string(sets.source[1]) + " are imported)");
+                                  " texture(s) dropped: they use a third UV set (" + imported + " are imported)");
+      }
       if (!mixed.empty())
         scene_.warnings.push_back("material " + std::to_string(scene_.materials.size()) + " ('" + d.name + "'): " + mixed +
                                   " texture(s) share a UV set with another texture but have a different KHR_texture_transform;"

@@ -43,7 +43,7 @@ bool SniffDimensions(const Bytes& b, uint64_t& w, uint64_t& h) {
       w = (bits & 0x3fff) + 1, h = (bits >> 14 & 0x3fff) + 1;
       return true;
     }
-    if (std::memcmp(&b[12], "VP8 ", 4) == 0) {
+    if (std::memcmp(&b[12], "VP8 ", 4) == 0 && b[23] == 0x9d && b[24] == 0x01 && b[25] == 0x2a) {  // a key frame's start code
       w = le16(26) & 0x3fff, h = le16(28) & 0x3fff;
       return true;
     }
