@@ -68,10 +68,19 @@ int RunInfo(const std::string& input, bool as_json) {
   j["triangles"] = s.triangle_count();
   j["vertices"] = s.vertex_count();
   j["bounds"] = {{"min", box.min}, {"max", box.max}};
+  // The textures a material reads besides its base color.
+  auto maps_of = [](const Material& m) {
+    return std::array<std::pair<const TextureRef*, const char*>, 4>{
+        {{&m.metallic_roughness, "metallic-roughness"}, {&m.normal, "normal"}, {&m.occlusion, "occlusion"}, {&m.emissive, "emissive"}}};
+  };
   j["materials"] = nlohmann::json::array();
-  for (const Material& m : s.materials)
+  for (const Material& m : s.materials) {
+    nlohmann::json maps = nlohmann::json::array();
+    for (const auto& [ref, what] : maps_of(m))
+      if (ref->texture >= 0) maps.push_back({{"map", what}, {"texture", ref->texture}, {"uv_set", ref->uv_set}});
     j["materials"].push_back({{"name", m.name}, {"base_color_factor", m.base_color_factor},
-                              {"base_color_texture", m.base_color.texture}});
+                              {"base_color_texture", m.base_color.texture}, {"maps", maps}});
+  }
   j["textures"] = nlohmann::json::array();
   for (const Texture& t : s.textures) {
     nlohmann::json jt = {{"image", t.image}};
@@ -102,9 +111,14 @@ int RunInfo(const std::string& input, bool as_json) {
   }
   for (size_t i = 0; i < s.materials.size(); ++i) {
     const Material& m = s.materials[i];
-    std::printf("  material %zu '%s': base color (%g, %g, %g, %g)%s\n", i, m.name.c_str(), m.base_color_factor[0],
+    // Every texture the material reads, and the UV set of those on the second one.
+    std::string maps;
+    for (const auto& [ref, what] : maps_of(m))
+      if (ref->texture >= 0)
+        maps += ", " + std::string(what) + " texture " + std::to_string(ref->texture) + (ref->uv_set ? " (uv1)" : "");
+    std::printf("  material %zu '%s': base color (%g, %g, %g, %g)%s%s\n", i, m.name.c_str(), m.base_color_factor[0],
                 m.base_color_factor[1], m.base_color_factor[2], m.base_color_factor[3],
-                m.base_color.texture >= 0 ? (", texture " + std::to_string(m.base_color.texture)).c_str() : "");
+                m.base_color.texture >= 0 ? (", texture " + std::to_string(m.base_color.texture)).c_str() : "", maps.c_str());
   }
   for (size_t i = 0; i < s.textures.size(); ++i) {
     const Texture& t = s.textures[i];

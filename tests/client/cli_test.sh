@@ -42,6 +42,8 @@ if node "$VALIDATE" "$OUT"/*.glb > "$OUT/validation.txt"; then ok; else bad "val
 for name in glTF2_BoxTexcoords-glTF_boxTexcoords.gltf.glb plain_glTF2_BoxTexcoords-glTF_boxTexcoords.gltf.glb; do
   glb_check "$OUT/$name" 'p = j["meshes"][0]["primitives"][0]; assert {"TEXCOORD_0", "TEXCOORD_1"} <= set(p["attributes"]), p
 assert j["materials"][0]["pbrMetallicRoughness"]["metallicRoughnessTexture"]["texCoord"] == 1' && ok || bad "TEXCOORD_1 lost in $name"
+  "$LODSMITH" info --json "$OUT/$name" | python3 -c 'import json,sys; m = json.load(sys.stdin)["materials"][0]["maps"]
+assert m == [{"map": "metallic-roughness", "texture": 0, "uv_set": 1}], m' && ok || bad "info does not show $name's map on uv1"
 done
 # A WebP texture (EXT_texture_webp, required; a data URI): read, and written back as PNG.
 python3 -c 'import base64, json, struct, sys
