@@ -759,6 +759,50 @@ TEST(ImportGltf, WebpTexturesAreReadFromBufferViewsAndDataUris) {
   EXPECT_EQ(texture_of(*fb)->width, 2);
 }
 
+// KHR_texture_basisu beside a PNG fallback (valid glTF, not required): the KTX2 image, which
+// lodsmith cannot decode, is not decoded at all and the fallback is used; without a fallback the
+// texture is dropped with a warning naming the extension (it used to fail the whole import).
+TEST(ImportGltf, AnImageOnlyAnUnreadExtensionNamesIsNotDecoded) {
+  Image red;
+  red.width = 2, red.height = 1, red.channels = 3, red.pixels = {255, 0, 0, 255, 0, 0};
+  auto png = EncodeImage(red, ImageFormat::kPng);
+  ASSERT_TRUE(png.ok());
+  const float data[15] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 1};
+  Bytes bin(60);
+  std::memcpy(bin.data(), data, 60);
+  nlohmann::json j = nlohmann::json::parse(R"({"asset":{"version":"2.0"},"extensionsUsed":["KHR_texture_basisu"],
+    "scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
+    "meshes":[{"primitives":[{"attributes":{"POSITION":0,"TEXCOORD_0":1},"material":0}]}],
+    "materials":[{"pbrMetallicRoughness":{"baseColorTexture":{"index":0}}}],
+    "textures":[{"source":1,"extensions":{"KHR_texture_basisu":{"source":0}}}],
+    "images":[{"uri":"data:image/ktx2;base64,q0tUWCAyMLsNChoK","mimeType":"image/ktx2"}],
+    "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]},
+                 {"bufferView":1,"componentType":5126,"count":3,"type":"VEC2"}],
+    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":24}],
+    "buffers":[{"byteLength":60}]})");
+  j["images"].push_back({{"uri", "data:image/png;base64," + Base64Encode(*png)}, {"mimeType", "image/png"}});
+  auto s = ImportBytes(MakeGlb(j.dump(), bin), "basisu.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  const int t = s->materials.at(0).base_color.texture;
+  ASSERT_GE(t, 0);
+  EXPECT_EQ(s->images.at(size_t(s->textures.at(size_t(t)).image)).width, 2);
+  EXPECT_TRUE(s->images.at(0).pixels.empty());  // the KTX2 image, never decoded
+  EXPECT_TRUE(s->warnings.empty());
+  j["textures"][0].erase("source");
+  auto u = ImportBytes(MakeGlb(j.dump(), bin), "basisu-only.glb");
+  ASSERT_TRUE(u.ok()) << u.status().ToString();
+  EXPECT_EQ(u->materials.at(0).base_color.texture, -1);
+  ASSERT_EQ(u->warnings.size(), 1u);
+  EXPECT_NE(u->warnings[0].find("texture 0 has no image lodsmith can read (only through KHR_texture_basisu): dropped"),
+            std::string::npos)
+      << u->warnings[0];
+  // Required, it is refused by name.
+  j["extensionsRequired"] = {"KHR_texture_basisu"};
+  auto r = ImportBytes(MakeGlb(j.dump(), bin), "basisu-required.glb");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("requires extension KHR_texture_basisu"), std::string::npos) << r.status().message();
+}
+
 // EncodeImage and DecodeImage through the module: PNG is lossless for 1-4 channels, alpha kept
 // straight (OpenImageIO premultiplied it on read and divided on write before); JPEG drops alpha.
 TEST(ImageCodec, PngRoundTripsAndJpegDropsAlpha) {

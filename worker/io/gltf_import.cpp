@@ -692,11 +692,32 @@ class GltfConverter {
   Status ConvertImagesAndMaterials() {
     uint64_t decoded_bytes = 0;
     scene_.images.resize(m_.images.size());
+    // Each texture's image: the core source, else EXT_texture_webp's (the core source, when there
+    // is one, is the fallback and is preferred). Only those images are decoded: one that only an
+    // extension lodsmith does not read names (a KTX2 image beside its PNG fallback) is not.
+    std::vector<int> texture_source(m_.textures.size(), -1);
+    std::vector<uint8_t> used(m_.images.size(), 0);
+    for (size_t i = 0; i < m_.textures.size(); ++i) {
+      const auto& t = m_.textures[i];
+      int source = t.source;
+      if (auto it = t.extensions.find("EXT_texture_webp"); source < 0 && it != t.extensions.end() && it->second.IsObject() &&
+                                                            it->second.Get("source").IsInt())
+        source = it->second.Get("source").GetNumberAsInt();
+      if (source >= 0 && source < int(m_.images.size())) {
+        texture_source[i] = source;
+        used[size_t(source)] = 1;
+      } else if (!t.extensions.empty()) {
+        std::string names;
+        for (const auto& [name, value] : t.extensions) names += (names.empty() ? "" : ", ") + name;
+        scene_.warnings.push_back("texture " + std::to_string(i) + " has no image lodsmith can read (only through " + names +
+                                  "): dropped");
+      }
+    }
     for (size_t i = 0; i < m_.images.size(); ++i) {
       const tinygltf::Image& src = m_.images[i];
       Image& dst = scene_.images[i];
       dst.name = src.name.empty() ? (src.uri.rfind("data:", 0) == 0 ? "image" + std::to_string(i) : src.uri) : src.name;
-      if (!options_.decode_images) continue;
+      if (!options_.decode_images || !used[i]) continue;
       Bytes bytes;
       if (src.bufferView >= 0) {
         if (src.bufferView >= int(m_.bufferViews.size())) return OutOfRange("image " + std::to_string(i) + ": bufferView does not exist");
@@ -739,13 +760,7 @@ class GltfConverter {
     for (size_t i = 0; i < m_.textures.size(); ++i) {
       const auto& t = m_.textures[i];
       Texture d;
-      // EXT_texture_webp names its WebP image in the extension; the core source, when there is
-      // one, is the fallback (PNG or JPEG) and is preferred.
-      int source = t.source;
-      if (auto it = t.extensions.find("EXT_texture_webp"); source < 0 && it != t.extensions.end() && it->second.IsObject() &&
-                                                            it->second.Get("source").IsInt())
-        source = it->second.Get("source").GetNumberAsInt();
-      d.image = source >= 0 && source < int(m_.images.size()) ? source : -1;
+      d.image = texture_source[i];
       d.sampler = t.sampler >= 0 && t.sampler < int(m_.samplers.size()) ? t.sampler : -1;
       if (!options_.decode_images) d.image = -1;
       scene_.textures.push_back(d);
