@@ -2,7 +2,7 @@
 //
 // Model: positions are welded across all primitives into geometric vertices, each carrying an
 // area-weighted plane quadric (plus perpendicular constraint planes along open borders). Corners
-// reference wedges: a vertex's attribute set (normal, TEXCOORD_0, COLOR_0) inside one primitive.
+// reference wedges: a vertex's attribute set (normal, TEXCOORD_0, TEXCOORD_1, COLOR_0) inside one primitive.
 // Wedges that differ only by their normal (hard edges wider than the crease angle) share a
 // group; topology is decided on groups, so hard edges keep their normals but never block.
 // The back faces of double-sided cards (a triangle's twin in the opposite order, on the same
@@ -72,7 +72,7 @@ struct SimplifyOptions {
   // default to 0: their change is first order in edge length while the geometric error is
   // second order, so any weight that matters lets normals drive the collapse order and costs
   // shape. Measured defaults (docs/NOTES.md): uv 0.01 scored best on spider at 10%.
-  double uv_weight = 0.01;
+  double uv_weight = 0.01;  // both UV sets
   double normal_weight = 0.0;
   double color_weight = 0.01;
   // Weight of the volume a collapse adds or removes (charged as volume^2 / area of the merged
