@@ -16,7 +16,11 @@ if [ ! -f build-asan/CMakeCache.txt ]; then
     -DLODSMITH_SANITIZE=ON -DLODSMITH_FUZZ=ON > /dev/null
 fi
 cmake --build build-asan --parallel "$(nproc)"
-export ASAN_OPTIONS=abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+# intercept_tls_get_addr=0: LeakSanitizer (clang 14) can misread a dlopen'd library's dynamic TLS
+# block as glibc 2.19's layout and crash in its exit-time scan ("Tracer caught signal 11") after
+# every test passed (google/sanitizers#1322); it did so after OpenImageIO's WebP reader ran.
+# Leaks are still found everywhere else (heap, stacks, static TLS).
+export ASAN_OPTIONS=abort_on_error=1:intercept_tls_get_addr=0 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 export LSAN_OPTIONS="suppressions=$PWD/tests/lsan.supp"
 [ -x /usr/bin/llvm-symbolizer-14 ] && export ASAN_SYMBOLIZER_PATH=/usr/bin/llvm-symbolizer-14
 ctest --test-dir build-asan --output-on-failure --parallel "$(nproc)" --timeout 900
