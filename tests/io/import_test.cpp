@@ -701,91 +701,92 @@ TEST(ImageCodec, WebpDecodesAndAWebpBombIsRefusedFromItsHeader) {
   }
 }
 
+// One triangle with TEXCOORD_0 and a base color texture (texture 0; its "textures" and "images"
+// are the caller's): the glTF JSON and its binary chunk, 60 bytes of geometry and then `image`
+// (bufferView 2 when given).
+struct TexturedTriangle {
+  nlohmann::json j;
+  Bytes bin;
+};
+TexturedTriangle MakeTexturedTriangle(const Bytes& image = {}) {
+  const float data[15] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 1};
+  TexturedTriangle t;
+  t.bin.resize(60);
+  std::memcpy(t.bin.data(), data, 60);
+  t.j = nlohmann::json::parse(R"({"asset":{"version":"2.0"},"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
+    "meshes":[{"primitives":[{"attributes":{"POSITION":0,"TEXCOORD_0":1},"material":0}]}],
+    "materials":[{"pbrMetallicRoughness":{"baseColorTexture":{"index":0}}}],
+    "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]},
+                 {"bufferView":1,"componentType":5126,"count":3,"type":"VEC2"}],
+    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":24}]})");
+  if (!image.empty()) {
+    t.j["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", 60}, {"byteLength", image.size()}});
+    t.bin.insert(t.bin.end(), image.begin(), image.end());
+    while (t.bin.size() % 4) t.bin.push_back(0);
+  }
+  t.j["buffers"] = {{{"byteLength", t.bin.size()}}};
+  return t;
+}
+// A 2 x 1 red PNG as a data URI.
+std::string RedPngDataUri() {
+  Image red;
+  red.width = 2, red.height = 1, red.channels = 3, red.pixels = {255, 0, 0, 255, 0, 0};
+  auto png = EncodeImage(red, ImageFormat::kPng);
+  EXPECT_TRUE(png.ok());
+  return png.ok() ? "data:image/png;base64," + Base64Encode(*png) : "";
+}
+// The image of material 0's base color texture, or nullptr.
+const Image* BaseColorImage(const Scene& s) {
+  const int t = s.materials.at(0).base_color.texture;
+  return t < 0 ? nullptr : &s.images.at(size_t(s.textures.at(size_t(t)).image));
+}
+
 // EXT_texture_webp: the image named by the extension, from a bufferView or a data URI (tinygltf
 // leaves WebP data URIs to us); the core source, when there is one, is the fallback and wins.
 TEST(ImportGltf, WebpTexturesAreReadFromBufferViewsAndDataUris) {
-  const Bytes webp = Base64(kWebpSamples[1][1]);
-  const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0}, uv[6] = {0, 0, 1, 0, 0, 1};
-  Bytes bin(60);
-  std::memcpy(bin.data(), pos, 36);
-  std::memcpy(bin.data() + 36, uv, 24);
-  bin.insert(bin.end(), webp.begin(), webp.end());
-  while (bin.size() % 4) bin.push_back(0);
-  nlohmann::json j = nlohmann::json::parse(R"({"asset":{"version":"2.0"},
-    "extensionsUsed":["EXT_texture_webp"],"extensionsRequired":["EXT_texture_webp"],
-    "scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
-    "meshes":[{"primitives":[{"attributes":{"POSITION":0,"TEXCOORD_0":1},"material":0}]}],
-    "materials":[{"pbrMetallicRoughness":{"baseColorTexture":{"index":0}}}],
-    "textures":[{"extensions":{"EXT_texture_webp":{"source":0}}}],
-    "images":[{"bufferView":2,"mimeType":"image/webp"}],
-    "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]},
-                 {"bufferView":1,"componentType":5126,"count":3,"type":"VEC2"}],
-    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":24},
-                   {"buffer":0,"byteOffset":60,"byteLength":0}],
-    "buffers":[{"byteLength":0}]})");
-  j["bufferViews"][2]["byteLength"] = webp.size();
-  j["buffers"][0]["byteLength"] = bin.size();
-  auto texture_of = [](const Scene& s) -> const Image* {
-    const int t = s.materials.at(0).base_color.texture;
-    return t < 0 ? nullptr : &s.images.at(size_t(s.textures.at(size_t(t)).image));
-  };
+  auto [j, bin] = MakeTexturedTriangle(Base64(kWebpSamples[1][1]));
+  j["extensionsUsed"] = j["extensionsRequired"] = {"EXT_texture_webp"};
+  j["textures"] = {{{"extensions", {{"EXT_texture_webp", {{"source", 0}}}}}}};
+  j["images"] = {{{"bufferView", 2}, {"mimeType", "image/webp"}}};
   auto s = ImportBytes(MakeGlb(j.dump(), bin), "webp.glb");
   ASSERT_TRUE(s.ok()) << s.status().ToString();
-  ASSERT_NE(texture_of(*s), nullptr);
-  EXPECT_EQ(texture_of(*s)->width, 1);
-  EXPECT_EQ(texture_of(*s)->channels, 4);
+  ASSERT_NE(BaseColorImage(*s), nullptr);
+  EXPECT_EQ(BaseColorImage(*s)->width, 1);
+  EXPECT_EQ(BaseColorImage(*s)->channels, 4);
   // The same image as a data URI.
   nlohmann::json u = j;
   u["images"][0] = {{"uri", "data:image/webp;base64," + std::string(kWebpSamples[1][1])}, {"mimeType", "image/webp"}};
   auto t = ImportBytes(MakeGlb(u.dump(), bin), "webp-uri.glb");
   ASSERT_TRUE(t.ok()) << t.status().ToString();
-  ASSERT_NE(texture_of(*t), nullptr);
-  EXPECT_EQ(texture_of(*t)->pixels, texture_of(*s)->pixels);
+  ASSERT_NE(BaseColorImage(*t), nullptr);
+  EXPECT_EQ(BaseColorImage(*t)->pixels, BaseColorImage(*s)->pixels);
   u["images"][0]["uri"] = "data:image/webp,not-base64";
   auto bad = ImportBytes(MakeGlb(u.dump(), bin), "webp-bad.glb");
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.status().message().find("a data URI that is not base64"), std::string::npos) << bad.status().message();
   // A PNG fallback in the core source is used instead of the WebP.
-  Image red;
-  red.width = 2, red.height = 1, red.channels = 3, red.pixels = {255, 0, 0, 255, 0, 0};
-  auto png = EncodeImage(red, ImageFormat::kPng);
-  ASSERT_TRUE(png.ok());
   nlohmann::json f = j;
-  f["images"].push_back({{"uri", "data:image/png;base64," + Base64Encode(*png)}});
+  f["images"].push_back({{"uri", RedPngDataUri()}});
   f["textures"][0]["source"] = 1;
   auto fb = ImportBytes(MakeGlb(f.dump(), bin), "fallback.glb");
   ASSERT_TRUE(fb.ok()) << fb.status().ToString();
-  ASSERT_NE(texture_of(*fb), nullptr);
-  EXPECT_EQ(texture_of(*fb)->width, 2);
+  ASSERT_NE(BaseColorImage(*fb), nullptr);
+  EXPECT_EQ(BaseColorImage(*fb)->width, 2);
 }
 
 // KHR_texture_basisu beside a PNG fallback (valid glTF, not required): the KTX2 image, which
 // lodsmith cannot decode, is not decoded at all and the fallback is used; without a fallback the
 // texture is dropped with a warning naming the extension (it used to fail the whole import).
 TEST(ImportGltf, AnImageOnlyAnUnreadExtensionNamesIsNotDecoded) {
-  Image red;
-  red.width = 2, red.height = 1, red.channels = 3, red.pixels = {255, 0, 0, 255, 0, 0};
-  auto png = EncodeImage(red, ImageFormat::kPng);
-  ASSERT_TRUE(png.ok());
-  const float data[15] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 1};
-  Bytes bin(60);
-  std::memcpy(bin.data(), data, 60);
-  nlohmann::json j = nlohmann::json::parse(R"({"asset":{"version":"2.0"},"extensionsUsed":["KHR_texture_basisu"],
-    "scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
-    "meshes":[{"primitives":[{"attributes":{"POSITION":0,"TEXCOORD_0":1},"material":0}]}],
-    "materials":[{"pbrMetallicRoughness":{"baseColorTexture":{"index":0}}}],
-    "textures":[{"source":1,"extensions":{"KHR_texture_basisu":{"source":0}}}],
-    "images":[{"uri":"data:image/ktx2;base64,q0tUWCAyMLsNChoK","mimeType":"image/ktx2"}],
-    "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]},
-                 {"bufferView":1,"componentType":5126,"count":3,"type":"VEC2"}],
-    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":24}],
-    "buffers":[{"byteLength":60}]})");
-  j["images"].push_back({{"uri", "data:image/png;base64," + Base64Encode(*png)}, {"mimeType", "image/png"}});
+  auto [j, bin] = MakeTexturedTriangle();
+  j["extensionsUsed"] = {"KHR_texture_basisu"};
+  j["textures"] = {{{"source", 1}, {"extensions", {{"KHR_texture_basisu", {{"source", 0}}}}}}};
+  j["images"] = {{{"uri", "data:image/ktx2;base64,q0tUWCAyMLsNChoK"}, {"mimeType", "image/ktx2"}},
+                 {{"uri", RedPngDataUri()}, {"mimeType", "image/png"}}};
   auto s = ImportBytes(MakeGlb(j.dump(), bin), "basisu.glb");
   ASSERT_TRUE(s.ok()) << s.status().ToString();
-  const int t = s->materials.at(0).base_color.texture;
-  ASSERT_GE(t, 0);
-  EXPECT_EQ(s->images.at(size_t(s->textures.at(size_t(t)).image)).width, 2);
+  ASSERT_NE(BaseColorImage(*s), nullptr);
+  EXPECT_EQ(BaseColorImage(*s)->width, 2);
   EXPECT_TRUE(s->images.at(0).pixels.empty());  // the KTX2 image, never decoded
   EXPECT_TRUE(s->warnings.empty());
   j["textures"][0].erase("source");
