@@ -18,6 +18,7 @@
 #include "client/sweep_command.h"
 #include "pipeline/lod_methods.h"
 #include "pipeline/sweep.h"
+#include "skin/skin_transfer.h"
 #include "texture/bake.h"
 #include "texture/color_grid.h"
 #include "volume/remesh.h"
@@ -258,6 +259,7 @@ StatusOr<Scene> BakeOnto(const ColorGrid& grid, const Scene& lod, const BakeSett
   BakeOptions bo;
   bo.texture_size = settings.texture_size;
   ASSIGN_OR_RETURN(Scene baked, BakeTexture(lod, grid, bo, stats));  // reads the geometry only
+  TransferSkin(lod, baked);  // a skinned LOD's influences at the same positions
   if (settings.format == "jpeg") RETURN_IF_ERROR(EncodeNewImages(&baked, ImageFormat::kJpeg));
   return baked;
 }

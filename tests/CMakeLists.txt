@@ -55,6 +55,7 @@ lodsmith_test(memory_test worker/memory_test.cpp)
 
 lodsmith_test(simplify_test worker/simplify_test.cpp worker/bucket_queue_test.cpp)
 lodsmith_test(parallel_test worker/parallel_test.cpp)
+lodsmith_test(skin_test worker/skin_transfer_test.cpp)
 
 lodsmith_test(sweep_test worker/sweep_test.cpp)
 lodsmith_test(surface_distance_test worker/surface_distance_test.cpp)

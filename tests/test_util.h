@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <string>
@@ -141,6 +143,106 @@ Primitive FacetedCube(PerVertex per_vertex) {
     else p.indices.insert(p.indices.end(), {base, base + 3, base + 1, base, base + 2, base + 3});
   }
   return p;
+}
+
+// A skinned arm: a closed tube of radius 0.1 along y from 0 to 2 (`rings` x `slices`, capped),
+// bound to two joints: "shoulder" at the origin and its child "elbow" at y = 1. The elbow's
+// weight rises smoothly from 0 to 1 over y in [0.85, 1.15]; elsewhere one joint has it all.
+inline Scene SkinnedArm(int rings = 101, int slices = 32) {
+  Scene s;
+  Node shoulder, elbow;
+  shoulder.name = "shoulder";
+  elbow.name = "elbow";
+  elbow.parent = 0;
+  elbow.translation = {0, 1, 0};
+  s.nodes = {shoulder, elbow};
+  Skin skin;
+  skin.name = "arm";
+  skin.joints = {0, 1};
+  std::array<float, 16> id = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}, down = id;
+  down[13] = -1;  // the inverse of the elbow's bind transform (a translation by y = 1)
+  skin.inverse_bind = {id, down};
+  s.skins = {skin};
+  Primitive p;
+  p.name = "arm";
+  p.skin = 0;
+  auto add = [&](float x, float y, float z) {
+    p.positions.push_back({x, y, z});
+    const double t = std::clamp((y - 0.85) / 0.3, 0.0, 1.0), w = t * t * (3 - 2 * t);
+    if (w <= 0) p.joints.push_back({0, 0, 0, 0}), p.weights.push_back({1, 0, 0, 0});
+    else if (w >= 1) p.joints.push_back({1, 0, 0, 0}), p.weights.push_back({1, 0, 0, 0});
+    else p.joints.push_back({0, 1, 0, 0}), p.weights.push_back({float(1 - w), float(w), 0, 0});
+  };
+  for (int r = 0; r < rings; ++r)
+    for (int k = 0; k < slices; ++k) {
+      const double a = 2 * M_PI * k / slices;
+      add(float(0.1 * std::cos(a)), float(2.0 * r / (rings - 1)), float(0.1 * std::sin(a)));
+    }
+  const uint32_t bottom = uint32_t(p.positions.size());
+  add(0, 0, 0);
+  add(0, 2, 0);
+  const uint32_t S = uint32_t(slices);
+  for (uint32_t r = 0; r + 1 < uint32_t(rings); ++r)
+    for (uint32_t k = 0; k < S; ++k) {
+      const uint32_t a = r * S + k, b = r * S + (k + 1) % S, c = a + S, d = b + S;
+      p.indices.insert(p.indices.end(), {a, c, b, b, c, d});
+    }
+  for (uint32_t k = 0; k < S; ++k) {
+    p.indices.insert(p.indices.end(), {bottom, k, (k + 1) % S});
+    const uint32_t top = (uint32_t(rings) - 1) * S;
+    p.indices.insert(p.indices.end(), {bottom + 1, top + (k + 1) % S, top + k});
+  }
+  s.primitives.push_back(std::move(p));
+  return s;
+}
+
+// The scene's skinned primitives posed with node `node` rotated by quaternion `q` (x, y, z, w),
+// linear blend skinning with the scene's nodes and skins; static primitives as they are.
+inline TriangleMesh Posed(const Scene& s, int node, std::array<double, 4> q) {
+  using M = std::array<double, 16>;  // column-major
+  auto mul = [](const M& a, const M& b) {
+    M r{};
+    for (int c = 0; c < 4; ++c)
+      for (int rr = 0; rr < 4; ++rr)
+        for (int k = 0; k < 4; ++k) r[c * 4 + rr] += a[k * 4 + rr] * b[c * 4 + k];
+    return r;
+  };
+  std::vector<M> world(s.nodes.size());
+  for (size_t i = 0; i < s.nodes.size(); ++i) {
+    const Node& n = s.nodes[i];
+    const auto [x, y, z, w] = int(i) == node ? q : n.rotation;
+    M local = {1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w), 0,
+               2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w), 0,
+               2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y), 0,
+               n.translation[0], n.translation[1], n.translation[2], 1};
+    for (int c = 0; c < 3; ++c)
+      for (int r = 0; r < 3; ++r) local[c * 4 + r] *= n.scale[c];
+    world[i] = n.parent >= 0 ? mul(world[size_t(n.parent)], local) : local;
+  }
+  TriangleMesh out;
+  for (const Primitive& p : s.primitives) {
+    const uint32_t base = uint32_t(out.positions.size());
+    for (size_t v = 0; v < p.positions.size(); ++v) {
+      Vec3 at = p.positions[v];
+      if (p.skin >= 0) {
+        const Skin& sk = s.skins[size_t(p.skin)];
+        double acc[3] = {0, 0, 0};
+        for (int k = 0; k < 4; ++k) {
+          if (p.weights[v][k] <= 0) continue;
+          const size_t j = p.joints[v][k];
+          M ibm;
+          for (int e = 0; e < 16; ++e) ibm[e] = sk.inverse_bind[j][e];
+          const M m = mul(world[size_t(sk.joints[j])], ibm);
+          for (int r = 0; r < 3; ++r)
+            acc[r] += p.weights[v][k] * (m[r] * at[0] + m[4 + r] * at[1] + m[8 + r] * at[2] + m[12 + r]);
+        }
+        at = {float(acc[0]), float(acc[1]), float(acc[2])};
+      }
+      out.positions.push_back(at);
+    }
+    for (uint32_t i : p.indices) out.indices.push_back(base + i);
+  }
+  return out;
 }
 
 }  // namespace lodsmith::test

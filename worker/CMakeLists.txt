@@ -3,6 +3,7 @@ add_library(lodsmith_core
   core/status.cpp
   core/scene.cpp
   core/triangle_mesh.cpp
+  core/triangle_grid.cpp
   volume/grid.cpp
   volume/voxelize.cpp
   volume/distance.cpp
@@ -18,6 +19,7 @@ add_library(lodsmith_core
   render/preview.cpp
   texture/color_grid.cpp
   texture/bake.cpp
+  skin/skin_transfer.cpp
 )
 target_include_directories(lodsmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE meshoptimizer::meshoptimizer lodsmith_flags)

@@ -175,14 +175,38 @@ echo '{"methods": ["NOPE"]}' > "$OUT/bad-spec.json"
 "$LODSMITH" sweep "$M/OBJ/regr01.obj" -o "$OUT/sweep-latin1" --methods direct --score-grid 64 --json > "$OUT/sweep-latin1.json" 2>&1 && ok || bad "sweep of regr01.obj: $(tail -3 "$OUT/sweep-latin1.json")"
 python3 -c 'import json, sys; json.load(open(sys.argv[1], encoding="utf-8")); json.load(open(sys.argv[2], encoding="utf-8"))' "$OUT/sweep-latin1/report.json" "$OUT/sweep-latin1.json" && ok || bad "regr01 report is not UTF-8 JSON"
 node "$VALIDATE" "$OUT"/sweep-latin1/*.glb > "$OUT/validation.txt" && ok || { bad "validator (regr01):"; grep -v '"errors":0' "$OUT/validation.txt"; }
-# What static LODs cannot carry (a skin, its animation) is said on stderr by simplify and sweep,
-# and sweep's report.json lists it under input.warnings; the LODs are still written.
+# Skinned assets stay skinned: every LOD of every method (and a baked one) carries the skeleton,
+# joints, weights and animation, Draco-compressed or not, and validates. Khronos' SimpleSkin
+# (assimp's test models) and a generated skinned arm (closed, so the voxel method has a volume).
+skinned() { python3 -c '
+import json, struct, sys
+for f in sys.argv[1:]:
+    b = open(f, "rb").read(); n = struct.unpack("<I", b[12:16])[0]; j = json.loads(b[20:20 + n])
+    prims = [p for m in j["meshes"] for p in m["primitives"]]
+    assert len(j.get("skins", [])) == 1 and len(j.get("animations", [])) == 1, f
+    assert all("JOINTS_0" in p["attributes"] and "WEIGHTS_0" in p["attributes"] for p in prims), f
+    assert all(n.get("skin") == 0 for n in j["nodes"] if "mesh" in n), f' "$@"; }
 "$LODSMITH" simplify "$M/glTF2/simple_skin/simple_skin.gltf" -o "$OUT/skin.glb" --ratio 0.5 > /dev/null 2> "$OUT/skin.err" && ok || bad "simplify simple_skin"
-grep -q "warning: 1 skinned mesh instance(s)" "$OUT/skin.err" && ok || bad "simplify did not warn about the skin: $(cat "$OUT/skin.err")"
-"$LODSMITH" simplify "$M/glTF2/simple_skin/simple_skin.gltf" -o "$OUT/skin.glb" --ratio 0.5 --json 2> /dev/null | python3 -c 'import json, sys; w = json.load(sys.stdin)["warnings"]; assert len(w) == 2 and "skinned" in w[0], w' && ok || bad "simplify --json warnings"
-"$LODSMITH" sweep "$M/glTF2/simple_skin/simple_skin.gltf" -o "$OUT/sweep-skin" --methods direct --score-grid 64 > /dev/null 2> "$OUT/sweep-skin.err" && ok || bad "sweep simple_skin"
-grep -q "lodsmith sweep: .*warning: 1 animation(s) are not carried over" "$OUT/sweep-skin.err" && ok || bad "sweep did not warn: $(cat "$OUT/sweep-skin.err")"
-python3 -c 'import json, sys; w = json.load(open(sys.argv[1]))["input"]["warnings"]; assert any("skinned" in x for x in w), w' "$OUT/sweep-skin/report.json" && ok || bad "report.json input.warnings"
+[ ! -s "$OUT/skin.err" ] && ok || bad "simplify simple_skin warned: $(cat "$OUT/skin.err")"
+"$LODSMITH" simplify "$M/glTF2/simple_skin/simple_skin.gltf" -o "$OUT/skin-plain.glb" --ratio 0.5 --no-draco > /dev/null 2>&1 && ok || bad "simplify simple_skin --no-draco"
+skinned "$OUT/skin.glb" "$OUT/skin-plain.glb" && ok || bad "simple_skin's LOD lost its skin"
+python3 "$(dirname "$0")/skinned_arm.py" "$OUT/arm.gltf" && ok || bad "skinned_arm.py"
+"$LODSMITH" sweep "$OUT/arm.gltf" -o "$OUT/sweep-arm" --methods direct,voxel,meshopt --score-grid 64 > /dev/null 2> "$OUT/sweep-arm.err" && ok || bad "sweep arm.gltf: $(cat "$OUT/sweep-arm.err")"
+python3 -c 'import json, sys; w = json.load(open(sys.argv[1]))["input"]["warnings"]; assert w == [], w' "$OUT/sweep-arm/report.json" && ok || bad "the arm's report has warnings"
+"$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-voxel.glb" --method voxel --voxel-grid 96 --ratio 0.2 > /dev/null 2>&1 && ok || bad "simplify arm --method voxel"
+"$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-meshopt.glb" --method meshopt --ratio 0.2 > /dev/null 2>&1 && ok || bad "simplify arm --method meshopt"
+"$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-baked.glb" --ratio 0.2 --texture bake > /dev/null 2>&1 && ok || bad "simplify arm --texture bake"
+skinned "$OUT"/sweep-arm/*.glb "$OUT"/arm-*.glb && ok || bad "an arm LOD lost its skin"
+node "$VALIDATE" "$OUT/skin.glb" "$OUT/skin-plain.glb" "$OUT"/sweep-arm/*.glb "$OUT"/arm-*.glb > "$OUT/validation.txt" && ok || { bad "validator (skinned):"; grep -v '"errors":0' "$OUT/validation.txt"; }
+# What LODs cannot carry (morph targets and the animation of their weights) is said on stderr by
+# simplify and sweep, and sweep's report.json lists it under input.warnings; the LODs are still written.
+MORPH="$M/glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf"
+"$LODSMITH" simplify "$MORPH" -o "$OUT/morph.glb" --ratio 0.5 > /dev/null 2> "$OUT/morph.err" && ok || bad "simplify AnimatedMorphCube"
+grep -q "warning: 1 primitive(s) with morph targets" "$OUT/morph.err" && ok || bad "simplify did not warn about the morph targets: $(cat "$OUT/morph.err")"
+"$LODSMITH" simplify "$MORPH" -o "$OUT/morph.glb" --ratio 0.5 --json 2> /dev/null | python3 -c 'import json, sys; w = json.load(sys.stdin)["warnings"]; assert len(w) == 2 and "morph targets" in w[0] and "weights" in w[1], w' && ok || bad "simplify --json warnings"
+"$LODSMITH" sweep "$MORPH" -o "$OUT/sweep-morph" --methods direct --score-grid 64 > /dev/null 2> "$OUT/sweep-morph.err" && ok || bad "sweep AnimatedMorphCube"
+grep -q "lodsmith sweep: .*warning: 1 animation channel(s) of morph target weights: dropped" "$OUT/sweep-morph.err" && ok || bad "sweep did not warn: $(cat "$OUT/sweep-morph.err")"
+python3 -c 'import json, sys; w = json.load(open(sys.argv[1]))["input"]["warnings"]; assert any("morph targets" in x for x in w), w' "$OUT/sweep-morph/report.json" && ok || bad "report.json input.warnings"
 python3 -c 'import json, sys; assert json.load(open(sys.argv[1]))["input"]["warnings"] == []' "$OUT/sweep-a/report.json" && ok || bad "a static asset's report has warnings"
 # An original with no inside (a flat card): every candidate scores 1, and the user is told the
 # volumetric score cannot rank them (stderr, report.json); score says so too.

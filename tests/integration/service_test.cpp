@@ -130,14 +130,27 @@ TEST(Service, SubmitWatchFetchGivesTheBytesOfALocalSweep) {
   // `jobs` lists it; `fetch` gets the same files again.
   EXPECT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " jobs --server " + server.address() + " > " + (dir / "jobs.txt").string()), 0);
   EXPECT_NE(ReadAll(dir / "jobs.txt").find("succeeded"), std::string::npos);
-  // What the LODs cannot carry (a skin and its animation) reaches the submitting user from the
-  // job's report.
+  // A skinned asset's LODs come back skinned from the server (its skeleton, joints, weights and
+  // animation), and no warning says otherwise (the strip's one warning is that it encloses no
+  // volume to score); what LODs cannot carry (morph targets) reaches the
+  // submitting user from the job's report.
   const fs::path skin = fs::path(LODSMITH_ASSIMP_MODELS) / "glTF2" / "simple_skin" / "simple_skin.gltf";
   ASSERT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " submit " + skin.string() + " --server " + server.address() + " -o " +
                   (dir / "skin").string() + " --methods direct --score-grid 64 > /dev/null 2> " + (dir / "skin.txt").string()),
             0)
       << ReadAll(dir / "skin.txt");
-  EXPECT_NE(ReadAll(dir / "skin.txt").find("warning: 1 skinned mesh instance(s)"), std::string::npos) << ReadAll(dir / "skin.txt");
+  EXPECT_EQ(ReadAll(dir / "skin.txt").find("skinned"), std::string::npos) << ReadAll(dir / "skin.txt");
+  for (const char* file : {"lod1.glb", "lods.glb"}) {
+    const std::string glb = ReadAll(dir / "skin" / file);
+    for (const char* key : {"\"skins\"", "\"animations\"", "\"JOINTS_0\"", "\"WEIGHTS_0\""})
+      EXPECT_NE(glb.find(key), std::string::npos) << file << " has no " << key;
+  }
+  const fs::path morph = fs::path(LODSMITH_ASSIMP_MODELS) / "glTF2" / "glTF-Sample-Models" / "AnimatedMorphCube-glTF" / "AnimatedMorphCube.gltf";
+  ASSERT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " submit " + morph.string() + " --server " + server.address() + " -o " +
+                  (dir / "morph").string() + " --methods direct --score-grid 64 > /dev/null 2> " + (dir / "morph.txt").string()),
+            0)
+      << ReadAll(dir / "morph.txt");
+  EXPECT_NE(ReadAll(dir / "morph.txt").find("warning: 1 primitive(s) with morph targets"), std::string::npos) << ReadAll(dir / "morph.txt");
   EXPECT_EQ(ReadAll(dir / "submit.txt").find("warning:"), std::string::npos) << "jaiqua has nothing to warn about";
   EXPECT_EQ(out.find("surface distance"), std::string::npos) << "jaiqua is ranked by its volumetric score";
   // A flat card has no inside to score: the job ranks by surface distance, and the user's table

@@ -224,5 +224,95 @@ TEST(ExportLodChain, OneNodePerLodSharedTexturesAndMsftLod) {
   EXPECT_FALSE(ExportLodChainGlb({&*box}, {0.5, 0.1}).ok());  // one coverage value per LOD
 }
 
+
+// The arm of the skin tests with a wave on its elbow and a static box beside it.
+Scene AnimatedArm() {
+  Scene arm = test::SkinnedArm(11, 8);
+  AnimationTrack t;
+  t.node = 1;
+  t.path = AnimationTrack::Path::kRotation;
+  t.times = {0, 0.5f, 1};
+  t.values = {0, 0, 0, 1, 0, 0, 0.3826834f, 0.9238795f, 0, 0, 0.7071068f, 0.7071068f};
+  arm.animations.push_back({"wave", {t}});
+  arm.primitives.push_back(test::BoxPrimitive({1, 0, 0}, {1.5f, 0.5f, 0.5f}));
+  return arm;
+}
+
+TEST(Export, SkinsTheirSkeletonAndAnimationsRoundTrip) {
+  const Scene arm = AnimatedArm();
+  for (bool draco : {false, true}) {
+    ExportOptions o;
+    o.draco = draco;
+    auto back = RoundTrip(arm, o);
+    ASSERT_TRUE(back.ok()) << back.status().message();
+    EXPECT_TRUE(back->warnings.empty()) << back->warnings[0];
+    ASSERT_EQ(back->nodes.size(), 2u);
+    EXPECT_EQ(back->nodes[0].name, "shoulder");
+    EXPECT_EQ(back->nodes[1].parent, 0);
+    EXPECT_EQ(back->nodes[1].translation, arm.nodes[1].translation);
+    ASSERT_EQ(back->skins.size(), 1u);
+    EXPECT_EQ(back->skins[0].joints, arm.skins[0].joints);
+    EXPECT_EQ(back->skins[0].inverse_bind, arm.skins[0].inverse_bind);
+    ASSERT_EQ(back->animations.size(), 1u);
+    EXPECT_EQ(back->animations[0].name, "wave");
+    ASSERT_EQ(back->animations[0].tracks.size(), 1u);
+    EXPECT_EQ(back->animations[0].tracks[0].node, 1);
+    EXPECT_EQ(back->animations[0].tracks[0].times, arm.animations[0].tracks[0].times);
+    EXPECT_EQ(back->animations[0].tracks[0].values, arm.animations[0].tracks[0].values);
+    ASSERT_EQ(back->primitives.size(), 2u);
+    const Primitive* skinned = nullptr;
+    for (const Primitive& p : back->primitives) {
+      if (p.skin >= 0) skinned = &p;
+      else EXPECT_EQ(p.triangle_count(), 12u);  // the box stays static
+    }
+    ASSERT_NE(skinned, nullptr);
+    // Every vertex keeps its influences exactly (Draco codes them losslessly), found by position.
+    const Primitive& src = arm.primitives[0];
+    ASSERT_EQ(skinned->positions.size(), src.positions.size());
+    for (size_t v = 0; v < src.positions.size(); ++v) {
+      size_t best = 0;
+      double best_d = 1e30;
+      for (size_t w = 0; w < skinned->positions.size(); ++w) {
+        double d = 0;
+        for (int k = 0; k < 3; ++k) d += std::pow(double(skinned->positions[w][k]) - src.positions[v][k], 2);
+        if (d < best_d) best_d = d, best = w;
+      }
+      ASSERT_LT(best_d, 1e-6) << v;
+      EXPECT_EQ(skinned->joints[best], src.joints[v]) << v;
+      EXPECT_EQ(skinned->weights[best], src.weights[v]) << v;
+    }
+  }
+}
+
+TEST(ExportLodChain, SkinnedLodsShareOneSkeleton) {
+  const Scene arm = AnimatedArm();
+  auto glb = ExportLodChainGlb({&arm, &arm}, {0.5, 0.1});
+  ASSERT_TRUE(glb.ok()) << glb.status().message();
+  uint32_t json_len;
+  std::memcpy(&json_len, glb->data() + 12, 4);
+  const auto j = nlohmann::json::parse(std::string(reinterpret_cast<const char*>(glb->data()) + 20, json_len));
+  // Node 0 and 1: the LODs' skinned meshes (MSFT_lod ids), each with its static box as a child
+  // (nodes 2 and 3), then the skeleton (4, 5), written once, a root of the scene.
+  EXPECT_EQ(j["nodes"][0]["skin"], 0);
+  EXPECT_EQ(j["nodes"][1]["skin"], 0);
+  EXPECT_EQ(j["nodes"][0]["children"], nlohmann::json::array({2}));
+  EXPECT_EQ(j["nodes"][1]["children"], nlohmann::json::array({3}));
+  EXPECT_EQ(j["nodes"][0]["extensions"]["MSFT_lod"]["ids"], nlohmann::json::array({1}));
+  EXPECT_EQ(j["skins"].size(), 1u);
+  EXPECT_EQ(j["skins"][0]["joints"], nlohmann::json::array({4, 5}));
+  EXPECT_EQ(j["animations"].size(), 1u);
+  EXPECT_EQ(j["scenes"][0]["nodes"], nlohmann::json::array({0, 4}));
+  auto dir = test::TempDir();
+  ASSERT_TRUE(WriteFileBytes(dir / "lods.glb", *glb).ok());
+  auto back = ImportScene(dir / "lods.glb");  // the most detailed LOD, skinned
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  EXPECT_EQ(back->triangle_count(), arm.triangle_count());
+  EXPECT_EQ(back->skins.size(), 1u);
+  // LODs of different originals cannot share a file's one skeleton.
+  Scene other = arm;
+  other.nodes.push_back(other.nodes[1]);
+  EXPECT_FALSE(ExportLodChainGlb({&arm, &other}, {0.5, 0.1}).ok());
+}
+
 }  // namespace
 }  // namespace lodsmith

@@ -268,8 +268,9 @@ TEST(ImportReal, TexturesOnASecondUvSetAreKeptAndAThirdSetIsDroppedAndNamed) {
   std::filesystem::remove_all(dir);
 }
 
-// Skins, morph targets and animations cannot be carried into static LODs: each is named once.
-TEST(ImportReal, SkinsMorphTargetsAndAnimationsAreReportedNotSilentlyDropped) {
+// Skins and the animations of their joints are carried (Khronos' SimpleSkin tutorial asset, in
+// assimp's test models); morph targets cannot be, and are named once.
+TEST(ImportReal, SkinsAndTheirAnimationsAreCarriedMorphTargetsReported) {
   auto has = [](const Scene& s, const std::string& what) {
     return std::any_of(s.warnings.begin(), s.warnings.end(),
                        [&](const std::string& w) { return w.find(what) != std::string::npos; });
@@ -277,18 +278,49 @@ TEST(ImportReal, SkinsMorphTargetsAndAnimationsAreReportedNotSilentlyDropped) {
   auto skin = ImportScene(Assimp("glTF2/simple_skin/simple_skin.gltf"));
   ASSERT_TRUE(skin.ok()) << skin.status().ToString();
   EXPECT_EQ(skin->triangle_count(), 8u);
-  EXPECT_TRUE(has(*skin, "1 skinned mesh instance(s) (first: node 0)"));
-  EXPECT_TRUE(has(*skin, "1 animation(s) are not carried over"));
-  EXPECT_FALSE(has(*skin, "morph"));
+  EXPECT_TRUE(skin->warnings.empty()) << skin->warnings[0];
+  // Nodes 0 (the mesh's, the skeleton's parent) -> 1 (joint 0, at y = 1) -> 2 (joint 1).
+  ASSERT_EQ(skin->nodes.size(), 3u);
+  EXPECT_EQ(skin->nodes[0].parent, -1);
+  EXPECT_EQ(skin->nodes[1].parent, 0);
+  EXPECT_EQ(skin->nodes[2].parent, 1);
+  EXPECT_EQ(skin->nodes[1].translation, (std::array<double, 3>{0, 1, 0}));
+  ASSERT_EQ(skin->skins.size(), 1u);
+  EXPECT_EQ(skin->skins[0].joints, (std::vector<int>{1, 2}));
+  ASSERT_EQ(skin->skins[0].inverse_bind.size(), 2u);
+  EXPECT_EQ(skin->skins[0].inverse_bind[1][13], -1.0f);  // the file's: the inverse of y = 1
+  const Primitive& p = skin->primitives.at(0);
+  EXPECT_EQ(p.skin, 0);
+  ASSERT_EQ(p.joints.size(), 10u);
+  // The file's weights: rows at y = 0, 0.5, 1, 1.5, 2 go from joint 0 to joint 1 in quarters.
+  for (size_t v = 0; v < 10; ++v) {
+    const float w1 = float(v / 2) * 0.25f;
+    float got = 0;
+    for (int k = 0; k < 4; ++k) got += p.joints[v][k] == 1 ? p.weights[v][k] : 0;
+    EXPECT_FLOAT_EQ(got, w1) << v;
+    EXPECT_FLOAT_EQ(p.weights[v][0] + p.weights[v][1] + p.weights[v][2] + p.weights[v][3], 1.0f);
+  }
+  ASSERT_EQ(skin->animations.size(), 1u);
+  ASSERT_EQ(skin->animations[0].tracks.size(), 1u);
+  const AnimationTrack& t = skin->animations[0].tracks[0];
+  EXPECT_EQ(t.node, 2);
+  EXPECT_EQ(t.path, AnimationTrack::Path::kRotation);
+  EXPECT_EQ(t.times.size(), 12u);
+  EXPECT_EQ(t.values.size(), 48u);
+  EXPECT_FLOAT_EQ(t.times[11], 5.5f);
+
   auto morph = ImportScene(Assimp("glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf"));
   ASSERT_TRUE(morph.ok()) << morph.status().ToString();
   EXPECT_EQ(morph->triangle_count(), 12u);
   EXPECT_TRUE(has(*morph, "1 primitive(s) with morph targets"));
+  EXPECT_TRUE(has(*morph, "1 animation channel(s) of morph target weights: dropped"));
   EXPECT_FALSE(has(*morph, "skinned"));
+  EXPECT_TRUE(morph->animations.empty());
   // A static asset warns about none of them.
   auto box = ImportScene(Assimp("glTF2/BoxTextured-glTF/BoxTextured.gltf"));
   ASSERT_TRUE(box.ok()) << box.status().ToString();
   EXPECT_FALSE(has(*box, "skinned") || has(*box, "morph") || has(*box, "animation"));
+  EXPECT_TRUE(box->nodes.empty() && box->skins.empty());
 }
 
 struct BadCase {
@@ -1093,6 +1125,94 @@ TEST(ImportPlyStl, BinaryBigEndianPolygonsAndColoursAreRead) {
   EXPECT_FLOAT_EQ(s->primitives[0].colors[0][0], 1.0f);
   EXPECT_FLOAT_EQ(s->primitives[0].colors[0][1], 0.0f);
   EXPECT_FLOAT_EQ(s->primitives[0].positions[2][1], 1.0f);
+}
+
+// A skinned triangle whose skin, weights or keyframes are broken in one way each: the mesh still
+// imports, static where its skin cannot be used, and the warning names the problem.
+TEST(ImportBad, BrokenSkinsLeaveTheMeshStaticAndSayWhy) {
+  // Positions (36 bytes), JOINTS_0 as bytes (12), WEIGHTS_0 (48), one inverse bind matrix per
+  // joint (2 x 64), keyframe times (8) and rotations (32).
+  Bytes bin;
+  auto put = [&](const void* data, size_t n) {
+    const auto* b = static_cast<const uint8_t*>(data);
+    bin.insert(bin.end(), b, b + n);
+  };
+  const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  const uint8_t joints[12] = {0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0};
+  const float weights[12] = {1, 0, 0, 0, 1, 0, 0, 0, 0.5f, 0.5f, 0, 0};
+  const float id[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  const float times[2] = {0, 1};
+  const float rot[8] = {0, 0, 0, 1, 0, 0, 0.7071068f, 0.7071068f};
+  put(pos, 36), put(joints, 12), put(weights, 48), put(id, 64), put(id, 64), put(times, 8), put(rot, 32);
+  const nlohmann::json good = nlohmann::json::parse(R"({"asset":{"version":"2.0"},"scenes":[{"nodes":[0,1]}],
+    "nodes":[{"mesh":0,"skin":0},{"name":"root","children":[2]},{"name":"tip","translation":[0,1,0]}],
+    "skins":[{"joints":[1,2],"inverseBindMatrices":3}],
+    "meshes":[{"primitives":[{"attributes":{"POSITION":0,"JOINTS_0":1,"WEIGHTS_0":2}}]}],
+    "animations":[{"channels":[{"sampler":0,"target":{"node":2,"path":"rotation"}}],
+                   "samplers":[{"input":4,"output":5}]}],
+    "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]},
+                 {"bufferView":1,"componentType":5121,"count":3,"type":"VEC4"},
+                 {"bufferView":2,"componentType":5126,"count":3,"type":"VEC4"},
+                 {"bufferView":3,"componentType":5126,"count":2,"type":"MAT4"},
+                 {"bufferView":4,"componentType":5126,"count":2,"type":"SCALAR","min":[0],"max":[1]},
+                 {"bufferView":5,"componentType":5126,"count":2,"type":"VEC4"}],
+    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":12},
+                   {"buffer":0,"byteOffset":48,"byteLength":48},{"buffer":0,"byteOffset":96,"byteLength":128},
+                   {"buffer":0,"byteOffset":224,"byteLength":8},{"buffer":0,"byteOffset":232,"byteLength":32}],
+    "buffers":[{"byteLength":264}]})");
+  auto s = ImportBytes(MakeGlb(good.dump(), bin), "skin.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_TRUE(s->warnings.empty()) << s->warnings[0];
+  ASSERT_EQ(s->primitives.size(), 1u);
+  EXPECT_EQ(s->primitives[0].skin, 0);
+  EXPECT_EQ(s->nodes.size(), 2u);  // the joints; the mesh's node is nobody's parent
+  EXPECT_EQ(s->animations.size(), 1u);
+
+  struct Case {
+    std::function<void(nlohmann::json&, Bytes&)> change;
+    const char* warning;  // a substring of one warning; the primitive is static when it names a skin problem
+    bool is_static;
+  };
+  const std::vector<Case> cases = {
+      {[](nlohmann::json&, Bytes& b) { b[36 + 9] = 7; }, "JOINTS_0 of vertex 2 is 7", true},
+      {[](nlohmann::json&, Bytes& b) {
+         const float nan = std::nanf("");
+         std::memcpy(&b[48 + 16], &nan, 4);
+       }, "WEIGHTS_0 of vertex 1 is nan", true},
+      {[](nlohmann::json&, Bytes& b) { std::memset(&b[48 + 32], 0, 16); }, "the weights of vertex 2 are all zero", true},
+      {[](nlohmann::json& j, Bytes&) { j["accessors"][3]["count"] = 1, j["bufferViews"][3]["byteLength"] = 64; },
+       "1 inverse bind matrices for 2 joints", true},
+      {[](nlohmann::json& j, Bytes&) { j["skins"][0]["joints"] = {1, 1}; }, "node 1 is joint 0 and 1", true},
+      {[](nlohmann::json& j, Bytes&) { j["skins"][0]["joints"] = {1, 9}; }, "joint 1 is node 9, which does not exist", true},
+      {[](nlohmann::json& j, Bytes&) { j["meshes"][0]["primitives"][0]["attributes"].erase("JOINTS_0"); },
+       "it has no JOINTS_0 and WEIGHTS_0", true},
+      {[](nlohmann::json&, Bytes& b) {
+         const float t = 0;
+         std::memcpy(&b[224 + 4], &t, 4);
+       }, "keyframe times are not non-negative and strictly increasing (key 1)", false},
+      {[](nlohmann::json& j, Bytes&) { j["animations"][0]["channels"][0]["target"]["node"] = 0; },
+       "1 animation channel(s) move nodes that are not part of a carried skeleton", false},
+      {[](nlohmann::json& j, Bytes&) { j["animations"][0]["samplers"][0]["interpolation"] = "CUBICSPLINE"; },
+       "2 keyframes but 2 output values", false},
+  };
+  for (const Case& c : cases) {
+    nlohmann::json j = good;
+    Bytes b = bin;
+    c.change(j, b);
+    auto t = ImportBytes(MakeGlb(j.dump(), b), "broken.glb");
+    ASSERT_TRUE(t.ok()) << c.warning << ": " << t.status().ToString();
+    EXPECT_TRUE(std::any_of(t->warnings.begin(), t->warnings.end(), [&](const std::string& w) { return w.find(c.warning) != std::string::npos; }))
+        << c.warning << " not in: " << (t->warnings.empty() ? "(none)" : t->warnings[0]);
+    ASSERT_EQ(t->primitives.size(), 1u);
+    EXPECT_EQ(t->primitives[0].skin < 0, c.is_static) << c.warning;
+    if (!c.is_static) EXPECT_TRUE(t->animations.empty()) << c.warning;
+  }
+  // A skin that does not exist is an error in the file, not a skin problem.
+  nlohmann::json j = good;
+  j["nodes"][0]["skin"] = 4;
+  auto t = ImportBytes(MakeGlb(j.dump(), bin), "no-skin.glb");
+  ASSERT_FALSE(t.ok());
+  EXPECT_NE(t.status().message().find("node 0 references skin 4 which does not exist"), std::string::npos) << t.status().message();
 }
 
 }  // namespace

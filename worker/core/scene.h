@@ -1,6 +1,7 @@
 // The plain-data scene model every pipeline stage works on: a flattened list of indexed triangle
 // primitives in world space (node transforms applied, instances expanded), plus the materials,
-// textures, images and samplers the exporter needs to write them back.
+// textures, images and samplers the exporter needs to write them back, and for skinned
+// primitives their skeletons (nodes, skins) and the animations that move them.
 #pragma once
 
 #include <array>
@@ -66,6 +67,47 @@ struct Material {
   bool double_sided = false;
 };
 
+// A node of the skeleton a skinned primitive moves with (a joint, or an ancestor of one), with
+// its local transform: `matrix` when `has_matrix` (column-major), else translation, rotation
+// (quaternion x, y, z, w) and scale. Parents come before their children.
+struct Node {
+  std::string name;
+  int parent = -1;  // index into Scene::nodes, -1 = a root
+  bool has_matrix = false;
+  std::array<double, 16> matrix = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  std::array<double, 3> translation = {0, 0, 0};
+  std::array<double, 4> rotation = {0, 0, 0, 1};
+  std::array<double, 3> scale = {1, 1, 1};
+};
+
+// A glTF skin. `inverse_bind` (column-major, one per joint) maps the scene's world-space bind
+// positions (Primitive::positions, node transforms applied) to each joint's space.
+struct Skin {
+  std::string name;
+  std::vector<int> joints;  // indices into Scene::nodes, no repeats
+  std::vector<std::array<float, 16>> inverse_bind;
+  int skeleton = -1;  // the skeleton's root node, -1 = unset
+};
+
+// Keyframes of one animated node property (glTF animation sampler and channel in one):
+// `times` strictly increasing seconds; `values` has `components` floats (3: translation or
+// scale, 4: rotation) per key, three times as many for cubic splines (in-tangent, value,
+// out-tangent).
+struct AnimationTrack {
+  int node = -1;  // index into Scene::nodes
+  enum class Path { kTranslation, kRotation, kScale } path = Path::kTranslation;
+  enum class Interpolation { kLinear, kStep, kCubicSpline } interpolation = Interpolation::kLinear;
+  std::vector<float> times;
+  std::vector<float> values;
+};
+
+struct Animation {
+  std::string name;
+  std::vector<AnimationTrack> tracks;
+};
+
+using Joints = std::array<uint16_t, 4>;
+
 // An indexed triangle list. Attribute arrays are either empty or have positions.size() entries.
 struct Primitive {
   std::string name;  // "<mesh name>/<primitive index>" of the source
@@ -74,6 +116,11 @@ struct Primitive {
   std::vector<Vec2> uv0;     // TEXCOORD_0, glTF convention (origin top-left)
   std::vector<Vec2> uv1;     // TEXCOORD_1: a second UV set (lightmaps, occlusion, detail maps)
   std::vector<Vec4> colors;  // COLOR_0 as linear RGBA
+  // Skinning (JOINTS_0 / WEIGHTS_0): with `skin` >= 0, four influences per vertex, indices into
+  // that skin's joints, weights non-negative and summing to 1 (unused slots: joint 0, weight 0).
+  int skin = -1;  // index into Scene::skins, -1 = a static primitive
+  std::vector<Joints> joints;
+  std::vector<Vec4> weights;
   std::vector<uint32_t> indices;  // 3 per triangle
   int material = -1;              // index into Scene::materials, -1 = default material
 
@@ -95,6 +142,9 @@ struct Scene {
   std::vector<Texture> textures;
   std::vector<Image> images;
   std::vector<Sampler> samplers;
+  std::vector<Node> nodes;  // the skeletons of skinned primitives (empty for static scenes)
+  std::vector<Skin> skins;
+  std::vector<Animation> animations;  // of those nodes
   std::vector<std::string> warnings;  // non-fatal import notes (skipped primitives, ...)
 
   size_t triangle_count() const;

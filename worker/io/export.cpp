@@ -13,11 +13,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <map>
 #include <string_view>
 #include <limits>
+#include <type_traits>
 
 #include "core/triangle_mesh.h"
 #include "io/image_io.h"
@@ -27,7 +29,7 @@ namespace {
 
 using json = nlohmann::json;
 
-constexpr int kFloat = 5126, kUShort = 5123, kUInt = 5125;
+constexpr int kFloat = 5126, kUByte = 5121, kUShort = 5123, kUInt = 5125;
 // See the Draco branch of the primitive export: about half a second of edgebreaker (one vertex
 // in 20,000 triangles).
 constexpr uint64_t kMaxDracoFanWork = 400'000'000;
@@ -77,10 +79,18 @@ json MinMaxAccessor(const std::vector<float>& xyz, size_t count) {
   return {{"min", lo}, {"max", hi}};
 }
 
+template <typename T>
+constexpr draco::DataType DracoTypeOf() {
+  if constexpr (std::is_same_v<T, uint8_t>) return draco::DT_UINT8;
+  else if constexpr (std::is_same_v<T, uint16_t>) return draco::DT_UINT16;
+  else return draco::DT_FLOAT32;
+}
+
 template <typename T, size_t N>
 int AddGenericAttribute(draco::Mesh& mesh, draco::GeometryAttribute::Type type, const std::vector<std::array<T, N>>& values) {
+  static_assert(std::is_same_v<T, float> || std::is_same_v<T, uint8_t> || std::is_same_v<T, uint16_t>);
   draco::GeometryAttribute ga;
-  ga.Init(type, nullptr, N, draco::DT_FLOAT32, false, sizeof(float) * N, 0);
+  ga.Init(type, nullptr, N, DracoTypeOf<T>(), false, sizeof(T) * N, 0);
   const int id = mesh.AddAttribute(ga, true, uint32_t(values.size()));
   auto* att = mesh.attribute(id);
   for (size_t i = 0; i < values.size(); ++i) att->SetAttributeValue(draco::AttributeValueIndex(uint32_t(i)), values[i].data());
@@ -94,8 +104,24 @@ struct EncodedPrimitive {
   uint32_t num_points = 0;
   uint32_t num_faces = 0;
   std::vector<float> decoded_positions;  // for min/max
-  int pos_id = -1, normal_id = -1, uv_id = -1, uv1_id = -1, color_id = -1;
+  int pos_id = -1, normal_id = -1, uv_id = -1, uv1_id = -1, color_id = -1, joints_id = -1, weights_id = -1;
+  bool joints_8bit = false;
 };
+
+// JOINTS_0 as bytes when every index fits (a skin of at most 256 joints), else as shorts.
+bool JointsFitBytes(const Primitive& p) {
+  for (const Joints& j : p.joints)
+    for (uint16_t k : j)
+      if (k > 255) return false;
+  return true;
+}
+
+std::vector<std::array<uint8_t, 4>> JointBytes(const std::vector<Joints>& joints) {
+  std::vector<std::array<uint8_t, 4>> out(joints.size());
+  for (size_t i = 0; i < joints.size(); ++i)
+    for (int k = 0; k < 4; ++k) out[i][k] = uint8_t(joints[i][k]);
+  return out;
+}
 
 StatusOr<EncodedPrimitive> EncodeDraco(const Primitive& p, const DracoOptions& o, bool sequential) {
   draco::Mesh mesh;
@@ -106,6 +132,12 @@ StatusOr<EncodedPrimitive> EncodeDraco(const Primitive& p, const DracoOptions& o
   if (!p.uv0.empty()) e.uv_id = AddGenericAttribute(mesh, draco::GeometryAttribute::TEX_COORD, p.uv0);
   if (!p.uv1.empty()) e.uv1_id = AddGenericAttribute(mesh, draco::GeometryAttribute::TEX_COORD, p.uv1);
   if (!p.colors.empty()) e.color_id = AddGenericAttribute(mesh, draco::GeometryAttribute::COLOR, p.colors);
+  if (p.skin >= 0) {  // lossless: joints are indices, and quantized weights would no longer sum to 1
+    e.joints_8bit = JointsFitBytes(p);
+    e.joints_id = e.joints_8bit ? AddGenericAttribute(mesh, draco::GeometryAttribute::GENERIC, JointBytes(p.joints))
+                                : AddGenericAttribute(mesh, draco::GeometryAttribute::GENERIC, p.joints);
+    e.weights_id = AddGenericAttribute(mesh, draco::GeometryAttribute::GENERIC, p.weights);
+  }
   const size_t nf = p.indices.size() / 3;
   mesh.SetNumFaces(nf);
   for (size_t f = 0; f < nf; ++f) {
@@ -166,8 +198,9 @@ class GlbWriter {
  public:
   explicit GlbWriter(const ExportOptions& options) : options_(options) {}
 
-  // The scene's primitives as one mesh; returns the mesh index.
-  StatusOr<int> AddMesh(const Scene& scene, const std::string& name) {
+  // The scene's primitives with skin `skin` (-1: the static ones) as one mesh; returns the mesh
+  // index.
+  StatusOr<int> AddMesh(const Scene& scene, const std::string& name, int skin = -1) {
     // Keep only what the primitives use, renumbered densely; equal materials, textures and images
     // of several scenes (the LODs of one asset) are written once.
     std::vector<int> material_map(scene.materials.size(), -1), texture_map(scene.textures.size(), -1),
@@ -248,7 +281,7 @@ class GlbWriter {
 
     json prims = json::array();
     for (const Primitive& p : scene.primitives) {
-      if (p.indices.empty()) continue;
+      if (p.indices.empty() || p.skin != skin) continue;
       json jp = {{"mode", 4}};
       ASSIGN_OR_RETURN(int mat, material_index(p.material));
       if (mat >= 0) jp["material"] = mat;
@@ -285,6 +318,12 @@ class GlbWriter {
           attrs["COLOR_0"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC4"}});
           ext_attrs["COLOR_0"] = e.color_id;
         }
+        if (e.joints_id >= 0) {
+          attrs["JOINTS_0"] = glb.AddAccessor({{"componentType", e.joints_8bit ? kUByte : kUShort}, {"count", e.num_points}, {"type", "VEC4"}});
+          ext_attrs["JOINTS_0"] = e.joints_id;
+          attrs["WEIGHTS_0"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC4"}});
+          ext_attrs["WEIGHTS_0"] = e.weights_id;
+        }
         jp["indices"] = glb.AddAccessor({{"componentType", e.num_points <= 65535 ? kUShort : kUInt},
                                          {"count", size_t(e.num_faces) * 3}, {"type", "SCALAR"}});
         jp["extensions"] = {{"KHR_draco_mesh_compression", {{"bufferView", view}, {"attributes", ext_attrs}}}};
@@ -309,6 +348,18 @@ class GlbWriter {
         if (!p.colors.empty())
           attrs["COLOR_0"] = glb.AddAccessor({{"bufferView", glb.AddView(p.colors.data(), n * sizeof(Vec4), kArrayBuffer)},
                                               {"componentType", kFloat}, {"count", n}, {"type", "VEC4"}});
+        if (p.skin >= 0) {
+          if (JointsFitBytes(p)) {
+            const auto bytes = JointBytes(p.joints);
+            attrs["JOINTS_0"] = glb.AddAccessor({{"bufferView", glb.AddView(bytes.data(), n * 4, kArrayBuffer)},
+                                                 {"componentType", kUByte}, {"count", n}, {"type", "VEC4"}});
+          } else {
+            attrs["JOINTS_0"] = glb.AddAccessor({{"bufferView", glb.AddView(p.joints.data(), n * sizeof(Joints), kArrayBuffer)},
+                                                 {"componentType", kUShort}, {"count", n}, {"type", "VEC4"}});
+          }
+          attrs["WEIGHTS_0"] = glb.AddAccessor({{"bufferView", glb.AddView(p.weights.data(), n * sizeof(Vec4), kArrayBuffer)},
+                                                {"componentType", kFloat}, {"count", n}, {"type", "VEC4"}});
+        }
         if (n <= 65535) {
           std::vector<uint16_t> idx(p.indices.begin(), p.indices.end());
           jp["indices"] = glb.AddAccessor({{"bufferView", glb.AddView(idx.data(), idx.size() * 2, kElementArrayBuffer)},
@@ -325,11 +376,103 @@ class GlbWriter {
     return int(meshes.size() - 1);
   }
 
+  // The scene's primitives as mesh nodes, one per skin (skinned first, then the static ones; a
+  // node with a skin sits at the root and has no transform, as glTF wants of skinned meshes).
+  // Skin indices are the scene's: one skeleton per file (AddSkeleton).
+  StatusOr<std::vector<json>> AddMeshNodes(const Scene& scene, const std::string& name) {
+    std::vector<int> groups;
+    for (const Primitive& p : scene.primitives)
+      if (!p.indices.empty() && std::find(groups.begin(), groups.end(), p.skin) == groups.end()) groups.push_back(p.skin);
+    std::sort(groups.begin(), groups.end(), [](int a, int b) { return (a < 0) != (b < 0) ? a >= 0 : a < b; });
+    std::vector<json> out;
+    for (int skin : groups) {
+      if (skin >= int(scene.skins.size())) return Internal("primitive of '" + name + "' refers to a skin the scene does not have");
+      const std::string label = skin < 0 || groups.size() == 1 ? name : name + "-skin" + std::to_string(skin);
+      ASSIGN_OR_RETURN(int mesh, AddMesh(scene, label, skin));
+      json node = {{"name", label}, {"mesh", mesh}};
+      if (skin >= 0) node["skin"] = skin;
+      out.push_back(std::move(node));
+    }
+    return out;
+  }
+
+  // The scene's skeleton nodes (appended to `nodes`, their roots to `roots`), skins and
+  // animations. Written once per file: every LOD of a chain shares its original's skeleton.
+  Status AddSkeleton(const Scene& scene, json& nodes, json& roots) {
+    if (scene.nodes.empty() && scene.skins.empty()) return Status::Ok();
+    if (skeleton_written_) return Internal("a second skeleton in one file");
+    skeleton_written_ = true;
+    const size_t base = nodes.size();
+    std::vector<json> children(scene.nodes.size(), json::array());
+    for (size_t i = 0; i < scene.nodes.size(); ++i) {
+      const Node& n = scene.nodes[i];
+      if (n.parent >= int(i)) return Internal("node " + std::to_string(i) + " comes before its parent");
+      if (n.parent >= 0) children[size_t(n.parent)].push_back(base + i);
+      else roots.push_back(base + i);
+    }
+    for (size_t i = 0; i < scene.nodes.size(); ++i) {
+      const Node& n = scene.nodes[i];
+      json jn = json::object();
+      if (!n.name.empty()) jn["name"] = n.name;
+      if (!children[i].empty()) jn["children"] = children[i];
+      if (n.has_matrix) {
+        jn["matrix"] = n.matrix;
+      } else {
+        if (n.translation != std::array<double, 3>{0, 0, 0}) jn["translation"] = n.translation;
+        if (n.rotation != std::array<double, 4>{0, 0, 0, 1}) jn["rotation"] = n.rotation;
+        if (n.scale != std::array<double, 3>{1, 1, 1}) jn["scale"] = n.scale;
+      }
+      nodes.push_back(std::move(jn));
+    }
+    for (const Skin& sk : scene.skins) {
+      if (sk.joints.size() != sk.inverse_bind.size()) return Internal("skin '" + sk.name + "': one inverse bind matrix per joint expected");
+      json joints = json::array();
+      for (int j : sk.joints) {
+        if (j < 0 || j >= int(scene.nodes.size())) return Internal("skin '" + sk.name + "': a joint is not a node");
+        joints.push_back(base + size_t(j));
+      }
+      json js = {{"joints", joints},
+                 {"inverseBindMatrices",
+                  glb.AddAccessor({{"bufferView", glb.AddView(sk.inverse_bind.data(), sk.inverse_bind.size() * 64)},
+                                   {"componentType", kFloat}, {"count", sk.inverse_bind.size()}, {"type", "MAT4"}})}};
+      if (!sk.name.empty()) js["name"] = sk.name;
+      if (sk.skeleton >= 0 && sk.skeleton < int(scene.nodes.size())) js["skeleton"] = base + size_t(sk.skeleton);
+      skins.push_back(std::move(js));
+    }
+    for (const Animation& a : scene.animations) {
+      json samplers_json = json::array(), channels = json::array();
+      for (const AnimationTrack& t : a.tracks) {
+        if (t.node < 0 || t.node >= int(scene.nodes.size()) || t.times.empty()) return Internal("animation '" + a.name + "': a bad track");
+        const int components = t.path == AnimationTrack::Path::kRotation ? 4 : 3;
+        const size_t per_key = t.interpolation == AnimationTrack::Interpolation::kCubicSpline ? 3 : 1;
+        if (t.values.size() != t.times.size() * per_key * size_t(components)) return Internal("animation '" + a.name + "': values do not match times");
+        const auto [lo, hi] = std::minmax_element(t.times.begin(), t.times.end());
+        const int input = glb.AddAccessor({{"bufferView", glb.AddView(t.times.data(), t.times.size() * 4)}, {"componentType", kFloat},
+                                           {"count", t.times.size()}, {"type", "SCALAR"}, {"min", {*lo}}, {"max", {*hi}}});
+        const int output = glb.AddAccessor({{"bufferView", glb.AddView(t.values.data(), t.values.size() * 4)}, {"componentType", kFloat},
+                                            {"count", t.values.size() / size_t(components)}, {"type", components == 4 ? "VEC4" : "VEC3"}});
+        const char* interpolation = t.interpolation == AnimationTrack::Interpolation::kStep          ? "STEP"
+                                    : t.interpolation == AnimationTrack::Interpolation::kCubicSpline ? "CUBICSPLINE"
+                                                                                                     : "LINEAR";
+        const char* path = t.path == AnimationTrack::Path::kRotation ? "rotation" : t.path == AnimationTrack::Path::kScale ? "scale" : "translation";
+        channels.push_back({{"sampler", samplers_json.size()}, {"target", {{"node", base + size_t(t.node)}, {"path", path}}}});
+        samplers_json.push_back({{"input", input}, {"output", output}, {"interpolation", interpolation}});
+      }
+      if (channels.empty()) continue;
+      json ja = {{"channels", channels}, {"samplers", samplers_json}};
+      if (!a.name.empty()) ja["name"] = a.name;
+      animations.push_back(std::move(ja));
+    }
+    return Status::Ok();
+  }
+
   StatusOr<Bytes> Finish(json nodes, json scene_nodes, std::vector<std::string> extensions_used = {}) {
     json root;
     root["asset"] = {{"version", "2.0"}, {"generator", options_.generator}};
     root["meshes"] = meshes;
     root["nodes"] = std::move(nodes);
+    if (!skins.empty()) root["skins"] = skins;
+    if (!animations.empty()) root["animations"] = animations;
     root["scenes"] = json::array({{{"nodes", std::move(scene_nodes)}}});
     root["scene"] = 0;
     if (!materials.empty()) root["materials"] = materials;
@@ -359,6 +502,8 @@ class GlbWriter {
   GlbBuilder glb;
   json materials = json::array(), textures = json::array(), images = json::array(), samplers = json::array();
   json meshes = json::array();
+  json skins = json::array(), animations = json::array();
+  bool skeleton_written_ = false;
   std::map<std::string, int> image_index_;
 };
 
@@ -394,8 +539,14 @@ StatusOr<Bytes> ExportGlb(const Scene& scene, const ExportOptions& options) {
   if (options.draco) RETURN_IF_ERROR(ValidateDracoOptions(options.draco_options));
   if (scene.triangle_count() == 0) return InvalidArgument("nothing to export: the scene has no triangles");
   GlbWriter w(options);
-  ASSIGN_OR_RETURN(int mesh, w.AddMesh(scene, "lodsmith"));
-  return w.Finish(json::array({{{"name", "lodsmith"}, {"mesh", mesh}}}), json::array({0}));
+  ASSIGN_OR_RETURN(std::vector<json> mesh_nodes, w.AddMeshNodes(scene, "lodsmith"));
+  json nodes = json::array(), roots = json::array();
+  for (json& n : mesh_nodes) {
+    roots.push_back(nodes.size());
+    nodes.push_back(std::move(n));
+  }
+  RETURN_IF_ERROR(w.AddSkeleton(scene, nodes, roots));
+  return w.Finish(std::move(nodes), std::move(roots));
 }
 
 StatusOr<Bytes> ExportLodChainGlb(const std::vector<const Scene*>& lods, const std::vector<double>& screen_coverage,
@@ -404,12 +555,31 @@ StatusOr<Bytes> ExportLodChainGlb(const std::vector<const Scene*>& lods, const s
   if (lods.empty()) return InvalidArgument("nothing to export: no LODs");
   if (screen_coverage.size() != lods.size()) return InvalidArgument("one screen-coverage value per LOD is needed");
   GlbWriter w(options);
+  // One node per LOD, ids 0..n-1 (MSFT_lod names them); a LOD with both skinned and static
+  // primitives (or several skins) has its further mesh nodes as the LOD node's children, after
+  // them. The skeleton is the first skinned LOD's; every LOD of one original shares it.
   json nodes = json::array();
+  std::vector<std::vector<json>> extra(lods.size());
+  const Scene* skeleton = nullptr;
   for (size_t i = 0; i < lods.size(); ++i) {
     if (lods[i]->triangle_count() == 0) return InvalidArgument("LOD " + std::to_string(i) + " has no triangles");
-    ASSIGN_OR_RETURN(int mesh, w.AddMesh(*lods[i], "lod" + std::to_string(i)));
-    nodes.push_back({{"name", "lod" + std::to_string(i)}, {"mesh", mesh}});
+    ASSIGN_OR_RETURN(std::vector<json> mesh_nodes, w.AddMeshNodes(*lods[i], "lod" + std::to_string(i)));
+    if (mesh_nodes.empty()) return InvalidArgument("LOD " + std::to_string(i) + " has no triangles");
+    nodes.push_back(std::move(mesh_nodes[0]));
+    extra[i].assign(std::make_move_iterator(mesh_nodes.begin() + 1), std::make_move_iterator(mesh_nodes.end()));
+    if (!lods[i]->skins.empty()) {
+      if (!skeleton) skeleton = lods[i];
+      else if (lods[i]->nodes.size() != skeleton->nodes.size() || lods[i]->skins.size() != skeleton->skins.size())
+        return InvalidArgument("LOD " + std::to_string(i) + " has another skeleton than LOD 0: the LODs of one chain share one");
+    }
   }
+  for (size_t i = 0; i < lods.size(); ++i)
+    for (json& n : extra[i]) {
+      nodes[i]["children"].push_back(nodes.size());
+      nodes.push_back(std::move(n));
+    }
+  json roots = json::array({0});
+  if (skeleton) RETURN_IF_ERROR(w.AddSkeleton(*skeleton, nodes, roots));
   // MSFT_lod: the first node lists the lower LODs; MSFT_screencoverage (in extras) gives the
   // screen-coverage thresholds, one per LOD.
   json ids = json::array();
@@ -418,7 +588,7 @@ StatusOr<Bytes> ExportLodChainGlb(const std::vector<const Scene*>& lods, const s
   nodes[0]["extras"] = {{"MSFT_screencoverage", screen_coverage}};
   std::vector<std::string> used;
   if (lods.size() > 1) used.push_back("MSFT_lod");
-  return w.Finish(nodes, json::array({0}), used);
+  return w.Finish(nodes, roots, used);
 }
 
 }  // namespace lodsmith

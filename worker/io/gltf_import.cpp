@@ -489,17 +489,15 @@ class GltfConverter {
     }
     std::vector<uint8_t> on_path(m_.nodes.size(), 0);
     for (int r : roots) RETURN_IF_ERROR(Visit(r, Identity(), 0, on_path));
+    RETURN_IF_ERROR(ConvertSkeletons());
     // What a static mesh pipeline cannot carry over, said once each rather than dropped silently.
-    if (skinned_ > 0)
-      scene_.warnings.push_back(std::to_string(skinned_) + " skinned mesh instance(s) (first: node " +
-                                std::to_string(first_skinned_) +
-                                "): joints, weights and skeleton are not carried over; the LODs are static meshes "
-                                "in the bind pose, placed by the node's transform");
+    if (static_skinned_ > 0)
+      scene_.warnings.push_back(std::to_string(static_skinned_) + " skinned primitive instance(s) (first: " + first_static_skinned_ +
+                                ") are static meshes in the bind pose: " + static_skinned_why_);
     if (morph_primitives_ > 0)
       scene_.warnings.push_back(std::to_string(morph_primitives_) +
                                 " primitive(s) with morph targets: the targets are dropped (the LODs keep the base shape)");
-    if (!m_.animations.empty())
-      scene_.warnings.push_back(std::to_string(m_.animations.size()) + " animation(s) are not carried over");
+    ConvertAnimations();
     return Status::Ok();
   }
 
@@ -514,15 +512,306 @@ class GltfConverter {
     if (node.mesh >= 0) {
       if (node.mesh >= int(m_.meshes.size())) return OutOfRange("node " + std::to_string(index) + " references mesh " + std::to_string(node.mesh) + " which does not exist");
       if (++instances_ > options_.limits.max_instances) return ResourceExhausted("more than " + std::to_string(options_.limits.max_instances) + " mesh instances");
-      if (node.skin >= 0 && skinned_++ == 0) first_skinned_ = index;
-      RETURN_IF_ERROR(AddMesh(node.mesh, world));
+      int skin = -1;
+      refused_why_.clear();
+      if (node.skin >= 0) {
+        ASSIGN_OR_RETURN(skin, SkinFor(index, node.skin, world));
+      }
+      RETURN_IF_ERROR(AddMesh(node.mesh, world, skin));
     }
     for (int c : node.children) RETURN_IF_ERROR(Visit(c, world, depth + 1, on_path));
     on_path[index] = 0;
     return Status::Ok();
   }
 
-  Status AddMesh(int mesh_index, const Mat4& world) {
+  // --- Skins -----------------------------------------------------------------------------------
+
+  // The Scene skin of glTF skin `skin` on a mesh placed by `world` (its inverse bind matrices
+  // times world^-1, since the scene's positions are in world space); -1 when the skin cannot be
+  // carried (said in a warning), which leaves the mesh static.
+  StatusOr<int> SkinFor(int node, int skin, const Mat4& world) {
+    if (skin >= int(m_.skins.size()))
+      return OutOfRange("node " + std::to_string(node) + " references skin " + std::to_string(skin) + " which does not exist");
+    for (size_t i = 0; i < skin_keys_.size(); ++i)
+      if (skin_keys_[i].first == skin && skin_keys_[i].second == world) {
+        refused_why_ = skin_why_[i];
+        return skin_scene_[i];
+      }
+    const tinygltf::Skin& src = m_.skins[skin];
+    const std::string what = "skin " + std::to_string(skin);
+    int result = -1;
+    std::string problem;
+    std::vector<double> ibm;
+    int nc = 16;
+    const std::optional<Mat4> inverse = AffineInverse(world);
+    if (src.joints.empty()) problem = what + " has no joints";
+    else if (src.joints.size() > 65536) problem = what + " has " + std::to_string(src.joints.size()) + " joints (JOINTS_0 holds at most 65536)";
+    else if (!inverse) problem = "the transform of node " + std::to_string(node) + " cannot be inverted";
+    for (size_t j = 0; j < src.joints.size() && problem.empty(); ++j) {
+      const int n = src.joints[j];
+      if (n < 0 || n >= int(m_.nodes.size())) problem = what + ": joint " + std::to_string(j) + " is node " + std::to_string(n) + ", which does not exist";
+      for (size_t k = 0; k < j && problem.empty(); ++k)
+        if (src.joints[k] == n) problem = what + ": node " + std::to_string(n) + " is joint " + std::to_string(k) + " and " + std::to_string(j);
+    }
+    if (problem.empty() && src.skeleton >= int(m_.nodes.size())) problem = what + ": its skeleton node does not exist";
+    if (problem.empty() && src.inverseBindMatrices >= 0) {
+      const Status st = ReadAccessor(m_, src.inverseBindMatrices, ibm, nc, what + " inverseBindMatrices", options_.limits);
+      if (!st.ok()) problem = st.message();
+      else if (nc != 16) problem = what + ": inverseBindMatrices is not MAT4";
+      else if (ibm.size() / 16 < src.joints.size())
+        problem = what + ": " + std::to_string(ibm.size() / 16) + " inverse bind matrices for " + std::to_string(src.joints.size()) + " joints";
+      else if (!std::all_of(ibm.begin(), ibm.end(), [](double v) { return std::isfinite(v); }))
+        problem = what + ": an inverse bind matrix is not finite";
+    }
+    if (problem.empty()) {
+      Skin out;
+      out.name = src.name;
+      out.skeleton = src.skeleton;
+      for (size_t j = 0; j < src.joints.size(); ++j) {
+        out.joints.push_back(src.joints[j]);  // glTF node indices until ConvertSkeletons
+        Mat4 b = Identity();
+        if (!ibm.empty()) std::copy(ibm.begin() + 16 * j, ibm.begin() + 16 * (j + 1), b.begin());
+        const Mat4 r = Mul(b, *inverse);
+        std::array<float, 16> f;
+        for (int k = 0; k < 16; ++k) f[k] = float(r[k]);
+        out.inverse_bind.push_back(f);
+      }
+      result = int(scene_.skins.size());
+      scene_.skins.push_back(std::move(out));
+    }
+    skin_keys_.push_back({skin, world});
+    skin_scene_.push_back(result);
+    skin_why_.push_back(problem);
+    refused_why_ = problem;
+    return result;
+  }
+
+  static std::optional<Mat4> AffineInverse(const Mat4& m) {
+    const double d = Det3(m);
+    if (!(std::abs(d) > 0) || !std::isfinite(d)) return std::nullopt;
+    const Mat4 it = NormalMatrix(m);  // inverse transpose of the 3x3
+    Mat4 r = Identity();
+    for (int row = 0; row < 3; ++row)
+      for (int col = 0; col < 3; ++col) r[col * 4 + row] = it[row * 4 + col];
+    for (int row = 0; row < 3; ++row) r[12 + row] = -(r[row] * m[12] + r[4 + row] * m[13] + r[8 + row] * m[14]);
+    return r;
+  }
+
+  void StaticSkinned(const std::string& what, const std::string& why) {
+    if (static_skinned_++ == 0) {
+      first_static_skinned_ = what;
+      static_skinned_why_ = why;
+    }
+  }
+
+  // JOINTS_n / WEIGHTS_n of a skinned primitive (sets 0 and 1), as four influences per vertex:
+  // the largest weights, merged per joint, normalized. A problem leaves the primitive static.
+  template <typename Read>
+  Status ReadSkinning(const tinygltf::Primitive& src, Read& read, size_t nv, int skin, const std::string& what, Primitive& p) {
+    if (!src.attributes.count("JOINTS_0") || !src.attributes.count("WEIGHTS_0")) {
+      StaticSkinned(what, "it has no JOINTS_0 and WEIGHTS_0");
+      return Status::Ok();
+    }
+    const size_t joints = scene_.skins[skin].joints.size();
+    std::vector<std::array<std::pair<float, uint32_t>, 8>> influences(nv);
+    for (auto& v : influences) v.fill({0.0f, 0u});
+    std::string problem;
+    std::vector<double> jd, wd;
+    for (int set = 0; set < 2 && problem.empty(); ++set) {
+      auto j = src.attributes.find("JOINTS_" + std::to_string(set));
+      auto w = src.attributes.find("WEIGHTS_" + std::to_string(set));
+      if (j == src.attributes.end() || w == src.attributes.end()) break;
+      int jn = 0, wn = 0;
+      if (Status st = read(j->first, j->second, jd, jn); !st.ok()) return st;
+      if (Status st = read(w->first, w->second, wd, wn); !st.ok()) return st;
+      if (jn != 4 || jd.size() != nv * 4) return InvalidArgument(what + ": " + j->first + " is not VEC4 with one entry per vertex");
+      if (wn != 4 || wd.size() != nv * 4) return InvalidArgument(what + ": " + w->first + " is not VEC4 with one entry per vertex");
+      for (size_t v = 0; v < nv && problem.empty(); ++v)
+        for (int k = 0; k < 4; ++k) {
+          const double weight = wd[v * 4 + k], joint = jd[v * 4 + k];
+          if (!std::isfinite(weight) || weight < 0) {
+            problem = w->first + " of vertex " + std::to_string(v) + " is " + std::to_string(weight);
+            break;
+          }
+          if (weight == 0) continue;
+          if (!(joint >= 0 && joint < double(joints)) || joint != std::floor(joint)) {
+            problem = j->first + " of vertex " + std::to_string(v) + " is " + std::to_string(joint) + ", the skin has " +
+                      std::to_string(joints) + " joints";
+            break;
+          }
+          influences[v][size_t(set) * 4 + size_t(k)] = {float(weight), uint32_t(joint)};
+        }
+    }
+    if (problem.empty()) {
+      p.joints.resize(nv);
+      p.weights.resize(nv);
+      for (size_t v = 0; v < nv && problem.empty(); ++v) {
+        auto& in = influences[v];
+        for (size_t a = 0; a < in.size(); ++a)  // one entry per joint
+          for (size_t b = a + 1; b < in.size(); ++b)
+            if (in[b].first > 0 && in[a].first > 0 && in[b].second == in[a].second) in[a].first += in[b].first, in[b].first = 0;
+        std::stable_sort(in.begin(), in.end(), [](const auto& x, const auto& y) { return x.first > y.first; });
+        const double sum = double(in[0].first) + in[1].first + in[2].first + in[3].first;
+        if (!(sum > 0)) {
+          problem = "the weights of vertex " + std::to_string(v) + " are all zero";
+          break;
+        }
+        for (int k = 0; k < 4; ++k) {
+          p.weights[v][k] = in[k].first > 0 ? float(in[k].first / sum) : 0.0f;
+          p.joints[v][k] = in[k].first > 0 ? uint16_t(in[k].second) : 0;
+        }
+      }
+    }
+    if (!problem.empty()) {
+      p.joints.clear();
+      p.weights.clear();
+      StaticSkinned(what, problem);
+      return Status::Ok();
+    }
+    p.skin = skin;
+    return Status::Ok();
+  }
+
+  // The nodes the carried skins need (their joints, skeleton roots and the ancestors of both) as
+  // Scene::nodes, parents first; skin joints renumbered to them.
+  Status ConvertSkeletons() {
+    if (scene_.skins.empty()) return Status::Ok();
+    const size_t n = m_.nodes.size();
+    std::vector<int> parent(n, -1);
+    for (size_t i = 0; i < n; ++i)
+      for (int c : m_.nodes[i].children)
+        if (c >= 0 && size_t(c) < n && parent[c] < 0 && size_t(c) != i) parent[c] = int(i);
+    std::vector<uint8_t> needed(n, 0);
+    auto need = [&](int node) {
+      for (size_t steps = 0; node >= 0 && !needed[node] && steps <= n; ++steps, node = parent[node]) needed[node] = 1;
+    };
+    for (const Skin& s : scene_.skins) {
+      for (int j : s.joints) need(j);
+      need(s.skeleton);
+    }
+    // Parents first: a walk down from the roots (a node on a parent cycle is never reached).
+    std::vector<int> remap(n, -1);
+    std::vector<int> stack;
+    for (size_t r = n; r-- > 0;)
+      if (parent[r] < 0 && needed[r]) stack.push_back(int(r));
+    while (!stack.empty()) {
+      const int i = stack.back();
+      stack.pop_back();
+      if (remap[i] >= 0) continue;
+      const tinygltf::Node& src = m_.nodes[i];
+      Node out;
+      out.name = src.name;
+      out.parent = parent[i] >= 0 ? remap[parent[i]] : -1;
+      out.has_matrix = src.matrix.size() == 16;
+      if (out.has_matrix) std::copy(src.matrix.begin(), src.matrix.end(), out.matrix.begin());
+      if (src.translation.size() == 3) std::copy(src.translation.begin(), src.translation.end(), out.translation.begin());
+      if (src.rotation.size() == 4) std::copy(src.rotation.begin(), src.rotation.end(), out.rotation.begin());
+      if (src.scale.size() == 3) std::copy(src.scale.begin(), src.scale.end(), out.scale.begin());
+      auto finite = [](const auto& a) { return std::all_of(a.begin(), a.end(), [](double v) { return std::isfinite(v); }); };
+      if (!finite(out.matrix) || !finite(out.translation) || !finite(out.rotation) || !finite(out.scale))
+        return InvalidArgument("node " + std::to_string(i) + " has a non-finite transform");
+      remap[i] = int(scene_.nodes.size());
+      scene_.nodes.push_back(std::move(out));
+      const auto& children = src.children;
+      for (size_t k = children.size(); k-- > 0;)
+        if (children[k] >= 0 && size_t(children[k]) < n && needed[children[k]] && parent[children[k]] == i) stack.push_back(children[k]);
+    }
+    std::vector<int> skin_remap(scene_.skins.size(), -1);
+    std::vector<Skin> kept;
+    for (size_t s = 0; s < scene_.skins.size(); ++s) {
+      Skin& skin = scene_.skins[s];
+      bool ok = true;
+      for (int& j : skin.joints) ok &= (j = remap[j]) >= 0;
+      skin.skeleton = skin.skeleton >= 0 ? remap[skin.skeleton] : -1;
+      if (!ok) continue;
+      skin_remap[s] = int(kept.size());
+      kept.push_back(std::move(skin));
+    }
+    scene_.skins = std::move(kept);
+    for (Primitive& p : scene_.primitives) {
+      if (p.skin < 0) continue;
+      p.skin = skin_remap[p.skin];
+      if (p.skin < 0) {
+        p.joints.clear();
+        p.weights.clear();
+        StaticSkinned(p.name, "its skin's joints are on a cycle of parents");
+      }
+    }
+    node_remap_ = std::move(remap);
+    return Status::Ok();
+  }
+
+  // The animation channels that move carried nodes (translation, rotation, scale), as tracks;
+  // the others are counted and named in one warning.
+  void ConvertAnimations() {
+    size_t other_nodes = 0, morph = 0, bad = 0;
+    std::string first_bad;
+    for (size_t a = 0; a < m_.animations.size(); ++a) {
+      const tinygltf::Animation& src = m_.animations[a];
+      Animation out;
+      out.name = src.name;
+      for (size_t c = 0; c < src.channels.size(); ++c) {
+        const tinygltf::AnimationChannel& ch = src.channels[c];
+        const std::string what = "animation " + std::to_string(a) + " channel " + std::to_string(c);
+        if (ch.target_path == "weights") { ++morph; continue; }
+        const int node = ch.target_node >= 0 && size_t(ch.target_node) < node_remap_.size() ? node_remap_[ch.target_node] : -1;
+        if (node < 0) { ++other_nodes; continue; }
+        StatusOr<AnimationTrack> track = ReadTrack(src, ch, node, what);
+        if (!track.ok()) {
+          if (bad++ == 0) first_bad = track.status().message();
+          continue;
+        }
+        out.tracks.push_back(std::move(track).value());
+      }
+      if (!out.tracks.empty()) scene_.animations.push_back(std::move(out));
+    }
+    if (other_nodes > 0)
+      scene_.warnings.push_back(std::to_string(other_nodes) +
+                                " animation channel(s) move nodes that are not part of a carried skeleton: dropped");
+    if (morph > 0) scene_.warnings.push_back(std::to_string(morph) + " animation channel(s) of morph target weights: dropped");
+    if (bad > 0) scene_.warnings.push_back(std::to_string(bad) + " animation channel(s) with invalid keyframes dropped (first: " + first_bad + ")");
+  }
+
+  StatusOr<AnimationTrack> ReadTrack(const tinygltf::Animation& anim, const tinygltf::AnimationChannel& ch, int node,
+                                     const std::string& what) {
+    AnimationTrack t;
+    t.node = node;
+    int components = 0;
+    if (ch.target_path == "translation") t.path = AnimationTrack::Path::kTranslation, components = 3;
+    else if (ch.target_path == "rotation") t.path = AnimationTrack::Path::kRotation, components = 4;
+    else if (ch.target_path == "scale") t.path = AnimationTrack::Path::kScale, components = 3;
+    else return InvalidArgument(what + ": unknown path '" + ch.target_path + "'");
+    if (m_.nodes[size_t(ch.target_node)].matrix.size() == 16)
+      return InvalidArgument(what + ": its node has a matrix, which cannot be animated");
+    if (ch.sampler < 0 || ch.sampler >= int(anim.samplers.size())) return OutOfRange(what + ": sampler " + std::to_string(ch.sampler) + " does not exist");
+    const tinygltf::AnimationSampler& s = anim.samplers[size_t(ch.sampler)];
+    size_t per_key = 1;
+    if (s.interpolation == "LINEAR" || s.interpolation.empty()) t.interpolation = AnimationTrack::Interpolation::kLinear;
+    else if (s.interpolation == "STEP") t.interpolation = AnimationTrack::Interpolation::kStep;
+    else if (s.interpolation == "CUBICSPLINE") t.interpolation = AnimationTrack::Interpolation::kCubicSpline, per_key = 3;
+    else return InvalidArgument(what + ": unknown interpolation '" + s.interpolation + "'");
+    std::vector<double> in, out;
+    int nc = 0;
+    RETURN_IF_ERROR(ReadAccessor(m_, s.input, in, nc, what + " input", options_.limits));
+    if (nc != 1 || m_.accessors[size_t(s.input)].componentType != TINYGLTF_COMPONENT_TYPE_FLOAT)
+      return InvalidArgument(what + ": its input is not float SCALAR");
+    RETURN_IF_ERROR(ReadAccessor(m_, s.output, out, nc, what + " output", options_.limits));
+    if (nc != components) return InvalidArgument(what + ": its output is not VEC" + std::to_string(components));
+    if (in.empty()) return InvalidArgument(what + ": no keyframes");
+    if (out.size() != in.size() * per_key * size_t(components))
+      return InvalidArgument(what + ": " + std::to_string(in.size()) + " keyframes but " + std::to_string(out.size() / components) +
+                             " output values");
+    for (size_t i = 0; i < in.size(); ++i)
+      if (!std::isfinite(in[i]) || in[i] < 0 || (i > 0 && !(float(in[i]) > float(in[i - 1]))))
+        return InvalidArgument(what + ": keyframe times are not non-negative and strictly increasing (key " + std::to_string(i) + ")");
+    if (!std::all_of(out.begin(), out.end(), [](double v) { return std::isfinite(v) && std::abs(v) < 3.4e38; }))
+      return InvalidArgument(what + ": a keyframe value is not finite");
+    t.times.assign(in.begin(), in.end());
+    t.values.assign(out.begin(), out.end());
+    return t;
+  }
+
+  Status AddMesh(int mesh_index, const Mat4& world, int skin) {
     const tinygltf::Mesh& mesh = m_.meshes[mesh_index];
     for (size_t pi = 0; pi < mesh.primitives.size(); ++pi) {
       const tinygltf::Primitive& src = mesh.primitives[pi];
@@ -570,6 +859,8 @@ class GltfConverter {
         for (int k = 0; k < 3; ++k)
           p.positions[v][k] = float(world[k] * x + world[4 + k] * y + world[8 + k] * z + world[12 + k]);
       }
+      if (skin >= 0) RETURN_IF_ERROR(ReadSkinning(src, read, nv, skin, what, p));
+      else if (!refused_why_.empty()) StaticSkinned(what, refused_why_);
       if (auto it = src.attributes.find("NORMAL"); it != src.attributes.end()) {
         RETURN_IF_ERROR(read("NORMAL", it->second, data, nc));
         if (nc != 3 || data.size() != nv * 3) return InvalidArgument(what + ": NORMAL is not VEC3 with one entry per vertex");
@@ -921,8 +1212,14 @@ class GltfConverter {
   std::map<int, std::unique_ptr<draco::Mesh>> draco_;
   Scene& scene_;
   uint64_t instances_ = 0;
-  size_t skinned_ = 0;           // instances of a mesh with a skin
-  int first_skinned_ = -1;       // the first such node
+  // Skins: (glTF skin, world matrix of the mesh node) -> Scene::skins index (-1: not carried).
+  std::vector<std::pair<int, Mat4>> skin_keys_;
+  std::vector<int> skin_scene_;
+  std::vector<std::string> skin_why_;       // why each is not carried ("" when it is)
+  std::string refused_why_;                 // why the current mesh instance's skin is not carried
+  std::vector<int> node_remap_;             // glTF node -> Scene::nodes (-1: not carried)
+  size_t static_skinned_ = 0;               // skinned primitive instances left static
+  std::string first_static_skinned_, static_skinned_why_;
   std::vector<MaterialUvSets> uv_sets_;  // per material
   size_t morph_primitives_ = 0;  // primitive instances with morph targets
 };

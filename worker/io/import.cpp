@@ -74,6 +74,17 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
   for (Material& m : scene.materials) m.name = ValidUtf8(std::move(m.name));
   for (Image& i : scene.images) i.name = ValidUtf8(std::move(i.name));
   for (std::string& w : scene.warnings) w = ValidUtf8(std::move(w));
+  for (Node& n : scene.nodes) n.name = ValidUtf8(std::move(n.name));
+  for (Skin& s : scene.skins) s.name = ValidUtf8(std::move(s.name));
+  for (Animation& a : scene.animations) a.name = ValidUtf8(std::move(a.name));
+  for (size_t i = 0; i < scene.nodes.size(); ++i)
+    if (scene.nodes[i].parent >= int(i)) return Internal("node " + std::to_string(i) + " comes before its parent");
+  for (const Skin& s : scene.skins) {
+    if (s.joints.empty() || s.joints.size() != s.inverse_bind.size() || s.joints.size() > 65536)
+      return Internal("skin '" + s.name + "': joints and inverse bind matrices do not match");
+    for (int j : s.joints)
+      if (j < 0 || j >= int(scene.nodes.size())) return Internal("skin '" + s.name + "': a joint is not a node");
+  }
   uint64_t triangles = 0, vertices = 0, degenerate = 0;
   for (size_t pi = 0; pi < scene.primitives.size(); ++pi) {
     Primitive& p = scene.primitives[pi];
@@ -83,6 +94,13 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
     if (!p.uv0.empty() && p.uv0.size() != n) return Internal(where + ": uv count mismatch");
     if (!p.uv1.empty() && p.uv1.size() != n) return Internal(where + ": uv1 count mismatch");
     if (!p.colors.empty() && p.colors.size() != n) return Internal(where + ": color count mismatch");
+    if (p.skin >= int(scene.skins.size()) || (p.skin >= 0 && (p.joints.size() != n || p.weights.size() != n)) ||
+        (p.skin < 0 && (!p.joints.empty() || !p.weights.empty())))
+      return Internal(where + ": skin data mismatch");
+    if (p.skin >= 0)
+      for (const Joints& j : p.joints)
+        for (uint16_t k : j)
+          if (k >= scene.skins[p.skin].joints.size()) return Internal(where + ": a joint index is out of range");
     if (p.indices.size() % 3 != 0) return InvalidArgument(where + ": index count is not a multiple of 3");
     for (size_t v = 0; v < n; ++v) {
       const Vec3& q = p.positions[v];

@@ -2,6 +2,7 @@
 
 #include "core/triangle_mesh.h"
 #include "simplify/meshopt_method.h"
+#include "skin/skin_transfer.h"
 #include "volume/remesh.h"
 
 namespace lodsmith {
@@ -65,11 +66,15 @@ Scene LodScene(const Scene& original, const Lod& lod, bool textured) {
     s.images = original.images;
     s.samplers = original.samplers;
   }
-  for (const Primitive& p : lod.primitives) {
+  std::vector<int> source;  // direct and meshopt keep the input's primitives, in order
+  for (size_t i = 0; i < lod.primitives.size(); ++i) {
+    const Primitive& p = lod.primitives[i];
     if (p.indices.empty()) continue;
     s.primitives.push_back(p);
+    source.push_back(textured && i < original.primitives.size() ? int(i) : -1);
     if (!textured) s.primitives.back().material = -1;
   }
+  TransferSkin(original, s, source);
   return s;
 }
 

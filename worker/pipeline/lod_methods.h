@@ -36,7 +36,8 @@ struct MethodResult {
 StatusOr<MethodResult> RunMethod(const Scene& original, const std::vector<size_t>& targets, const MethodOptions& options);
 
 // The LOD as a Scene: with `textured`, the original's materials, textures, images and samplers;
-// otherwise one untextured primitive per LOD primitive.
+// otherwise one untextured primitive per LOD primitive. A skinned original's skeleton and
+// animations come along, and the primitives get joints and weights (TransferSkin).
 Scene LodScene(const Scene& original, const Lod& lod, bool textured);
 
 }  // namespace lodsmith

@@ -12,6 +12,7 @@
 #include "core/triangle_mesh.h"
 #include "metric/surface_distance.h"
 #include "simplify/meshopt_method.h"
+#include "skin/skin_transfer.h"
 #include "texture/bake.h"
 #include "texture/color_grid.h"
 #include "volume/remesh.h"
@@ -547,7 +548,9 @@ StatusOr<SweepResult> SweepMerger::Finish() {
     bo.cancelled = spec.cancelled;
     for (SweepSelected& s : result.selected) {
       if (!bake_all && textured[s.lod]) continue;
-      ASSIGN_OR_RETURN(s.scene, BakeTexture(s.scene, grid, bo));  // reads the geometry only
+      ASSIGN_OR_RETURN(Scene baked, BakeTexture(s.scene, grid, bo));  // reads the geometry only
+      TransferSkin(s.scene, baked);  // the same influences at the same positions
+      s.scene = std::move(baked);
     }
   }
   return result;

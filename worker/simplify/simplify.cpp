@@ -510,6 +510,16 @@ class Simplifier {
   std::vector<std::array<float, kAttr>> weights_;  // per primitive
   std::vector<uint8_t> prim_has_normals_, prim_has_uv_, prim_has_uv1_, prim_has_colors_, prim_weighted_;
   bool any_weighted_ = false;
+  // Skinning (SimplifyOptions::skin_weight > 0 and a skinned input): each wedge's four
+  // influences, a joint named by (its primitive's skin << 16 | joint) so skins do not mix; a
+  // static primitive's wedges have none.
+  struct WedgeSkin {
+    uint32_t joint[4];
+    float weight[4];
+  };
+  std::vector<WedgeSkin> skin_;
+  bool skinned_ = false;
+  double SkinDistance2(uint32_t a, uint32_t b) const;
 
   // Triangles (wedge triples).
   std::vector<uint32_t> tri_;
@@ -658,6 +668,10 @@ Status Simplifier::Build() {
     for (int c = 0; c < 2; ++c) weights_[p][kUv1 + c] = prim_has_uv1_[p] ? float(opt_.uv_weight) : 0.f;
     prim_weighted_.push_back(std::any_of(weights_[p].begin(), weights_[p].end(), [](float x) { return x > 0; }));
     any_weighted_ |= prim_weighted_.back() != 0;
+    const Primitive& pr = in_[p];
+    if (pr.skin >= 0 && (pr.skin > 0xffff || pr.joints.size() != pr.positions.size() || pr.weights.size() != pr.positions.size()))
+      return InvalidArgument("primitive " + std::to_string(p) + ": skin data does not match its vertices");
+    skinned_ |= pr.skin >= 0 && opt_.skin_weight > 0;
   }
   auto wkey = [&](size_t i, uint32_t* k) {  // 10 words
     const Primitive& pr = in_[src_prim[i]];
@@ -723,6 +737,12 @@ Status Simplifier::Build() {
       next_in_group.push_back(group_head[gid[i]]);
       group_head[gid[i]] = found;
       attr_.resize(attr_.size() + kAttr, 0.f);
+      if (skinned_) {
+        WedgeSkin ws{};
+        if (pr.skin >= 0)
+          for (int c = 0; c < 4; ++c) ws.joint[c] = uint32_t(pr.skin) << 16 | pr.joints[l][c], ws.weight[c] = pr.weights[l][c];
+        skin_.push_back(ws);
+      }
       float* a = &attr_[size_t(found) * kAttr];
       if (!pr.uv0.empty()) a[kUv] = pr.uv0[l][0], a[kUv + 1] = pr.uv0[l][1];
       if (!pr.uv1.empty()) a[kUv1] = pr.uv1[l][0], a[kUv1 + 1] = pr.uv1[l][1];
@@ -927,6 +947,7 @@ bool Simplifier::SplitBackSheets() {
       std::array<float, kAttr> a;
       std::copy_n(&attr_[size_t(w) * kAttr], kAttr, a.begin());
       attr_.insert(attr_.end(), a.begin(), a.end());
+      if (skinned_) skin_.push_back(skin_[w]);
     }
     ++wedge_vertex_[b];  // the back vertex follows the front one
     wedge_group_[b] = group;
@@ -1225,6 +1246,14 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
   }
   const bool weighted_u = any_weighted_ && prim_weighted_[wedge_prim_[wu[0]]];
   const bool weighted_v = any_weighted_ && prim_weighted_[wedge_prim_[wv[0]]];
+  // Skinning: a collapse joining vertices of different influences makes a triangle span the
+  // difference, which a bent joint turns into displacement of about |weights apart| x edge
+  // length x the bend's angle (in radians). Charged for a bend of one radian, x area like the
+  // quadric, the same for every placement (it does not choose one, only the order).
+  const double skin = skinned_ ? opt_.skin_weight * fan_area * SkinDistance2(wu[0], wv[0]) * [&] {
+    const V3 d = Sub(pos_[v], pos_[u]);
+    return Dot(d, d);
+  }() : 0.0;
 
   // Attribute error: the attribute the simplified fan interpolates at a removed vertex's old
   // position, against the attribute it had (zero wherever the attribute is linear, as a planar
@@ -1326,7 +1355,7 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
     probe = full(o);
     double lo = opts[0].base;
     for (int k = 1; k < n - 1; ++k) lo = std::min(lo, opts[k].base);
-    if (probe < bar_after(lo, 2)) return {probe, std::sqrt(o.geo / w), 2, o.p};
+    if (probe < bar_after(lo, 2)) return {probe + skin, std::sqrt(o.geo / w), 2, o.p};
   }
   for (int k = 0; k < n; ++k) {
     const Option& o = opts[k];
@@ -1335,7 +1364,26 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
     const double cost = k == n - 1 && probe >= 0 ? probe : full(o);
     if (cost < bar) best = {cost, std::sqrt(o.geo / w), o.mode, o.p};
   }
+  if (best.mode >= 0) best.cost += skin;
   return best;
+}
+
+double Simplifier::SkinDistance2(uint32_t a, uint32_t b) const {
+  const WedgeSkin &x = skin_[a], &y = skin_[b];
+  double d = 0;
+  for (int i = 0; i < 4; ++i) {
+    double wy = 0;
+    for (int j = 0; j < 4; ++j)
+      if (y.weight[j] > 0 && y.joint[j] == x.joint[i]) wy = y.weight[j];
+    if (x.weight[i] > 0) d += (x.weight[i] - wy) * (x.weight[i] - wy);
+  }
+  for (int j = 0; j < 4; ++j) {
+    if (!(y.weight[j] > 0)) continue;
+    bool shared = false;
+    for (int i = 0; i < 4; ++i) shared |= x.weight[i] > 0 && x.joint[i] == y.joint[j];
+    if (!shared) d += double(y.weight[j]) * y.weight[j];
+  }
+  return d;
 }
 
 // Would moving a (and b, when move_b) to p keep the neighbourhood manifold, unflipped and

@@ -2,7 +2,8 @@
 //
 // Model: positions are welded across all primitives into geometric vertices, each carrying an
 // area-weighted plane quadric (plus perpendicular constraint planes along open borders). Corners
-// reference wedges: a vertex's attribute set (normal, TEXCOORD_0, TEXCOORD_1, COLOR_0) inside one primitive.
+// reference wedges: a vertex's attribute set (normal, TEXCOORD_0, TEXCOORD_1, COLOR_0) inside one primitive
+// (and its joint weights, which the cost reads but no output carries: see skin_weight).
 // Wedges that differ only by their normal (hard edges wider than the crease angle) share a
 // group; topology is decided on groups, so hard edges keep their normals but never block.
 // The back faces of double-sided cards (a triangle's twin in the opposite order, on the same
@@ -19,7 +20,7 @@
 // midpoint (endpoints are always candidates too); otherwise the kept endpoint. Cost = summed
 // quadric at the placement + weighted attribute residuals (what the new fan interpolates at each
 // removed vertex's old position against its value there) x area + weighted volume change^2 /
-// area. Candidates live in a min-queue (exact heap order) with lazy invalidation (vertex versions);
+// area (+ the skinning term, skin_weight). Candidates live in a min-queue (exact heap order) with lazy invalidation (vertex versions);
 // a re-queued pair keeps its evaluation while no collapse touches its neighbourhood. A collapse is
 // rejected when it would flip, rotate by more than ~78 degrees or degenerate a triangle, violate
 // the link condition (non-manifold result) or duplicate a triangle (so a tetrahedron stops at 4).
@@ -79,6 +80,13 @@ struct SimplifyOptions {
   // neighbourhood, the same units as the quadric): favours collapses that keep the solid, which
   // is what the volumetric score measures.
   double volume_weight = 10.0;
+  // Skinned primitives (Primitive::skin): a collapse joining vertices of different joint
+  // weights costs skin_weight x area x |weights apart|^2 x edge length^2, the squared
+  // displacement a one-radian bend of the joints gives the triangle that then spans the
+  // difference (in the quadric's units), so joints keep the vertices they bend on and rigid
+  // regions simplify first. 0: skinning is ignored. The LOD's own weights are read off the
+  // original afterwards (skin/skin_transfer.h).
+  double skin_weight = 1.0;
   // Weight of the perpendicular constraint planes along open borders (x edge length^2).
   double boundary_weight = 10.0;
   // Normals of one position and primitive closer than this angle are one wedge (smooth

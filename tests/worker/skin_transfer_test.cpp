@@ -1,0 +1,179 @@
+// Skin transfer (worker/skin): influences read off the original's skinned surface, and what the
+// simplifier's skinning term buys once a LOD is posed.
+#include "skin/skin_transfer.h"
+
+#include <gtest/gtest.h>
+
+#include "metric/surface_distance.h"
+#include "pipeline/lod_methods.h"
+#include "simplify/simplify.h"
+#include "test_util.h"
+
+namespace lodsmith {
+namespace {
+
+using test::Posed;
+using test::SkinnedArm;
+
+// The LOD's primitives without their skin, as a simplifier or remesher hands them over.
+Scene Unskinned(const Scene& s) {
+  Scene out;
+  for (Primitive p : s.primitives) {
+    p.skin = -1;
+    p.joints.clear();
+    p.weights.clear();
+    out.primitives.push_back(std::move(p));
+  }
+  return out;
+}
+
+// Weight of `joint` among a vertex's influences.
+float WeightOf(const Joints& j, const Vec4& w, uint16_t joint) {
+  float sum = 0;
+  for (int k = 0; k < 4; ++k)
+    if (w[k] > 0 && j[k] == joint) sum += w[k];
+  return sum;
+}
+
+TEST(SkinTransfer, ALodOnTheOriginalsVerticesTakesTheirInfluencesExactly) {
+  const Scene arm = SkinnedArm(21, 12);
+  Scene lod = Unskinned(arm);
+  SkinTransferStats st;
+  TransferSkin(arm, lod, {0}, {}, &st);
+  ASSERT_EQ(lod.primitives[0].skin, 0);
+  EXPECT_EQ(lod.primitives[0].joints, arm.primitives[0].joints);
+  EXPECT_EQ(lod.primitives[0].weights, arm.primitives[0].weights);
+  EXPECT_EQ(st.exact_vertices, arm.primitives[0].positions.size());
+  EXPECT_EQ(st.nearest_vertices, 0u);
+  ASSERT_EQ(lod.nodes.size(), 2u);
+  EXPECT_EQ(lod.nodes[1].parent, 0);
+  ASSERT_EQ(lod.skins.size(), 1u);
+  EXPECT_EQ(lod.skins[0].joints, arm.skins[0].joints);
+  EXPECT_EQ(lod.skins[0].inverse_bind, arm.skins[0].inverse_bind);
+}
+
+TEST(SkinTransfer, ANewPositionTakesTheInfluencesInterpolatedAtTheNearestPoint) {
+  const int slices = 12;
+  const Scene arm = SkinnedArm(21, slices);  // rings every 0.1: rings 10 and 11 at y = 1.0 and 1.1
+  const Primitive& o = arm.primitives[0];
+  const uint32_t a = 10 * slices + 3, c = 11 * slices + 3;  // one edge along the arm, in the blend band
+  const float wa = WeightOf(o.joints[a], o.weights[a], 1), wc = WeightOf(o.joints[c], o.weights[c], 1);
+  ASSERT_GT(wa, 0.1f);
+  ASSERT_GT(wc, wa + 0.1f);
+  for (double t : {0.5, 0.25}) {
+    Vec3 m;
+    for (int k = 0; k < 3; ++k) m[k] = float((1 - t) * o.positions[a][k] + t * o.positions[c][k]);
+    for (float out : {1.0f, 1.02f}) {  // on the surface, and a little outside it (a remesh's vertex)
+      Scene lod;
+      Primitive p;
+      p.positions = {{m[0] * out, m[1], m[2] * out}, {0, 0, 0}, {0, 2, 0}};
+      p.indices = {0, 1, 2};
+      lod.primitives.push_back(p);
+      SkinTransferStats st;
+      TransferSkin(arm, lod, {}, {}, &st);
+      const Primitive& q = lod.primitives[0];
+      ASSERT_EQ(q.skin, 0);
+      EXPECT_EQ(st.exact_vertices, 2u);  // the caps' centres are original vertices
+      EXPECT_EQ(st.nearest_vertices, 1u);
+      EXPECT_NEAR(WeightOf(q.joints[0], q.weights[0], 1), (1 - t) * wa + t * wc, out == 1.0f ? 1e-5 : 2e-3) << t << " " << out;
+      EXPECT_NEAR(q.weights[0][0] + q.weights[0][1] + q.weights[0][2] + q.weights[0][3], 1.0f, 1e-6);
+    }
+  }
+}
+
+TEST(SkinTransfer, TheFourLargestInfluencesAreKeptAndNormalized) {
+  // One triangle whose corners name nine joints between them.
+  Scene s;
+  s.nodes.resize(9);
+  Skin skin;
+  for (int j = 0; j < 9; ++j) skin.joints.push_back(j), skin.inverse_bind.push_back({1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1});
+  s.skins = {skin};
+  Primitive p;
+  p.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  p.indices = {0, 1, 2};
+  p.skin = 0;
+  p.joints = {{0, 1, 2, 3}, {4, 5, 6, 1}, {7, 8, 1, 0}};
+  p.weights = {{0.4f, 0.3f, 0.2f, 0.1f}, {0.55f, 0.2f, 0.15f, 0.1f}, {0.7f, 0.15f, 0.1f, 0.05f}};
+  s.primitives = {p};
+  Scene lod;
+  Primitive q;
+  q.positions = {{1.0f / 3, 1.0f / 3, 0}};  // the centroid: a third of each corner
+  q.indices = {0, 0, 0};
+  lod.primitives = {q};
+  TransferSkin(s, lod);
+  const Primitive& r = lod.primitives[0];
+  // Sums over the corners (each / 3): joint 7: 0.7, 4: 0.55, 1: 0.3 + 0.1 + 0.1, 0: 0.4 + 0.05,
+  // then 2 and 5 at 0.2, 6 and 8 at 0.15, 3 at 0.1 (dropped).
+  const Joints want_j = {7, 4, 1, 0};
+  const double want_w[4] = {0.7, 0.55, 0.5, 0.45}, total = 2.2;
+  EXPECT_EQ(r.joints[0], want_j);
+  for (int k = 0; k < 4; ++k) EXPECT_NEAR(r.weights[0][k], want_w[k] / total, 1e-6);
+}
+
+TEST(SkinTransfer, StaticOriginalsAndAmbiguousSkinsLeaveTheLodStatic) {
+  Scene box = test::SceneOf(test::BoxPrimitive({0, 0, 0}, {1, 1, 1}));
+  Scene lod = Unskinned(box);
+  SkinTransferStats st;
+  TransferSkin(box, lod, {}, {}, &st);
+  EXPECT_EQ(lod.primitives[0].skin, -1);
+  EXPECT_TRUE(lod.nodes.empty());
+  EXPECT_TRUE(lod.skins.empty());
+
+  // Two arms with a skin each: a LOD primitive with a source takes its source's; one without
+  // (a voxel remesh of both) cannot take either.
+  Scene two = SkinnedArm(11, 8);
+  Scene other = SkinnedArm(11, 8);
+  Primitive second = other.primitives[0];
+  for (Vec3& q : second.positions) q[0] += 1;
+  second.skin = 1;
+  two.skins.push_back(other.skins[0]);
+  two.primitives.push_back(second);
+  lod = Unskinned(two);
+  TransferSkin(two, lod, {0, 1}, {}, &st);
+  EXPECT_EQ(lod.primitives[0].skin, 0);
+  EXPECT_EQ(lod.primitives[1].skin, 1);
+  EXPECT_EQ(st.skinned_primitives, 2u);
+  lod = Unskinned(two);
+  TransferSkin(two, lod, {}, {}, &st);
+  EXPECT_EQ(lod.primitives[0].skin, -1);
+  EXPECT_EQ(lod.primitives[1].skin, -1);
+  EXPECT_EQ(st.static_primitives, 2u);
+  EXPECT_EQ(lod.skins.size(), 2u);  // the skeleton still comes along
+}
+
+// Farthest distance between the posed original and the posed LOD, over the original's size.
+double PosedHausdorff(const Scene& original, const Scene& lod) {
+  const std::array<double, 4> bend = {0, 0, std::sin(M_PI / 4), std::cos(M_PI / 4)};  // 90 degrees about z
+  auto d = MeasureSurfaceDistance(Posed(original, 1, bend), Posed(lod, 1, bend));
+  EXPECT_TRUE(d.ok());
+  return d.ok() ? d->hausdorff / d->diagonal : 1;
+}
+
+TEST(SkinTransfer, JointsKeepTheVerticesTheyBendOnSoPosedLodsStayClose) {
+  const Scene arm = SkinnedArm();  // 6,464 triangles
+  const size_t target = arm.triangle_count() / 20;
+  double posed[2], bind[2];
+  for (int aware = 0; aware < 2; ++aware) {
+    SimplifyOptions o;
+    o.skin_weight = aware ? 1.0 : 0.0;
+    auto lods = Simplify(arm.primitives, {target}, o);
+    ASSERT_TRUE(lods.ok()) << lods.status().message();
+    const Scene lod = LodScene(arm, (*lods)[0], true);
+    ASSERT_EQ(lod.primitives.size(), 1u);
+    ASSERT_EQ(lod.primitives[0].skin, 0);
+    posed[aware] = PosedHausdorff(arm, lod);
+    auto d = MeasureSurfaceDistance(TriangleMesh{arm.primitives[0].positions, arm.primitives[0].indices},
+                                    TriangleMesh{lod.primitives[0].positions, lod.primitives[0].indices});
+    ASSERT_TRUE(d.ok());
+    bind[aware] = d->hausdorff / d->diagonal;
+  }
+  // Without the term the tube's rings go evenly and the bend folds long triangles; with it the
+  // elbow keeps its rings.
+  EXPECT_LT(posed[1], 0.5 * posed[0]) << posed[1] << " vs " << posed[0];
+  std::printf("posed %g vs %g, bind %g vs %g\n", posed[1], posed[0], bind[1], bind[0]);
+  EXPECT_LT(posed[1], 0.01);
+  EXPECT_LT(bind[1], 0.01) << bind[1];
+}
+
+}  // namespace
+}  // namespace lodsmith

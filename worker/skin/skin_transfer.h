@@ -1,0 +1,37 @@
+// Skin transfer: gives the primitives of a LOD the skeleton of the original they were made from
+// (its nodes, skins and animations) and per-vertex joints and weights read off the original's
+// skinned surface. A LOD vertex at the position of an original vertex takes that vertex's four
+// influences exactly; any other vertex (a simplifier's new position, a voxel remesh's surface)
+// takes the influences of the nearest point of the original's skinned triangles, interpolated
+// barycentrically: the three corners' weights summed per joint, the four largest kept and
+// normalized. The method keeps no per-LOD state, so every LOD method and the baked LODs get
+// skinned the same way, and the LODs need not carry joints through the simplifier.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+#include "core/scene.h"
+
+namespace lodsmith {
+
+struct SkinTransferOptions {
+  unsigned threads = 0;  // 0 = all cores
+};
+
+struct SkinTransferStats {
+  size_t skinned_primitives = 0;
+  size_t static_primitives = 0;  // left without a skin (their source is static, or ambiguous)
+  size_t exact_vertices = 0;     // at an original vertex's position
+  size_t nearest_vertices = 0;   // interpolated at the nearest point of the original
+};
+
+// `source[i]` names the original primitive LOD primitive i was simplified from (direct and
+// meshopt keep the input's primitives), -1 (or `source` empty) when there is none (a voxel
+// remesh, a baked LOD): such a primitive is skinned from every skinned primitive of the original
+// when they share one skin, and left static when there are several skins. Does nothing to a LOD
+// of a static original. Deterministic: the result does not depend on the thread count.
+void TransferSkin(const Scene& original, Scene& lod, const std::vector<int>& source = {},
+                  const SkinTransferOptions& options = {}, SkinTransferStats* stats = nullptr);
+
+}  // namespace lodsmith
