@@ -91,6 +91,14 @@ int RunInfo(const std::string& input, bool as_json) {
     }
     j["textures"].push_back(jt);
   }
+  size_t skinned = 0, tracks = 0;
+  for (const Primitive& p : s.primitives) skinned += p.skin >= 0;
+  for (const Animation& a : s.animations) tracks += a.tracks.size();
+  j["skins"] = nlohmann::json::array();
+  for (const Skin& sk : s.skins) j["skins"].push_back({{"name", sk.name}, {"joints", sk.joints.size()}});
+  j["skinned_primitives"] = skinned;
+  j["animations"] = nlohmann::json::array();
+  for (const Animation& a : s.animations) j["animations"].push_back({{"name", a.name}, {"tracks", a.tracks.size()}});
   j["warnings"] = s.warnings;
   j["seconds"] = Seconds(start);
   if (as_json) {
@@ -102,9 +110,10 @@ int RunInfo(const std::string& input, bool as_json) {
   std::printf("  bounds min (%g, %g, %g) max (%g, %g, %g)\n", box.min[0], box.min[1], box.min[2], box.max[0], box.max[1], box.max[2]);
   for (size_t i = 0; i < s.primitives.size(); ++i) {
     const Primitive& p = s.primitives[i];
-    std::printf("  primitive %zu '%s': %zu triangles, %zu vertices%s%s%s%s, material %d\n", i, p.name.c_str(),
+    std::printf("  primitive %zu '%s': %zu triangles, %zu vertices%s%s%s%s%s, material %d\n", i, p.name.c_str(),
                 p.triangle_count(), p.vertex_count(), p.normals.empty() ? "" : ", normals", p.uv0.empty() ? "" : ", uv",
-                p.uv1.empty() ? "" : ", uv1", p.colors.empty() ? "" : ", colors", p.material);
+                p.uv1.empty() ? "" : ", uv1", p.colors.empty() ? "" : ", colors",
+                p.skin < 0 ? "" : (", skin " + std::to_string(p.skin)).c_str(), p.material);
     if (i == 19 && s.primitives.size() > 21) {
       std::printf("  ... %zu more primitives\n", s.primitives.size() - 20);
       break;
@@ -127,6 +136,10 @@ int RunInfo(const std::string& input, bool as_json) {
     const Image& im = s.images[t.image];
     std::printf("  texture %zu: '%s' %dx%d, %d channels\n", i, im.name.c_str(), im.width, im.height, im.channels);
   }
+  for (size_t i = 0; i < s.skins.size(); ++i)
+    std::printf("  skin %zu '%s': %zu joints\n", i, s.skins[i].name.c_str(), s.skins[i].joints.size());
+  for (size_t i = 0; i < s.animations.size(); ++i)
+    std::printf("  animation %zu '%s': %zu tracks\n", i, s.animations[i].name.c_str(), s.animations[i].tracks.size());
   for (const std::string& w : s.warnings) std::printf("  warning: %s\n", w.c_str());
   return kExitOk;
 }
@@ -456,6 +469,9 @@ int main(int argc, char** argv) {
   simplify->add_option("--color-weight", method.simplify.color_weight, "Attribute weight of COLOR_0")->check(CLI::NonNegativeNumber)->capture_default_str();
   simplify->add_option("--boundary-weight", method.simplify.boundary_weight, "Weight of the planes that hold borders and seams in place")->check(CLI::NonNegativeNumber)->capture_default_str();
   simplify->add_option("--volume-weight", method.simplify.volume_weight, "Weight of the volume a collapse changes")->check(CLI::NonNegativeNumber)->capture_default_str();
+  simplify->add_option("--skin-weight", method.simplify.skin_weight,
+                       "Skinned meshes: weight of the joint weights a collapse joins (0: ignore skinning; direct, voxel)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
   simplify->add_option("--crease-angle", method.simplify.crease_angle_degrees, "Normals further apart than this (degrees) are hard edges and kept")->check(CLI::Range(0.0, 180.0))->capture_default_str();
   simplify->add_flag("--lock-border", method.simplify.lock_border, "Never move open-border vertices (direct, meshopt)");
   simplify->add_flag("--keep-parts", [&](int64_t) { method.simplify.remove_parts = false; },

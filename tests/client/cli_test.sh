@@ -197,6 +197,10 @@ python3 -c 'import json, sys; w = json.load(open(sys.argv[1]))["input"]["warning
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-meshopt.glb" --method meshopt --ratio 0.2 > /dev/null 2>&1 && ok || bad "simplify arm --method meshopt"
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-baked.glb" --ratio 0.2 --texture bake > /dev/null 2>&1 && ok || bad "simplify arm --texture bake"
 skinned "$OUT"/sweep-arm/*.glb "$OUT"/arm-*.glb && ok || bad "an arm LOD lost its skin"
+"$LODSMITH" info "$OUT/arm.gltf" --json | python3 -c 'import json, sys; j = json.load(sys.stdin); assert j["skins"] == [{"name": "", "joints": 2}] and j["skinned_primitives"] == 1 and j["animations"][0]["tracks"] == 1, j' && ok || bad "info --json skins"
+"$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-direct.glb" --ratio 0.05 --no-draco > /dev/null 2>&1 && ok || bad "simplify arm"
+"$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-rigid.glb" --ratio 0.05 --no-draco --skin-weight 0 > /dev/null 2>&1 && ok || bad "simplify arm --skin-weight 0"
+! cmp -s "$OUT/arm-direct.glb" "$OUT/arm-rigid.glb" && ok || bad "--skin-weight changed nothing"
 node "$VALIDATE" "$OUT/skin.glb" "$OUT/skin-plain.glb" "$OUT"/sweep-arm/*.glb "$OUT"/arm-*.glb > "$OUT/validation.txt" && ok || { bad "validator (skinned):"; grep -v '"errors":0' "$OUT/validation.txt"; }
 # What LODs cannot carry (morph targets and the animation of their weights) is said on stderr by
 # simplify and sweep, and sweep's report.json lists it under input.warnings; the LODs are still written.
