@@ -404,6 +404,8 @@ void AddSweepFlags(CLI::App* cmd, SweepFlags& f) {
   cmd->add_option("--texture-format", f.texture_format, "Baked atlases: png (default) | jpeg")->check(CLI::IsMember({"png", "jpeg"}));
   cmd->add_flag("--keep-parts", f.keep_parts, "direct, voxel: never remove a connected part whole");
   cmd->add_flag("--lock-border", f.lock_border, "direct, meshopt: never move open-border vertices (tiles, modular pieces)");
+  cmd->add_option("--skin-weight", f.skin_weight, "direct, voxel, skinned assets: weight of the joint weights a collapse joins (0: ignore skinning)")
+      ->check(CLI::Range(0.0, 1e6));
 }
 
 }  // namespace

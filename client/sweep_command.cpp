@@ -72,6 +72,7 @@ StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& f, const ExportOptions& expo
   if (f.texture_format == "jpeg") spec.set_texture_format(v1::TEXTURE_JPEG);
   if (f.keep_parts) spec.mutable_simplifier()->set_keep_parts(true);
   if (f.lock_border) spec.mutable_simplifier()->set_lock_border(true);
+  if (f.skin_weight) spec.mutable_simplifier()->set_skin_weight(*f.skin_weight);
   // Draco flags given on the command line override the spec's.
   const DracoOptions defaults;
   v1::DracoSettings* d = spec.mutable_draco();

@@ -2,6 +2,7 @@
 // spec is the proto message lodsmith.v1.SweepSpec, read from JSON (--spec) and/or flags.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,6 +31,7 @@ struct SweepFlags {
   bool json = false;
   bool surface_metric = false;
   bool keep_parts = false, lock_border = false;  // set: on in the spec (off: as the spec says)
+  std::optional<double> skin_weight;             // set: the spec's simplifier.skin_weight
 };
 
 // The spec from --spec JSON and the flags (flags win; Draco flags override spec.draco), with

@@ -201,6 +201,8 @@ skinned "$OUT"/sweep-arm/*.glb "$OUT"/arm-*.glb && ok || bad "an arm LOD lost it
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-direct.glb" --ratio 0.05 --no-draco > /dev/null 2>&1 && ok || bad "simplify arm"
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-rigid.glb" --ratio 0.05 --no-draco --skin-weight 0 > /dev/null 2>&1 && ok || bad "simplify arm --skin-weight 0"
 ! cmp -s "$OUT/arm-direct.glb" "$OUT/arm-rigid.glb" && ok || bad "--skin-weight changed nothing"
+"$LODSMITH" sweep "$OUT/arm.gltf" -o "$OUT/sweep-arm-rigid" --methods direct --score-grid 48 --skin-weight 0 > /dev/null 2>&1 && ok || bad "sweep --skin-weight 0"
+python3 -c 'import json, sys; s = json.load(open(sys.argv[1]))["spec"]; assert s["simplifier"]["skinWeight"] == 0, s' "$OUT/sweep-arm-rigid/report.json" && ok || bad "report.json spec.simplifier.skinWeight"
 node "$VALIDATE" "$OUT/skin.glb" "$OUT/skin-plain.glb" "$OUT"/sweep-arm/*.glb "$OUT"/arm-*.glb > "$OUT/validation.txt" && ok || { bad "validator (skinned):"; grep -v '"errors":0' "$OUT/validation.txt"; }
 # What LODs cannot carry (morph targets and the animation of their weights) is said on stderr by
 # simplify and sweep, and sweep's report.json lists it under input.warnings; the LODs are still written.

@@ -16,6 +16,7 @@
 #include "io/bundle.h"
 #include "io/export.h"
 #include "io/import.h"
+#include "metric/surface_distance.h"
 #include "test_util.h"
 
 namespace lodsmith {
@@ -285,6 +286,85 @@ TEST(SweepJob, ASecondUvSetAndItsTexturesReachTheLods) {
     }
   }
   EXPECT_TRUE(found);
+  std::filesystem::remove_all(dir);
+}
+
+// A skinned asset's LODs are skinned whatever method made them (local run and merged tasks give
+// the same bytes), and simplifier.skin_weight reaches the simplifier: with it the arm's LOD bends
+// at the elbow like the original, without it (0) it folds.
+TEST(SweepJob, SkinnedAssetsStaySkinnedAndSkinWeightReachesTheSimplifier) {
+  Scene arm = test::SkinnedArm(61, 24);
+  AnimationTrack bend;
+  bend.node = 1;
+  bend.path = AnimationTrack::Path::kRotation;
+  bend.times = {0, 1};
+  bend.values = {0, 0, 0, 1, 0, 0, 0.7071068f, 0.7071068f};
+  arm.animations.push_back({"bend", {bend}});
+  ExportOptions eo;
+  eo.draco = false;
+  auto glb = ExportGlb(arm, eo);
+  ASSERT_TRUE(glb.ok()) << glb.status().message();
+  const auto dir = test::TempDir();
+  ASSERT_TRUE(WriteFileBytes(dir / "arm.glb", *glb).ok());
+  auto lod_of = [](const JobOutput& out, const std::string& name) -> Scene {
+    for (const JobArtifact& a : out.artifacts)
+      if (a.name == name) {
+        auto back = ImportScene(name, Bytes(a.bytes.begin(), a.bytes.end()));
+        EXPECT_TRUE(back.ok()) << back.status().message();
+        return back.ok() ? *back : Scene{};
+      }
+    ADD_FAILURE() << "no " << name;
+    return {};
+  };
+  v1::SweepSpec spec;
+  for (v1::Method m : {v1::DIRECT, v1::VOXEL, v1::MESHOPT}) spec.add_methods(m);
+  spec.mutable_voxel()->set_grid(64);
+  spec.add_lods()->set_ratio(0.25);
+  spec.add_lods()->set_ratio(0.1);
+  spec.set_score_grid(48);
+  spec.set_adaptive(true);  // (the merge helper ranks first; all three settings are kept)
+  spec.set_adaptive_keep(3);
+  const JobOutput out = ExpectMergedTasksGiveTheSameArtifacts(dir / "arm.glb", spec);
+  nlohmann::json report;
+  for (const JobArtifact& a : out.artifacts)
+    if (a.name == "report.json") report = nlohmann::json::parse(a.bytes);
+  EXPECT_EQ(report["input"]["warnings"], nlohmann::json::array());
+  for (const char* name : {"lod1.glb", "lod2.glb", "lods.glb"}) {
+    const Scene lod = lod_of(out, name);
+    EXPECT_EQ(lod.skins.size(), 1u) << name;
+    EXPECT_EQ(lod.animations.size(), 1u) << name;
+    ASSERT_FALSE(lod.primitives.empty()) << name;
+    for (const Primitive& p : lod.primitives) EXPECT_EQ(p.skin, 0) << name;
+  }
+  // Every method's candidates are skinned: a voxel-only sweep's LOD too.
+  v1::SweepSpec voxel = spec;
+  voxel.clear_methods();
+  voxel.add_methods(v1::VOXEL);
+  const Scene remeshed = lod_of(ExpectMergedTasksGiveTheSameArtifacts(dir / "arm.glb", voxel), "lod2.glb");
+  ASSERT_EQ(remeshed.primitives.size(), 1u);
+  EXPECT_EQ(remeshed.primitives[0].skin, 0);
+
+  v1::SweepSpec direct;
+  direct.add_methods(v1::DIRECT);
+  direct.add_lods()->set_ratio(0.05);
+  direct.set_score_grid(48);
+  direct.set_adaptive(true);
+  const Scene aware = lod_of(ExpectMergedTasksGiveTheSameArtifacts(dir / "arm.glb", direct), "lod1.glb");
+  direct.mutable_simplifier()->set_skin_weight(0);
+  const Scene rigid = lod_of(ExpectMergedTasksGiveTheSameArtifacts(dir / "arm.glb", direct), "lod1.glb");
+  const std::array<double, 4> q = {0, 0, std::sin(M_PI / 4), std::cos(M_PI / 4)};
+  auto posed_error = [&](const Scene& lod) {
+    auto d = MeasureSurfaceDistance(test::Posed(arm, 1, q), test::Posed(lod, 1, q));
+    EXPECT_TRUE(d.ok());
+    return d.ok() ? d->hausdorff / d->diagonal : 1.0;
+  };
+  EXPECT_LT(posed_error(aware), 0.5 * posed_error(rigid));
+  for (double bad : {-1.0, std::nan("")}) {
+    direct.mutable_simplifier()->set_skin_weight(bad);
+    auto job = SweepJob::Create(dir / "arm.glb", direct, {});
+    ASSERT_FALSE(job.ok());
+    EXPECT_NE(job.status().message().find("simplifier.skin_weight"), std::string::npos) << job.status().message();
+  }
   std::filesystem::remove_all(dir);
 }
 

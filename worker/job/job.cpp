@@ -95,6 +95,11 @@ StatusOr<SweepSpecPlain> ToPlain(const v1::SweepSpec& spec) {
   }
   p.simplify.remove_parts = !spec.simplifier().keep_parts();
   p.simplify.lock_border = spec.simplifier().lock_border();
+  if (spec.simplifier().has_skin_weight()) {
+    const double w = spec.simplifier().skin_weight();
+    if (!(w >= 0 && w <= 1e6)) return InvalidArgument("sweep: simplifier.skin_weight " + std::to_string(w) + " is not in [0, 1e6]");
+    p.simplify.skin_weight = w;
+  }
   p.adaptive = spec.adaptive();
   p.adaptive_keep = spec.adaptive_keep() ? spec.adaptive_keep() : 3;
   return p;
