@@ -178,5 +178,25 @@ TEST(SkinTransfer, JointsKeepTheVerticesTheyBendOnSoPosedLodsStayClose) {
   EXPECT_LT(bind[1], 0.01) << bind[1];     // the price in the bind pose: measured 0.004
 }
 
+// The voxel method's remesh is skinned before it is simplified, so the same term keeps its elbow.
+TEST(SkinTransfer, TheVoxelMethodsRemeshIsSimplifiedWithItsJoints) {
+  const Scene arm = SkinnedArm(61, 24);
+  double posed[2];
+  for (int aware = 0; aware < 2; ++aware) {
+    MethodOptions o;
+    o.method = LodMethod::kVoxel;
+    o.voxel_grid = 128;
+    o.simplify.skin_weight = aware ? 1.0 : 0.0;
+    auto run = RunMethod(arm, {300}, o);
+    ASSERT_TRUE(run.ok()) << run.status().message();
+    const Scene lod = LodScene(arm, run->lods[0], run->textured);
+    ASSERT_EQ(lod.primitives.size(), 1u);
+    EXPECT_EQ(lod.primitives[0].skin, 0);
+    EXPECT_LE(lod.triangle_count(), 300u);
+    posed[aware] = PosedHausdorff(arm, lod);
+  }
+  EXPECT_LT(posed[1], 0.5 * posed[0]) << posed[1] << " vs " << posed[0];
+}
+
 }  // namespace
 }  // namespace lodsmith

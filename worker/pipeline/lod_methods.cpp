@@ -50,12 +50,23 @@ StatusOr<MethodResult> RunMethod(const Scene& original, const std::vector<size_t
       ASSIGN_OR_RETURN(TriangleMesh remesh, remesher.Remesh(options.open, options.close));
       if (remesh.indices.empty()) return InvalidArgument("the voxel remesh is empty (the model encloses no volume at this grid)");
       r.source_triangles = remesh.triangle_count();
-      const Primitive p = PrimitiveFromMesh(std::move(remesh), "voxel");
+      const Primitive p = VoxelSimplifierInput(original, std::move(remesh), options.threads);
       ASSIGN_OR_RETURN(r.lods, Simplify({p}, targets, so, &r.stats));
       return r;
     }
   }
   return InvalidArgument("unknown method");
+}
+
+Primitive VoxelSimplifierInput(const Scene& original, TriangleMesh remesh, unsigned threads) {
+  Scene s;
+  s.primitives.push_back(PrimitiveFromMesh(std::move(remesh), "voxel"));
+  if (!original.skins.empty()) {
+    SkinTransferOptions o;
+    o.threads = threads;
+    TransferSkin(original, s, {}, o);
+  }
+  return std::move(s.primitives[0]);
 }
 
 Scene LodScene(const Scene& original, const Lod& lod, bool textured) {

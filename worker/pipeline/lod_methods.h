@@ -9,6 +9,7 @@
 
 #include "core/scene.h"
 #include "core/status.h"
+#include "core/triangle_mesh.h"
 #include "simplify/simplify.h"
 
 namespace lodsmith {
@@ -34,6 +35,11 @@ struct MethodResult {
 };
 
 StatusOr<MethodResult> RunMethod(const Scene& original, const std::vector<size_t>& targets, const MethodOptions& options);
+
+// The voxel method's simplifier input: the remesh as one untextured primitive, with joints and
+// weights read off a skinned original (TransferSkin), so the simplifier's skinning term keeps the
+// vertices its joints bend on there too.
+Primitive VoxelSimplifierInput(const Scene& original, TriangleMesh remesh, unsigned threads = 0);
 
 // The LOD as a Scene: with `textured`, the original's materials, textures, images and samplers;
 // otherwise one untextured primitive per LOD primitive. A skinned original's skeleton and

@@ -251,7 +251,7 @@ static StatusOr<SettingRun> MakeLods(const SweepContext& ctx, const SweepContext
         im.remesher.emplace(std::move(v));
       }
       ASSIGN_OR_RETURN(TriangleMesh remesh, im.remesher->Remesh(set.open, set.close));
-      it = im.remeshes.emplace(si, std::make_shared<const Primitive>(PrimitiveFromMesh(std::move(remesh), "voxel"))).first;
+      it = im.remeshes.emplace(si, std::make_shared<const Primitive>(VoxelSimplifierInput(ctx.original(), std::move(remesh), threads))).first;
     }
     run.remesh = it->second;
   }
