@@ -1207,6 +1207,20 @@ TEST(ImportBad, BrokenSkinsLeaveTheMeshStaticAndSayWhy) {
     EXPECT_EQ(t->primitives[0].skin < 0, c.is_static) << c.warning;
     if (!c.is_static) EXPECT_TRUE(t->animations.empty()) << c.warning;
   }
+  // Limits: the joints (with their matrices) of every carried skin, and the keyframes.
+  ImportOptions few;
+  few.limits.max_skin_joints = 1;
+  auto u = ImportBytes(MakeGlb(good.dump(), bin), "limit.glb", few);
+  ASSERT_TRUE(u.ok()) << u.status().ToString();
+  EXPECT_EQ(u->primitives[0].skin, -1);
+  EXPECT_NE(u->warnings.at(0).find("limit max_skin_joints"), std::string::npos) << u->warnings[0];
+  few.limits.max_skin_joints = 2;
+  few.limits.max_animation_values = 9;  // 2 times and 2 x 4 rotation values are 10
+  u = ImportBytes(MakeGlb(good.dump(), bin), "limit.glb", few);
+  ASSERT_TRUE(u.ok()) << u.status().ToString();
+  EXPECT_EQ(u->primitives[0].skin, 0);
+  EXPECT_TRUE(u->animations.empty());
+  EXPECT_NE(u->warnings.at(0).find("limit max_animation_values"), std::string::npos) << u->warnings[0];
   // A skin that does not exist is an error in the file, not a skin problem.
   nlohmann::json j = good;
   j["nodes"][0]["skin"] = 4;

@@ -282,6 +282,8 @@ class GlbWriter {
     json prims = json::array();
     for (const Primitive& p : scene.primitives) {
       if (p.indices.empty() || p.skin != skin) continue;
+      if (p.skin >= 0 && (p.joints.size() != p.positions.size() || p.weights.size() != p.positions.size()))
+        return Internal("primitive '" + p.name + "': joints and weights do not match its vertices");
       json jp = {{"mode", 4}};
       ASSIGN_OR_RETURN(int mat, material_index(p.material));
       if (mat >= 0) jp["material"] = mat;

@@ -532,11 +532,12 @@ class GltfConverter {
   StatusOr<int> SkinFor(int node, int skin, const Mat4& world) {
     if (skin >= int(m_.skins.size()))
       return OutOfRange("node " + std::to_string(node) + " references skin " + std::to_string(skin) + " which does not exist");
-    for (size_t i = 0; i < skin_keys_.size(); ++i)
-      if (skin_keys_[i].first == skin && skin_keys_[i].second == world) {
-        refused_why_ = skin_why_[i];
-        return skin_scene_[i];
-      }
+    // A non-finite transform fails the import at its positions; it cannot key a skin (no order).
+    if (!std::all_of(world.begin(), world.end(), [](double v) { return std::isfinite(v); })) return -1;
+    if (auto it = skin_keys_.find({skin, world}); it != skin_keys_.end()) {
+      refused_why_ = skin_why_[it->second];
+      return skin_scene_[it->second];
+    }
     const tinygltf::Skin& src = m_.skins[skin];
     const std::string what = "skin " + std::to_string(skin);
     int result = -1;
@@ -544,7 +545,14 @@ class GltfConverter {
     std::vector<double> ibm;
     int nc = 16;
     const std::optional<Mat4> inverse = AffineInverse(world);
+    // What this skin reads: its joints, or its inverse-bind accessor when that declares more.
+    const uint64_t reads = std::max<uint64_t>(src.joints.size(), src.inverseBindMatrices >= 0 && size_t(src.inverseBindMatrices) < m_.accessors.size()
+                                                                     ? m_.accessors[size_t(src.inverseBindMatrices)].count
+                                                                     : 0);
     if (src.joints.empty()) problem = what + " has no joints";
+    else if (skin_joints_ + reads > options_.limits.max_skin_joints)
+      problem = what + ": the skins of all skinned instances would hold more than " +
+                std::to_string(options_.limits.max_skin_joints) + " joints or inverse bind matrices (limit max_skin_joints)";
     else if (src.joints.size() > 65536) problem = what + " has " + std::to_string(src.joints.size()) + " joints (JOINTS_0 holds at most 65536)";
     else if (!inverse) problem = "the transform of node " + std::to_string(node) + " cannot be inverted";
     for (size_t j = 0; j < src.joints.size() && problem.empty(); ++j) {
@@ -577,9 +585,10 @@ class GltfConverter {
         out.inverse_bind.push_back(f);
       }
       result = int(scene_.skins.size());
+      skin_joints_ += reads;
       scene_.skins.push_back(std::move(out));
     }
-    skin_keys_.push_back({skin, world});
+    skin_keys_.emplace(std::make_pair(skin, world), skin_scene_.size());
     skin_scene_.push_back(result);
     skin_why_.push_back(problem);
     refused_why_ = problem;
@@ -790,6 +799,14 @@ class GltfConverter {
     else if (s.interpolation == "STEP") t.interpolation = AnimationTrack::Interpolation::kStep;
     else if (s.interpolation == "CUBICSPLINE") t.interpolation = AnimationTrack::Interpolation::kCubicSpline, per_key = 3;
     else return InvalidArgument(what + ": unknown interpolation '" + s.interpolation + "'");
+    // Charged by what the accessors declare before either is read (channels may share them).
+    for (int a : {s.input, s.output})
+      if (a < 0 || a >= int(m_.accessors.size())) return OutOfRange(what + ": accessor " + std::to_string(a) + " does not exist");
+    const uint64_t declared = m_.accessors[size_t(s.input)].count + m_.accessors[size_t(s.output)].count * uint64_t(components);
+    if (animation_values_ + declared > options_.limits.max_animation_values)
+      return ResourceExhausted(what + ": the animations would hold more than " + std::to_string(options_.limits.max_animation_values) +
+                               " keyframe values (limit max_animation_values)");
+    animation_values_ += declared;
     std::vector<double> in, out;
     int nc = 0;
     RETURN_IF_ERROR(ReadAccessor(m_, s.input, in, nc, what + " input", options_.limits));
@@ -1213,8 +1230,10 @@ class GltfConverter {
   Scene& scene_;
   uint64_t instances_ = 0;
   // Skins: (glTF skin, world matrix of the mesh node) -> Scene::skins index (-1: not carried).
-  std::vector<std::pair<int, Mat4>> skin_keys_;
+  std::map<std::pair<int, Mat4>, size_t> skin_keys_;  // -> index into skin_scene_ and skin_why_
   std::vector<int> skin_scene_;
+  uint64_t skin_joints_ = 0;                 // joints of the carried skins so far
+  uint64_t animation_values_ = 0;            // keyframe floats carried so far
   std::vector<std::string> skin_why_;       // why each is not carried ("" when it is)
   std::string refused_why_;                 // why the current mesh instance's skin is not carried
   std::vector<int> node_remap_;             // glTF node -> Scene::nodes (-1: not carried)

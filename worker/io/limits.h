@@ -19,6 +19,9 @@ struct ImportLimits {
   uint32_t max_nodes = 1u << 20;               // glTF nodes
   uint32_t max_node_depth = 256;               // glTF node hierarchy depth
   uint64_t max_instances = 1u << 20;           // mesh instances after expanding the node tree
+  uint64_t max_skin_joints = 1u << 20;         // joints over every carried skin (one per skinned
+                                               // mesh and node transform), each with a 64-byte matrix
+  uint64_t max_animation_values = 1ull << 27;  // keyframe times and values over all animations
   // What Draco may allocate (cumulatively) to decode one compressed mesh: 16 MiB plus this many
   // bytes per compressed byte, and never more than max_draco_decode_bytes. Draco sizes its
   // buffers from counts in the stream; a legitimate stream needs 6-3,200 bytes per byte (3,190 on
