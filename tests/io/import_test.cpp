@@ -1127,9 +1127,13 @@ TEST(ImportPlyStl, BinaryBigEndianPolygonsAndColoursAreRead) {
   EXPECT_FLOAT_EQ(s->primitives[0].positions[2][1], 1.0f);
 }
 
-// A skinned triangle whose skin, weights or keyframes are broken in one way each: the mesh still
-// imports, static where its skin cannot be used, and the warning names the problem.
-TEST(ImportBad, BrokenSkinsLeaveTheMeshStaticAndSayWhy) {
+// A triangle skinned to two joints ("root" at the origin, "tip" at y = 1, identity inverse bind
+// matrices), with an animation turning the tip; the mesh's node is nobody's parent.
+struct SkinnedTriangle {
+  nlohmann::json good;
+  Bytes bin;
+};
+SkinnedTriangle MakeSkinnedTriangle() {
   // Positions (36 bytes), JOINTS_0 as bytes (12), WEIGHTS_0 (48), one inverse bind matrix per
   // joint (2 x 64), keyframe times (8) and rotations (32).
   Bytes bin;
@@ -1144,7 +1148,7 @@ TEST(ImportBad, BrokenSkinsLeaveTheMeshStaticAndSayWhy) {
   const float times[2] = {0, 1};
   const float rot[8] = {0, 0, 0, 1, 0, 0, 0.7071068f, 0.7071068f};
   put(pos, 36), put(joints, 12), put(weights, 48), put(id, 64), put(id, 64), put(times, 8), put(rot, 32);
-  const nlohmann::json good = nlohmann::json::parse(R"({"asset":{"version":"2.0"},"scenes":[{"nodes":[0,1]}],
+  nlohmann::json good = nlohmann::json::parse(R"({"asset":{"version":"2.0"},"scenes":[{"nodes":[0,1]}],
     "nodes":[{"mesh":0,"skin":0},{"name":"root","children":[2]},{"name":"tip","translation":[0,1,0]}],
     "skins":[{"joints":[1,2],"inverseBindMatrices":3}],
     "meshes":[{"primitives":[{"attributes":{"POSITION":0,"JOINTS_0":1,"WEIGHTS_0":2}}]}],
@@ -1160,6 +1164,15 @@ TEST(ImportBad, BrokenSkinsLeaveTheMeshStaticAndSayWhy) {
                    {"buffer":0,"byteOffset":48,"byteLength":48},{"buffer":0,"byteOffset":96,"byteLength":128},
                    {"buffer":0,"byteOffset":224,"byteLength":8},{"buffer":0,"byteOffset":232,"byteLength":32}],
     "buffers":[{"byteLength":264}]})");
+  return {good, bin};
+}
+
+// A skinned triangle whose skin, weights or keyframes are broken in one way each: the mesh still
+// imports, static where its skin cannot be used, and the warning names the problem.
+TEST(ImportBad, BrokenSkinsLeaveTheMeshStaticAndSayWhy) {
+  SkinnedTriangle t0 = MakeSkinnedTriangle();
+  const nlohmann::json& good = t0.good;
+  const Bytes& bin = t0.bin;
   auto s = ImportBytes(MakeGlb(good.dump(), bin), "skin.glb");
   ASSERT_TRUE(s.ok()) << s.status().ToString();
   EXPECT_TRUE(s->warnings.empty()) << s->warnings[0];
@@ -1227,6 +1240,52 @@ TEST(ImportBad, BrokenSkinsLeaveTheMeshStaticAndSayWhy) {
   auto t = ImportBytes(MakeGlb(j.dump(), bin), "no-skin.glb");
   ASSERT_FALSE(t.ok());
   EXPECT_NE(t.status().message().find("node 0 references skin 4 which does not exist"), std::string::npos) << t.status().message();
+}
+
+// A static mesh below a joint (a prop in a hand) is bound to that joint, so the skeleton carries it:
+// to the skin's own joint when its inverse bind matrix undoes the joint's placement (the file's
+// pose is the bind pose), else through an "attachments" skin.
+TEST(ImportGltf, StaticMeshesBelowAJointAreBoundToIt) {
+  SkinnedTriangle t = MakeSkinnedTriangle();
+  // The triangle's positions again as a second, static mesh, placed 0.5 above the tip.
+  t.good["meshes"].push_back({{"primitives", {{{"attributes", {{"POSITION", 0}}}}}}});
+  t.good["nodes"].push_back({{"name", "prop"}, {"mesh", 1}, {"translation", {0, 0.5, 0}}});
+  t.good["nodes"][2]["children"] = {3};
+  auto s = ImportBytes(MakeGlb(t.good.dump(), t.bin), "prop.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ASSERT_EQ(s->primitives.size(), 2u);
+  const Primitive& prop = s->primitives[1];
+  EXPECT_EQ(prop.positions[0], (Vec3{0, 1.5f, 0}));
+  // The file's inverse bind matrices are identities, which do not undo the tip's y = 1: an
+  // attachments skin holds the tip with the inverse of its placement.
+  ASSERT_EQ(s->skins.size(), 2u);
+  EXPECT_EQ(s->skins[1].name, "attachments");
+  ASSERT_EQ(prop.skin, 1);
+  ASSERT_EQ(s->skins[1].joints.size(), 1u);
+  EXPECT_EQ(s->nodes[size_t(s->skins[1].joints[0])].name, "tip");
+  EXPECT_FLOAT_EQ(s->skins[1].inverse_bind[0][13], -1.0f);
+  for (size_t v = 0; v < prop.positions.size(); ++v) {
+    EXPECT_EQ(prop.joints[v], (Joints{0, 0, 0, 0}));
+    EXPECT_EQ(prop.weights[v], (Vec4{1, 0, 0, 0}));
+  }
+  // Turned by the tip's animation: the prop turns about the tip (90 degrees about z: y = 1.5 -> x = -0.5).
+  const TriangleMesh posed = test::Posed(*s, s->skins[1].joints[0], {0, 0, 0.7071068, 0.7071068});
+  const Vec3& q = posed.positions.at(s->primitives[0].positions.size());
+  EXPECT_NEAR(q[0], -0.5f, 1e-5);
+  EXPECT_NEAR(q[1], 1.0f, 1e-5);
+  // With inverse bind matrices that undo the joints' placements the prop uses the skin's own joint.
+  const float down[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, -1, 0, 1};
+  std::memcpy(&t.bin[96 + 64], down, 64);
+  s = ImportBytes(MakeGlb(t.good.dump(), t.bin), "prop.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_EQ(s->skins.size(), 1u);
+  EXPECT_EQ(s->primitives[1].skin, 0);
+  EXPECT_EQ(s->primitives[1].joints[0], (Joints{1, 0, 0, 0}));
+  // Without a carried skeleton (the skin itself is broken) the prop stays static.
+  t.good["skins"][0]["joints"] = {1, 1};
+  s = ImportBytes(MakeGlb(t.good.dump(), t.bin), "prop.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_EQ(s->primitives[1].skin, -1);
 }
 
 }  // namespace

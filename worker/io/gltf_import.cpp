@@ -488,7 +488,15 @@ class GltfConverter {
         if (!is_child[i]) roots.push_back(int(i));
     }
     std::vector<uint8_t> on_path(m_.nodes.size(), 0);
-    for (int r : roots) RETURN_IF_ERROR(Visit(r, Identity(), 0, on_path));
+    // The joints of the skins mesh nodes use: a static mesh below one moves with it (a prop in a
+    // hand, a helmet on a head), so it is bound to its nearest joint (BindAttachments).
+    is_joint_.assign(m_.nodes.size(), 0);
+    for (const auto& n : m_.nodes)
+      if (n.mesh >= 0 && n.skin >= 0 && size_t(n.skin) < m_.skins.size())
+        for (int j : m_.skins[size_t(n.skin)].joints)
+          if (j >= 0 && size_t(j) < m_.nodes.size()) is_joint_[size_t(j)] = 1;
+    for (int r : roots) RETURN_IF_ERROR(Visit(r, Identity(), 0, on_path, -1, Identity()));
+    BindAttachments();
     RETURN_IF_ERROR(ConvertSkeletons());
     // What a static mesh pipeline cannot carry over, said once each rather than dropped silently.
     if (static_skinned_ > 0)
@@ -502,13 +510,17 @@ class GltfConverter {
   }
 
  private:
-  Status Visit(int index, const Mat4& parent, uint32_t depth, std::vector<uint8_t>& on_path) {
+  // `anchor`: the nearest joint at or above the parent (-1: none), placed by `anchor_world`.
+  Status Visit(int index, const Mat4& parent, uint32_t depth, std::vector<uint8_t>& on_path, int anchor, const Mat4& anchor_world) {
     if (index < 0 || index >= int(m_.nodes.size())) return OutOfRange("node " + std::to_string(index) + " does not exist");
     if (on_path[index]) return InvalidArgument("node " + std::to_string(index) + " is its own ancestor (the node graph has a cycle)");
     if (depth > options_.limits.max_node_depth) return ResourceExhausted("the node hierarchy is deeper than " + std::to_string(options_.limits.max_node_depth));
     const tinygltf::Node& node = m_.nodes[index];
     const Mat4 world = Mul(parent, NodeMatrix(node));
     on_path[index] = 1;
+    const bool joint = is_joint_[size_t(index)] != 0;
+    if (joint) anchor = index;
+    const Mat4& at = joint ? world : anchor_world;
     if (node.mesh >= 0) {
       if (node.mesh >= int(m_.meshes.size())) return OutOfRange("node " + std::to_string(index) + " references mesh " + std::to_string(node.mesh) + " which does not exist");
       if (++instances_ > options_.limits.max_instances) return ResourceExhausted("more than " + std::to_string(options_.limits.max_instances) + " mesh instances");
@@ -517,9 +529,12 @@ class GltfConverter {
       if (node.skin >= 0) {
         ASSIGN_OR_RETURN(skin, SkinFor(index, node.skin, world));
       }
+      const size_t before = scene_.primitives.size();
       RETURN_IF_ERROR(AddMesh(node.mesh, world, skin));
+      if (node.skin < 0 && anchor >= 0)
+        for (size_t p = before; p < scene_.primitives.size(); ++p) attachments_.push_back({p, anchor, at});
     }
-    for (int c : node.children) RETURN_IF_ERROR(Visit(c, world, depth + 1, on_path));
+    for (int c : node.children) RETURN_IF_ERROR(Visit(c, world, depth + 1, on_path, anchor, at));
     on_path[index] = 0;
     return Status::Ok();
   }
@@ -604,6 +619,61 @@ class GltfConverter {
       for (int col = 0; col < 3; ++col) r[col * 4 + row] = it[row * 4 + col];
     for (int row = 0; row < 3; ++row) r[12 + row] = -(r[row] * m[12] + r[4 + row] * m[13] + r[8 + row] * m[14]);
     return r;
+  }
+
+  // Binds each static primitive below a joint rigidly to it (one influence, weight 1): to that
+  // joint of a carried skin whose inverse bind matrix undoes the joint's placement in the file
+  // (the usual case: the file's pose is the bind pose), else to an "attachments" skin whose
+  // inverse bind matrices are the inverses of the joints' placements. Either way, the joint's
+  // rest transform gives the primitive where the file has it, and an animation moves it along.
+  void BindAttachments() {
+    int attachments = -1;
+    std::vector<uint8_t> carried(m_.nodes.size(), 0);  // joints of the skins carried so far
+    for (const Skin& sk : scene_.skins)
+      for (int j : sk.joints) carried[size_t(j)] = 1;
+    for (const Attachment& a : attachments_) {
+      if (!carried[size_t(a.joint)]) continue;  // its skeleton is not carried: the mesh stays static
+      Primitive& p = scene_.primitives[a.primitive];
+      const std::optional<Mat4> inverse = AffineInverse(a.world);
+      if (!inverse) continue;
+      int skin = -1, joint = -1;
+      for (size_t s = 0; s < scene_.skins.size() && skin < 0; ++s) {
+        const Skin& sk = scene_.skins[s];
+        for (size_t j = 0; j < sk.joints.size() && skin < 0; ++j) {
+          if (sk.joints[j] != a.joint) continue;
+          Mat4 ibm;
+          for (int k = 0; k < 16; ++k) ibm[k] = sk.inverse_bind[j][k];
+          const Mat4 r = Mul(ibm, a.world);  // the identity when the file's pose is the bind pose
+          const double tolerance = 1e-4 * std::max({1.0, std::abs(a.world[12]), std::abs(a.world[13]), std::abs(a.world[14])});
+          bool identity = true;
+          for (int k = 0; k < 16; ++k) identity &= std::abs(r[k] - Identity()[k]) <= tolerance;
+          if (identity) skin = int(s), joint = int(j);
+        }
+      }
+      if (skin < 0) {
+        if (attachments < 0) {
+          if (skin_joints_ + 1 > options_.limits.max_skin_joints) continue;
+          attachments = int(scene_.skins.size());
+          scene_.skins.push_back({});
+          scene_.skins.back().name = "attachments";
+        }
+        Skin& sk = scene_.skins[size_t(attachments)];
+        auto it = std::find(sk.joints.begin(), sk.joints.end(), a.joint);
+        if (it == sk.joints.end()) {
+          if (skin_joints_ + 1 > options_.limits.max_skin_joints || sk.joints.size() >= 65536) continue;
+          ++skin_joints_;
+          sk.joints.push_back(a.joint);
+          std::array<float, 16> f;
+          for (int k = 0; k < 16; ++k) f[k] = float((*inverse)[k]);
+          sk.inverse_bind.push_back(f);
+          it = sk.joints.end() - 1;
+        }
+        skin = attachments, joint = int(it - sk.joints.begin());
+      }
+      p.skin = skin;
+      p.joints.assign(p.positions.size(), Joints{uint16_t(joint), 0, 0, 0});
+      p.weights.assign(p.positions.size(), Vec4{1, 0, 0, 0});
+    }
   }
 
   void StaticSkinned(const std::string& what, const std::string& why) {
@@ -1237,6 +1307,13 @@ class GltfConverter {
   std::vector<std::string> skin_why_;       // why each is not carried ("" when it is)
   std::string refused_why_;                 // why the current mesh instance's skin is not carried
   std::vector<int> node_remap_;             // glTF node -> Scene::nodes (-1: not carried)
+  std::vector<uint8_t> is_joint_;           // per glTF node: a joint of a skin some mesh node uses
+  struct Attachment {
+    size_t primitive;  // in scene_.primitives
+    int joint;         // glTF node
+    Mat4 world;        // the joint's placement in the file
+  };
+  std::vector<Attachment> attachments_;     // static primitives below a joint
   size_t static_skinned_ = 0;               // skinned primitive instances left static
   std::string first_static_skinned_, static_skinned_why_;
   std::vector<MaterialUvSets> uv_sets_;  // per material
