@@ -177,7 +177,8 @@ python3 -c 'import json, sys; json.load(open(sys.argv[1], encoding="utf-8")); js
 node "$VALIDATE" "$OUT"/sweep-latin1/*.glb > "$OUT/validation.txt" && ok || { bad "validator (regr01):"; grep -v '"errors":0' "$OUT/validation.txt"; }
 # Skinned assets stay skinned: every LOD of every method (and a baked one) carries the skeleton,
 # joints, weights and animation, Draco-compressed or not, and validates. Khronos' SimpleSkin
-# (assimp's test models) and a generated skinned arm (closed, so the voxel method has a volume).
+# (assimp's test models) and a generated skinned arm (closed, so the voxel method has a volume, and
+# with a hand parented to its elbow joint, which every LOD carries skinned to that joint).
 skinned() { python3 -c '
 import json, struct, sys
 for f in sys.argv[1:]:
@@ -197,7 +198,7 @@ python3 -c 'import json, sys; w = json.load(open(sys.argv[1]))["input"]["warning
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-meshopt.glb" --method meshopt --ratio 0.2 > /dev/null 2>&1 && ok || bad "simplify arm --method meshopt"
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-baked.glb" --ratio 0.2 --texture bake > /dev/null 2>&1 && ok || bad "simplify arm --texture bake"
 skinned "$OUT"/sweep-arm/*.glb "$OUT"/arm-*.glb && ok || bad "an arm LOD lost its skin"
-"$LODSMITH" info "$OUT/arm.gltf" --json | python3 -c 'import json, sys; j = json.load(sys.stdin); assert j["skins"] == [{"name": "", "joints": 2}] and j["skinned_primitives"] == 1 and j["animations"][0]["tracks"] == 1, j' && ok || bad "info --json skins"
+"$LODSMITH" info "$OUT/arm.gltf" --json | python3 -c 'import json, sys; j = json.load(sys.stdin); assert j["skins"] == [{"name": "", "joints": 2}] and j["skinned_primitives"] == 2 and j["animations"][0]["tracks"] == 1, j' && ok || bad "info --json skins"
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-direct.glb" --ratio 0.05 --no-draco > /dev/null 2>&1 && ok || bad "simplify arm"
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-rigid.glb" --ratio 0.05 --no-draco --skin-weight 0 > /dev/null 2>&1 && ok || bad "simplify arm --skin-weight 0"
 ! cmp -s "$OUT/arm-direct.glb" "$OUT/arm-rigid.glb" && ok || bad "--skin-weight changed nothing"
