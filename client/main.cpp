@@ -295,12 +295,16 @@ int RunBake(const std::string& original, const std::string& simplified, const st
   BakeStats stats;
   auto baked = BakeOnto(*grid, *dst, settings, &stats);
   if (!baked.ok()) return Fail(baked.status().WithContext(simplified));
+  // A static mesh made of a skinned original (by another tool, or `voxelize`) is skinned from it,
+  // as every LOD method's output is.
+  const bool skin_from_original = dst->skins.empty() && !src->skins.empty();
+  if (skin_from_original) TransferSkin(*src, *baked);
   auto glb = ExportGlb(*baked, options);
   if (!glb.ok()) return Fail(glb.status().WithContext(output));
   if (Status st = WriteFileBytes(output, *glb); !st.ok()) return Fail(st);
-  std::printf("%s -> %s: colours of %s baked into a %dx%d atlas (%zu charts, %.0f%% of its texels used; colour grid %d^3), %zu triangles, %.3f s\n",
+  std::printf("%s -> %s: colours of %s baked into a %dx%d atlas (%zu charts, %.0f%% of its texels used; colour grid %d^3)%s, %zu triangles, %.3f s\n",
               simplified.c_str(), output.c_str(), original.c_str(), stats.width, stats.height, stats.charts, 100 * stats.atlas_use,
-              settings.color_grid, baked->triangle_count(), Seconds(start));
+              settings.color_grid, skin_from_original ? ", skinned from the original" : "", baked->triangle_count(), Seconds(start));
   return kExitOk;
 }
 

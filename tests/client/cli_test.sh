@@ -197,6 +197,9 @@ python3 -c 'import json, sys; w = json.load(open(sys.argv[1]))["input"]["warning
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-voxel.glb" --method voxel --voxel-grid 96 --ratio 0.2 > /dev/null 2>&1 && ok || bad "simplify arm --method voxel"
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-meshopt.glb" --method meshopt --ratio 0.2 > /dev/null 2>&1 && ok || bad "simplify arm --method meshopt"
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-baked.glb" --ratio 0.2 --texture bake > /dev/null 2>&1 && ok || bad "simplify arm --texture bake"
+# A static mesh of the arm made elsewhere (here: voxelize) is skinned from the original by bake.
+"$LODSMITH" voxelize "$OUT/arm.gltf" -o "$OUT/static-arm.glb" --grid 64 > /dev/null 2>&1 && ok || bad "voxelize arm"
+"$LODSMITH" bake "$OUT/arm.gltf" "$OUT/static-arm.glb" -o "$OUT/arm-rebaked.glb" > "$OUT/rebake.txt" 2>&1 && grep -q "skinned from the original" "$OUT/rebake.txt" && ok || bad "bake did not skin: $(cat "$OUT/rebake.txt")"
 skinned "$OUT"/sweep-arm/*.glb "$OUT"/arm-*.glb && ok || bad "an arm LOD lost its skin"
 "$LODSMITH" info "$OUT/arm.gltf" --json | python3 -c 'import json, sys; j = json.load(sys.stdin); assert j["skins"] == [{"name": "", "joints": 2}] and j["skinned_primitives"] == 2 and j["animations"][0]["tracks"] == 1, j' && ok || bad "info --json skins"
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-direct.glb" --ratio 0.05 --no-draco > /dev/null 2>&1 && ok || bad "simplify arm"
