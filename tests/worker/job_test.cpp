@@ -329,6 +329,9 @@ TEST(SweepJob, SkinnedAssetsStaySkinnedAndSkinWeightReachesTheSimplifier) {
   for (const JobArtifact& a : out.artifacts)
     if (a.name == "report.json") report = nlohmann::json::parse(a.bytes);
   EXPECT_EQ(report["input"]["warnings"], nlohmann::json::array());
+  EXPECT_EQ(report["input"]["skins"], 1);
+  EXPECT_EQ(report["input"]["skinned_primitives"], 1);
+  EXPECT_EQ(report["input"]["animations"], 1);
   for (const char* name : {"lod1.glb", "lod2.glb", "lods.glb"}) {
     const Scene lod = lod_of(out, name);
     EXPECT_EQ(lod.skins.size(), 1u) << name;

@@ -652,8 +652,13 @@ StatusOr<JobOutput> SweepJob::Finish() {
   report["generator"] = "lodsmith 0.1.0";
   report["versions"] = {{"lodsmith", "0.1.0"}, {"draco", DracoVersion()}, {"meshoptimizer", MeshoptimizerVersion()},
                         {"protobuf", google::protobuf::internal::VersionString(GOOGLE_PROTOBUF_VERSION)}};
+  size_t skinned_primitives = 0;
+  for (const Primitive& p : im.original.primitives) skinned_primitives += p.skin >= 0;
   report["input"] = {{"file", im.input_name}, {"sha256", im.input_sha256},
                      {"triangles", result.original_triangles}, {"textured", result.original_textured},
+                     // What every LOD carries of a skinned original (its skins, joints' nodes, animations).
+                     {"skins", im.original.skins.size()}, {"skinned_primitives", skinned_primitives},
+                     {"animations", im.original.animations.size()},
                      {"warnings", out.warnings}};
   if (result.reference.known)
     report["input"]["score_reference"] = {{"filled_voxels", result.reference.filled},
