@@ -193,7 +193,7 @@ for f in sys.argv[1:]:
 skinned "$OUT/skin.glb" "$OUT/skin-plain.glb" && ok || bad "simple_skin's LOD lost its skin"
 python3 "$(dirname "$0")/skinned_arm.py" "$OUT/arm.gltf" && ok || bad "skinned_arm.py"
 "$LODSMITH" sweep "$OUT/arm.gltf" -o "$OUT/sweep-arm" --methods direct,voxel,meshopt --score-grid 64 > /dev/null 2> "$OUT/sweep-arm.err" && ok || bad "sweep arm.gltf: $(cat "$OUT/sweep-arm.err")"
-python3 -c 'import json, sys; w = json.load(open(sys.argv[1]))["input"]["warnings"]; assert w == [], w' "$OUT/sweep-arm/report.json" && ok || bad "the arm's report has warnings"
+python3 -c 'import json, sys; i = json.load(open(sys.argv[1]))["input"]; assert i["warnings"] == [] and (i["skins"], i["skinned_primitives"], i["animations"]) == (1, 2, 1), i' "$OUT/sweep-arm/report.json" && ok || bad "the arm's report: warnings or skin counts"
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-voxel.glb" --method voxel --voxel-grid 96 --ratio 0.2 > /dev/null 2>&1 && ok || bad "simplify arm --method voxel"
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-meshopt.glb" --method meshopt --ratio 0.2 > /dev/null 2>&1 && ok || bad "simplify arm --method meshopt"
 "$LODSMITH" simplify "$OUT/arm.gltf" -o "$OUT/arm-baked.glb" --ratio 0.2 --texture bake > /dev/null 2>&1 && ok || bad "simplify arm --texture bake"
