@@ -568,13 +568,22 @@ class GltfConverter {
     else if (skin_joints_ + reads > options_.limits.max_skin_joints)
       problem = what + ": the skins of all skinned instances would hold more than " +
                 std::to_string(options_.limits.max_skin_joints) + " joints or inverse bind matrices (limit max_skin_joints)";
-    else if (src.joints.size() > 65536) problem = what + " has " + std::to_string(src.joints.size()) + " joints (JOINTS_0 holds at most 65536)";
-    else if (!inverse) problem = "the transform of node " + std::to_string(node) + " cannot be inverted";
+    else skin_joints_ += reads;  // charged for the reading, whatever it finds: the work stays bounded
+    if (problem.empty() && src.joints.size() > 65536)
+      problem = what + " has " + std::to_string(src.joints.size()) + " joints (JOINTS_0 holds at most 65536)";
+    if (problem.empty() && !inverse) problem = "the transform of node " + std::to_string(node) + " cannot be inverted";
     for (size_t j = 0; j < src.joints.size() && problem.empty(); ++j) {
       const int n = src.joints[j];
       if (n < 0 || n >= int(m_.nodes.size())) problem = what + ": joint " + std::to_string(j) + " is node " + std::to_string(n) + ", which does not exist";
-      for (size_t k = 0; k < j && problem.empty(); ++k)
-        if (src.joints[k] == n) problem = what + ": node " + std::to_string(n) + " is joint " + std::to_string(k) + " and " + std::to_string(j);
+    }
+    if (problem.empty()) {  // no node twice (sorted: linearithmic in the joints)
+      std::vector<std::pair<int, size_t>> order;
+      for (size_t j = 0; j < src.joints.size(); ++j) order.push_back({src.joints[j], j});
+      std::sort(order.begin(), order.end());
+      for (size_t k = 1; k < order.size() && problem.empty(); ++k)
+        if (order[k].first == order[k - 1].first)
+          problem = what + ": node " + std::to_string(order[k].first) + " is joint " + std::to_string(order[k - 1].second) + " and " +
+                    std::to_string(order[k].second);
     }
     if (problem.empty() && src.skeleton >= int(m_.nodes.size())) problem = what + ": its skeleton node does not exist";
     if (problem.empty() && src.inverseBindMatrices >= 0) {
@@ -600,7 +609,6 @@ class GltfConverter {
         out.inverse_bind.push_back(f);
       }
       result = int(scene_.skins.size());
-      skin_joints_ += reads;
       scene_.skins.push_back(std::move(out));
     }
     skin_keys_.emplace(std::make_pair(skin, world), skin_scene_.size());
@@ -627,27 +635,46 @@ class GltfConverter {
   // inverse bind matrices are the inverses of the joints' placements. Either way, the joint's
   // rest transform gives the primitive where the file has it, and an animation moves it along.
   void BindAttachments() {
+    if (attachments_.empty()) return;
     int attachments = -1;
-    std::vector<uint8_t> carried(m_.nodes.size(), 0);  // joints of the skins carried so far
-    for (const Skin& sk : scene_.skins)
-      for (int j : sk.joints) carried[size_t(j)] = 1;
+    // Where each glTF node is a joint of a carried skin: (skin, joint) pairs, a list per node.
+    std::vector<uint32_t> first(m_.nodes.size(), UINT32_MAX), next;
+    std::vector<std::pair<int, int>> at;
+    for (size_t s = 0; s < scene_.skins.size(); ++s)
+      for (size_t j = 0; j < scene_.skins[s].joints.size(); ++j) {
+        const size_t n = size_t(scene_.skins[s].joints[j]);
+        at.push_back({int(s), int(j)});
+        next.push_back(first[n]);
+        first[n] = uint32_t(at.size() - 1);
+      }
+    // Per joint node, what its attachments are bound to (worked out once: a node has one place).
+    std::vector<std::pair<int, int>> bound(m_.nodes.size(), {-2, -2});
     for (const Attachment& a : attachments_) {
-      if (!carried[size_t(a.joint)]) continue;  // its skeleton is not carried: the mesh stays static
+      if (first[size_t(a.joint)] == UINT32_MAX) continue;  // its skeleton is not carried: the mesh stays static
       Primitive& p = scene_.primitives[a.primitive];
+      auto& [skin, joint] = bound[size_t(a.joint)];
+      if (skin == -2) skin = joint = -1;
+      else if (skin >= 0) {
+        p.skin = skin;
+        p.joints.assign(p.positions.size(), Joints{uint16_t(joint), 0, 0, 0});
+        p.weights.assign(p.positions.size(), Vec4{1, 0, 0, 0});
+        continue;
+      } else {
+        continue;  // could not be bound
+      }
       const std::optional<Mat4> inverse = AffineInverse(a.world);
       if (!inverse) continue;
-      int skin = -1, joint = -1;
-      for (size_t s = 0; s < scene_.skins.size() && skin < 0; ++s) {
-        const Skin& sk = scene_.skins[s];
-        for (size_t j = 0; j < sk.joints.size() && skin < 0; ++j) {
-          if (sk.joints[j] != a.joint) continue;
+      for (uint32_t e = first[size_t(a.joint)]; e != UINT32_MAX && skin < 0; e = next[e]) {
+        const auto [s, j] = at[e];
+        const Skin& sk = scene_.skins[size_t(s)];
+        {
           Mat4 ibm;
           for (int k = 0; k < 16; ++k) ibm[k] = sk.inverse_bind[j][k];
           const Mat4 r = Mul(ibm, a.world);  // the identity when the file's pose is the bind pose
           const double tolerance = 1e-4 * std::max({1.0, std::abs(a.world[12]), std::abs(a.world[13]), std::abs(a.world[14])});
           bool identity = true;
           for (int k = 0; k < 16; ++k) identity &= std::abs(r[k] - Identity()[k]) <= tolerance;
-          if (identity) skin = int(s), joint = int(j);
+          if (identity) skin = s, joint = j;
         }
       }
       if (skin < 0) {
@@ -658,17 +685,13 @@ class GltfConverter {
           scene_.skins.back().name = "attachments";
         }
         Skin& sk = scene_.skins[size_t(attachments)];
-        auto it = std::find(sk.joints.begin(), sk.joints.end(), a.joint);
-        if (it == sk.joints.end()) {
-          if (skin_joints_ + 1 > options_.limits.max_skin_joints || sk.joints.size() >= 65536) continue;
-          ++skin_joints_;
-          sk.joints.push_back(a.joint);
-          std::array<float, 16> f;
-          for (int k = 0; k < 16; ++k) f[k] = float((*inverse)[k]);
-          sk.inverse_bind.push_back(f);
-          it = sk.joints.end() - 1;
-        }
-        skin = attachments, joint = int(it - sk.joints.begin());
+        if (skin_joints_ + 1 > options_.limits.max_skin_joints || sk.joints.size() >= 65536) continue;
+        ++skin_joints_;
+        sk.joints.push_back(a.joint);  // once per joint node (bound caches the result)
+        std::array<float, 16> f;
+        for (int k = 0; k < 16; ++k) f[k] = float((*inverse)[k]);
+        sk.inverse_bind.push_back(f);
+        skin = attachments, joint = int(sk.joints.size() - 1);
       }
       p.skin = skin;
       p.joints.assign(p.positions.size(), Joints{uint16_t(joint), 0, 0, 0});
