@@ -20,6 +20,7 @@ add_library(lodsmith_core
   texture/color_grid.cpp
   texture/bake.cpp
   skin/skin_transfer.cpp
+  skin/pose.cpp
 )
 target_include_directories(lodsmith_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(lodsmith_core PUBLIC Threads::Threads PRIVATE meshoptimizer::meshoptimizer lodsmith_flags)

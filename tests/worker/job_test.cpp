@@ -332,6 +332,7 @@ TEST(SweepJob, SkinnedAssetsStaySkinnedAndSkinWeightReachesTheSimplifier) {
   EXPECT_EQ(report["input"]["skins"], 1);
   EXPECT_EQ(report["input"]["skinned_primitives"], 1);
   EXPECT_EQ(report["input"]["animations"], 1);
+  EXPECT_EQ(report["input"]["score_poses"], 2);
   for (const char* name : {"lod1.glb", "lod2.glb", "lods.glb"}) {
     const Scene lod = lod_of(out, name);
     EXPECT_EQ(lod.skins.size(), 1u) << name;
@@ -352,9 +353,19 @@ TEST(SweepJob, SkinnedAssetsStaySkinnedAndSkinWeightReachesTheSimplifier) {
   direct.add_lods()->set_ratio(0.05);
   direct.set_score_grid(48);
   direct.set_adaptive(true);
-  const Scene aware = lod_of(ExpectMergedTasksGiveTheSameArtifacts(dir / "arm.glb", direct), "lod1.glb");
+  const JobOutput aware_out = ExpectMergedTasksGiveTheSameArtifacts(dir / "arm.glb", direct);
+  const Scene aware = lod_of(aware_out, "lod1.glb");
   direct.mutable_simplifier()->set_skin_weight(0);
-  const Scene rigid = lod_of(ExpectMergedTasksGiveTheSameArtifacts(dir / "arm.glb", direct), "lod1.glb");
+  const JobOutput rigid_out = ExpectMergedTasksGiveTheSameArtifacts(dir / "arm.glb", direct);
+  const Scene rigid = lod_of(rigid_out, "lod1.glb");
+  // The candidates are scored in the animation's poses too: the LOD that folds at the elbow
+  // scores lower, though in the bind pose alone it is the exact one (a straight tube).
+  auto score_of = [](const JobOutput& out) {
+    for (const JobArtifact& a : out.artifacts)
+      if (a.name == "report.json") return nlohmann::json::parse(a.bytes)["candidates"][0]["score"].get<double>();
+    return -1.0;
+  };
+  EXPECT_GT(score_of(aware_out), score_of(rigid_out) + 0.01) << score_of(aware_out) << " vs " << score_of(rigid_out);
   const std::array<double, 4> q = {0, 0, std::sin(M_PI / 4), std::cos(M_PI / 4)};
   auto posed_error = [&](const Scene& lod) {
     auto d = MeasureSurfaceDistance(test::Posed(arm, 1, q), test::Posed(lod, 1, q));

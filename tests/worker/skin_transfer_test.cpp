@@ -2,6 +2,8 @@
 // simplifier's skinning term buys once a LOD is posed.
 #include "skin/skin_transfer.h"
 
+#include "skin/pose.h"
+
 #include <gtest/gtest.h>
 
 #include "metric/surface_distance.h"
@@ -196,6 +198,56 @@ TEST(SkinTransfer, TheVoxelMethodsRemeshIsSimplifiedWithItsJoints) {
     posed[aware] = PosedHausdorff(arm, lod);
   }
   EXPECT_LT(posed[1], 0.5 * posed[0]) << posed[1] << " vs " << posed[0];
+}
+
+// Poses from animation tracks: LINEAR rotations interpolate spherically, STEP holds, CUBICSPLINE
+// follows its Hermite curve; the posed mesh is linear blend skinning with the pose's matrices.
+TEST(SkinPose, TracksAreSampledAsGltfDefinesAndPosedMeshesBlendTheJoints) {
+  Scene arm = SkinnedArm(21, 8);
+  const double h = std::sqrt(0.5);
+  AnimationTrack turn;  // the elbow: 0 -> 90 degrees about z over one second
+  turn.node = 1;
+  turn.path = AnimationTrack::Path::kRotation;
+  turn.times = {0, 1};
+  turn.values = {0, 0, 0, 1, 0, 0, float(h), float(h)};
+  arm.animations.push_back({"turn", {turn}});
+  AnimationTrack step = turn;
+  step.interpolation = AnimationTrack::Interpolation::kStep;
+  arm.animations.push_back({"step", {step}});
+  AnimationTrack lift;  // the shoulder: y from 0 to 1 on a cubic spline with zero tangents
+  lift.node = 0;
+  lift.path = AnimationTrack::Path::kTranslation;
+  lift.interpolation = AnimationTrack::Interpolation::kCubicSpline;
+  lift.times = {0, 1};
+  lift.values = {0, 0, 0, 0, 0, 0, 0, 0, 0, /* key 1 */ 0, 0, 0, 0, 1, 0, 0, 0, 0};
+  arm.animations.push_back({"lift", {lift}});
+
+  // A quarter through the turn: 22.5 degrees (spherical; a normalized lerp of the quaternions
+  // would give 21.6).
+  const SkinPose quarter = PoseAt(arm, 0, 0.25);
+  const auto& elbow = quarter.joint_matrices[0][1];  // world(elbow) x inverse bind
+  const double c = std::cos(M_PI / 8), s = std::sin(M_PI / 8);
+  EXPECT_NEAR(elbow[0], c, 1e-6);
+  EXPECT_NEAR(elbow[1], s, 1e-6);
+  // A point at the tip (0, 2, 0): about the elbow at (0, 1, 0) by 22.5 degrees.
+  const double tip[3] = {elbow[4] * 2 + elbow[12], elbow[5] * 2 + elbow[13], elbow[6] * 2 + elbow[14]};
+  EXPECT_NEAR(tip[0], -s, 1e-6);
+  EXPECT_NEAR(tip[1], 1 + c, 1e-6);
+  // STEP holds the first key until the second.
+  EXPECT_NEAR(PoseAt(arm, 1, 0.9).joint_matrices[0][1][0], 1.0, 1e-9);
+  EXPECT_NEAR(PoseAt(arm, 1, 1.0).joint_matrices[0][1][0], 0.0, 1e-6);
+  // The cubic spline with zero tangents at s = 0.25: 3 s^2 - 2 s^3 = 0.15625.
+  EXPECT_NEAR(PoseAt(arm, 2, 0.25).joint_matrices[0][0][13], 0.15625, 1e-6);
+  // The posed mesh is the blend the test's own skinning computes.
+  const TriangleMesh posed = PosedMesh(arm, PoseAt(arm, 0, 1.0));
+  const TriangleMesh expected = Posed(arm, 1, {0, 0, h, h});
+  ASSERT_EQ(posed.positions.size(), expected.positions.size());
+  for (size_t v = 0; v < posed.positions.size(); ++v)
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(posed.positions[v][k], expected.positions[v][k], 1e-5) << v;
+  // Sampled poses: a third and two thirds of each animation with a time range, up to the count.
+  EXPECT_EQ(AnimationPoses(arm, 10).size(), 6u);
+  EXPECT_EQ(AnimationPoses(arm, 2).size(), 2u);
+  EXPECT_TRUE(AnimationPoses(test::SceneOf(test::BoxPrimitive({0, 0, 0}, {1, 1, 1})), 2).empty());
 }
 
 }  // namespace

@@ -20,6 +20,7 @@
 #include "pipeline/sweep.h"
 #include "render/preview.h"
 #include "simplify/meshopt_method.h"
+#include "skin/pose.h"
 #include "volume/score.h"
 
 namespace lodsmith {
@@ -659,6 +660,8 @@ StatusOr<JobOutput> SweepJob::Finish() {
                      // What every LOD carries of a skinned original (its skins, joints' nodes, animations).
                      {"skins", im.original.skins.size()}, {"skinned_primitives", skinned_primitives},
                      {"animations", im.original.animations.size()},
+                     // Poses the candidates were scored in besides the bind pose (kScorePoses).
+                     {"score_poses", AnimationPoses(im.original, kScorePoses).size()},
                      {"warnings", out.warnings}};
   if (result.reference.known)
     report["input"]["score_reference"] = {{"filled_voxels", result.reference.filled},

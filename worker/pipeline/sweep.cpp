@@ -12,6 +12,7 @@
 #include "core/triangle_mesh.h"
 #include "metric/surface_distance.h"
 #include "simplify/meshopt_method.h"
+#include "skin/pose.h"
 #include "skin/skin_transfer.h"
 #include "texture/bake.h"
 #include "texture/color_grid.h"
@@ -104,6 +105,41 @@ struct SweepContext::Impl {
   // The scoring solids and surface samples, built on first use (References()).
   mutable std::once_flag references_once;
   mutable Status references_status;
+  // A skinned, animated original (kScorePoses): its poses, the posed original's solid in each,
+  // and its skinned surfaces to skin the candidates from.
+  std::vector<SkinPose> poses;
+  std::vector<ScoreReference> posed_references;
+  std::unique_ptr<SkinTransfer> skin;
+
+  // The candidate's score against `bind` (its bind-pose solid; the fine or the coarse one), with
+  // a skinned original's poses averaged in (posed: against the fine grid's posed solids, so only
+  // with the fine reference). `keeps_primitives`: the candidate's primitives are the original's,
+  // in order (direct, meshopt), so each is skinned from its own.
+  StatusOr<ScoreResult> ScoreCandidate(const ScoreReference& bind, const TriangleMesh& mesh, const std::vector<Primitive>& prims,
+                                       bool keeps_primitives, const ScoreOptions& o, bool posed) const {
+    ASSIGN_OR_RETURN(ScoreResult r, ScoreAgainst(bind, mesh, o));
+    if (!posed || poses.empty()) return r;
+    Scene candidate;
+    std::vector<int> source;
+    for (size_t i = 0; i < prims.size(); ++i) {
+      Primitive p;
+      p.positions = prims[i].positions;
+      p.indices = prims[i].indices;
+      candidate.primitives.push_back(std::move(p));
+      source.push_back(keeps_primitives ? int(i) : -1);
+    }
+    SkinTransferOptions so;
+    so.threads = 1;
+    so.skeleton = false;
+    skin->Apply(candidate, source, so);
+    double sum = r.score;
+    for (size_t k = 0; k < poses.size(); ++k) {
+      ASSIGN_OR_RETURN(ScoreResult posed_r, ScoreAgainst(posed_references[k], PosedMesh(candidate, poses[k]), o));
+      sum += posed_r.score;
+    }
+    r.score = sum / double(1 + poses.size());
+    return r;
+  }
 };
 
 SweepContext::SweepContext(const Scene& original, const SweepSpecPlain& spec)
@@ -162,6 +198,12 @@ Status SweepContext::References() const {
     im.references_status = [&]() -> Status {
       ASSIGN_OR_RETURN(ScoreReference reference, MakeScoreReference(im.original_mesh, im.so));
       im.reference = std::move(reference);
+      im.poses = AnimationPoses(original_, kScorePoses);
+      for (const SkinPose& pose : im.poses) {
+        ASSIGN_OR_RETURN(ScoreReference posed, MakeScoreReference(PosedMesh(original_, pose), im.so));
+        im.posed_references.push_back(std::move(posed));
+      }
+      if (!im.poses.empty()) im.skin = std::make_unique<SkinTransfer>(original_);
       im.surface_ranked =
           SurfaceRanked(spec_.metric, {true, im.reference->filled, im.reference->rays_hit, im.reference->rays_discarded});
       const bool bounded = std::any_of(spec_.lods.begin(), spec_.lods.end(), [](const LodBudgetSpec& l) { return l.max_distance > 0; });
@@ -340,7 +382,7 @@ StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) c
   ParallelFor(lods.size(), threads, [&](size_t b, size_t e, unsigned) {
     for (size_t i = b; i < e; ++i) {
       const TriangleMesh mesh = FlattenPrimitives(lods[i].primitives);
-      scores[i] = ScoreAgainst(*im.reference, mesh, im.so_candidate);
+      scores[i] = im.ScoreCandidate(*im.reference, mesh, lods[i].primitives, run.textured, im.so_candidate, true);
       if (im.surface_ref) {
         auto d = im.Distance(mesh, 1);
         if (d.ok()) distances[i] = *d, measured[i] = true;
@@ -411,7 +453,7 @@ StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) c
       if (it == probes.end()) {
         ASSIGN_OR_RETURN(Lod lod, ReplayCollapses(input, record, m, simplify));
         const TriangleMesh mesh = FlattenPrimitives(lod.primitives);
-        ASSIGN_OR_RETURN(ScoreResult sr, ScoreAgainst(*im.reference, mesh, im.so_candidate));
+        ASSIGN_OR_RETURN(ScoreResult sr, im.ScoreCandidate(*im.reference, mesh, lod.primitives, run.textured, im.so_candidate, true));
         SweepCandidate c;
         if (im.surface_ref) {
           auto d = im.Distance(mesh, threads);

@@ -27,6 +27,10 @@ enum class SweepMetric { kAuto, kVolume, kSurface };
 
 // Surface samples per surface when the surface distance ranks and the spec asked for none.
 inline constexpr size_t kDefaultSurfaceSamples = 20000;
+// A skinned original with animations is scored in its bind pose and in this many poses sampled
+// from its animations (skin/pose.h), each candidate skinned from the original and posed alike; a
+// candidate's score is the mean over those poses, so LODs that fold at a joint score lower.
+inline constexpr size_t kScorePoses = 2;
 
 struct LodBudgetSpec {
   double ratio = 0;         // of the original's triangles, used when triangles == 0

@@ -31,9 +31,11 @@ PositionKey KeyOf(const Vec3& v) {
   return k;
 }
 
+}  // namespace
+
 // The skinned triangles of some original primitives, one skin: a nearest-point grid over them and
 // each vertex's influences.
-struct Source {
+struct SkinTransfer::Source {
   TriangleMesh mesh;
   std::vector<Joints> joints;
   std::vector<Vec4> weights;
@@ -95,10 +97,30 @@ struct Source {
   }
 };
 
-}  // namespace
+SkinTransfer::SkinTransfer(const Scene& original)
+    : original_(original), once_(new std::once_flag[original.primitives.size() + 1]), sources_(original.primitives.size() + 1) {
+  bool one_skin = true;
+  for (size_t i = 0; i < original.primitives.size(); ++i) {
+    const int s = original.primitives[i].skin;
+    if (s < 0) continue;
+    all_.push_back(int(i));
+    if (only_skin_ >= 0 && s != only_skin_) one_skin = false;
+    only_skin_ = s;
+  }
+  if (!one_skin) all_.clear(), only_skin_ = -1;
+}
 
-void TransferSkin(const Scene& original, Scene& lod, const std::vector<int>& source, const SkinTransferOptions& options,
-                  SkinTransferStats* stats) {
+SkinTransfer::~SkinTransfer() = default;
+
+const SkinTransfer::Source& SkinTransfer::SourceOf(size_t slot) const {
+  std::call_once(once_[slot], [&] {
+    sources_[slot] = std::make_unique<Source>(original_, slot < original_.primitives.size() ? std::vector<int>{int(slot)} : all_);
+  });
+  return *sources_[slot];
+}
+
+void SkinTransfer::Apply(Scene& lod, const std::vector<int>& source, const SkinTransferOptions& options,
+                         SkinTransferStats* stats) const {
   SkinTransferStats local;
   SkinTransferStats& st = stats ? *stats : local;
   st = {};
@@ -107,51 +129,45 @@ void TransferSkin(const Scene& original, Scene& lod, const std::vector<int>& sou
     p.joints.clear();
     p.weights.clear();
   }
-  if (original.skins.empty()) return;
-  lod.nodes = original.nodes;
-  lod.skins = original.skins;
-  lod.animations = original.animations;
-  // Without a source primitive: every skinned one, when they share one skin.
-  std::vector<int> all;
-  int only_skin = -1;
-  bool one_skin = true;
-  for (size_t i = 0; i < original.primitives.size(); ++i) {
-    const int s = original.primitives[i].skin;
-    if (s < 0) continue;
-    all.push_back(int(i));
-    if (only_skin >= 0 && s != only_skin) one_skin = false;
-    only_skin = s;
+  if (original_.skins.empty()) return;
+  if (options.skeleton) {
+    lod.nodes = original_.nodes;
+    lod.skins = original_.skins;
+    lod.animations = original_.animations;
   }
-  std::map<std::vector<int>, std::unique_ptr<Source>> sources;
   const unsigned threads = ResolveThreads(options.threads);
   for (size_t li = 0; li < lod.primitives.size(); ++li) {
     Primitive& p = lod.primitives[li];
     const int src = li < source.size() ? source[li] : -1;
-    std::vector<int> from;
+    size_t slot = SIZE_MAX;
     int skin = -1;
-    if (src >= 0 && size_t(src) < original.primitives.size()) {
-      if (original.primitives[size_t(src)].skin >= 0) from = {src}, skin = original.primitives[size_t(src)].skin;
-    } else if (one_skin && !all.empty()) {
-      from = all, skin = only_skin;
+    if (src >= 0 && size_t(src) < original_.primitives.size()) {
+      if (original_.primitives[size_t(src)].skin >= 0) slot = size_t(src), skin = original_.primitives[size_t(src)].skin;
+    } else if (!all_.empty()) {
+      slot = original_.primitives.size(), skin = only_skin_;  // without a source: every skinned primitive, one skin
     }
-    if (from.empty() || p.positions.empty()) {
+    if (slot == SIZE_MAX || p.positions.empty()) {
       ++st.static_primitives;
       continue;
     }
-    std::unique_ptr<Source>& s = sources[from];
-    if (!s) s = std::make_unique<Source>(original, from);
+    const Source& s = SourceOf(slot);
     p.skin = skin;
     p.joints.resize(p.positions.size());
     p.weights.resize(p.positions.size());
     std::vector<uint8_t> exact(p.positions.size());
     ParallelFor(p.positions.size(), threads, [&](size_t b, size_t e, unsigned) {
-      for (size_t v = b; v < e; ++v) exact[v] = s->Influences(p.positions[v], p.joints[v], p.weights[v]);
+      for (size_t v = b; v < e; ++v) exact[v] = s.Influences(p.positions[v], p.joints[v], p.weights[v]);
     });
     const size_t n_exact = size_t(std::count(exact.begin(), exact.end(), uint8_t(1)));
     st.exact_vertices += n_exact;
     st.nearest_vertices += p.positions.size() - n_exact;
     ++st.skinned_primitives;
   }
+}
+
+void TransferSkin(const Scene& original, Scene& lod, const std::vector<int>& source, const SkinTransferOptions& options,
+                  SkinTransferStats* stats) {
+  SkinTransfer(original).Apply(lod, source, options, stats);
 }
 
 }  // namespace lodsmith

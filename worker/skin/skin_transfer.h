@@ -9,6 +9,8 @@
 #pragma once
 
 #include <cstddef>
+#include <memory>
+#include <mutex>
 #include <vector>
 
 #include "core/scene.h"
@@ -17,6 +19,7 @@ namespace lodsmith {
 
 struct SkinTransferOptions {
   unsigned threads = 0;  // 0 = all cores
+  bool skeleton = true;  // also copy the original's nodes, skins and animations into the LOD
 };
 
 struct SkinTransferStats {
@@ -33,5 +36,25 @@ struct SkinTransferStats {
 // of a static original. Deterministic: the result does not depend on the thread count.
 void TransferSkin(const Scene& original, Scene& lod, const std::vector<int>& source = {},
                   const SkinTransferOptions& options = {}, SkinTransferStats* stats = nullptr);
+
+// The same, with the original's skinned surfaces (a nearest-point grid each) built once, on
+// first use, for many LODs (a sweep's candidates); Apply may run on several threads at once.
+// `original` must outlive it and not change.
+class SkinTransfer {
+ public:
+  explicit SkinTransfer(const Scene& original);
+  ~SkinTransfer();
+  void Apply(Scene& lod, const std::vector<int>& source = {}, const SkinTransferOptions& options = {},
+             SkinTransferStats* stats = nullptr) const;
+
+ private:
+  struct Source;
+  const Source& SourceOf(size_t slot) const;  // slot: a primitive, or primitives.size() for all of them
+  const Scene& original_;
+  std::vector<int> all_;  // every skinned primitive, when they share one skin
+  int only_skin_ = -1;
+  mutable std::unique_ptr<std::once_flag[]> once_;
+  mutable std::vector<std::unique_ptr<Source>> sources_;
+};
 
 }  // namespace lodsmith

@@ -1,0 +1,34 @@
+// Poses of a skinned scene: its nodes' transforms at a time of one of its animations (tracks
+// interpolated as glTF defines: LINEAR with spherical interpolation of rotations, STEP,
+// CUBICSPLINE), and its skinned primitives deformed by linear blend skinning in that pose.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <vector>
+
+#include "core/scene.h"
+#include "core/triangle_mesh.h"
+
+namespace lodsmith {
+
+// Per skin, per joint: the joint's world transform in the pose times its inverse bind matrix
+// (column-major), which takes a bind-pose position to its posed one.
+struct SkinPose {
+  std::vector<std::vector<std::array<double, 16>>> joint_matrices;
+};
+
+// The pose of `scene` at `time` seconds of animation `animation` (nodes it does not move keep
+// their rest transforms).
+SkinPose PoseAt(const Scene& scene, size_t animation, double time);
+
+// Up to `count` poses sampled from the scene's animations: a third and two thirds of the way
+// through each (a cycle's end is often its start), animations in order. None without skins or
+// animations.
+std::vector<SkinPose> AnimationPoses(const Scene& scene, size_t count);
+
+// The scene's primitives in one mesh, the skinned ones deformed by `pose` (static ones as they
+// are).
+TriangleMesh PosedMesh(const Scene& scene, const SkinPose& pose);
+
+}  // namespace lodsmith
