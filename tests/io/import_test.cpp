@@ -875,6 +875,36 @@ TEST(ImageCodec, PngRoundTripsAndJpegDropsAlpha) {
 // opening JPEGs at once could crash it (OpenImageIO issue #3756; a server preparing two jobs of
 // the OGRE jaiqua at once died in decode_icc_profile under ASan). The module serializes its
 // decodes: many at once on every core all succeed, with the same pixels.
+// A JPEG's metadata segments (Exif, ICC profile, Photoshop) are never handed to OpenImageIO,
+// which parsed a malformed ICC profile past its end (SEGV, found by fuzz_image): a JPEG whose
+// profile is garbage decodes to the same pixels as the real one, and the fuzzer's input decodes
+// or fails with a message.
+TEST(ImageCodec, AJpegsMetadataIsNeverParsed) {
+  auto read = ReadFileCapped(std::string(LODSMITH_TEST_DATA) + "/ogre/blue_jaiqua.jpg", 1 << 20);
+  ASSERT_TRUE(read.ok()) << read.status().ToString();
+  const Bytes& jpeg = *read;
+  const std::string text(jpeg.begin(), jpeg.end());
+  const size_t icc = text.find("ICC_PROFILE");
+  ASSERT_NE(icc, std::string::npos);
+  Bytes garbled = jpeg;
+  const size_t end = std::min(garbled.size(), icc + 12 + 400);  // the profile header and tag table
+  for (size_t i = icc + 12; i < end; ++i) garbled[i] = uint8_t(0xA5 ^ (i * 31));
+  auto a = DecodeImage(jpeg, "a.jpg", {});
+  auto b = DecodeImage(garbled, "b.jpg", {});
+  ASSERT_TRUE(a.ok()) << a.status().ToString();
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  EXPECT_EQ(a->pixels, b->pixels);
+  auto fuzzed = ReadFileCapped(std::string(LODSMITH_TEST_DATA) + "/../fuzz/regressions/image/jpeg-malformed-icc-profile.jpg", 1 << 20);
+  ASSERT_TRUE(fuzzed.ok()) << fuzzed.status().ToString();
+  auto c = DecodeImage(*fuzzed, "fuzzed.jpg", {});
+  if (!c.ok()) EXPECT_FALSE(c.status().message().empty());
+  // A segment that runs past the file is refused by name.
+  Bytes cut(jpeg.begin(), jpeg.begin() + std::ptrdiff_t(icc + 20));
+  auto d = DecodeImage(cut, "cut.jpg", {});
+  ASSERT_FALSE(d.ok());
+  EXPECT_NE(d.status().message().find("past the end of the file"), std::string::npos) << d.status().message();
+}
+
 TEST(ImageCodec, JpegsWithIccProfilesDecodeOnManyThreadsAtOnce) {
   auto read = ReadFileCapped(std::string(LODSMITH_TEST_DATA) + "/ogre/blue_jaiqua.jpg", 1 << 20);
   ASSERT_TRUE(read.ok()) << read.status().ToString();

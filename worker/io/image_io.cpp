@@ -3,6 +3,7 @@
 #include <dlfcn.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <new>
@@ -97,6 +98,47 @@ StatusOr<Bytes> CheckedPng(const Bytes& b, const std::string& name) {
   return out;
 }
 
+// A JPEG without its metadata segments (APP1 Exif/XMP, APP2 ICC profile, APP13 Photoshop):
+// OpenImageIO 2.4 parses them unchecked, and a malformed ICC profile made it read past the
+// profile (decode_icc_profile, SEGV: found by fuzz_image); lodsmith uses none of them, and the
+// pixels do not depend on them (JFIF's APP0 and Adobe's APP14, which can, stay). The segments
+// before the scan are walked by their lengths; from the scan on the bytes are copied as they are.
+// Other formats come back unchanged.
+StatusOr<Bytes> CheckedJpeg(const Bytes& b, const std::string& name) {
+  if (b.size() < 4 || b[0] != 0xFF || b[1] != 0xD8) return b;
+  Bytes out(b.begin(), b.begin() + 2);
+  out.reserve(b.size());
+  size_t i = 2;
+  while (i < b.size()) {
+    if (b[i] != 0xFF || i + 1 >= b.size()) break;  // not a marker: leave the rest to the decoder
+    const uint8_t marker = b[i + 1];
+    if (marker == 0xFF) {  // fill byte
+      out.push_back(0xFF);
+      ++i;
+      continue;
+    }
+    if (marker == 0xD8 || marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) {  // no length
+      out.insert(out.end(), b.begin() + i, b.begin() + i + 2);
+      i += 2;
+      continue;
+    }
+    if (marker == 0xDA || marker == 0xD9) break;  // the scan (or the end): copied as it is
+    if (i + 4 > b.size()) return InvalidArgument("image '" + name + "': truncated JPEG (a segment header past the end)");
+    const size_t len = size_t(b[i + 2]) << 8 | b[i + 3];
+    if (len < 2 || i + 2 + len > b.size())
+      return InvalidArgument("image '" + name + "': JPEG segment 0x" + [&] {
+        char hex[3];
+        std::snprintf(hex, sizeof hex, "%02X", marker);
+        return std::string(hex);
+      }() + " declares " + std::to_string(len) + " bytes, past the end of the file");
+    const bool metadata = marker == 0xE1 || marker == 0xE2 || marker == 0xED;
+    if (!metadata) out.insert(out.end(), b.begin() + i, b.begin() + i + 2 + len);
+    i += 2 + len;
+  }
+  out.insert(out.end(), b.begin() + i, b.end());
+  return out;
+}
+
 // liblodsmith_oiio.so, loaded once on first use: beside the executable (the build tree, bin/) or
 // in ../lib/lodsmith/ from it (an installed layout such as the container's /usr/local).
 struct Codec {
@@ -157,7 +199,8 @@ StatusOr<Image> DecodeImage(const Bytes& file, const std::string& name_hint, con
   if (ext.empty()) return InvalidArgument("image '" + name_hint + "': unknown image format");
   if (file.empty()) return InvalidArgument("image '" + name_hint + "': empty file");
   if (uint64_t w = 0, h = 0; SniffDimensions(file, w, h)) RETURN_IF_ERROR(CheckDimensions(w, h, name_hint, limits));
-  ASSIGN_OR_RETURN(const Bytes bytes, CheckedPng(file, name_hint));
+  ASSIGN_OR_RETURN(const Bytes png, CheckedPng(file, name_hint));
+  ASSIGN_OR_RETURN(const Bytes bytes, CheckedJpeg(png, name_hint));
   const Codec& codec = LoadCodec();
   if (!codec.decode) return Internal("image '" + name_hint + "': " + codec.error);
   struct Accept {
