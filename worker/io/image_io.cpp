@@ -110,13 +110,27 @@ StatusOr<Bytes> CheckedJpeg(const Bytes& b, const std::string& name) {
   out.reserve(b.size());
   size_t i = 2;
   while (i < b.size()) {
-    if (b[i] != 0xFF || i + 1 >= b.size()) break;  // not a marker: leave the rest to the decoder
-    const uint8_t marker = b[i + 1];
-    if (marker == 0xFF) {  // fill byte
-      out.push_back(0xFF);
-      ++i;
-      continue;
+    // The next marker as libjpeg finds it: bytes before an FF, runs of FFs and FF 00 pairs are
+    // skipped ("extraneous bytes before marker"), so a segment behind garbage is still read.
+    size_t j = i;
+    for (;;) {
+      while (j < b.size() && b[j] != 0xFF) ++j;
+      size_t k = j;
+      while (k < b.size() && b[k] == 0xFF) ++k;
+      if (k >= b.size()) {
+        j = b.size();
+        break;
+      }
+      if (b[k] == 0x00) {
+        j = k + 1;
+        continue;
+      }
+      j = k - 1;  // b[j] is the marker's FF, b[j + 1] its code
+      break;
     }
+    if (j >= b.size()) break;  // no marker left: the rest goes as it is
+    i = j;                     // (skipped bytes dropped: the decoder skips them too)
+    const uint8_t marker = b[i + 1];
     if (marker == 0xD8 || marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) {  // no length
       out.insert(out.end(), b.begin() + i, b.begin() + i + 2);
       i += 2;
@@ -125,17 +139,17 @@ StatusOr<Bytes> CheckedJpeg(const Bytes& b, const std::string& name) {
     if (marker == 0xDA || marker == 0xD9) break;  // the scan (or the end): copied as it is
     if (i + 4 > b.size()) return InvalidArgument("image '" + name + "': truncated JPEG (a segment header past the end)");
     const size_t len = size_t(b[i + 2]) << 8 | b[i + 3];
-    if (len < 2 || i + 2 + len > b.size())
-      return InvalidArgument("image '" + name + "': JPEG segment 0x" + [&] {
-        char hex[3];
-        std::snprintf(hex, sizeof hex, "%02X", marker);
-        return std::string(hex);
-      }() + " declares " + std::to_string(len) + " bytes, past the end of the file");
+    if (len < 2 || i + 2 + len > b.size()) {
+      char hex[3];
+      std::snprintf(hex, sizeof hex, "%02X", marker);
+      return InvalidArgument("image '" + name + "': JPEG segment 0x" + hex + " declares " + std::to_string(len) +
+                             " bytes, past the end of the file");
+    }
     const bool metadata = marker == 0xE1 || marker == 0xE2 || marker == 0xED;
     if (!metadata) out.insert(out.end(), b.begin() + i, b.begin() + i + 2 + len);
     i += 2 + len;
   }
-  out.insert(out.end(), b.begin() + i, b.end());
+  if (i < b.size()) out.insert(out.end(), b.begin() + i, b.end());
   return out;
 }
 
