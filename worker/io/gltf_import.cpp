@@ -26,6 +26,7 @@
 #include <optional>
 #include <unordered_set>
 
+#include "core/mat4.h"
 #include "io/alloc_budget.h"
 #include "io/export.h"
 #include "io/gltf_schema.h"
@@ -35,20 +36,7 @@
 namespace lodsmith {
 namespace {
 
-using Mat4 = std::array<double, 16>;  // column-major, as glTF
-
-Mat4 Identity() { return {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}; }
-
-Mat4 Mul(const Mat4& a, const Mat4& b) {
-  Mat4 r{};
-  for (int c = 0; c < 4; ++c)
-    for (int rr = 0; rr < 4; ++rr) {
-      double s = 0;
-      for (int k = 0; k < 4; ++k) s += a[k * 4 + rr] * b[c * 4 + k];
-      r[c * 4 + rr] = s;
-    }
-  return r;
-}
+using Mat4 = Mat4d;  // column-major, as glTF
 
 Mat4 NodeMatrix(const tinygltf::Node& n) {
   if (n.matrix.size() == 16) {
@@ -56,7 +44,7 @@ Mat4 NodeMatrix(const tinygltf::Node& n) {
     for (int i = 0; i < 16; ++i) m[i] = n.matrix[i];
     return m;
   }
-  Mat4 t = Identity(), r = Identity(), s = Identity();
+  Mat4 t = Mat4Identity(), r = Mat4Identity(), s = Mat4Identity();
   if (n.translation.size() == 3) { t[12] = n.translation[0]; t[13] = n.translation[1]; t[14] = n.translation[2]; }
   if (n.rotation.size() == 4) {
     const double x = n.rotation[0], y = n.rotation[1], z = n.rotation[2], w = n.rotation[3];
@@ -66,7 +54,7 @@ Mat4 NodeMatrix(const tinygltf::Node& n) {
          0, 0, 0, 1};
   }
   if (n.scale.size() == 3) { s[0] = n.scale[0]; s[5] = n.scale[1]; s[10] = n.scale[2]; }
-  return Mul(t, Mul(r, s));
+  return MulMat4(t, MulMat4(r, s));
 }
 
 // --- Pre-pass: GLB container and declared sizes -------------------------------------------
@@ -495,7 +483,7 @@ class GltfConverter {
       if (n.mesh >= 0 && n.skin >= 0 && size_t(n.skin) < m_.skins.size())
         for (int j : m_.skins[size_t(n.skin)].joints)
           if (j >= 0 && size_t(j) < m_.nodes.size()) is_joint_[size_t(j)] = 1;
-    for (int r : roots) RETURN_IF_ERROR(Visit(r, Identity(), 0, on_path, -1, Identity()));
+    for (int r : roots) RETURN_IF_ERROR(Visit(r, Mat4Identity(), 0, on_path, -1, Mat4Identity()));
     BindAttachments();
     RETURN_IF_ERROR(ConvertSkeletons());
     // What a static mesh pipeline cannot carry over, said once each rather than dropped silently.
@@ -516,7 +504,7 @@ class GltfConverter {
     if (on_path[index]) return InvalidArgument("node " + std::to_string(index) + " is its own ancestor (the node graph has a cycle)");
     if (depth > options_.limits.max_node_depth) return ResourceExhausted("the node hierarchy is deeper than " + std::to_string(options_.limits.max_node_depth));
     const tinygltf::Node& node = m_.nodes[index];
-    const Mat4 world = Mul(parent, NodeMatrix(node));
+    const Mat4 world = MulMat4(parent, NodeMatrix(node));
     on_path[index] = 1;
     const bool joint = is_joint_[size_t(index)] != 0;
     if (joint) anchor = index;
@@ -601,9 +589,9 @@ class GltfConverter {
       out.skeleton = src.skeleton;
       for (size_t j = 0; j < src.joints.size(); ++j) {
         out.joints.push_back(src.joints[j]);  // glTF node indices until ConvertSkeletons
-        Mat4 b = Identity();
+        Mat4 b = Mat4Identity();
         if (!ibm.empty()) std::copy(ibm.begin() + 16 * j, ibm.begin() + 16 * (j + 1), b.begin());
-        const Mat4 r = Mul(b, *inverse);
+        const Mat4 r = MulMat4(b, *inverse);
         std::array<float, 16> f;
         for (int k = 0; k < 16; ++k) f[k] = float(r[k]);
         out.inverse_bind.push_back(f);
@@ -622,7 +610,7 @@ class GltfConverter {
     const double d = Det3(m);
     if (!(std::abs(d) > 0) || !std::isfinite(d)) return std::nullopt;
     const Mat4 it = NormalMatrix(m);  // inverse transpose of the 3x3
-    Mat4 r = Identity();
+    Mat4 r = Mat4Identity();
     for (int row = 0; row < 3; ++row)
       for (int col = 0; col < 3; ++col) r[col * 4 + row] = it[row * 4 + col];
     for (int row = 0; row < 3; ++row) r[12 + row] = -(r[row] * m[12] + r[4 + row] * m[13] + r[8 + row] * m[14]);
@@ -649,33 +637,31 @@ class GltfConverter {
       }
     // Per joint node, what its attachments are bound to (worked out once: a node has one place).
     std::vector<std::pair<int, int>> bound(m_.nodes.size(), {-2, -2});
+    auto bind = [](Primitive& p, int skin, int joint) {
+      p.skin = skin;
+      p.joints.assign(p.positions.size(), Joints{uint16_t(joint), 0, 0, 0});
+      p.weights.assign(p.positions.size(), Vec4{1, 0, 0, 0});
+    };
     for (const Attachment& a : attachments_) {
       if (first[size_t(a.joint)] == UINT32_MAX) continue;  // its skeleton is not carried: the mesh stays static
       Primitive& p = scene_.primitives[a.primitive];
       auto& [skin, joint] = bound[size_t(a.joint)];
-      if (skin == -2) skin = joint = -1;
-      else if (skin >= 0) {
-        p.skin = skin;
-        p.joints.assign(p.positions.size(), Joints{uint16_t(joint), 0, 0, 0});
-        p.weights.assign(p.positions.size(), Vec4{1, 0, 0, 0});
+      if (skin != -2) {  // this joint's attachments were worked out already
+        if (skin >= 0) bind(p, skin, joint);
         continue;
-      } else {
-        continue;  // could not be bound
       }
+      skin = joint = -1;
       const std::optional<Mat4> inverse = AffineInverse(a.world);
       if (!inverse) continue;
+      const double tolerance = 1e-4 * std::max({1.0, std::abs(a.world[12]), std::abs(a.world[13]), std::abs(a.world[14])});
       for (uint32_t e = first[size_t(a.joint)]; e != UINT32_MAX && skin < 0; e = next[e]) {
         const auto [s, j] = at[e];
-        const Skin& sk = scene_.skins[size_t(s)];
-        {
-          Mat4 ibm;
-          for (int k = 0; k < 16; ++k) ibm[k] = sk.inverse_bind[j][k];
-          const Mat4 r = Mul(ibm, a.world);  // the identity when the file's pose is the bind pose
-          const double tolerance = 1e-4 * std::max({1.0, std::abs(a.world[12]), std::abs(a.world[13]), std::abs(a.world[14])});
-          bool identity = true;
-          for (int k = 0; k < 16; ++k) identity &= std::abs(r[k] - Identity()[k]) <= tolerance;
-          if (identity) skin = s, joint = j;
-        }
+        Mat4 ibm;
+        for (int k = 0; k < 16; ++k) ibm[k] = scene_.skins[size_t(s)].inverse_bind[size_t(j)][k];
+        const Mat4 r = MulMat4(ibm, a.world);  // the identity when the file's pose is the bind pose
+        bool identity = true;
+        for (int k = 0; k < 16; ++k) identity &= std::abs(r[k] - Mat4Identity()[k]) <= tolerance;
+        if (identity) skin = s, joint = j;
       }
       if (skin < 0) {
         if (attachments < 0) {
@@ -693,9 +679,7 @@ class GltfConverter {
         sk.inverse_bind.push_back(f);
         skin = attachments, joint = int(sk.joints.size() - 1);
       }
-      p.skin = skin;
-      p.joints.assign(p.positions.size(), Joints{uint16_t(joint), 0, 0, 0});
-      p.weights.assign(p.positions.size(), Vec4{1, 0, 0, 0});
+      bind(p, skin, joint);
     }
   }
 
@@ -1078,7 +1062,7 @@ class GltfConverter {
   // Inverse transpose of the upper 3x3 (as a Mat4 with the same layout).
   static Mat4 NormalMatrix(const Mat4& m) {
     const double d = Det3(m);
-    Mat4 r = Identity();
+    Mat4 r = Mat4Identity();
     if (d == 0) return r;
     // cofactor matrix / det == inverse transpose
     auto at = [&](int row, int col) { return m[col * 4 + row]; };

@@ -3,21 +3,12 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/mat4.h"
+
 namespace lodsmith {
 namespace {
 
-using M4 = std::array<double, 16>;  // column-major
-
-M4 Mul(const M4& a, const M4& b) {
-  M4 r{};
-  for (int c = 0; c < 4; ++c)
-    for (int row = 0; row < 4; ++row) {
-      double s = 0;
-      for (int k = 0; k < 4; ++k) s += a[k * 4 + row] * b[c * 4 + k];
-      r[c * 4 + row] = s;
-    }
-  return r;
-}
+using M4 = Mat4d;  // column-major
 
 M4 Trs(const std::array<double, 3>& t, std::array<double, 4> q, const std::array<double, 3>& s) {
   const double len = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
@@ -100,15 +91,15 @@ SkinPose PoseAt(const Scene& scene, size_t animation, double time) {
   for (size_t i = 0; i < scene.nodes.size(); ++i) {  // parents come first
     const Node& n = scene.nodes[i];
     const M4 local = n.has_matrix ? n.matrix : Trs(translation[i], rotation[i], scale[i]);
-    world[i] = n.parent >= 0 && size_t(n.parent) < i ? Mul(world[size_t(n.parent)], local) : local;
+    world[i] = n.parent >= 0 && size_t(n.parent) < i ? MulMat4(world[size_t(n.parent)], local) : local;
   }
   SkinPose pose;
   for (const Skin& s : scene.skins) {
     std::vector<M4> m(s.joints.size());
     for (size_t j = 0; j < s.joints.size(); ++j) {
       M4 ibm;
-      for (int k = 0; k < 16; ++k) ibm[k] = j < s.inverse_bind.size() ? s.inverse_bind[j][k] : (k % 5 == 0 ? 1 : 0);
-      m[j] = s.joints[j] >= 0 && size_t(s.joints[j]) < world.size() ? Mul(world[size_t(s.joints[j])], ibm) : ibm;
+      for (int k = 0; k < 16; ++k) ibm[k] = j < s.inverse_bind.size() ? s.inverse_bind[j][k] : Mat4Identity()[k];
+      m[j] = s.joints[j] >= 0 && size_t(s.joints[j]) < world.size() ? MulMat4(world[size_t(s.joints[j])], ibm) : ibm;
     }
     pose.joint_matrices.push_back(std::move(m));
   }
