@@ -86,7 +86,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   } else if (format == "draco") {
     (void)lodsmith::ImportGltf(lodsmith::test::DracoGlb(data, size), "fuzz-draco.glb", bundle, options);
   } else if (format == "image") {
-    (void)lodsmith::DecodeImage(bytes, "fuzz.png", options.limits);
+    (void)lodsmith::DecodeImage(bytes, "fuzz.tga", options.limits);  // a TGA has no magic number: only its name makes one
   }
   return 0;
 }

@@ -36,7 +36,7 @@ fuzz_one() {
     ply) seed "$corpus" '*.ply' ;;
     stl) seed "$corpus" '*.stl' ;;
     draco) seed "$corpus" '*.drc' ;;
-    image) seed "$corpus" '*.png' '*.jpg' '*.jpeg' ;;
+    image) seed "$corpus" '*.png' '*.jpg' '*.jpeg' '*.bmp' '*.tga' ;;
     request|pipeline) mkdir -p "$corpus"; cp tests/fuzz/seeds/"$format"/* "$corpus"/ 2>/dev/null || true
              cp tests/fuzz/regressions/"$format"/* "$corpus"/ 2>/dev/null || true ;;
   esac

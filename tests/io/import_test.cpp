@@ -897,7 +897,9 @@ TEST(ImageCodec, AJpegsMetadataIsNeverParsed) {
   auto fuzzed = ReadFileCapped(std::string(LODSMITH_TEST_DATA) + "/../fuzz/regressions/image/jpeg-malformed-icc-profile.jpg", 1 << 20);
   ASSERT_TRUE(fuzzed.ok()) << fuzzed.status().ToString();
   auto c = DecodeImage(*fuzzed, "fuzzed.jpg", {});
-  if (!c.ok()) EXPECT_FALSE(c.status().message().empty());
+  if (!c.ok()) {
+    EXPECT_FALSE(c.status().message().empty());
+  }
   // A segment that runs past the file is refused by name.
   Bytes cut(jpeg.begin(), jpeg.begin() + std::ptrdiff_t(icc + 20));
   auto d = DecodeImage(cut, "cut.jpg", {});
@@ -930,6 +932,88 @@ TEST(ImageCodec, JpegsWithIccProfilesDecodeOnManyThreadsAtOnce) {
   EXPECT_EQ(failures.load(), 0);
   for (const auto& p : pixels) ASSERT_EQ(p, pixels[0]);
   EXPECT_FALSE(pixels[0].empty());
+}
+
+// Only PNG, JPEG, WebP, BMP and TGA reach a decoder, each its own reader. OpenImageIO on its own
+// tries every reader it has on bytes its first guess cannot open, and its TIFF reader parsed an
+// ICC profile's string records past the profile (SEGV in decode_icc_profile: fuzz_image, in CI,
+// on a file named .png; tests/fuzz/regressions/image/tiff-icc-profile-in-a-file-named-png.tif).
+TEST(ImageCodec, OnlyTheFormatsLodsmithReadsReachADecoder) {
+  // A 2 x 2 TGA (uncompressed, 24 bits, top-left origin) and a 2 x 1 BMP (bottom-up, rows padded
+  // to 4 bytes), made by hand: both stored BGR.
+  Bytes tga = {0, 0, 2, 0, 0, 0, 0, 0, 0, 0, 0, 0, 2, 0, 2, 0, 24, 0x20};
+  for (uint8_t v : {0, 0, 255, 0, 255, 0, 255, 0, 0, 255, 255, 255}) tga.push_back(v);
+  auto t = DecodeImage(tga, "hand.tga", {});
+  ASSERT_TRUE(t.ok()) << t.status().ToString();
+  EXPECT_EQ(t->width, 2);
+  EXPECT_EQ(t->height, 2);
+  ASSERT_EQ(t->channels, 3);
+  EXPECT_EQ(t->pixels, (std::vector<uint8_t>{255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 255, 255}));
+  EXPECT_TRUE(t->encoded.empty());  // re-encoded as PNG on export
+  Bytes bmp(54, 0);
+  auto le32 = [&](size_t at, uint32_t v) {
+    for (int k = 0; k < 4; ++k) bmp[at + k] = uint8_t(v >> (8 * k));
+  };
+  bmp[0] = 'B', bmp[1] = 'M';
+  le32(2, 62), le32(10, 54), le32(14, 40), le32(18, 2), le32(22, 1), le32(34, 8);
+  bmp[26] = 1, bmp[28] = 24;
+  for (uint8_t v : {0, 0, 255, 255, 0, 0, 0, 0}) bmp.push_back(v);
+  auto b = DecodeImage(bmp, "hand", {});  // no extension: told by its magic number
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  ASSERT_EQ(b->channels, 3);
+  EXPECT_EQ(b->pixels, (std::vector<uint8_t>{255, 0, 0, 0, 0, 255}));
+  // Real files of both (assimp-testmodels).
+  for (const char* rel : {"SMD/holygrail.tga", "MD2/sydney.bmp"}) {
+    auto read = ReadFileCapped(test::Assimp(rel), 1 << 22);
+    ASSERT_TRUE(read.ok()) << read.status().ToString();
+    auto img = DecodeImage(*read, rel, {});
+    ASSERT_TRUE(img.ok()) << rel << ": " << img.status().ToString();
+    EXPECT_GE(img->width, 64) << rel;
+    EXPECT_EQ(img->pixels.size(), size_t(img->width) * size_t(img->height) * size_t(img->channels)) << rel;
+  }
+  // Everything else is refused by name before any reader sees it.
+  // (Unimplemented when the format is known, InvalidArgument when it is not.)
+  auto says = [](const Bytes& bytes, const std::string& name, const std::string& text) {
+    auto s = DecodeImage(bytes, name, {});
+    ASSERT_FALSE(s.ok()) << name;
+    EXPECT_EQ(s.status().code(), text.find(" is not ") == std::string::npos ? StatusCode::kUnimplemented
+                                                                             : StatusCode::kInvalidArgument)
+        << s.status().ToString();
+    EXPECT_NE(s.status().message().find(text), std::string::npos) << s.status().message();
+  };
+  auto tiff = ReadFileCapped(std::string(LODSMITH_TEST_DATA) + "/../fuzz/regressions/image/tiff-icc-profile-in-a-file-named-png.tif", 1 << 20);
+  ASSERT_TRUE(tiff.ok()) << tiff.status().ToString();
+  says(*tiff, "texture.png", "'texture.png' is TIFF, not a format lodsmith reads (PNG, JPEG, WebP, BMP or TGA)");
+  says(Bytes{0, 0, 1, 0, 1, 0, 16, 16, 0, 0, 1, 0, 32, 0}, "icon.png", "is ICO");
+  says(Base64("q0tUWCAyMLsNChoK"), "basis.ktx2", "is KTX2");
+  says(Bytes{'8', 'B', 'P', 'S', 0, 1}, "layers.psd", "is PSD");
+  says(Bytes(tga.begin(), tga.end()), "hand.png", "'hand.png' is not a format lodsmith reads");  // a TGA only by name
+  says(Bytes{1, 2, 3, 4, 5, 6, 7, 8}, "noise", "'noise' is not a format");
+}
+
+// An OBJ's texture in a format lodsmith does not read (a TIFF here) is skipped with a warning
+// naming it, as a missing one is: the mesh and its UVs still import. A corrupt PNG is an error.
+TEST(ImportObj, ATextureOfAFormatLodsmithDoesNotReadIsSkippedWithAWarning) {
+  auto dir = test::TempDir();
+  auto tiff = ReadFileCapped(std::string(LODSMITH_TEST_DATA) + "/../fuzz/regressions/image/tiff-icc-profile-in-a-file-named-png.tif", 1 << 20);
+  ASSERT_TRUE(tiff.ok()) << tiff.status().ToString();
+  std::ofstream(dir / "tex.tif", std::ios::binary).write(reinterpret_cast<const char*>(tiff->data()), std::streamsize(tiff->size()));
+  std::ofstream(dir / "bad.png") << "\x89PNG\r\n\x1a\n but nothing more";
+  std::ofstream(dir / "a.mtl") << "newmtl a\nmap_Kd tex.tif\n";
+  std::ofstream(dir / "b.mtl") << "newmtl b\nmap_Kd bad.png\n";
+  const std::string quad = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n";
+  std::ofstream(dir / "a.obj") << "mtllib a.mtl\n" << quad << "usemtl a\nf 1/1 2/2 3/3 4/4\n";
+  auto s = ImportScene(dir / "a.obj");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_EQ(s->triangle_count(), 2u);
+  EXPECT_EQ(s->primitives[0].uv0.size(), 4u);
+  EXPECT_TRUE(s->images.empty());
+  ASSERT_EQ(s->warnings.size(), 1u);
+  EXPECT_NE(s->warnings[0].find("material 'a': texture skipped: image 'tex.tif' is TIFF"), std::string::npos) << s->warnings[0];
+  std::ofstream(dir / "b.obj") << "mtllib b.mtl\n" << quad << "usemtl b\nf 1/1 2/2 3/3 4/4\n";
+  auto b = ImportScene(dir / "b.obj");
+  ASSERT_FALSE(b.ok());
+  EXPECT_NE(b.status().message().find("bad.png"), std::string::npos) << b.status().message();
 }
 
 TEST(ImportObj, TriangulatesPolygonsAndFlipsV) {
@@ -1248,7 +1332,9 @@ TEST(ImportBad, BrokenSkinsLeaveTheMeshStaticAndSayWhy) {
         << c.warning << " not in: " << (t->warnings.empty() ? "(none)" : t->warnings[0]);
     ASSERT_EQ(t->primitives.size(), 1u);
     EXPECT_EQ(t->primitives[0].skin < 0, c.is_static) << c.warning;
-    if (!c.is_static) EXPECT_TRUE(t->animations.empty()) << c.warning;
+    if (!c.is_static) {
+      EXPECT_TRUE(t->animations.empty()) << c.warning;
+    }
   }
   // Limits: the joints (with their matrices) of every carried skin, and the keyframes.
   ImportOptions few;

@@ -7,7 +7,9 @@
 #include <cstring>
 #include <filesystem>
 #include <new>
+#include <string_view>
 #include <system_error>
+#include <utility>
 
 #include "io/oiio_codec.h"
 
@@ -15,15 +17,40 @@ namespace lodsmith {
 
 namespace {
 
-std::string SniffExtension(const Bytes& b, const std::string& name_hint) {
-  if (b.size() >= 8 && std::memcmp(b.data(), "\x89PNG\r\n\x1a\n", 8) == 0) return "png";
-  if (b.size() >= 3 && b[0] == 0xFF && b[1] == 0xD8 && b[2] == 0xFF) return "jpg";
-  if (b.size() >= 12 && std::memcmp(b.data(), "RIFF", 4) == 0 && std::memcmp(&b[8], "WEBP", 4) == 0) return "webp";
+// The formats lodsmith decodes, told by their content: glTF's PNG, JPEG and WebP
+// (EXT_texture_webp), and the BMP and TGA that OBJ material libraries name (TGA has no magic
+// number: it is taken at its name's word). Each goes to its own OpenImageIO reader and to no
+// other. Left to itself, OpenImageIO tries every reader it has on bytes its first guess cannot
+// open, and its TIFF, PSD, ICO and JPEG 2000 readers parse ICC profiles unchecked (a SEGV in
+// decode_icc_profile, found by fuzz_image on a file named .png that was none of these).
+constexpr const char* kReadFormats = "PNG, JPEG, WebP, BMP or TGA";
+
+struct SniffedFormat {
+  std::string reader;  // OpenImageIO's name for it; empty when lodsmith does not read the format
+  std::string what;    // the format a refused file is, when known
+};
+
+SniffedFormat SniffFormat(const Bytes& b, const std::string& name_hint) {
+  using namespace std::string_view_literals;
+  auto starts = [&](std::string_view magic) {
+    return b.size() >= magic.size() && std::memcmp(b.data(), magic.data(), magic.size()) == 0;
+  };
+  if (starts("\x89PNG\r\n\x1a\n"sv)) return {"png", "PNG"};
+  if (starts("\xFF\xD8"sv)) return {"jpeg", "JPEG"};
+  if (b.size() >= 12 && starts("RIFF"sv) && std::memcmp(&b[8], "WEBP", 4) == 0) return {"webp", "WebP"};
+  if (starts("BM"sv)) return {"bmp", "BMP"};
+  static const std::pair<std::string_view, const char*> kRefused[] = {
+      {"II*\0"sv, "TIFF"}, {"MM\0*"sv, "TIFF"}, {"8BPS"sv, "PSD"}, {"GIF8"sv, "GIF"},
+      {"\xABKTX 20\xBB"sv, "KTX2"}, {"\xABKTX 11\xBB"sv, "KTX"}, {"DDS "sv, "DDS"}, {"\x76\x2f\x31\x01"sv, "OpenEXR"},
+      {"#?RADIANCE"sv, "Radiance HDR"}, {"#?RGBE"sv, "Radiance HDR"}, {"\0\0\0\x0CjP  "sv, "JPEG 2000"},
+      {"\xFF\x4F\xFF\x51"sv, "JPEG 2000"}, {"\0\0\1\0"sv, "ICO"}, {"qoif"sv, "QOI"}};
+  for (const auto& [magic, what] : kRefused)
+    if (starts(magic)) return {"", what};
   const size_t dot = name_hint.rfind('.');
-  if (dot == std::string::npos) return "";
-  std::string ext = name_hint.substr(dot + 1);
+  std::string ext = dot == std::string::npos ? "" : name_hint.substr(dot + 1);
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  return ext;
+  if (ext == "tga" || ext == "targa") return {"tga", "TGA"};
+  return {};
 }
 
 // Width and height from a PNG IHDR, a JPEG SOFn marker or a WebP's first chunk (VP8X canvas,
@@ -209,9 +236,14 @@ Status LoadImageCodec() {
 }
 
 StatusOr<Image> DecodeImage(const Bytes& file, const std::string& name_hint, const ImportLimits& limits) {
-  const std::string ext = SniffExtension(file, name_hint);
-  if (ext.empty()) return InvalidArgument("image '" + name_hint + "': unknown image format");
   if (file.empty()) return InvalidArgument("image '" + name_hint + "': empty file");
+  const SniffedFormat format = SniffFormat(file, name_hint);
+  // A file of a known format lodsmith does not read is Unimplemented (an OBJ's importer skips
+  // such a texture with a warning); bytes of no known format are InvalidArgument.
+  if (format.reader.empty() && !format.what.empty())
+    return Unimplemented("image '" + name_hint + "' is " + format.what + ", not a format lodsmith reads (" + kReadFormats + ")");
+  if (format.reader.empty())
+    return InvalidArgument("image '" + name_hint + "' is not a format lodsmith reads (" + kReadFormats + ")");
   if (uint64_t w = 0, h = 0; SniffDimensions(file, w, h)) RETURN_IF_ERROR(CheckDimensions(w, h, name_hint, limits));
   ASSIGN_OR_RETURN(const Bytes png, CheckedPng(file, name_hint));
   ASSIGN_OR_RETURN(const Bytes bytes, CheckedJpeg(png, name_hint));
@@ -247,14 +279,13 @@ StatusOr<Image> DecodeImage(const Bytes& file, const std::string& name_hint, con
     return a.image.pixels.data();
   };
   char error[512] = "";
-  const std::string fake_name = "image." + ext;
-  const int result = codec.decode(bytes.data(), bytes.size(), fake_name.c_str(), on_header, &accept, error, sizeof error);
+  const int result = codec.decode(bytes.data(), bytes.size(), format.reader.c_str(), on_header, &accept, error, sizeof error);
   if (result == kLodsmithCodecRefused) return accept.refusal;
   if (result != kLodsmithCodecOk) return InvalidArgument("image '" + name_hint + "': " + (error[0] ? error : "cannot decode"));
   Image image = std::move(accept.image);
   image.name = name_hint;
-  if (ext == "png" || ext == "jpg") {
-    image.mime_type = ext == "png" ? "image/png" : "image/jpeg";
+  if (format.reader == "png" || format.reader == "jpeg") {
+    image.mime_type = "image/" + format.reader;
     image.encoded = bytes;
   }
   return image;

@@ -12,9 +12,10 @@
 
 namespace lodsmith {
 
-// Decodes PNG, JPEG or any format OIIO reads (`name_hint` supplies the extension when the bytes'
-// magic number is not PNG or JPEG). Output is 8-bit with 1..4 channels. PNG and JPEG keep their
-// encoded bytes in Image::encoded for lossless re-embedding.
+// Decodes PNG, JPEG, WebP or BMP, told by the bytes' magic number, or TGA (no magic number) when
+// `name_hint` ends in .tga; any other format is refused by name (TIFF, PSD, KTX2, ...), never
+// handed to OpenImageIO. Output is 8-bit with 1..4 channels. PNG and JPEG keep their encoded
+// bytes in Image::encoded for lossless re-embedding.
 StatusOr<Image> DecodeImage(const Bytes& bytes, const std::string& name_hint, const ImportLimits& limits);
 
 // Loads the OpenImageIO module (liblodsmith_oiio.so, oiio_codec.h) if it is not loaded yet;

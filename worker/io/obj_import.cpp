@@ -138,9 +138,14 @@ StatusOr<Scene> ImportObj(const Bytes& bytes, const std::string& name, AssetBund
           scene.warnings.push_back("material '" + m.name + "': texture skipped: " + img_bytes.status().message());
         } else {
           auto img = DecodeImage(*img_bytes, rel, options.limits);
-          if (!img.ok()) return img.status().WithContext("material '" + m.name + "'");
-          image = int(scene.images.size());
-          scene.images.push_back(std::move(img).value());
+          if (img.ok()) {
+            image = int(scene.images.size());
+            scene.images.push_back(std::move(img).value());
+          } else if (img.status().code() == StatusCode::kUnimplemented) {  // a TIFF, PSD, DDS, ...: as if missing
+            scene.warnings.push_back("material '" + m.name + "': texture skipped: " + img.status().message());
+          } else {
+            return img.status().WithContext("material '" + m.name + "'");
+          }
         }
         image_by_path[rel] = image;
       }

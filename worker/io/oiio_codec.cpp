@@ -33,7 +33,7 @@ std::mutex decode_mutex;
 }  // namespace
 
 extern "C" __attribute__((visibility("default"))) int lodsmith_oiio_decode(const uint8_t* data, size_t size,
-                                                                          const char* fake_name,
+                                                                          const char* format,
                                                                           LodsmithImageAccept accept, void* context,
                                                                           char* error, size_t error_size) {
   try {
@@ -46,9 +46,20 @@ extern "C" __attribute__((visibility("default"))) int lodsmith_oiio_decode(const
     config.attribute("oiio:UnassociatedAlpha", 1);
     void* proxy_ptr = &proxy;  // with a config, the reader takes its proxy from there
     config.attribute("oiio:ioproxy", OIIO::TypeDesc::PTR, &proxy_ptr);
-    std::unique_ptr<OIIO::ImageInput> in = OIIO::ImageInput::open(fake_name, &config, &proxy);
+    // The reader named and no other: given a bare format name, ImageInput::create returns that
+    // format's reader unopened. (Given a file name, it opens with the reader its extension names
+    // and, when that fails, tries every reader OpenImageIO has, TIFF, PSD, ICO and JPEG 2000
+    // among them, each parsing what it finds.)
+    std::unique_ptr<OIIO::ImageInput> in = OIIO::ImageInput::create(format);
     if (!in) {
       std::string err = OIIO::geterror();
+      return Fail(kLodsmithCodecInternal, "no OpenImageIO reader for " + std::string(format) + (err.empty() ? "" : ": " + err),
+                  error, error_size);
+    }
+    in->set_ioproxy(&proxy);
+    OIIO::ImageSpec opened;
+    if (!in->open(std::string("image.") + format, opened, config)) {
+      std::string err = in->geterror();
       return Fail(kLodsmithCodecBadInput, err.empty() ? "cannot decode" : err, error, error_size);
     }
     const OIIO::ImageSpec spec = in->spec();

@@ -22,9 +22,9 @@ typedef void (*LodsmithBytesSink)(void* context, const uint8_t* data, size_t siz
 
 enum LodsmithCodecResult { kLodsmithCodecOk = 0, kLodsmithCodecBadInput = 1, kLodsmithCodecRefused = 2, kLodsmithCodecInternal = 3 };
 
-// Decodes `size` bytes as `fake_name` (its extension picks the reader). On kBadInput or kInternal,
-// `error` (capacity error_size) holds the reason.
-int lodsmith_oiio_decode(const uint8_t* data, size_t size, const char* fake_name, LodsmithImageAccept accept,
+// Decodes `size` bytes with OpenImageIO's reader for `format` ("png", "jpeg", "webp", "bmp",
+// "tga") and no other. On kBadInput or kInternal, `error` (capacity error_size) holds the reason.
+int lodsmith_oiio_decode(const uint8_t* data, size_t size, const char* format, LodsmithImageAccept accept,
                          void* context, char* error, size_t error_size);
 typedef decltype(&lodsmith_oiio_decode) LodsmithOiioDecode;
 
