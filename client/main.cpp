@@ -99,6 +99,9 @@ int RunInfo(const std::string& input, bool as_json) {
   j["skinned_primitives"] = skinned;
   j["animations"] = nlohmann::json::array();
   for (const Animation& a : s.animations) j["animations"].push_back({{"name", a.name}, {"tracks", a.tracks.size()}});
+  j["morph_sets"] = nlohmann::json::array();
+  for (const MorphSet& m : s.morph_sets)
+    j["morph_sets"].push_back({{"name", m.name}, {"targets", m.weights.size()}, {"target_names", m.target_names}});
   j["warnings"] = s.warnings;
   j["seconds"] = Seconds(start);
   if (as_json) {
@@ -110,10 +113,11 @@ int RunInfo(const std::string& input, bool as_json) {
   std::printf("  bounds min (%g, %g, %g) max (%g, %g, %g)\n", box.min[0], box.min[1], box.min[2], box.max[0], box.max[1], box.max[2]);
   for (size_t i = 0; i < s.primitives.size(); ++i) {
     const Primitive& p = s.primitives[i];
-    std::printf("  primitive %zu '%s': %zu triangles, %zu vertices%s%s%s%s%s, material %d\n", i, p.name.c_str(),
+    std::printf("  primitive %zu '%s': %zu triangles, %zu vertices%s%s%s%s%s%s, material %d\n", i, p.name.c_str(),
                 p.triangle_count(), p.vertex_count(), p.normals.empty() ? "" : ", normals", p.uv0.empty() ? "" : ", uv",
                 p.uv1.empty() ? "" : ", uv1", p.colors.empty() ? "" : ", colors",
-                p.skin < 0 ? "" : (", skin " + std::to_string(p.skin)).c_str(), p.material);
+                p.skin < 0 ? "" : (", skin " + std::to_string(p.skin)).c_str(),
+                p.targets.empty() ? "" : (", " + std::to_string(p.targets.size()) + " morph targets").c_str(), p.material);
     if (i == 19 && s.primitives.size() > 21) {
       std::printf("  ... %zu more primitives\n", s.primitives.size() - 20);
       break;
@@ -140,6 +144,11 @@ int RunInfo(const std::string& input, bool as_json) {
     std::printf("  skin %zu '%s': %zu joints\n", i, s.skins[i].name.c_str(), s.skins[i].joints.size());
   for (size_t i = 0; i < s.animations.size(); ++i)
     std::printf("  animation %zu '%s': %zu tracks\n", i, s.animations[i].name.c_str(), s.animations[i].tracks.size());
+  for (size_t i = 0; i < s.morph_sets.size(); ++i) {
+    std::string names;
+    for (const std::string& n : s.morph_sets[i].target_names) names += (names.empty() ? ": " : ", ") + n;
+    std::printf("  morph set %zu '%s': %zu targets%s\n", i, s.morph_sets[i].name.c_str(), s.morph_sets[i].weights.size(), names.c_str());
+  }
   for (const std::string& w : s.warnings) std::printf("  warning: %s\n", w.c_str());
   return kExitOk;
 }

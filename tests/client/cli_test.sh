@@ -208,15 +208,55 @@ skinned "$OUT"/sweep-arm/*.glb "$OUT"/arm-*.glb && ok || bad "an arm LOD lost it
 "$LODSMITH" sweep "$OUT/arm.gltf" -o "$OUT/sweep-arm-rigid" --methods direct --score-grid 48 --skin-weight 0 > /dev/null 2>&1 && ok || bad "sweep --skin-weight 0"
 python3 -c 'import json, sys; s = json.load(open(sys.argv[1]))["spec"]; assert s["simplifier"]["skinWeight"] == 0, s' "$OUT/sweep-arm-rigid/report.json" && ok || bad "report.json spec.simplifier.skinWeight"
 node "$VALIDATE" "$OUT/skin.glb" "$OUT/skin-plain.glb" "$OUT"/sweep-arm/*.glb "$OUT"/arm-*.glb > "$OUT/validation.txt" && ok || { bad "validator (skinned):"; grep -v '"errors":0' "$OUT/validation.txt"; }
-# What LODs cannot carry (morph targets and the animation of their weights) is said on stderr by
-# simplify and sweep, and sweep's report.json lists it under input.warnings; the LODs are still written.
+# Morph targets (blend shapes) are carried into the LODs of every method, with their names,
+# default weights and the animation of the weights, plain and Draco, with nothing to warn about.
+morphed() {  # morphed FILE NAMES...: every primitive has one target per name, the mesh their names
+  python3 -c 'import json, struct, sys
+names = sys.argv[2].split(",")
+d = open(sys.argv[1], "rb").read()
+j = json.loads(d[20:20 + struct.unpack("<I", d[12:16])[0]])
+for m in j["meshes"]:
+    assert m["extras"]["targetNames"] == names and len(m["weights"]) == len(names), m
+    for p in m["primitives"]:
+        assert len(p["targets"]) == len(names), p
+        for t in p["targets"]:
+            assert j["accessors"][t["POSITION"]]["count"] == j["accessors"][p["attributes"]["POSITION"]]["count"], t
+mesh_nodes = {i for i, n in enumerate(j["nodes"]) if "mesh" in n}
+driven = {c["target"]["node"] for a in j["animations"] for c in a["channels"] if c["target"]["path"] == "weights"}
+assert driven == mesh_nodes, (driven, mesh_nodes)' "$1" "$2"
+}
+python3 "$(dirname "$0")/morph_sphere.py" "$OUT/ball.gltf" && ok || bad "morph_sphere.py"
+"$LODSMITH" info "$OUT/ball.gltf" --json | python3 -c 'import json, sys; m = json.load(sys.stdin)["morph_sets"]; assert m == [{"name": "ball", "targets": 2, "target_names": ["inflate", "squash"]}], m' && ok || bad "info --json morph_sets"
+"$LODSMITH" simplify "$OUT/ball.gltf" -o "$OUT/ball-direct.glb" --ratio 0.5,0.1 > /dev/null 2> "$OUT/ball.err" && ok || bad "simplify ball: $(cat "$OUT/ball.err")"
+[ ! -s "$OUT/ball.err" ] && ok || bad "simplify of the ball warned: $(cat "$OUT/ball.err")"
+"$LODSMITH" simplify "$OUT/ball.gltf" -o "$OUT/ball-plain.glb" --ratio 0.1 --no-draco > /dev/null 2>&1 && ok || bad "simplify ball --no-draco"
+"$LODSMITH" simplify "$OUT/ball.gltf" -o "$OUT/ball-meshopt.glb" --method meshopt --ratio 0.1 > /dev/null 2>&1 && ok || bad "simplify ball --method meshopt"
+"$LODSMITH" simplify "$OUT/ball.gltf" -o "$OUT/ball-voxel.glb" --method voxel --voxel-grid 64 --ratio 0.2 > /dev/null 2>&1 && ok || bad "simplify ball --method voxel"
+"$LODSMITH" sweep "$OUT/ball.gltf" -o "$OUT/sweep-ball" --methods direct,voxel --score-grid 48 > /dev/null 2> "$OUT/sweep-ball.err" && ok || bad "sweep ball: $(cat "$OUT/sweep-ball.err")"
+python3 -c 'import json, sys; i = json.load(open(sys.argv[1]))["input"]; assert i["warnings"] == [] and i["animations"] == 1 and i["morph_sets"] == 1, i' "$OUT/sweep-ball/report.json" && ok || bad "the ball's report: warnings or morph counts"
+for f in "$OUT"/ball-*.glb "$OUT"/sweep-ball/*.glb; do morphed "$f" inflate,squash && ok || bad "$f lost its morph targets"; done
+# The voxel LOD's "inflate" is the original's: radial, 0.1 long, wherever its vertices are.
+"$LODSMITH" convert "$OUT/ball-voxel.glb" -o "$OUT/ball-voxel-plain.glb" --no-draco > /dev/null 2>&1 && ok || bad "convert the voxel ball"
+python3 -c 'import json, math, struct, sys
+d = open(sys.argv[1], "rb").read()
+jl = struct.unpack("<I", d[12:16])[0]
+j = json.loads(d[20:20 + jl]); b = d[20 + jl + 8:]
+def vec3(a):
+    a = j["accessors"][a]; v = j["bufferViews"][a["bufferView"]]; o = v.get("byteOffset", 0) + a.get("byteOffset", 0)
+    return [struct.unpack_from("<3f", b, o + 12 * i) for i in range(a["count"])]
+p = j["meshes"][0]["primitives"][0]
+pos, inf = vec3(p["attributes"]["POSITION"]), vec3(p["targets"][0]["POSITION"])
+t = [0, 2, 0]  # the centre: the node translation is in the world-space positions
+for q, dq in zip(pos, inf):
+    r = [q[k] - t[k] for k in range(3)]; n = math.sqrt(sum(c * c for c in r))
+    assert all(abs(dq[k] - 0.1 * r[k] / n) < 0.01 for k in range(3)), (q, dq)' "$OUT/ball-voxel-plain.glb" && ok || bad "the voxel LOD's inflate is not radial"
 MORPH="$M/glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf"
-"$LODSMITH" simplify "$MORPH" -o "$OUT/morph.glb" --ratio 0.5 > /dev/null 2> "$OUT/morph.err" && ok || bad "simplify AnimatedMorphCube"
-grep -q "warning: 1 primitive(s) with morph targets" "$OUT/morph.err" && ok || bad "simplify did not warn about the morph targets: $(cat "$OUT/morph.err")"
-"$LODSMITH" simplify "$MORPH" -o "$OUT/morph.glb" --ratio 0.5 --json 2> /dev/null | python3 -c 'import json, sys; w = json.load(sys.stdin)["warnings"]; assert len(w) == 2 and "morph targets" in w[0] and "weights" in w[1], w' && ok || bad "simplify --json warnings"
-"$LODSMITH" sweep "$MORPH" -o "$OUT/sweep-morph" --methods direct --score-grid 64 > /dev/null 2> "$OUT/sweep-morph.err" && ok || bad "sweep AnimatedMorphCube"
-grep -q "lodsmith sweep: .*warning: 1 animation channel(s) of morph target weights: dropped" "$OUT/sweep-morph.err" && ok || bad "sweep did not warn: $(cat "$OUT/sweep-morph.err")"
-python3 -c 'import json, sys; w = json.load(open(sys.argv[1]))["input"]["warnings"]; assert any("morph targets" in x for x in w), w' "$OUT/sweep-morph/report.json" && ok || bad "report.json input.warnings"
+"$LODSMITH" simplify "$MORPH" -o "$OUT/morph.glb" --ratio 0.5 > /dev/null 2>&1 && ok || bad "simplify AnimatedMorphCube"
+python3 -c 'import json, struct, sys
+d = open(sys.argv[1], "rb").read(); j = json.loads(d[20:20 + struct.unpack("<I", d[12:16])[0]])
+assert [len(p["targets"]) for p in j["meshes"][0]["primitives"]] == [2] and j["meshes"][0]["weights"] == [0, 0], j["meshes"]
+assert [c["target"]["path"] for c in j["animations"][0]["channels"]] == ["weights"], j["animations"]' "$OUT/morph.glb" && ok || bad "AnimatedMorphCube's LOD lost its targets or their animation"
+node "$VALIDATE" "$OUT"/ball-*.glb "$OUT"/sweep-ball/*.glb "$OUT/morph.glb" > "$OUT/validation.txt" && ok || { bad "validator (morph targets):"; grep -v '"errors":0' "$OUT/validation.txt"; }
 python3 -c 'import json, sys; assert json.load(open(sys.argv[1]))["input"]["warnings"] == []' "$OUT/sweep-a/report.json" && ok || bad "a static asset's report has warnings"
 # An original with no inside (a flat card): every candidate scores 1, and the user is told the
 # volumetric score cannot rank them (stderr, report.json); score says so too.

@@ -132,8 +132,9 @@ TEST(Service, SubmitWatchFetchGivesTheBytesOfALocalSweep) {
   EXPECT_NE(ReadAll(dir / "jobs.txt").find("succeeded"), std::string::npos);
   // A skinned asset's LODs come back skinned from the server (its skeleton, joints, weights and
   // animation), and no warning says otherwise (the strip's one warning is that it encloses no
-  // volume to score); what LODs cannot carry (morph targets) reaches the
-  // submitting user from the job's report.
+  // volume to score). A morphed asset's LODs come back with their morph targets and the
+  // animation of their weights, with nothing to warn about (the warnings of a job's report reach
+  // the user: the flat card below).
   const fs::path skin = fs::path(LODSMITH_ASSIMP_MODELS) / "glTF2" / "simple_skin" / "simple_skin.gltf";
   ASSERT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " submit " + skin.string() + " --server " + server.address() + " -o " +
                   (dir / "skin").string() + " --methods direct --score-grid 64 > /dev/null 2> " + (dir / "skin.txt").string()),
@@ -150,7 +151,10 @@ TEST(Service, SubmitWatchFetchGivesTheBytesOfALocalSweep) {
                   (dir / "morph").string() + " --methods direct --score-grid 64 > /dev/null 2> " + (dir / "morph.txt").string()),
             0)
       << ReadAll(dir / "morph.txt");
-  EXPECT_NE(ReadAll(dir / "morph.txt").find("warning: 1 primitive(s) with morph targets"), std::string::npos) << ReadAll(dir / "morph.txt");
+  EXPECT_EQ(ReadAll(dir / "morph.txt").find("warning:"), std::string::npos) << ReadAll(dir / "morph.txt");
+  for (const char* file : {"lod1.glb", "lods.glb"})
+    for (const char* key : {"\"targets\"", "\"weights\""})
+      EXPECT_NE(ReadAll(dir / "morph" / file).find(key), std::string::npos) << file << " has no " << key;
   EXPECT_EQ(ReadAll(dir / "submit.txt").find("warning:"), std::string::npos) << "jaiqua has nothing to warn about";
   EXPECT_EQ(out.find("surface distance"), std::string::npos) << "jaiqua is ranked by its volumetric score";
   // A flat card has no inside to score: the job ranks by surface distance, and the user's table

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <set>
 #include <fstream>
 #include <string_view>
 
@@ -312,6 +313,140 @@ TEST(ExportLodChain, SkinnedLodsShareOneSkeleton) {
   Scene other = arm;
   other.nodes.push_back(other.nodes[1]);
   EXPECT_FALSE(ExportLodChainGlb({&arm, &other}, {0.5, 0.1}).ok());
+}
+
+}  // namespace
+}  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+// A 6 x 6 grid (z = 0, normals +z) with two morph targets: "bulge" (z up by x * y, normals
+// tilted) and "slide" (x by 0.5, positions only), and a second grid in another morph set.
+Scene MorphedGrids() {
+  Scene s;
+  s.morph_sets = {{"grids", {"bulge", "slide"}, {0.25f, 0}}, {"other", {}, {1}}};
+  for (int g = 0; g < 2; ++g) {
+    Primitive p = test::FlatGrid(6);
+    p.name = g == 0 ? "a" : "b";
+    p.normals.assign(p.positions.size(), Vec3{0, 0, 1});
+    MorphTarget bulge, slide;
+    for (Vec3& q : p.positions) {
+      q[0] += 2.0f * float(g);
+      bulge.positions.push_back({0, 0, q[0] * q[1]});
+      bulge.normals.push_back({-0.1f * q[1], -0.1f * q[0], 0});
+      slide.positions.push_back({0.5f, 0, 0});
+    }
+    p.morph_set = g;
+    p.targets = g == 0 ? std::vector<MorphTarget>{bulge, slide} : std::vector<MorphTarget>{bulge};
+    if (g == 1) p.targets[0].normals.clear();
+    s.primitives.push_back(std::move(p));
+  }
+  // "pulse" animates the first set's two weights over three keys.
+  AnimationTrack w;
+  w.node = 0;
+  w.path = AnimationTrack::Path::kWeights;
+  w.times = {0, 0.5f, 1};
+  w.values = {0, 0, 1, 0.5f, 0, 1};
+  s.animations = {{"pulse", {w}}};
+  return s;
+}
+
+// Morph targets round-trip exactly (they stay outside Draco, in the decoded point order), with
+// their names and weights, one mesh per morph set.
+TEST(Export, MorphTargetsRoundTripWithTheirNamesAndWeights) {
+  const Scene grids = MorphedGrids();
+  for (bool draco : {false, true}) {
+    ExportOptions o;
+    o.draco = draco;
+    auto glb = ExportGlb(grids, o);
+    ASSERT_TRUE(glb.ok()) << glb.status().message();
+    uint32_t json_len;
+    std::memcpy(&json_len, glb->data() + 12, 4);
+    const auto j = nlohmann::json::parse(std::string(reinterpret_cast<const char*>(glb->data()) + 20, json_len));
+    ASSERT_EQ(j["meshes"].size(), 2u) << "one mesh per morph set";
+    EXPECT_EQ(j["meshes"][0]["weights"], nlohmann::json({0.25, 0.0}));
+    EXPECT_EQ(j["meshes"][0]["extras"]["targetNames"], nlohmann::json({"bulge", "slide"}));
+    EXPECT_FALSE(j["meshes"][1].contains("extras"));
+    EXPECT_EQ(j["meshes"][0]["primitives"][0].contains("extensions"), draco);
+    EXPECT_TRUE(j["accessors"][j["meshes"][0]["primitives"][0]["targets"][0]["POSITION"].get<int>()].contains("min"));
+    auto back = RoundTrip(grids, o);
+    ASSERT_TRUE(back.ok()) << back.status().message();
+    EXPECT_TRUE(back->warnings.empty()) << back->warnings[0];
+    ASSERT_EQ(back->morph_sets.size(), 2u);
+    EXPECT_EQ(back->morph_sets[0].name, "lodsmith-grids");  // the mesh's name: the file's, with its set's
+    EXPECT_EQ(back->morph_sets[0].target_names, grids.morph_sets[0].target_names);
+    EXPECT_EQ(back->morph_sets[0].weights, grids.morph_sets[0].weights);
+    EXPECT_EQ(back->morph_sets[1].weights, grids.morph_sets[1].weights);
+    ASSERT_EQ(back->animations.size(), 1u);
+    EXPECT_EQ(back->animations[0].name, "pulse");
+    ASSERT_EQ(back->animations[0].tracks.size(), 1u);
+    const AnimationTrack& w = back->animations[0].tracks[0];
+    EXPECT_EQ(w.path, AnimationTrack::Path::kWeights);
+    EXPECT_EQ(w.node, 0);
+    EXPECT_EQ(w.times, grids.animations[0].tracks[0].times);
+    EXPECT_EQ(w.values, grids.animations[0].tracks[0].values);
+    ASSERT_EQ(back->primitives.size(), 2u);
+    for (size_t pi = 0; pi < 2; ++pi) {
+      const Primitive& src = grids.primitives[pi];
+      const Primitive& got = back->primitives[pi];
+      ASSERT_EQ(got.targets.size(), src.targets.size()) << pi;
+      ASSERT_EQ(got.positions.size(), src.positions.size()) << pi;
+      // Normal displacements are all or none per primitive: a target without them beside one
+      // with them comes back with zeros.
+      bool any_normals = false;
+      for (const MorphTarget& t : src.targets) any_normals = any_normals || !t.normals.empty();
+      for (size_t t = 0; t < src.targets.size(); ++t) {
+        ASSERT_EQ(got.targets[t].normals.empty(), !any_normals) << pi << " " << t;
+        if (any_normals && src.targets[t].normals.empty()) {
+          for (const Vec3& n : got.targets[t].normals) EXPECT_EQ(n, (Vec3{0, 0, 0}));
+        }
+        for (size_t v = 0; v < src.positions.size(); ++v) {
+          for (int k = 0; k < 3; ++k) ASSERT_NEAR(got.positions[v][k], src.positions[v][k], 1e-3) << "point order, vertex " << v;
+          EXPECT_EQ(got.targets[t].positions[v], src.targets[t].positions[v]) << pi << " " << t << " " << v;
+          if (!src.targets[t].normals.empty()) {
+            for (int k = 0; k < 3; ++k) EXPECT_NEAR(got.targets[t].normals[v][k], src.targets[t].normals[v][k], 1e-6);
+          }
+        }
+      }
+    }
+  }
+}
+
+// In a LOD chain every LOD's mesh of a morph set is driven by the one animation: a channel per
+// LOD node, one sampler; a set no LOD uses drives nothing, and its track is left out.
+TEST(ExportLodChain, MorphWeightsAnimateEveryLodsMesh) {
+  const Scene grids = MorphedGrids();
+  Scene only_b = grids;  // a LOD without the animated set: its track has nothing to drive there
+  only_b.primitives.erase(only_b.primitives.begin());
+  for (const auto& [lods, driven] : std::vector<std::pair<std::vector<const Scene*>, size_t>>{{{&grids, &grids}, 2}, {{&only_b}, 0}}) {
+    auto glb = ExportLodChainGlb(lods, std::vector<double>(lods.size(), 0.5));
+    ASSERT_TRUE(glb.ok()) << glb.status().message();
+    uint32_t json_len;
+    std::memcpy(&json_len, glb->data() + 12, 4);
+    const auto j = nlohmann::json::parse(std::string(reinterpret_cast<const char*>(glb->data()) + 20, json_len));
+    if (driven == 0) {
+      EXPECT_FALSE(j.contains("animations"));
+      continue;
+    }
+    ASSERT_EQ(j["animations"].size(), 1u);
+    const auto& a = j["animations"][0];
+    EXPECT_EQ(a["samplers"].size(), 1u);
+    ASSERT_EQ(a["channels"].size(), driven);
+    std::set<int> nodes;
+    for (const auto& c : a["channels"]) {
+      EXPECT_EQ(c["target"]["path"], "weights");
+      EXPECT_EQ(c["sampler"], 0);
+      const int n = c["target"]["node"];
+      nodes.insert(n);
+      const int mesh = j["nodes"][n]["mesh"];
+      EXPECT_EQ(j["meshes"][mesh]["weights"].size(), 2u) << "a mesh of the animated set";
+    }
+    EXPECT_EQ(nodes.size(), driven);
+    const auto& out = j["accessors"][a["samplers"][0]["output"].get<int>()];
+    EXPECT_EQ(out["type"], "SCALAR");
+    EXPECT_EQ(out["count"], 6);
+  }
 }
 
 }  // namespace

@@ -269,8 +269,9 @@ TEST(ImportReal, TexturesOnASecondUvSetAreKeptAndAThirdSetIsDroppedAndNamed) {
 }
 
 // Skins and the animations of their joints are carried (Khronos' SimpleSkin tutorial asset, in
-// assimp's test models); morph targets cannot be, and are named once.
-TEST(ImportReal, SkinsAndTheirAnimationsAreCarriedMorphTargetsReported) {
+// assimp's test models), and morph targets too (AnimatedMorphCube); the animation of morph
+// weights is not, and is named once.
+TEST(ImportReal, SkinsAnimationsAndMorphTargetsAreCarried) {
   auto has = [](const Scene& s, const std::string& what) {
     return std::any_of(s.warnings.begin(), s.warnings.end(),
                        [&](const std::string& w) { return w.find(what) != std::string::npos; });
@@ -312,10 +313,36 @@ TEST(ImportReal, SkinsAndTheirAnimationsAreCarriedMorphTargetsReported) {
   auto morph = ImportScene(Assimp("glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf"));
   ASSERT_TRUE(morph.ok()) << morph.status().ToString();
   EXPECT_EQ(morph->triangle_count(), 12u);
-  EXPECT_TRUE(has(*morph, "1 primitive(s) with morph targets"));
-  EXPECT_TRUE(has(*morph, "1 animation channel(s) of morph target weights: dropped"));
-  EXPECT_FALSE(has(*morph, "skinned"));
-  EXPECT_TRUE(morph->animations.empty());
+  EXPECT_FALSE(has(*morph, "with morph targets"));
+  EXPECT_TRUE(morph->warnings.empty()) << morph->warnings[0];
+  // Its mesh "Cube" has two targets (no names in the file) with weights [0, 0], each moving the
+  // cube's top up by at most the file's 0.0189 and 0.0199: under the node's rotation and scale
+  // of 100 the displacements are 100 times as long, and normals move along.
+  ASSERT_EQ(morph->morph_sets.size(), 1u);
+  EXPECT_EQ(morph->morph_sets[0].name, "Cube");
+  EXPECT_EQ(morph->morph_sets[0].weights, (std::vector<float>{0, 0}));
+  EXPECT_TRUE(morph->morph_sets[0].target_names.empty());
+  const Primitive& cube = morph->primitives.at(0);
+  EXPECT_EQ(cube.morph_set, 0);
+  ASSERT_EQ(cube.targets.size(), 2u);
+  const double file_max[2] = {0.01893253, 0.0198908355};
+  for (size_t ti = 0; ti < 2; ++ti) {
+    ASSERT_EQ(cube.targets[ti].positions.size(), cube.positions.size());
+    ASSERT_EQ(cube.targets[ti].normals.size(), cube.positions.size());
+    double longest = 0;
+    for (const Vec3& d : cube.targets[ti].positions) longest = std::max(longest, std::sqrt(double(d[0]) * d[0] + double(d[1]) * d[1] + double(d[2]) * d[2]));
+    EXPECT_NEAR(longest, 100 * file_max[ti], 1e-4) << ti;
+  }
+
+  // Its one animation drives the two weights: 127 keys of 2 values, on the cube's morph set.
+  ASSERT_EQ(morph->animations.size(), 1u);
+  ASSERT_EQ(morph->animations[0].tracks.size(), 1u);
+  const AnimationTrack& w = morph->animations[0].tracks[0];
+  EXPECT_EQ(w.path, AnimationTrack::Path::kWeights);
+  EXPECT_EQ(w.node, 0);
+  EXPECT_EQ(w.times.size(), 127u);
+  EXPECT_EQ(w.values.size(), 254u);
+  EXPECT_TRUE(morph->nodes.empty() && morph->skins.empty());
   // A static asset warns about none of them.
   auto box = ImportScene(Assimp("glTF2/BoxTextured-glTF/BoxTextured.gltf"));
   ASSERT_TRUE(box.ok()) << box.status().ToString();
@@ -1283,6 +1310,75 @@ SkinnedTriangle MakeSkinnedTriangle() {
 
 // A skinned triangle whose skin, weights or keyframes are broken in one way each: the mesh still
 // imports, static where its skin cannot be used, and the warning names the problem.
+// Morph targets of a triangle: the file's displacements (under the node's translation, which
+// they ignore, and scale), names and weights; then every broken variant fails or warns by name.
+TEST(ImportBad, MorphTargetsAreReadAndBrokenOnesNamed) {
+  Bytes bin(72);
+  const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0}, delta[9] = {0, 0, 1, 0, 0, 0.5f, 0, 0, 0};
+  std::memcpy(bin.data(), pos, 36);
+  std::memcpy(bin.data() + 36, delta, 36);
+  const nlohmann::json good = {
+      {"asset", {{"version", "2.0"}}}, {"scenes", {{{"nodes", {0}}}}},
+      {"nodes", {{{"mesh", 0}, {"translation", {5, 0, 0}}, {"scale", {2, 2, 2}}}}},
+      {"meshes", {{{"name", "tri"}, {"weights", {0.25}}, {"extras", {{"targetNames", {"lift"}}}},
+                   {"primitives", {{{"attributes", {{"POSITION", 0}}}, {"targets", {{{"POSITION", 1}}}}}}}}}},
+      {"buffers", {{{"byteLength", 72}}}},
+      {"bufferViews", {{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", 36}}, {{"buffer", 0}, {"byteOffset", 36}, {"byteLength", 36}}}},
+      {"accessors", {{{"bufferView", 0}, {"componentType", 5126}, {"count", 3}, {"type", "VEC3"}, {"min", {0, 0, 0}}, {"max", {1, 1, 0}}},
+                     {{"bufferView", 1}, {"componentType", 5126}, {"count", 3}, {"type", "VEC3"}, {"min", {0, 0, 0}}, {"max", {0, 0, 1}}}}}};
+  auto s = ImportBytes(MakeGlb(good.dump(), bin), "morph.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_TRUE(s->warnings.empty()) << s->warnings[0];
+  ASSERT_EQ(s->morph_sets.size(), 1u);
+  EXPECT_EQ(s->morph_sets[0].name, "tri");
+  EXPECT_EQ(s->morph_sets[0].target_names, (std::vector<std::string>{"lift"}));
+  EXPECT_EQ(s->morph_sets[0].weights, (std::vector<float>{0.25f}));
+  ASSERT_EQ(s->primitives.at(0).targets.size(), 1u);
+  EXPECT_EQ(s->primitives[0].positions[1], (Vec3{7, 0, 0}));
+  EXPECT_EQ(s->primitives[0].targets[0].positions, (std::vector<Vec3>{{0, 0, 2}, {0, 0, 1}, {0, 0, 0}}));
+  EXPECT_TRUE(s->primitives[0].targets[0].normals.empty());
+
+  const struct {
+    std::function<void(nlohmann::json&, Bytes&)> change;
+    const char* error;
+  } cases[] = {
+      {[](nlohmann::json&, Bytes& b) {
+         const float nan = std::nanf("");
+         std::memcpy(&b[36 + 16], &nan, 4);
+       }, "morph target 0 POSITION: vertex 1 has a non-finite displacement"},
+      {[](nlohmann::json& j, Bytes&) { j["accessors"][1]["count"] = 2; }, "morph target 0 POSITION: 2 entries for 3 vertices"},
+      {[](nlohmann::json& j, Bytes&) { j["meshes"][0]["primitives"][0]["targets"][0]["POSITION"] = 9; },
+       "morph target 0 POSITION: accessor 9 does not exist"},
+      {[](nlohmann::json& j, Bytes&) { j["accessors"][1]["type"] = "VEC2", j["accessors"][1]["count"] = 3; },
+       "morph target 0 POSITION is not VEC3"},
+  };
+  for (const auto& c : cases) {
+    nlohmann::json j = good;
+    Bytes b = bin;
+    c.change(j, b);
+    auto t = ImportBytes(MakeGlb(j.dump(), b), "broken.glb");
+    ASSERT_FALSE(t.ok()) << c.error;
+    EXPECT_NE(t.status().message().find(c.error), std::string::npos) << t.status().message();
+  }
+  // Primitives of one mesh with different target counts (invalid glTF): the mesh keeps none.
+  nlohmann::json unequal = good;
+  nlohmann::json second = unequal["meshes"][0]["primitives"][0];
+  second["targets"].push_back(second["targets"][0]);
+  unequal["meshes"][0]["primitives"].push_back(second);
+  auto u = ImportBytes(MakeGlb(unequal.dump(), bin), "unequal.glb");
+  ASSERT_TRUE(u.ok()) << u.status().ToString();
+  EXPECT_TRUE(u->morph_sets.empty());
+  ASSERT_EQ(u->warnings.size(), 1u);
+  EXPECT_NE(u->warnings[0].find("mesh 'tri' has primitives with different numbers of morph targets"), std::string::npos) << u->warnings[0];
+  // The limit on displacement values, charged before reading.
+  ImportOptions few;
+  few.limits.max_morph_values = 8;
+  auto l = ImportBytes(MakeGlb(good.dump(), bin), "limit.glb", few);
+  ASSERT_FALSE(l.ok());
+  EXPECT_EQ(l.status().code(), StatusCode::kResourceExhausted);
+  EXPECT_NE(l.status().message().find("limit max_morph_values"), std::string::npos) << l.status().message();
+}
+
 TEST(ImportBad, BrokenSkinsLeaveTheMeshStaticAndSayWhy) {
   SkinnedTriangle t0 = MakeSkinnedTriangle();
   const nlohmann::json& good = t0.good;

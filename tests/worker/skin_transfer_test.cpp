@@ -252,3 +252,90 @@ TEST(SkinPose, TracksAreSampledAsGltfDefinesAndPosedMeshesBlendTheJoints) {
 
 }  // namespace
 }  // namespace lodsmith
+
+namespace lodsmith {
+namespace {
+
+// A primitive with one morph set of its own: target 0 displaces each vertex by f(position).
+template <typename F>
+void AddMorph(Scene& s, size_t primitive, const std::string& name, F f) {
+  Primitive& p = s.primitives[primitive];
+  p.morph_set = int(s.morph_sets.size());
+  s.morph_sets.push_back({name, {name}, {0}});
+  MorphTarget t;
+  for (const Vec3& q : p.positions) t.positions.push_back(f(q));
+  p.targets = {t};
+}
+
+// A morph linear across the surface is exact at every point of it, so the LODs of a flat grid
+// (direct and meshopt keep its primitive, their vertices new or original) carry it exactly.
+TEST(MorphTransfer, LodsOfAFlatGridCarryALinearMorphExactly) {
+  Scene grid;
+  grid.primitives.push_back(test::FlatGrid(24));
+  auto tilt = [](const Vec3& q) { return Vec3{0, 0, 0.3f * q[0] + 0.2f * q[1]}; };
+  AddMorph(grid, 0, "tilt", tilt);
+  for (LodMethod method : {LodMethod::kDirect, LodMethod::kMeshopt}) {
+    MethodOptions o;
+    o.method = method;
+    auto run = RunMethod(grid, {100}, o);
+    ASSERT_TRUE(run.ok()) << run.status().message();
+    const Scene lod = LodScene(grid, run->lods[0], run->textured);
+    ASSERT_EQ(lod.primitives.size(), 1u);
+    EXPECT_LE(lod.triangle_count(), 100u);
+    ASSERT_EQ(lod.morph_sets.size(), 1u);
+    EXPECT_EQ(lod.morph_sets[0].target_names, (std::vector<std::string>{"tilt"}));
+    const Primitive& p = lod.primitives[0];
+    EXPECT_EQ(p.morph_set, 0);
+    ASSERT_EQ(p.targets.size(), 1u);
+    ASSERT_EQ(p.targets[0].positions.size(), p.positions.size());
+    for (size_t v = 0; v < p.positions.size(); ++v)
+      for (int k = 0; k < 3; ++k) EXPECT_NEAR(p.targets[0].positions[v][k], tilt(p.positions[v])[k], 1e-5) << v;
+  }
+}
+
+// A voxel remesh's vertices lie near, not on, the original surface: each takes the displacement
+// at its nearest point, so a sphere's radial "inflate" stays radial on the remesh. With two
+// morph sets in the original, which one a remeshed vertex belongs to is ambiguous: the voxel LOD
+// has none, while a direct LOD keeps each primitive's own.
+TEST(MorphTransfer, AVoxelRemeshTakesTheMorphAtItsNearestPointAndAmbiguousSetsNone) {
+  Scene ball;
+  ball.primitives.push_back(PrimitiveFromMesh(test::Sphere({0, 0, 0}, 1.0f), "ball"));
+  auto inflate = [](const Vec3& q) {
+    const float r = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]);
+    return Vec3{0.1f * q[0] / r, 0.1f * q[1] / r, 0.1f * q[2] / r};
+  };
+  AddMorph(ball, 0, "inflate", inflate);
+  MethodOptions o;
+  o.method = LodMethod::kVoxel;
+  o.voxel_grid = 64;
+  auto run = RunMethod(ball, {800}, o);
+  ASSERT_TRUE(run.ok()) << run.status().message();
+  const Scene lod = LodScene(ball, run->lods[0], run->textured);
+  ASSERT_EQ(lod.primitives.size(), 1u);
+  const Primitive& p = lod.primitives[0];
+  ASSERT_EQ(p.targets.size(), 1u);
+  double worst = 0;
+  for (size_t v = 0; v < p.positions.size(); ++v)
+    for (int k = 0; k < 3; ++k) worst = std::max(worst, double(std::abs(p.targets[0].positions[v][k] - inflate(p.positions[v])[k])));
+  EXPECT_LT(worst, 0.01) << "of a displacement of 0.1";
+
+  Scene two = ball;
+  two.primitives.push_back(PrimitiveFromMesh(test::Sphere({3, 0, 0}, 1.0f), "other"));
+  AddMorph(two, 1, "other", inflate);
+  auto voxel = RunMethod(two, {1600}, o);
+  ASSERT_TRUE(voxel.ok()) << voxel.status().message();
+  Scene vox = LodScene(two, voxel->lods[0], voxel->textured);
+  for (const Primitive& q : vox.primitives) EXPECT_TRUE(q.targets.empty() && q.morph_set < 0);
+  MethodOptions d;
+  d.method = LodMethod::kDirect;
+  auto direct = RunMethod(two, {1600}, d);
+  ASSERT_TRUE(direct.ok()) << direct.status().message();
+  const Scene dl = LodScene(two, direct->lods[0], direct->textured);
+  ASSERT_EQ(dl.primitives.size(), 2u);
+  EXPECT_EQ(dl.primitives[0].morph_set, 0);
+  EXPECT_EQ(dl.primitives[1].morph_set, 1);
+  EXPECT_EQ(dl.primitives[1].targets.size(), 1u);
+}
+
+}  // namespace
+}  // namespace lodsmith

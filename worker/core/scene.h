@@ -91,11 +91,11 @@ struct Skin {
 
 // Keyframes of one animated node property (glTF animation sampler and channel in one):
 // `times` strictly increasing seconds; `values` has `components` floats (3: translation or
-// scale, 4: rotation) per key, three times as many for cubic splines (in-tangent, value,
-// out-tangent).
+// scale, 4: rotation, one per morph target: weights) per key, three times as many for cubic
+// splines (in-tangent, value, out-tangent).
 struct AnimationTrack {
-  int node = -1;  // index into Scene::nodes
-  enum class Path { kTranslation, kRotation, kScale } path = Path::kTranslation;
+  int node = -1;  // index into Scene::nodes; for kWeights, into Scene::morph_sets (the mesh instance's)
+  enum class Path { kTranslation, kRotation, kScale, kWeights } path = Path::kTranslation;
   enum class Interpolation { kLinear, kStep, kCubicSpline } interpolation = Interpolation::kLinear;
   std::vector<float> times;
   std::vector<float> values;
@@ -107,6 +107,22 @@ struct Animation {
 };
 
 using Joints = std::array<uint16_t, 4>;
+
+// One morph target (blend shape) of a primitive: per vertex, the displacement its weight scales
+// and adds to the position (and to the normal, before renormalizing), in the scene's world space
+// as the positions are. `normals` is empty or has one entry per vertex.
+struct MorphTarget {
+  std::vector<Vec3> positions;
+  std::vector<Vec3> normals;
+};
+
+// The morph targets of one glTF mesh instance, which its primitives share: the targets' names
+// (mesh.extras.targetNames, which engines address blend shapes by) and default weights.
+struct MorphSet {
+  std::string name;
+  std::vector<std::string> target_names;  // empty, or one per target
+  std::vector<float> weights;             // one per target
+};
 
 // An indexed triangle list. Attribute arrays are either empty or have positions.size() entries.
 struct Primitive {
@@ -121,6 +137,10 @@ struct Primitive {
   int skin = -1;  // index into Scene::skins, -1 = a static primitive
   std::vector<Joints> joints;
   std::vector<Vec4> weights;
+  // Morph targets: with `morph_set` >= 0, that set's number of targets, each with one delta per
+  // vertex.
+  int morph_set = -1;  // index into Scene::morph_sets, -1 = no morph targets
+  std::vector<MorphTarget> targets;
   std::vector<uint32_t> indices;  // 3 per triangle
   int material = -1;              // index into Scene::materials, -1 = default material
 
@@ -145,6 +165,7 @@ struct Scene {
   std::vector<Node> nodes;  // the skeletons of skinned primitives (empty for static scenes)
   std::vector<Skin> skins;
   std::vector<Animation> animations;  // of those nodes
+  std::vector<MorphSet> morph_sets;
   std::vector<std::string> warnings;  // non-fatal import notes (skipped primitives, ...)
 
   size_t triangle_count() const;

@@ -174,6 +174,24 @@ StatusOr<EncodedPrimitive> EncodeDraco(const Primitive& p, const DracoOptions& o
   return e;
 }
 
+// A primitive with morph targets writes them in its own vertex order beside the Draco data: the
+// decoder must give back the same points in the same order (within the quantization).
+Status CheckPointOrder(const Primitive& p, const EncodedPrimitive& e, int position_bits) {
+  if (e.num_points != p.positions.size())
+    return Internal("Draco changed the point count of primitive '" + p.name + "', which has morph targets");
+  Vec3 lo = p.positions[0], hi = p.positions[0];
+  for (const Vec3& q : p.positions)
+    for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], q[k]), hi[k] = std::max(hi[k], q[k]);
+  const double extent = std::max({double(hi[0]) - lo[0], double(hi[1]) - lo[1], double(hi[2]) - lo[2], 1e-30});
+  // Draco's grid step is extent / (2^bits - 1), its error at most half of it.
+  const double tolerance = extent / (std::ldexp(1.0, position_bits) - 1) + 1e-6 * extent;
+  for (size_t i = 0; i < p.positions.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      if (std::abs(double(e.decoded_positions[i * 3 + k]) - p.positions[i][k]) > tolerance)
+        return Internal("Draco reordered the points of primitive '" + p.name + "', which has morph targets");
+  return Status::Ok();
+}
+
 const char* AlphaModeName(AlphaMode m) {
   switch (m) {
     case AlphaMode::kMask: return "MASK";
@@ -198,9 +216,9 @@ class GlbWriter {
  public:
   explicit GlbWriter(const ExportOptions& options) : options_(options) {}
 
-  // The scene's primitives with skin `skin` (-1: the static ones) as one mesh; returns the mesh
-  // index.
-  StatusOr<int> AddMesh(const Scene& scene, const std::string& name, int skin = -1) {
+  // The scene's primitives with skin `skin` (-1: the static ones) and morph set `morph_set` (-1:
+  // none) as one mesh; returns the mesh index.
+  StatusOr<int> AddMesh(const Scene& scene, const std::string& name, int skin = -1, int morph_set = -1) {
     // Keep only what the primitives use, renumbered densely; equal materials, textures and images
     // of several scenes (the LODs of one asset) are written once.
     std::vector<int> material_map(scene.materials.size(), -1), texture_map(scene.textures.size(), -1),
@@ -281,9 +299,14 @@ class GlbWriter {
 
     json prims = json::array();
     for (const Primitive& p : scene.primitives) {
-      if (p.indices.empty() || p.skin != skin) continue;
+      if (p.indices.empty() || p.skin != skin || p.morph_set != morph_set) continue;
       if (p.skin >= 0 && (p.joints.size() != p.positions.size() || p.weights.size() != p.positions.size()))
         return Internal("primitive '" + p.name + "': joints and weights do not match its vertices");
+      if (morph_set >= 0 && p.targets.size() != scene.morph_sets[size_t(morph_set)].weights.size())
+        return Internal("primitive '" + p.name + "': its morph targets do not match its morph set");
+      for (const MorphTarget& t : p.targets)
+        if (t.positions.size() != p.positions.size() || (!t.normals.empty() && t.normals.size() != p.positions.size()))
+          return Internal("primitive '" + p.name + "': a morph target's displacements do not match its vertices");
       json jp = {{"mode", 4}};
       ASSIGN_OR_RETURN(int mat, material_index(p.material));
       if (mat >= 0) jp["material"] = mat;
@@ -293,12 +316,16 @@ class GlbWriter {
         // also takes time quadratic in a vertex's triangle count (about 1.2 ns x d^2: a vertex in
         // 100,000 triangles took 12 s, 50,000 3.3 s), so a primitive whose hubs would cost more
         // than kMaxDracoFanWork goes sequential from the start (larger, but linear).
-        const bool hub = HubFanWork(p.indices, p.positions.size()) > kMaxDracoFanWork;
-        ASSIGN_OR_RETURN(EncodedPrimitive e, EncodeDraco(p, options_.draco_options, hub));
-        if (e.num_faces != p.indices.size() / 3 && !hub) {
+        // Morph targets stay outside Draco (KHR_draco_mesh_compression compresses the base
+        // attributes only), as accessors in the decoded point order: the sequential coder keeps
+        // the points in order, edgebreaker does not.
+        const bool sequential = !p.targets.empty() || HubFanWork(p.indices, p.positions.size()) > kMaxDracoFanWork;
+        ASSIGN_OR_RETURN(EncodedPrimitive e, EncodeDraco(p, options_.draco_options, sequential));
+        if (e.num_faces != p.indices.size() / 3 && !sequential) {
           ASSIGN_OR_RETURN(e, EncodeDraco(p, options_.draco_options, true));
         }
         if (e.num_faces != p.indices.size() / 3) return Internal("Draco lost triangles of primitive '" + p.name + "'");
+        if (!p.targets.empty()) RETURN_IF_ERROR(CheckPointOrder(p, e, options_.draco_options.position_bits));
         const int view = glb.AddView(e.draco.data(), e.draco.size());
         json pos = {{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC3"}};
         pos.update(MinMaxAccessor(e.decoded_positions, e.num_points));
@@ -372,9 +399,34 @@ class GlbWriter {
         }
       }
       jp["attributes"] = attrs;
+      if (!p.targets.empty()) {
+        json targets = json::array();
+        const size_t n = p.positions.size();
+        for (const MorphTarget& t : p.targets) {
+          std::vector<float> flat(n * 3);
+          for (size_t i = 0; i < n; ++i)
+            for (int k = 0; k < 3; ++k) flat[i * 3 + k] = t.positions[i][k];
+          json pos = {{"bufferView", glb.AddView(t.positions.data(), n * sizeof(Vec3), kArrayBuffer)},
+                      {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}};
+          pos.update(MinMaxAccessor(flat, n));
+          json jt = {{"POSITION", glb.AddAccessor(pos)}};
+          if (!t.normals.empty() && !p.normals.empty())
+            jt["NORMAL"] = glb.AddAccessor({{"bufferView", glb.AddView(t.normals.data(), n * sizeof(Vec3), kArrayBuffer)},
+                                            {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}});
+          targets.push_back(std::move(jt));
+        }
+        jp["targets"] = std::move(targets);
+      }
       prims.push_back(jp);
     }
-    meshes.push_back({{"name", name}, {"primitives", prims}});
+    json mesh = {{"name", name}, {"primitives", prims}};
+    if (morph_set >= 0) {
+      const MorphSet& set = scene.morph_sets[size_t(morph_set)];
+      mesh["weights"] = set.weights;
+      if (!set.target_names.empty()) mesh["extras"] = {{"targetNames", set.target_names}};
+    }
+    meshes.push_back(std::move(mesh));
+    mesh_morph_set_.push_back(morph_set);
     return int(meshes.size() - 1);
   }
 
@@ -382,15 +434,28 @@ class GlbWriter {
   // node with a skin sits at the root and has no transform, as glTF wants of skinned meshes).
   // Skin indices are the scene's: one skeleton per file (AddSkeleton).
   StatusOr<std::vector<json>> AddMeshNodes(const Scene& scene, const std::string& name) {
-    std::vector<int> groups;
+    // One mesh per (skin, morph set): glTF gives a mesh one set of morph weights, and every
+    // primitive of it the same targets.
+    std::vector<std::pair<int, int>> groups;
     for (const Primitive& p : scene.primitives)
-      if (!p.indices.empty() && std::find(groups.begin(), groups.end(), p.skin) == groups.end()) groups.push_back(p.skin);
-    std::sort(groups.begin(), groups.end(), [](int a, int b) { return (a < 0) != (b < 0) ? a >= 0 : a < b; });
+      if (!p.indices.empty() && std::find(groups.begin(), groups.end(), std::make_pair(p.skin, p.morph_set)) == groups.end())
+        groups.emplace_back(p.skin, p.morph_set);
+    std::sort(groups.begin(), groups.end(), [](const std::pair<int, int>& a, const std::pair<int, int>& b) {
+      if ((a.first < 0) != (b.first < 0)) return a.first >= 0;
+      return a < b;
+    });
     std::vector<json> out;
-    for (int skin : groups) {
+    for (const auto& [skin, morph_set] : groups) {
       if (skin >= int(scene.skins.size())) return Internal("primitive of '" + name + "' refers to a skin the scene does not have");
-      const std::string label = skin < 0 || groups.size() == 1 ? name : name + "-skin" + std::to_string(skin);
-      ASSIGN_OR_RETURN(int mesh, AddMesh(scene, label, skin));
+      if (morph_set >= int(scene.morph_sets.size()))
+        return Internal("primitive of '" + name + "' refers to a morph set the scene does not have");
+      std::string label = name;
+      if (groups.size() > 1 && skin >= 0) label += "-skin" + std::to_string(skin);
+      if (groups.size() > 1 && morph_set >= 0) {
+        const std::string& set = scene.morph_sets[size_t(morph_set)].name;
+        label += set.empty() ? "-morph" + std::to_string(morph_set) : "-" + set;
+      }
+      ASSIGN_OR_RETURN(int mesh, AddMesh(scene, label, skin, morph_set));
       json node = {{"name", label}, {"mesh", mesh}};
       if (skin >= 0) node["skin"] = skin;
       out.push_back(std::move(node));
@@ -398,13 +463,15 @@ class GlbWriter {
     return out;
   }
 
-  // The scene's skeleton nodes (appended to `nodes`, their roots to `roots`), skins and
-  // animations. Written once per file: every LOD of a chain shares its original's skeleton.
+  // The scene's skeleton nodes (appended to `nodes`, their roots to `roots`) and skins. Written
+  // once per file: every LOD of a chain shares its original's skeleton.
   Status AddSkeleton(const Scene& scene, json& nodes, json& roots) {
     if (scene.nodes.empty() && scene.skins.empty()) return Status::Ok();
     if (skeleton_written_) return Internal("a second skeleton in one file");
     skeleton_written_ = true;
     const size_t base = nodes.size();
+    skeleton_base_ = base;
+    skeleton_nodes_ = scene.nodes.size();
     std::vector<json> children(scene.nodes.size(), json::array());
     for (size_t i = 0; i < scene.nodes.size(); ++i) {
       const Node& n = scene.nodes[i];
@@ -441,23 +508,50 @@ class GlbWriter {
       if (sk.skeleton >= 0 && sk.skeleton < int(scene.nodes.size())) js["skeleton"] = base + size_t(sk.skeleton);
       skins.push_back(std::move(js));
     }
+    return Status::Ok();
+  }
+
+  // The scene's animations, once per file, after every node is in `nodes`: a joint's track
+  // drives its skeleton node (AddSkeleton), a morph set's weights every mesh node of that set
+  // (each LOD of a chain has its own; one sampler serves them all). A track with nothing to drive
+  // in this file (its set went with a remesh) is left out, and an animation of nothing with it.
+  Status AddAnimations(const Scene& scene, const json& nodes) {
+    if (animations_written_) return Internal("a second set of animations in one file");
+    animations_written_ = true;
     for (const Animation& a : scene.animations) {
       json samplers_json = json::array(), channels = json::array();
       for (const AnimationTrack& t : a.tracks) {
-        if (t.node < 0 || t.node >= int(scene.nodes.size()) || t.times.empty()) return Internal("animation '" + a.name + "': a bad track");
-        const int components = t.path == AnimationTrack::Path::kRotation ? 4 : 3;
+        const bool weights = t.path == AnimationTrack::Path::kWeights;
+        std::vector<size_t> targets;
+        if (weights) {
+          if (t.node < 0 || t.node >= int(scene.morph_sets.size())) return Internal("animation '" + a.name + "': a bad weights track");
+          for (size_t i = 0; i < nodes.size(); ++i)
+            if (nodes[i].contains("mesh") && mesh_morph_set_.at(nodes[i]["mesh"].get<size_t>()) == t.node) targets.push_back(i);
+        } else {
+          if (!skeleton_written_) continue;  // no skeleton in this file to move
+          if (t.node < 0 || size_t(t.node) >= skeleton_nodes_) return Internal("animation '" + a.name + "': a bad track");
+          targets.push_back(skeleton_base_ + size_t(t.node));
+        }
+        if (targets.empty()) continue;
+        if (t.times.empty()) return Internal("animation '" + a.name + "': a track without keyframes");
+        const size_t components = weights ? scene.morph_sets[size_t(t.node)].weights.size() : t.path == AnimationTrack::Path::kRotation ? 4 : 3;
         const size_t per_key = t.interpolation == AnimationTrack::Interpolation::kCubicSpline ? 3 : 1;
-        if (t.values.size() != t.times.size() * per_key * size_t(components)) return Internal("animation '" + a.name + "': values do not match times");
+        if (components == 0 || t.values.size() != t.times.size() * per_key * components)
+          return Internal("animation '" + a.name + "': values do not match times");
         const auto [lo, hi] = std::minmax_element(t.times.begin(), t.times.end());
         const int input = glb.AddAccessor({{"bufferView", glb.AddView(t.times.data(), t.times.size() * 4)}, {"componentType", kFloat},
                                            {"count", t.times.size()}, {"type", "SCALAR"}, {"min", {*lo}}, {"max", {*hi}}});
         const int output = glb.AddAccessor({{"bufferView", glb.AddView(t.values.data(), t.values.size() * 4)}, {"componentType", kFloat},
-                                            {"count", t.values.size() / size_t(components)}, {"type", components == 4 ? "VEC4" : "VEC3"}});
+                                            {"count", weights ? t.values.size() : t.values.size() / components},
+                                            {"type", weights ? "SCALAR" : components == 4 ? "VEC4" : "VEC3"}});
         const char* interpolation = t.interpolation == AnimationTrack::Interpolation::kStep          ? "STEP"
                                     : t.interpolation == AnimationTrack::Interpolation::kCubicSpline ? "CUBICSPLINE"
                                                                                                      : "LINEAR";
-        const char* path = t.path == AnimationTrack::Path::kRotation ? "rotation" : t.path == AnimationTrack::Path::kScale ? "scale" : "translation";
-        channels.push_back({{"sampler", samplers_json.size()}, {"target", {{"node", base + size_t(t.node)}, {"path", path}}}});
+        const char* path = weights ? "weights"
+                           : t.path == AnimationTrack::Path::kRotation ? "rotation"
+                           : t.path == AnimationTrack::Path::kScale    ? "scale"
+                                                                       : "translation";
+        for (size_t node : targets) channels.push_back({{"sampler", samplers_json.size()}, {"target", {{"node", node}, {"path", path}}}});
         samplers_json.push_back({{"input", input}, {"output", output}, {"interpolation", interpolation}});
       }
       if (channels.empty()) continue;
@@ -505,7 +599,9 @@ class GlbWriter {
   json materials = json::array(), textures = json::array(), images = json::array(), samplers = json::array();
   json meshes = json::array();
   json skins = json::array(), animations = json::array();
-  bool skeleton_written_ = false;
+  bool skeleton_written_ = false, animations_written_ = false;
+  size_t skeleton_base_ = 0, skeleton_nodes_ = 0;  // where AddSkeleton put the scene's nodes
+  std::vector<int> mesh_morph_set_;                // per mesh written: its morph set, -1 = none
   std::map<std::string, int> image_index_;
 };
 
@@ -548,6 +644,7 @@ StatusOr<Bytes> ExportGlb(const Scene& scene, const ExportOptions& options) {
     nodes.push_back(std::move(n));
   }
   RETURN_IF_ERROR(w.AddSkeleton(scene, nodes, roots));
+  RETURN_IF_ERROR(w.AddAnimations(scene, nodes));
   return w.Finish(std::move(nodes), std::move(roots));
 }
 
@@ -582,6 +679,12 @@ StatusOr<Bytes> ExportLodChainGlb(const std::vector<const Scene*>& lods, const s
     }
   json roots = json::array({0});
   if (skeleton) RETURN_IF_ERROR(w.AddSkeleton(*skeleton, nodes, roots));
+  // The animations of the original every LOD was made from: its skeleton's, else (morph
+  // weights only) the first LOD's that has any.
+  const Scene* animated = skeleton;
+  for (size_t i = 0; i < lods.size() && !animated; ++i)
+    if (!lods[i]->animations.empty()) animated = lods[i];
+  if (animated) RETURN_IF_ERROR(w.AddAnimations(*animated, nodes));
   // MSFT_lod: the first node lists the lower LODs; MSFT_screencoverage (in extras) gives the
   // screen-coverage thresholds, one per LOD.
   json ids = json::array();

@@ -479,6 +479,7 @@ class GltfConverter {
     // The joints of the skins mesh nodes use: a static mesh below one moves with it (a prop in a
     // hand, a helmet on a head), so it is bound to its nearest joint (BindAttachments).
     is_joint_.assign(m_.nodes.size(), 0);
+    node_morph_set_.assign(m_.nodes.size(), -1);
     for (const auto& n : m_.nodes)
       if (n.mesh >= 0 && n.skin >= 0 && size_t(n.skin) < m_.skins.size())
         for (int j : m_.skins[size_t(n.skin)].joints)
@@ -490,9 +491,9 @@ class GltfConverter {
     if (static_skinned_ > 0)
       scene_.warnings.push_back(std::to_string(static_skinned_) + " skinned primitive instance(s) (first: " + first_static_skinned_ +
                                 ") are static meshes in the bind pose: " + static_skinned_why_);
-    if (morph_primitives_ > 0)
-      scene_.warnings.push_back(std::to_string(morph_primitives_) +
-                                " primitive(s) with morph targets: the targets are dropped (the LODs keep the base shape)");
+    if (!unequal_targets_.empty())
+      scene_.warnings.push_back("mesh '" + unequal_targets_ +
+                                "' has primitives with different numbers of morph targets (glTF needs one count per mesh): its targets are dropped");
     ConvertAnimations();
     return Status::Ok();
   }
@@ -519,6 +520,7 @@ class GltfConverter {
       }
       const size_t before = scene_.primitives.size();
       RETURN_IF_ERROR(AddMesh(node.mesh, world, skin));
+      if (last_morph_set_ >= 0 && node_morph_set_[size_t(index)] < 0) node_morph_set_[size_t(index)] = last_morph_set_;
       if (node.skin < 0 && anchor >= 0)
         for (size_t p = before; p < scene_.primitives.size(); ++p) attachments_.push_back({p, anchor, at});
     }
@@ -839,8 +841,11 @@ class GltfConverter {
       for (size_t c = 0; c < src.channels.size(); ++c) {
         const tinygltf::AnimationChannel& ch = src.channels[c];
         const std::string what = "animation " + std::to_string(a) + " channel " + std::to_string(c);
-        if (ch.target_path == "weights") { ++morph; continue; }
-        const int node = ch.target_node >= 0 && size_t(ch.target_node) < node_remap_.size() ? node_remap_[ch.target_node] : -1;
+        const bool weights = ch.target_path == "weights";
+        const int node = ch.target_node < 0 ? -1
+                         : weights       ? (size_t(ch.target_node) < node_morph_set_.size() ? node_morph_set_[ch.target_node] : -1)
+                                         : (size_t(ch.target_node) < node_remap_.size() ? node_remap_[ch.target_node] : -1);
+        if (node < 0 && weights) { ++morph; continue; }  // a node whose mesh has no carried morph targets
         if (node < 0) { ++other_nodes; continue; }
         StatusOr<AnimationTrack> track = ReadTrack(src, ch, node, what);
         if (!track.ok()) {
@@ -854,7 +859,8 @@ class GltfConverter {
     if (other_nodes > 0)
       scene_.warnings.push_back(std::to_string(other_nodes) +
                                 " animation channel(s) move nodes that are not part of a carried skeleton: dropped");
-    if (morph > 0) scene_.warnings.push_back(std::to_string(morph) + " animation channel(s) of morph target weights: dropped");
+    if (morph > 0)
+      scene_.warnings.push_back(std::to_string(morph) + " animation channel(s) of morph target weights on nodes without carried targets: dropped");
     if (bad > 0) scene_.warnings.push_back(std::to_string(bad) + " animation channel(s) with invalid keyframes dropped (first: " + first_bad + ")");
   }
 
@@ -866,7 +872,10 @@ class GltfConverter {
     if (ch.target_path == "translation") t.path = AnimationTrack::Path::kTranslation, components = 3;
     else if (ch.target_path == "rotation") t.path = AnimationTrack::Path::kRotation, components = 4;
     else if (ch.target_path == "scale") t.path = AnimationTrack::Path::kScale, components = 3;
+    else if (ch.target_path == "weights") t.path = AnimationTrack::Path::kWeights, components = int(scene_.morph_sets[size_t(node)].weights.size());
     else return InvalidArgument(what + ": unknown path '" + ch.target_path + "'");
+    // Weights are a SCALAR accessor, one value per target and key; the others one VECn per key.
+    const int accessor_components = t.path == AnimationTrack::Path::kWeights ? 1 : components;
     if (m_.nodes[size_t(ch.target_node)].matrix.size() == 16)
       return InvalidArgument(what + ": its node has a matrix, which cannot be animated");
     if (ch.sampler < 0 || ch.sampler >= int(anim.samplers.size())) return OutOfRange(what + ": sampler " + std::to_string(ch.sampler) + " does not exist");
@@ -879,7 +888,7 @@ class GltfConverter {
     // Charged by what the accessors declare before either is read (channels may share them).
     for (int a : {s.input, s.output})
       if (a < 0 || a >= int(m_.accessors.size())) return OutOfRange(what + ": accessor " + std::to_string(a) + " does not exist");
-    const uint64_t declared = m_.accessors[size_t(s.input)].count + m_.accessors[size_t(s.output)].count * uint64_t(components);
+    const uint64_t declared = m_.accessors[size_t(s.input)].count + m_.accessors[size_t(s.output)].count * uint64_t(accessor_components);
     if (animation_values_ + declared > options_.limits.max_animation_values)
       return ResourceExhausted(what + ": the animations would hold more than " + std::to_string(options_.limits.max_animation_values) +
                                " keyframe values (limit max_animation_values)");
@@ -890,11 +899,12 @@ class GltfConverter {
     if (nc != 1 || m_.accessors[size_t(s.input)].componentType != TINYGLTF_COMPONENT_TYPE_FLOAT)
       return InvalidArgument(what + ": its input is not float SCALAR");
     RETURN_IF_ERROR(ReadAccessor(m_, s.output, out, nc, what + " output", options_.limits));
-    if (nc != components) return InvalidArgument(what + ": its output is not VEC" + std::to_string(components));
+    if (nc != accessor_components)
+      return InvalidArgument(what + ": its output is not " + (accessor_components == 1 ? std::string("SCALAR") : "VEC" + std::to_string(components)));
     if (in.empty()) return InvalidArgument(what + ": no keyframes");
     if (out.size() != in.size() * per_key * size_t(components))
-      return InvalidArgument(what + ": " + std::to_string(in.size()) + " keyframes but " + std::to_string(out.size() / components) +
-                             " output values");
+      return InvalidArgument(what + ": " + std::to_string(in.size()) + " keyframes but " + std::to_string(out.size() / size_t(components)) +
+                             " output values" + (t.path == AnimationTrack::Path::kWeights ? " (of " + std::to_string(components) + " targets each)" : ""));
     for (size_t i = 0; i < in.size(); ++i)
       if (!std::isfinite(in[i]) || in[i] < 0 || (i > 0 && !(float(in[i]) > float(in[i - 1]))))
         return InvalidArgument(what + ": keyframe times are not non-negative and strictly increasing (key " + std::to_string(i) + ")");
@@ -905,8 +915,85 @@ class GltfConverter {
     return t;
   }
 
+  // The morph targets of one primitive (POSITION and NORMAL displacements; TANGENT ones are not
+  // carried), into the scene's world space: positions by the node's linear part, normals by its
+  // normal matrix scaled as the base normal was to unit length (so that normalize(N + w dN) is
+  // the file's, transformed). Every primitive of the mesh instance joins its one MorphSet.
+  Status ReadTargets(const tinygltf::Primitive& src, const tinygltf::Mesh& mesh, const Mat4& world, size_t nv,
+                     const std::vector<double>& normal_len, const std::string& what, Primitive& p, int& morph_set) {
+    std::vector<MorphTarget> targets(src.targets.size());
+    const Mat4 nm = NormalMatrix(world);
+    std::vector<double> data;
+    int nc = 0;
+    bool any_normals = false;
+    for (size_t t = 0; t < src.targets.size(); ++t) {
+      for (const auto& [attribute, accessor] : src.targets[t]) {
+        const bool position = attribute == "POSITION";
+        if (!position && (attribute != "NORMAL" || p.normals.empty())) continue;
+        const std::string label = what + " morph target " + std::to_string(t) + " " + attribute;
+        if (accessor < 0 || accessor >= int(m_.accessors.size()))
+          return OutOfRange(label + ": accessor " + std::to_string(accessor) + " does not exist");
+        if (m_.accessors[size_t(accessor)].count != nv)
+          return InvalidArgument(label + ": " + std::to_string(m_.accessors[size_t(accessor)].count) + " entries for " +
+                                 std::to_string(nv) + " vertices");
+        if (morph_values_ + 3 * uint64_t(nv) > options_.limits.max_morph_values)
+          return ResourceExhausted(label + ": the morph targets would hold more than " + std::to_string(options_.limits.max_morph_values) +
+                                   " displacement values (limit max_morph_values)");
+        morph_values_ += 3 * uint64_t(nv);
+        RETURN_IF_ERROR(ReadAccessor(m_, accessor, data, nc, label, options_.limits));
+        if (nc != 3 || data.size() != nv * 3) return InvalidArgument(label + " is not VEC3");
+        std::vector<Vec3>& out = position ? targets[t].positions : targets[t].normals;
+        out.resize(nv);
+        const Mat4& m = position ? world : nm;
+        for (size_t v = 0; v < nv; ++v) {
+          const double scale = position ? 1.0 : normal_len[v] > 0 ? 1.0 / normal_len[v] : 0.0;
+          for (int k = 0; k < 3; ++k) {
+            const double d = (m[k] * data[v * 3] + m[4 + k] * data[v * 3 + 1] + m[8 + k] * data[v * 3 + 2]) * scale;
+            if (!std::isfinite(d) || std::abs(d) > 3.4e38)
+              return InvalidArgument(label + ": vertex " + std::to_string(v) + " has a non-finite displacement (NaN or Inf)");
+            out[v][k] = float(d);
+          }
+        }
+        any_normals = any_normals || !position;
+      }
+    }
+    for (MorphTarget& t : targets) {  // a target may move only positions or only normals
+      if (t.positions.empty()) t.positions.assign(nv, Vec3{0, 0, 0});
+      if (any_normals && t.normals.empty()) t.normals.assign(nv, Vec3{0, 0, 0});
+    }
+    if (morph_set < 0) {
+      MorphSet set;
+      set.name = mesh.name;
+      set.weights.assign(src.targets.size(), 0.0f);
+      if (mesh.weights.size() == src.targets.size())
+        for (size_t t = 0; t < mesh.weights.size(); ++t)
+          set.weights[t] = std::isfinite(mesh.weights[t]) ? float(std::clamp(mesh.weights[t], -1e6, 1e6)) : 0.0f;
+      const tinygltf::Value& names = mesh.extras.IsObject() && mesh.extras.Has("targetNames") ? mesh.extras.Get("targetNames") : tinygltf::Value();
+      if (names.IsArray() && names.ArrayLen() == src.targets.size())
+        for (size_t t = 0; t < names.ArrayLen(); ++t)
+          set.target_names.push_back(names.Get(int(t)).IsString() ? names.Get(int(t)).Get<std::string>() : "target" + std::to_string(t));
+      morph_set = int(scene_.morph_sets.size());
+      scene_.morph_sets.push_back(std::move(set));
+    }
+    p.morph_set = morph_set;
+    p.targets = std::move(targets);
+    return Status::Ok();
+  }
+
   Status AddMesh(int mesh_index, const Mat4& world, int skin) {
     const tinygltf::Mesh& mesh = m_.meshes[mesh_index];
+    // glTF gives every primitive of a mesh the same number of targets; a mesh that does not
+    // keeps none (warned), rather than exporting primitives whose targets disagree.
+    size_t ntargets = 0;
+    bool unequal = false;
+    for (const tinygltf::Primitive& pr : mesh.primitives)
+      if (!pr.targets.empty()) {
+        if (ntargets != 0 && pr.targets.size() != ntargets) unequal = true;
+        ntargets = pr.targets.size();
+      }
+    if (unequal && unequal_targets_.empty()) unequal_targets_ = mesh.name.empty() ? "mesh" + std::to_string(mesh_index) : mesh.name;
+    int morph_set = -1;  // this instance's, made on its first primitive with targets
+    last_morph_set_ = -1;
     for (size_t pi = 0; pi < mesh.primitives.size(); ++pi) {
       const tinygltf::Primitive& src = mesh.primitives[pi];
       const std::string name = (mesh.name.empty() ? "mesh" + std::to_string(mesh_index) : mesh.name) + "/" + std::to_string(pi);
@@ -921,7 +1008,6 @@ class GltfConverter {
         scene_.warnings.push_back(what + ": no POSITION attribute, skipped");
         continue;
       }
-      if (!src.targets.empty()) ++morph_primitives_;
       Primitive p;
       p.name = name;
       if (src.material >= int(scene_.materials.size()))
@@ -953,6 +1039,7 @@ class GltfConverter {
         for (int k = 0; k < 3; ++k)
           p.positions[v][k] = float(world[k] * x + world[4 + k] * y + world[8 + k] * z + world[12 + k]);
       }
+      std::vector<double> normal_len;  // each normal's length after the node's normal matrix
       if (skin >= 0) RETURN_IF_ERROR(ReadSkinning(src, read, nv, skin, what, p));
       else if (!refused_why_.empty()) StaticSkinned(what, refused_why_);
       if (auto it = src.attributes.find("NORMAL"); it != src.attributes.end()) {
@@ -960,13 +1047,16 @@ class GltfConverter {
         if (nc != 3 || data.size() != nv * 3) return InvalidArgument(what + ": NORMAL is not VEC3 with one entry per vertex");
         const Mat4 nm = NormalMatrix(world);
         p.normals.resize(nv);
+        normal_len.resize(nv);
         for (size_t v = 0; v < nv; ++v) {
           double n[3];
           for (int k = 0; k < 3; ++k) n[k] = nm[k] * data[v * 3] + nm[4 + k] * data[v * 3 + 1] + nm[8 + k] * data[v * 3 + 2];
           const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+          normal_len[v] = len;
           for (int k = 0; k < 3; ++k) p.normals[v][k] = len > 0 ? float(n[k] / len) : 0.0f;
         }
       }
+      if (!src.targets.empty() && !unequal) RETURN_IF_ERROR(ReadTargets(src, mesh, world, nv, normal_len, what, p, morph_set));
       // UV sets: the material's two (MaterialUvSets), each with its KHR_texture_transform applied.
       const MaterialUvSets sets = p.material >= 0 ? uv_sets_[p.material] : MaterialUvSets{};
       int second = sets.source[1];
@@ -1052,6 +1142,7 @@ class GltfConverter {
       if (scene_.triangle_count() > options_.limits.max_triangles)
         return ResourceExhausted("more than " + std::to_string(options_.limits.max_triangles) + " triangles after expanding instances");
     }
+    last_morph_set_ = morph_set;
     return Status::Ok();
   }
 
@@ -1324,7 +1415,10 @@ class GltfConverter {
   size_t static_skinned_ = 0;               // skinned primitive instances left static
   std::string first_static_skinned_, static_skinned_why_;
   std::vector<MaterialUvSets> uv_sets_;  // per material
-  size_t morph_primitives_ = 0;  // primitive instances with morph targets
+  uint64_t morph_values_ = 0;    // morph target components read so far (limit max_morph_values)
+  int last_morph_set_ = -1;      // the morph set AddMesh last made (-1: none)
+  std::vector<int> node_morph_set_;  // per glTF node: its mesh instance's morph set, -1 = none
+  std::string unequal_targets_;  // the first mesh whose primitives' target counts differ
 };
 
 }  // namespace

@@ -77,6 +77,12 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
   for (Node& n : scene.nodes) n.name = ValidUtf8(std::move(n.name));
   for (Skin& s : scene.skins) s.name = ValidUtf8(std::move(s.name));
   for (Animation& a : scene.animations) a.name = ValidUtf8(std::move(a.name));
+  for (MorphSet& m : scene.morph_sets) {
+    m.name = ValidUtf8(std::move(m.name));
+    for (std::string& t : m.target_names) t = ValidUtf8(std::move(t));
+    if (!m.target_names.empty() && m.target_names.size() != m.weights.size())
+      return Internal("morph set '" + m.name + "': one name per target expected");
+  }
   for (size_t i = 0; i < scene.nodes.size(); ++i)
     if (scene.nodes[i].parent >= int(i)) return Internal("node " + std::to_string(i) + " comes before its parent");
   for (const Skin& s : scene.skins) {
@@ -97,6 +103,12 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
     if (p.skin >= int(scene.skins.size()) || (p.skin >= 0 && (p.joints.size() != n || p.weights.size() != n)) ||
         (p.skin < 0 && (!p.joints.empty() || !p.weights.empty())))
       return Internal(where + ": skin data mismatch");
+    if (p.morph_set >= int(scene.morph_sets.size()) || (p.morph_set < 0 && !p.targets.empty()) ||
+        (p.morph_set >= 0 && p.targets.size() != scene.morph_sets[size_t(p.morph_set)].weights.size()))
+      return Internal(where + ": morph target data mismatch");
+    for (const MorphTarget& t : p.targets)
+      if (t.positions.size() != n || (!t.normals.empty() && t.normals.size() != n))
+        return Internal(where + ": a morph target's displacements do not match its vertices");
     if (p.skin >= 0)
       for (const Joints& j : p.joints)
         for (uint16_t k : j)

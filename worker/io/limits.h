@@ -22,6 +22,8 @@ struct ImportLimits {
   uint64_t max_skin_joints = 1u << 20;         // joints over every carried skin (one per skinned
                                                // mesh and node transform), each with a 64-byte matrix
   uint64_t max_animation_values = 1ull << 27;  // keyframe times and values over all animations
+  uint64_t max_morph_values = 1ull << 26;      // morph target displacement components (3 per vertex,
+                                               // per target and attribute) over all primitives
   // What Draco may allocate (cumulatively) to decode one compressed mesh: 16 MiB plus this many
   // bytes per compressed byte, and never more than max_draco_decode_bytes. Draco sizes its
   // buffers from counts in the stream; a legitimate stream needs 6-3,200 bytes per byte (3,190 on

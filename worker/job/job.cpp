@@ -653,13 +653,15 @@ StatusOr<JobOutput> SweepJob::Finish() {
   report["generator"] = "lodsmith 0.1.0";
   report["versions"] = {{"lodsmith", "0.1.0"}, {"draco", DracoVersion()}, {"meshoptimizer", MeshoptimizerVersion()},
                         {"protobuf", google::protobuf::internal::VersionString(GOOGLE_PROTOBUF_VERSION)}};
-  size_t skinned_primitives = 0;
-  for (const Primitive& p : im.original.primitives) skinned_primitives += p.skin >= 0;
+  size_t skinned_primitives = 0, morphed_primitives = 0;
+  for (const Primitive& p : im.original.primitives) skinned_primitives += p.skin >= 0, morphed_primitives += p.morph_set >= 0;
   report["input"] = {{"file", im.input_name}, {"sha256", im.input_sha256},
                      {"triangles", result.original_triangles}, {"textured", result.original_textured},
                      // What every LOD carries of a skinned original (its skins, joints' nodes, animations).
                      {"skins", im.original.skins.size()}, {"skinned_primitives", skinned_primitives},
                      {"animations", im.original.animations.size()},
+                     // And of a morphed one: its morph sets (one per mesh instance with targets).
+                     {"morph_sets", im.original.morph_sets.size()}, {"morphed_primitives", morphed_primitives},
                      // Poses the candidates were scored in besides the bind pose (kScorePoses).
                      {"score_poses", AnimationPoses(im.original, kScorePoses).size()},
                      {"warnings", out.warnings}};

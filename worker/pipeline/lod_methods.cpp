@@ -64,6 +64,7 @@ Primitive VoxelSimplifierInput(const Scene& original, TriangleMesh remesh, unsig
   if (!original.skins.empty()) {
     SkinTransferOptions o;
     o.threads = threads;
+    o.morphs = false;  // the simplifier reads the influences only; LodScene gives the LODs their targets
     TransferSkin(original, s, {}, o);
   }
   return std::move(s.primitives[0]);

@@ -128,10 +128,11 @@ struct SweepContext::Impl {
       candidate.primitives.push_back(std::move(p));
       source.push_back(keeps_primitives ? int(i) : -1);
     }
-    SkinTransferOptions so;
-    so.threads = 1;
-    so.skeleton = false;
-    skin->Apply(candidate, source, so);
+    SkinTransferOptions to;
+    to.threads = 1;
+    to.skeleton = false;
+    to.morphs = false;  // scored in the skeleton's poses only
+    skin->Apply(candidate, source, to);
     double sum = r.score;
     for (size_t k = 0; k < poses.size(); ++k) {
       ASSIGN_OR_RETURN(ScoreResult posed_r, ScoreAgainst(posed_references[k], PosedMesh(candidate, poses[k]), o));

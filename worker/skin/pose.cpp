@@ -79,12 +79,16 @@ SkinPose PoseAt(const Scene& scene, size_t animation, double time) {
     translation[i] = scene.nodes[i].translation, rotation[i] = scene.nodes[i].rotation, scale[i] = scene.nodes[i].scale;
   if (animation < scene.animations.size())
     for (const AnimationTrack& t : scene.animations[animation].tracks) {
+      // Morph weights do not move the skeleton (the poses are the joints'; the LODs carry the
+      // targets themselves, see skin_transfer.h).
+      if (t.path == AnimationTrack::Path::kWeights) continue;
       if (t.node < 0 || size_t(t.node) >= scene.nodes.size() || t.times.empty()) continue;
       const size_t n = size_t(t.node);
       switch (t.path) {
         case AnimationTrack::Path::kTranslation: Sample(t, time, 3, translation[n].data()); break;
         case AnimationTrack::Path::kRotation: Sample(t, time, 4, rotation[n].data()); break;
         case AnimationTrack::Path::kScale: Sample(t, time, 3, scale[n].data()); break;
+        case AnimationTrack::Path::kWeights: break;
       }
     }
   std::vector<M4> world(scene.nodes.size());

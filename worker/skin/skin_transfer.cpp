@@ -33,43 +33,81 @@ PositionKey KeyOf(const Vec3& v) {
 
 }  // namespace
 
-// The skinned triangles of some original primitives, one skin: a nearest-point grid over them and
-// each vertex's influences.
+// Some original primitives' triangles (skinned ones of one skin, or morphed ones of one morph
+// set): a nearest-point grid over them and each vertex's influences and target deltas.
 struct SkinTransfer::Source {
   TriangleMesh mesh;
-  std::vector<Joints> joints;
+  std::vector<Joints> joints;  // empty when the primitives are not skinned
   std::vector<Vec4> weights;
+  std::vector<MorphTarget> targets;  // per target, the primitives' deltas concatenated (normals: all or none)
   std::unordered_map<PositionKey, uint32_t, PositionHash> exact;  // position -> its first vertex
   std::unique_ptr<TriangleGrid> grid;
 
-  explicit Source(const Scene& original, const std::vector<int>& primitives) {
+  // Where a LOD vertex reads its values: an original vertex at its position, else the corners
+  // of the nearest original triangle with their barycentric weights.
+  struct Location {
+    uint32_t vertex = UINT32_MAX;
+    uint32_t corners[3] = {0, 0, 0};
+    double bary[3] = {0, 0, 0};
+    bool found = false;
+  };
+
+  Source(const Scene& original, const std::vector<int>& primitives) {
+    bool skinned = true, morphed = true, morph_normals = true;
+    for (int pi : primitives) {
+      const Primitive& p = original.primitives[size_t(pi)];
+      skinned = skinned && p.skin >= 0;
+      morphed = morphed && p.morph_set >= 0 && p.targets.size() == original.primitives[size_t(primitives[0])].targets.size();
+      for (const MorphTarget& t : p.targets) morph_normals = morph_normals && !t.normals.empty();
+    }
+    if (morphed && !primitives.empty()) targets.resize(original.primitives[size_t(primitives[0])].targets.size());
     for (int pi : primitives) {
       const Primitive& p = original.primitives[size_t(pi)];
       const uint32_t base = uint32_t(mesh.positions.size());
       mesh.positions.insert(mesh.positions.end(), p.positions.begin(), p.positions.end());
-      joints.insert(joints.end(), p.joints.begin(), p.joints.end());
-      weights.insert(weights.end(), p.weights.begin(), p.weights.end());
+      if (skinned) {
+        joints.insert(joints.end(), p.joints.begin(), p.joints.end());
+        weights.insert(weights.end(), p.weights.begin(), p.weights.end());
+      }
+      for (size_t t = 0; t < targets.size(); ++t) {
+        targets[t].positions.insert(targets[t].positions.end(), p.targets[t].positions.begin(), p.targets[t].positions.end());
+        if (morph_normals) targets[t].normals.insert(targets[t].normals.end(), p.targets[t].normals.begin(), p.targets[t].normals.end());
+      }
       for (uint32_t i : p.indices) mesh.indices.push_back(base + i);
     }
     for (uint32_t v = 0; v < mesh.positions.size(); ++v) exact.emplace(KeyOf(mesh.positions[v]), v);
     grid = std::make_unique<TriangleGrid>(mesh);
   }
 
-  // Returns whether the position was an original vertex's.
-  bool Influences(const Vec3& at, Joints& j, Vec4& w) const {
+  Location Locate(const Vec3& at) const {
+    Location l;
     if (auto it = exact.find(KeyOf(at)); it != exact.end()) {
-      j = joints[it->second];
-      w = weights[it->second];
-      return true;
+      l.vertex = it->second;
+      l.found = true;
+      return l;
     }
     const TriangleGrid::Hit hit = grid->Nearest({at[0], at[1], at[2]});
+    if (hit.triangle == UINT32_MAX) return l;
+    for (int c = 0; c < 3; ++c) l.corners[c] = mesh.indices[3 * size_t(hit.triangle) + c], l.bary[c] = hit.bary[c];
+    l.found = true;
+    return l;
+  }
+
+  // The four influences at `l`: an original vertex's, else the corners' weights summed per
+  // joint, the four largest kept and normalized.
+  void Influences(const Location& l, Joints& j, Vec4& w) const {
+    if (l.vertex != UINT32_MAX) {
+      j = joints[l.vertex];
+      w = weights[l.vertex];
+      return;
+    }
     std::array<std::pair<double, uint16_t>, 12> sum{};
     size_t n = 0;
-    if (hit.triangle != UINT32_MAX)
+    if (l.found)
       for (int c = 0; c < 3; ++c) {
-        const uint32_t v = mesh.indices[3 * size_t(hit.triangle) + c];
+        const uint32_t v = l.corners[c];
         for (int k = 0; k < 4; ++k) {
-          const double x = hit.bary[c] * weights[v][k];
+          const double x = l.bary[c] * weights[v][k];
           if (!(x > 0)) continue;
           size_t i = 0;
           while (i < n && sum[i].second != joints[v][k]) ++i;
@@ -87,34 +125,52 @@ struct SkinTransfer::Source {
     w = {0, 0, 0, 0};
     if (!(total > 0)) {  // no weight reaches the point (cannot happen with normalized input)
       w[0] = 1;
-      return false;
+      return;
     }
     for (size_t k = 0; k < std::min<size_t>(n, 4); ++k) {
       j[k] = sum[k].second;
       w[k] = float(sum[k].first / total);
     }
-    return false;
+  }
+
+  // A target's delta at `l` (an original vertex's, else the corners' blended): exact for the
+  // point of the original surface, since the original's morph is linear across each triangle.
+  static Vec3 Delta(const std::vector<Vec3>& deltas, const Location& l) {
+    if (l.vertex != UINT32_MAX) return deltas[l.vertex];
+    if (!l.found) return {0, 0, 0};
+    Vec3 d = {0, 0, 0};
+    for (int k = 0; k < 3; ++k)
+      d[k] = float(l.bary[0] * deltas[l.corners[0]][k] + l.bary[1] * deltas[l.corners[1]][k] + l.bary[2] * deltas[l.corners[2]][k]);
+    return d;
   }
 };
 
 SkinTransfer::SkinTransfer(const Scene& original)
-    : original_(original), once_(new std::once_flag[original.primitives.size() + 1]), sources_(original.primitives.size() + 1) {
-  bool one_skin = true;
+    : original_(original), once_(new std::once_flag[original.primitives.size() + 2]), sources_(original.primitives.size() + 2) {
+  bool one_skin = true, one_set = true;
   for (size_t i = 0; i < original.primitives.size(); ++i) {
-    const int s = original.primitives[i].skin;
-    if (s < 0) continue;
-    all_.push_back(int(i));
-    if (only_skin_ >= 0 && s != only_skin_) one_skin = false;
-    only_skin_ = s;
+    const Primitive& p = original.primitives[i];
+    if (p.skin >= 0) {
+      all_.push_back(int(i));
+      if (only_skin_ >= 0 && p.skin != only_skin_) one_skin = false;
+      only_skin_ = p.skin;
+    }
+    if (p.morph_set >= 0) {
+      morph_all_.push_back(int(i));
+      if (only_morph_set_ >= 0 && p.morph_set != only_morph_set_) one_set = false;
+      only_morph_set_ = p.morph_set;
+    }
   }
   if (!one_skin) all_.clear(), only_skin_ = -1;
+  if (!one_set) morph_all_.clear(), only_morph_set_ = -1;
 }
 
 SkinTransfer::~SkinTransfer() = default;
 
 const SkinTransfer::Source& SkinTransfer::SourceOf(size_t slot) const {
   std::call_once(once_[slot], [&] {
-    sources_[slot] = std::make_unique<Source>(original_, slot < original_.primitives.size() ? std::vector<int>{int(slot)} : all_);
+    const size_t n = original_.primitives.size();
+    sources_[slot] = std::make_unique<Source>(original_, slot < n ? std::vector<int>{int(slot)} : slot == n ? all_ : morph_all_);
   });
   return *sources_[slot];
 }
@@ -128,40 +184,72 @@ void SkinTransfer::Apply(Scene& lod, const std::vector<int>& source, const SkinT
     p.skin = -1;
     p.joints.clear();
     p.weights.clear();
+    p.morph_set = -1;
+    p.targets.clear();
   }
-  if (original_.skins.empty()) return;
+  lod.morph_sets.clear();
+  const bool skins = !original_.skins.empty(), morphs = options.morphs && !original_.morph_sets.empty();
+  if (!skins && !morphs) return;
   if (options.skeleton) {
-    lod.nodes = original_.nodes;
-    lod.skins = original_.skins;
-    lod.animations = original_.animations;
+    if (skins) lod.nodes = original_.nodes, lod.skins = original_.skins;
+    lod.animations = original_.animations;  // the joints' tracks, and the morph weights' (exported where a set is used)
   }
+  if (morphs) lod.morph_sets = original_.morph_sets;
   const unsigned threads = ResolveThreads(options.threads);
+  const size_t n = original_.primitives.size();
   for (size_t li = 0; li < lod.primitives.size(); ++li) {
     Primitive& p = lod.primitives[li];
     const int src = li < source.size() ? source[li] : -1;
-    size_t slot = SIZE_MAX;
-    int skin = -1;
-    if (src >= 0 && size_t(src) < original_.primitives.size()) {
-      if (original_.primitives[size_t(src)].skin >= 0) slot = size_t(src), skin = original_.primitives[size_t(src)].skin;
-    } else if (!all_.empty()) {
-      slot = original_.primitives.size(), skin = only_skin_;  // without a source: every skinned primitive, one skin
+    size_t skin_slot = SIZE_MAX, morph_slot = SIZE_MAX;
+    int skin = -1, morph_set = -1;
+    if (src >= 0 && size_t(src) < n) {
+      const Primitive& o = original_.primitives[size_t(src)];
+      if (o.skin >= 0 && skins) skin_slot = size_t(src), skin = o.skin;
+      if (o.morph_set >= 0 && morphs) morph_slot = size_t(src), morph_set = o.morph_set;
+    } else {  // without a source: every skinned (morphed) primitive, when they share one skin (set)
+      if (!all_.empty() && skins) skin_slot = n, skin = only_skin_;
+      if (!morph_all_.empty() && morphs) morph_slot = n + 1, morph_set = only_morph_set_;
     }
-    if (slot == SIZE_MAX || p.positions.empty()) {
-      ++st.static_primitives;
-      continue;
+    if (p.positions.empty()) skin_slot = morph_slot = SIZE_MAX;
+    if (skin_slot == SIZE_MAX) ++st.static_primitives;
+    if (skin_slot == SIZE_MAX && morph_slot == SIZE_MAX) continue;
+    const Source* ss = skin_slot == SIZE_MAX ? nullptr : &SourceOf(skin_slot);
+    const Source* ms = morph_slot == SIZE_MAX ? nullptr : &SourceOf(morph_slot);
+    const size_t nv = p.positions.size();
+    if (ss) {
+      p.skin = skin;
+      p.joints.resize(nv);
+      p.weights.resize(nv);
     }
-    const Source& s = SourceOf(slot);
-    p.skin = skin;
-    p.joints.resize(p.positions.size());
-    p.weights.resize(p.positions.size());
-    std::vector<uint8_t> exact(p.positions.size());
-    ParallelFor(p.positions.size(), threads, [&](size_t b, size_t e, unsigned) {
-      for (size_t v = b; v < e; ++v) exact[v] = s.Influences(p.positions[v], p.joints[v], p.weights[v]);
+    if (ms) {
+      p.morph_set = morph_set;
+      p.targets.resize(ms->targets.size());
+      for (size_t t = 0; t < ms->targets.size(); ++t) {
+        p.targets[t].positions.resize(nv);
+        if (!ms->targets[t].normals.empty() && !p.normals.empty()) p.targets[t].normals.resize(nv);
+      }
+    }
+    std::vector<uint8_t> exact(nv);
+    ParallelFor(nv, threads, [&](size_t b, size_t e, unsigned) {
+      for (size_t v = b; v < e; ++v) {
+        const Source::Location at = ss ? ss->Locate(p.positions[v]) : ms->Locate(p.positions[v]);
+        exact[v] = at.vertex != UINT32_MAX;
+        if (ss) ss->Influences(at, p.joints[v], p.weights[v]);
+        if (!ms) continue;
+        const Source::Location mat = ms == ss ? at : ms->Locate(p.positions[v]);
+        for (size_t t = 0; t < p.targets.size(); ++t) {
+          p.targets[t].positions[v] = Source::Delta(ms->targets[t].positions, mat);
+          if (!p.targets[t].normals.empty()) p.targets[t].normals[v] = Source::Delta(ms->targets[t].normals, mat);
+        }
+      }
     });
-    const size_t n_exact = size_t(std::count(exact.begin(), exact.end(), uint8_t(1)));
-    st.exact_vertices += n_exact;
-    st.nearest_vertices += p.positions.size() - n_exact;
-    ++st.skinned_primitives;
+    if (ss) {
+      const size_t n_exact = size_t(std::count(exact.begin(), exact.end(), uint8_t(1)));
+      st.exact_vertices += n_exact;
+      st.nearest_vertices += nv - n_exact;
+      ++st.skinned_primitives;
+    }
+    if (ms) ++st.morphed_primitives;
   }
 }
 
