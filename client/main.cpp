@@ -419,6 +419,9 @@ void AddSweepFlags(CLI::App* cmd, SweepFlags& f) {
   cmd->add_flag("--lock-border", f.lock_border, "direct, meshopt: never move open-border vertices (tiles, modular pieces)");
   cmd->add_option("--skin-weight", f.skin_weight, "direct, voxel, skinned assets: weight of the joint weights a collapse joins (0: ignore skinning)")
       ->check(CLI::Range(0.0, 1e6));
+  cmd->add_option("--morph-weight", f.morph_weight,
+                  "direct, voxel, morphed assets: weight of the morph displacements a collapse joins (0: ignore morph targets)")
+      ->check(CLI::Range(0.0, 1e6));
 }
 
 }  // namespace
@@ -486,6 +489,9 @@ int main(int argc, char** argv) {
   simplify->add_option("--volume-weight", method.simplify.volume_weight, "Weight of the volume a collapse changes")->check(CLI::NonNegativeNumber)->capture_default_str();
   simplify->add_option("--skin-weight", method.simplify.skin_weight,
                        "Skinned meshes: weight of the joint weights a collapse joins (0: ignore skinning; direct, voxel)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  simplify->add_option("--morph-weight", method.simplify.morph_weight,
+                       "Morphed meshes: weight of the morph displacements a collapse joins (0: ignore morph targets; direct, voxel)")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
   simplify->add_option("--crease-angle", method.simplify.crease_angle_degrees, "Normals further apart than this (degrees) are hard edges and kept")->check(CLI::Range(0.0, 180.0))->capture_default_str();
   simplify->add_flag("--lock-border", method.simplify.lock_border, "Never move open-border vertices (direct, meshopt)");

@@ -73,6 +73,7 @@ StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& f, const ExportOptions& expo
   if (f.keep_parts) spec.mutable_simplifier()->set_keep_parts(true);
   if (f.lock_border) spec.mutable_simplifier()->set_lock_border(true);
   if (f.skin_weight) spec.mutable_simplifier()->set_skin_weight(*f.skin_weight);
+  if (f.morph_weight) spec.mutable_simplifier()->set_morph_weight(*f.morph_weight);
   // Draco flags given on the command line override the spec's.
   const DracoOptions defaults;
   v1::DracoSettings* d = spec.mutable_draco();

@@ -32,6 +32,7 @@ struct SweepFlags {
   bool surface_metric = false;
   bool keep_parts = false, lock_border = false;  // set: on in the spec (off: as the spec says)
   std::optional<double> skin_weight;             // set: the spec's simplifier.skin_weight
+  std::optional<double> morph_weight;            // set: the spec's simplifier.morph_weight
 };
 
 // The spec from --spec JSON and the flags (flags win; Draco flags override spec.draco), with

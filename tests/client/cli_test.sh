@@ -235,6 +235,12 @@ python3 "$(dirname "$0")/morph_sphere.py" "$OUT/ball.gltf" && ok || bad "morph_s
 "$LODSMITH" sweep "$OUT/ball.gltf" -o "$OUT/sweep-ball" --methods direct,voxel --score-grid 48 > /dev/null 2> "$OUT/sweep-ball.err" && ok || bad "sweep ball: $(cat "$OUT/sweep-ball.err")"
 python3 -c 'import json, sys; i = json.load(open(sys.argv[1]))["input"]; assert i["warnings"] == [] and i["animations"] == 1 and i["morph_sets"] == 1, i' "$OUT/sweep-ball/report.json" && ok || bad "the ball's report: warnings or morph counts"
 for f in "$OUT"/ball-*.glb "$OUT"/sweep-ball/*.glb; do morphed "$f" inflate,squash && ok || bad "$f lost its morph targets"; done
+# --morph-weight steers the simplifier (0: the targets are carried but ignored), flag and spec.
+"$LODSMITH" simplify "$OUT/ball.gltf" -o "$OUT/ball-w1.glb" --ratio 0.05 --no-draco > /dev/null 2>&1 && ok || bad "simplify ball at 5%"
+"$LODSMITH" simplify "$OUT/ball.gltf" -o "$OUT/ball-w0.glb" --ratio 0.05 --no-draco --morph-weight 0 > /dev/null 2>&1 && ok || bad "simplify ball --morph-weight 0"
+! cmp -s "$OUT/ball-w1.glb" "$OUT/ball-w0.glb" && ok || bad "--morph-weight changed nothing"
+"$LODSMITH" sweep "$OUT/ball.gltf" -o "$OUT/sweep-ball-w0" --methods direct --score-grid 48 --morph-weight 0 > /dev/null 2>&1 && ok || bad "sweep --morph-weight 0"
+python3 -c 'import json, sys; s = json.load(open(sys.argv[1]))["spec"]; assert s["simplifier"]["morphWeight"] == 0, s' "$OUT/sweep-ball-w0/report.json" && ok || bad "report.json spec.simplifier.morphWeight"
 # The voxel LOD's "inflate" is the original's: radial, 0.1 long, wherever its vertices are.
 "$LODSMITH" convert "$OUT/ball-voxel.glb" -o "$OUT/ball-voxel-plain.glb" --no-draco > /dev/null 2>&1 && ok || bad "convert the voxel ball"
 python3 -c 'import json, math, struct, sys

@@ -379,6 +379,13 @@ TEST(SweepJob, SkinnedAssetsStaySkinnedAndSkinWeightReachesTheSimplifier) {
     ASSERT_FALSE(job.ok());
     EXPECT_NE(job.status().message().find("simplifier.skin_weight"), std::string::npos) << job.status().message();
   }
+  direct.mutable_simplifier()->clear_skin_weight();
+  for (double bad : {-1.0, 2e6, std::nan("")}) {
+    direct.mutable_simplifier()->set_morph_weight(bad);
+    auto job = SweepJob::Create(dir / "arm.glb", direct, {});
+    ASSERT_FALSE(job.ok());
+    EXPECT_NE(job.status().message().find("simplifier.morph_weight"), std::string::npos) << job.status().message();
+  }
   std::filesystem::remove_all(dir);
 }
 

@@ -337,5 +337,55 @@ TEST(MorphTransfer, AVoxelRemeshTakesTheMorphAtItsNearestPointAndAmbiguousSetsNo
   EXPECT_EQ(dl.primitives[1].targets.size(), 1u);
 }
 
+// The morphed shape of a scene: each primitive's positions plus `weight` x its first target.
+TriangleMesh Morphed(const Scene& s, float weight) {
+  TriangleMesh out;
+  for (const Primitive& p : s.primitives) {
+    const uint32_t base = uint32_t(out.positions.size());
+    for (size_t v = 0; v < p.positions.size(); ++v) {
+      Vec3 q = p.positions[v];
+      if (!p.targets.empty())
+        for (int k = 0; k < 3; ++k) q[k] += weight * p.targets[0].positions[v][k];
+      out.positions.push_back(q);
+    }
+    for (uint32_t i : p.indices) out.indices.push_back(base + i);
+  }
+  return out;
+}
+
+// A blend shape that raises a bump out of a flat sheet: its rest shape is flat, so without the
+// morph term nothing keeps the bump's vertices and the morphed LOD loses the bump; with it
+// (direct, and voxel on a thin slab) the morphed LOD stays close to the morphed original.
+TEST(MorphTransfer, ABlendShapesBumpKeepsItsVerticesSoMorphedLodsStayClose) {
+  Scene sheet;
+  sheet.primitives.push_back(test::FlatGrid(60));  // 7,200 triangles on [0, 1]^2
+  auto bump = [](const Vec3& q) {
+    const double r2 = (q[0] - 0.6) * (q[0] - 0.6) + (q[1] - 0.4) * (q[1] - 0.4);
+    return Vec3{0, 0, float(0.2 * std::exp(-r2 / 0.01))};
+  };
+  AddMorph(sheet, 0, "bump", bump);
+  double err[2];
+  for (int aware = 0; aware < 2; ++aware) {
+    MethodOptions o;
+    o.method = LodMethod::kDirect;
+    o.simplify.morph_weight = aware ? 1.0 : 0.0;
+    auto run = RunMethod(sheet, {150}, o);
+    ASSERT_TRUE(run.ok()) << run.status().message();
+    const Scene lod = LodScene(sheet, run->lods[0], run->textured);
+    EXPECT_LE(lod.triangle_count(), 150u);
+    ASSERT_EQ(lod.primitives.at(0).targets.size(), 1u);
+    SurfaceDistanceOptions so;
+    auto d = MeasureSurfaceDistance(Morphed(sheet, 1), Morphed(lod, 1), so);
+    ASSERT_TRUE(d.ok()) << d.status().message();
+    err[aware] = d->hausdorff;
+    // At rest both are the flat sheet.
+    auto rest = MeasureSurfaceDistance(Morphed(sheet, 0), Morphed(lod, 0), so);
+    ASSERT_TRUE(rest.ok());
+    EXPECT_LT(rest->hausdorff, 1e-4) << aware;
+  }
+  EXPECT_LT(err[1], 0.3 * err[0]) << err[1] << " vs " << err[0];
+  EXPECT_LT(err[1], 0.05) << "of a bump 0.2 high";
+}
+
 }  // namespace
 }  // namespace lodsmith

@@ -101,6 +101,11 @@ StatusOr<SweepSpecPlain> ToPlain(const v1::SweepSpec& spec) {
     if (!(w >= 0 && w <= 1e6)) return InvalidArgument("sweep: simplifier.skin_weight " + std::to_string(w) + " is not in [0, 1e6]");
     p.simplify.skin_weight = w;
   }
+  if (spec.simplifier().has_morph_weight()) {
+    const double w = spec.simplifier().morph_weight();
+    if (!(w >= 0 && w <= 1e6)) return InvalidArgument("sweep: simplifier.morph_weight " + std::to_string(w) + " is not in [0, 1e6]");
+    p.simplify.morph_weight = w;
+  }
   p.adaptive = spec.adaptive();
   p.adaptive_keep = spec.adaptive_keep() ? spec.adaptive_keep() : 3;
   return p;

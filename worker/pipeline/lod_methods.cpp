@@ -61,10 +61,9 @@ StatusOr<MethodResult> RunMethod(const Scene& original, const std::vector<size_t
 Primitive VoxelSimplifierInput(const Scene& original, TriangleMesh remesh, unsigned threads) {
   Scene s;
   s.primitives.push_back(PrimitiveFromMesh(std::move(remesh), "voxel"));
-  if (!original.skins.empty()) {
+  if (!original.skins.empty() || !original.morph_sets.empty()) {  // influences and displacements for the simplifier's cost
     SkinTransferOptions o;
     o.threads = threads;
-    o.morphs = false;  // the simplifier reads the influences only; LodScene gives the LODs their targets
     TransferSkin(original, s, {}, o);
   }
   return std::move(s.primitives[0]);

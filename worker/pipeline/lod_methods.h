@@ -37,8 +37,9 @@ struct MethodResult {
 StatusOr<MethodResult> RunMethod(const Scene& original, const std::vector<size_t>& targets, const MethodOptions& options);
 
 // The voxel method's simplifier input: the remesh as one untextured primitive, with joints and
-// weights read off a skinned original (TransferSkin), so the simplifier's skinning term keeps the
-// vertices its joints bend on there too.
+// weights read off a skinned original and morph displacements off a morphed one (TransferSkin),
+// so the simplifier's skinning and morph terms keep the vertices its joints bend and its blend
+// shapes move on there too.
 Primitive VoxelSimplifierInput(const Scene& original, TriangleMesh remesh, unsigned threads = 0);
 
 // The LOD as a Scene: with `textured`, the original's materials, textures, images and samplers;

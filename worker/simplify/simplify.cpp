@@ -520,6 +520,11 @@ class Simplifier {
   std::vector<WedgeSkin> skin_;
   bool skinned_ = false;
   double SkinDistance2(uint32_t a, uint32_t b) const;
+  // Morph targets (SimplifyOptions::morph_weight > 0 and a morphed input): each wedge's source
+  // vertex in its primitive, whose displacements are read from the input (Primitive::targets).
+  std::vector<uint32_t> morph_local_;
+  bool morphed_ = false;
+  double MorphDistance2(uint32_t a, uint32_t b) const;
 
   // Triangles (wedge triples).
   std::vector<uint32_t> tri_;
@@ -672,6 +677,10 @@ Status Simplifier::Build() {
     if (pr.skin >= 0 && (pr.skin > 0xffff || pr.joints.size() != pr.positions.size() || pr.weights.size() != pr.positions.size()))
       return InvalidArgument("primitive " + std::to_string(p) + ": skin data does not match its vertices");
     skinned_ |= pr.skin >= 0 && opt_.skin_weight > 0;
+    for (const MorphTarget& t : pr.targets)
+      if (t.positions.size() != pr.positions.size())
+        return InvalidArgument("primitive " + std::to_string(p) + ": a morph target does not match its vertices");
+    morphed_ |= !pr.targets.empty() && opt_.morph_weight > 0;
   }
   auto wkey = [&](size_t i, uint32_t* k) {  // 10 words
     const Primitive& pr = in_[src_prim[i]];
@@ -743,6 +752,7 @@ Status Simplifier::Build() {
           for (int c = 0; c < 4; ++c) ws.joint[c] = uint32_t(pr.skin) << 16 | pr.joints[l][c], ws.weight[c] = pr.weights[l][c];
         skin_.push_back(ws);
       }
+      if (morphed_) morph_local_.push_back(l);
       float* a = &attr_[size_t(found) * kAttr];
       if (!pr.uv0.empty()) a[kUv] = pr.uv0[l][0], a[kUv + 1] = pr.uv0[l][1];
       if (!pr.uv1.empty()) a[kUv1] = pr.uv1[l][0], a[kUv1 + 1] = pr.uv1[l][1];
@@ -948,6 +958,7 @@ bool Simplifier::SplitBackSheets() {
       std::copy_n(&attr_[size_t(w) * kAttr], kAttr, a.begin());
       attr_.insert(attr_.end(), a.begin(), a.end());
       if (skinned_) skin_.push_back(skin_[w]);
+      if (morphed_) morph_local_.push_back(morph_local_[w]);
     }
     ++wedge_vertex_[b];  // the back vertex follows the front one
     wedge_group_[b] = group;
@@ -1254,6 +1265,10 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
     const V3 d = Sub(pos_[v], pos_[u]);
     return Dot(d, d);
   }() : 0.0;
+  // Morph targets: a collapse joining vertices that a target moves apart differently makes the
+  // morphed LOD lose that difference (a blend shape's bulge, a mouth corner): charged for the
+  // worst target at full weight, x area like the quadric. Also the same for every placement.
+  const double morph = morphed_ ? opt_.morph_weight * fan_area * MorphDistance2(wu[0], wv[0]) : 0.0;
 
   // Attribute error: the attribute the simplified fan interpolates at a removed vertex's old
   // position, against the attribute it had (zero wherever the attribute is linear, as a planar
@@ -1355,7 +1370,7 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
     probe = full(o);
     double lo = opts[0].base;
     for (int k = 1; k < n - 1; ++k) lo = std::min(lo, opts[k].base);
-    if (probe < bar_after(lo, 2)) return {probe + skin, std::sqrt(o.geo / w), 2, o.p};
+    if (probe < bar_after(lo, 2)) return {probe + skin + morph, std::sqrt(o.geo / w), 2, o.p};
   }
   for (int k = 0; k < n; ++k) {
     const Option& o = opts[k];
@@ -1364,8 +1379,30 @@ Candidate Simplifier::Evaluate(uint32_t u, uint32_t v, EdgeInfo* edge) const {
     const double cost = k == n - 1 && probe >= 0 ? probe : full(o);
     if (cost < bar) best = {cost, std::sqrt(o.geo / w), o.mode, o.p};
   }
-  if (best.mode >= 0) best.cost += skin;
+  if (best.mode >= 0) best.cost += skin + morph;
   return best;
+}
+
+// max over targets of |displacement of a - displacement of b|^2, in the simplifier's units
+// (positions / scale_). Primitives of one morph set share its targets; across sets (or against
+// a primitive without targets) each set's targets move on their own, against no displacement.
+double Simplifier::MorphDistance2(uint32_t a, uint32_t b) const {
+  const Primitive &pa = in_[wedge_prim_[a]], &pb = in_[wedge_prim_[b]];
+  const uint32_t la = morph_local_[a], lb = morph_local_[b];
+  auto d2 = [](const Vec3& x, const Vec3& y) {
+    double s = 0;
+    for (int k = 0; k < 3; ++k) s += (double(x[k]) - y[k]) * (double(x[k]) - y[k]);
+    return s;
+  };
+  double worst = 0;
+  if (!pa.targets.empty() && pa.morph_set == pb.morph_set && pa.targets.size() == pb.targets.size()) {
+    for (size_t t = 0; t < pa.targets.size(); ++t) worst = std::max(worst, d2(pa.targets[t].positions[la], pb.targets[t].positions[lb]));
+  } else {
+    const Vec3 zero = {0, 0, 0};
+    for (const MorphTarget& t : pa.targets) worst = std::max(worst, d2(t.positions[la], zero));
+    for (const MorphTarget& t : pb.targets) worst = std::max(worst, d2(t.positions[lb], zero));
+  }
+  return worst / (scale_ * scale_);
 }
 
 double Simplifier::SkinDistance2(uint32_t a, uint32_t b) const {

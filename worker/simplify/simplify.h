@@ -3,7 +3,8 @@
 // Model: positions are welded across all primitives into geometric vertices, each carrying an
 // area-weighted plane quadric (plus perpendicular constraint planes along open borders). Corners
 // reference wedges: a vertex's attribute set (normal, TEXCOORD_0, TEXCOORD_1, COLOR_0) inside one primitive
-// (and its joint weights, which the cost reads but no output carries: see skin_weight).
+// (and its joint weights and morph displacements, which the cost reads but no output carries:
+// see skin_weight, morph_weight).
 // Wedges that differ only by their normal (hard edges wider than the crease angle) share a
 // group; topology is decided on groups, so hard edges keep their normals but never block.
 // The back faces of double-sided cards (a triangle's twin in the opposite order, on the same
@@ -20,7 +21,7 @@
 // midpoint (endpoints are always candidates too); otherwise the kept endpoint. Cost = summed
 // quadric at the placement + weighted attribute residuals (what the new fan interpolates at each
 // removed vertex's old position against its value there) x area + weighted volume change^2 /
-// area (+ the skinning term, skin_weight). Candidates live in a min-queue (exact heap order) with lazy invalidation (vertex versions);
+// area (+ the skinning and morph terms, skin_weight and morph_weight). Candidates live in a min-queue (exact heap order) with lazy invalidation (vertex versions);
 // a re-queued pair keeps its evaluation while no collapse touches its neighbourhood. A collapse is
 // rejected when it would flip, rotate by more than ~78 degrees or degenerate a triangle, violate
 // the link condition (non-manifold result) or duplicate a triangle (so a tetrahedron stops at 4).
@@ -87,6 +88,12 @@ struct SimplifyOptions {
   // regions simplify first. 0: skinning is ignored. The LOD's own weights are read off the
   // original afterwards (skin/skin_transfer.h).
   double skin_weight = 1.0;
+  // Morphed primitives (Primitive::targets): a collapse joining vertices that a morph target
+  // displaces differently costs morph_weight x area x (the largest such difference over the
+  // targets)^2, the squared error of the morphed LOD at full weight, so blend shapes keep the
+  // vertices they move on. 0: morph targets are ignored. The LOD's own displacements are read
+  // off the original afterwards (skin/skin_transfer.h).
+  double morph_weight = 1.0;
   // Weight of the perpendicular constraint planes along open borders (x edge length^2).
   double boundary_weight = 10.0;
   // Normals of one position and primitive closer than this angle are one wedge (smooth
