@@ -387,5 +387,76 @@ TEST(MorphTransfer, ABlendShapesBumpKeepsItsVerticesSoMorphedLodsStayClose) {
   EXPECT_LT(err[1], 0.05) << "of a bump 0.2 high";
 }
 
+// Closed lips: two sheets at the same positions facing apart (one primitive, separate vertices
+// with opposite normals),
+// an "open" target moving them apart and a jaw joint moving only the lower one. Every LOD vertex
+// takes its own sheet's displacement and weights, at original positions and between them,
+// whichever sheet's vertex comes first in the file.
+TEST(MorphTransfer, CoincidentSheetsFacingApartKeepTheirOwnDisplacementsAndWeights) {
+  for (bool lower_first : {false, true}) {
+    Scene lips;
+    lips.nodes = {Node{}, Node{}};
+    lips.nodes[1].parent = 0;
+    Skin skin;
+    skin.joints = {0, 1};
+    const std::array<float, 16> id = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+    skin.inverse_bind = {id, id};
+    lips.skins = {skin};
+    Primitive p;
+    const Primitive sheet = test::FlatGrid(12);  // faces +z
+    const size_t n = sheet.positions.size();
+    for (int side = 0; side < 2; ++side) {
+      const bool upper = (side == 0) != lower_first;
+      const uint32_t base = uint32_t(p.positions.size());
+      for (const Vec3& q : sheet.positions) {
+        p.positions.push_back(q);
+        p.normals.push_back({0, 0, upper ? 1.0f : -1.0f});  // what keeps the sheets' vertices apart in the simplifier
+        p.joints.push_back({upper ? uint16_t(0) : uint16_t(1), 0, 0, 0});
+        p.weights.push_back({1, 0, 0, 0});
+      }
+      for (size_t t = 0; t < sheet.indices.size(); t += 3) {
+        const uint32_t a = base + sheet.indices[t], b = base + sheet.indices[t + 1], c = base + sheet.indices[t + 2];
+        if (upper) p.indices.insert(p.indices.end(), {a, b, c});  // +z
+        else p.indices.insert(p.indices.end(), {a, c, b});        // -z
+      }
+    }
+    p.skin = 0;
+    lips.primitives.push_back(std::move(p));
+    AddMorph(lips, 0, "open", [](const Vec3&) { return Vec3{0, 0, 0}; });
+    for (size_t v = 0; v < 2 * n; ++v) {
+      const bool upper = (v < n) != lower_first;
+      lips.primitives[0].targets[0].positions[v] = {0, 0, upper ? 0.1f : -0.1f};
+    }
+    for (LodMethod method : {LodMethod::kDirect, LodMethod::kMeshopt}) {
+      MethodOptions o;
+      o.method = method;
+      auto run = RunMethod(lips, {60}, o);
+      ASSERT_TRUE(run.ok()) << run.status().message();
+      const Scene lod = LodScene(lips, run->lods[0], run->textured);
+      ASSERT_EQ(lod.primitives.size(), 1u);
+      const Primitive& q = lod.primitives[0];
+      ASSERT_EQ(q.targets.size(), 1u);
+      // Each LOD vertex's sheet, from the way its triangles face.
+      std::vector<double> nz(q.positions.size(), 0);
+      for (size_t t = 0; t < q.indices.size(); t += 3) {
+        const Vec3 &a = q.positions[q.indices[t]], &b = q.positions[q.indices[t + 1]], &c = q.positions[q.indices[t + 2]];
+        const double z = (double(b[0]) - a[0]) * (double(c[1]) - a[1]) - (double(b[1]) - a[1]) * (double(c[0]) - a[0]);
+        for (int k = 0; k < 3; ++k) nz[q.indices[t + k]] += z;
+      }
+      size_t upper = 0, lower = 0;
+      for (size_t v = 0; v < q.positions.size(); ++v) {
+        ASSERT_NE(nz[v], 0) << v;
+        const bool up = nz[v] > 0;
+        (up ? upper : lower) += 1;
+        EXPECT_FLOAT_EQ(q.targets[0].positions[v][2], up ? 0.1f : -0.1f) << "vertex " << v << (lower_first ? ", lower first" : "");
+        EXPECT_EQ(q.joints[v][0], up ? 0 : 1) << "vertex " << v;
+        EXPECT_FLOAT_EQ(q.weights[v][0], 1.0f) << "vertex " << v;
+      }
+      EXPECT_GT(upper, 0u);
+      EXPECT_GT(lower, 0u);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace lodsmith

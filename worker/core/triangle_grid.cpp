@@ -84,6 +84,16 @@ TriangleGrid::TriangleGrid(const TriangleMesh& m) : m_(m) {
 }
 
 TriangleGrid::Hit TriangleGrid::Nearest(const P3& p) const {
+  return Search(p, nullptr, std::numeric_limits<double>::infinity());
+}
+
+TriangleGrid::Hit TriangleGrid::NearestFacing(const P3& p, const P3& facing, double within2) const {
+  Hit h = Search(p, &facing, within2);
+  if (h.distance2 > within2) h = Hit{};
+  return h;
+}
+
+TriangleGrid::Hit TriangleGrid::Search(const P3& p, const P3* facing, double within2) const {
   const int cx = Cell(p[0], 0), cy = Cell(p[1], 1), cz = Cell(p[2], 2);
   Hit best;
   best.distance2 = std::numeric_limits<double>::infinity();
@@ -98,6 +108,7 @@ TriangleGrid::Hit TriangleGrid::Nearest(const P3& p) const {
     // Every triangle not yet seen lies outside the cube of radius r cells around p's cell.
     const double reach = std::max(0.0, (r - 1) * cell_);
     if (best.distance2 < std::numeric_limits<double>::infinity() && reach * reach + outside2 > best.distance2) break;
+    if (reach * reach + outside2 > within2) break;  // nothing unseen is within reach
     for (int z = cz - r; z <= cz + r; ++z)
       for (int y = cy - r; y <= cy + r; ++y)
         for (int x = cx - r; x <= cx + r; ++x) {
@@ -106,9 +117,14 @@ TriangleGrid::Hit TriangleGrid::Nearest(const P3& p) const {
           const size_t i = Index(x, y, z);
           for (uint32_t k = start_[i]; k < start_[i + 1]; ++k) {
             const uint32_t t = items_[k];
-            const TrianglePoint q = ClosestOnTriangle(p, ToP3(m_.positions[m_.indices[3 * t]]),
-                                                      ToP3(m_.positions[m_.indices[3 * t + 1]]),
-                                                      ToP3(m_.positions[m_.indices[3 * t + 2]]));
+            const P3 a = ToP3(m_.positions[m_.indices[3 * t]]), b = ToP3(m_.positions[m_.indices[3 * t + 1]]),
+                     c = ToP3(m_.positions[m_.indices[3 * t + 2]]);
+            if (facing) {
+              const P3 u = Sub(b, a), v = Sub(c, a);
+              const P3 n = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+              if (Dot(n, *facing) < 0) continue;
+            }
+            const TrianglePoint q = ClosestOnTriangle(p, a, b, c);
             const P3 d = Sub(p, q.point);
             const double d2 = Dot(d, d);
             if (d2 < best.distance2) best = {t, d2, q.bary};

@@ -32,10 +32,15 @@ class TriangleGrid {
   };
   // The nearest triangle to p (the first found of equally near ones: deterministic).
   Hit Nearest(const P3& p) const;
+  // The nearest triangle to p that faces `facing` (its winding's normal at a non-negative angle
+  // to it) within sqrt(within2) of p; triangle UINT32_MAX when there is none. Tells apart
+  // coincident sheets facing apart (closed lips, a card's two sides).
+  Hit NearestFacing(const P3& p, const P3& facing, double within2) const;
   // Squared distance from p to the nearest triangle (infinity without triangles).
   double Nearest2(const P3& p) const { return Nearest(p).distance2; }
 
  private:
+  Hit Search(const P3& p, const P3* facing, double within2) const;
   int Cell(double v, int c) const;
   size_t Index(int x, int y, int z) const { return (size_t(z) * n_[1] + y) * n_[0] + x; }
 

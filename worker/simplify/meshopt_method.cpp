@@ -32,6 +32,14 @@ Welded Weld(const std::vector<Primitive>& in) {
     if (!pr.uv0.empty()) streams.push_back({pr.uv0.data(), sizeof(Vec2), sizeof(Vec2)});
     if (!pr.uv1.empty()) streams.push_back({pr.uv1.data(), sizeof(Vec2), sizeof(Vec2)});
     if (!pr.colors.empty()) streams.push_back({pr.colors.data(), sizeof(Vec4), sizeof(Vec4)});
+    // And on what deforms a vertex: coincident vertices that joints or morph targets move apart
+    // (closed lips) stay apart, so each LOD vertex keeps its own (skin/skin_transfer.h).
+    if (pr.skin >= 0 && pr.joints.size() == pr.positions.size() && pr.weights.size() == pr.positions.size()) {
+      streams.push_back({pr.joints.data(), sizeof(Joints), sizeof(Joints)});
+      streams.push_back({pr.weights.data(), sizeof(Vec4), sizeof(Vec4)});
+    }
+    for (const MorphTarget& t : pr.targets)
+      if (t.positions.size() == pr.positions.size()) streams.push_back({t.positions.data(), sizeof(Vec3), sizeof(Vec3)});
     std::vector<uint32_t> remap(pr.positions.size());
     const size_t unique = meshopt_generateVertexRemapMulti(remap.data(), pr.indices.data(), pr.indices.size(),
                                                            pr.positions.size(), streams.data(), streams.size());
@@ -71,7 +79,8 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
   {
     // One primitive with positions only is welded by position already; otherwise equal positions
     // (across UVs, colours, primitives) are counted together, as meshoptimizer sees them.
-    const bool by_position_already = input.size() == 1 && input[0].uv0.empty() && input[0].uv1.empty() && input[0].colors.empty();
+    const bool by_position_already = input.size() == 1 && input[0].uv0.empty() && input[0].uv1.empty() && input[0].colors.empty() &&
+                                     input[0].skin < 0 && input[0].targets.empty();
     std::vector<uint32_t> ids;
     if (!by_position_already) {
       std::vector<uint32_t> by_position(w.prim.size());

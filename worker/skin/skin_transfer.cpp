@@ -1,6 +1,7 @@
 #include "skin/skin_transfer.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <map>
 #include <memory>
@@ -23,6 +24,23 @@ struct PositionHash {
     return size_t(h);
   }
 };
+// Per vertex, the sum of its triangles' winding normals (length 2 x area each): which way the
+// surface there faces, from the geometry alone (files' normals can be smoothed across sheets).
+std::vector<Vec3> FacingNormals(const std::vector<Vec3>& positions, const std::vector<uint32_t>& indices) {
+  std::vector<Vec3> out(positions.size(), Vec3{0, 0, 0});
+  for (size_t t = 0; t + 2 < indices.size(); t += 3) {
+    const uint32_t i[3] = {indices[t], indices[t + 1], indices[t + 2]};
+    if (i[0] >= positions.size() || i[1] >= positions.size() || i[2] >= positions.size()) continue;
+    const Vec3 &a = positions[i[0]], &b = positions[i[1]], &c = positions[i[2]];
+    const double u[3] = {double(b[0]) - a[0], double(b[1]) - a[1], double(b[2]) - a[2]};
+    const double w[3] = {double(c[0]) - a[0], double(c[1]) - a[1], double(c[2]) - a[2]};
+    const double f[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+    for (uint32_t v : i)
+      for (int k = 0; k < 3; ++k) out[v][k] += float(f[k]);
+  }
+  return out;
+}
+
 PositionKey KeyOf(const Vec3& v) {
   Vec3 c = v;
   for (float& x : c) x = x == 0 ? 0.0f : x;  // -0 and +0 are one position
@@ -41,7 +59,10 @@ struct SkinTransfer::Source {
   std::vector<Vec4> weights;
   std::vector<MorphTarget> targets;  // per target, the primitives' deltas concatenated (normals: all or none)
   std::unordered_map<PositionKey, uint32_t, PositionHash> exact;  // position -> its first vertex
+  std::vector<uint32_t> same_next;  // the next vertex at the same position, UINT32_MAX = none
+  std::vector<Vec3> facing;         // per vertex, its triangles' area-weighted winding normal
   std::unique_ptr<TriangleGrid> grid;
+  double diagonal = 0;
 
   // Where a LOD vertex reads its values: an original vertex at its position, else the corners
   // of the nearest original triangle with their barycentric weights.
@@ -75,19 +96,54 @@ struct SkinTransfer::Source {
       }
       for (uint32_t i : p.indices) mesh.indices.push_back(base + i);
     }
-    for (uint32_t v = 0; v < mesh.positions.size(); ++v) exact.emplace(KeyOf(mesh.positions[v]), v);
+    const size_t nv = mesh.positions.size();
+    same_next.assign(nv, UINT32_MAX);
+    std::unordered_map<PositionKey, uint32_t, PositionHash> last;
+    for (uint32_t v = 0; v < nv; ++v) {
+      const PositionKey k = KeyOf(mesh.positions[v]);
+      if (auto [it, fresh] = exact.emplace(k, v); !fresh) same_next[last[k]] = v;
+      last[k] = v;
+    }
+    facing = FacingNormals(mesh.positions, mesh.indices);
+    const Box b = BoundsOf(mesh.positions);
+    diagonal = b.empty() ? 0 : b.diagonal();
     grid = std::make_unique<TriangleGrid>(mesh);
   }
 
-  Location Locate(const Vec3& at) const {
+  // `n`: the LOD vertex's facing normal (zero when unknown). Sheets that coincide but face apart
+  // (closed lips, whose "open" target moves them apart and whose jaw weights differ) are told
+  // apart by it: of the original vertices at the position, the one facing most like it; of the
+  // nearest triangles, one that faces its way when the nearest does not (within twice its
+  // distance and a hair).
+  Location Locate(const Vec3& at, const Vec3& n) const {
     Location l;
+    const bool has_n = n[0] != 0 || n[1] != 0 || n[2] != 0;
     if (auto it = exact.find(KeyOf(at)); it != exact.end()) {
       l.vertex = it->second;
       l.found = true;
+      double best = -HUGE_VAL;
+      if (has_n && same_next[l.vertex] != UINT32_MAX)
+        for (uint32_t v = it->second; v != UINT32_MAX; v = same_next[v]) {
+          const double d = double(facing[v][0]) * n[0] + double(facing[v][1]) * n[1] + double(facing[v][2]) * n[2];
+          if (d > best) best = d, l.vertex = v;
+        }
       return l;
     }
-    const TriangleGrid::Hit hit = grid->Nearest({at[0], at[1], at[2]});
+    const P3 p = {at[0], at[1], at[2]};
+    TriangleGrid::Hit hit = grid->Nearest(p);
     if (hit.triangle == UINT32_MAX) return l;
+    if (has_n) {
+      const uint32_t* t = &mesh.indices[3 * size_t(hit.triangle)];
+      const Vec3 &a = mesh.positions[t[0]], &b = mesh.positions[t[1]], &c = mesh.positions[t[2]];
+      const double u[3] = {double(b[0]) - a[0], double(b[1]) - a[1], double(b[2]) - a[2]};
+      const double w[3] = {double(c[0]) - a[0], double(c[1]) - a[1], double(c[2]) - a[2]};
+      const double f[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+      if (f[0] * n[0] + f[1] * n[1] + f[2] * n[2] < 0) {
+        const double reach = 2 * std::sqrt(hit.distance2) + 1e-6 * diagonal;
+        const TriangleGrid::Hit alt = grid->NearestFacing(p, {n[0], n[1], n[2]}, reach * reach);
+        if (alt.triangle != UINT32_MAX) hit = alt;
+      }
+    }
     for (int c = 0; c < 3; ++c) l.corners[c] = mesh.indices[3 * size_t(hit.triangle) + c], l.bary[c] = hit.bary[c];
     l.found = true;
     return l;
@@ -229,14 +285,15 @@ void SkinTransfer::Apply(Scene& lod, const std::vector<int>& source, const SkinT
         if (!ms->targets[t].normals.empty() && !p.normals.empty()) p.targets[t].normals.resize(nv);
       }
     }
+    const std::vector<Vec3> facing = FacingNormals(p.positions, p.indices);
     std::vector<uint8_t> exact(nv);
     ParallelFor(nv, threads, [&](size_t b, size_t e, unsigned) {
       for (size_t v = b; v < e; ++v) {
-        const Source::Location at = ss ? ss->Locate(p.positions[v]) : ms->Locate(p.positions[v]);
+        const Source::Location at = ss ? ss->Locate(p.positions[v], facing[v]) : ms->Locate(p.positions[v], facing[v]);
         exact[v] = at.vertex != UINT32_MAX;
         if (ss) ss->Influences(at, p.joints[v], p.weights[v]);
         if (!ms) continue;
-        const Source::Location mat = ms == ss ? at : ms->Locate(p.positions[v]);
+        const Source::Location mat = ms == ss ? at : ms->Locate(p.positions[v], facing[v]);
         for (size_t t = 0; t < p.targets.size(); ++t) {
           p.targets[t].positions[v] = Source::Delta(ms->targets[t].positions, mat);
           if (!p.targets[t].normals.empty()) p.targets[t].normals[v] = Source::Delta(ms->targets[t].normals, mat);
