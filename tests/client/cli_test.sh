@@ -233,7 +233,7 @@ python3 "$(dirname "$0")/morph_sphere.py" "$OUT/ball.gltf" && ok || bad "morph_s
 "$LODSMITH" simplify "$OUT/ball.gltf" -o "$OUT/ball-meshopt.glb" --method meshopt --ratio 0.1 > /dev/null 2>&1 && ok || bad "simplify ball --method meshopt"
 "$LODSMITH" simplify "$OUT/ball.gltf" -o "$OUT/ball-voxel.glb" --method voxel --voxel-grid 64 --ratio 0.2 > /dev/null 2>&1 && ok || bad "simplify ball --method voxel"
 "$LODSMITH" sweep "$OUT/ball.gltf" -o "$OUT/sweep-ball" --methods direct,voxel --score-grid 48 > /dev/null 2> "$OUT/sweep-ball.err" && ok || bad "sweep ball: $(cat "$OUT/sweep-ball.err")"
-python3 -c 'import json, sys; i = json.load(open(sys.argv[1]))["input"]; assert i["warnings"] == [] and i["animations"] == 1 and i["morph_sets"] == 1, i' "$OUT/sweep-ball/report.json" && ok || bad "the ball's report: warnings or morph counts"
+python3 -c 'import json, sys; i = json.load(open(sys.argv[1]))["input"]; assert i["warnings"] == [] and i["animations"] == 1 and i["morph_sets"] == 1 and i["score_poses"] == 2, i' "$OUT/sweep-ball/report.json" && ok || bad "the ball's report: warnings, morph counts or poses"
 for f in "$OUT"/ball-*.glb "$OUT"/sweep-ball/*.glb; do morphed "$f" inflate,squash && ok || bad "$f lost its morph targets"; done
 # --morph-weight steers the simplifier (0: the targets are carried but ignored), flag and spec.
 "$LODSMITH" simplify "$OUT/ball.gltf" -o "$OUT/ball-w1.glb" --ratio 0.05 --no-draco > /dev/null 2>&1 && ok || bad "simplify ball at 5%"

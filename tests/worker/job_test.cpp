@@ -16,6 +16,7 @@
 #include "io/bundle.h"
 #include "io/export.h"
 #include "io/import.h"
+#include "core/triangle_mesh.h"
 #include "metric/surface_distance.h"
 #include "test_util.h"
 
@@ -200,7 +201,7 @@ TEST(SweepJob, TextureFormatIsValidatedAndJpegEmbedsTheAtlasAsJpeg) {
   v1::SweepSpec spec;
   spec.add_methods(v1::VOXEL);
   spec.mutable_voxel()->set_grid(48);
-  spec.add_lods()->set_ratio(0.2);
+  spec.add_lods()->set_ratio(0.02);
   spec.set_score_grid(64);
   spec.set_texture_size(128);
   std::map<std::string, std::string> files[2];
@@ -389,6 +390,78 @@ TEST(SweepJob, SkinnedAssetsStaySkinnedAndSkinWeightReachesTheSimplifier) {
   std::filesystem::remove_all(dir);
 }
 
+// A morphed, animated asset (a ball whose "nose" target pushes a bump out of its side, animated
+// from 0 to 1): every LOD carries the target and its animation (local run = merged tasks), the
+// candidates are scored in the animation's poses, and simplifier.morph_weight reaches the
+// simplifier.
+TEST(SweepJob, MorphedAssetsKeepTheirTargetsAndArePosedForTheirScore) {
+  Scene ball;
+  ball.primitives.push_back(PrimitiveFromMesh(test::Sphere({0, 0, 0}, 1.0f, 48, 96), "ball"));
+  Primitive& p = ball.primitives[0];
+  p.morph_set = 0;
+  ball.morph_sets.push_back({"ball", {"nose"}, {0}});
+  MorphTarget nose;
+  for (const Vec3& q : p.positions) {
+    const double d2 = (q[0] - 1) * (q[0] - 1) + q[1] * q[1] + q[2] * q[2];  // around (1, 0, 0)
+    const float h = float(1.0 * std::exp(-d2 / 0.08));
+    nose.positions.push_back({h * q[0], h * q[1], h * q[2]});
+  }
+  p.targets = {nose};
+  AnimationTrack grow;
+  grow.node = 0;
+  grow.path = AnimationTrack::Path::kWeights;
+  grow.times = {0, 1};
+  grow.values = {0, 1};
+  ball.animations.push_back({"grow", {grow}});
+  ExportOptions eo;
+  eo.draco = false;
+  auto glb = ExportGlb(ball, eo);
+  ASSERT_TRUE(glb.ok()) << glb.status().message();
+  const auto dir = test::TempDir();
+  ASSERT_TRUE(WriteFileBytes(dir / "ball.glb", *glb).ok());
+  v1::SweepSpec spec;
+  spec.add_methods(v1::DIRECT);
+  spec.add_lods()->set_ratio(0.02);
+  spec.set_score_grid(64);
+  spec.set_adaptive(true);  // (the merge helper ranks first)
+  const JobOutput aware = ExpectMergedTasksGiveTheSameArtifacts(dir / "ball.glb", spec);
+  spec.mutable_simplifier()->set_morph_weight(0);
+  const JobOutput flat = ExpectMergedTasksGiveTheSameArtifacts(dir / "ball.glb", spec);
+  auto report_of = [](const JobOutput& o) {
+    for (const JobArtifact& a : o.artifacts)
+      if (a.name == "report.json") return nlohmann::json::parse(a.bytes);
+    return nlohmann::json();
+  };
+  const nlohmann::json ra = report_of(aware), rf = report_of(flat);
+  EXPECT_EQ(ra["input"]["morph_sets"], 1);
+  EXPECT_EQ(ra["input"]["morphed_primitives"], 1);
+  EXPECT_EQ(ra["input"]["score_poses"], 2);
+  EXPECT_EQ(ra["input"]["warnings"], nlohmann::json::array());
+  for (const JobArtifact& a : aware.artifacts) {
+    if (a.name.find(".glb") == std::string::npos) continue;
+    auto lod = ImportScene(a.name, Bytes(a.bytes.begin(), a.bytes.end()));
+    ASSERT_TRUE(lod.ok()) << lod.status().message();
+    ASSERT_EQ(lod->morph_sets.size(), 1u) << a.name;
+    EXPECT_EQ(lod->morph_sets[0].target_names, (std::vector<std::string>{"nose"})) << a.name;
+    EXPECT_EQ(lod->animations.size(), 1u) << a.name;
+    for (const Primitive& q : lod->primitives) EXPECT_EQ(q.targets.size(), 1u) << a.name;
+  }
+  // simplifier.morph_weight reaches the simplifier (other LODs), and both score well in the
+  // poses: on a sphere the quadrics keep vertices where the nose grows anyway, so the term is
+  // not what saves it here (the flat sheet of MorphTransfer.ABlendShapesBump... is where it is).
+  auto lod1 = [](const JobOutput& o) {
+    for (const JobArtifact& a : o.artifacts)
+      if (a.name == "lod1.glb") return a.bytes;
+    return std::string();
+  };
+  EXPECT_NE(lod1(aware), lod1(flat));
+  EXPECT_EQ(rf["spec"]["simplifier"]["morphWeight"], 0);
+  const double sa = ra["candidates"][0]["score"], sf = rf["candidates"][0]["score"];
+  EXPECT_GT(sa, 0.95);
+  EXPECT_GT(sf, 0.95);
+  std::filesystem::remove_all(dir);
+}
+
 // simplifier.keep_parts and simplifier.lock_border reach the simplifiers of every setting. spider.obj
 // (one body, its legs separate parts) at 5%: with parts removed direct reaches the target, with
 // every part kept it stops at the parts' floors above it. An open sheet at 10%: with the border
@@ -413,7 +486,7 @@ TEST(SweepJob, SimplifierSettingsKeepPartsAndLockTheBorder) {
   };
   v1::SweepSpec spec;
   spec.add_methods(v1::DIRECT);
-  spec.add_lods()->set_ratio(0.05);
+  spec.add_lods()->set_ratio(0.02);
   spec.set_score_grid(64);
   const JobOutput removed = run(models / "OBJ" / "spider.obj", spec);
   spec.mutable_simplifier()->set_keep_parts(true);

@@ -458,5 +458,38 @@ TEST(MorphTransfer, CoincidentSheetsFacingApartKeepTheirOwnDisplacementsAndWeigh
   }
 }
 
+// Poses carry morph weights: a weights track of four targets interpolates each weight linearly
+// (not as a quaternion), and the posed mesh adds the weighted displacements (before skinning).
+TEST(SkinPose, MorphWeightsAreSampledAndDisplaceThePosedMesh) {
+  Scene s;
+  s.primitives.push_back(test::FlatGrid(2));
+  s.morph_sets.push_back({"face", {"a", "b", "c", "d"}, {0, 0, 0, 0.5f}});
+  Primitive& p = s.primitives[0];
+  p.morph_set = 0;
+  for (int t = 0; t < 4; ++t) {
+    MorphTarget m;
+    m.positions.assign(p.positions.size(), Vec3{0, 0, 0});
+    m.positions[0] = {0, 0, float(1 << t)};  // target t lifts vertex 0 by 2^t
+    p.targets.push_back(m);
+  }
+  AnimationTrack w;
+  w.node = 0;
+  w.path = AnimationTrack::Path::kWeights;
+  w.times = {0, 2};
+  w.values = {0, 0, 0, 0, 1, 0.5f, 0, 0.2f};
+  s.animations = {{"talk", {w}}};
+  const SkinPose pose = PoseAt(s, 0, 1.0);
+  ASSERT_EQ(pose.morph_weights.size(), 1u);
+  ASSERT_EQ(pose.morph_weights[0].size(), 4u);
+  const double expected[4] = {0.5, 0.25, 0, 0.1};
+  for (int t = 0; t < 4; ++t) EXPECT_NEAR(pose.morph_weights[0][t], expected[t], 1e-6) << t;
+  const TriangleMesh posed = PosedMesh(s, pose);
+  EXPECT_NEAR(posed.positions[0][2], 0.5 * 1 + 0.25 * 2 + 0.1 * 8, 1e-6);
+  EXPECT_EQ(posed.positions[1], p.positions[1]);
+  // Without an animation: the default weights; and poses are sampled for a morphed scene.
+  EXPECT_NEAR(PosedMesh(s, PoseAt(s, 9, 0)).positions[0][2], 0.5 * 8, 1e-6);
+  EXPECT_EQ(AnimationPoses(s, 2).size(), 2u);
+}
+
 }  // namespace
 }  // namespace lodsmith

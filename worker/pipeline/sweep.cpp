@@ -105,8 +105,8 @@ struct SweepContext::Impl {
   // The scoring solids and surface samples, built on first use (References()).
   mutable std::once_flag references_once;
   mutable Status references_status;
-  // A skinned, animated original (kScorePoses): its poses, the posed original's solid in each,
-  // and its skinned surfaces to skin the candidates from.
+  // A skinned or morphed, animated original (kScorePoses): its poses, the posed original's solid
+  // in each, and its skinned and morphed surfaces to deform the candidates from.
   std::vector<SkinPose> poses;
   std::vector<ScoreReference> posed_references;
   std::unique_ptr<SkinTransfer> skin;
@@ -131,7 +131,7 @@ struct SweepContext::Impl {
     SkinTransferOptions to;
     to.threads = 1;
     to.skeleton = false;
-    to.morphs = false;  // scored in the skeleton's poses only
+    to.morphs = true;  // the poses' morph weights displace the candidate too (nothing without targets)
     skin->Apply(candidate, source, to);
     double sum = r.score;
     for (size_t k = 0; k < poses.size(); ++k) {

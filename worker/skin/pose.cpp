@@ -24,7 +24,7 @@ M4 Trs(const std::array<double, 3>& t, std::array<double, 4> q, const std::array
   return m;
 }
 
-// The track's value at `time` (components 3 or 4) into `out`.
+// The track's value at `time` (`components` per key: 3, 4, or one per morph target) into `out`.
 void Sample(const AnimationTrack& t, double time, int components, double* out) {
   const size_t n = t.times.size();
   const size_t per_key = t.interpolation == AnimationTrack::Interpolation::kCubicSpline ? 3 : 1;
@@ -53,7 +53,7 @@ void Sample(const AnimationTrack& t, double time, int components, double* out) {
       return;
     }
     case AnimationTrack::Interpolation::kLinear:
-      if (components == 4) {  // spherical, the shorter way
+      if (t.path == AnimationTrack::Path::kRotation) {  // spherical, the shorter way
         double a[4], b[4], dot = 0;
         for (int c = 0; c < 4; ++c) a[c] = value(k, c), b[c] = value(k + 1, c), dot += a[c] * b[c];
         if (dot < 0)
@@ -79,9 +79,7 @@ SkinPose PoseAt(const Scene& scene, size_t animation, double time) {
     translation[i] = scene.nodes[i].translation, rotation[i] = scene.nodes[i].rotation, scale[i] = scene.nodes[i].scale;
   if (animation < scene.animations.size())
     for (const AnimationTrack& t : scene.animations[animation].tracks) {
-      // Morph weights do not move the skeleton (the poses are the joints'; the LODs carry the
-      // targets themselves, see skin_transfer.h).
-      if (t.path == AnimationTrack::Path::kWeights) continue;
+      if (t.path == AnimationTrack::Path::kWeights) continue;  // below
       if (t.node < 0 || size_t(t.node) >= scene.nodes.size() || t.times.empty()) continue;
       const size_t n = size_t(t.node);
       switch (t.path) {
@@ -98,6 +96,15 @@ SkinPose PoseAt(const Scene& scene, size_t animation, double time) {
     world[i] = n.parent >= 0 && size_t(n.parent) < i ? MulMat4(world[size_t(n.parent)], local) : local;
   }
   SkinPose pose;
+  for (const MorphSet& m : scene.morph_sets) pose.morph_weights.emplace_back(m.weights.begin(), m.weights.end());
+  if (animation < scene.animations.size())
+    for (const AnimationTrack& t : scene.animations[animation].tracks) {
+      if (t.path != AnimationTrack::Path::kWeights || t.node < 0 || size_t(t.node) >= scene.morph_sets.size() || t.times.empty()) continue;
+      std::vector<double>& w = pose.morph_weights[size_t(t.node)];
+      const size_t per_key = t.interpolation == AnimationTrack::Interpolation::kCubicSpline ? 3 : 1;
+      if (w.empty() || t.values.size() != t.times.size() * per_key * w.size()) continue;
+      Sample(t, time, int(w.size()), w.data());
+    }
   for (const Skin& s : scene.skins) {
     std::vector<M4> m(s.joints.size());
     for (size_t j = 0; j < s.joints.size(); ++j) {
@@ -112,7 +119,7 @@ SkinPose PoseAt(const Scene& scene, size_t animation, double time) {
 
 std::vector<SkinPose> AnimationPoses(const Scene& scene, size_t count) {
   std::vector<SkinPose> poses;
-  if (scene.skins.empty()) return poses;
+  if (scene.skins.empty() && scene.morph_sets.empty()) return poses;
   for (size_t a = 0; a < scene.animations.size() && poses.size() < count; ++a) {
     double lo = HUGE_VAL, hi = -HUGE_VAL;
     for (const AnimationTrack& t : scene.animations[a].tracks)
@@ -130,8 +137,18 @@ TriangleMesh PosedMesh(const Scene& scene, const SkinPose& pose) {
     const uint32_t base = uint32_t(out.positions.size());
     const bool skinned = p.skin >= 0 && size_t(p.skin) < pose.joint_matrices.size() && p.joints.size() == p.positions.size() &&
                          p.weights.size() == p.positions.size();
+    const std::vector<double>* morph = p.morph_set >= 0 && size_t(p.morph_set) < pose.morph_weights.size() &&
+                                               pose.morph_weights[size_t(p.morph_set)].size() == p.targets.size()
+                                           ? &pose.morph_weights[size_t(p.morph_set)]
+                                           : nullptr;
     for (size_t v = 0; v < p.positions.size(); ++v) {
-      const Vec3& q = p.positions[v];
+      Vec3 q = p.positions[v];
+      if (morph)  // the targets first, then the skin (glTF's order)
+        for (size_t t = 0; t < p.targets.size(); ++t) {
+          const double w = (*morph)[t];
+          if (w == 0 || p.targets[t].positions.size() != p.positions.size()) continue;
+          for (int k = 0; k < 3; ++k) q[k] = float(q[k] + w * p.targets[t].positions[v][k]);
+        }
       if (!skinned) {
         out.positions.push_back(q);
         continue;
