@@ -403,7 +403,7 @@ TEST(SweepJob, MorphedAssetsKeepTheirTargetsAndArePosedForTheirScore) {
   MorphTarget nose;
   for (const Vec3& q : p.positions) {
     const double d2 = (q[0] - 1) * (q[0] - 1) + q[1] * q[1] + q[2] * q[2];  // around (1, 0, 0)
-    const float h = float(1.0 * std::exp(-d2 / 0.08));
+    const float h = float(1.0 * std::exp(-d2 / 0.05));
     nose.positions.push_back({h * q[0], h * q[1], h * q[2]});
   }
   p.targets = {nose};
