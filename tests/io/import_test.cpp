@@ -927,6 +927,19 @@ TEST(ImageCodec, AJpegsMetadataIsNeverParsed) {
   if (!c.ok()) {
     EXPECT_FALSE(c.status().message().empty());
   }
+  // Nor after a scan: a progressive JPEG has segments between its scans, which libjpeg reads as
+  // it decodes (fuzz_image: an ICC profile after the first scan). The same profile put before
+  // the end marker is gone from the bytes kept for export, and the pixels are the same.
+  Bytes late(jpeg.begin(), jpeg.end() - 2);
+  const Bytes app2(jpeg.begin() + std::ptrdiff_t(icc - 4), jpeg.begin() + std::ptrdiff_t(icc - 2 + (size_t(jpeg[icc - 2]) << 8 | jpeg[icc - 1])));
+  ASSERT_EQ(app2[0], 0xFF);
+  ASSERT_EQ(app2[1], 0xE2);
+  late.insert(late.end(), app2.begin(), app2.end());
+  late.insert(late.end(), {0xFF, 0xD9});
+  auto e = DecodeImage(late, "late.jpg", {});
+  ASSERT_TRUE(e.ok()) << e.status().ToString();
+  EXPECT_EQ(e->pixels, a->pixels);
+  EXPECT_EQ(std::string(e->encoded.begin(), e->encoded.end()).find("ICC_PROFILE"), std::string::npos);
   // A segment that runs past the file is refused by name.
   Bytes cut(jpeg.begin(), jpeg.begin() + std::ptrdiff_t(icc + 20));
   auto d = DecodeImage(cut, "cut.jpg", {});

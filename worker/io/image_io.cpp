@@ -128,9 +128,9 @@ StatusOr<Bytes> CheckedPng(const Bytes& b, const std::string& name) {
 // A JPEG without its metadata segments (APP1 Exif/XMP, APP2 ICC profile, APP13 Photoshop):
 // OpenImageIO 2.4 parses them unchecked, and a malformed ICC profile made it read past the
 // profile (decode_icc_profile, SEGV: found by fuzz_image); lodsmith uses none of them, and the
-// pixels do not depend on them (JFIF's APP0 and Adobe's APP14, which can, stay). The segments
-// before the scan are walked by their lengths; from the scan on the bytes are copied as they are.
-// Other formats come back unchanged.
+// pixels do not depend on them (JFIF's APP0 and Adobe's APP14, which can, stay). Segments are
+// walked by their lengths, before the first scan and between scans (a progressive JPEG's), up to
+// the end marker; the rest is copied as it is. Other formats come back unchanged.
 StatusOr<Bytes> CheckedJpeg(const Bytes& b, const std::string& name) {
   if (b.size() < 4 || b[0] != 0xFF || b[1] != 0xD8) return b;
   Bytes out(b.begin(), b.begin() + 2);
@@ -163,7 +163,7 @@ StatusOr<Bytes> CheckedJpeg(const Bytes& b, const std::string& name) {
       i += 2;
       continue;
     }
-    if (marker == 0xDA || marker == 0xD9) break;  // the scan (or the end): copied as it is
+    if (marker == 0xD9) break;  // the end: the rest goes as it is
     if (i + 4 > b.size()) return InvalidArgument("image '" + name + "': truncated JPEG (a segment header past the end)");
     const size_t len = size_t(b[i + 2]) << 8 | b[i + 3];
     if (len < 2 || i + 2 + len > b.size()) {
@@ -175,6 +175,17 @@ StatusOr<Bytes> CheckedJpeg(const Bytes& b, const std::string& name) {
     const bool metadata = marker == 0xE1 || marker == 0xE2 || marker == 0xED;
     if (!metadata) out.insert(out.end(), b.begin() + i, b.begin() + i + 2 + len);
     i += 2 + len;
+    if (marker == 0xDA) {
+      // A scan's entropy-coded data, copied up to the next marker: FF 00 (a stuffed FF), FF FF
+      // (fill) and RSTn belong to it. A progressive JPEG has more segments between its scans,
+      // metadata among them, which libjpeg reads when it decodes and OpenImageIO then parses
+      // (found by fuzz_image: an ICC profile after the first scan).
+      size_t e = i;
+      while (e + 1 < b.size() && !(b[e] == 0xFF && b[e + 1] != 0x00 && b[e + 1] != 0xFF && !(b[e + 1] >= 0xD0 && b[e + 1] <= 0xD7))) ++e;
+      if (e + 1 >= b.size()) e = b.size();
+      out.insert(out.end(), b.begin() + i, b.begin() + e);
+      i = e;
+    }
   }
   if (i < b.size()) out.insert(out.end(), b.begin() + i, b.end());
   return out;
