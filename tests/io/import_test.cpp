@@ -666,6 +666,12 @@ TEST(ImportBad, PngChunksPastTheFileAreRefusedAndTextChunksDropped) {
   EXPECT_EQ(commented->pixels, plain->pixels);
   const std::string embedded(commented->encoded.begin(), commented->encoded.end());
   EXPECT_EQ(embedded.find("tEXt"), std::string::npos);  // the embedded PNG has it dropped too
+  // An Exif chunk (OpenImageIO's own Exif parser would read it) is dropped as well.
+  const std::string exif = std::string("MM") + '\0' + '*' + "\xff\xff\xff\xf0";
+  auto with_exif = DecodeImage(with_chunk("eXIf", uint32_t(exif.size()), exif), "exif.png", limits);
+  ASSERT_TRUE(with_exif.ok()) << with_exif.status().ToString();
+  EXPECT_EQ(with_exif->pixels, plain->pixels);
+  EXPECT_EQ(std::string(with_exif->encoded.begin(), with_exif->encoded.end()).find("eXIf"), std::string::npos);
   Bytes truncated(png.begin(), png.begin() + png.size() / 2);
   EXPECT_FALSE(DecodeImage(truncated, "truncated.png", limits).ok());
 }
@@ -720,6 +726,34 @@ std::string Base64Encode(const Bytes& b) {
 const char* kWebpSamples[3][2] = {{"lossy", "UklGRiIAAABXRUJQVlA4IBYAAAAwAQCdASoBAAEADsD+JaQAA3AAAAAA"},
                                   {"lossless", "UklGRhoAAABXRUJQVlA4TA0AAAAvAAAAEAcQERGIiP4HAA=="},
                                   {"alpha", "UklGRkoAAABXRUJQVlA4WAoAAAAQAAAAAAAAAAAAQUxQSAwAAAARBxAR/Q9ERP8DAABWUDggGAAAABQBAJ0BKgEAAQAAAP4AAA3AAP7mtQAAAA=="}};
+
+// A WebP's metadata chunks (EXIF, XMP, ICCP) never reach OpenImageIO's Exif and ICC parsers:
+// the alpha sample with a garbage EXIF chunk (and its VP8X flag) decodes to the sample's pixels;
+// a chunk running past the file is refused by name.
+TEST(ImageCodec, AWebpsMetadataIsNeverParsed) {
+  const Bytes plain = Base64(kWebpSamples[2][1]);
+  ASSERT_EQ(std::string(plain.begin() + 12, plain.begin() + 16), "VP8X");
+  Bytes with = plain;
+  with[20] |= 0x08;  // EXIF
+  const char garbage[] = "Exif\0\0MM\0*\xff\xff\xff\xf0";
+  const uint32_t n = sizeof garbage - 1;
+  with.insert(with.end(), {'E', 'X', 'I', 'F', uint8_t(n), 0, 0, 0});
+  with.insert(with.end(), garbage, garbage + n);
+  if (n & 1) with.push_back(0);
+  const uint32_t riff = uint32_t(with.size() - 8);
+  for (int k = 0; k < 4; ++k) with[4 + k] = uint8_t(riff >> (8 * k));
+  auto a = DecodeImage(plain, "plain.webp", {});
+  auto b = DecodeImage(with, "exif.webp", {});
+  ASSERT_TRUE(a.ok()) << a.status().ToString();
+  ASSERT_TRUE(b.ok()) << b.status().ToString();
+  EXPECT_EQ(a->pixels, b->pixels);
+  Bytes cut = with;
+  cut[with.size() - n - (n & 1) - 4] = 0x7f;  // the EXIF chunk's length, now 127
+  auto c = DecodeImage(cut, "cut.webp", {});
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.status().message().find("WebP chunk 'EXIF' declares 127 bytes, past the end of the file"), std::string::npos)
+      << c.status().message();
+}
 
 TEST(ImageCodec, WebpDecodesAndAWebpBombIsRefusedFromItsHeader) {
   for (const auto& [name, b64] : kWebpSamples) {

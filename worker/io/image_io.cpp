@@ -103,8 +103,9 @@ bool SniffDimensions(const Bytes& b, uint64_t& w, uint64_t& h) {
 
 // A PNG's chunk list checked before libpng sees it: every chunk must fit in the file (libpng
 // allocates a chunk's declared length before reading it: found by fuzz_image, 2 GB for a 199-byte
-// file), and the text and ICC chunks are dropped (compressed, so a small file can inflate them
-// without bound; lodsmith reads none of them). Other formats come back unchanged.
+// file), and the text, ICC and Exif chunks are dropped (compressed, so a small file can inflate
+// them without bound, or parsed by OpenImageIO's own Exif and ICC readers, which crash on
+// malformed ones; lodsmith reads none of them). Other formats come back unchanged.
 StatusOr<Bytes> CheckedPng(const Bytes& b, const std::string& name) {
   if (b.size() < 8 || std::memcmp(b.data(), "\x89PNG\r\n\x1a\n", 8) != 0) return b;
   auto be32 = [&](size_t i) { return uint64_t(b[i]) << 24 | uint64_t(b[i + 1]) << 16 | uint64_t(b[i + 2]) << 8 | b[i + 3]; };
@@ -117,7 +118,7 @@ StatusOr<Bytes> CheckedPng(const Bytes& b, const std::string& name) {
     if (len > b.size() - i - 12)
       return InvalidArgument("image '" + name + "': PNG chunk '" + ValidUtf8(type) + "' declares " + std::to_string(len) +
                              " bytes, past the end of the file");
-    const bool drop = type == "tEXt" || type == "zTXt" || type == "iTXt" || type == "iCCP";
+    const bool drop = type == "tEXt" || type == "zTXt" || type == "iTXt" || type == "iCCP" || type == "eXIf";
     if (!drop) out.insert(out.end(), b.begin() + i, b.begin() + i + 12 + len);
     i += 12 + len;
     if (type == "IEND") break;
@@ -191,6 +192,30 @@ StatusOr<Bytes> CheckedJpeg(const Bytes& b, const std::string& name) {
   return out;
 }
 
+// A WebP without its metadata chunks (EXIF, XMP, ICCP), which OpenImageIO hands to its own Exif
+// and ICC parsers (the ones that crashed on a JPEG's), and whose VP8X flags then say so; every
+// chunk must fit in the file. The RIFF size is the kept bytes'. Other formats come back unchanged.
+StatusOr<Bytes> CheckedWebp(const Bytes& b, const std::string& name) {
+  if (b.size() < 12 || std::memcmp(b.data(), "RIFF", 4) != 0 || std::memcmp(&b[8], "WEBP", 4) != 0) return b;
+  auto le32 = [&](size_t i) { return uint64_t(b[i]) | uint64_t(b[i + 1]) << 8 | uint64_t(b[i + 2]) << 16 | uint64_t(b[i + 3]) << 24; };
+  Bytes out(b.begin(), b.begin() + 12);
+  out.reserve(b.size());
+  for (size_t i = 12; i + 8 <= b.size();) {
+    const uint64_t len = le32(i + 4);
+    const std::string type(reinterpret_cast<const char*>(&b[i]), 4);
+    if (len > b.size() - i - 8)
+      return InvalidArgument("image '" + name + "': WebP chunk '" + ValidUtf8(type) + "' declares " + std::to_string(len) +
+                             " bytes, past the end of the file");
+    const size_t end = std::min<size_t>(b.size(), i + 8 + len + (len & 1));  // chunks are padded to even sizes
+    if (type != "EXIF" && type != "XMP " && type != "ICCP") out.insert(out.end(), b.begin() + i, b.begin() + end);
+    i = end;
+  }
+  if (out.size() >= 21 && std::memcmp(&out[12], "VP8X", 4) == 0) out[20] &= uint8_t(~(0x20 | 0x08 | 0x04));  // ICC, EXIF, XMP
+  const uint64_t riff = out.size() - 8;
+  for (int k = 0; k < 4; ++k) out[4 + k] = uint8_t(riff >> (8 * k));
+  return out;
+}
+
 // liblodsmith_oiio.so, loaded once on first use: beside the executable (the build tree, bin/) or
 // in ../lib/lodsmith/ from it (an installed layout such as the container's /usr/local).
 struct Codec {
@@ -257,7 +282,8 @@ StatusOr<Image> DecodeImage(const Bytes& file, const std::string& name_hint, con
     return InvalidArgument("image '" + name_hint + "' is not a format lodsmith reads (" + kReadFormats + ")");
   if (uint64_t w = 0, h = 0; SniffDimensions(file, w, h)) RETURN_IF_ERROR(CheckDimensions(w, h, name_hint, limits));
   ASSIGN_OR_RETURN(const Bytes png, CheckedPng(file, name_hint));
-  ASSIGN_OR_RETURN(const Bytes bytes, CheckedJpeg(png, name_hint));
+  ASSIGN_OR_RETURN(const Bytes jpeg, CheckedJpeg(png, name_hint));
+  ASSIGN_OR_RETURN(const Bytes bytes, CheckedWebp(jpeg, name_hint));
   const Codec& codec = LoadCodec();
   if (!codec.decode) return Internal("image '" + name_hint + "': " + codec.error);
   struct Accept {
