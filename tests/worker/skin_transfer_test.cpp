@@ -319,6 +319,14 @@ TEST(MorphTransfer, AVoxelRemeshTakesTheMorphAtItsNearestPointAndAmbiguousSetsNo
     for (int k = 0; k < 3; ++k) worst = std::max(worst, double(std::abs(p.targets[0].positions[v][k] - inflate(p.positions[v])[k])));
   EXPECT_LT(worst, 0.01) << "of a displacement of 0.1";
 
+  // The remesh's simplifier input carries the displacements for the morph term, unless they
+  // would pass the cap (then only the LODs get them).
+  TriangleMesh remesh;
+  remesh.positions = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  remesh.indices = {0, 1, 2};
+  EXPECT_EQ(VoxelSimplifierInput(ball, remesh).targets.size(), 1u);
+  EXPECT_TRUE(VoxelSimplifierInput(ball, remesh, 0, 8).targets.empty());  // 3 vertices x 1 target x 3 > 8
+
   Scene two = ball;
   two.primitives.push_back(PrimitiveFromMesh(test::Sphere({3, 0, 0}, 1.0f), "other"));
   AddMorph(two, 1, "other", inflate);

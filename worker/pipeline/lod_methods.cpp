@@ -1,5 +1,7 @@
 #include "pipeline/lod_methods.h"
 
+#include <algorithm>
+
 #include "core/triangle_mesh.h"
 #include "simplify/meshopt_method.h"
 #include "skin/skin_transfer.h"
@@ -58,12 +60,18 @@ StatusOr<MethodResult> RunMethod(const Scene& original, const std::vector<size_t
   return InvalidArgument("unknown method");
 }
 
-Primitive VoxelSimplifierInput(const Scene& original, TriangleMesh remesh, unsigned threads) {
+Primitive VoxelSimplifierInput(const Scene& original, TriangleMesh remesh, unsigned threads, uint64_t max_morph_values) {
   Scene s;
   s.primitives.push_back(PrimitiveFromMesh(std::move(remesh), "voxel"));
   if (!original.skins.empty() || !original.morph_sets.empty()) {  // influences and displacements for the simplifier's cost
     SkinTransferOptions o;
     o.threads = threads;
+    // The displacements cost the remesh's vertices x its targets x 12 bytes, held as long as a
+    // sweep keeps the remesh: past `max_morph_values` the voxel simplifier goes without the
+    // morph term (its LODs still get their targets, LodScene).
+    size_t targets = 0;
+    for (const MorphSet& m : original.morph_sets) targets = std::max(targets, m.weights.size());
+    o.morphs = uint64_t(s.primitives[0].positions.size()) * targets * 3 <= max_morph_values;
     TransferSkin(original, s, {}, o);
   }
   return std::move(s.primitives[0]);

@@ -3,6 +3,7 @@
 // `meshopt` (meshoptimizer on the welded original). Targets are triangle counts of the output.
 #pragma once
 
+#include <cstdint>
 #include <functional>
 #include <string>
 #include <vector>
@@ -40,7 +41,11 @@ StatusOr<MethodResult> RunMethod(const Scene& original, const std::vector<size_t
 // weights read off a skinned original and morph displacements off a morphed one (TransferSkin),
 // so the simplifier's skinning and morph terms keep the vertices its joints bend and its blend
 // shapes move on there too.
-Primitive VoxelSimplifierInput(const Scene& original, TriangleMesh remesh, unsigned threads = 0);
+// Displacements are carried up to `max_morph_values` components (3 per vertex and target; the
+// default 2^25 is 128 MiB), past which the simplifier goes without its morph term there.
+inline constexpr uint64_t kMaxVoxelMorphValues = uint64_t(1) << 25;
+Primitive VoxelSimplifierInput(const Scene& original, TriangleMesh remesh, unsigned threads = 0,
+                               uint64_t max_morph_values = kMaxVoxelMorphValues);
 
 // The LOD as a Scene: with `textured`, the original's materials, textures, images and samplers;
 // otherwise one untextured primitive per LOD primitive. A skinned original's skeleton and
