@@ -753,6 +753,12 @@ TEST(ImageCodec, AWebpsMetadataIsNeverParsed) {
   ASSERT_FALSE(c.ok());
   EXPECT_NE(c.status().message().find("WebP chunk 'EXIF' declares 127 bytes, past the end of the file"), std::string::npos)
       << c.status().message();
+  // Bytes after the RIFF size are not chunks (libwebp ignores them): still the same pixels.
+  Bytes trailing = with;
+  trailing.insert(trailing.end(), {'J', 'U', 'N', 'K', 0xff, 0xff, 0xff, 0x7f, 1, 2, 3});
+  auto d = DecodeImage(trailing, "trailing.webp", {});
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  EXPECT_EQ(d->pixels, a->pixels);
 }
 
 TEST(ImageCodec, WebpDecodesAndAWebpBombIsRefusedFromItsHeader) {

@@ -198,15 +198,17 @@ StatusOr<Bytes> CheckedJpeg(const Bytes& b, const std::string& name) {
 StatusOr<Bytes> CheckedWebp(const Bytes& b, const std::string& name) {
   if (b.size() < 12 || std::memcmp(b.data(), "RIFF", 4) != 0 || std::memcmp(&b[8], "WEBP", 4) != 0) return b;
   auto le32 = [&](size_t i) { return uint64_t(b[i]) | uint64_t(b[i + 1]) << 8 | uint64_t(b[i + 2]) << 16 | uint64_t(b[i + 3]) << 24; };
+  // The chunks the RIFF header's size covers (bytes after it are ignored by libwebp, and dropped).
+  const size_t riff_end = size_t(std::min<uint64_t>(b.size(), 8 + le32(4)));
   Bytes out(b.begin(), b.begin() + 12);
   out.reserve(b.size());
-  for (size_t i = 12; i + 8 <= b.size();) {
+  for (size_t i = 12; i + 8 <= riff_end;) {
     const uint64_t len = le32(i + 4);
     const std::string type(reinterpret_cast<const char*>(&b[i]), 4);
-    if (len > b.size() - i - 8)
+    if (len > riff_end - i - 8)
       return InvalidArgument("image '" + name + "': WebP chunk '" + ValidUtf8(type) + "' declares " + std::to_string(len) +
                              " bytes, past the end of the file");
-    const size_t end = std::min<size_t>(b.size(), i + 8 + len + (len & 1));  // chunks are padded to even sizes
+    const size_t end = std::min<size_t>(riff_end, i + 8 + len + (len & 1));  // chunks are padded to even sizes
     if (type != "EXIF" && type != "XMP " && type != "ICCP") out.insert(out.end(), b.begin() + i, b.begin() + end);
     i = end;
   }
