@@ -358,13 +358,7 @@ class GlbWriter {
         jp["extensions"] = {{"KHR_draco_mesh_compression", {{"bufferView", view}, {"attributes", ext_attrs}}}};
       } else {
         const size_t n = p.positions.size();
-        std::vector<float> flat(n * 3);
-        for (size_t i = 0; i < n; ++i)
-          for (int k = 0; k < 3; ++k) flat[i * 3 + k] = p.positions[i][k];
-        json pos = {{"bufferView", glb.AddView(p.positions.data(), n * sizeof(Vec3), kArrayBuffer)},
-                    {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}};
-        pos.update(MinMaxAccessor(flat, n));
-        attrs["POSITION"] = glb.AddAccessor(pos);
+        attrs["POSITION"] = AddBoundedVec3(p.positions);
         if (!p.normals.empty())
           attrs["NORMAL"] = glb.AddAccessor({{"bufferView", glb.AddView(p.normals.data(), n * sizeof(Vec3), kArrayBuffer)},
                                              {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}});
@@ -403,13 +397,7 @@ class GlbWriter {
         json targets = json::array();
         const size_t n = p.positions.size();
         for (const MorphTarget& t : p.targets) {
-          std::vector<float> flat(n * 3);
-          for (size_t i = 0; i < n; ++i)
-            for (int k = 0; k < 3; ++k) flat[i * 3 + k] = t.positions[i][k];
-          json pos = {{"bufferView", glb.AddView(t.positions.data(), n * sizeof(Vec3), kArrayBuffer)},
-                      {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}};
-          pos.update(MinMaxAccessor(flat, n));
-          json jt = {{"POSITION", glb.AddAccessor(pos)}};
+          json jt = {{"POSITION", AddBoundedVec3(t.positions)}};
           if (!t.normals.empty() && !p.normals.empty())
             jt["NORMAL"] = glb.AddAccessor({{"bufferView", glb.AddView(t.normals.data(), n * sizeof(Vec3), kArrayBuffer)},
                                             {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}});
@@ -428,6 +416,18 @@ class GlbWriter {
     meshes.push_back(std::move(mesh));
     mesh_morph_set_.push_back(morph_set);
     return int(meshes.size() - 1);
+  }
+
+  // A float VEC3 vertex accessor with the min and max glTF requires of positions (and of morph
+  // targets' position displacements).
+  int AddBoundedVec3(const std::vector<Vec3>& v) {
+    std::vector<float> flat(v.size() * 3);
+    for (size_t i = 0; i < v.size(); ++i)
+      for (int k = 0; k < 3; ++k) flat[i * 3 + k] = v[i][k];
+    json a = {{"bufferView", glb.AddView(v.data(), v.size() * sizeof(Vec3), kArrayBuffer)},
+              {"componentType", kFloat}, {"count", v.size()}, {"type", "VEC3"}};
+    a.update(MinMaxAccessor(flat, v.size()));
+    return glb.AddAccessor(a);
   }
 
   // The scene's primitives as mesh nodes, one per skin (skinned first, then the static ones; a

@@ -1,6 +1,7 @@
 #include "skin/skin_transfer.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -24,6 +25,13 @@ struct PositionHash {
     return size_t(h);
   }
 };
+// Triangle (a, b, c)'s winding normal (b - a) x (c - a), 2 x area long.
+std::array<double, 3> WindingNormal(const Vec3& a, const Vec3& b, const Vec3& c) {
+  const double u[3] = {double(b[0]) - a[0], double(b[1]) - a[1], double(b[2]) - a[2]};
+  const double w[3] = {double(c[0]) - a[0], double(c[1]) - a[1], double(c[2]) - a[2]};
+  return {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+}
+
 // Per vertex, the sum of its triangles' winding normals (length 2 x area each): which way the
 // surface there faces, from the geometry alone (files' normals can be smoothed across sheets).
 std::vector<Vec3> FacingNormals(const std::vector<Vec3>& positions, const std::vector<uint32_t>& indices) {
@@ -31,10 +39,7 @@ std::vector<Vec3> FacingNormals(const std::vector<Vec3>& positions, const std::v
   for (size_t t = 0; t + 2 < indices.size(); t += 3) {
     const uint32_t i[3] = {indices[t], indices[t + 1], indices[t + 2]};
     if (i[0] >= positions.size() || i[1] >= positions.size() || i[2] >= positions.size()) continue;
-    const Vec3 &a = positions[i[0]], &b = positions[i[1]], &c = positions[i[2]];
-    const double u[3] = {double(b[0]) - a[0], double(b[1]) - a[1], double(b[2]) - a[2]};
-    const double w[3] = {double(c[0]) - a[0], double(c[1]) - a[1], double(c[2]) - a[2]};
-    const double f[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+    const std::array<double, 3> f = WindingNormal(positions[i[0]], positions[i[1]], positions[i[2]]);
     for (uint32_t v : i)
       for (int k = 0; k < 3; ++k) out[v][k] += float(f[k]);
   }
@@ -134,10 +139,7 @@ struct SkinTransfer::Source {
     if (hit.triangle == UINT32_MAX) return l;
     if (has_n) {
       const uint32_t* t = &mesh.indices[3 * size_t(hit.triangle)];
-      const Vec3 &a = mesh.positions[t[0]], &b = mesh.positions[t[1]], &c = mesh.positions[t[2]];
-      const double u[3] = {double(b[0]) - a[0], double(b[1]) - a[1], double(b[2]) - a[2]};
-      const double w[3] = {double(c[0]) - a[0], double(c[1]) - a[1], double(c[2]) - a[2]};
-      const double f[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+      const std::array<double, 3> f = WindingNormal(mesh.positions[t[0]], mesh.positions[t[1]], mesh.positions[t[2]]);
       if (f[0] * n[0] + f[1] * n[1] + f[2] * n[2] < 0) {
         const double reach = 2 * std::sqrt(hit.distance2) + 1e-6 * diagonal;
         const TriangleGrid::Hit alt = grid->NearestFacing(p, {n[0], n[1], n[2]}, reach * reach);
