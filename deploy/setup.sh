@@ -13,6 +13,7 @@ PKGS=(
   libsqlite3-dev libssl-dev openssl libhiredis-dev redis-server libcpp-httplib-dev
   libmeshoptimizer-dev libopenvdb-dev libboost-iostreams-dev assimp-testmodels
   clang libclang-rt-14-dev llvm-14 python3 python3-yaml
+  gltfpack  # the tests pack real assets with it (EXT_meshopt_compression)
 )
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi

@@ -64,6 +64,16 @@ json.dump({"asset": {"version": "2.0"}, "extensionsUsed": ["EXT_texture_webp"], 
 glb_check "$OUT/webp.glb" 'assert j["images"][0]["mimeType"] == "image/png", j["images"]
 assert "EXT_texture_webp" not in json.dumps(j)' && ok || bad "WebP texture not written back as PNG"
 node "$VALIDATE" "$OUT/webp.glb" > /dev/null && ok || bad "the WebP asset's GLB does not validate"
+# A gltfpack file (Debian's gltfpack: EXT_meshopt_compression over KHR_mesh_quantization, both
+# required): simplified and scored like its original, the LODs valid.
+if gltfpack -i "$M/OBJ/WusonOBJ.obj" -o "$OUT/wuson_packed.glb" -cc > /dev/null 2>&1; then ok; else bad "gltfpack (deploy/setup.sh installs it)"; fi
+glb_check "$OUT/wuson_packed.glb" 'assert "EXT_meshopt_compression" in j["extensionsRequired"], j.get("extensionsRequired")' && ok || bad "gltfpack wrote no EXT_meshopt_compression"
+[ "$(triangles "$OUT/wuson_packed.glb")" = "$(triangles "$M/OBJ/WusonOBJ.obj")" ] && ok || bad "the packed Wuson's triangle count differs"
+"$LODSMITH" simplify "$OUT/wuson_packed.glb" -o "$OUT/wuson_packed_lod.glb" --ratio 0.5,0.1 > /dev/null 2>&1 && ok || bad "simplify of a gltfpack file"
+node "$VALIDATE" "$OUT"/wuson_packed_lod-lod*.glb > /dev/null && ok || bad "the gltfpack file's LODs do not validate"
+s=$("$LODSMITH" score "$M/OBJ/WusonOBJ.obj" "$OUT/wuson_packed.glb" --grid 128 | tail -1)
+python3 -c "import sys; sys.exit(0 if float('$s') > 0.99 else 1)" && ok || bad "the packed Wuson scores $s against its original"
+
 # Draco is really used (and required).
 grep -q KHR_draco_mesh_compression "$OUT/OBJ_spider.obj.glb" && ok || bad "no Draco extension in output"
 

@@ -473,6 +473,254 @@ TEST(ImportBad, GeneratedGlbsAreRefused) {
   EXPECT_NE(lie_total.status().message().find("truncated GLB"), std::string::npos) << lie_total.status().message();
 }
 
+// --- EXT_meshopt_compression (gltfpack's output) ---------------------------------------------
+
+// Runs Debian's gltfpack (installed by deploy/setup.sh). Returns "" or what failed.
+std::string Gltfpack(const std::string& in, const std::filesystem::path& out, const std::string& flags) {
+  const std::string cmd = "gltfpack -i '" + in + "' -o '" + out.string() + "' " + flags + " >/dev/null 2>&1";
+  if (std::system(cmd.c_str()) == 0) return "";
+  return "failed: " + cmd + " (gltfpack comes from the Debian package gltfpack, which deploy/setup.sh installs)";
+}
+
+// Order-free summaries of a scene's surface, which a repacking that renumbers and merges
+// primitives keeps: area, area-weighted centroid, mean UV and mean normal.
+struct SurfaceMoments {
+  size_t triangles = 0;
+  double area = 0;
+  std::array<double, 3> centroid{}, normal{};
+  std::array<double, 2> uv{};
+  double uv_area = 0;
+};
+
+SurfaceMoments Moments(const Scene& s) {
+  SurfaceMoments m;
+  for (const Primitive& p : s.primitives) {
+    for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
+      const uint32_t i[3] = {p.indices[t], p.indices[t + 1], p.indices[t + 2]};
+      std::array<double, 3> a{}, b{};
+      for (int k = 0; k < 3; ++k) {
+        a[k] = double(p.positions[i[1]][k]) - p.positions[i[0]][k];
+        b[k] = double(p.positions[i[2]][k]) - p.positions[i[0]][k];
+      }
+      const double area = 0.5 * std::sqrt(std::pow(a[1] * b[2] - a[2] * b[1], 2) + std::pow(a[2] * b[0] - a[0] * b[2], 2) +
+                                           std::pow(a[0] * b[1] - a[1] * b[0], 2));
+      ++m.triangles;
+      m.area += area;
+      for (int k = 0; k < 3; ++k)
+        for (uint32_t v : i) {
+          m.centroid[k] += area / 3 * p.positions[v][k];
+          if (!p.normals.empty()) m.normal[k] += area / 3 * p.normals[v][k];
+        }
+      if (!p.uv0.empty()) {
+        m.uv_area += area;
+        for (int k = 0; k < 2; ++k)
+          for (uint32_t v : i) m.uv[k] += area / 3 * p.uv0[v][k];
+      }
+    }
+  }
+  for (double& c : m.centroid) c /= m.area;
+  for (double& c : m.normal) c /= m.area;
+  for (double& c : m.uv) c /= std::max(m.uv_area, 1e-300);
+  return m;
+}
+
+// gltfpack packs real assets (glTF with a texture, OBJ, morph targets with their animation, a
+// skin with its animation) into EXT_meshopt_compression files, quantized (KHR_mesh_quantization,
+// octahedral normals, quaternion rotations, KHR_texture_transform for UVs) and not, GLB and
+// glTF: each imports to the original's surface within the quantization's steps.
+TEST(ImportReal, GltfpackMeshoptCompressedAssetsGiveTheOriginalsSurface) {
+  const auto dir = test::TempDir();
+  struct Case {
+    std::string path;
+    bool textured;
+  };
+  const Case cases[] = {{Assimp("glTF2/BoxTextured-glTF/BoxTextured.gltf"), true},
+                        {Assimp("OBJ/WusonOBJ.obj"), false},
+                        {Data("ogre/jaiqua.obj"), true},
+                        {Assimp("glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf"), false},
+                        {Assimp("glTF2/simple_skin/simple_skin.gltf"), false}};
+  int n = 0;
+  for (const Case& c : cases) {
+    auto original = ImportScene(c.path);
+    ASSERT_TRUE(original.ok()) << c.path << ": " << original.status().ToString();
+    const SurfaceMoments want = Moments(*original);
+    const double diag = original->bounds().diagonal();
+    for (const char* flags : {"-cc", "-cc -noq", "-c"}) {
+      const bool exact = std::string(flags).find("-noq") != std::string::npos;
+      // GLB and glTF in turn; a glTF refers to the original's images, copied beside it.
+      const bool as_glb = n % 2 == 0;
+      const auto out = dir / ("packed" + std::to_string(n++) + (as_glb ? ".glb" : ".gltf"));
+      for (const auto& e : std::filesystem::directory_iterator(std::filesystem::path(c.path).parent_path()))
+        if (!as_glb && (e.path().extension() == ".png" || e.path().extension() == ".jpg"))
+          std::filesystem::copy_file(e.path(), dir / e.path().filename(), std::filesystem::copy_options::skip_existing);
+      const std::string failed = Gltfpack(c.path, out, flags);
+      ASSERT_EQ(failed, "");
+      {
+        std::ifstream f(out, std::ios::binary);
+        const std::string text((std::istreambuf_iterator<char>(f)), {});
+        ASSERT_NE(text.find("EXT_meshopt_compression"), std::string::npos) << out;
+      }
+      const std::string what = c.path + " " + flags + " -> " + out.filename().string();
+      auto packed = ImportScene(out);
+      ASSERT_TRUE(packed.ok()) << what << ": " << packed.status().ToString();
+      const SurfaceMoments got = Moments(*packed);
+      // Quantized: 14-bit positions (of the largest extent), 12-bit UVs, 8-bit octahedral normals.
+      const double pos_tol = exact ? 1e-6 : 2e-4, uv_tol = exact ? 1e-6 : 1e-3, n_tol = exact ? 1e-5 : 2e-2;
+      EXPECT_EQ(got.triangles, want.triangles) << what;
+      EXPECT_NEAR(got.area, want.area, want.area * (exact ? 1e-5 : 2e-3)) << what;
+      for (int k = 0; k < 3; ++k) {
+        EXPECT_NEAR(got.centroid[k], want.centroid[k], pos_tol * diag) << what << " axis " << k;
+        EXPECT_NEAR(got.normal[k], want.normal[k], n_tol) << what << " axis " << k;
+      }
+      if (c.textured) {
+        ASSERT_EQ(packed->textures.size(), original->textures.size()) << what;
+        for (int k = 0; k < 2; ++k) EXPECT_NEAR(got.uv[k], want.uv[k], uv_tol) << what << " uv " << k;
+      }
+      const Box a = original->bounds(), b = packed->bounds();
+      for (int k = 0; k < 3; ++k) {
+        EXPECT_NEAR(b.min[k], a.min[k], (exact ? 1e-6 : 1e-4) * diag) << what;
+        EXPECT_NEAR(b.max[k], a.max[k], (exact ? 1e-6 : 1e-4) * diag) << what;
+      }
+      // Morph targets: each target's largest displacement, through the packed (quantized) deltas.
+      ASSERT_EQ(packed->morph_sets.size(), original->morph_sets.size()) << what;
+      for (size_t p = 0; p < original->primitives.size() && !original->morph_sets.empty(); ++p) {
+        ASSERT_EQ(packed->primitives.size(), 1u) << what;
+        ASSERT_EQ(packed->primitives[0].targets.size(), original->primitives[p].targets.size()) << what;
+        for (size_t t = 0; t < original->primitives[p].targets.size(); ++t) {
+          auto largest = [](const MorphTarget& m) {
+            double d = 0;
+            for (const Vec3& v : m.positions) d = std::max(d, double(std::hypot(v[0], v[1], v[2])));
+            return d;
+          };
+          EXPECT_NEAR(largest(packed->primitives[0].targets[t]), largest(original->primitives[p].targets[t]), 1e-3 * diag)
+              << what << " target " << t;
+        }
+      }
+      // Skins and animations: the same joints, every rotation key a unit quaternion (the
+      // QUATERNION filter decoded), the same time span.
+      ASSERT_EQ(packed->skins.size(), original->skins.size()) << what;
+      for (size_t k = 0; k < original->skins.size(); ++k)
+        EXPECT_EQ(packed->skins[k].joints.size(), original->skins[k].joints.size()) << what;
+      ASSERT_EQ(packed->animations.size(), original->animations.size()) << what;
+      for (size_t k = 0; k < original->animations.size(); ++k) {
+        ASSERT_FALSE(packed->animations[k].tracks.empty()) << what;
+        for (const AnimationTrack& track : packed->animations[k].tracks) {
+          ASSERT_FALSE(track.times.empty()) << what;
+          EXPECT_NEAR(track.times.back() - track.times.front(),
+                      original->animations[k].tracks[0].times.back() - original->animations[k].tracks[0].times.front(), 0.05)
+              << what;
+          if (track.path != AnimationTrack::Path::kRotation) continue;
+          for (size_t q = 0; q + 3 < track.values.size(); q += 4)
+            EXPECT_NEAR(std::hypot(std::hypot(track.values[q], track.values[q + 1]), std::hypot(track.values[q + 2], track.values[q + 3])),
+                        1.0, 2e-3) << what << " key " << q / 4;
+        }
+      }
+    }
+  }
+}
+
+// A gltfpack GLB's compressed views, one field at a time made wrong: each refused by name, never
+// decoded out of bounds.
+TEST(ImportBad, TamperedMeshoptViewsAreRefusedByName) {
+  const auto dir = test::TempDir();
+  ASSERT_EQ(Gltfpack(Assimp("glTF2/BoxTextured-glTF/BoxTextured.gltf"), dir / "box.glb", "-cc"), "");
+  std::ifstream f(dir / "box.glb", std::ios::binary);
+  const Bytes glb((std::istreambuf_iterator<char>(f)), {});
+  uint32_t json_len;
+  std::memcpy(&json_len, glb.data() + 12, 4);
+  const nlohmann::json json = nlohmann::json::parse(glb.begin() + 20, glb.begin() + 20 + json_len);
+  const Bytes bin(glb.begin() + 20 + json_len + 8, glb.end());
+  // The layout gltfpack writes: buffer 0 the binary chunk (image and compressed data), buffer 1 a
+  // placeholder without data that every compressed view decodes into.
+  ASSERT_FALSE(json["buffers"][1].contains("uri")) << json.dump();
+  int attributes = -1, triangles = -1;
+  for (size_t i = 0; i < json["bufferViews"].size(); ++i) {
+    const auto& v = json["bufferViews"][i];
+    if (!v.contains("extensions")) continue;
+    const std::string mode = v["extensions"]["EXT_meshopt_compression"]["mode"];
+    if (mode == "ATTRIBUTES" && attributes < 0) attributes = int(i);
+    if (mode == "TRIANGLES") triangles = int(i);
+  }
+  ASSERT_GE(attributes, 0);
+  ASSERT_GE(triangles, 0);
+  auto again = ImportBytes(MakeGlb(json.dump(), bin), "meshopt.glb");
+  ASSERT_TRUE(again.ok()) << again.status().ToString();
+  EXPECT_EQ(again->triangle_count(), 12u);
+
+  auto tampered = [&](int view, const std::function<void(nlohmann::json&)>& change, const Bytes& data = {}) {
+    nlohmann::json j = json;
+    change(view >= 0 ? j["bufferViews"][size_t(view)] : j);
+    auto s = ImportBytes(MakeGlb(j.dump(), data.empty() ? bin : data), "tampered.glb");
+    return s.ok() ? std::string("imported") : s.status().message();
+  };
+  auto ext = [](nlohmann::json& v) -> nlohmann::json& { return v["extensions"]["EXT_meshopt_compression"]; };
+  auto has = [](const std::string& message, const char* part) { return message.find(part) != std::string::npos; };
+  const std::string a = "bufferView " + std::to_string(attributes) + ": EXT_meshopt_compression";
+  const std::string t = "bufferView " + std::to_string(triangles) + ": EXT_meshopt_compression";
+
+  std::string m = tampered(attributes, [&](auto& v) { ext(v)["byteLength"] = int(ext(v)["byteLength"]) / 2; });
+  EXPECT_TRUE(has(m, (a + ": the compressed data does not decode (truncated or malformed)").c_str())) << m;
+  Bytes bad_header = bin;
+  bad_header[size_t(json["bufferViews"][size_t(attributes)]["extensions"]["EXT_meshopt_compression"]["byteOffset"])] = 0x10;
+  m = tampered(-1, [](auto&) {}, bad_header);
+  EXPECT_TRUE(has(m, (a + ": the compressed data does not decode (unsupported version or header)").c_str())) << m;
+  m = tampered(attributes, [&](auto& v) { ext(v)["byteStride"] = 6; v.erase("byteStride"); });
+  EXPECT_TRUE(has(m, "byteStride 6 of ATTRIBUTES data is not a multiple of 4 up to 256")) << m;
+  m = tampered(attributes, [&](auto& v) { ext(v)["byteStride"] = 8; });
+  EXPECT_TRUE(has(m, "do not fill the view's")) << m;
+  m = tampered(attributes, [&](auto& v) { ext(v)["count"] = int(ext(v)["count"]) - 1; });
+  EXPECT_TRUE(has(m, (a + ": 23 elements of").c_str())) << m;
+  m = tampered(attributes, [&](auto& v) { ext(v)["filter"] = "QUATERNION"; });
+  EXPECT_TRUE(has(m, "the QUATERNION filter needs a byteStride of 8")) << m;
+  m = tampered(attributes, [&](auto& v) { ext(v)["filter"] = "BLUR"; });
+  EXPECT_TRUE(has(m, "filter 'BLUR' is not NONE, OCTAHEDRAL, QUATERNION or EXPONENTIAL")) << m;
+  m = tampered(attributes, [&](auto& v) { ext(v)["mode"] = "QUADS"; });
+  EXPECT_TRUE(has(m, "mode 'QUADS' is not ATTRIBUTES, TRIANGLES or INDICES")) << m;
+  m = tampered(attributes, [&](auto& v) { ext(v).erase("byteStride"); });
+  EXPECT_TRUE(has(m, (a + " has no valid 'byteStride'").c_str())) << m;
+  m = tampered(attributes, [&](auto& v) { ext(v)["byteOffset"] = 1u << 30; });
+  EXPECT_TRUE(has(m, "runs past buffer 0")) << m;
+  m = tampered(attributes, [&](auto& v) { ext(v)["buffer"] = 7; });
+  EXPECT_TRUE(has(m, "buffer 7 does not exist")) << m;
+  m = tampered(attributes, [&](auto& v) { ext(v)["buffer"] = 1, ext(v)["byteOffset"] = 0, ext(v)["byteLength"] = 16; });
+  EXPECT_TRUE(has(m, "buffer 1 has no uri and holds EXT_meshopt_compression data")) << m;
+  m = tampered(attributes, [&](auto& v) { v.erase("extensions"); });
+  EXPECT_TRUE(has(m, "buffer 1 has no uri and a bufferView without EXT_meshopt_compression reads it")) << m;
+  m = tampered(triangles, [&](auto& v) { ext(v)["filter"] = "OCTAHEDRAL"; });
+  EXPECT_TRUE(has(m, (t + ": index data takes no filter (OCTAHEDRAL)").c_str())) << m;
+  m = tampered(triangles, [&](auto& v) { ext(v)["count"] = 35; });
+  EXPECT_TRUE(has(m, "TRIANGLES count 35 is not a multiple of 3")) << m;
+  m = tampered(triangles, [&](auto& v) { ext(v)["byteStride"] = 3; });
+  EXPECT_TRUE(has(m, "byteStride 3 of index data is not 2 or 4")) << m;
+  m = tampered(triangles, [&](auto& v) { ext(v) = 5; });
+  EXPECT_TRUE(has(m, "EXT_meshopt_compression")) << m;
+  // A triangle stream read as an index sequence, and garbage in place of it: the decoder finds
+  // them malformed (indices that did decode past the vertices would be the accessors' check).
+  m = tampered(triangles, [&](auto& v) { ext(v)["mode"] = "INDICES"; });
+  EXPECT_TRUE(has(m, (t + ": the compressed data does not decode").c_str())) << m;
+  Bytes garbage = bin;
+  const auto& tri = json["bufferViews"][size_t(triangles)]["extensions"]["EXT_meshopt_compression"];
+  for (size_t k = 1; k < size_t(tri["byteLength"]); ++k) garbage[size_t(tri["byteOffset"]) + k] = uint8_t(k * 37 + 11);
+  m = tampered(-1, [](auto&) {}, garbage);
+  EXPECT_TRUE(has(m, (t + ": the compressed data does not decode").c_str())) << m;
+  // A claim the codec cannot hold (more than 64 bytes per compressed byte) allocates nothing; a
+  // placeholder declaring a GiB is allocated only as far as its views reach.
+  m = tampered(-1, [&](auto& j) {
+    auto& v = j["bufferViews"][size_t(attributes)];
+    ext(v)["count"] = 1 << 22;
+    v["byteLength"] = (1 << 22) * int(ext(v)["byteStride"]);
+    j["buffers"][1]["byteLength"] = 1u << 30;
+  });
+  EXPECT_TRUE(has(m, "cannot decode to")) << m;
+  const long rss = PeakRssKb();
+  m = tampered(-1, [&](auto& j) { j["buffers"][1]["byteLength"] = 1u << 30; });
+  EXPECT_EQ(m, "imported");
+  EXPECT_LT(PeakRssKb() - rss, 200 * 1024) << "KiB more at peak";
+  // A file that needs the extension without saying so in extensionsUsed still decodes.
+  m = tampered(-1, [](auto& j) { j.erase("extensionsUsed"); j.erase("extensionsRequired"); });
+  EXPECT_EQ(m, "imported");
+}
+
 // Draco primitives are decoded by lodsmith, every reference checked: a Draco GLB of our own
 // export, then one field at a time made wrong (the first was found by fuzz_gltf).
 TEST(ImportBad, TamperedDracoPrimitivesAreRefusedByName) {

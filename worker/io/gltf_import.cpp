@@ -14,6 +14,7 @@
 #include <tiny_gltf.h>
 
 #include <draco/compression/decode.h>
+#include <meshoptimizer.h>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -146,10 +147,132 @@ bool DropDracoIndices(nlohmann::json& j) {
   return changed;
 }
 
+// --- EXT_meshopt_compression ---------------------------------------------------------------------
+// A compressed bufferView: its extension names the compressed bytes (another buffer's range) and
+// their layout; the parent view's own range receives the decoded data. gltfpack writes such
+// files with a placeholder buffer (no uri, often marked `fallback`) that holds nothing until the
+// views decoding into it are decoded. meshoptimizer's decoders do the decoding (they are written
+// for untrusted input); every precondition they assert is checked here first.
+
+struct MeshoptView {
+  size_t view = 0;                                  // the parent bufferView
+  uint64_t buffer = 0, offset = 0, length = 0;      // the compressed bytes
+  uint64_t stride = 0, count = 0;                   // the decoded layout
+  enum Mode { kAttributes, kTriangles, kIndices } mode = kAttributes;
+  enum Filter { kNone, kOctahedral, kQuaternion, kExponential } filter = kNone;
+};
+
+// The extension of bufferView `i` (JSON `v`), checked against the spec's rules and the buffers'
+// declared lengths. Returns nullopt when the view has no such extension.
+StatusOr<std::optional<MeshoptView>> ParseMeshoptView(const nlohmann::json& v, size_t i,
+                                                      const std::vector<uint64_t>& buffer_lengths) {
+  auto exts = v.find("extensions");
+  if (exts == v.end() || !exts->is_object()) return std::optional<MeshoptView>();
+  auto it = exts->find("EXT_meshopt_compression");
+  if (it == exts->end()) return std::optional<MeshoptView>();
+  const std::string what = "bufferView " + std::to_string(i) + ": EXT_meshopt_compression";
+  const nlohmann::json& e = *it;
+  if (!e.is_object()) return InvalidArgument(what + " is not an object");
+  MeshoptView m;
+  m.view = i;
+  m.buffer = JsonU64(e, "buffer", UINT64_MAX);
+  m.offset = JsonU64(e, "byteOffset", 0);
+  m.length = JsonU64(e, "byteLength", UINT64_MAX);
+  m.stride = JsonU64(e, "byteStride", UINT64_MAX);
+  m.count = JsonU64(e, "count", UINT64_MAX);
+  for (auto [value, key] : {std::pair{m.buffer, "buffer"}, {m.length, "byteLength"}, {m.stride, "byteStride"}, {m.count, "count"}})
+    if (value == UINT64_MAX) return InvalidArgument(what + " has no valid '" + key + "'");
+  if (m.offset == UINT64_MAX) return InvalidArgument(what + " has an invalid 'byteOffset'");
+  if (m.buffer >= buffer_lengths.size()) return OutOfRange(what + ": buffer " + std::to_string(m.buffer) + " does not exist");
+  if (m.offset > buffer_lengths[m.buffer] || m.length > buffer_lengths[m.buffer] - m.offset)
+    return OutOfRange(what + ": the compressed data (offset " + std::to_string(m.offset) + ", length " +
+                      std::to_string(m.length) + ") runs past buffer " + std::to_string(m.buffer) + " (" +
+                      std::to_string(buffer_lengths[m.buffer]) + " bytes)");
+  const std::string mode = e.contains("mode") && e["mode"].is_string() ? e["mode"].get<std::string>() : "";
+  if (mode == "ATTRIBUTES") m.mode = MeshoptView::kAttributes;
+  else if (mode == "TRIANGLES") m.mode = MeshoptView::kTriangles;
+  else if (mode == "INDICES") m.mode = MeshoptView::kIndices;
+  else return InvalidArgument(what + ": mode '" + mode + "' is not ATTRIBUTES, TRIANGLES or INDICES");
+  std::string filter = "NONE";
+  if (e.contains("filter")) {
+    if (!e["filter"].is_string()) return InvalidArgument(what + ": filter is not a string");
+    filter = e["filter"].get<std::string>();
+  }
+  if (filter == "NONE") m.filter = MeshoptView::kNone;
+  else if (filter == "OCTAHEDRAL") m.filter = MeshoptView::kOctahedral;
+  else if (filter == "QUATERNION") m.filter = MeshoptView::kQuaternion;
+  else if (filter == "EXPONENTIAL") m.filter = MeshoptView::kExponential;
+  else return InvalidArgument(what + ": filter '" + filter + "' is not NONE, OCTAHEDRAL, QUATERNION or EXPONENTIAL");
+  const std::string stride = std::to_string(m.stride);
+  if (m.mode == MeshoptView::kAttributes) {
+    if (m.stride == 0 || m.stride % 4 != 0 || m.stride > 256)
+      return InvalidArgument(what + ": byteStride " + stride + " of ATTRIBUTES data is not a multiple of 4 up to 256");
+  } else {
+    if (m.stride != 2 && m.stride != 4) return InvalidArgument(what + ": byteStride " + stride + " of index data is not 2 or 4");
+    if (m.filter != MeshoptView::kNone) return InvalidArgument(what + ": index data takes no filter (" + filter + ")");
+    if (m.mode == MeshoptView::kTriangles && m.count % 3 != 0)
+      return InvalidArgument(what + ": TRIANGLES count " + std::to_string(m.count) + " is not a multiple of 3");
+  }
+  if (m.filter == MeshoptView::kOctahedral && m.stride != 4 && m.stride != 8)
+    return InvalidArgument(what + ": the OCTAHEDRAL filter needs a byteStride of 4 or 8, not " + stride);
+  if (m.filter == MeshoptView::kQuaternion && m.stride != 8)
+    return InvalidArgument(what + ": the QUATERNION filter needs a byteStride of 8, not " + stride);
+  const uint64_t parent_length = JsonU64(v, "byteLength", UINT64_MAX);
+  if (m.count > parent_length / m.stride || m.count * m.stride != parent_length)
+    return InvalidArgument(what + ": " + std::to_string(m.count) + " elements of " + stride + " bytes do not fill the view's " +
+                           std::to_string(parent_length) + " bytes");
+  if (v.contains("byteStride") && JsonU64(v, "byteStride", UINT64_MAX) != m.stride)
+    return InvalidArgument(what + ": byteStride " + stride + " differs from the view's own");
+  // The codec's densest case is 2 header bits for 16 equal bytes (64:1; index data is denser per
+  // element), so a view that claims more than 64 decoded bytes per compressed byte is not one
+  // meshoptimizer wrote, and nothing is allocated for the claim.
+  if (parent_length / 64 > m.length)
+    return InvalidArgument(what + ": " + std::to_string(m.length) + " compressed bytes cannot decode to " +
+                           std::to_string(parent_length) + " (the codec holds at most 64 bytes per byte)");
+  return std::optional<MeshoptView>(m);
+}
+
+// Decodes every compressed view into its parent view's bytes (after tinygltf has loaded the
+// buffers: the sources hold the compressed data, placeholders zeros of their declared length).
+Status DecodeMeshoptViews(tinygltf::Model& model, const std::vector<MeshoptView>& views) {
+  for (const MeshoptView& m : views) {
+    const std::string what = "bufferView " + std::to_string(m.view) + ": EXT_meshopt_compression";
+    const tinygltf::BufferView& view = model.bufferViews.at(m.view);
+    const std::vector<unsigned char>& src = model.buffers.at(m.buffer).data;
+    if (view.buffer < 0 || size_t(view.buffer) >= model.buffers.size())
+      return OutOfRange(what + ": the view's buffer does not exist");
+    std::vector<unsigned char>& dst = model.buffers[size_t(view.buffer)].data;
+    const uint64_t bytes = m.count * m.stride;
+    if (m.offset > src.size() || m.length > src.size() - m.offset || view.byteOffset > dst.size() || bytes > dst.size() - view.byteOffset)
+      return OutOfRange(what + ": the data runs past its buffer");
+    if (size_t(view.buffer) == m.buffer && m.offset < view.byteOffset + bytes && view.byteOffset < m.offset + m.length)
+      return InvalidArgument(what + ": the compressed data overlaps the view it decodes into");
+    unsigned char* out = dst.data() + view.byteOffset;
+    const unsigned char* in = src.data() + m.offset;
+    const int rc = m.mode == MeshoptView::kAttributes ? meshopt_decodeVertexBuffer(out, m.count, m.stride, in, m.length)
+                   : m.mode == MeshoptView::kTriangles ? meshopt_decodeIndexBuffer(out, m.count, m.stride, in, m.length)
+                                                       : meshopt_decodeIndexSequence(out, m.count, m.stride, in, m.length);
+    if (rc != 0)
+      return InvalidArgument(what + ": the compressed data does not decode (" +
+                             (rc == -1 ? std::string("unsupported version or header") : rc == -2 ? std::string("truncated or malformed")
+                                                                                                   : "error " + std::to_string(rc)) + ")");
+    switch (m.filter) {
+      case MeshoptView::kNone: break;
+      case MeshoptView::kOctahedral: meshopt_decodeFilterOct(out, m.count, m.stride); break;
+      case MeshoptView::kQuaternion: meshopt_decodeFilterQuat(out, m.count, m.stride); break;
+      case MeshoptView::kExponential: meshopt_decodeFilterExp(out, m.count, m.stride); break;
+    }
+  }
+  return Status::Ok();
+}
+
 // Checks declared sizes and URIs before tinygltf allocates anything for them. When the JSON has
 // to change for tinygltf (DropDracoIndices), the new text is left in `rewritten`.
+// EXT_meshopt_compression's views come back in `meshopt`, and its placeholder buffers (no uri)
+// in `placeholders` (the synthetic uri the rewritten JSON gives each -> its byteLength), which
+// the file callbacks serve as zeros for the decoder to fill.
 Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundle& bundle, const ImportLimits& limits,
-               std::string& rewritten) {
+               std::string& rewritten, std::vector<MeshoptView>& meshopt, std::map<std::string, uint64_t>& placeholders) {
   nlohmann::json j = nlohmann::json::parse(json_text.begin(), json_text.end(), nullptr, false);
   if (j.is_discarded()) return InvalidArgument("the glTF JSON does not parse");
   // A glTF 1.0 asset fails the 2.0 schema at its first dictionary ("/accessors: expected an
@@ -169,6 +292,7 @@ Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundl
     return Unimplemented("glTF version " + version->get<std::string>() + " (only 2.x is supported)");
   uint64_t total = 0;
   std::vector<uint64_t> buffer_lengths;
+  std::vector<size_t> no_uri;  // buffers with neither a uri nor the GLB binary chunk
   if (auto buffers = j.find("buffers"); buffers != j.end() && buffers->is_array()) {
     for (size_t i = 0; i < buffers->size(); ++i) {
       const auto& buf = (*buffers)[i];
@@ -189,7 +313,7 @@ Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundl
           return InvalidArgument("buffer 0 declares " + std::to_string(len) + " bytes but the GLB binary chunk has " +
                                  std::to_string(glb->bin_length));
       } else {
-        return InvalidArgument("buffer " + std::to_string(i) + " has no uri");
+        no_uri.push_back(i);  // an EXT_meshopt_compression placeholder, or an error (below)
       }
     }
   }
@@ -208,7 +332,37 @@ Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundl
         return OutOfRange("bufferView " + std::to_string(i) + " (offset " + std::to_string(off) + ", length " +
                           std::to_string(len) + ") runs past buffer " + std::to_string(b) + " (" +
                           std::to_string(buffer_lengths[b]) + " bytes)");
+      ASSIGN_OR_RETURN(std::optional<MeshoptView> m, ParseMeshoptView(v, i, buffer_lengths));
+      if (m) meshopt.push_back(*m);
     }
+  }
+  // A buffer without data is only valid as the target of compressed views: every view on it
+  // decodes into it, and no compressed data comes from it.
+  for (size_t b : no_uri) {
+    const auto& views = j["bufferViews"];
+    bool used = false, plain = false, source = false;
+    for (size_t i = 0; views.is_array() && i < views.size(); ++i) {
+      if (JsonU64(views[i], "buffer", UINT64_MAX) != b) continue;
+      used = true;
+      plain |= std::none_of(meshopt.begin(), meshopt.end(), [&](const MeshoptView& m) { return m.view == i; });
+    }
+    for (const MeshoptView& m : meshopt) source |= m.buffer == b;
+    if (!used || plain || source)
+      return InvalidArgument("buffer " + std::to_string(b) + " has no uri" +
+                             (meshopt.empty() ? std::string()
+                              : source ? " and holds EXT_meshopt_compression data"
+                              : plain  ? " and a bufferView without EXT_meshopt_compression reads it"
+                                       : ""));
+    // Only the part the views decode into is allocated (a placeholder may declare more).
+    uint64_t extent = 0;
+    for (const MeshoptView& m : meshopt)
+      if (JsonU64(views[m.view], "buffer", UINT64_MAX) == b)
+        extent = std::max(extent, JsonU64(views[m.view], "byteOffset", 0) + m.count * m.stride);
+    const std::string uri = "lodsmith:meshopt-placeholder-" + std::to_string(b);
+    extent = std::max<uint64_t>(extent, 4);
+    placeholders[uri] = extent;
+    j["buffers"][b]["uri"] = uri;
+    j["buffers"][b]["byteLength"] = extent;
   }
   if (auto images = j.find("images"); images != j.end() && images->is_array()) {
     for (size_t i = 0; i < images->size(); ++i) {
@@ -230,7 +384,7 @@ Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundl
   if (auto nodes = j.find("nodes"); nodes != j.end() && nodes->is_array() && nodes->size() > limits.max_nodes)
     return ResourceExhausted(std::to_string(nodes->size()) + " nodes, over the limit of " + std::to_string(limits.max_nodes));
   rewritten.clear();
-  if (DropDracoIndices(j)) rewritten = j.dump();
+  if (DropDracoIndices(j) || !placeholders.empty()) rewritten = j.dump();
   return Status::Ok();
 }
 
@@ -239,17 +393,22 @@ Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundl
 struct CallbackContext {
   AssetBundle* bundle;
   std::string error;
+  std::map<std::string, uint64_t> placeholders;  // EXT_meshopt_compression's, served as zeros
 };
 
 bool FsFileExists(const std::string& path, void* user) {
   auto* ctx = static_cast<CallbackContext*>(user);
-  return ctx->bundle->Exists(path);
+  return ctx->placeholders.count(path) > 0 || ctx->bundle->Exists(path);
 }
 
 std::string FsExpand(const std::string& path, void*) { return path; }
 
 bool FsReadWholeFile(std::vector<unsigned char>* out, std::string* err, const std::string& path, void* user) {
   auto* ctx = static_cast<CallbackContext*>(user);
+  if (auto it = ctx->placeholders.find(path); it != ctx->placeholders.end()) {
+    out->assign(size_t(it->second), 0);  // within the limits PrePass checked
+    return true;
+  }
   auto bytes = ctx->bundle->Read(path);
   if (!bytes.ok()) {
     if (err) *err += bytes.status().message();
@@ -1435,7 +1594,9 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
     json_text = std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size());
   }
   std::string rewritten;
-  RETURN_IF_ERROR(PrePass(json_text, is_glb ? &glb : nullptr, bundle, options.limits, rewritten));
+  std::vector<MeshoptView> meshopt;
+  CallbackContext ctx{&bundle, {}, {}};
+  RETURN_IF_ERROR(PrePass(json_text, is_glb ? &glb : nullptr, bundle, options.limits, rewritten, meshopt, ctx.placeholders));
   Bytes rebuilt;  // the GLB again around the rewritten JSON
   if (!rewritten.empty()) {
     json_text = rewritten;
@@ -1444,7 +1605,6 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
   const Bytes& file = rebuilt.empty() ? bytes : rebuilt;
 
   tinygltf::TinyGLTF loader;
-  CallbackContext ctx{&bundle, {}};
   tinygltf::FsCallbacks fs{&FsFileExists, &FsExpand, &FsReadWholeFile, &FsWriteWholeFile, &ctx};
   loader.SetFsCallbacks(fs);
   loader.SetImageLoader(&KeepImageBytes, nullptr);
@@ -1469,7 +1629,7 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
   Scene scene;
   for (const auto& req : model.extensionsRequired) {
     static const char* kSupported[] = {"KHR_draco_mesh_compression", "KHR_mesh_quantization", "KHR_texture_transform",
-                                       "EXT_texture_webp"};
+                                       "EXT_texture_webp", "EXT_meshopt_compression"};
     if (std::find(std::begin(kSupported), std::end(kSupported), req) != std::end(kSupported)) continue;
     // Material and shading extensions do not change geometry: the core material is used instead.
     if (req.rfind("KHR_materials_", 0) == 0 || req == "KHR_technique_webgl") {
@@ -1478,6 +1638,7 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
     }
     return Unimplemented("the asset requires extension " + req + ", which lodsmith does not support");
   }
+  RETURN_IF_ERROR(DecodeMeshoptViews(model, meshopt));
   GltfConverter conv(model, options, scene);
   RETURN_IF_ERROR(conv.Run());
   RETURN_IF_ERROR(FinalizeScene(scene, options.limits));
