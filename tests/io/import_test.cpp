@@ -619,6 +619,102 @@ TEST(ImportReal, GltfpackMeshoptCompressedAssetsGiveTheOriginalsSurface) {
   }
 }
 
+// EXT_mesh_gpu_instancing, as gltfpack -mi writes it (required, with quantized rotations through
+// the QUATERNION filter): the engine's 104 instances of 21 meshes give the surface of the same
+// file packed without instancing.
+TEST(ImportReal, GpuInstancedMeshesExpandToEveryInstance) {
+  const auto dir = test::TempDir();
+  const std::string engine = Assimp("glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb");
+  ASSERT_EQ(Gltfpack(engine, dir / "plain.glb", "-cc"), "");
+  ASSERT_EQ(Gltfpack(engine, dir / "instanced.glb", "-cc -mi"), "");
+  std::ifstream f(dir / "instanced.glb", std::ios::binary);
+  const std::string text((std::istreambuf_iterator<char>(f)), {});
+  ASSERT_NE(text.find("EXT_mesh_gpu_instancing"), std::string::npos);
+  auto plain = ImportScene(dir / "plain.glb");
+  ASSERT_TRUE(plain.ok()) << plain.status().ToString();
+  auto instanced = ImportScene(dir / "instanced.glb");
+  ASSERT_TRUE(instanced.ok()) << instanced.status().ToString();
+  const SurfaceMoments a = Moments(*plain), b = Moments(*instanced);
+  const double diag = plain->bounds().diagonal();
+  EXPECT_EQ(b.triangles, a.triangles);
+  EXPECT_EQ(instanced->vertex_count(), plain->vertex_count());
+  EXPECT_NEAR(b.area, a.area, 1e-4 * a.area);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(b.centroid[k], a.centroid[k], 1e-5 * diag) << k;
+    EXPECT_NEAR(b.normal[k], a.normal[k], 1e-3) << k;
+  }
+}
+
+// Hand-made instancing: translations, scales and normalized-short rotations place each copy
+// exactly; broken attributes are refused by name.
+TEST(ImportBad, GpuInstancingIsPlacedExactlyAndBrokenOnesNamed) {
+  auto [json_text, bin] = TriangleGlb("84");
+  bin.resize(84, 0);
+  const float translation[6] = {10, 0, 0, 0, 20, 0};
+  std::memcpy(bin.data() + 44, translation, 24);
+  const int16_t rotation[8] = {0, 0, 0, 32767, 0, 0, 23170, 23170};  // identity; 90 degrees about z
+  std::memcpy(bin.data() + 68, rotation, 16);
+  nlohmann::json base = nlohmann::json::parse(json_text);
+  base["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", 44}, {"byteLength", 24}});
+  base["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", 68}, {"byteLength", 16}});
+  base["accessors"].push_back({{"bufferView", 2}, {"componentType", 5126}, {"count", 2}, {"type", "VEC3"}});
+  base["accessors"].push_back({{"bufferView", 3}, {"componentType", 5122}, {"normalized", true}, {"count", 2}, {"type", "VEC4"}});
+  base["extensionsUsed"] = {"EXT_mesh_gpu_instancing"};
+  base["extensionsRequired"] = {"EXT_mesh_gpu_instancing"};
+  base["nodes"][0]["scale"] = {2, 2, 2};
+  base["nodes"][0]["extensions"]["EXT_mesh_gpu_instancing"]["attributes"] = {{"TRANSLATION", 2}, {"ROTATION", 3}};
+  auto run = [&](const std::function<void(nlohmann::json&)>& change) -> StatusOr<Scene> {
+    nlohmann::json j = base;
+    change(j);
+    return ImportBytes(MakeGlb(j.dump(), bin), "instanced.glb");
+  };
+  auto s = run([](auto&) {});
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ASSERT_EQ(s->primitives.size(), 2u);
+  // Node scale 2 applies after each instance's TRS: instance 0 at 2 x (10, 0, 0) unrotated,
+  // instance 1 at 2 x (0, 20, 0) turned 90 degrees about z (the triangle's (1, 0, 0) corner goes
+  // to (0, 1, 0)).
+  const std::array<std::array<float, 3>, 3> want0 = {{{20, 0, 0}, {22, 0, 0}, {20, 2, 0}}};
+  const std::array<std::array<float, 3>, 3> want1 = {{{0, 40, 0}, {0, 42, 0}, {-2, 40, 0}}};
+  for (int v = 0; v < 3; ++v)
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(s->primitives[0].positions[v][k], want0[v][k], 1e-5) << v << " " << k;
+      EXPECT_NEAR(s->primitives[1].positions[v][k], want1[v][k], 1e-4) << v << " " << k;
+    }
+  auto message = [&](const std::function<void(nlohmann::json&)>& change) {
+    auto r = run(change);
+    return r.ok() ? std::string("imported") : r.status().message();
+  };
+  auto attrs = [](nlohmann::json& j) -> nlohmann::json& { return j["nodes"][0]["extensions"]["EXT_mesh_gpu_instancing"]["attributes"]; };
+  auto has = [](const std::string& m, const char* part) { return m.find(part) != std::string::npos; };
+  std::string m = message([&](auto& j) { attrs(j)["SCALE"] = 2; });  // a VEC3 of 2, like TRANSLATION: fine
+  EXPECT_EQ(m, "imported");
+  m = message([&](auto& j) { attrs(j)["ROTATION"] = 2; });
+  EXPECT_TRUE(has(m, "node 0: EXT_mesh_gpu_instancing: ROTATION has 3 components, not 4")) << m;
+  m = message([&](auto& j) { attrs(j)["SCALE"] = 9; });
+  EXPECT_TRUE(has(m, "node 0: EXT_mesh_gpu_instancing: SCALE accessor 9 does not exist")) << m;
+  m = message([&](auto& j) { attrs(j)["TRANSLATION"] = "2"; });
+  EXPECT_TRUE(has(m, "TRANSLATION is not an accessor index")) << m;
+  m = message([&](auto& j) { j["accessors"][3]["count"] = 1; j["bufferViews"][3]["byteLength"] = 8; });
+  EXPECT_TRUE(has(m, "its attributes have different counts (2 and 1)")) << m;
+  m = message([&](auto& j) { attrs(j) = nlohmann::json::object({{"_ID", 0}}); });
+  EXPECT_TRUE(has(m, "has none of TRANSLATION, ROTATION and SCALE")) << m;
+  m = message([&](auto& j) { j["nodes"][0]["extensions"]["EXT_mesh_gpu_instancing"] = 1; });
+  EXPECT_TRUE(has(m, "EXT_mesh_gpu_instancing")) << m;
+  Bytes zero = bin;
+  std::memset(zero.data() + 76, 0, 8);
+  auto z = ImportBytes(MakeGlb(base.dump(), zero), "zero.glb");
+  ASSERT_FALSE(z.ok());
+  EXPECT_TRUE(has(z.status().message(), "instance 1 has a zero or non-finite rotation")) << z.status().message();
+  // The instances count against max_instances (here 1 of the node, 1 more allowed).
+  ImportOptions few;
+  few.limits.max_instances = 1;
+  auto over = ImportBytes(MakeGlb(base.dump(), bin), "over.glb", few);
+  ASSERT_FALSE(over.ok());
+  EXPECT_TRUE(has(over.status().message(), "over the limit of 1 mesh instances") || has(over.status().message(), "more than 1 mesh instances"))
+      << over.status().message();
+}
+
 // A gltfpack GLB's compressed views, one field at a time made wrong: each refused by name, never
 // decoded out of bounds.
 TEST(ImportBad, TamperedMeshoptViewsAreRefusedByName) {

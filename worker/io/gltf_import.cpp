@@ -677,15 +677,88 @@ class GltfConverter {
       if (node.skin >= 0) {
         ASSIGN_OR_RETURN(skin, SkinFor(index, node.skin, world));
       }
-      const size_t before = scene_.primitives.size();
-      RETURN_IF_ERROR(AddMesh(node.mesh, world, skin));
-      if (last_morph_set_ >= 0 && node_morph_set_[size_t(index)] < 0) node_morph_set_[size_t(index)] = last_morph_set_;
-      if (node.skin < 0 && anchor >= 0)
-        for (size_t p = before; p < scene_.primitives.size(); ++p) attachments_.push_back({p, anchor, at});
+      ASSIGN_OR_RETURN(std::vector<Mat4> instances, InstanceMatrices(index));
+      if (!instances.empty() && node.skin >= 0) {
+        // A skinned mesh is placed by its joints, not by its node: instances of it would all
+        // coincide (the extension leaves the case undefined). Drawn once.
+        scene_.warnings.push_back("node " + std::to_string(index) + ": EXT_mesh_gpu_instancing on a skinned mesh is ignored (" +
+                                  std::to_string(instances.size()) + " instances drawn once)");
+        instances.clear();
+      }
+      if (instances.empty()) instances.push_back(Mat4Identity());
+      for (size_t i = 0; i < instances.size(); ++i) {
+        if (i > 0 && ++instances_ > options_.limits.max_instances)
+          return ResourceExhausted("more than " + std::to_string(options_.limits.max_instances) + " mesh instances");
+        const size_t before = scene_.primitives.size();
+        const Mat4 placed = MulMat4(world, instances[i]);
+        RETURN_IF_ERROR(AddMesh(node.mesh, placed, skin));
+        if (last_morph_set_ >= 0 && node_morph_set_[size_t(index)] < 0) node_morph_set_[size_t(index)] = last_morph_set_;
+        if (node.skin < 0 && anchor >= 0)
+          for (size_t p = before; p < scene_.primitives.size(); ++p) attachments_.push_back({p, anchor, MulMat4(at, instances[i])});
+      }
     }
     for (int c : node.children) RETURN_IF_ERROR(Visit(c, world, depth + 1, on_path, anchor, at));
     on_path[index] = 0;
     return Status::Ok();
+  }
+
+  // EXT_mesh_gpu_instancing: the node's mesh is drawn once per instance, instance i placed by the
+  // node's world matrix times its TRANSLATION, ROTATION and SCALE (each optional, one per
+  // instance; rotations may be normalized integers, as KHR_mesh_quantization allows). Like node
+  // instances, each becomes its own world-space copy. Empty without the extension.
+  StatusOr<std::vector<Mat4>> InstanceMatrices(int index) {
+    const tinygltf::Node& node = m_.nodes[size_t(index)];
+    auto it = node.extensions.find("EXT_mesh_gpu_instancing");
+    if (it == node.extensions.end()) return std::vector<Mat4>();
+    const std::string what = "node " + std::to_string(index) + ": EXT_mesh_gpu_instancing";
+    if (!it->second.IsObject() || !it->second.Has("attributes") || !it->second.Get("attributes").IsObject())
+      return InvalidArgument(what + " has no attributes object");
+    const tinygltf::Value& attributes = it->second.Get("attributes");
+    struct Attribute {
+      const char* name;
+      int components;
+      std::vector<double> values;
+    } trs[3] = {{"TRANSLATION", 3, {}}, {"ROTATION", 4, {}}, {"SCALE", 3, {}}};
+    uint64_t count = UINT64_MAX;
+    for (Attribute& a : trs) {
+      if (!attributes.Has(a.name)) continue;
+      const tinygltf::Value& v = attributes.Get(a.name);
+      if (!v.IsInt() && !v.IsNumber()) return InvalidArgument(what + ": " + a.name + " is not an accessor index");
+      const double accessor = v.GetNumberAsDouble();
+      if (!(accessor >= 0 && accessor < double(m_.accessors.size())) || accessor != std::floor(accessor))
+        return OutOfRange(what + ": " + a.name + " accessor " + (v.IsInt() ? std::to_string(v.Get<int>()) : std::to_string(accessor)) + " does not exist");
+      int nc = 0;
+      RETURN_IF_ERROR(ReadAccessor(m_, int(accessor), a.values, nc, what + " " + a.name, options_.limits));
+      if (nc != a.components)
+        return InvalidArgument(what + ": " + a.name + " has " + std::to_string(nc) + " components, not " + std::to_string(a.components));
+      const uint64_t n = a.values.size() / uint64_t(a.components);
+      if (count != UINT64_MAX && n != count)
+        return InvalidArgument(what + ": its attributes have different counts (" + std::to_string(count) + " and " + std::to_string(n) + ")");
+      count = n;
+    }
+    if (count == UINT64_MAX) return InvalidArgument(what + " has none of TRANSLATION, ROTATION and SCALE");
+    if (count == 0) return InvalidArgument(what + " has no instances");
+    if (count > options_.limits.max_instances)
+      return ResourceExhausted(what + ": " + std::to_string(count) + " instances, over the limit of " +
+                               std::to_string(options_.limits.max_instances) + " mesh instances");
+    std::vector<Mat4> out(count);
+    tinygltf::Node trs_node;
+    for (uint64_t i = 0; i < count; ++i) {
+      trs_node.translation.clear(), trs_node.rotation.clear(), trs_node.scale.clear();
+      if (!trs[0].values.empty()) trs_node.translation.assign(&trs[0].values[3 * i], &trs[0].values[3 * i] + 3);
+      if (!trs[1].values.empty()) {
+        trs_node.rotation.assign(&trs[1].values[4 * i], &trs[1].values[4 * i] + 4);
+        // A quantized rotation is unit only to its precision: normalized here.
+        double n2 = 0;
+        for (double c : trs_node.rotation) n2 += c * c;
+        if (!(n2 > 0) || !std::isfinite(n2))
+          return InvalidArgument(what + ": instance " + std::to_string(i) + " has a zero or non-finite rotation");
+        for (double& c : trs_node.rotation) c /= std::sqrt(n2);
+      }
+      if (!trs[2].values.empty()) trs_node.scale.assign(&trs[2].values[3 * i], &trs[2].values[3 * i] + 3);
+      out[i] = NodeMatrix(trs_node);
+    }
+    return out;
   }
 
   // --- Skins -----------------------------------------------------------------------------------
@@ -1629,7 +1702,7 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
   Scene scene;
   for (const auto& req : model.extensionsRequired) {
     static const char* kSupported[] = {"KHR_draco_mesh_compression", "KHR_mesh_quantization", "KHR_texture_transform",
-                                       "EXT_texture_webp", "EXT_meshopt_compression"};
+                                       "EXT_texture_webp", "EXT_meshopt_compression", "EXT_mesh_gpu_instancing"};
     if (std::find(std::begin(kSupported), std::end(kSupported), req) != std::end(kSupported)) continue;
     // Material and shading extensions do not change geometry: the core material is used instead.
     if (req.rfind("KHR_materials_", 0) == 0 || req == "KHR_technique_webgl") {
