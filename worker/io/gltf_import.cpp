@@ -694,7 +694,7 @@ class GltfConverter {
         RETURN_IF_ERROR(AddMesh(node.mesh, placed, skin));
         if (last_morph_set_ >= 0 && node_morph_set_[size_t(index)] < 0) node_morph_set_[size_t(index)] = last_morph_set_;
         if (node.skin < 0 && anchor >= 0)
-          for (size_t p = before; p < scene_.primitives.size(); ++p) attachments_.push_back({p, anchor, MulMat4(at, instances[i])});
+          for (size_t p = before; p < scene_.primitives.size(); ++p) attachments_.push_back({p, anchor, at});
       }
     }
     for (int c : node.children) RETURN_IF_ERROR(Visit(c, world, depth + 1, on_path, anchor, at));
