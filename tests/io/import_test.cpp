@@ -648,7 +648,9 @@ TEST(ImportReal, GpuInstancedMeshesExpandToEveryInstance) {
 // Hand-made instancing: translations, scales and normalized-short rotations place each copy
 // exactly; broken attributes are refused by name.
 TEST(ImportBad, GpuInstancingIsPlacedExactlyAndBrokenOnesNamed) {
-  auto [json_text, bin] = TriangleGlb("84");
+  const auto triangle = TriangleGlb("84");
+  const std::string& json_text = triangle.first;
+  Bytes bin = triangle.second;  // not a structured binding: clang 14 cannot capture those
   bin.resize(84, 0);
   const float translation[6] = {10, 0, 0, 0, 20, 0};
   std::memcpy(bin.data() + 44, translation, 24);
