@@ -717,6 +717,23 @@ TEST(ImportBad, GpuInstancingIsPlacedExactlyAndBrokenOnesNamed) {
       << over.status().message();
 }
 
+// gltfpack -cf keeps an uncompressed fallback buffer in a side file beside the GLB; a reader of
+// the extension never needs it, so the GLB imports without it (and the same with it).
+TEST(ImportReal, AMeshoptFallbackBufferIsNeverRead) {
+  const auto dir = test::TempDir();
+  ASSERT_EQ(Gltfpack(Assimp("OBJ/WusonOBJ.obj"), dir / "wuson.glb", "-cc -cf"), "");
+  ASSERT_TRUE(std::filesystem::exists(dir / "wuson.fallback.bin"));
+  auto with = ImportScene(dir / "wuson.glb");
+  ASSERT_TRUE(with.ok()) << with.status().ToString();
+  std::filesystem::remove(dir / "wuson.fallback.bin");
+  auto without = ImportScene(dir / "wuson.glb");
+  ASSERT_TRUE(without.ok()) << without.status().ToString();
+  EXPECT_EQ(without->triangle_count(), 3732u);
+  ASSERT_EQ(without->primitives.size(), with->primitives.size());
+  EXPECT_EQ(without->primitives[0].positions, with->primitives[0].positions);
+  EXPECT_EQ(without->primitives[0].indices, with->primitives[0].indices);
+}
+
 // A gltfpack GLB's compressed views, one field at a time made wrong: each refused by name, never
 // decoded out of bounds.
 TEST(ImportBad, TamperedMeshoptViewsAreRefusedByName) {

@@ -292,7 +292,8 @@ Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundl
     return Unimplemented("glTF version " + version->get<std::string>() + " (only 2.x is supported)");
   uint64_t total = 0;
   std::vector<uint64_t> buffer_lengths;
-  std::vector<size_t> no_uri;  // buffers with neither a uri nor the GLB binary chunk
+  std::vector<size_t> no_uri;    // buffers with neither a uri nor the GLB binary chunk
+  std::vector<size_t> with_uri;  // buffers with a uri (checked once placeholders are known)
   if (auto buffers = j.find("buffers"); buffers != j.end() && buffers->is_array()) {
     for (size_t i = 0; i < buffers->size(); ++i) {
       const auto& buf = (*buffers)[i];
@@ -306,7 +307,7 @@ Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundl
       total += len;
       if (buf.contains("uri")) {
         if (!buf["uri"].is_string()) return InvalidArgument("buffer " + std::to_string(i) + ": uri is not a string");
-        RETURN_IF_ERROR(CheckUri(buf["uri"].get<std::string>(), "buffer", i, bundle));
+        with_uri.push_back(i);
       } else if (i == 0 && glb) {
         if (!glb->has_bin) return InvalidArgument("buffer 0 refers to the GLB binary chunk, which is missing");
         if (len > glb->bin_length)
@@ -336,23 +337,34 @@ Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundl
       if (m) meshopt.push_back(*m);
     }
   }
-  // A buffer without data is only valid as the target of compressed views: every view on it
-  // decodes into it, and no compressed data comes from it.
-  for (size_t b : no_uri) {
-    const auto& views = j["bufferViews"];
+  // A placeholder: a buffer that only compressed views decode into (every view on it is one, and
+  // no compressed data comes from it). Its own data, if it has any, is never needed: a fallback
+  // buffer's file (gltfpack -cf) is not read, and need not be there. A buffer without data is
+  // valid only as a placeholder.
+  const nlohmann::json no_views = nlohmann::json::array();
+  const nlohmann::json& views = j.contains("bufferViews") && j["bufferViews"].is_array() ? j["bufferViews"] : no_views;
+  auto placeholder = [&](size_t b, std::string* why) {
     bool used = false, plain = false, source = false;
-    for (size_t i = 0; views.is_array() && i < views.size(); ++i) {
+    for (size_t i = 0; i < views.size(); ++i) {
       if (JsonU64(views[i], "buffer", UINT64_MAX) != b) continue;
       used = true;
       plain |= std::none_of(meshopt.begin(), meshopt.end(), [&](const MeshoptView& m) { return m.view == i; });
     }
     for (const MeshoptView& m : meshopt) source |= m.buffer == b;
-    if (!used || plain || source)
-      return InvalidArgument("buffer " + std::to_string(b) + " has no uri" +
-                             (meshopt.empty() ? std::string()
-                              : source ? " and holds EXT_meshopt_compression data"
-                              : plain  ? " and a bufferView without EXT_meshopt_compression reads it"
-                                       : ""));
+    if (why) *why = source ? " and holds EXT_meshopt_compression data" : plain ? " and a bufferView without EXT_meshopt_compression reads it" : "";
+    return used && !plain && !source;
+  };
+  std::vector<size_t> placeholder_buffers;
+  for (size_t b : with_uri) {
+    if (!meshopt.empty() && placeholder(b, nullptr)) placeholder_buffers.push_back(b);
+    else RETURN_IF_ERROR(CheckUri(j["buffers"][b]["uri"].get<std::string>(), "buffer", b, bundle));
+  }
+  for (size_t b : no_uri) {
+    std::string why;
+    if (!placeholder(b, &why)) return InvalidArgument("buffer " + std::to_string(b) + " has no uri" + (meshopt.empty() ? std::string() : why));
+    placeholder_buffers.push_back(b);
+  }
+  for (size_t b : placeholder_buffers) {
     // Only the part the views decode into is allocated (a placeholder may declare more).
     uint64_t extent = 0;
     for (const MeshoptView& m : meshopt)
