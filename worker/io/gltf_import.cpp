@@ -697,12 +697,13 @@ class GltfConverter {
                                   std::to_string(instances.size()) + " instances drawn once)");
         instances.clear();
       }
-      if (instances.empty()) instances.push_back(Mat4Identity());
+      const bool instanced = !instances.empty();
+      if (!instanced) instances.push_back(Mat4Identity());
       for (size_t i = 0; i < instances.size(); ++i) {
         if (i > 0 && ++instances_ > options_.limits.max_instances)
           return ResourceExhausted("more than " + std::to_string(options_.limits.max_instances) + " mesh instances");
         const size_t before = scene_.primitives.size();
-        const Mat4 placed = MulMat4(world, instances[i]);
+        const Mat4 placed = instanced ? MulMat4(world, instances[i]) : world;  // the same bits without instancing
         RETURN_IF_ERROR(AddMesh(node.mesh, placed, skin));
         if (last_morph_set_ >= 0 && node_morph_set_[size_t(index)] < 0) node_morph_set_[size_t(index)] = last_morph_set_;
         if (node.skin < 0 && anchor >= 0)
