@@ -268,9 +268,9 @@ Status DecodeMeshoptViews(tinygltf::Model& model, const std::vector<MeshoptView>
 
 // Checks declared sizes and URIs before tinygltf allocates anything for them. When the JSON has
 // to change for tinygltf (DropDracoIndices), the new text is left in `rewritten`.
-// EXT_meshopt_compression's views come back in `meshopt`, and its placeholder buffers (no uri)
-// in `placeholders` (the synthetic uri the rewritten JSON gives each -> its byteLength), which
-// the file callbacks serve as zeros for the decoder to fill.
+// EXT_meshopt_compression's views come back in `meshopt`, and its placeholder buffers (only
+// compressed views decode into them) in `placeholders` (the synthetic uri the rewritten JSON gives
+// each -> its byteLength), which the file callbacks serve as zeros for the decoder to fill.
 Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundle& bundle, const ImportLimits& limits,
                std::string& rewritten, std::vector<MeshoptView>& meshopt, std::map<std::string, uint64_t>& placeholders) {
   nlohmann::json j = nlohmann::json::parse(json_text.begin(), json_text.end(), nullptr, false);
@@ -341,40 +341,44 @@ Status PrePass(std::string_view json_text, const GlbParts* glb, const AssetBundl
   // no compressed data comes from it). Its own data, if it has any, is never needed: a fallback
   // buffer's file (gltfpack -cf) is not read, and need not be there. A buffer without data is
   // valid only as a placeholder.
+  // One pass over the views and one over the compressed ones (a file may have many of both).
   const nlohmann::json no_views = nlohmann::json::array();
   const nlohmann::json& views = j.contains("bufferViews") && j["bufferViews"].is_array() ? j["bufferViews"] : no_views;
-  auto placeholder = [&](size_t b, std::string* why) {
-    bool used = false, plain = false, source = false;
-    for (size_t i = 0; i < views.size(); ++i) {
-      if (JsonU64(views[i], "buffer", UINT64_MAX) != b) continue;
-      used = true;
-      plain |= std::none_of(meshopt.begin(), meshopt.end(), [&](const MeshoptView& m) { return m.view == i; });
-    }
-    for (const MeshoptView& m : meshopt) source |= m.buffer == b;
-    if (why) *why = source ? " and holds EXT_meshopt_compression data" : plain ? " and a bufferView without EXT_meshopt_compression reads it" : "";
-    return used && !plain && !source;
-  };
+  const size_t nb = buffer_lengths.size();
+  std::vector<uint8_t> compressed(views.size(), 0), used(nb, 0), plain(nb, 0), source(nb, 0);
+  std::vector<uint64_t> extent(nb, 4);  // how far the views decoding into each buffer reach
+  for (const MeshoptView& m : meshopt) {
+    compressed[m.view] = 1;
+    source[m.buffer] = 1;
+    const uint64_t b = JsonU64(views[m.view], "buffer", UINT64_MAX);  // checked above: a buffer
+    extent[b] = std::max(extent[b], JsonU64(views[m.view], "byteOffset", 0) + m.count * m.stride);
+  }
+  for (size_t i = 0; i < views.size(); ++i) {
+    const uint64_t b = JsonU64(views[i], "buffer", UINT64_MAX);
+    used[b] = 1;
+    plain[b] |= !compressed[i];
+  }
+  auto placeholder = [&](size_t b) { return used[b] && !plain[b] && !source[b]; };
   std::vector<size_t> placeholder_buffers;
   for (size_t b : with_uri) {
-    if (!meshopt.empty() && placeholder(b, nullptr)) placeholder_buffers.push_back(b);
+    if (placeholder(b)) placeholder_buffers.push_back(b);
     else RETURN_IF_ERROR(CheckUri(j["buffers"][b]["uri"].get<std::string>(), "buffer", b, bundle));
   }
   for (size_t b : no_uri) {
-    std::string why;
-    if (!placeholder(b, &why)) return InvalidArgument("buffer " + std::to_string(b) + " has no uri" + (meshopt.empty() ? std::string() : why));
+    if (!placeholder(b))
+      return InvalidArgument("buffer " + std::to_string(b) + " has no uri" +
+                             (meshopt.empty() ? ""
+                              : source[b]     ? " and holds EXT_meshopt_compression data"
+                              : plain[b]      ? " and a bufferView without EXT_meshopt_compression reads it"
+                                              : ""));
     placeholder_buffers.push_back(b);
   }
+  // Only the part the views decode into is allocated (a placeholder may declare more).
   for (size_t b : placeholder_buffers) {
-    // Only the part the views decode into is allocated (a placeholder may declare more).
-    uint64_t extent = 0;
-    for (const MeshoptView& m : meshopt)
-      if (JsonU64(views[m.view], "buffer", UINT64_MAX) == b)
-        extent = std::max(extent, JsonU64(views[m.view], "byteOffset", 0) + m.count * m.stride);
     const std::string uri = "lodsmith:meshopt-placeholder-" + std::to_string(b);
-    extent = std::max<uint64_t>(extent, 4);
-    placeholders[uri] = extent;
+    placeholders[uri] = extent[b];
     j["buffers"][b]["uri"] = uri;
-    j["buffers"][b]["byteLength"] = extent;
+    j["buffers"][b]["byteLength"] = extent[b];
   }
   if (auto images = j.find("images"); images != j.end() && images->is_array()) {
     for (size_t i = 0; i < images->size(); ++i) {
