@@ -638,6 +638,14 @@ TEST(ImportReal, GpuInstancedMeshesExpandToEveryInstance) {
   const double diag = plain->bounds().diagonal();
   EXPECT_EQ(b.triangles, a.triangles);
   EXPECT_EQ(instanced->vertex_count(), plain->vertex_count());
+  // Said once: the copies are what the LODs are made of, and the output has no instancing.
+  const auto said = std::count_if(instanced->warnings.begin(), instanced->warnings.end(), [](const std::string& w) {
+    return w.find("EXT_mesh_gpu_instancing:") != std::string::npos && w.find("instances of") != std::string::npos &&
+           w.find("written without instancing") != std::string::npos;
+  });
+  EXPECT_EQ(said, 1) << ::testing::PrintToString(instanced->warnings);
+  EXPECT_TRUE(std::none_of(plain->warnings.begin(), plain->warnings.end(),
+                           [](const std::string& w) { return w.find("EXT_mesh_gpu_instancing") != std::string::npos; }));
   EXPECT_NEAR(b.area, a.area, 1e-4 * a.area);
   for (int k = 0; k < 3; ++k) {
     EXPECT_NEAR(b.centroid[k], a.centroid[k], 1e-5 * diag) << k;

@@ -666,6 +666,10 @@ class GltfConverter {
     if (static_skinned_ > 0)
       scene_.warnings.push_back(std::to_string(static_skinned_) + " skinned primitive instance(s) (first: " + first_static_skinned_ +
                                 ") are static meshes in the bind pose: " + static_skinned_why_);
+    if (gpu_instances_ > 0)
+      scene_.warnings.push_back("EXT_mesh_gpu_instancing: " + std::to_string(gpu_instances_) + " instances of " +
+                                std::to_string(gpu_instanced_nodes_) +
+                                " node(s) are expanded into copies; the LODs are written without instancing");
     if (!unequal_targets_.empty())
       scene_.warnings.push_back("mesh '" + unequal_targets_ +
                                 "' has primitives with different numbers of morph targets (glTF needs one count per mesh): its targets are dropped");
@@ -702,6 +706,7 @@ class GltfConverter {
         instances.clear();
       }
       const bool instanced = !instances.empty();
+      if (instanced) gpu_instances_ += instances.size(), ++gpu_instanced_nodes_;
       if (!instanced) instances.push_back(Mat4Identity());
       for (size_t i = 0; i < instances.size(); ++i) {
         if (i > 0 && ++instances_ > options_.limits.max_instances)
@@ -1646,6 +1651,7 @@ class GltfConverter {
   std::map<int, std::unique_ptr<draco::Mesh>> draco_;
   Scene& scene_;
   uint64_t instances_ = 0;
+  uint64_t gpu_instances_ = 0, gpu_instanced_nodes_ = 0;  // EXT_mesh_gpu_instancing, expanded
   // Skins: (glTF skin, world matrix of the mesh node) -> Scene::skins index (-1: not carried).
   std::map<std::pair<int, Mat4>, size_t> skin_keys_;  // -> index into skin_scene_ and skin_why_
   std::vector<int> skin_scene_;
