@@ -716,6 +716,34 @@ TEST(ImportBad, GpuInstancingIsPlacedExactlyAndBrokenOnesNamed) {
   auto z = ImportBytes(MakeGlb(base.dump(), zero), "zero.glb");
   ASSERT_FALSE(z.ok());
   EXPECT_TRUE(has(z.status().message(), "instance 1 has a zero or non-finite rotation")) << z.status().message();
+  // A skinned mesh is drawn once whatever its instancing says (its joints place it), said once.
+  {
+    std::ifstream in(Assimp("glTF2/simple_skin/simple_skin.gltf"));
+    nlohmann::json skin = nlohmann::json::parse(in);
+    const float t[6] = {5, 0, 0, 0, 5, 0};
+    static_assert(sizeof t % 3 == 0, "base64 without padding");
+    const auto* raw = reinterpret_cast<const uint8_t*>(t);
+    const char* abc = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    std::string b64;
+    for (size_t k = 0; k < sizeof t; k += 3) {
+      const uint32_t v = uint32_t(raw[k]) << 16 | uint32_t(raw[k + 1]) << 8 | raw[k + 2];
+      for (int c = 0; c < 4; ++c) b64 += abc[v >> (18 - 6 * c) & 63];
+    }
+    skin["buffers"].push_back({{"byteLength", 24}, {"uri", "data:application/octet-stream;base64," + b64}});
+    skin["bufferViews"].push_back({{"buffer", skin["buffers"].size() - 1}, {"byteLength", 24}});
+    skin["accessors"].push_back({{"bufferView", skin["bufferViews"].size() - 1}, {"componentType", 5126}, {"count", 2}, {"type", "VEC3"}});
+    skin["nodes"][0]["extensions"]["EXT_mesh_gpu_instancing"]["attributes"]["TRANSLATION"] = skin["accessors"].size() - 1;
+    const auto dir = test::TempDir();
+    std::ofstream(dir / "skin.gltf") << skin.dump();
+    auto r = ImportScene(dir / "skin.gltf");
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    EXPECT_EQ(r->primitives.size(), 1u);
+    EXPECT_EQ(r->primitives[0].skin, 0);
+    const auto said = std::count_if(r->warnings.begin(), r->warnings.end(), [](const std::string& w) {
+      return w.find("EXT_mesh_gpu_instancing on 1 skinned mesh instance(s) (first: node 0) is ignored") != std::string::npos;
+    });
+    EXPECT_EQ(said, 1) << ::testing::PrintToString(r->warnings);
+  }
   // The instances count against max_instances (here 1 of the node, 1 more allowed).
   ImportOptions few;
   few.limits.max_instances = 1;

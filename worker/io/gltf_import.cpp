@@ -666,6 +666,9 @@ class GltfConverter {
     if (static_skinned_ > 0)
       scene_.warnings.push_back(std::to_string(static_skinned_) + " skinned primitive instance(s) (first: " + first_static_skinned_ +
                                 ") are static meshes in the bind pose: " + static_skinned_why_);
+    if (skinned_instanced_ > 0)
+      scene_.warnings.push_back("EXT_mesh_gpu_instancing on " + std::to_string(skinned_instanced_) + " skinned mesh instance(s) (first: node " +
+                                std::to_string(first_skinned_instanced_) + ") is ignored: a skinned mesh is drawn once");
     if (gpu_instances_ > 0)
       scene_.warnings.push_back("EXT_mesh_gpu_instancing: " + std::to_string(gpu_instances_) + " instances of " +
                                 std::to_string(gpu_instanced_nodes_) +
@@ -701,8 +704,7 @@ class GltfConverter {
       if (!instances.empty() && node.skin >= 0) {
         // A skinned mesh is placed by its joints, not by its node: instances of it would all
         // coincide (the extension leaves the case undefined). Drawn once.
-        scene_.warnings.push_back("node " + std::to_string(index) + ": EXT_mesh_gpu_instancing on a skinned mesh is ignored (" +
-                                  std::to_string(instances.size()) + " instances drawn once)");
+        if (skinned_instanced_++ == 0) first_skinned_instanced_ = index;  // said once, at the end
         instances.clear();
       }
       const bool instanced = !instances.empty();
@@ -1652,6 +1654,8 @@ class GltfConverter {
   Scene& scene_;
   uint64_t instances_ = 0;
   uint64_t gpu_instances_ = 0, gpu_instanced_nodes_ = 0;  // EXT_mesh_gpu_instancing, expanded
+  uint64_t skinned_instanced_ = 0;                         // ... and ignored on skinned meshes
+  int first_skinned_instanced_ = -1;
   // Skins: (glTF skin, world matrix of the mesh node) -> Scene::skins index (-1: not carried).
   std::map<std::pair<int, Mat4>, size_t> skin_keys_;  // -> index into skin_scene_ and skin_why_
   std::vector<int> skin_scene_;
