@@ -744,6 +744,47 @@ TEST(ImportBad, GpuInstancingIsPlacedExactlyAndBrokenOnesNamed) {
     });
     EXPECT_EQ(said, 1) << ::testing::PrintToString(r->warnings);
   }
+  // Instances of a morphed mesh share its node's weights: one morph set, its animation on all.
+  {
+    std::ifstream in(Assimp("glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf"));
+    nlohmann::json cube = nlohmann::json::parse(in);
+    auto original = ImportScene(Assimp("glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf"));
+    ASSERT_TRUE(original.ok()) << original.status().ToString();
+    const auto dir = test::TempDir();
+    std::filesystem::copy_file(Assimp("glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.bin"), dir / "AnimatedMorphCube.bin");
+    const float t[9] = {0, 0, 0, 10, 0, 0, 0, 10, 0};
+    std::ofstream(dir / "instances.bin", std::ios::binary).write(reinterpret_cast<const char*>(t), sizeof t);
+    cube["buffers"].push_back({{"byteLength", sizeof t}, {"uri", "instances.bin"}});
+    cube["bufferViews"].push_back({{"buffer", cube["buffers"].size() - 1}, {"byteLength", sizeof t}});
+    cube["accessors"].push_back({{"bufferView", cube["bufferViews"].size() - 1}, {"componentType", 5126}, {"count", 3}, {"type", "VEC3"}});
+    int mesh_node = -1;
+    for (size_t n = 0; n < cube["nodes"].size(); ++n)
+      if (cube["nodes"][n].contains("mesh")) mesh_node = int(n);
+    ASSERT_GE(mesh_node, 0);
+    cube["nodes"][size_t(mesh_node)]["extensions"]["EXT_mesh_gpu_instancing"]["attributes"]["TRANSLATION"] = cube["accessors"].size() - 1;
+    std::ofstream(dir / "cube.gltf") << cube.dump();
+    auto r = ImportScene(dir / "cube.gltf");
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    ASSERT_EQ(r->primitives.size(), 3u);
+    EXPECT_EQ(r->morph_sets.size(), 1u);
+    for (const Primitive& p : r->primitives) {
+      EXPECT_EQ(p.morph_set, 0);
+      ASSERT_EQ(p.targets.size(), original->primitives[0].targets.size());
+      EXPECT_EQ(p.targets[1].positions, original->primitives[0].targets[1].positions);  // displacements do not move
+    }
+    // The copies 10 units apart along x and y under the node's similarity transform: equal offsets.
+    auto offset = [&](size_t k) {
+      double d2 = 0;
+      for (int c = 0; c < 3; ++c) d2 += std::pow(double(r->primitives[k].positions[0][c]) - r->primitives[0].positions[0][c], 2);
+      return std::sqrt(d2);
+    };
+    EXPECT_GT(offset(1), 0);
+    EXPECT_NEAR(offset(1), offset(2), 1e-4 * offset(1));
+    ASSERT_EQ(r->animations.size(), 1u);
+    ASSERT_EQ(r->animations[0].tracks.size(), 1u);
+    EXPECT_EQ(r->animations[0].tracks[0].path, AnimationTrack::Path::kWeights);
+    EXPECT_EQ(r->animations[0].tracks[0].node, 0);
+  }
   // The instances count against max_instances (here 1 of the node, 1 more allowed).
   ImportOptions few;
   few.limits.max_instances = 1;

@@ -710,12 +710,14 @@ class GltfConverter {
       const bool instanced = !instances.empty();
       if (instanced) gpu_instances_ += instances.size(), ++gpu_instanced_nodes_;
       if (!instanced) instances.push_back(Mat4Identity());
+      int shared_morph_set = -1;  // GPU instances share their node's weights: one morph set
       for (size_t i = 0; i < instances.size(); ++i) {
         if (i > 0 && ++instances_ > options_.limits.max_instances)
           return ResourceExhausted("more than " + std::to_string(options_.limits.max_instances) + " mesh instances");
         const size_t before = scene_.primitives.size();
         const Mat4 placed = instanced ? MulMat4(world, instances[i]) : world;  // the same bits without instancing
-        RETURN_IF_ERROR(AddMesh(node.mesh, placed, skin));
+        RETURN_IF_ERROR(AddMesh(node.mesh, placed, skin, shared_morph_set));
+        if (i == 0) shared_morph_set = last_morph_set_;
         if (last_morph_set_ >= 0 && node_morph_set_[size_t(index)] < 0) node_morph_set_[size_t(index)] = last_morph_set_;
         if (node.skin < 0 && anchor >= 0)
           for (size_t p = before; p < scene_.primitives.size(); ++p) attachments_.push_back({p, anchor, at});
@@ -1236,7 +1238,9 @@ class GltfConverter {
     return Status::Ok();
   }
 
-  Status AddMesh(int mesh_index, const Mat4& world, int skin) {
+  // `shared_morph_set`: the morph set its targets join (-1: a new one, made on the first
+  // primitive with targets).
+  Status AddMesh(int mesh_index, const Mat4& world, int skin, int shared_morph_set = -1) {
     const tinygltf::Mesh& mesh = m_.meshes[mesh_index];
     // glTF gives every primitive of a mesh the same number of targets; a mesh that does not
     // keeps none (warned), rather than exporting primitives whose targets disagree.
@@ -1248,7 +1252,7 @@ class GltfConverter {
         ntargets = pr.targets.size();
       }
     if (unequal && unequal_targets_.empty()) unequal_targets_ = mesh.name.empty() ? "mesh" + std::to_string(mesh_index) : mesh.name;
-    int morph_set = -1;  // this instance's, made on its first primitive with targets
+    int morph_set = shared_morph_set;  // this instance's, else made on its first primitive with targets
     last_morph_set_ = -1;
     for (size_t pi = 0; pi < mesh.primitives.size(); ++pi) {
       const tinygltf::Primitive& src = mesh.primitives[pi];
