@@ -223,8 +223,8 @@ StatusOr<std::optional<MeshoptView>> ParseMeshoptView(const nlohmann::json& v, s
                            std::to_string(parent_length) + " bytes");
   if (v.contains("byteStride") && JsonU64(v, "byteStride", UINT64_MAX) != m.stride)
     return InvalidArgument(what + ": byteStride " + stride + " differs from the view's own");
-  // The codec's densest case is 2 header bits for 16 equal bytes (64:1; index data is denser per
-  // element), so a view that claims more than 64 decoded bytes per compressed byte is not one
+  // The codec's densest case is 2 header bits for 16 equal bytes (64:1; the index codecs reach
+  // less), so a view that claims more than 64 decoded bytes per compressed byte is not one
   // meshoptimizer wrote, and nothing is allocated for the claim.
   if (parent_length / 64 > m.length)
     return InvalidArgument(what + ": " + std::to_string(m.length) + " compressed bytes cannot decode to " +
@@ -233,7 +233,7 @@ StatusOr<std::optional<MeshoptView>> ParseMeshoptView(const nlohmann::json& v, s
 }
 
 // Decodes every compressed view into its parent view's bytes (after tinygltf has loaded the
-// buffers: the sources hold the compressed data, placeholders zeros of their declared length).
+// buffers: the sources hold the compressed data, placeholders zeros as far as their views reach).
 Status DecodeMeshoptViews(tinygltf::Model& model, const std::vector<MeshoptView>& views) {
   for (const MeshoptView& m : views) {
     const std::string what = "bufferView " + std::to_string(m.view) + ": EXT_meshopt_compression";
