@@ -653,6 +653,24 @@ TEST(ImportReal, GpuInstancedMeshesExpandToEveryInstance) {
   }
 }
 
+// `gltf` (a glTF file) written to `out` with EXT_mesh_gpu_instancing on its (last) mesh node:
+// one instance per xyz of `translations`, read from instances.bin beside `out`.
+void WriteInstanced(const std::string& gltf, const std::vector<float>& translations, const std::filesystem::path& out) {
+  std::ifstream in(gltf);
+  nlohmann::json j = nlohmann::json::parse(in);
+  const size_t bytes = translations.size() * sizeof(float);
+  std::ofstream(out.parent_path() / "instances.bin", std::ios::binary).write(reinterpret_cast<const char*>(translations.data()), bytes);
+  j["buffers"].push_back({{"byteLength", bytes}, {"uri", "instances.bin"}});
+  j["bufferViews"].push_back({{"buffer", j["buffers"].size() - 1}, {"byteLength", bytes}});
+  j["accessors"].push_back({{"bufferView", j["bufferViews"].size() - 1}, {"componentType", 5126}, {"count", translations.size() / 3}, {"type", "VEC3"}});
+  int mesh_node = -1;
+  for (size_t n = 0; n < j["nodes"].size(); ++n)
+    if (j["nodes"][n].contains("mesh")) mesh_node = int(n);
+  ASSERT_GE(mesh_node, 0) << gltf;
+  j["nodes"][size_t(mesh_node)]["extensions"]["EXT_mesh_gpu_instancing"]["attributes"]["TRANSLATION"] = j["accessors"].size() - 1;
+  std::ofstream(out) << j.dump();
+}
+
 // Hand-made instancing: translations, scales and normalized-short rotations place each copy
 // exactly; broken attributes are refused by name.
 TEST(ImportBad, GpuInstancingIsPlacedExactlyAndBrokenOnesNamed) {
@@ -718,23 +736,8 @@ TEST(ImportBad, GpuInstancingIsPlacedExactlyAndBrokenOnesNamed) {
   EXPECT_TRUE(has(z.status().message(), "instance 1 has a zero or non-finite rotation")) << z.status().message();
   // A skinned mesh is drawn once whatever its instancing says (its joints place it), said once.
   {
-    std::ifstream in(Assimp("glTF2/simple_skin/simple_skin.gltf"));
-    nlohmann::json skin = nlohmann::json::parse(in);
-    const float t[6] = {5, 0, 0, 0, 5, 0};
-    static_assert(sizeof t % 3 == 0, "base64 without padding");
-    const auto* raw = reinterpret_cast<const uint8_t*>(t);
-    const char* abc = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    std::string b64;
-    for (size_t k = 0; k < sizeof t; k += 3) {
-      const uint32_t v = uint32_t(raw[k]) << 16 | uint32_t(raw[k + 1]) << 8 | raw[k + 2];
-      for (int c = 0; c < 4; ++c) b64 += abc[v >> (18 - 6 * c) & 63];
-    }
-    skin["buffers"].push_back({{"byteLength", 24}, {"uri", "data:application/octet-stream;base64," + b64}});
-    skin["bufferViews"].push_back({{"buffer", skin["buffers"].size() - 1}, {"byteLength", 24}});
-    skin["accessors"].push_back({{"bufferView", skin["bufferViews"].size() - 1}, {"componentType", 5126}, {"count", 2}, {"type", "VEC3"}});
-    skin["nodes"][0]["extensions"]["EXT_mesh_gpu_instancing"]["attributes"]["TRANSLATION"] = skin["accessors"].size() - 1;
     const auto dir = test::TempDir();
-    std::ofstream(dir / "skin.gltf") << skin.dump();
+    ASSERT_NO_FATAL_FAILURE(WriteInstanced(Assimp("glTF2/simple_skin/simple_skin.gltf"), {5, 0, 0, 0, 5, 0}, dir / "skin.gltf"));
     auto r = ImportScene(dir / "skin.gltf");
     ASSERT_TRUE(r.ok()) << r.status().ToString();
     EXPECT_EQ(r->primitives.size(), 1u);
@@ -746,23 +749,12 @@ TEST(ImportBad, GpuInstancingIsPlacedExactlyAndBrokenOnesNamed) {
   }
   // Instances of a morphed mesh share its node's weights: one morph set, its animation on all.
   {
-    std::ifstream in(Assimp("glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf"));
-    nlohmann::json cube = nlohmann::json::parse(in);
-    auto original = ImportScene(Assimp("glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf"));
+    const std::string source = Assimp("glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf");
+    auto original = ImportScene(source);
     ASSERT_TRUE(original.ok()) << original.status().ToString();
     const auto dir = test::TempDir();
     std::filesystem::copy_file(Assimp("glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.bin"), dir / "AnimatedMorphCube.bin");
-    const float t[9] = {0, 0, 0, 10, 0, 0, 0, 10, 0};
-    std::ofstream(dir / "instances.bin", std::ios::binary).write(reinterpret_cast<const char*>(t), sizeof t);
-    cube["buffers"].push_back({{"byteLength", sizeof t}, {"uri", "instances.bin"}});
-    cube["bufferViews"].push_back({{"buffer", cube["buffers"].size() - 1}, {"byteLength", sizeof t}});
-    cube["accessors"].push_back({{"bufferView", cube["bufferViews"].size() - 1}, {"componentType", 5126}, {"count", 3}, {"type", "VEC3"}});
-    int mesh_node = -1;
-    for (size_t n = 0; n < cube["nodes"].size(); ++n)
-      if (cube["nodes"][n].contains("mesh")) mesh_node = int(n);
-    ASSERT_GE(mesh_node, 0);
-    cube["nodes"][size_t(mesh_node)]["extensions"]["EXT_mesh_gpu_instancing"]["attributes"]["TRANSLATION"] = cube["accessors"].size() - 1;
-    std::ofstream(dir / "cube.gltf") << cube.dump();
+    ASSERT_NO_FATAL_FAILURE(WriteInstanced(source, {0, 0, 0, 10, 0, 0, 0, 10, 0}, dir / "cube.gltf"));
     auto r = ImportScene(dir / "cube.gltf");
     ASSERT_TRUE(r.ok()) << r.status().ToString();
     ASSERT_EQ(r->primitives.size(), 3u);

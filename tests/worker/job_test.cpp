@@ -60,6 +60,15 @@ std::map<std::string, std::string> Artifacts(const JobOutput& out) {
   return m;
 }
 
+// `scene` written to `path` as a GLB without Draco (so the sweep reads exactly these values).
+void WritePlainGlb(const Scene& scene, const std::filesystem::path& path) {
+  ExportOptions eo;
+  eo.draco = false;
+  auto glb = ExportGlb(scene, eo);
+  ASSERT_TRUE(glb.ok()) << glb.status().message();
+  ASSERT_TRUE(WriteFileBytes(path, *glb).ok());
+}
+
 // A remote worker runs every task of a job to bytes; the server merges them into its own job:
 // the artifacts are the ones of a job that ran everything itself. Returns the local job's output.
 JobOutput ExpectMergedTasksGiveTheSameArtifacts(const std::filesystem::path& asset, const v1::SweepSpec& spec) {
@@ -249,12 +258,8 @@ TEST(SweepJob, ASecondUvSetAndItsTexturesReachTheLods) {
   m.occlusion.texture = 0;
   m.occlusion.uv_set = 1;
   scene.materials.push_back(m);
-  ExportOptions eo;
-  eo.draco = false;
-  auto glb = ExportGlb(scene, eo);
-  ASSERT_TRUE(glb.ok()) << glb.status().message();
   const auto dir = test::TempDir();
-  ASSERT_TRUE(WriteFileBytes(dir / "sphere.glb", *glb).ok());
+  ASSERT_NO_FATAL_FAILURE(WritePlainGlb(scene, dir / "sphere.glb"));
   v1::SweepSpec spec;
   spec.add_methods(v1::DIRECT);
   spec.add_methods(v1::MESHOPT);
@@ -301,12 +306,8 @@ TEST(SweepJob, SkinnedAssetsStaySkinnedAndSkinWeightReachesTheSimplifier) {
   bend.times = {0, 1};
   bend.values = {0, 0, 0, 1, 0, 0, 0.7071068f, 0.7071068f};
   arm.animations.push_back({"bend", {bend}});
-  ExportOptions eo;
-  eo.draco = false;
-  auto glb = ExportGlb(arm, eo);
-  ASSERT_TRUE(glb.ok()) << glb.status().message();
   const auto dir = test::TempDir();
-  ASSERT_TRUE(WriteFileBytes(dir / "arm.glb", *glb).ok());
+  ASSERT_NO_FATAL_FAILURE(WritePlainGlb(arm, dir / "arm.glb"));
   auto lod_of = [](const JobOutput& out, const std::string& name) -> Scene {
     for (const JobArtifact& a : out.artifacts)
       if (a.name == name) {
@@ -361,8 +362,8 @@ TEST(SweepJob, SkinnedAssetsStaySkinnedAndSkinWeightReachesTheSimplifier) {
   const Scene rigid = lod_of(rigid_out, "lod1.glb");
   // The candidates are scored in the animation's poses too: the LOD that folds at the elbow
   // scores lower, though in the bind pose alone it is the exact one (a straight tube).
-  auto score_of = [](const JobOutput& out) {
-    for (const JobArtifact& a : out.artifacts)
+  auto score_of = [](const JobOutput& result) {
+    for (const JobArtifact& a : result.artifacts)
       if (a.name == "report.json") return nlohmann::json::parse(a.bytes)["candidates"][0]["score"].get<double>();
     return -1.0;
   };
@@ -413,12 +414,8 @@ TEST(SweepJob, MorphedAssetsKeepTheirTargetsAndArePosedForTheirScore) {
   grow.times = {0, 1};
   grow.values = {0, 1};
   ball.animations.push_back({"grow", {grow}});
-  ExportOptions eo;
-  eo.draco = false;
-  auto glb = ExportGlb(ball, eo);
-  ASSERT_TRUE(glb.ok()) << glb.status().message();
   const auto dir = test::TempDir();
-  ASSERT_TRUE(WriteFileBytes(dir / "ball.glb", *glb).ok());
+  ASSERT_NO_FATAL_FAILURE(WritePlainGlb(ball, dir / "ball.glb"));
   v1::SweepSpec spec;
   spec.add_methods(v1::DIRECT);
   spec.add_lods()->set_ratio(0.02);
