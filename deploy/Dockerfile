@@ -8,24 +8,26 @@ RUN apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-ins
       libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler \
       libdraco-dev libtinygltf-dev libopenimageio-dev libtinyobjloader-dev \
       libspdlog-dev libfmt-dev libcli11-dev nlohmann-json3-dev \
-      libsqlite3-dev libssl-dev libhiredis-dev libcpp-httplib-dev libmeshoptimizer-dev \
+      libsqlite3-dev libssl-dev libhiredis-dev libcpp-httplib-dev libmeshoptimizer-dev libassimp-dev \
     && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY . .
 RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DLODSMITH_BUILD_TESTS=OFF \
-    && cmake --build /build --target lodsmith lodsmith-server lodsmith-worker lodsmith_oiio
+    && cmake --build /build --target lodsmith lodsmith-server lodsmith-worker lodsmith_oiio lodsmith-assimp
 
 FROM debian:bookworm-slim AS runtime
 # The shared libraries the binaries link (runtime packages of the -dev ones above).
 RUN apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
       ca-certificates libgrpc++1.51 libprotobuf32 libdraco7 libopenimageio2.4 libtinyobjloader2rc10 \
-      libspdlog1.10 libfmt9 libsqlite3-0 libssl3 libhiredis0.14 libcpp-httplib0.11 libmeshoptimizer2d \
+      libspdlog1.10 libfmt9 libsqlite3-0 libssl3 libhiredis0.14 libcpp-httplib0.11 libmeshoptimizer2d libassimp5 \
     && rm -rf /var/lib/apt/lists/* \
     && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin lodsmith \
     && mkdir -p /data /cache && chown lodsmith:lodsmith /data /cache
 COPY --from=build /build/bin/lodsmith /build/bin/lodsmith-server /build/bin/lodsmith-worker /usr/local/bin/
 # The OpenImageIO module, loaded on the first image, from ../lib/lodsmith/ beside the binaries.
 COPY --from=build /build/bin/liblodsmith_oiio.so /usr/local/lib/lodsmith/
+# The converter process for FBX, COLLADA, 3DS, ... (assimp), started per file, from the same folder.
+COPY --from=build /build/bin/lodsmith-assimp /usr/local/lib/lodsmith/
 USER lodsmith
 VOLUME ["/data"]
 EXPOSE 50051 9464

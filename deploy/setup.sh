@@ -11,7 +11,7 @@ PKGS=(
   libspdlog-dev libfmt-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libsqlite3-dev libssl-dev openssl libhiredis-dev redis-server libcpp-httplib-dev
-  libmeshoptimizer-dev libopenvdb-dev libboost-iostreams-dev assimp-testmodels
+  libmeshoptimizer-dev libassimp-dev libopenvdb-dev libboost-iostreams-dev assimp-testmodels
   clang libclang-rt-14-dev llvm-14 python3 python3-yaml
   gltfpack  # the tests pack real assets with it (EXT_meshopt_compression)
 )

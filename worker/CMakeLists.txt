@@ -31,9 +31,13 @@ set_source_files_properties(simplify/simplify.cpp PROPERTIES COMPILE_OPTIONS "$<
 
 # lodsmith_io (with its module lodsmith_oiio): the only targets that include tinygltf, Draco,
 # OpenImageIO and tinyobjloader.
+# lodsmith_bundle: AssetBundle alone (the folder-confined reader), shared with lodsmith-assimp.
+add_library(lodsmith_bundle io/bundle.cpp)
+target_link_libraries(lodsmith_bundle PUBLIC lodsmith_core PRIVATE lodsmith_flags)
+
 add_library(lodsmith_io
   io/alloc_budget.cpp
-  io/bundle.cpp
+  io/side_files.cpp
   io/image_io.cpp
   io/import.cpp
   io/gltf_import.cpp
@@ -41,9 +45,10 @@ add_library(lodsmith_io
   io/obj_import.cpp
   io/mesh_formats.cpp
   io/export.cpp
+  io/assimp_import.cpp
 )
 target_link_libraries(lodsmith_io
-  PUBLIC lodsmith_core
+  PUBLIC lodsmith_core lodsmith_bundle
   PRIVATE draco::draco tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json meshoptimizer::meshoptimizer ${CMAKE_DL_LIBS}
           lodsmith_flags)
 # OpenImageIO lives in a module that image_io.cpp loads on the first image (oiio_codec.h): linked
@@ -58,6 +63,12 @@ target_compile_definitions(lodsmith_io PRIVATE LODSMITH_OIIO_MODULE="$<TARGET_FI
 add_dependencies(lodsmith_io lodsmith_oiio)
 # tinygltf's own sources are not ours to warn about.
 set_source_files_properties(io/gltf_import.cpp PROPERTIES COMPILE_OPTIONS "-Wno-shadow;-Wno-unused-parameter")
+
+# lodsmith-assimp: the converter process for FBX, COLLADA, 3DS and assimp's other formats
+# (assimp_import.h). Assimp is linked here only, never into a process that serves or schedules.
+add_executable(lodsmith-assimp io/assimp_helper.cpp)
+target_link_libraries(lodsmith-assimp PRIVATE lodsmith_bundle assimp::assimp lodsmith_flags)
+add_dependencies(lodsmith_io lodsmith-assimp)
 
 # lodsmith_job: the entry point for whole sweep jobs (proto spec in, artifacts out), shared by the
 # CLI's sweep, the server's pool and lodsmith-worker. job/job.h is all the server includes.

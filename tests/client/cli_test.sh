@@ -74,6 +74,24 @@ node "$VALIDATE" "$OUT"/wuson_packed_lod-lod*.glb > /dev/null && ok || bad "the 
 s=$("$LODSMITH" score "$M/OBJ/WusonOBJ.obj" "$OUT/wuson_packed.glb" --grid 128 | tail -1)
 python3 -c "import sys; sys.exit(0 if float('$s') > 0.99 else 1)" && ok || bad "the packed Wuson scores $s against its original"
 
+# Formats read through assimp (in the lodsmith-assimp process): an FBX with its textures beside
+# it (embedded into the LODs), a COLLADA duck with a TGA, an OFF; every LOD valid. A sweep of a
+# 12-triangle box at 10% (meshoptimizer used to return an empty LOD there, and the sweep failed).
+mkdir -p "$OUT/fbx" && cp "$M/FBX/spider.fbx" "$M"/OBJ/*.jpg "$OUT/fbx/"
+"$LODSMITH" simplify "$OUT/fbx/spider.fbx" -o "$OUT/fbx_spider.glb" --ratio 0.5,0.1 > /dev/null 2>&1 && ok || bad "simplify of an FBX"
+glb_check "$OUT/fbx_spider-lod1.glb" 'assert len(j["images"]) >= 3, j.get("images")' && ok || bad "the FBX's textures are not in its LOD"
+"$LODSMITH" convert "$OUT/fbx/spider.fbx" -o "$OUT/fbx_spider.glb" > /dev/null 2>&1 && ok || bad "convert of an FBX"
+glb_check "$OUT/fbx_spider.glb" 'assert len(j["images"]) == 4, j.get("images")' && ok || bad "the FBX's four textures are not in its GLB"
+"$LODSMITH" simplify "$M/Collada/duck.dae" -o "$OUT/dae_duck.glb" --ratio 0.25 > /dev/null 2>&1 && ok || bad "simplify of a COLLADA file"
+glb_check "$OUT/dae_duck.glb" 'assert len(j["images"]) == 1, j.get("images")' && ok || bad "the duck's texture is not in its LOD"
+"$LODSMITH" convert "$M/OFF/Wuson.off" -o "$OUT/off_wuson.glb" > /dev/null 2>&1 && ok || bad "convert of an OFF"
+[ "$(triangles "$OUT/off_wuson.glb")" = "3732" ] && ok || bad "the OFF Wuson's triangle count"
+node "$VALIDATE" "$OUT"/fbx_spider*.glb "$OUT/dae_duck.glb" "$OUT/off_wuson.glb" > /dev/null && ok || bad "the assimp formats' GLBs do not validate"
+"$LODSMITH" info "$M/X/anim_test.x" > "$OUT/crash.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "crashed on this file" "$OUT/crash.txt" && ok || bad "a crashing assimp reader: rc $rc, $(cat "$OUT/crash.txt")"
+"$LODSMITH" sweep "$M/OBJ/box.obj" -o "$OUT/box_sweep" > /dev/null 2>&1 && ok || bad "sweep of a 12-triangle box"
+[ -s "$OUT/box_sweep/lod3.glb" ] && node "$VALIDATE" "$OUT"/box_sweep/lod*.glb > /dev/null && ok || bad "the box sweep's LODs"
+
 # Draco is really used (and required).
 grep -q KHR_draco_mesh_compression "$OUT/OBJ_spider.obj.glb" && ok || bad "no Draco extension in output"
 

@@ -10,6 +10,7 @@
 #include <cstring>
 #include <fstream>
 #include <functional>
+#include <set>
 #include <thread>
 
 #include "io/bundle.h"
@@ -23,6 +24,17 @@ namespace {
 
 using test::Assimp;
 using test::Data;
+
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define LODSMITH_TEST_ASAN 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) || defined(LODSMITH_TEST_ASAN)
+constexpr bool kAddressSanitizer = true;
+#else
+constexpr bool kAddressSanitizer = false;
+#endif
 
 long PeakRssKb() {
   rusage u{};
@@ -371,8 +383,11 @@ TEST(ImportBad, EveryAssimpInvalidInputIsRefusedQuicklyWithAClearMessage) {
       {"invalid/empty.obj", "empty"},
       {"invalid/malformed.obj", "invalid OBJ"},
       {"invalid/malformed2.obj", "face with 0 vertices"},
-      {"invalid/OutOfMemory.off", "unsupported format"},
-      {"invalid/empty.3ds", "unsupported format"},
+      // OFF and 3DS go through assimp's readers, in the converter process (assimp_import.h).
+      // (The sanitizer build's converter has no address-space limit: ASan stops it instead.)
+      {"invalid/OutOfMemory.off", kAddressSanitizer ? "the converter (assimp)" : "ran out of its"},
+      {"invalid/empty.3ds", "the file is empty"},
+      {"invalid/empty.md5mesh", "unsupported format '.md5mesh'"},
       {"invalid/empty.ply", "not a PLY file"},
       {"PLY/points.ply", "face"},
       // glTF 1.0 (dictionaries instead of arrays): named by its version, not by the first
@@ -1983,6 +1998,169 @@ TEST(ImportGltf, StaticMeshesBelowAJointAreBoundToIt) {
   s = ImportBytes(MakeGlb(t.good.dump(), t.bin), "prop.glb");
   ASSERT_TRUE(s.ok()) << s.status().ToString();
   EXPECT_EQ(s->primitives[1].skin, -1);
+}
+
+}  // namespace
+}  // namespace lodsmith
+
+// --- Formats read through assimp, in the lodsmith-assimp process ----------------------------
+
+namespace lodsmith {
+namespace {
+
+using test::Assimp;
+
+void ExpectSameMoments(const SurfaceMoments& a, const SurfaceMoments& b, double scale, const std::string& what) {
+  EXPECT_NEAR(a.area * scale * scale, b.area, 1e-4 * b.area) << what;
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(a.centroid[k] * scale, b.centroid[k], 1e-4 * std::sqrt(b.area)) << what;
+  if (a.uv_area > 0 || b.uv_area > 0) {
+    for (int k = 0; k < 2; ++k) EXPECT_NEAR(a.uv[k], b.uv[k], 1e-4) << what;
+  }
+}
+
+// The assimp formats give the surface of the same model in a format lodsmith reads itself: OFF
+// against PLY (positions; the OFF has no UVs), FBX against OBJ (positions at the FBX's 100x scale, UVs the right way
+// up, the four textures found beside the file and embedded), COLLADA with its TGA.
+TEST(ImportAssimp, OffFbxAndColladaGiveTheSurfaceOfTheirTwins) {
+  auto off = ImportScene(Assimp("OFF/Wuson.off"));
+  auto ply = ImportScene(Assimp("PLY/Wuson.ply"));
+  ASSERT_TRUE(off.ok()) << off.status().ToString();
+  ASSERT_TRUE(ply.ok());
+  EXPECT_EQ(off->triangle_count(), 3732u);
+  EXPECT_LT(off->primitives[0].positions.size(), 2200u);  // welded (the PLY has 3 per triangle)
+  SurfaceMoments ply_moments = Moments(*ply);
+  ply_moments.uv_area = 0;
+  ExpectSameMoments(ply_moments, Moments(*off), 1.0, "Wuson.off");
+
+  const std::filesystem::path dir = test::TempDir();
+  std::filesystem::copy_file(Assimp("FBX/spider.fbx"), dir / "spider.fbx");
+  const std::vector<std::string> jpgs = {"SpiderTex.jpg", "drkwood2.jpg", "engineflare1.jpg", "wal67ar_small.jpg"};
+  for (const std::string& j : jpgs) std::filesystem::copy_file(Assimp("OBJ/" + j), dir / j);
+  auto fbx = ImportScene(dir / "spider.fbx");
+  auto obj = ImportScene(Assimp("OBJ/spider.obj"));
+  ASSERT_TRUE(fbx.ok()) << fbx.status().ToString();
+  ASSERT_TRUE(obj.ok());
+  EXPECT_EQ(fbx->triangle_count(), obj->triangle_count());
+  ExpectSameMoments(Moments(*obj), Moments(*fbx), 100.0, "spider.fbx");
+  for (const std::string& w : fbx->warnings) EXPECT_EQ(w.find("texture"), std::string::npos) << w;
+  ASSERT_EQ(fbx->images.size(), 4u);
+  std::set<std::string> names;
+  for (const Image& i : fbx->images) {
+    names.insert(i.name);
+    EXPECT_GT(i.width, 0u);
+  }
+  for (const Material& m : fbx->materials) EXPECT_GE(m.base_color.texture, 0) << m.name;
+  // What the CLI uploads with it: exactly the four textures.
+  auto side = ListSideFiles(dir / "spider.fbx", {});
+  ASSERT_TRUE(side.ok()) << side.status().ToString();
+  EXPECT_EQ(std::set<std::string>(side->begin(), side->end()), std::set<std::string>(jpgs.begin(), jpgs.end()));
+
+  // In its own folder, without the textures (it names them by absolute Windows paths): the mesh
+  // imports, each texture is dropped with a warning naming it.
+  auto bare = ImportScene(Assimp("FBX/spider.fbx"));
+  ASSERT_TRUE(bare.ok()) << bare.status().ToString();
+  EXPECT_TRUE(bare->images.empty());
+  for (const std::string& j : jpgs) {
+    bool named = false;
+    for (const std::string& w : bare->warnings) named |= w.find(j) != std::string::npos && w.find("dropped") != std::string::npos;
+    EXPECT_TRUE(named) << j;
+  }
+
+  auto duck = ImportScene(Assimp("Collada/duck.dae"));
+  ASSERT_TRUE(duck.ok()) << duck.status().ToString();
+  EXPECT_EQ(duck->triangle_count(), 4212u);
+  ASSERT_EQ(duck->images.size(), 1u);
+  EXPECT_EQ(duck->images[0].width, 512u);
+  ASSERT_FALSE(duck->primitives[0].uv0.empty());
+  const SurfaceMoments dm = Moments(*duck);
+  EXPECT_GT(dm.uv[0], 0.0);
+  EXPECT_LT(dm.uv[0], 1.0);
+}
+
+// Assimp is not written for hostile input, so it runs in its own process: a reader that crashes,
+// runs out of its memory or its time fails that file by name and nothing else; it reads no file
+// outside the asset's folder.
+TEST(ImportBad, AssimpReadersFailInTheirOwnProcess) {
+  // assimp 5.2.5's DirectX reader crashes on this one (SIGSEGV).
+  auto crash = ImportScene(Assimp("X/anim_test.x"));
+  ASSERT_FALSE(crash.ok());
+  EXPECT_NE(crash.status().message().find("anim_test.x: the converter (assimp) crashed on this file"), std::string::npos)
+      << crash.status().message();
+  auto after = ImportScene(Assimp("X/test.x"));
+  ASSERT_TRUE(after.ok()) << after.status().ToString();
+  EXPECT_EQ(after->triangle_count(), 12u);
+
+  auto garbage = ImportBytes(Bytes(4096, 0x5a), "noise.fbx");
+  ASSERT_FALSE(garbage.ok());
+  EXPECT_NE(garbage.status().message().find("noise.fbx: assimp cannot read it"), std::string::npos)
+      << garbage.status().message();
+
+  // A 4.5 M-triangle OFF, over a memory limit and over a time limit.
+  const std::filesystem::path dir = test::TempDir();
+  {
+    std::ofstream f(dir / "grid.off");
+    const int n = 1500;
+    f << "OFF\n" << n * n << " " << 2 * (n - 1) * (n - 1) << " 0\n";
+    for (int i = 0; i < n * n; ++i) f << i % n << " " << i / n << " 0\n";
+    for (int i = 0; i + 1 < n; ++i)
+      for (int j = 0; j + 1 < n; ++j)
+        f << "3 " << i * n + j << " " << i * n + j + 1 << " " << (i + 1) * n + j << "\n3 " << i * n + j + 1 << " "
+          << (i + 1) * n + j + 1 << " " << (i + 1) * n + j << "\n";
+  }
+  if (!kAddressSanitizer) {  // (the sanitizer build's converter has no address-space limit)
+    ImportOptions small;
+    small.limits.max_converter_memory_bytes = 64 << 20;
+    auto oom = ImportScene(dir / "grid.off", small);
+    ASSERT_FALSE(oom.ok());
+    EXPECT_NE(oom.status().message().find("ran out of its 64 MiB of memory"), std::string::npos) << oom.status().message();
+  }
+  ImportOptions quick;
+  quick.limits.max_converter_seconds = 1;
+  const auto start = std::chrono::steady_clock::now();
+  auto slow = ImportScene(dir / "grid.off", quick);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ASSERT_FALSE(slow.ok());
+  EXPECT_EQ(slow.status().code(), StatusCode::kResourceExhausted);
+  EXPECT_NE(slow.status().message().find("than 1 s"), std::string::npos) << slow.status().message();
+  EXPECT_LT(secs, 10.0);
+
+  // Textures outside the asset's folder are never read: a relative path out of it, and an
+  // absolute one, both dropped with a warning; an absolute Windows path whose file name (in
+  // another case) is in the folder finds it there.
+  const std::string dae = [] {
+    std::ifstream f(Assimp("Collada/duck.dae"));
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  }();
+  const std::string ref = "./duckCM.tga";
+  ASSERT_NE(dae.find(ref), std::string::npos);
+  std::filesystem::create_directories(dir / "outside");
+  std::filesystem::create_directories(dir / "asset");
+  std::filesystem::copy_file(Assimp("Collada/duckCM.tga"), dir / "outside" / "duckCM.tga");
+  auto with_ref = [&](const std::string& name, const std::string& to) {
+    std::string text = dae;
+    text.replace(text.find(ref), ref.size(), to);
+    std::ofstream(dir / "asset" / name) << text;
+    return ImportScene(dir / "asset" / name);
+  };
+  for (const std::string& to : {std::string("../outside/duckCM.tga"), (dir / "outside" / "duckCM.tga").string()}) {
+    auto s = with_ref("escape.dae", to);
+    ASSERT_TRUE(s.ok()) << to << ": " << s.status().ToString();
+    EXPECT_TRUE(s->images.empty()) << to;
+    bool named = false;
+    for (const std::string& w : s->warnings) named |= w.find("duckCM.tga") != std::string::npos && w.find("dropped") != std::string::npos;
+    EXPECT_TRUE(named) << to;
+    auto side = ListSideFiles(dir / "asset" / "escape.dae", {});
+    ASSERT_TRUE(side.ok());
+    EXPECT_TRUE(side->empty()) << to;
+  }
+  std::filesystem::copy_file(Assimp("Collada/duckCM.tga"), dir / "asset" / "DuckCM.TGA");
+  auto windows = with_ref("windows.dae", "C:\\Users\\artist\\textures\\duckcm.tga");
+  ASSERT_TRUE(windows.ok()) << windows.status().ToString();
+  ASSERT_EQ(windows->images.size(), 1u);
+  EXPECT_EQ(windows->images[0].width, 512u);
+  auto side = ListSideFiles(dir / "asset" / "windows.dae", {});
+  ASSERT_TRUE(side.ok());
+  EXPECT_EQ(*side, std::vector<std::string>{"DuckCM.TGA"});
 }
 
 }  // namespace

@@ -649,6 +649,25 @@ TEST(Meshopt, HubsAreRefusedWithTheReason) {
   EXPECT_LE(Triangles((*fine)[0]), 600u);
 }
 
+// meshoptimizer collapses a closed box to nothing when asked for one triangle; the method asks
+// again for more, so no LOD is empty (a sweep selected the empty one for a 10% budget of a
+// 12-triangle box and then failed to write it), and targets it reaches are kept exactly.
+TEST(Meshopt, NoLodIsEmpty) {
+  const Primitive box = test::BoxPrimitive({-1, -1, -1}, {1, 1, 1});
+  auto lods = MeshoptSimplify({box}, {12, 6, 3, 1, 0});
+  ASSERT_TRUE(lods.ok()) << lods.status().message();
+  ASSERT_EQ(lods->size(), 5u);
+  for (const Lod& l : *lods) {
+    EXPECT_GT(Triangles(l), 0u) << "target " << l.target_triangles;
+    EXPECT_LE(Triangles(l), 12u);
+  }
+  EXPECT_EQ(Triangles((*lods)[0]), 12u);
+  EXPECT_EQ((*lods)[4].target_triangles, 0u);
+  auto single = MeshoptSimplify({box}, {1});
+  ASSERT_TRUE(single.ok());
+  EXPECT_EQ(Triangles((*single)[0]), Triangles((*lods)[3]));
+}
+
 // WusonOBJ has such a fin on its midline (56 faces in the plane x = 0, both sides): before the
 // fold planes its first collapses, all nearly free, bridged the fin's outline 7.7 cm (2.1% of the
 // diagonal) off the original surface at 50%. Now the farthest point of the LOD is 0.4%.

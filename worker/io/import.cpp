@@ -1,5 +1,7 @@
 #include "io/import.h"
 
+#include "io/assimp_import.h"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -32,9 +34,11 @@ StatusOr<Scene> ImportScene(const std::filesystem::path& path, const Bytes& file
     scene = ImportPly(b, name, options);
   } else if (ext == ".stl") {
     scene = ImportStl(b, name, options);
+  } else if (IsAssimpFormat(ext)) {
+    scene = ImportAssimp(b, name, bundle.root(), options);
   } else {
-    return Unimplemented(name + ": unsupported format '" + ext +
-                         "' (lodsmith reads .glb, .gltf, .obj, .ply and .stl)");
+    return Unimplemented(name + ": unsupported format '" + ext + "' (lodsmith reads .glb, .gltf, .obj, .ply, .stl and, " +
+                         "through assimp, " + AssimpFormatList() + ")");
   }
   if (!scene.ok()) return scene.status().WithContext(name);
   return scene;

@@ -31,6 +31,10 @@ struct ImportLimits {
   // millions.
   uint64_t draco_decode_bytes_per_byte = 16384;
   uint64_t max_draco_decode_bytes = 16ull << 30;
+  // The converter process for the formats read through assimp (FBX, COLLADA, ...: assimp_import.h):
+  // its address space, and its CPU and wall-clock time; over either, the file fails by name.
+  uint64_t max_converter_memory_bytes = 8ull << 30;
+  uint32_t max_converter_seconds = 300;
 };
 
 }  // namespace lodsmith

@@ -99,9 +99,20 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
   std::vector<uint32_t> dst(w.indices.size());
   for (size_t target : targets) {
     float err = 0;
-    const size_t n = meshopt_simplify(dst.data(), w.indices.data(), w.indices.size(), w.positions.data(), w.prim.size(),
-                                      3 * sizeof(float), target * 3, std::numeric_limits<float>::max(),
-                                      options.lock_border ? meshopt_SimplifyLockBorder : 0, &err);
+    auto run = [&](size_t triangles) {
+      return meshopt_simplify(dst.data(), w.indices.data(), w.indices.size(), w.positions.data(), w.prim.size(),
+                              3 * sizeof(float), triangles * 3, std::numeric_limits<float>::max(),
+                              options.lock_border ? meshopt_SimplifyLockBorder : 0, &err);
+    };
+    size_t n = run(target);
+    // meshoptimizer collapses a closed mesh to nothing when asked for a handful of triangles (a
+    // 12-triangle box at 1). A LOD without triangles is never what is wanted: ask again for
+    // twice as many until something is left (the LOD then stops above its target, as direct's
+    // floors do).
+    for (size_t ask = target; n == 0 && ask * 3 < w.indices.size();) {
+      ask = std::min(std::max<size_t>(2 * ask, 1), w.indices.size() / 3);
+      n = run(ask);
+    }
     Lod lod;
     lod.target_triangles = target;
     lod.triangles = n / 3;
