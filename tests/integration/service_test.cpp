@@ -155,6 +155,21 @@ TEST(Service, SubmitWatchFetchGivesTheBytesOfALocalSweep) {
   for (const char* file : {"lod1.glb", "lods.glb"})
     for (const char* key : {"\"targets\"", "\"weights\""})
       EXPECT_NE(ReadAll(dir / "morph" / file).find(key), std::string::npos) << file << " has no " << key;
+  // An FBX (read through the lodsmith-assimp converter) with its textures beside it, named by
+  // the artist's absolute Windows paths: submit uploads the FBX and the four it names, the LODs
+  // come back with them.
+  fs::create_directories(dir / "fbx");
+  fs::copy_file(fs::path(LODSMITH_ASSIMP_MODELS) / "FBX" / "spider.fbx", dir / "fbx" / "spider.fbx");
+  for (const char* jpg : {"SpiderTex.jpg", "drkwood2.jpg", "engineflare1.jpg", "wal67ar_small.jpg", "wal69ar_small.jpg"})
+    fs::copy_file(fs::path(LODSMITH_ASSIMP_MODELS) / "OBJ" / jpg, dir / "fbx" / jpg);
+  ASSERT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " submit " + (dir / "fbx" / "spider.fbx").string() + " --server " +
+                  server.address() + " -o " + (dir / "fbx_out").string() + " --methods direct,meshopt --score-grid 64 > " +
+                  (dir / "fbx.txt").string() + " 2>&1"),
+            0)
+      << ReadAll(dir / "fbx.txt");
+  EXPECT_NE(ReadAll(dir / "fbx.txt").find(": 5 files"), std::string::npos) << "the FBX and its four textures: " << ReadAll(dir / "fbx.txt");
+  EXPECT_EQ(ReadAll(dir / "fbx.txt").find("dropped"), std::string::npos) << ReadAll(dir / "fbx.txt");
+  EXPECT_NE(ReadAll(dir / "fbx_out" / "lod1.glb").find("\"images\""), std::string::npos);
   EXPECT_EQ(ReadAll(dir / "submit.txt").find("warning:"), std::string::npos) << "jaiqua has nothing to warn about";
   EXPECT_EQ(out.find("surface distance"), std::string::npos) << "jaiqua is ranked by its volumetric score";
   // A flat card has no inside to score: the job ranks by surface distance, and the user's table
@@ -496,6 +511,8 @@ TEST(Service, BadUploadsFailTheirJobsByNameAndTheServerKeepsServing) {
                    "non-finite"});
   cases.push_back({"range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "range.obj"});
   cases.push_back({"huge.glb", std::string("glTF\x02\x00\x00\x00\xff\xff\xff\x7f", 12) + std::string(64, '\0'), "huge.glb"});
+  // assimp 5.2.5 crashes on this DirectX file: the converter process dies, the job fails.
+  cases.push_back({"anim_test.x", ReadAll(fs::path(LODSMITH_ASSIMP_MODELS) / "X" / "anim_test.x"), "crashed on this file"});
   for (const Case& c : cases) {
     const std::string asset = UploadBundle(*stub, BundleOf(c.main, c.bytes));
     v1::SubmitJobResponse job;
