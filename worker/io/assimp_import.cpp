@@ -107,7 +107,8 @@ StatusOr<HelperResult> RunHelper(const Bytes& bytes, const std::string& name, co
   HelperResult result;
   std::string err;
   size_t written = 0;
-  bool over = false, timed_out = false;
+  bool over = false, timed_out = false, failed_poll = false;
+  int poll_errno = 0;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(limits.max_converter_seconds);
   while (out_parent.fd >= 0 || err_parent.fd >= 0) {
     std::array<pollfd, 3> fds{};
@@ -121,7 +122,11 @@ StatusOr<HelperResult> RunHelper(const Bytes& bytes, const std::string& name, co
       break;
     }
     const int ready = ::poll(fds.data(), nfds_t(n), int(std::min<int64_t>(left.count(), 1000)));
-    if (ready < 0 && errno != EINTR) break;
+    if (ready < 0 && errno != EINTR) {
+      failed_poll = true;
+      poll_errno = errno;
+      break;
+    }
     for (int k = 0; k < n && ready > 0; ++k) {
       if (fds[k].revents == 0) continue;
       if (fds[k].fd == in_parent.fd) {
@@ -149,7 +154,7 @@ StatusOr<HelperResult> RunHelper(const Bytes& bytes, const std::string& name, co
     }
     if (over) break;
   }
-  if (timed_out || over) ::kill(pid, SIGKILL);
+  if (timed_out || over || failed_poll) ::kill(pid, SIGKILL);  // (it may be blocked writing to us)
   int status = 0;
   while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
   }
@@ -157,6 +162,7 @@ StatusOr<HelperResult> RunHelper(const Bytes& bytes, const std::string& name, co
     return ResourceExhausted("the converter (assimp) took longer than " + std::to_string(limits.max_converter_seconds) +
                              " s and was stopped");
   if (over) return ResourceExhausted("the converted scene is over the asset's byte limit");
+  if (failed_poll) return Internal(std::string("reading the converter's output failed: ") + std::strerror(poll_errno));
 
   std::string error;
   std::istringstream lines(err);
