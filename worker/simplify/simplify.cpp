@@ -381,7 +381,7 @@ class Simplifier {
         const uint32_t v = tri_v_[3 * size_t(t) + (k + 1) % 3];
         if (!Pairable(u, v) || !take(v)) return;
         const uint32_t a = std::min(u, v), b = std::max(u, v);
-        part.push_back({float(LowerBound(a, b)), a, b, version_[a], version_[b]});
+        part.push_back({Key(LowerBound(a, b), a, b), a, b, version_[a], version_[b]});
       });
       return;
     }
@@ -393,7 +393,7 @@ class Simplifier {
         const uint32_t a = std::min(u, v), b = std::max(u, v);
         bool seen = false;
         for (size_t i = first; i < part.size() && !seen; ++i) seen = part[i].u == a && part[i].v == b;
-        if (!seen) part.push_back({float(LowerBound(a, b)), a, b, version_[a], version_[b]});
+        if (!seen) part.push_back({Key(LowerBound(a, b), a, b), a, b, version_[a], version_[b]});
       }
     });
   }
@@ -535,8 +535,28 @@ class Simplifier {
   // cross product length (twice its area; not above 0: degenerate), for its corners' quadrics.
   std::vector<std::array<double, 5>> tri_plane_;
 
+  // A pair's queue key: its cost as a float, except that free pairs (a cost under the smallest
+  // normal float: flat regions, where every collapse costs exactly 0) come shortest edge first,
+  // keyed by a denormal that orders like the squared edge length (the top 23 bits of its float,
+  // whose bits order like its value). All of them still come before every pair that costs
+  // something. Without it they came in index order, and on a finely tessellated flat face (a
+  // box's marching-cubes remesh, CAD) one vertex absorbed its neighbours one after another: fans
+  // of hundreds of triangles, 220 pushes and 16 rejections per collapse, 24 s for 190 k
+  // triangles.
+  float Key(double cost, uint32_t u, uint32_t v) const {
+    const float key = float(cost);
+    if (key >= std::numeric_limits<float>::min()) return key;
+    const V3 &a = pos_[u], &b = pos_[v];
+    const float len2 = float((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
+    uint32_t bits = 0;
+    std::memcpy(&bits, &len2, 4);
+    bits = std::max<uint32_t>(bits >> 8, 1);  // < 2^23: exponent 0, a positive denormal
+    float out = 0;
+    std::memcpy(&out, &bits, 4);
+    return out;
+  }
   void HeapPush(Lane& lane, double cost, uint32_t u, uint32_t v) {
-    lane.queue.Push({float(cost), u, v, version_[u], version_[v]});
+    lane.queue.Push({Key(cost, u, v), u, v, version_[u], version_[v]});
     ++lane.stats.heap_pushes;
   }
   // Whether an entry was keyed on the current state of both its vertices (a vertex's version
