@@ -144,6 +144,25 @@ TEST(Simplify, TessellatedCubeReducesToTwelveExactTriangles) {
   }
 }
 
+// On flat faces every collapse costs exactly 0; they come shortest edge first. In index order one
+// vertex absorbed its neighbours one after another (fans of hundreds of triangles, every collapse
+// there re-keying them all): a box's 190 k-triangle remesh took 24 s instead of 0.6 s.
+TEST(Simplify, FlatFacesComeDownEvenly) {
+  const Primitive cube = TessellatedCube(60, false);  // 43,200 triangles on six flat faces
+  SimplifyStats stats;
+  auto lods = Simplify({cube}, {21600, 4320}, {}, &stats);
+  ASSERT_TRUE(lods.ok()) << lods.status().message();
+  for (const Lod& l : *lods) {
+    const Primitive& p = l.primitives[0];
+    std::vector<uint32_t> valence(p.positions.size(), 0);
+    for (uint32_t i : p.indices) ++valence[i];
+    EXPECT_LE(*std::max_element(valence.begin(), valence.end()), 24u) << Triangles(l) << " triangles, valence " << *std::max_element(valence.begin(), valence.end());
+    EXPECT_NEAR(l.error, 0.0, 1e-6);
+    EXPECT_TRUE(CheckEdges(p).manifold);
+  }
+  EXPECT_LT(stats.heap_pushes, 30 * stats.collapses) << stats.heap_pushes << " pushes for " << stats.collapses << " collapses";
+}
+
 TEST(Simplify, BoxKeepsItsTwelveTrianglesUnderAnErrorBound) {
   SimplifyOptions o;
   o.max_error = 1e-4;

@@ -536,21 +536,22 @@ class Simplifier {
   std::vector<std::array<double, 5>> tri_plane_;
 
   // A pair's queue key: its cost as a float, except that free pairs (a cost under the smallest
-  // normal float: flat regions, where every collapse costs exactly 0) come shortest edge first,
-  // keyed by a denormal that orders like the squared edge length (the top 23 bits of its float,
-  // whose bits order like its value). All of them still come before every pair that costs
-  // something. Without it they came in index order, and on a finely tessellated flat face (a
-  // box's marching-cubes remesh, CAD) one vertex absorbed its neighbours one after another: fans
-  // of hundreds of triangles, 220 pushes and 16 rejections per collapse, 24 s for 190 k
-  // triangles.
+  // normal float: flat regions, where every collapse costs exactly 0) are keyed by a positive
+  // denormal, so they all still come before every pair that costs something, ordered by the size
+  // of the two fans (their triangle lists, which grow as a vertex absorbs its neighbours), then
+  // by edge length (the top bits of the squared length's float, whose bits order like its
+  // value). Without it they came in index order, and on a finely tessellated flat face (a box's
+  // marching-cubes remesh, CAD) one vertex absorbed its neighbours one after another: fans of
+  // hundreds of triangles, 200 pushes per collapse, 24 s for 190 k triangles.
   float Key(double cost, uint32_t u, uint32_t v) const {
     const float key = float(cost);
     if (key >= std::numeric_limits<float>::min()) return key;
     const V3 &a = pos_[u], &b = pos_[v];
     const float len2 = float((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
-    uint32_t bits = 0;
-    std::memcpy(&bits, &len2, 4);
-    bits = std::max<uint32_t>(bits >> 8, 1);  // < 2^23: exponent 0, a positive denormal
+    uint32_t len_bits = 0;
+    std::memcpy(&len_bits, &len2, 4);
+    const uint32_t fans = std::min<uint32_t>(vcount_[u] + vcount_[v], 511);
+    const uint32_t bits = std::max<uint32_t>(fans << 14 | len_bits >> 17, 1);  // < 2^23: a positive denormal
     float out = 0;
     std::memcpy(&out, &bits, 4);
     return out;
