@@ -89,6 +89,19 @@ glb_check "$OUT/dae_duck.glb" 'assert len(j["images"]) == 1, j.get("images")' &&
 node "$VALIDATE" "$OUT"/fbx_spider*.glb "$OUT/dae_duck.glb" "$OUT/off_wuson.glb" > /dev/null && ok || bad "the assimp formats' GLBs do not validate"
 "$LODSMITH" info "$M/X/anim_test.x" > "$OUT/crash.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] && grep -q "crashed on this file" "$OUT/crash.txt" && ok || bad "a crashing assimp reader: rc $rc, $(cat "$OUT/crash.txt")"
+# Inside a limited, unprivileged process (lodsmith-worker --task-memory-mb, a container's
+# ulimits) the converter keeps the tighter limits it inherits: it used to fail trying to raise
+# them ("cannot limit the converter's memory"). Needs root to drop to nobody, and a build nobody
+# can run (a checkout under /root is not).
+if [ "$(id -u)" = 0 ] && command -v setpriv > /dev/null &&
+   setpriv --reuid=65534 --regid=65534 --clear-groups test -x "$LODSMITH"; then
+  LIM=$(mktemp -d) && chmod 755 "$LIM" && cp "$M/Collada/duck.dae" "$M/Collada/duckCM.tga" "$LIM/" && chmod 644 "$LIM"/*
+  # (An ASan build cannot run under an address-space limit: there the CPU-time limit alone.)
+  VLIM="ulimit -v 4000000 &&"; grep -qa __asan_init "$LODSMITH" && VLIM=""
+  setpriv --reuid=65534 --regid=65534 --clear-groups bash -c "$VLIM ulimit -t 200 && '$LODSMITH' info '$LIM/duck.dae'" > "$OUT/limited.txt" 2>&1 &&
+    ok || bad "the converter under inherited limits: $(cat "$OUT/limited.txt")"
+  rm -rf "$LIM"
+fi
 "$LODSMITH" sweep "$M/OBJ/box.obj" -o "$OUT/box_sweep" > /dev/null 2>&1 && ok || bad "sweep of a 12-triangle box"
 [ -s "$OUT/box_sweep/lod3.glb" ] && node "$VALIDATE" "$OUT"/box_sweep/lod*.glb > /dev/null && ok || bad "the box sweep's LODs"
 

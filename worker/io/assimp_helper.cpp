@@ -232,6 +232,19 @@ uint64_t ParseCount(const char* s, const char* flag) {
   return v;
 }
 
+// Lowers `resource` to `soft` (hard: `soft` + `grace`), never above what the process inherited: a
+// converter started inside a limited task (lodsmith-worker --task-memory-mb) keeps that task's
+// tighter limit, and an unprivileged process cannot raise a hard limit anyway.
+bool Lower(int resource, uint64_t soft, uint64_t grace) {
+  rlimit now{};
+  if (::getrlimit(resource, &now) != 0) return false;
+  rlimit r{};
+  r.rlim_max = now.rlim_max == RLIM_INFINITY ? rlim_t(soft + grace) : std::min<rlim_t>(now.rlim_max, rlim_t(soft + grace));
+  r.rlim_cur = std::min<rlim_t>(rlim_t(soft), r.rlim_max);
+  if (now.rlim_cur != RLIM_INFINITY) r.rlim_cur = std::min(r.rlim_cur, now.rlim_cur);
+  return ::setrlimit(resource, &r) == 0;
+}
+
 void LimitSelf(uint64_t max_memory, uint64_t max_cpu) {
   rlimit r{};
   r.rlim_cur = r.rlim_max = 0;
@@ -243,18 +256,12 @@ void LimitSelf(uint64_t max_memory, uint64_t max_cpu) {
 #endif
 #if !defined(__SANITIZE_ADDRESS__) && !defined(LODSMITH_ASAN)
   // (ASan reserves terabytes of shadow address space: the sanitizer build caps CPU time only.)
-  if (max_memory > 0) {
-    r.rlim_cur = r.rlim_max = max_memory;
-    if (::setrlimit(RLIMIT_AS, &r) != 0) Fail("cannot limit the converter's memory");
-  }
+  if (max_memory > 0 && !Lower(RLIMIT_AS, max_memory, 0)) Fail("cannot limit the converter's memory");
 #else
   (void)max_memory;
 #endif
-  if (max_cpu > 0) {
-    r.rlim_cur = max_cpu;
-    r.rlim_max = max_cpu + 5;  // SIGXCPU first, then SIGKILL
-    if (::setrlimit(RLIMIT_CPU, &r) != 0) Fail("cannot limit the converter's CPU time");
-  }
+  // SIGXCPU first, then SIGKILL 5 s later.
+  if (max_cpu > 0 && !Lower(RLIMIT_CPU, max_cpu, 5)) Fail("cannot limit the converter's CPU time");
 }
 
 }  // namespace
