@@ -54,8 +54,12 @@ void Warn(const std::string& w) {
   if (std::find(g_warnings.begin(), g_warnings.end(), w) == g_warnings.end()) g_warnings.push_back(w);
 }
 
-[[noreturn]] void Fail(const std::string& message) {
+void PrintWarnings() {
   for (const std::string& w : g_warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+}
+
+[[noreturn]] void Fail(const std::string& message) {
+  PrintWarnings();
   std::fprintf(stderr, "error: %s\n", message.c_str());
   std::exit(1);
 }
@@ -68,6 +72,11 @@ std::string NormalizePath(std::string p) {
   while (p.rfind("./", 0) == 0) p.erase(0, 2);
   if (p.rfind("file://", 0) == 0) p.erase(0, 7);
   return p;
+}
+
+std::string AsciiLower(std::string s) {
+  for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
+  return s;
 }
 
 bool IsAbsoluteLike(const std::string& p) {
@@ -120,20 +129,16 @@ class ConfinedIo : public Assimp::IOSystem {
   // A texture path from a material: as written if it is inside the folder, else its file name in
   // the folder, else the same name in another case (Windows exports).
   std::string FindTexture(const std::string& raw) const {
+    if (std::string as_written = Resolve(raw.c_str()); !as_written.empty()) return as_written;
     const std::string p = NormalizePath(raw);
-    if (p.empty()) return "";
-    if (!IsAbsoluteLike(p) && lodsmith::CheckBundlePath(p).ok() && bundle_.Exists(p)) return p;
     const std::string base = p.substr(p.find_last_of('/') + 1);
     if (base.empty() || !lodsmith::CheckBundlePath(base).ok()) return "";
     if (bundle_.Exists(base)) return base;
-    std::string lower = base;
-    for (char& c : lower) c = char(std::tolower(static_cast<unsigned char>(c)));
+    const std::string lower = AsciiLower(base);
     std::error_code ec;
     for (const auto& e : fs::directory_iterator(bundle_.root(), ec)) {
-      std::string n = e.path().filename().string();
-      for (char& c : n) c = char(std::tolower(static_cast<unsigned char>(c)));
-      if (n == lower && lodsmith::CheckBundlePath(e.path().filename().string()).ok() && bundle_.Exists(e.path().filename().string()))
-        return e.path().filename().string();
+      const std::string n = e.path().filename().string();
+      if (AsciiLower(n) == lower && lodsmith::CheckBundlePath(n).ok() && bundle_.Exists(n)) return n;
     }
     return "";
   }
@@ -188,9 +193,8 @@ void EmbedTextures(aiScene* scene, ConfinedIo& io) {
           tex->mHeight = 0;  // compressed: mWidth bytes of a PNG/JPEG/... file
           tex->pcData = reinterpret_cast<aiTexel*>(new uint8_t[bytes->size()]);
           std::memcpy(tex->pcData, bytes->data(), bytes->size());
-          std::string ext = fs::path(rel).extension().string();
+          std::string ext = AsciiLower(fs::path(rel).extension().string());
           if (!ext.empty()) ext.erase(0, 1);
-          for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
           if (ext == "jpeg") ext = "jpg";
           std::snprintf(tex->achFormatHint, sizeof(tex->achFormatHint), "%.8s", ext.c_str());
           tex->mFilename = aiString(rel);
@@ -335,7 +339,7 @@ int Run(int argc, char** argv) {
   TwoComponentUvs(scene);
 
   if (list) {
-    for (const std::string& w : g_warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+    PrintWarnings();
     for (const std::string& f : io->read()) std::printf("%s\n", f.c_str());
     return 0;
   }
@@ -349,7 +353,7 @@ int Run(int argc, char** argv) {
     Fail("assimp read the file but cannot write its scene as glTF" + (why.empty() ? std::string() : ": " + why));
   }
   if (blob->next != nullptr) Fail("the glTF writer produced more than one file");
-  for (const std::string& w : g_warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+  PrintWarnings();
   const auto* p = static_cast<const uint8_t*>(blob->data);
   size_t left = blob->size;
   while (left > 0) {

@@ -216,10 +216,9 @@ StatusOr<Scene> ImportAssimp(const Bytes& bytes, const std::string& name, const 
   return scene;
 }
 
-StatusOr<std::vector<std::string>> ListAssimpSideFiles(const std::filesystem::path& main_file, const ImportLimits& limits) {
-  ASSIGN_OR_RETURN(Bytes bytes, ReadFileCapped(main_file, limits.max_file_bytes));
-  const std::filesystem::path root = main_file.parent_path().empty() ? "." : main_file.parent_path();
-  auto listed = RunHelper(bytes, main_file.filename().string(), root, true, limits);
+StatusOr<std::vector<std::string>> ListAssimpSideFiles(const Bytes& bytes, const std::string& name,
+                                                       const std::filesystem::path& root, const ImportLimits& limits) {
+  auto listed = RunHelper(bytes, name, root, true, limits);
   if (!listed.ok()) return std::vector<std::string>{};  // the importer names the problem
   std::vector<std::string> out;
   std::istringstream lines(std::string(listed->out.begin(), listed->out.end()));

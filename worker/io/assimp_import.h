@@ -24,9 +24,9 @@ std::string AssimpFormatList();
 StatusOr<Scene> ImportAssimp(const Bytes& bytes, const std::string& name, const std::filesystem::path& root,
                              const ImportOptions& options);
 
-// The side files the converter reads for the file (textures, MTL, external parts), as bundle
-// paths relative to its folder.
-StatusOr<std::vector<std::string>> ListAssimpSideFiles(const std::filesystem::path& main_file,
-                                                       const ImportLimits& limits);
+// The side files the converter reads for the file (`bytes`, named `name`, in the folder `root`):
+// textures, MTL, external parts, as bundle paths relative to `root`.
+StatusOr<std::vector<std::string>> ListAssimpSideFiles(const Bytes& bytes, const std::string& name,
+                                                       const std::filesystem::path& root, const ImportLimits& limits);
 
 }  // namespace lodsmith

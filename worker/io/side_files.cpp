@@ -42,7 +42,7 @@ StatusOr<std::vector<std::string>> ListSideFiles(const std::filesystem::path& ma
   std::vector<std::string> out;
   std::string ext = main_file.extension().string();
   for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
-  if (IsAssimpFormat(ext)) return ListAssimpSideFiles(main_file, limits);
+  if (IsAssimpFormat(ext)) return ListAssimpSideFiles(bytes, main_file.filename().string(), root, limits);
   std::string text(bytes.begin(), bytes.end());
   if (bytes.size() >= 20 && std::memcmp(bytes.data(), "glTF", 4) == 0) {
     // GLB: the JSON chunk follows the 12-byte header and the chunk's 8-byte header.
