@@ -213,8 +213,12 @@ echo '{"methods": ["NOPE"]}' > "$OUT/bad-spec.json"
 "$LODSMITH" sweep "$M/invalid/malformed.obj" -o "$OUT/sweep-bad" > /dev/null 2>&1; [ $? -eq 1 ] && ok || bad "sweep of a bad asset should exit 1"
 # A material name that is not UTF-8 (assimp's regr01.obj): the report, the LODs and the
 # JSON output still are (the name's bad bytes become U+FFFD).
-"$LODSMITH" sweep "$M/OBJ/regr01.obj" -o "$OUT/sweep-latin1" --methods direct --score-grid 64 --json > "$OUT/sweep-latin1.json" 2>&1 && ok || bad "sweep of regr01.obj: $(tail -3 "$OUT/sweep-latin1.json")"
+"$LODSMITH" sweep "$M/OBJ/regr01.obj" -o "$OUT/sweep-latin1" --methods direct --score-grid 64 --json > "$OUT/sweep-latin1.json" 2> "$OUT/sweep-latin1.err" && ok || bad "sweep of regr01.obj: $(tail -3 "$OUT/sweep-latin1.err")"
 python3 -c 'import json, sys; json.load(open(sys.argv[1], encoding="utf-8")); json.load(open(sys.argv[2], encoding="utf-8"))' "$OUT/sweep-latin1/report.json" "$OUT/sweep-latin1.json" && ok || bad "regr01 report is not UTF-8 JSON"
+# Its house stops above the 10% budget (its parts' floors): the one LOD over its budget is named
+# on stderr and in report.json.
+grep -q "warning: LOD 3 (lod3.glb): no candidate came down to its budget of 271 triangles; the selected one (direct) has" "$OUT/sweep-latin1.err" && ok || bad "regr01's LOD over its budget was not named: $(cat "$OUT/sweep-latin1.err")"
+python3 -c 'import json, sys; s = json.load(open(sys.argv[1]))["selected"]; assert [x["within_budget"] for x in s] == [True, True, False] and all(x["within_budget"] == (x["triangles"] <= x["target"]) for x in s), s' "$OUT/sweep-latin1/report.json" && ok || bad "regr01's within_budget flags"
 node "$VALIDATE" "$OUT"/sweep-latin1/*.glb > "$OUT/validation.txt" && ok || { bad "validator (regr01):"; grep -v '"errors":0' "$OUT/validation.txt"; }
 # Skinned assets stay skinned: every LOD of every method (and a baked one) carries the skeleton,
 # joints, weights and animation, Draco-compressed or not, and validates. Khronos' SimpleSkin

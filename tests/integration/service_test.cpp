@@ -134,7 +134,7 @@ TEST(Service, SubmitWatchFetchGivesTheBytesOfALocalSweep) {
   // animation), and no warning says otherwise (the strip's one warning is that it encloses no
   // volume to score). A morphed asset's LODs come back with their morph targets and the
   // animation of their weights, with nothing to warn about (the warnings of a job's report reach
-  // the user: the flat card below).
+  // the user: the flat card below; one budget, 6 of its 12 triangles, which the cube can meet).
   const fs::path skin = fs::path(LODSMITH_ASSIMP_MODELS) / "glTF2" / "simple_skin" / "simple_skin.gltf";
   ASSERT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " submit " + skin.string() + " --server " + server.address() + " -o " +
                   (dir / "skin").string() + " --methods direct --score-grid 64 > /dev/null 2> " + (dir / "skin.txt").string()),
@@ -148,7 +148,7 @@ TEST(Service, SubmitWatchFetchGivesTheBytesOfALocalSweep) {
   }
   const fs::path morph = fs::path(LODSMITH_ASSIMP_MODELS) / "glTF2" / "glTF-Sample-Models" / "AnimatedMorphCube-glTF" / "AnimatedMorphCube.gltf";
   ASSERT_EQ(Shell(std::string(LODSMITH_CLI_BIN) + " submit " + morph.string() + " --server " + server.address() + " -o " +
-                  (dir / "morph").string() + " --methods direct --score-grid 64 > /dev/null 2> " + (dir / "morph.txt").string()),
+                  (dir / "morph").string() + " --methods direct --lods 0.5 --score-grid 64 > /dev/null 2> " + (dir / "morph.txt").string()),
             0)
       << ReadAll(dir / "morph.txt");
   EXPECT_EQ(ReadAll(dir / "morph.txt").find("warning:"), std::string::npos) << ReadAll(dir / "morph.txt");

@@ -5,6 +5,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -148,6 +149,56 @@ TEST(SweepJob, SettingsThatGiveNoCandidatesAreNamed) {
   EXPECT_NE(named[0].find("setting 'voxel g48 o0 c0' gave no candidates: its voxel remesh is empty"), std::string::npos) << named[0];
   EXPECT_NE(named[1].find("setting 'voxel g48 o1 c0'"), std::string::npos) << named[1];
   EXPECT_NE(named[1].find("or the opening removed all of it"), std::string::npos) << named[1];
+  std::filesystem::remove_all(dir);
+}
+
+// A closed box (12 triangles) asked for 6, 3 and 1: meshopt flattens it to two triangles for 3
+// and 1, which share no voxel with the box (score 0). Such a candidate is no LOD of the box: the
+// pick is the best one that keeps something, even over the budget, and the job says which LODs
+// are over their budgets (report.json: within_budget), locally and merged from tasks.
+TEST(SweepJob, ACandidateKeepingNothingOfTheSolidIsNotSelectedAndOverBudgetLodsAreNamed) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("lodsmith-job-box-" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const std::filesystem::path box = dir / "box.obj";
+  {
+    std::ofstream f(box);
+    f << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+         "f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\n"
+         "f 3 4 8\nf 3 8 7\nf 4 1 5\nf 4 5 8\n";
+  }
+  v1::SweepSpec spec;
+  spec.add_methods(v1::DIRECT);
+  spec.add_methods(v1::MESHOPT);
+  for (uint64_t t : {6, 3, 1}) spec.add_lods()->set_triangles(t);
+  spec.set_score_grid(64);
+  spec.set_adaptive(true);  // what the merging helper drives (both settings are kept)
+  spec.set_adaptive_keep(2);
+  const JobOutput out = ExpectMergedTasksGiveTheSameArtifacts(box, spec);
+  ASSERT_EQ(out.selected.size(), 3u);
+  nlohmann::json report;
+  for (const JobArtifact& a : out.artifacts)
+    if (a.name == "report.json") report = nlohmann::json::parse(a.bytes);
+  // The premise: meshopt's candidates for 3 and 1 are within the budgets and score 0.
+  int empty_within = 0;
+  for (const auto& c : report["candidates"])
+    if (c["method"] == "meshopt" && c["target"].get<int>() <= 3 && c["triangles"].get<int>() <= c["target"].get<int>() &&
+        c["score"].get<double>() == 0)
+      ++empty_within;
+  ASSERT_GE(empty_within, 1) << report["candidates"].dump();
+  for (const v1::LodSelected& s : out.selected) EXPECT_GT(s.score(), 0) << "LOD " << s.lod() << ": " << s.label();
+  ASSERT_EQ(report["selected"].size(), 3u);
+  std::vector<std::string> over;
+  for (const auto& s : report["selected"]) {
+    EXPECT_EQ(s["within_budget"].get<bool>(), s["triangles"].get<int>() <= s["target"].get<int>());
+    if (!s["within_budget"].get<bool>()) over.push_back("LOD " + std::to_string(s["lod"].get<int>() + 1) + " ");
+  }
+  EXPECT_FALSE(over.empty());
+  for (const std::string& lod : over) {
+    const bool named = std::any_of(out.warnings.begin(), out.warnings.end(), [&](const std::string& w) {
+      return w.rfind(lod, 0) == 0 && w.find("no candidate came down to its budget") != std::string::npos;
+    });
+    EXPECT_TRUE(named) << lod << ::testing::PrintToString(out.warnings);
+  }
   std::filesystem::remove_all(dir);
 }
 

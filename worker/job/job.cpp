@@ -645,6 +645,21 @@ StatusOr<JobOutput> SweepJob::Finish() {
       out.warnings.push_back(std::move(w));
     }
   }
+  // A selected LOD over its budget (every candidate stopped above the target: UV seams, locked
+  // borders, a part's floor, a closed shape's four triangles) or keeping nothing of the solid
+  // (every candidate scores 0): the build farm asked for something this asset cannot give.
+  for (const SweepSelected& s : result.selected) {
+    const SweepCandidate& c = result.candidates[s.candidate];
+    const std::string lod = "LOD " + std::to_string(s.lod + 1) + " (lod" + std::to_string(s.lod + 1) + ".glb)";
+    const std::string label = result.settings[c.setting].Label();
+    if (c.triangles > c.target)
+      out.warnings.push_back(lod + ": no candidate came down to its budget of " + std::to_string(c.target) +
+                             (c.target == 1 ? " triangle" : " triangles") + "; the selected one (" + label + ") has " +
+                             std::to_string(c.triangles));
+    if (!result.surface_ranked && !(c.score > 0))
+      out.warnings.push_back(lod + ": no candidate keeps any of the original's solid (every score is 0); the selected one (" +
+                             label + ", " + std::to_string(c.triangles) + " triangles) shares no voxel with it");
+  }
   auto add = [&](std::string name, std::string bytes) {
     const std::string sha = Sha256Hex(bytes);
     out.artifacts.push_back({std::move(name), std::move(bytes), sha});
@@ -700,8 +715,8 @@ StatusOr<JobOutput> SweepJob::Finish() {
     const Bytes& glb = *exported;
     const std::string sha = Sha256Hex(glb.data(), glb.size());
     nlohmann::json js = {{"lod", s.lod}, {"file", file}, {"candidate", s.candidate}, {"label", result.settings[c.setting].Label()},
-                         {"target", c.target}, {"triangles", c.triangles}, {"score", c.score}, {"bytes", glb.size()},
-                         {"sha256", sha}};
+                         {"target", c.target}, {"triangles", c.triangles}, {"within_budget", c.triangles <= c.target},
+                         {"score", c.score}, {"bytes", glb.size()}, {"sha256", sha}};
     if (c.hausdorff >= 0) js["surface"] = SurfaceJson(c, diagonal);
     selected.push_back(std::move(js));
     v1::LodSelected p;

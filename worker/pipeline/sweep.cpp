@@ -250,8 +250,12 @@ static int RankOf(bool by_surface, const SweepCandidate& c, const SweepCandidate
 
 // A budget is a ceiling: a candidate within it (at most its target's triangles) comes before one
 // over it (a method that stops above the target: UV seams, locked vertices, a part's floor), and
-// of two over it the one with fewer triangles comes first; otherwise RankOf.
+// of two over it the one with fewer triangles comes first; otherwise RankOf. One exception, ranked
+// by score: a candidate scoring 0 shares not one voxel with the original's solid (a closed box
+// flattened to two triangles), so it is no level of detail of it and comes after every candidate
+// that keeps something, within the budget or not (the job warns when the pick is over it).
 static int RankAtBudget(bool by_surface, const SweepCandidate& c, const SweepCandidate& b) {
+  if (!by_surface && (c.score > 0) != (b.score > 0)) return c.score > 0 ? -1 : 1;
   const bool c_over = c.triangles > c.target, b_over = b.triangles > b.target;
   if (c_over != b_over) return c_over ? 1 : -1;
   if (c_over && c.triangles != b.triangles) return c.triangles < b.triangles ? -1 : 1;
