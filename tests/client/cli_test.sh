@@ -219,6 +219,7 @@ python3 -c 'import json, sys; json.load(open(sys.argv[1], encoding="utf-8")); js
 # on stderr and in report.json.
 grep -q "warning: LOD 3 (lod3.glb): no candidate came down to its budget of 271 triangles; the selected one (direct) has" "$OUT/sweep-latin1.err" && ok || bad "regr01's LOD over its budget was not named: $(cat "$OUT/sweep-latin1.err")"
 python3 -c 'import json, sys; s = json.load(open(sys.argv[1]))["selected"]; assert [x["within_budget"] for x in s] == [True, True, False] and all(x["within_budget"] == (x["triangles"] <= x["target"]) for x in s), s' "$OUT/sweep-latin1/report.json" && ok || bad "regr01's within_budget flags"
+[ "$(grep -o "(over the budget)" "$OUT/sweep-latin1/report.html" | wc -l)" = 1 ] && ok || bad "regr01's report.html does not mark its one LOD over the budget"
 node "$VALIDATE" "$OUT"/sweep-latin1/*.glb > "$OUT/validation.txt" && ok || { bad "validator (regr01):"; grep -v '"errors":0' "$OUT/validation.txt"; }
 # Skinned assets stay skinned: every LOD of every method (and a baked one) carries the skeleton,
 # joints, weights and animation, Draco-compressed or not, and validates. Khronos' SimpleSkin

@@ -209,7 +209,8 @@ std::string ReportHtml(const std::string& input, const Scene& original, const Sw
   for (const SweepSelected& s : r.selected) {
     const SweepCandidate& c = r.candidates[s.candidate];
     o << "<tr><td>" << (s.lod + 1) << "</td><td class=\"l\">" << Escape(r.settings[c.setting].Label()) << "</td><td>" << c.target
-      << "</td><td>" << c.triangles << "</td><td>" << c.vertices << "</td><td>" << std::setprecision(6) << c.score << "</td>";
+      << "</td><td>" << c.triangles << (c.triangles > c.target ? " (over the budget)" : "") << "</td><td>" << c.vertices
+      << "</td><td>" << std::setprecision(6) << c.score << "</td>";
     if (measured) {
       o << "<td>";
       if (c.mean_distance >= 0) o << std::scientific << std::setprecision(3) << c.mean_distance << std::fixed;
