@@ -196,8 +196,8 @@ inline Scene SkinnedArm(int rings = 101, int slices = 32) {
   return s;
 }
 
-// The scene's skinned primitives posed with node `node` rotated by quaternion `q` (x, y, z, w),
-// linear blend skinning with the scene's nodes and skins; static primitives as they are.
+// The scene's skinned primitives posed with node `node` rotated by quaternion `q` (x, y, z, w;
+// its translation and scale kept, a matrix replaced), linear blend skinning with the scene's nodes and skins; static primitives as they are.
 inline TriangleMesh Posed(const Scene& s, int node, std::array<double, 4> q) {
   using M = std::array<double, 16>;  // column-major
   auto mul = [](const M& a, const M& b) {
@@ -217,6 +217,7 @@ inline TriangleMesh Posed(const Scene& s, int node, std::array<double, 4> q) {
                n.translation[0], n.translation[1], n.translation[2], 1};
     for (int c = 0; c < 3; ++c)
       for (int r = 0; r < 3; ++r) local[c * 4 + r] *= n.scale[c];
+    if (n.has_matrix && int(i) != node) local = n.matrix;
     world[i] = n.parent >= 0 ? mul(world[size_t(n.parent)], local) : local;
   }
   TriangleMesh out;

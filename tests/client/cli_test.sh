@@ -104,6 +104,14 @@ if [ "$(id -u)" = 0 ] && command -v setpriv > /dev/null &&
 fi
 "$LODSMITH" sweep "$M/OBJ/box.obj" -o "$OUT/box_sweep" > /dev/null 2>&1 && ok || bad "sweep of a 12-triangle box"
 [ -s "$OUT/box_sweep/lod3.glb" ] && node "$VALIDATE" "$OUT"/box_sweep/lod*.glb > /dev/null && ok || bad "the box sweep's LODs"
+# Rigid node animation without a skin (assimp's 64 boxes, each turned by its node): the sweep's
+# LODs and lods.glb carry the 192 channels on an attachments skin; nothing is dropped; valid.
+"$LODSMITH" sweep "$M/Collada/anims_with_full_rotations_between_keys.DAE" -o "$OUT/anim_sweep" --score-grid 64 > /dev/null 2> "$OUT/anim_sweep.err" && ok || bad "sweep of node-animated boxes: $(cat "$OUT/anim_sweep.err")"
+! grep -q "dropped" "$OUT/anim_sweep.err" && ok || bad "the boxes' animation was dropped: $(cat "$OUT/anim_sweep.err")"
+for f in lod1.glb lods.glb; do
+  glb_check "$OUT/anim_sweep/$f" 'assert len(j["animations"]) == 1 and len(j["animations"][0]["channels"]) == 192 and len(j["skins"]) >= 1, (j.get("animations"), j.get("skins"))' && ok || bad "$f of the animated boxes has no animation"
+done
+node "$VALIDATE" "$OUT"/anim_sweep/*.glb > /dev/null && ok || bad "the animated boxes' LODs do not validate"
 
 # Draco is really used (and required).
 grep -q KHR_draco_mesh_compression "$OUT/OBJ_spider.obj.glb" && ok || bad "no Draco extension in output"

@@ -1993,11 +1993,102 @@ TEST(ImportGltf, StaticMeshesBelowAJointAreBoundToIt) {
   EXPECT_EQ(s->skins.size(), 1u);
   EXPECT_EQ(s->primitives[1].skin, 0);
   EXPECT_EQ(s->primitives[1].joints[0], (Joints{1, 0, 0, 0}));
-  // Without a carried skeleton (the skin itself is broken) the prop stays static.
+  // Without a carried skeleton (the skin itself is broken) the prop still moves with the tip,
+  // which the animation turns: bound to it through the attachments skin.
   t.good["skins"][0]["joints"] = {1, 1};
   s = ImportBytes(MakeGlb(t.good.dump(), t.bin), "prop.glb");
   ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ASSERT_EQ(s->primitives[1].skin, 0);
+  EXPECT_EQ(s->skins.at(0).name, "attachments");
+  EXPECT_EQ(s->nodes.at(size_t(s->skins[0].joints.at(0))).name, "tip");
+  EXPECT_EQ(s->primitives[0].skin, -1);  // the broken skin's own mesh is static
+  ASSERT_EQ(s->animations.size(), 1u);
+  // ... and without the animation (a joint of no carried skeleton, that nothing moves) it is static.
+  t.good.erase("animations");
+  s = ImportBytes(MakeGlb(t.good.dump(), t.bin), "prop.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
   EXPECT_EQ(s->primitives[1].skin, -1);
+}
+
+// Rigid animation without any skin (a wheel, a door, a turret): a static mesh at or below a node
+// that an animation moves is bound to that node through the attachments skin, so the node's
+// tracks are carried and the LODs move as the original does; a mesh that nothing moves stays
+// static, and a track on a node with no mesh below it is still dropped and counted.
+TEST(ImportGltf, MeshesBelowAnimatedNodesAreBoundToThem) {
+  Bytes bin;
+  auto put = [&](const void* data, size_t n) {
+    const auto* b = static_cast<const uint8_t*>(data);
+    bin.insert(bin.end(), b, b + n);
+  };
+  const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  const float times[2] = {0, 1};
+  const float rot[8] = {0, 0, 0, 1, 0, 0, 0.7071068f, 0.7071068f};
+  put(pos, 36), put(times, 8), put(rot, 32);
+  // Nodes: 0 a static mesh; 1 "hub" (animated, at x = 2) with the wheel mesh on it and child 2;
+  // 2 "cap" (not animated, 1 up) with a mesh; 3 "lamp" (animated, no mesh).
+  const nlohmann::json j = nlohmann::json::parse(R"({"asset":{"version":"2.0"},"scenes":[{"nodes":[0,1,3]}],
+    "nodes":[{"name":"base","mesh":0},{"name":"hub","mesh":0,"translation":[2,0,0],"children":[2]},
+             {"name":"cap","mesh":0,"translation":[0,1,0]},{"name":"lamp","translation":[0,5,0]}],
+    "meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}],
+    "animations":[{"channels":[{"sampler":0,"target":{"node":1,"path":"rotation"}},
+                               {"sampler":0,"target":{"node":3,"path":"rotation"}}],
+                   "samplers":[{"input":1,"output":2}]}],
+    "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]},
+                 {"bufferView":1,"componentType":5126,"count":2,"type":"SCALAR","min":[0],"max":[1]},
+                 {"bufferView":2,"componentType":5126,"count":2,"type":"VEC4"}],
+    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":8},
+                   {"buffer":0,"byteOffset":44,"byteLength":32}],
+    "buffers":[{"byteLength":76}]})");
+  auto s = ImportBytes(MakeGlb(j.dump(), bin), "wheel.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ASSERT_EQ(s->primitives.size(), 3u);
+  const Primitive &base = s->primitives[0], &wheel = s->primitives[1], &cap = s->primitives[2];
+  EXPECT_EQ(base.skin, -1);
+  ASSERT_EQ(s->skins.size(), 1u);
+  EXPECT_EQ(s->skins[0].name, "attachments");
+  ASSERT_EQ(s->skins[0].joints.size(), 1u);  // the hub, once for both of its meshes
+  const int hub = s->skins[0].joints[0];
+  EXPECT_EQ(s->nodes.at(size_t(hub)).name, "hub");
+  for (const Primitive* p : {&wheel, &cap}) {
+    ASSERT_EQ(p->skin, 0);
+    for (size_t v = 0; v < p->positions.size(); ++v) {
+      EXPECT_EQ(p->joints[v], (Joints{0, 0, 0, 0}));
+      EXPECT_EQ(p->weights[v], (Vec4{1, 0, 0, 0}));
+    }
+  }
+  EXPECT_EQ(wheel.positions[1], (Vec3{3, 0, 0}));  // world space, where the file has them
+  EXPECT_EQ(cap.positions[2], (Vec3{2, 2, 0}));
+  EXPECT_FLOAT_EQ(s->skins[0].inverse_bind[0][12], -2.0f);
+  ASSERT_EQ(s->animations.size(), 1u);
+  ASSERT_EQ(s->animations[0].tracks.size(), 1u);
+  EXPECT_EQ(s->animations[0].tracks[0].node, hub);
+  ASSERT_EQ(s->warnings.size(), 1u) << ::testing::PrintToString(s->warnings);
+  EXPECT_NE(s->warnings[0].find("1 animation channel(s) move nodes that are not part of a carried skeleton: dropped"), std::string::npos)
+      << s->warnings[0];
+  // The hub turned 90 degrees about z turns the wheel and the cap about x = 2 (the cap's
+  // (2, 2) -> (0, 0): 1 up and its own 1 up, turned to the left), the base stays.
+  const TriangleMesh posed = test::Posed(*s, hub, {0, 0, 0.7071068, 0.7071068});
+  ASSERT_EQ(posed.positions.size(), 9u);
+  EXPECT_EQ(posed.positions[1], (Vec3{1, 0, 0}));
+  const Vec3 w1 = posed.positions[3 + 1], c2 = posed.positions[6 + 2];
+  EXPECT_NEAR(w1[0], 2.0f, 1e-5);
+  EXPECT_NEAR(w1[1], 1.0f, 1e-5);
+  EXPECT_NEAR(c2[0], 0.0f, 1e-5);
+  EXPECT_NEAR(c2[1], 0.0f, 1e-5);
+  // Keyframe times that go back (1, 0): the hub's track is dropped and named (the lamp's, with
+  // no mesh below, is counted as before), and nothing moves the hub, so its meshes stay static
+  // (no skin that nothing animates).
+  const float back[2] = {1, 0};
+  std::memcpy(&bin[36], back, 8);
+  s = ImportBytes(MakeGlb(j.dump(), bin), "wheel.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_TRUE(s->skins.empty());
+  for (const Primitive& p : s->primitives) EXPECT_EQ(p.skin, -1) << p.name;
+  EXPECT_TRUE(s->animations.empty());
+  ASSERT_FALSE(s->warnings.empty());
+  EXPECT_NE(s->warnings.back().find("1 animation channel(s) with invalid keyframes dropped (first: animation 0 channel 0: keyframe times"),
+            std::string::npos)
+      << ::testing::PrintToString(s->warnings);
 }
 
 }  // namespace
@@ -2021,6 +2112,48 @@ void ExpectSameMoments(const SurfaceMoments& a, const SurfaceMoments& b, double 
 // The assimp formats give the surface of the same model in a format lodsmith reads itself: OFF
 // against PLY (positions; the OFF has no UVs), FBX against OBJ (positions at the FBX's 100x scale, UVs the right way
 // up, the four textures found beside the file and embedded), COLLADA with its TGA.
+// assimp's COLLADA test of 64 boxes, each turned by its node's animation (no skin): every box is
+// bound to its node, and all 192 channels are carried (they used to be dropped with a warning).
+TEST(ImportAssimp, NodeAnimatedBoxesKeepTheirAnimation) {
+  auto s = ImportScene(Assimp("Collada/anims_with_full_rotations_between_keys.DAE"));
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ASSERT_EQ(s->primitives.size(), 64u);
+  ASSERT_EQ(s->skins.size(), 1u);
+  EXPECT_EQ(s->skins[0].joints.size(), 64u);
+  std::set<Joints> joints;
+  for (const Primitive& p : s->primitives) {
+    ASSERT_EQ(p.skin, 0) << p.name;
+    joints.insert(p.joints.at(0));
+  }
+  EXPECT_EQ(joints.size(), 64u);  // each box on its own node
+  ASSERT_EQ(s->animations.size(), 1u);
+  EXPECT_EQ(s->animations[0].tracks.size(), 192u);
+  for (const std::string& w : s->warnings) EXPECT_EQ(w.find("dropped"), std::string::npos) << w;
+  // At rest every box is where the file has it. The boxes' nodes are a chain (each box a child
+  // of the one before): turning the last one's node moves that box only.
+  std::set<int> parents;
+  for (const Node& n : s->nodes) parents.insert(n.parent);
+  int leaf = -1;
+  for (size_t j = 0; j < s->skins[0].joints.size(); ++j)
+    if (!parents.count(s->skins[0].joints[j])) leaf = int(j);
+  ASSERT_GE(leaf, 0);
+  const int node = s->skins[0].joints[size_t(leaf)];
+  const TriangleMesh rest = test::Posed(*s, node, s->nodes.at(size_t(node)).rotation);
+  const TriangleMesh turned = test::Posed(*s, node, {0.7071068, 0, 0, 0.7071068});
+  size_t v = 0;
+  for (const Primitive& p : s->primitives) {
+    double moved = 0, off = 0;
+    for (size_t i = 0; i < p.positions.size(); ++i, ++v)
+      for (int k = 0; k < 3; ++k) {
+        off = std::max(off, double(std::abs(rest.positions.at(v)[k] - p.positions[i][k])));
+        moved = std::max(moved, double(std::abs(turned.positions.at(v)[k] - p.positions[i][k])));
+      }
+    EXPECT_LT(off, 1e-3) << p.name;
+    if (p.joints[0][0] == leaf) EXPECT_GT(moved, 0.1) << p.name;
+    else EXPECT_LT(moved, 1e-3) << p.name;
+  }
+}
+
 TEST(ImportAssimp, OffFbxAndColladaGiveTheSurfaceOfTheirTwins) {
   auto off = ImportScene(Assimp("OFF/Wuson.off"));
   auto ply = ImportScene(Assimp("PLY/Wuson.ply"));

@@ -659,6 +659,22 @@ class GltfConverter {
       if (n.mesh >= 0 && n.skin >= 0 && size_t(n.skin) < m_.skins.size())
         for (int j : m_.skins[size_t(n.skin)].joints)
           if (j >= 0 && size_t(j) < m_.nodes.size()) is_joint_[size_t(j)] = 1;
+    // The nodes an animation moves (translation, rotation, scale): a static mesh at or below one
+    // (a wheel, a door, a turret, a windmill's blades) moves with it, so it is bound rigidly to
+    // it as to a joint, and the LODs carry the motion as a skin whose joints are those nodes.
+    // (Animated() reads their tracks when a mesh is below, so one whose keyframes are all broken
+    // does not make a skin that nothing moves.)
+    animated_.assign(m_.nodes.size(), 0);
+    for (size_t a = 0; a < m_.animations.size(); ++a)
+      for (size_t c = 0; c < m_.animations[a].channels.size(); ++c) {
+        const tinygltf::AnimationChannel& ch = m_.animations[a].channels[c];
+        if (ch.target_node >= 0 && size_t(ch.target_node) < m_.nodes.size() &&
+            (ch.target_path == "translation" || ch.target_path == "rotation" || ch.target_path == "scale")) {
+          animated_[size_t(ch.target_node)] = -1;
+          node_channels_.push_back({ch.target_node, a, c});
+        }
+      }
+    std::sort(node_channels_.begin(), node_channels_.end());
     for (int r : roots) RETURN_IF_ERROR(Visit(r, Mat4Identity(), 0, on_path, -1, Mat4Identity()));
     BindAttachments();
     RETURN_IF_ERROR(ConvertSkeletons());
@@ -681,7 +697,8 @@ class GltfConverter {
   }
 
  private:
-  // `anchor`: the nearest joint at or above the parent (-1: none), placed by `anchor_world`.
+  // `anchor`: the nearest joint or animated node at or above the parent (-1: none), placed by
+  // `anchor_world`.
   Status Visit(int index, const Mat4& parent, uint32_t depth, std::vector<uint8_t>& on_path, int anchor, const Mat4& anchor_world) {
     if (index < 0 || index >= int(m_.nodes.size())) return OutOfRange("node " + std::to_string(index) + " does not exist");
     if (on_path[index]) return InvalidArgument("node " + std::to_string(index) + " is its own ancestor (the node graph has a cycle)");
@@ -689,7 +706,7 @@ class GltfConverter {
     const tinygltf::Node& node = m_.nodes[index];
     const Mat4 world = MulMat4(parent, NodeMatrix(node));
     on_path[index] = 1;
-    const bool joint = is_joint_[size_t(index)] != 0;
+    const bool joint = is_joint_[size_t(index)] != 0 || (animated_[size_t(index)] != 0 && HasMeshBelow(index) && Animated(index));
     if (joint) anchor = index;
     const Mat4& at = joint ? world : anchor_world;
     if (node.mesh >= 0) {
@@ -726,6 +743,53 @@ class GltfConverter {
     for (int c : node.children) RETURN_IF_ERROR(Visit(c, world, depth + 1, on_path, anchor, at));
     on_path[index] = 0;
     return Status::Ok();
+  }
+
+  // Whether an animation moves glTF node `n`: a translation, rotation or scale channel whose
+  // track reads well (read once here; ConvertAnimations takes the tracks from track_cache_).
+  bool Animated(int n) {
+    if (animated_[size_t(n)] >= 0) return animated_[size_t(n)] > 0;
+    animated_[size_t(n)] = 0;
+    auto it = std::lower_bound(node_channels_.begin(), node_channels_.end(), NodeChannel{n, 0, 0});
+    for (; it != node_channels_.end() && it->node == n; ++it) {
+      const tinygltf::Animation& anim = m_.animations[it->animation];
+      const std::string what = "animation " + std::to_string(it->animation) + " channel " + std::to_string(it->channel);
+      auto [cached, fresh] = track_cache_.emplace(std::make_pair(it->animation, it->channel), ReadTrack(anim, anim.channels[it->channel], -1, what));
+      if (cached->second.ok()) animated_[size_t(n)] = 1;
+    }
+    return animated_[size_t(n)] > 0;
+  }
+
+  // Whether glTF node `n` or one below it has a mesh: one post-order walk over the graph the
+  // first time, memoized (a node on a cycle counts as none; Visit fails such a graph anyway).
+  bool HasMeshBelow(int n) {
+    if (mesh_below_.empty()) {
+      const size_t count = m_.nodes.size();
+      mesh_below_.assign(count, -1);  // -1 not reached, 2 on the walk's path, 0 / 1 known
+      std::vector<std::pair<int, size_t>> stack;  // (node, next child)
+      for (size_t r = 0; r < count; ++r) {
+        if (mesh_below_[r] != -1) continue;
+        stack.push_back({int(r), 0});
+        mesh_below_[r] = 2;
+        while (!stack.empty()) {
+          auto& [i, next] = stack.back();
+          const std::vector<int>& children = m_.nodes[size_t(i)].children;
+          if (next < children.size()) {
+            const int c = children[next++];
+            if (c >= 0 && size_t(c) < count && mesh_below_[size_t(c)] == -1) {
+              mesh_below_[size_t(c)] = 2;
+              stack.push_back({c, 0});
+            }
+            continue;
+          }
+          bool below = m_.nodes[size_t(i)].mesh >= 0;
+          for (int c : children) below |= c >= 0 && size_t(c) < count && mesh_below_[size_t(c)] == 1;
+          mesh_below_[size_t(i)] = below ? 1 : 0;
+          stack.pop_back();
+        }
+      }
+    }
+    return mesh_below_[size_t(n)] == 1;
   }
 
   // EXT_mesh_gpu_instancing: the node's mesh is drawn once per instance, instance i placed by the
@@ -877,11 +941,12 @@ class GltfConverter {
     return r;
   }
 
-  // Binds each static primitive below a joint rigidly to it (one influence, weight 1): to that
-  // joint of a carried skin whose inverse bind matrix undoes the joint's placement in the file
-  // (the usual case: the file's pose is the bind pose), else to an "attachments" skin whose
-  // inverse bind matrices are the inverses of the joints' placements. Either way, the joint's
-  // rest transform gives the primitive where the file has it, and an animation moves it along.
+  // Binds each static primitive below a joint or an animated node rigidly to it (one influence,
+  // weight 1): to that joint of a carried skin whose inverse bind matrix undoes the joint's
+  // placement in the file (the usual case: the file's pose is the bind pose), else to an
+  // "attachments" skin whose inverse bind matrices are the inverses of the nodes' placements (an
+  // animated node that is no skin's joint always goes there). Either way, the node's rest
+  // transform gives the primitive where the file has it, and an animation moves it along.
   void BindAttachments() {
     if (attachments_.empty()) return;
     int attachments = -1;
@@ -903,7 +968,8 @@ class GltfConverter {
       p.weights.assign(p.positions.size(), Vec4{1, 0, 0, 0});
     };
     for (const Attachment& a : attachments_) {
-      if (first[size_t(a.joint)] == UINT32_MAX) continue;  // its skeleton is not carried: the mesh stays static
+      // A joint whose skeleton is not carried, and that no animation moves: the mesh stays static.
+      if (first[size_t(a.joint)] == UINT32_MAX && animated_[size_t(a.joint)] <= 0) continue;
       Primitive& p = scene_.primitives[a.primitive];
       auto& [skin, joint] = bound[size_t(a.joint)];
       if (skin != -2) {  // this joint's attachments were worked out already
@@ -1104,8 +1170,14 @@ class GltfConverter {
                          : weights       ? (size_t(ch.target_node) < node_morph_set_.size() ? node_morph_set_[ch.target_node] : -1)
                                          : (size_t(ch.target_node) < node_remap_.size() ? node_remap_[ch.target_node] : -1);
         if (node < 0 && weights) { ++morph; continue; }  // a node whose mesh has no carried morph targets
+        auto cached = track_cache_.find({a, c});
+        if (node < 0 && cached != track_cache_.end() && !cached->second.ok()) {  // read by Animated: why it is dropped
+          if (bad++ == 0) first_bad = cached->second.status().message();
+          continue;
+        }
         if (node < 0) { ++other_nodes; continue; }
-        StatusOr<AnimationTrack> track = ReadTrack(src, ch, node, what);
+        StatusOr<AnimationTrack> track = cached != track_cache_.end() ? std::move(cached->second) : ReadTrack(src, ch, node, what);
+        if (track.ok()) track->node = node;
         if (!track.ok()) {
           if (bad++ == 0) first_bad = track.status().message();
           continue;
@@ -1669,12 +1741,21 @@ class GltfConverter {
   std::string refused_why_;                 // why the current mesh instance's skin is not carried
   std::vector<int> node_remap_;             // glTF node -> Scene::nodes (-1: not carried)
   std::vector<uint8_t> is_joint_;           // per glTF node: a joint of a skin some mesh node uses
+  std::vector<int8_t> animated_;            // per glTF node: 1 an animation moves it (TRS), 0 none, -1 not read yet
+  struct NodeChannel {
+    int node;
+    size_t animation, channel;
+    auto operator<=>(const NodeChannel&) const = default;
+  };
+  std::vector<NodeChannel> node_channels_;  // the TRS channels, by target node
+  std::vector<int8_t> mesh_below_;          // per glTF node (HasMeshBelow), empty until asked
+  std::map<std::pair<size_t, size_t>, StatusOr<AnimationTrack>> track_cache_;  // (animation, channel) -> read by Animated
   struct Attachment {
     size_t primitive;  // in scene_.primitives
     int joint;         // glTF node
     Mat4 world;        // the joint's placement in the file
   };
-  std::vector<Attachment> attachments_;     // static primitives below a joint
+  std::vector<Attachment> attachments_;     // static primitives below a joint or an animated node
   size_t static_skinned_ = 0;               // skinned primitive instances left static
   std::string first_static_skinned_, static_skinned_why_;
   std::vector<MaterialUvSets> uv_sets_;  // per material
