@@ -104,6 +104,10 @@ if [ "$(id -u)" = 0 ] && command -v setpriv > /dev/null &&
 fi
 "$LODSMITH" sweep "$M/OBJ/box.obj" -o "$OUT/box_sweep" > /dev/null 2>&1 && ok || bad "sweep of a 12-triangle box"
 [ -s "$OUT/box_sweep/lod3.glb" ] && node "$VALIDATE" "$OUT"/box_sweep/lod*.glb > /dev/null && ok || bad "the box sweep's LODs"
+# The LODs are named after the asset, with the _LODn suffix importers group LODs by.
+glb_check "$OUT/box_sweep/lods.glb" 'assert [n["name"] for n in j["nodes"][:4]] == ["box_LOD0", "box_LOD1", "box_LOD2", "box_LOD3"], j["nodes"]' && ok || bad "lods.glb's node names"
+glb_check "$OUT/box_sweep/lod2.glb" 'assert [n["name"] for n in j["nodes"]] == ["box_LOD2"] and j["meshes"][0]["name"] == "box_LOD2", j["nodes"]' && ok || bad "lod2.glb's node name"
+glb_check "$OUT/fbx_spider-lod2.glb" 'assert j["nodes"][0]["name"] == "spider_LOD2", j["nodes"]' && ok || bad "simplify's LOD node name"
 # Rigid node animation without a skin (assimp's 64 boxes, each turned by its node): the sweep's
 # LODs and lods.glb carry the 192 channels on an attachments skin; nothing is dropped; valid.
 "$LODSMITH" sweep "$M/Collada/anims_with_full_rotations_between_keys.DAE" -o "$OUT/anim_sweep" --score-grid 64 > /dev/null 2> "$OUT/anim_sweep.err" && ok || bad "sweep of node-animated boxes: $(cat "$OUT/anim_sweep.err")"

@@ -223,6 +223,30 @@ TEST(ExportLodChain, OneNodePerLodSharedTexturesAndMsftLod) {
   ASSERT_TRUE(back.ok()) << back.status().message();
   EXPECT_EQ(back->triangle_count(), box->triangle_count());
   EXPECT_FALSE(ExportLodChainGlb({&*box}, {0.5, 0.1}).ok());  // one coverage value per LOD
+  // Named after the asset, the LOD nodes and meshes carry the _LODn suffix importers group
+  // LODs by; a single file's node and mesh take the name as it is. Unnamed: lod0, lod1, lodsmith.
+  auto names = [](const Bytes& g, const char* what) {
+    uint32_t n;
+    std::memcpy(&n, g.data() + 12, 4);
+    const auto js = nlohmann::json::parse(std::string(reinterpret_cast<const char*>(g.data()) + 20, n));
+    std::vector<std::string> out;
+    for (const auto& x : js[what]) out.push_back(x.value("name", ""));
+    return out;
+  };
+  EXPECT_EQ(names(*glb, "nodes"), (std::vector<std::string>{"lod0", "lod1"}));
+  ExportOptions named;
+  named.name = AssetName("props/crate.glb");
+  EXPECT_EQ(named.name, "crate");
+  EXPECT_EQ(AssetName(""), "lodsmith");
+  auto chain = ExportLodChainGlb({&*box, &copy}, {0.5, 0.1}, named);
+  ASSERT_TRUE(chain.ok());
+  EXPECT_EQ(names(*chain, "nodes"), (std::vector<std::string>{"crate_LOD0", "crate_LOD1"}));
+  EXPECT_EQ(names(*chain, "meshes"), (std::vector<std::string>{"crate_LOD0", "crate_LOD1"}));
+  named.name = "crate_LOD1";
+  auto one = ExportGlb(copy, named);
+  ASSERT_TRUE(one.ok());
+  EXPECT_EQ(names(*one, "nodes"), (std::vector<std::string>{"crate_LOD1"}));
+  EXPECT_EQ(names(*ExportGlb(copy), "meshes"), (std::vector<std::string>{"lodsmith"}));
 }
 
 

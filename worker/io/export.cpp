@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <map>
 #include <string_view>
 #include <limits>
@@ -609,6 +610,11 @@ class GlbWriter {
 
 std::string DracoVersion() { return draco::kDracoVersion; }
 
+std::string AssetName(const std::string& file) {
+  const std::string stem = std::filesystem::path(file).stem().string();
+  return stem.empty() ? "lodsmith" : stem;
+}
+
 Bytes GlbContainer(std::string_view json, const uint8_t* bin, size_t bin_length) {
   const size_t json_padded = (json.size() + 3) / 4 * 4, bin_padded = (bin_length + 3) / 4 * 4;
   const size_t total = 12 + 8 + json_padded + (bin ? 8 + bin_padded : 0);
@@ -637,7 +643,7 @@ StatusOr<Bytes> ExportGlb(const Scene& scene, const ExportOptions& options) {
   if (options.draco) RETURN_IF_ERROR(ValidateDracoOptions(options.draco_options));
   if (scene.triangle_count() == 0) return InvalidArgument("nothing to export: the scene has no triangles");
   GlbWriter w(options);
-  ASSIGN_OR_RETURN(std::vector<json> mesh_nodes, w.AddMeshNodes(scene, "lodsmith"));
+  ASSIGN_OR_RETURN(std::vector<json> mesh_nodes, w.AddMeshNodes(scene, options.name.empty() ? "lodsmith" : options.name));
   json nodes = json::array(), roots = json::array();
   for (json& n : mesh_nodes) {
     roots.push_back(nodes.size());
@@ -662,7 +668,8 @@ StatusOr<Bytes> ExportLodChainGlb(const std::vector<const Scene*>& lods, const s
   const Scene* skeleton = nullptr;
   for (size_t i = 0; i < lods.size(); ++i) {
     if (lods[i]->triangle_count() == 0) return InvalidArgument("LOD " + std::to_string(i) + " has no triangles");
-    ASSIGN_OR_RETURN(std::vector<json> mesh_nodes, w.AddMeshNodes(*lods[i], "lod" + std::to_string(i)));
+    const std::string name = options.name.empty() ? "lod" + std::to_string(i) : options.name + "_LOD" + std::to_string(i);
+    ASSIGN_OR_RETURN(std::vector<json> mesh_nodes, w.AddMeshNodes(*lods[i], name));
     if (mesh_nodes.empty()) return InvalidArgument("LOD " + std::to_string(i) + " has no triangles");
     nodes.push_back(std::move(mesh_nodes[0]));
     extra[i].assign(std::make_move_iterator(mesh_nodes.begin() + 1), std::make_move_iterator(mesh_nodes.end()));

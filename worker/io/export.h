@@ -26,7 +26,15 @@ struct ExportOptions {
   bool draco = true;  // false: plain float/uint accessors
   DracoOptions draco_options;
   std::string generator = "lodsmith";
+  // The asset's name for its mesh nodes and meshes: ExportGlb's are called `name`, the chain's
+  // LOD nodes `name`_LOD0, `name`_LOD1, ... (LOD0 the most detailed: the suffix engines' and DCC
+  // tools' importers group LODs by). Empty: "lodsmith", and lod0, lod1, ...
+  std::string name;
 };
+
+// An asset's name for ExportOptions::name, from its file name (the stem: "crate" of
+// "props/crate.glb"); "lodsmith" when that is empty.
+std::string AssetName(const std::string& file);
 
 Status ValidateDracoOptions(const DracoOptions& options);
 

@@ -711,7 +711,9 @@ StatusOr<JobOutput> SweepJob::Finish() {
   for (const SweepSelected& s : result.selected) {
     const SweepCandidate& c = result.candidates[s.candidate];
     const std::string file = "lod" + std::to_string(s.lod + 1) + ".glb";
-    StatusOr<Bytes> exported = ExportGlb(s.scene, im.export_options);
+    ExportOptions eo = im.export_options;
+    eo.name = AssetName(im.input_name) + "_LOD" + std::to_string(s.lod + 1);  // its place in lods.glb's chain
+    StatusOr<Bytes> exported = ExportGlb(s.scene, eo);
     if (!exported.ok()) return exported.status().WithContext(file);
     const Bytes& glb = *exported;
     const std::string sha = Sha256Hex(glb.data(), glb.size());
@@ -749,7 +751,9 @@ StatusOr<JobOutput> SweepJob::Finish() {
       chain.push_back(&s.scene);
       coverage.push_back(0.5 * std::sqrt(double(s.scene.triangle_count()) / double(result.original_triangles)));
     }
-    StatusOr<Bytes> exported = ExportLodChainGlb(chain, coverage, im.export_options);
+    ExportOptions eo = im.export_options;
+    eo.name = AssetName(im.input_name);
+    StatusOr<Bytes> exported = ExportLodChainGlb(chain, coverage, eo);
     if (!exported.ok()) return exported.status().WithContext("lods.glb");
     const Bytes& glb = *exported;
     report["lods_glb"] = {{"file", "lods.glb"}, {"bytes", glb.size()}, {"sha256", Sha256Hex(glb.data(), glb.size())},
