@@ -108,6 +108,12 @@ fi
 glb_check "$OUT/box_sweep/lods.glb" 'assert [n["name"] for n in j["nodes"][:4]] == ["box_LOD0", "box_LOD1", "box_LOD2", "box_LOD3"], j["nodes"]' && ok || bad "lods.glb's node names"
 glb_check "$OUT/box_sweep/lod2.glb" 'assert [n["name"] for n in j["nodes"]] == ["box_LOD2"] and j["meshes"][0]["name"] == "box_LOD2", j["nodes"]' && ok || bad "lod2.glb's node name"
 glb_check "$OUT/fbx_spider-lod2.glb" 'assert j["nodes"][0]["name"] == "spider_LOD2", j["nodes"]' && ok || bad "simplify's LOD node name"
+# Material extensions given by factors alone reach the LODs (ClearCoatTest: two materials'
+# clearcoat); the four textured ones are named as dropped; valid.
+"$LODSMITH" simplify "$M/glTF2/ClearCoat-glTF/ClearCoatTest.gltf" -o "$OUT/clearcoat.glb" --ratio 0.5 > /dev/null 2> "$OUT/clearcoat.err" && ok || bad "simplify of ClearCoatTest: $(cat "$OUT/clearcoat.err")"
+glb_check "$OUT/clearcoat.glb" 'c = [m["name"] for m in j["materials"] if "KHR_materials_clearcoat" in m.get("extensions", {})]; assert sorted(c) == ["BaseNorm_Coated", "Simple_Coated"] and "KHR_materials_clearcoat" in j["extensionsUsed"], c' && ok || bad "ClearCoatTest's LOD lost its clearcoat"
+grep -q "KHR_materials_clearcoat on 4 material(s) (first: 'Partial_Coated') is dropped: its textures are not carried" "$OUT/clearcoat.err" && ok || bad "the textured clearcoats were not named: $(cat "$OUT/clearcoat.err")"
+node "$VALIDATE" "$OUT/clearcoat.glb" > /dev/null && ok || bad "ClearCoatTest's LOD does not validate"
 # Rigid node animation without a skin (assimp's 64 boxes, each turned by its node): the sweep's
 # LODs and lods.glb carry the 192 channels on an attachments skin; nothing is dropped; valid.
 "$LODSMITH" sweep "$M/Collada/anims_with_full_rotations_between_keys.DAE" -o "$OUT/anim_sweep" --score-grid 64 > /dev/null 2> "$OUT/anim_sweep.err" && ok || bad "sweep of node-animated boxes: $(cat "$OUT/anim_sweep.err")"

@@ -1323,6 +1323,68 @@ TEST(ImportGltf, WebpTexturesAreReadFromBufferViewsAndDataUris) {
 // KHR_texture_basisu beside a PNG fallback (valid glTF, not required): the KTX2 image, which
 // lodsmith cannot decode, is not decoded at all and the fallback is used; without a fallback the
 // texture is dropped with a warning naming the extension (it used to fail the whole import).
+// KHR_materials_* given by factors alone (unlit, emissive strength, ior, ...) are carried into
+// the LODs field by field, also when required; one with a texture, an unknown field, a value out
+// of range or an unknown name is dropped, and each such extension is named once with its reason.
+TEST(ImportGltf, MaterialExtensionsGivenByFactorsAreCarried) {
+  Bytes bin(36);
+  const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  std::memcpy(bin.data(), pos, 36);
+  nlohmann::json j = nlohmann::json::parse(R"({"asset":{"version":"2.0"},"scenes":[{"nodes":[0]}],
+    "extensionsUsed":["KHR_materials_unlit","KHR_materials_emissive_strength","KHR_materials_ior","KHR_materials_clearcoat",
+                      "KHR_materials_specular","KHR_materials_sheen","KHR_materials_made_up"],
+    "extensionsRequired":["KHR_materials_unlit"],
+    "nodes":[{"mesh":0}],
+    "meshes":[{"primitives":[{"attributes":{"POSITION":0},"material":0},{"attributes":{"POSITION":0},"material":1}]}],
+    "materials":[
+      {"name":"lit","extensions":{"KHR_materials_unlit":{},"KHR_materials_emissive_strength":{"emissiveStrength":5,"extras":{"a":1}},
+                                  "KHR_materials_ior":{"ior":0}}},
+      {"name":"bad","extensions":{"KHR_materials_ior":{"ior":0.5},"KHR_materials_clearcoat":{"clearcoatFactor":1,"clearcoatTexture":{"index":0}},
+                                  "KHR_materials_made_up":{},"KHR_materials_specular":{"specularFactor":0.5,"foo":1},
+                                  "KHR_materials_sheen":{"sheenColorFactor":[1,1]}}}],
+    "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}],
+    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36}],
+    "buffers":[{"byteLength":36}]})");
+  auto s = ImportBytes(MakeGlb(j.dump(), bin), "ext.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ASSERT_EQ(s->materials.size(), 2u);
+  using Ext = std::vector<std::pair<std::string, std::string>>;
+  EXPECT_EQ(s->materials[0].extensions, (Ext{{"KHR_materials_emissive_strength", R"({"emissiveStrength":5.0})"},
+                                             {"KHR_materials_ior", R"({"ior":0.0})"},
+                                             {"KHR_materials_unlit", "{}"}}));
+  EXPECT_TRUE(s->materials[1].extensions.empty());
+  const std::vector<std::string> expected = {
+      "KHR_materials_clearcoat on 1 material(s) (first: 'bad') is dropped: its textures are not carried (clearcoatTexture)",
+      "KHR_materials_ior on 1 material(s) (first: 'bad') is dropped: its ior is not a number in range",
+      "KHR_materials_made_up on 1 material(s) (first: 'bad') is dropped: lodsmith does not know it",
+      "KHR_materials_sheen on 1 material(s) (first: 'bad') is dropped: its sheenColorFactor is not an array of 3",
+      "KHR_materials_specular on 1 material(s) (first: 'bad') is dropped: it has a field lodsmith does not know ('foo')"};
+  for (const std::string& w : expected) {
+    const bool found = std::any_of(s->warnings.begin(), s->warnings.end(), [&](const std::string& x) { return x.rfind(w, 0) == 0; });
+    EXPECT_TRUE(found) << w << " not in " << ::testing::PrintToString(s->warnings);
+  }
+  EXPECT_EQ(s->warnings.size(), expected.size()) << ::testing::PrintToString(s->warnings);  // the required unlit is carried: no warning
+  // Written into the LOD as they were read, listed as used (not required), and read back the same.
+  for (bool draco : {false, true}) {
+    ExportOptions eo;
+    eo.draco = draco;
+    auto glb = ExportGlb(*s, eo);
+    ASSERT_TRUE(glb.ok()) << glb.status().ToString();
+    uint32_t n;
+    std::memcpy(&n, glb->data() + 12, 4);
+    const auto out = nlohmann::json::parse(std::string(reinterpret_cast<const char*>(glb->data()) + 20, n));
+    EXPECT_EQ(out["materials"][0]["extensions"], nlohmann::json::parse(R"({"KHR_materials_unlit":{},
+      "KHR_materials_emissive_strength":{"emissiveStrength":5.0},"KHR_materials_ior":{"ior":0.0}})"));
+    EXPECT_FALSE(out["materials"][1].contains("extensions"));
+    std::set<std::string> used(out["extensionsUsed"].begin(), out["extensionsUsed"].end());
+    for (const char* e : {"KHR_materials_unlit", "KHR_materials_emissive_strength", "KHR_materials_ior"}) EXPECT_TRUE(used.count(e)) << e;
+    for (const auto& r : out.value("extensionsRequired", nlohmann::json::array())) EXPECT_EQ(r, "KHR_draco_mesh_compression");
+    auto back = ImportBytes(*glb, "back.glb");
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    EXPECT_EQ(back->materials[0].extensions, s->materials[0].extensions);
+  }
+}
+
 TEST(ImportGltf, AnImageOnlyAnUnreadExtensionNamesIsNotDecoded) {
   auto [j, bin] = MakeTexturedTriangle();
   j["extensionsUsed"] = {"KHR_texture_basisu"};

@@ -65,6 +65,10 @@ struct Material {
   AlphaMode alpha_mode = AlphaMode::kOpaque;
   float alpha_cutoff = 0.5f;
   bool double_sided = false;
+  // KHR_materials_* extensions given by factors alone (unlit, emissive strength, ior, a clearcoat,
+  // sheen, specular or transmission without textures, ...), carried into the LODs as they are:
+  // the extension's name and its object as JSON text, each field checked on import. In name order.
+  std::vector<std::pair<std::string, std::string>> extensions;
 };
 
 // A node of the skeleton a skinned primitive moves with (a joint, or an ancestor of one), with

@@ -18,6 +18,7 @@
 #include <cstring>
 #include <filesystem>
 #include <map>
+#include <set>
 #include <string_view>
 #include <limits>
 #include <type_traits>
@@ -294,6 +295,12 @@ class GlbWriter {
       if (src.alpha_mode != AlphaMode::kOpaque) jm["alphaMode"] = AlphaModeName(src.alpha_mode);
       if (src.alpha_mode == AlphaMode::kMask) jm["alphaCutoff"] = src.alpha_cutoff;
       if (src.double_sided) jm["doubleSided"] = true;
+      for (const auto& [name, text] : src.extensions) {  // KHR_materials_* given by factors (checked on import)
+        json e = json::parse(text, nullptr, false);
+        if (e.is_discarded() || !e.is_object()) return Internal("material '" + src.name + "': its " + name + " is not a JSON object");
+        jm["extensions"][name] = std::move(e);
+        material_extensions_.insert(name);
+      }
       material_map[m] = Intern(materials, jm);
       return material_map[m];
     };
@@ -576,6 +583,7 @@ class GlbWriter {
     if (!textures.empty()) root["textures"] = textures;
     if (!images.empty()) root["images"] = images;
     if (!samplers.empty()) root["samplers"] = samplers;
+    extensions_used.insert(extensions_used.end(), material_extensions_.begin(), material_extensions_.end());
     std::vector<std::string> required;
     if (options_.draco) {
       extensions_used.push_back("KHR_draco_mesh_compression");
@@ -604,6 +612,7 @@ class GlbWriter {
   size_t skeleton_base_ = 0, skeleton_nodes_ = 0;  // where AddSkeleton put the scene's nodes
   std::vector<int> mesh_morph_set_;                // per mesh written: its morph set, -1 = none
   std::map<std::string, int> image_index_;
+  std::set<std::string> material_extensions_;  // KHR_materials_* the materials written use
 };
 
 }  // namespace

@@ -22,9 +22,11 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
+#include <tuple>
 #include <unordered_set>
 
 #include "core/mat4.h"
@@ -548,6 +550,78 @@ Status ReadAccessor(const tinygltf::Model& m, int index, std::vector<double>& ou
     }
   }
   return Status::Ok();
+}
+
+// --- KHR_materials_* ------------------------------------------------------------------------------
+
+// The material extensions a LOD carries: those given by factors alone. Each field is checked
+// against the range its specification gives, so nothing of the file's JSON reaches the output
+// unread. (KHR_materials_pbrSpecularGlossiness is not here: its diffuse becomes the base color.)
+struct MaterialField {
+  const char* name;
+  int components;     // 1: a number; 3: an array of three
+  double min, max;    // inclusive
+  bool zero_ok = false;  // 0 is allowed besides [min, max] (KHR_materials_ior)
+};
+struct MaterialExtensionRule {
+  const char* name;
+  std::vector<MaterialField> fields;
+};
+const std::vector<MaterialExtensionRule>& MaterialExtensionRules() {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  static const std::vector<MaterialExtensionRule> rules = {
+      {"KHR_materials_anisotropy", {{"anisotropyStrength", 1, 0, 1}, {"anisotropyRotation", 1, -kInf, kInf}}},
+      {"KHR_materials_clearcoat", {{"clearcoatFactor", 1, 0, 1}, {"clearcoatRoughnessFactor", 1, 0, 1}}},
+      {"KHR_materials_diffuse_transmission", {{"diffuseTransmissionFactor", 1, 0, 1}, {"diffuseTransmissionColorFactor", 3, 0, 1}}},
+      {"KHR_materials_dispersion", {{"dispersion", 1, 0, kInf}}},
+      {"KHR_materials_emissive_strength", {{"emissiveStrength", 1, 0, kInf}}},
+      {"KHR_materials_ior", {{"ior", 1, 1, kInf, true}}},
+      {"KHR_materials_iridescence", {{"iridescenceFactor", 1, 0, 1}, {"iridescenceIor", 1, 1, kInf},
+                                     {"iridescenceThicknessMinimum", 1, 0, kInf}, {"iridescenceThicknessMaximum", 1, 0, kInf}}},
+      {"KHR_materials_sheen", {{"sheenColorFactor", 3, 0, 1}, {"sheenRoughnessFactor", 1, 0, 1}}},
+      {"KHR_materials_specular", {{"specularFactor", 1, 0, 1}, {"specularColorFactor", 3, 0, kInf}}},
+      {"KHR_materials_transmission", {{"transmissionFactor", 1, 0, 1}}},
+      {"KHR_materials_unlit", {}},
+      {"KHR_materials_volume", {{"thicknessFactor", 1, 0, kInf}, {"attenuationDistance", 1, 1e-300, kInf},
+                                {"attenuationColor", 3, 0, 1}}},
+  };
+  return rules;
+}
+
+// Extension `name` of a material (`value`, its object) as JSON text for Material::extensions, or
+// why it is not carried ("" and `why` set).
+std::string CarriedMaterialExtension(const std::string& name, const tinygltf::Value& value, std::string* why) {
+  const auto& rules = MaterialExtensionRules();
+  auto rule = std::find_if(rules.begin(), rules.end(), [&](const MaterialExtensionRule& r) { return name == r.name; });
+  if (rule == rules.end()) return *why = "lodsmith does not know it", "";
+  if (!value.IsObject()) return *why = "it is not an object", "";
+  nlohmann::json out = nlohmann::json::object();
+  for (const std::string& key : value.Keys()) {
+    if (key == "extensions" || key == "extras") continue;  // not carried
+    if (key.size() >= 7 && key.compare(key.size() - 7, 7, "Texture") == 0) return *why = "its textures are not carried (" + key + ")", "";
+    auto field = std::find_if(rule->fields.begin(), rule->fields.end(), [&](const MaterialField& f) { return key == f.name; });
+    if (field == rule->fields.end()) return *why = "it has a field lodsmith does not know ('" + ValidUtf8(key) + "')", "";
+    const tinygltf::Value& v = value.Get(key);
+    auto number = [&](const tinygltf::Value& x, double* d) {
+      if (!x.IsNumber() && !x.IsInt()) return false;
+      *d = x.GetNumberAsDouble();
+      return std::isfinite(*d) && ((*d >= field->min && *d <= field->max) || (field->zero_ok && *d == 0));
+    };
+    double d = 0;
+    if (field->components == 1) {
+      if (!number(v, &d)) return *why = "its " + key + " is not a number in range", "";
+      out[key] = d;
+    } else {
+      if (!v.IsArray() || v.ArrayLen() != size_t(field->components)) return *why = "its " + key + " is not an array of " + std::to_string(field->components), "";
+      nlohmann::json a = nlohmann::json::array();
+      for (int k = 0; k < field->components; ++k) {
+        if (!number(v.Get(k), &d)) return *why = "its " + key + " holds a value out of range", "";
+        a.push_back(d);
+      }
+      out[key] = a;
+    }
+  }
+  return out.dump();
 }
 
 // --- KHR_draco_mesh_compression -----------------------------------------------------------------
@@ -1598,6 +1672,17 @@ class GltfConverter {
       d.alpha_mode = src.alphaMode == "MASK" ? AlphaMode::kMask : src.alphaMode == "BLEND" ? AlphaMode::kBlend : AlphaMode::kOpaque;
       d.alpha_cutoff = float(src.alphaCutoff);
       d.double_sided = src.doubleSided;
+      for (const auto& [ext, value] : src.extensions) {
+        if (ext.rfind("KHR_materials_", 0) != 0 || ext == "KHR_materials_pbrSpecularGlossiness") continue;
+        std::string why;
+        std::string text = CarriedMaterialExtension(ext, value, &why);
+        if (!text.empty()) {
+          d.extensions.emplace_back(ext, std::move(text));
+          continue;
+        }
+        auto& [count, first, reason] = dropped_material_extensions_[ValidUtf8(ext)];
+        if (count++ == 0) first = "'" + src.name + "'", reason = why;
+      }
       // Two UV sets are imported (MaterialUvSets); a texture on a third cannot be mapped by
       // either: dropped, and said so.
       MaterialUvSets sets;
@@ -1637,6 +1722,11 @@ class GltfConverter {
                                   " the first texture's transform is applied to the set");
       uv_sets_.push_back(sets);
       scene_.materials.push_back(d);
+    }
+    for (const auto& [ext, drop] : dropped_material_extensions_) {
+      const auto& [count, first, why] = drop;
+      scene_.warnings.push_back(ext + " on " + std::to_string(count) + " material(s) (first: " + first + ") is dropped: " + why +
+                                "; the core material is used");
     }
     return Status::Ok();
   }
@@ -1741,6 +1831,8 @@ class GltfConverter {
   std::string refused_why_;                 // why the current mesh instance's skin is not carried
   std::vector<int> node_remap_;             // glTF node -> Scene::nodes (-1: not carried)
   std::vector<uint8_t> is_joint_;           // per glTF node: a joint of a skin some mesh node uses
+  // Material extensions not carried: name -> (materials, the first one's name, why).
+  std::map<std::string, std::tuple<size_t, std::string, std::string>> dropped_material_extensions_;
   std::vector<int8_t> animated_;            // per glTF node: 1 an animation moves it (TRS), 0 none, -1 not read yet
   struct NodeChannel {
     int node;
@@ -1816,8 +1908,10 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
     static const char* kSupported[] = {"KHR_draco_mesh_compression", "KHR_mesh_quantization", "KHR_texture_transform",
                                        "EXT_texture_webp", "EXT_meshopt_compression", "EXT_mesh_gpu_instancing"};
     if (std::find(std::begin(kSupported), std::end(kSupported), req) != std::end(kSupported)) continue;
-    // Material and shading extensions do not change geometry: the core material is used instead.
-    if (req.rfind("KHR_materials_", 0) == 0 || req == "KHR_technique_webgl") {
+    // Material and shading extensions do not change geometry. Those given by factors alone are
+    // carried (the converter names the others it drops); the core material stands in for the rest.
+    if (req.rfind("KHR_materials_", 0) == 0 && req != "KHR_materials_pbrSpecularGlossiness") continue;
+    if (req == "KHR_materials_pbrSpecularGlossiness" || req == "KHR_technique_webgl") {
       scene.warnings.push_back("required extension " + req + " is not supported; its core material fallback is used");
       continue;
     }
