@@ -6,13 +6,24 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "core/scene.h"
 #include "core/triangle_mesh.h"
 
 namespace lodsmith::test {
+
+// The JSON chunk of a GLB (its length at byte 12, the text from byte 20).
+inline nlohmann::json GlbJson(const std::vector<uint8_t>& glb) {
+  uint32_t n = 0;
+  std::memcpy(&n, glb.data() + 12, 4);
+  return nlohmann::json::parse(std::string(reinterpret_cast<const char*>(glb.data()) + 20, n));
+}
 
 inline std::string Assimp(const std::string& rel) { return std::string(LODSMITH_ASSIMP_MODELS) + "/" + rel; }
 inline std::string Data(const std::string& rel) { return std::string(LODSMITH_TEST_DATA) + "/" + rel; }

@@ -154,9 +154,7 @@ TEST(Export, SecondUvSetAndItsTexturesRoundTrip) {
     options.draco = draco;
     auto glb = ExportGlb(*s, options);
     ASSERT_TRUE(glb.ok()) << glb.status().ToString();
-    uint32_t json_len;
-    std::memcpy(&json_len, glb->data() + 12, 4);
-    const auto j = nlohmann::json::parse(glb->begin() + 20, glb->begin() + 20 + json_len);
+    const auto j = test::GlbJson(*glb);
     const auto& pbr = j["materials"][0]["pbrMetallicRoughness"];
     EXPECT_FALSE(pbr["baseColorTexture"].contains("texCoord")) << draco;
     EXPECT_EQ(pbr["metallicRoughnessTexture"].value("texCoord", 0), 1) << draco;
@@ -207,9 +205,7 @@ TEST(ExportLodChain, OneNodePerLodSharedTexturesAndMsftLod) {
   const Scene copy = *box;  // a second LOD with its own copies of the same material and image
   auto glb = ExportLodChainGlb({&*box, &copy}, {0.5, 0.1});
   ASSERT_TRUE(glb.ok()) << glb.status().message();
-  uint32_t json_len;
-  std::memcpy(&json_len, glb->data() + 12, 4);
-  const auto j = nlohmann::json::parse(std::string(reinterpret_cast<const char*>(glb->data()) + 20, json_len));
+  const auto j = test::GlbJson(*glb);
   EXPECT_EQ(j["meshes"].size(), 2u);
   EXPECT_EQ(j["images"].size(), 1u);     // written once
   EXPECT_EQ(j["materials"].size(), 1u);
@@ -226,9 +222,7 @@ TEST(ExportLodChain, OneNodePerLodSharedTexturesAndMsftLod) {
   // Named after the asset, the LOD nodes and meshes carry the _LODn suffix importers group
   // LODs by; a single file's node and mesh take the name as it is. Unnamed: lod0, lod1, lodsmith.
   auto names = [](const Bytes& g, const char* what) {
-    uint32_t n;
-    std::memcpy(&n, g.data() + 12, 4);
-    const auto js = nlohmann::json::parse(std::string(reinterpret_cast<const char*>(g.data()) + 20, n));
+    const auto js = test::GlbJson(g);
     std::vector<std::string> out;
     for (const auto& x : js[what]) out.push_back(x.value("name", ""));
     return out;
@@ -313,9 +307,7 @@ TEST(ExportLodChain, SkinnedLodsShareOneSkeleton) {
   const Scene arm = AnimatedArm();
   auto glb = ExportLodChainGlb({&arm, &arm}, {0.5, 0.1});
   ASSERT_TRUE(glb.ok()) << glb.status().message();
-  uint32_t json_len;
-  std::memcpy(&json_len, glb->data() + 12, 4);
-  const auto j = nlohmann::json::parse(std::string(reinterpret_cast<const char*>(glb->data()) + 20, json_len));
+  const auto j = test::GlbJson(*glb);
   // Node 0 and 1: the LODs' skinned meshes (MSFT_lod ids), each with its static box as a child
   // (nodes 2 and 3), then the skeleton (4, 5), written once, a root of the scene.
   EXPECT_EQ(j["nodes"][0]["skin"], 0);
@@ -385,9 +377,7 @@ TEST(Export, MorphTargetsRoundTripWithTheirNamesAndWeights) {
     o.draco = draco;
     auto glb = ExportGlb(grids, o);
     ASSERT_TRUE(glb.ok()) << glb.status().message();
-    uint32_t json_len;
-    std::memcpy(&json_len, glb->data() + 12, 4);
-    const auto j = nlohmann::json::parse(std::string(reinterpret_cast<const char*>(glb->data()) + 20, json_len));
+    const auto j = test::GlbJson(*glb);
     ASSERT_EQ(j["meshes"].size(), 2u) << "one mesh per morph set";
     EXPECT_EQ(j["meshes"][0]["weights"], nlohmann::json({0.25, 0.0}));
     EXPECT_EQ(j["meshes"][0]["extras"]["targetNames"], nlohmann::json({"bulge", "slide"}));
@@ -446,9 +436,7 @@ TEST(ExportLodChain, MorphWeightsAnimateEveryLodsMesh) {
   for (const auto& [lods, driven] : std::vector<std::pair<std::vector<const Scene*>, size_t>>{{{&grids, &grids}, 2}, {{&only_b}, 0}}) {
     auto glb = ExportLodChainGlb(lods, std::vector<double>(lods.size(), 0.5));
     ASSERT_TRUE(glb.ok()) << glb.status().message();
-    uint32_t json_len;
-    std::memcpy(&json_len, glb->data() + 12, 4);
-    const auto j = nlohmann::json::parse(std::string(reinterpret_cast<const char*>(glb->data()) + 20, json_len));
+    const auto j = test::GlbJson(*glb);
     if (driven == 0) {
       EXPECT_FALSE(j.contains("animations"));
       continue;

@@ -1370,9 +1370,7 @@ TEST(ImportGltf, MaterialExtensionsGivenByFactorsAreCarried) {
     eo.draco = draco;
     auto glb = ExportGlb(*s, eo);
     ASSERT_TRUE(glb.ok()) << glb.status().ToString();
-    uint32_t n;
-    std::memcpy(&n, glb->data() + 12, 4);
-    const auto out = nlohmann::json::parse(std::string(reinterpret_cast<const char*>(glb->data()) + 20, n));
+    const auto out = test::GlbJson(*glb);
     EXPECT_EQ(out["materials"][0]["extensions"], nlohmann::json::parse(R"({"KHR_materials_unlit":{},
       "KHR_materials_emissive_strength":{"emissiveStrength":5.0},"KHR_materials_ior":{"ior":0.0}})"));
     EXPECT_FALSE(out["materials"][1].contains("extensions"));
