@@ -3,6 +3,7 @@
 #include <hiredis/hiredis.h>
 
 #include <chrono>
+#include <string_view>
 #include <thread>
 
 namespace lodsmith::server {
@@ -24,6 +25,12 @@ StatusOr<RedisAddress> ParseRedisUrl(const std::string& url) {
   }
   if (a.host.empty() || a.port <= 0 || a.port > 65535) return InvalidArgument("queue '" + url + "' is not redis://HOST:PORT");
   return a;
+}
+
+bool TransientRedisError(std::string_view error) {
+  for (std::string_view code : {"LOADING ", "BUSY ", "TRYAGAIN ", "MASTERDOWN "})
+    if (error.substr(0, code.size()) == code) return true;
+  return false;
 }
 
 RedisStream::RedisStream(RedisAddress address, double patience, std::string stream, std::string group)
@@ -59,17 +66,23 @@ StatusOr<redisReply*> RedisStream::Command(const std::vector<std::string>& argv)
     if (!ctx_) last = Connect();
     if (ctx_) {
       auto* reply = static_cast<redisReply*>(redisCommandArgv(ctx_, int(argv.size()), ptrs.data(), lens.data()));
-      if (reply) {
+      if (reply && reply->type == REDIS_REPLY_ERROR && TransientRedisError(std::string_view(reply->str, reply->len))) {
+        // Up but not serving yet (a restarted Redis reading its AOF answers LOADING): wait and
+        // retry on the same connection, as for a lost one.
+        last = IoError("redis " + argv[0] + ": " + std::string(reply->str, reply->len));
+        freeReplyObject(reply);
+      } else if (reply) {
         if (reply->type == REDIS_REPLY_ERROR) {
           Status st = Internal("redis " + argv[0] + ": " + std::string(reply->str, reply->len));
           freeReplyObject(reply);
           return st;
         }
         return reply;
+      } else {
+        last = IoError("redis connection lost: " + std::string(ctx_->errstr));
+        redisFree(ctx_);
+        ctx_ = nullptr;
       }
-      last = IoError("redis connection lost: " + std::string(ctx_->errstr));
-      redisFree(ctx_);
-      ctx_ = nullptr;
     }
     if (std::chrono::steady_clock::now() >= deadline) return last;
     std::this_thread::sleep_for(std::chrono::milliseconds(backoff_ms));

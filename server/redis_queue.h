@@ -3,11 +3,13 @@
 // not count as deliveries), XACK when done, and XAUTOCLAIM the tasks of a worker that died or
 // hung (idle past a timeout). The delivery count tells a task that keeps killing its workers.
 // Each instance holds one connection (not shared between threads); every call reconnects with
-// backoff on a lost connection, for up to `patience` seconds.
+// backoff on a lost connection, and retries while Redis answers that it cannot serve yet
+// (TransientRedisError), for up to `patience` seconds.
 #pragma once
 
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include "job/job.h"
 
@@ -15,6 +17,11 @@ struct redisContext;
 struct redisReply;
 
 namespace lodsmith::server {
+
+// Whether a Redis error reply says the server cannot serve yet rather than that the command is
+// wrong: LOADING (a restart reading its data), BUSY (a script running), TRYAGAIN, MASTERDOWN.
+// (BUSYGROUP, "the group exists", is not one.)
+bool TransientRedisError(std::string_view error);
 
 struct RedisAddress {
   std::string host;

@@ -85,6 +85,8 @@ target_compile_definitions(service_test PRIVATE
 add_dependencies(service_test lodsmith-server lodsmith)
 lodsmith_test(job_test worker/job_test.cpp)
 target_link_libraries(job_test PRIVATE lodsmith_job)
+lodsmith_test(redis_queue_test server/redis_queue_test.cpp)
+target_link_libraries(redis_queue_test PRIVATE lodsmith_server_lib)
 lodsmith_test(workers_test integration/workers_test.cpp)
 target_link_libraries(workers_test PRIVATE lodsmith_job lodsmith_grpc)
 target_compile_definitions(workers_test PRIVATE

@@ -2054,15 +2054,18 @@ TEST(ImportGltf, StaticMeshesBelowAJointAreBoundToIt) {
   EXPECT_EQ(s->primitives[1].skin, 0);
   EXPECT_EQ(s->primitives[1].joints[0], (Joints{1, 0, 0, 0}));
   // Without a carried skeleton (the skin itself is broken) the prop still moves with the tip,
-  // which the animation turns: bound to it through the attachments skin.
-  t.good["skins"][0]["joints"] = {1, 1};
-  s = ImportBytes(MakeGlb(t.good.dump(), t.bin), "prop.glb");
-  ASSERT_TRUE(s.ok()) << s.status().ToString();
-  ASSERT_EQ(s->primitives[1].skin, 0);
-  EXPECT_EQ(s->skins.at(0).name, "attachments");
-  EXPECT_EQ(s->nodes.at(size_t(s->skins[0].joints.at(0))).name, "tip");
-  EXPECT_EQ(s->primitives[0].skin, -1);  // the broken skin's own mesh is static
-  ASSERT_EQ(s->animations.size(), 1u);
+  // which the animation turns: bound to it through the attachments skin, whether the tip is no
+  // joint of the broken skin or one of its (repeated) joints.
+  for (const nlohmann::json& joints : {nlohmann::json{1, 1}, nlohmann::json{2, 2}}) {
+    t.good["skins"][0]["joints"] = joints;
+    s = ImportBytes(MakeGlb(t.good.dump(), t.bin), "prop.glb");
+    ASSERT_TRUE(s.ok()) << s.status().ToString();
+    ASSERT_EQ(s->primitives[1].skin, 0) << joints;
+    EXPECT_EQ(s->skins.at(0).name, "attachments");
+    EXPECT_EQ(s->nodes.at(size_t(s->skins[0].joints.at(0))).name, "tip");
+    EXPECT_EQ(s->primitives[0].skin, -1);  // the broken skin's own mesh is static
+    ASSERT_EQ(s->animations.size(), 1u);
+  }
   // ... and without the animation (a joint of no carried skeleton, that nothing moves) it is static.
   t.good.erase("animations");
   s = ImportBytes(MakeGlb(t.good.dump(), t.bin), "prop.glb");

@@ -1043,7 +1043,8 @@ class GltfConverter {
     };
     for (const Attachment& a : attachments_) {
       // A joint whose skeleton is not carried, and that no animation moves: the mesh stays static.
-      if (first[size_t(a.joint)] == UINT32_MAX && animated_[size_t(a.joint)] <= 0) continue;
+      // (Visit did not ask Animated of a joint: asked here.)
+      if (first[size_t(a.joint)] == UINT32_MAX && !Animated(a.joint)) continue;
       Primitive& p = scene_.primitives[a.primitive];
       auto& [skin, joint] = bound[size_t(a.joint)];
       if (skin != -2) {  // this joint's attachments were worked out already
