@@ -199,6 +199,19 @@ TEST(SweepJob, ACandidateKeepingNothingOfTheSolidIsNotSelectedAndOverBudgetLodsA
     });
     EXPECT_TRUE(named) << lod << ::testing::PrintToString(out.warnings);
   }
+  // meshopt alone has nothing but the flat quad for 3 triangles: it is selected, and said to score 0.
+  v1::SweepSpec alone = spec;
+  alone.clear_methods();
+  alone.add_methods(v1::MESHOPT);
+  alone.clear_lods();
+  alone.add_lods()->set_triangles(3);
+  const JobOutput flat = ExpectMergedTasksGiveTheSameArtifacts(box, alone);
+  ASSERT_EQ(flat.selected.size(), 1u);
+  EXPECT_EQ(flat.selected[0].score(), 0);
+  const bool said = std::any_of(flat.warnings.begin(), flat.warnings.end(), [](const std::string& w) {
+    return w.rfind("LOD 1 (lod1.glb): the selected one (meshopt, 2 triangles) scores 0: it shares no voxel", 0) == 0;
+  });
+  EXPECT_TRUE(said) << ::testing::PrintToString(flat.warnings);
   std::filesystem::remove_all(dir);
 }
 

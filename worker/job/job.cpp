@@ -648,7 +648,8 @@ StatusOr<JobOutput> SweepJob::Finish() {
   }
   // A selected LOD over its budget (every candidate stopped above the target: UV seams, locked
   // borders, a part's floor, a closed shape's four triangles) or keeping nothing of the solid
-  // (every candidate scores 0): the build farm asked for something this asset cannot give.
+  // (score 0: every candidate did, or a fewest-triangles rule without a min_score took it): the
+  // build farm asked for something this asset cannot give.
   for (const SweepSelected& s : result.selected) {
     const SweepCandidate& c = result.candidates[s.candidate];
     const std::string lod = "LOD " + std::to_string(s.lod + 1) + " (lod" + std::to_string(s.lod + 1) + ".glb)";
@@ -658,8 +659,8 @@ StatusOr<JobOutput> SweepJob::Finish() {
                              (c.target == 1 ? " triangle" : " triangles") + "; the selected one (" + label + ") has " +
                              std::to_string(c.triangles));
     if (!result.surface_ranked && !(c.score > 0))
-      out.warnings.push_back(lod + ": no candidate keeps any of the original's solid (every score is 0); the selected one (" +
-                             label + ", " + std::to_string(c.triangles) + " triangles) shares no voxel with it");
+      out.warnings.push_back(lod + ": the selected one (" + label + ", " + std::to_string(c.triangles) +
+                             " triangles) scores 0: it shares no voxel with the original's solid");
   }
   auto add = [&](std::string name, std::string bytes) {
     const std::string sha = Sha256Hex(bytes);
