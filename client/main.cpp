@@ -167,9 +167,7 @@ int RunConvert(const std::string& input, const std::string& output, const Export
   auto scene = ImportScene(input);
   if (!scene.ok()) return Fail(scene.status());
   PrintImportWarnings(input, *scene);
-  ExportOptions named = options;
-  named.name = AssetName(input);
-  auto glb = ExportGlb(*scene, named);
+  auto glb = ExportGlb(*scene, options.Named(AssetName(input)));
   if (!glb.ok()) return Fail(glb.status().WithContext(output));
   Status st = WriteFileBytes(output, *glb);
   if (!st.ok()) return Fail(st);
@@ -204,9 +202,7 @@ int RunVoxelize(const std::string& input, const std::string& output, int grid_n,
   if (mc->indices.empty()) return Fail(InvalidArgument(input + ": the voxelized solid is empty (is the mesh closed?)"));
   const VoxelizeResult& vox = remesher->voxels();
   const size_t tris = mc->triangle_count(), verts = mc->positions.size();
-  ExportOptions named = options;
-  named.name = AssetName(input);
-  auto glb = ExportGlb(SceneFromMesh(std::move(mc).value()), named);
+  auto glb = ExportGlb(SceneFromMesh(std::move(mc).value()), options.Named(AssetName(input)));
   if (!glb.ok()) return Fail(glb.status().WithContext(output));
   Status st = WriteFileBytes(output, *glb);
   if (!st.ok()) return Fail(st);
@@ -312,9 +308,7 @@ int RunBake(const std::string& original, const std::string& simplified, const st
   // as every LOD method's output is.
   const bool skin_from_original = dst->skins.empty() && !src->skins.empty();
   if (skin_from_original) TransferSkin(*src, *baked);
-  ExportOptions named = options;
-  named.name = AssetName(simplified);
-  auto glb = ExportGlb(*baked, named);
+  auto glb = ExportGlb(*baked, options.Named(AssetName(simplified)));
   if (!glb.ok()) return Fail(glb.status().WithContext(output));
   if (Status st = WriteFileBytes(output, *glb); !st.ok()) return Fail(st);
   std::printf("%s -> %s: colours of %s baked into a %dx%d atlas (%zu charts, %.0f%% of its texels used; colour grid %d^3)%s, %zu triangles, %.3f s\n",
@@ -362,9 +356,7 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
       if (!baked.ok()) return Fail(baked.status().WithContext(path));
       out = std::move(*baked);
     }
-    ExportOptions named = options;
-    named.name = AssetName(input) + "_LOD" + std::to_string(i + 1);
-    auto glb = ExportGlb(out, named);
+    auto glb = ExportGlb(out, options.Named(AssetName(input) + "_LOD" + std::to_string(i + 1)));
     if (!glb.ok()) return Fail(glb.status().WithContext(path));
     Status st = WriteFileBytes(path, *glb);
     if (!st.ok()) return Fail(st);

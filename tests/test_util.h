@@ -208,7 +208,8 @@ inline Scene SkinnedArm(int rings = 101, int slices = 32) {
 }
 
 // The scene's skinned primitives posed with node `node` rotated by quaternion `q` (x, y, z, w;
-// its translation and scale kept, a matrix replaced), linear blend skinning with the scene's nodes and skins; static primitives as they are.
+// that node keeps its translation and scale, and a matrix it has is replaced by them and `q`),
+// linear blend skinning with the scene's nodes and skins; static primitives as they are.
 inline TriangleMesh Posed(const Scene& s, int node, std::array<double, 4> q) {
   using M = std::array<double, 16>;  // column-major
   auto mul = [](const M& a, const M& b) {

@@ -295,11 +295,11 @@ class GlbWriter {
       if (src.alpha_mode != AlphaMode::kOpaque) jm["alphaMode"] = AlphaModeName(src.alpha_mode);
       if (src.alpha_mode == AlphaMode::kMask) jm["alphaCutoff"] = src.alpha_cutoff;
       if (src.double_sided) jm["doubleSided"] = true;
-      for (const auto& [name, text] : src.extensions) {  // KHR_materials_* given by factors (checked on import)
+      for (const auto& [ext, text] : src.extensions) {  // KHR_materials_* given by factors (checked on import)
         json e = json::parse(text, nullptr, false);
-        if (e.is_discarded() || !e.is_object()) return Internal("material '" + src.name + "': its " + name + " is not a JSON object");
-        jm["extensions"][name] = std::move(e);
-        material_extensions_.insert(name);
+        if (e.is_discarded() || !e.is_object()) return Internal("material '" + src.name + "': its " + ext + " is not a JSON object");
+        jm["extensions"][ext] = std::move(e);
+        material_extensions_.insert(ext);
       }
       material_map[m] = Intern(materials, jm);
       return material_map[m];

@@ -30,6 +30,13 @@ struct ExportOptions {
   // LOD nodes `name`_LOD0, `name`_LOD1, ... (LOD0 the most detailed: the suffix engines' and DCC
   // tools' importers group LODs by). Empty: "lodsmith", and lod0, lod1, ...
   std::string name;
+
+  // These options with `name` as the asset's name.
+  ExportOptions Named(std::string asset_name) const {
+    ExportOptions o = *this;
+    o.name = std::move(asset_name);
+    return o;
+  }
 };
 
 // An asset's name for ExportOptions::name, from its file name (the stem: "crate" of

@@ -592,15 +592,19 @@ const std::vector<MaterialExtensionRule>& MaterialExtensionRules() {
 // why it is not carried ("" and `why` set).
 std::string CarriedMaterialExtension(const std::string& name, const tinygltf::Value& value, std::string* why) {
   const auto& rules = MaterialExtensionRules();
+  auto refuse = [&](std::string reason) {
+    *why = std::move(reason);
+    return std::string();
+  };
   auto rule = std::find_if(rules.begin(), rules.end(), [&](const MaterialExtensionRule& r) { return name == r.name; });
-  if (rule == rules.end()) return *why = "lodsmith does not know it", "";
-  if (!value.IsObject()) return *why = "it is not an object", "";
+  if (rule == rules.end()) return refuse("lodsmith does not know it");
+  if (!value.IsObject()) return refuse("it is not an object");
   nlohmann::json out = nlohmann::json::object();
   for (const std::string& key : value.Keys()) {
     if (key == "extensions" || key == "extras") continue;  // not carried
-    if (key.size() >= 7 && key.compare(key.size() - 7, 7, "Texture") == 0) return *why = "its textures are not carried (" + key + ")", "";
+    if (key.size() >= 7 && key.compare(key.size() - 7, 7, "Texture") == 0) return refuse("its textures are not carried (" + key + ")");
     auto field = std::find_if(rule->fields.begin(), rule->fields.end(), [&](const MaterialField& f) { return key == f.name; });
-    if (field == rule->fields.end()) return *why = "it has a field lodsmith does not know ('" + ValidUtf8(key) + "')", "";
+    if (field == rule->fields.end()) return refuse("it has a field lodsmith does not know ('" + ValidUtf8(key) + "')");
     const tinygltf::Value& v = value.Get(key);
     auto number = [&](const tinygltf::Value& x, double* d) {
       if (!x.IsNumber() && !x.IsInt()) return false;
@@ -609,13 +613,14 @@ std::string CarriedMaterialExtension(const std::string& name, const tinygltf::Va
     };
     double d = 0;
     if (field->components == 1) {
-      if (!number(v, &d)) return *why = "its " + key + " is not a number in range", "";
+      if (!number(v, &d)) return refuse("its " + key + " is not a number in range");
       out[key] = d;
     } else {
-      if (!v.IsArray() || v.ArrayLen() != size_t(field->components)) return *why = "its " + key + " is not an array of " + std::to_string(field->components), "";
+      if (!v.IsArray() || v.ArrayLen() != size_t(field->components))
+        return refuse("its " + key + " is not an array of " + std::to_string(field->components));
       nlohmann::json a = nlohmann::json::array();
       for (int k = 0; k < field->components; ++k) {
-        if (!number(v.Get(k), &d)) return *why = "its " + key + " holds a value out of range", "";
+        if (!number(v.Get(k), &d)) return refuse("its " + key + " holds a value out of range");
         a.push_back(d);
       }
       out[key] = a;
@@ -828,8 +833,8 @@ class GltfConverter {
     for (; it != node_channels_.end() && it->node == n; ++it) {
       const tinygltf::Animation& anim = m_.animations[it->animation];
       const std::string what = "animation " + std::to_string(it->animation) + " channel " + std::to_string(it->channel);
-      auto [cached, fresh] = track_cache_.emplace(std::make_pair(it->animation, it->channel), ReadTrack(anim, anim.channels[it->channel], -1, what));
-      if (cached->second.ok()) animated_[size_t(n)] = 1;
+      const auto& track = track_cache_.emplace(std::make_pair(it->animation, it->channel), ReadTrack(anim, anim.channels[it->channel], -1, what)).first->second;
+      if (track.ok()) animated_[size_t(n)] = 1;
     }
     return animated_[size_t(n)] > 0;
   }

@@ -712,9 +712,8 @@ StatusOr<JobOutput> SweepJob::Finish() {
   for (const SweepSelected& s : result.selected) {
     const SweepCandidate& c = result.candidates[s.candidate];
     const std::string file = "lod" + std::to_string(s.lod + 1) + ".glb";
-    ExportOptions eo = im.export_options;
-    eo.name = AssetName(im.input_name) + "_LOD" + std::to_string(s.lod + 1);  // its place in lods.glb's chain
-    StatusOr<Bytes> exported = ExportGlb(s.scene, eo);
+    const std::string name = AssetName(im.input_name) + "_LOD" + std::to_string(s.lod + 1);  // its place in lods.glb's chain
+    StatusOr<Bytes> exported = ExportGlb(s.scene, im.export_options.Named(name));
     if (!exported.ok()) return exported.status().WithContext(file);
     const Bytes& glb = *exported;
     const std::string sha = Sha256Hex(glb.data(), glb.size());
@@ -752,9 +751,7 @@ StatusOr<JobOutput> SweepJob::Finish() {
       chain.push_back(&s.scene);
       coverage.push_back(0.5 * std::sqrt(double(s.scene.triangle_count()) / double(result.original_triangles)));
     }
-    ExportOptions eo = im.export_options;
-    eo.name = AssetName(im.input_name);
-    StatusOr<Bytes> exported = ExportLodChainGlb(chain, coverage, eo);
+    StatusOr<Bytes> exported = ExportLodChainGlb(chain, coverage, im.export_options.Named(AssetName(im.input_name)));
     if (!exported.ok()) return exported.status().WithContext("lods.glb");
     const Bytes& glb = *exported;
     report["lods_glb"] = {{"file", "lods.glb"}, {"bytes", glb.size()}, {"sha256", Sha256Hex(glb.data(), glb.size())},
