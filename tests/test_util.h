@@ -60,6 +60,33 @@ inline Primitive FlatGrid(int n) {
   return p;
 }
 
+// A normal-mapped sheet whose UVs are mirrored at x = 0.5, as artists mirror a symmetric model's
+// texture: n x n quads on the unit square facing +z, u = |x - 0.5|, v = y. The right half's
+// tangent is +x with w = +1, the left half's -x with w = -1 (bitangent cross(n, t) * w = +y on
+// both); the seam's vertices are duplicated, the same position, UV and normal on both sides, only
+// the tangents differ. n even.
+inline Primitive MirroredTangentSheet(int n) {
+  Primitive p;
+  const int h = n / 2;
+  for (int side = 0; side < 2; ++side) {  // 0: left, 1: right
+    const uint32_t base = uint32_t(p.positions.size());
+    for (int j = 0; j <= n; ++j)
+      for (int i = 0; i <= h; ++i) {
+        const float x = float(side * h + i) / n, y = float(j) / n;
+        p.positions.push_back({x, y, 0});
+        p.normals.push_back({0, 0, 1});
+        p.uv0.push_back({std::fabs(x - 0.5f), y});
+        p.tangents.push_back(side ? Vec4{1, 0, 0, 1} : Vec4{-1, 0, 0, -1});
+      }
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < h; ++i) {
+        const uint32_t a = base + j * (h + 1) + i, b = a + 1, c = a + h + 1, d = c + 1;
+        p.indices.insert(p.indices.end(), {a, b, d, a, d, c});
+      }
+  }
+  return p;
+}
+
 // Two cones base to base, apexes at z = +-1 and the rim (radius 1) at z = 0 in `slices` segments:
 // closed, convex around the origin, each apex in `slices` triangles (a hub past a thousand).
 inline Primitive Bicone(int slices) {

@@ -114,6 +114,18 @@ glb_check "$OUT/fbx_spider-lod2.glb" 'assert j["nodes"][0]["name"] == "spider_LO
 glb_check "$OUT/clearcoat.glb" 'c = [m["name"] for m in j["materials"] if "KHR_materials_clearcoat" in m.get("extensions", {})]; assert sorted(c) == ["BaseNorm_Coated", "Simple_Coated"] and "KHR_materials_clearcoat" in j["extensionsUsed"], c' && ok || bad "ClearCoatTest's LOD lost its clearcoat"
 grep -q "KHR_materials_clearcoat on 4 material(s) (first: 'Partial_Coated') is dropped: its textures are not carried" "$OUT/clearcoat.err" && ok || bad "the textured clearcoats were not named: $(cat "$OUT/clearcoat.err")"
 node "$VALIDATE" "$OUT/clearcoat.glb" > /dev/null && ok || bad "ClearCoatTest's LOD does not validate"
+# A normal-mapped asset with tangents and mirrored UVs (tests/client/normal_mapped.py): its LODs
+# keep TANGENT, so the validator has no generated-tangent-space warning (it had, before tangents
+# were carried): a sweep of the two methods that keep the original's surface and textures
+# (voxel LODs are new surfaces with a baked base colour only), and meshopt alone.
+python3 "$(dirname "$0")/normal_mapped.py" "$OUT/bumpy.gltf" && ok || bad "normal_mapped.py"
+"$LODSMITH" sweep "$OUT/bumpy.gltf" -o "$OUT/bumpy_sweep" --methods direct,meshopt --score-grid 64 > /dev/null 2> "$OUT/bumpy.err" && ok || bad "sweep of the normal-mapped ball: $(cat "$OUT/bumpy.err")"
+"$LODSMITH" simplify "$OUT/bumpy.gltf" -o "$OUT/bumpy_meshopt.glb" --ratio 0.25 --method meshopt > /dev/null 2>&1 && ok || bad "meshopt on the normal-mapped ball"
+for f in "$OUT"/bumpy_sweep/lod1.glb "$OUT"/bumpy_sweep/lod2.glb "$OUT/bumpy_meshopt.glb"; do
+  glb_check "$f" 'a = j["meshes"][0]["primitives"][0]["attributes"]; assert "TANGENT" in a and "normalTexture" in j["materials"][0], a' && ok || bad "$f lost its tangents"
+done
+[ -z "$(node "$VALIDATE" "$OUT/bumpy.gltf" "$OUT"/bumpy_sweep/lod*.glb "$OUT/bumpy_meshopt.glb" | grep -v '"errors":0,"warnings":0,')" ] && ok ||
+  bad "the normal-mapped ball's LODs have validator errors or warnings: $(node "$VALIDATE" "$OUT"/bumpy_sweep/lod*.glb "$OUT/bumpy_meshopt.glb" | grep -v '"warnings":0,')"
 # Rigid node animation without a skin (assimp's 64 boxes, each turned by its node): the sweep's
 # LODs and lods.glb carry the 192 channels on an attachments skin; nothing is dropped; valid.
 "$LODSMITH" sweep "$M/Collada/anims_with_full_rotations_between_keys.DAE" -o "$OUT/anim_sweep" --score-grid 64 > /dev/null 2> "$OUT/anim_sweep.err" && ok || bad "sweep of node-animated boxes: $(cat "$OUT/anim_sweep.err")"

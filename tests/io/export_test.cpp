@@ -182,6 +182,46 @@ TEST(Export, SecondUvSetAndItsTexturesRoundTrip) {
   }
 }
 
+// TANGENT is written (plain: exact; Draco: a GENERIC attribute on the normals' grid), reads back
+// unit, perpendicular and with its sign, and an output vertex has an input vertex with its
+// position, UV and tangent; the file validates (tests/client/cli_test.sh).
+TEST(Export, TangentsRoundTripWithTheirSign) {
+  Scene s = test::SceneOf(test::MirroredTangentSheet(8));
+  const Primitive& in = s.primitives[0];
+  for (bool draco : {false, true}) {
+    ExportOptions options;
+    options.draco = draco;
+    auto glb = ExportGlb(s, options);
+    ASSERT_TRUE(glb.ok()) << glb.status().ToString();
+    const auto j = test::GlbJson(*glb);
+    const auto& prim = j["meshes"][0]["primitives"][0];
+    ASSERT_TRUE(prim["attributes"].contains("TANGENT")) << draco;
+    EXPECT_EQ(j["accessors"][prim["attributes"]["TANGENT"].get<int>()]["type"], "VEC4");
+    if (draco) EXPECT_TRUE(prim["extensions"]["KHR_draco_mesh_compression"]["attributes"].contains("TANGENT"));
+    auto back = RoundTrip(s, options);
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    const Primitive& out = back->primitives[0];
+    ASSERT_EQ(out.tangents.size(), out.positions.size()) << draco;
+    ASSERT_EQ(out.positions.size(), in.positions.size()) << draco;
+    const float tol_p = draco ? 2.0f / ((1 << 14) - 1) : 0, tol_t = draco ? 4.0f / ((1 << 10) - 1) : 0;
+    size_t negative = 0;
+    for (size_t i = 0; i < out.positions.size(); ++i) {
+      const Vec4& t = out.tangents[i];
+      EXPECT_TRUE(t[3] == 1 || t[3] == -1) << t[3];
+      negative += t[3] < 0;
+      bool found = false;
+      for (size_t k = 0; k < in.positions.size() && !found; ++k) {
+        bool same = in.tangents[k][3] == t[3];
+        for (int c = 0; c < 3; ++c)
+          same &= std::abs(out.positions[i][c] - in.positions[k][c]) <= tol_p && std::abs(t[c] - in.tangents[k][c]) <= tol_t;
+        found = same;
+      }
+      EXPECT_TRUE(found) << (draco ? "draco" : "plain") << " vertex " << i;
+    }
+    EXPECT_EQ(negative, in.positions.size() / 2) << draco;
+  }
+}
+
 TEST(Export, RefusesEmptyScenesAndBadOptions) {
   EXPECT_FALSE(ExportGlb(Scene{}).ok());
   Scene s = test::SceneOf(test::BoxPrimitive({0, 0, 0}, {1, 1, 1}));

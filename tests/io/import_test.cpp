@@ -173,6 +173,78 @@ TEST(ImportReal, BoxTexcoordsKeepsItsUvs) {
 // Two UV sets are imported: the base color texture's as uv0 and the next one a texture reads as
 // uv1 (BoxTexcoords has its metallic-roughness map on TEXCOORD_1); a texture on a third set is
 // dropped with a warning, never mapped by the wrong coordinates.
+// TANGENT, against the file's own accessor: turned with the node (its linear part), unit and
+// perpendicular to the normal, w the bitangent's sign, flipped under a mirroring node; dropped
+// without normals (glTF ignores it there); a TANGENT that is not VEC4 is refused by name.
+TEST(ImportReal, TangentsFollowTheNodeAndFlipTheirSignUnderAMirror) {
+  const std::string rel = "glTF2/glTF-Sample-Models/AnimatedMorphCube-glTF/";
+  const auto dir = test::TempDir();
+  std::filesystem::copy_file(Assimp(rel + "AnimatedMorphCube.bin"), dir / "AnimatedMorphCube.bin");
+  nlohmann::json j = nlohmann::json::parse(std::ifstream(Assimp(rel + "AnimatedMorphCube.gltf")));
+  const auto bin = ReadFileCapped((dir / "AnimatedMorphCube.bin").string(), 1 << 20);
+  ASSERT_TRUE(bin.ok());
+  const int tangent_accessor = j["meshes"][0]["primitives"][0]["attributes"]["TANGENT"].get<int>();
+  const nlohmann::json a = j["accessors"][tangent_accessor];
+  const nlohmann::json view = j["bufferViews"][a["bufferView"].get<int>()];
+  std::vector<Vec4> file(a["count"].get<size_t>());
+  std::memcpy(file.data(), bin->data() + view.value("byteOffset", 0) + a.value("byteOffset", 0), file.size() * sizeof(Vec4));
+  auto import = [&](const char* name) {
+    std::ofstream(dir / name) << j.dump();
+    return ImportScene((dir / name).string());
+  };
+  for (float mirror : {1.0f, -1.0f}) {
+    j["nodes"][0]["scale"] = {100.0 * mirror, 100.0, 100.0};
+    auto s = import("cube.gltf");
+    ASSERT_TRUE(s.ok()) << s.status().ToString();
+    const Primitive& p = s->primitives[0];
+    ASSERT_EQ(p.tangents.size(), file.size());
+    // The node: rotation q = (x, y, z, w) = (0, 0.7071067, -0.7071068, 0), then the scale.
+    const nlohmann::json q = j["nodes"][0]["rotation"];
+    const double x = q[0], y = q[1], z = q[2], w = q[3];
+    const double r[3][3] = {{1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)},
+                            {2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)},
+                            {2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)}};
+    size_t negative = 0, repaired = 0;
+    for (size_t v = 0; v < file.size(); ++v) {
+      const Vec4& t = p.tangents[v];
+      const Vec3& n = p.normals[v];
+      double e[3], len = 0;
+      for (int k = 0; k < 3; ++k) {
+        e[k] = r[k][0] * file[v][0] * mirror + r[k][1] * file[v][1] + r[k][2] * file[v][2];
+        len += e[k] * e[k];
+      }
+      len = std::sqrt(len);
+      // The file's tangents on its +-x faces lie along their normals (no tangent at all): those
+      // get some unit vector perpendicular to the normal.
+      const double along = (e[0] * n[0] + e[1] * n[1] + e[2] * n[2]) / len;
+      if (std::abs(along) > 0.99) ++repaired;
+      else
+        for (int k = 0; k < 3; ++k) EXPECT_NEAR(t[k], e[k] / len, 1e-5) << mirror << " vertex " << v;
+      EXPECT_EQ(t[3], file[v][3] * mirror) << v;
+      EXPECT_NEAR(t[0] * t[0] + t[1] * t[1] + t[2] * t[2], 1.0, 1e-5);
+      EXPECT_NEAR(t[0] * n[0] + t[1] * n[1] + t[2] * n[2], 0.0, 1e-5);
+      negative += t[3] < 0;
+    }
+    EXPECT_EQ(negative, mirror < 0 ? file.size() : 0u);  // the file's are all +1
+    EXPECT_EQ(repaired, 8u);
+  }
+  j["nodes"][0]["scale"] = {100.0, 100.0, 100.0};
+  // Without normals the tangents are dropped.
+  nlohmann::json keep = j;
+  j["meshes"][0]["primitives"][0]["attributes"].erase("NORMAL");
+  j["meshes"][0]["primitives"][0].erase("targets");
+  auto no_normals = import("no_normals.gltf");
+  ASSERT_TRUE(no_normals.ok()) << no_normals.status().ToString();
+  EXPECT_TRUE(no_normals->primitives[0].tangents.empty());
+  EXPECT_TRUE(no_normals->primitives[0].normals.empty());
+  j = keep;
+  // A TANGENT read as VEC3 is refused by name.
+  j["accessors"][tangent_accessor]["type"] = "VEC3";
+  auto vec3 = import("vec3.gltf");
+  ASSERT_FALSE(vec3.ok());
+  EXPECT_NE(vec3.status().message().find("TANGENT is not VEC4"), std::string::npos) << vec3.status().message();
+}
+
 TEST(ImportReal, TexturesOnASecondUvSetAreKeptAndAThirdSetIsDroppedAndNamed) {
   auto s = ImportScene(Assimp("glTF2/BoxTexcoords-glTF/boxTexcoords.gltf"));
   ASSERT_TRUE(s.ok()) << s.status().ToString();

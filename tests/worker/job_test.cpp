@@ -359,6 +359,62 @@ TEST(SweepJob, ASecondUvSetAndItsTexturesReachTheLods) {
   std::filesystem::remove_all(dir);
 }
 
+// A normal-mapped asset's LODs keep their tangents (TANGENT written, each still along the
+// sphere's east direction), locally and merged from tasks (MeshData.tangents).
+TEST(SweepJob, TangentsReachTheLods) {
+  Primitive p;
+  const TriangleMesh sphere = test::Sphere({0, 0, 0}, 1, 24, 48);
+  p.positions = sphere.positions;
+  p.indices = sphere.indices;
+  for (const Vec3& q : p.positions) {
+    const float r = std::hypot(q[0], q[1]);
+    p.normals.push_back(q);
+    p.uv0.push_back({0.5f + 0.5f * q[0], 0.5f + 0.5f * q[1]});
+    p.tangents.push_back(r > 1e-6f ? Vec4{-q[1] / r, q[0] / r, 0, 1} : Vec4{1, 0, 0, 1});
+  }
+  p.material = 0;
+  Scene scene = test::SceneOf(p);
+  Image img;
+  img.width = img.height = 4;
+  img.channels = 4;
+  for (int i = 0; i < 16; ++i) img.pixels.insert(img.pixels.end(), {128, 128, 255, 255});
+  scene.images.push_back(img);
+  scene.textures.push_back({0, -1});
+  Material m;
+  m.normal.texture = 0;
+  scene.materials.push_back(m);
+  const auto dir = test::TempDir();
+  ASSERT_NO_FATAL_FAILURE(WritePlainGlb(scene, dir / "sphere.glb"));
+  v1::SweepSpec spec;
+  spec.add_methods(v1::DIRECT);
+  spec.add_methods(v1::MESHOPT);
+  spec.add_lods()->set_ratio(0.25);
+  spec.set_score_grid(48);
+  spec.set_adaptive(true);  // (the merge helper ranks first)
+  spec.set_adaptive_keep(2);
+  const JobOutput out = ExpectMergedTasksGiveTheSameArtifacts(dir / "sphere.glb", spec);
+  bool found = false;
+  for (const JobArtifact& a : out.artifacts) {
+    if (a.name != "lod1.glb") continue;
+    found = true;
+    auto back = ImportScene("lod1.glb", Bytes(a.bytes.begin(), a.bytes.end()));
+    ASSERT_TRUE(back.ok()) << back.status().message();
+    ASSERT_EQ(back->primitives.size(), 1u);
+    const Primitive& lod = back->primitives[0];
+    EXPECT_LT(lod.triangle_count(), p.triangle_count() / 2);
+    ASSERT_EQ(lod.tangents.size(), lod.positions.size());
+    EXPECT_GE(back->materials[lod.material].normal.texture, 0);
+    for (size_t i = 0; i < lod.positions.size(); ++i) {
+      const Vec3& q = lod.positions[i];
+      const double len = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]), r = std::hypot(q[0], q[1]);
+      if (std::abs(q[2]) / len < 0.8) EXPECT_GT((lod.tangents[i][0] * -q[1] + lod.tangents[i][1] * q[0]) / r, 0.9) << i;
+      EXPECT_EQ(lod.tangents[i][3], 1.0f);
+    }
+  }
+  EXPECT_TRUE(found);
+  std::filesystem::remove_all(dir);
+}
+
 // A skinned asset's LODs are skinned whatever method made them (local run and merged tasks give
 // the same bytes), and simplifier.skin_weight reaches the simplifier: with it the arm's LOD bends
 // at the elbow like the original, without it (0) it folds.

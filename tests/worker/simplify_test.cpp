@@ -939,6 +939,68 @@ TEST(Simplify, AttributesAreInterpolatedNotDropped) {
   }
 }
 
+// Tangents are wedge attributes: interpolated at new positions, made unit and perpendicular to
+// the normal, and their sign splits wedges, so a mirrored UV layout (seam vertices that differ
+// in the tangent alone) keeps each side's tangents and its seam.
+TEST(Simplify, TangentsAreInterpolatedAndAMirrorSeamKeepsEachSidesSign) {
+  // A sphere with the east direction as tangent: after 90% of it is gone, every tangent is still
+  // close to east at the vertex's new position.
+  Primitive sphere = FromMesh(test::Sphere({0, 0, 0}, 1, 24, 48));
+  for (const Vec3& q : sphere.positions) {
+    const double r = std::hypot(q[0], q[1]);
+    sphere.normals.push_back(q);
+    sphere.tangents.push_back(r > 1e-6 ? Vec4{float(-q[1] / r), float(q[0] / r), 0, 1} : Vec4{1, 0, 0, 1});
+  }
+  for (bool meshopt : {false, true}) {
+    Primitive o;
+    if (meshopt) {
+      auto m = MeshoptSimplify({sphere}, {300});
+      ASSERT_TRUE(m.ok());
+      o = (*m)[0].primitives[0];
+    } else {
+      o = SimplifyOne(sphere, 300).primitives[0];
+    }
+    ASSERT_EQ(o.tangents.size(), o.positions.size()) << meshopt;
+    for (size_t i = 0; i < o.positions.size(); ++i) {
+      const Vec3 &q = o.positions[i], &n = o.normals[i];
+      const Vec4& t = o.tangents[i];
+      EXPECT_NEAR(t[0] * t[0] + t[1] * t[1] + t[2] * t[2], 1.0, 1e-5);
+      EXPECT_NEAR(t[0] * n[0] + t[1] * n[1] + t[2] * n[2], 0.0, 1e-5);
+      EXPECT_EQ(t[3], 1.0f);
+      const double len = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]), r = std::hypot(q[0], q[1]);
+      if (std::abs(q[2]) / len < 0.8) EXPECT_GT((t[0] * -q[1] + t[1] * q[0]) / r, 0.9) << meshopt << " vertex " << i;
+    }
+  }
+  // The mirrored sheet: every triangle lies on one side of the seam and has that side's tangent.
+  const Primitive sheet = test::MirroredTangentSheet(16);
+  auto check = [](const Primitive& o, const char* what) {
+    ASSERT_EQ(o.tangents.size(), o.positions.size()) << what;
+    EXPECT_LE(o.indices.size() / 3, 40u) << what;
+    size_t sides[2] = {0, 0};
+    for (size_t t = 0; t < o.indices.size(); t += 3) {
+      const Vec3 &a = o.positions[o.indices[t]], &b = o.positions[o.indices[t + 1]], &c = o.positions[o.indices[t + 2]];
+      const bool right = a[0] + b[0] + c[0] > 1.5f;
+      ++sides[right];
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t v = o.indices[t + k];
+        EXPECT_TRUE(right ? o.positions[v][0] >= 0.5f : o.positions[v][0] <= 0.5f) << what << ": triangle " << t / 3 << " crosses the seam";
+        const Vec4 want = right ? Vec4{1, 0, 0, 1} : Vec4{-1, 0, 0, -1};
+        for (int c = 0; c < 4; ++c) EXPECT_NEAR(o.tangents[v][c], want[c], 1e-6) << what << ": triangle " << t / 3 << " corner " << k;
+      }
+    }
+    EXPECT_GT(sides[0], 0u) << what;
+    EXPECT_GT(sides[1], 0u) << what;
+  };
+  check(SimplifyOne(sheet, 40).primitives[0], "direct");
+  auto m = MeshoptSimplify({sheet}, {40});
+  ASSERT_TRUE(m.ok());
+  check((*m)[0].primitives[0], "meshopt");
+  // Tangents without normals are refused (glTF ignores them; the importer drops them).
+  Primitive bad = sheet;
+  bad.normals.clear();
+  EXPECT_EQ(Simplify({bad}, {40}).status().code(), StatusCode::kInvalidArgument);
+}
+
 TEST(Simplify, CancelAndProgress) {
   const Primitive sphere = FromMesh(test::Sphere({0, 0, 0}, 1, 96, 192));
   SimplifyOptions o;

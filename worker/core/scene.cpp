@@ -31,6 +31,24 @@ Box BoundsOf(const std::vector<Vec3>& points) {
   return b;
 }
 
+Vec4 OrthonormalTangent(const Vec3& n, const Vec4& t) {
+  const double d = double(n[0]) * t[0] + double(n[1]) * t[1] + double(n[2]) * t[2];
+  double x[3] = {t[0] - d * n[0], t[1] - d * n[1], t[2] - d * n[2]};
+  double len = std::sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
+  if (!(len > 1e-6) || !std::isfinite(len)) {
+    // Perpendicular to n: the cross product with the axis n is least aligned with.
+    const int a = std::fabs(n[0]) <= std::fabs(n[1]) && std::fabs(n[0]) <= std::fabs(n[2]) ? 0 : std::fabs(n[1]) <= std::fabs(n[2]) ? 1 : 2;
+    double e[3] = {0, 0, 0};
+    e[a] = 1;
+    x[0] = double(n[1]) * e[2] - double(n[2]) * e[1];
+    x[1] = double(n[2]) * e[0] - double(n[0]) * e[2];
+    x[2] = double(n[0]) * e[1] - double(n[1]) * e[0];
+    len = std::sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
+    if (!(len > 0)) return {1, 0, 0, 1};
+  }
+  return {float(x[0] / len), float(x[1] / len), float(x[2] / len), t[3] < 0 ? -1.0f : 1.0f};
+}
+
 size_t Scene::triangle_count() const {
   size_t n = 0;
   for (const Primitive& p : primitives) n += p.triangle_count();

@@ -136,6 +136,10 @@ struct Primitive {
   std::vector<Vec2> uv0;     // TEXCOORD_0, glTF convention (origin top-left)
   std::vector<Vec2> uv1;     // TEXCOORD_1: a second UV set (lightmaps, occlusion, detail maps)
   std::vector<Vec4> colors;  // COLOR_0 as linear RGBA
+  // TANGENT (normal maps): xyz a unit vector perpendicular to the vertex's normal, w = +1 or -1
+  // the bitangent's sign (bitangent = cross(normal, xyz) * w). Only with normals (glTF ignores
+  // tangents without them).
+  std::vector<Vec4> tangents;
   // Skinning (JOINTS_0 / WEIGHTS_0): with `skin` >= 0, four influences per vertex, indices into
   // that skin's joints, weights non-negative and summing to 1 (unused slots: joint 0, weight 0).
   int skin = -1;  // index into Scene::skins, -1 = a static primitive
@@ -179,5 +183,10 @@ struct Scene {
 
 // Box of a set of points; empty (min > max) when `points` is empty.
 Box BoundsOf(const std::vector<Vec3>& points);
+
+// A valid glTF tangent for unit normal n from a tangent direction t: t's xyz made perpendicular
+// to n and unit (Gram-Schmidt), w its sign (+1 unless t[3] < 0). Where xyz has no part
+// perpendicular to n (or is not finite), some unit vector perpendicular to n.
+Vec4 OrthonormalTangent(const Vec3& n, const Vec4& t);
 
 }  // namespace lodsmith

@@ -7,6 +7,7 @@
 #include <draco/compression/decode.h>
 #include <draco/core/draco_version.h>
 #include <draco/compression/encode.h>
+#include <draco/compression/expert_encode.h>
 #include <draco/core/decoder_buffer.h>
 #include <draco/core/encoder_buffer.h>
 #include <draco/mesh/mesh.h>
@@ -106,7 +107,7 @@ struct EncodedPrimitive {
   uint32_t num_points = 0;
   uint32_t num_faces = 0;
   std::vector<float> decoded_positions;  // for min/max
-  int pos_id = -1, normal_id = -1, uv_id = -1, uv1_id = -1, color_id = -1, joints_id = -1, weights_id = -1;
+  int pos_id = -1, normal_id = -1, uv_id = -1, uv1_id = -1, color_id = -1, tangent_id = -1, joints_id = -1, weights_id = -1;
   bool joints_8bit = false;
 };
 
@@ -134,6 +135,9 @@ StatusOr<EncodedPrimitive> EncodeDraco(const Primitive& p, const DracoOptions& o
   if (!p.uv0.empty()) e.uv_id = AddGenericAttribute(mesh, draco::GeometryAttribute::TEX_COORD, p.uv0);
   if (!p.uv1.empty()) e.uv1_id = AddGenericAttribute(mesh, draco::GeometryAttribute::TEX_COORD, p.uv1);
   if (!p.colors.empty()) e.color_id = AddGenericAttribute(mesh, draco::GeometryAttribute::COLOR, p.colors);
+  // Tangents as a GENERIC attribute (decoders before Draco 1.5 refuse the TANGENT type), quantized
+  // with the normals' bits: four components on one uniform grid, w's -1 and +1 on its ends.
+  if (!p.tangents.empty()) e.tangent_id = AddGenericAttribute(mesh, draco::GeometryAttribute::GENERIC, p.tangents);
   if (p.skin >= 0) {  // lossless: joints are indices, and quantized weights would no longer sum to 1
     e.joints_8bit = JointsFitBytes(p);
     e.joints_id = e.joints_8bit ? AddGenericAttribute(mesh, draco::GeometryAttribute::GENERIC, JointBytes(p.joints))
@@ -155,8 +159,14 @@ StatusOr<EncodedPrimitive> EncodeDraco(const Primitive& p, const DracoOptions& o
   const int speed = 10 - o.level;
   encoder.SetSpeedOptions(speed, speed);
   encoder.SetEncodingMethod(sequential ? draco::MESH_SEQUENTIAL_ENCODING : draco::MESH_EDGEBREAKER_ENCODING);
+  // What Encoder::EncodeMeshToBuffer does, with the one per-attribute setting its per-type
+  // options cannot give (skin weights are GENERIC too, and stay lossless).
+  draco::EncoderOptions expert_options = encoder.CreateExpertEncoderOptions(mesh);
+  if (e.tangent_id >= 0) expert_options.SetAttributeInt(e.tangent_id, "quantization_bits", o.normal_bits);
+  draco::ExpertEncoder expert(mesh);
+  expert.Reset(expert_options);
   draco::EncoderBuffer buffer;
-  const draco::Status st = encoder.EncodeMeshToBuffer(mesh, &buffer);
+  const draco::Status st = expert.EncodeToBuffer(&buffer);
   if (!st.ok()) return Internal("Draco encode failed: " + st.error_msg_string());
   e.draco.assign(buffer.data(), buffer.data() + buffer.size());
 
@@ -355,6 +365,10 @@ class GlbWriter {
           attrs["COLOR_0"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC4"}});
           ext_attrs["COLOR_0"] = e.color_id;
         }
+        if (e.tangent_id >= 0) {
+          attrs["TANGENT"] = glb.AddAccessor({{"componentType", kFloat}, {"count", e.num_points}, {"type", "VEC4"}});
+          ext_attrs["TANGENT"] = e.tangent_id;
+        }
         if (e.joints_id >= 0) {
           attrs["JOINTS_0"] = glb.AddAccessor({{"componentType", e.joints_8bit ? kUByte : kUShort}, {"count", e.num_points}, {"type", "VEC4"}});
           ext_attrs["JOINTS_0"] = e.joints_id;
@@ -378,6 +392,9 @@ class GlbWriter {
                                                  {"componentType", kFloat}, {"count", n}, {"type", "VEC2"}});
         if (!p.colors.empty())
           attrs["COLOR_0"] = glb.AddAccessor({{"bufferView", glb.AddView(p.colors.data(), n * sizeof(Vec4), kArrayBuffer)},
+                                              {"componentType", kFloat}, {"count", n}, {"type", "VEC4"}});
+        if (!p.tangents.empty())
+          attrs["TANGENT"] = glb.AddAccessor({{"bufferView", glb.AddView(p.tangents.data(), n * sizeof(Vec4), kArrayBuffer)},
                                               {"componentType", kFloat}, {"count", n}, {"type", "VEC4"}});
         if (p.skin >= 0) {
           if (JointsFitBytes(p)) {

@@ -1468,6 +1468,21 @@ class GltfConverter {
           for (int k = 0; k < 3; ++k) p.normals[v][k] = len > 0 ? float(n[k] / len) : 0.0f;
         }
       }
+      // TANGENT: its direction follows the surface (the node's linear part, not the normal
+      // matrix); a mirroring node flips the bitangent's sign. Without normals glTF ignores it.
+      if (auto it = src.attributes.find("TANGENT"); it != src.attributes.end() && !p.normals.empty()) {
+        RETURN_IF_ERROR(read("TANGENT", it->second, data, nc));
+        if (nc != 4 || data.size() != nv * 4) return InvalidArgument(what + ": TANGENT is not VEC4 with one entry per vertex");
+        const double flip = Det3(world) < 0 ? -1 : 1;
+        p.tangents.resize(nv);
+        for (size_t v = 0; v < nv; ++v) {
+          const double* t = &data[v * 4];
+          Vec4 out;
+          for (int k = 0; k < 3; ++k) out[k] = float(world[k] * t[0] + world[4 + k] * t[1] + world[8 + k] * t[2]);
+          out[3] = float(t[3] * flip);
+          p.tangents[v] = OrthonormalTangent(p.normals[v], out);  // unit, perpendicular, w = +-1
+        }
+      }
       if (!src.targets.empty() && !unequal) RETURN_IF_ERROR(ReadTargets(src, mesh, world, nv, normal_len, what, p, morph_set));
       // UV sets: the material's two (MaterialUvSets), each with its KHR_texture_transform applied.
       const MaterialUvSets sets = p.material >= 0 ? uv_sets_[p.material] : MaterialUvSets{};

@@ -104,6 +104,7 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
     if (!p.uv0.empty() && p.uv0.size() != n) return Internal(where + ": uv count mismatch");
     if (!p.uv1.empty() && p.uv1.size() != n) return Internal(where + ": uv1 count mismatch");
     if (!p.colors.empty() && p.colors.size() != n) return Internal(where + ": color count mismatch");
+    if (!p.tangents.empty() && p.tangents.size() != n) return Internal(where + ": tangent count mismatch");
     if (p.skin >= int(scene.skins.size()) || (p.skin >= 0 && (p.joints.size() != n || p.weights.size() != n)) ||
         (p.skin < 0 && (!p.joints.empty() || !p.weights.empty())))
       return Internal(where + ": skin data mismatch");
@@ -124,6 +125,8 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
         return InvalidArgument(where + ": vertex " + std::to_string(v) + " has a non-finite position (NaN or Inf)");
     }
     RepairNormals(p);
+    if (p.normals.empty()) p.tangents.clear();
+    for (size_t v = 0; v < p.tangents.size(); ++v) p.tangents[v] = OrthonormalTangent(p.normals[v], p.tangents[v]);
     for (auto* uv : {&p.uv0, &p.uv1})
       for (Vec2& t : *uv)
         if (!std::isfinite(t[0]) || !std::isfinite(t[1])) t = {0, 0};

@@ -479,6 +479,7 @@ void MeshesTo(const std::vector<Primitive>& prims, v1::MeshList* out) {
     PutFloats(p.uv0, m->mutable_uv0());
     PutFloats(p.uv1, m->mutable_uv1());
     PutFloats(p.colors, m->mutable_colors());
+    PutFloats(p.tangents, m->mutable_tangents());
     m->mutable_indices()->Add(p.indices.begin(), p.indices.end());
     m->set_material(p.material);
   }
@@ -496,6 +497,8 @@ StatusOr<std::vector<Primitive>> MeshesFrom(const v1::MeshList& in, size_t mater
     RETURN_IF_ERROR(GetFloats<2>(m.uv0(), n, true, &p.uv0, "uv0"));
     RETURN_IF_ERROR(GetFloats<2>(m.uv1(), n, true, &p.uv1, "uv1"));
     RETURN_IF_ERROR(GetFloats<4>(m.colors(), n, true, &p.colors, "colors"));
+    RETURN_IF_ERROR(GetFloats<4>(m.tangents(), n, true, &p.tangents, "tangents"));
+    if (!p.tangents.empty() && p.normals.empty()) return InvalidArgument("task result: tangents without normals");
     if (m.indices_size() % 3) return InvalidArgument("task result: indices is not triangles");
     for (uint32_t i : m.indices())
       if (i >= n) return OutOfRange("task result: an index is out of range");

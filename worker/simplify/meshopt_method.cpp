@@ -32,6 +32,14 @@ Welded Weld(const std::vector<Primitive>& in) {
     if (!pr.uv0.empty()) streams.push_back({pr.uv0.data(), sizeof(Vec2), sizeof(Vec2)});
     if (!pr.uv1.empty()) streams.push_back({pr.uv1.data(), sizeof(Vec2), sizeof(Vec2)});
     if (!pr.colors.empty()) streams.push_back({pr.colors.data(), sizeof(Vec4), sizeof(Vec4)});
+    // And on the tangents' sign (a mirrored chart's own vertices; their directions, like normals,
+    // follow the first vertex).
+    std::vector<float> sign;
+    if (!pr.tangents.empty()) {
+      sign.resize(pr.tangents.size());
+      for (size_t v = 0; v < sign.size(); ++v) sign[v] = pr.tangents[v][3] < 0 ? -1.f : 1.f;
+      streams.push_back({sign.data(), sizeof(float), sizeof(float)});
+    }
     // And on what deforms a vertex: coincident vertices that joints or morph targets move apart
     // (closed lips) stay apart, so each LOD vertex keeps its own (skin/skin_transfer.h).
     if (pr.skin >= 0 && pr.joints.size() == pr.positions.size() && pr.weights.size() == pr.positions.size()) {
@@ -80,7 +88,7 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
     // One primitive with positions only is welded by position already; otherwise equal positions
     // (across UVs, colours, primitives) are counted together, as meshoptimizer sees them.
     const bool by_position_already = input.size() == 1 && input[0].uv0.empty() && input[0].uv1.empty() && input[0].colors.empty() &&
-                                     input[0].skin < 0 && input[0].targets.empty();
+                                     input[0].tangents.empty() && input[0].skin < 0 && input[0].targets.empty();
     std::vector<uint32_t> ids;
     if (!by_position_already) {
       std::vector<uint32_t> by_position(w.prim.size());
@@ -133,6 +141,9 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
           const uint32_t id = uint32_t(o.positions.size());
           o.positions.push_back(src.positions[s]);
           if (!input[p].normals.empty()) o.normals.push_back(src.normals.empty() ? Vec3{0, 0, 1} : src.normals[s]);
+          if (!input[p].tangents.empty())
+            o.tangents.push_back(src.tangents.empty() ? OrthonormalTangent(o.normals.empty() ? Vec3{0, 0, 1} : o.normals.back(), {0, 0, 0, 1})
+                                                      : src.tangents[s]);
           if (!input[p].uv0.empty()) o.uv0.push_back(src.uv0.empty() ? Vec2{0, 0} : src.uv0[s]);
           if (!input[p].uv1.empty()) o.uv1.push_back(src.uv1.empty() ? Vec2{0, 0} : src.uv1[s]);
           if (!input[p].colors.empty()) o.colors.push_back(src.colors.empty() ? Vec4{1, 1, 1, 1} : src.colors[s]);

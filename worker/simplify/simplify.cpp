@@ -115,9 +115,11 @@ constexpr uint32_t kMaxValence = 1024;
 // Faces whose unit normals have a dot product below this meet at a fold (InitialQuadric).
 constexpr double kFoldCos = -0.5;
 
-// Attribute slots per wedge: TEXCOORD_0 (2), normal (3), COLOR_0 (4), TEXCOORD_1 (2).
-constexpr int kAttr = 11;
-constexpr int kUv = 0, kNormal = 2, kColor = 5, kUv1 = 9;
+// Attribute slots per wedge: TEXCOORD_0 (2), normal (3), COLOR_0 (4), TEXCOORD_1 (2), TANGENT
+// (4: the direction, then the bitangent's sign, which is part of the wedge key and so the same on
+// both wedges an interpolation mixes).
+constexpr int kAttr = 15;
+constexpr int kUv = 0, kNormal = 2, kColor = 5, kUv1 = 9, kTangent = 11;
 
 // Spreads the low 10 bits of x to the even bits.
 uint32_t Spread2(uint32_t x) {
@@ -508,7 +510,8 @@ class Simplifier {
   std::vector<uint32_t> wedge_group_;
   std::vector<float> attr_;                    // kAttr per wedge
   std::vector<std::array<float, kAttr>> weights_;  // per primitive
-  std::vector<uint8_t> prim_has_normals_, prim_has_uv_, prim_has_uv1_, prim_has_colors_, prim_weighted_;
+  std::vector<uint8_t> prim_has_normals_, prim_has_uv_, prim_has_uv1_, prim_has_colors_, prim_has_tangents_, prim_weighted_;
+  bool any_tangents_ = false;
   bool any_weighted_ = false;
   // Skinning (SimplifyOptions::skin_weight > 0 and a skinned input): each wedge's four
   // influences, a joint named by (its primitive's skin << 16 | joint) so skins do not mix; a
@@ -620,8 +623,11 @@ Status Simplifier::Build() {
     if ((!pr.normals.empty() && pr.normals.size() != pr.positions.size()) ||
         (!pr.uv0.empty() && pr.uv0.size() != pr.positions.size()) ||
         (!pr.uv1.empty() && pr.uv1.size() != pr.positions.size()) ||
-        (!pr.colors.empty() && pr.colors.size() != pr.positions.size()))
+        (!pr.colors.empty() && pr.colors.size() != pr.positions.size()) ||
+        (!pr.tangents.empty() && pr.tangents.size() != pr.positions.size()))
       return InvalidArgument("primitive " + std::to_string(p) + ": attribute count differs from position count");
+    if (!pr.tangents.empty() && pr.normals.empty())
+      return InvalidArgument("primitive " + std::to_string(p) + ": tangents without normals");
   }
   if (total >= UINT32_MAX / 2) return ResourceExhausted("too many vertices");
   std::vector<const Vec3*> src_pos(total);
@@ -682,12 +688,15 @@ Status Simplifier::Build() {
   prim_has_uv_.resize(in_.size());
   prim_has_uv1_.resize(in_.size());
   prim_has_colors_.resize(in_.size());
+  prim_has_tangents_.resize(in_.size());
   weights_.assign(in_.size(), {});
   for (size_t p = 0; p < in_.size(); ++p) {
     prim_has_normals_[p] = !in_[p].normals.empty();
     prim_has_uv_[p] = !in_[p].uv0.empty();
     prim_has_uv1_[p] = !in_[p].uv1.empty();
     prim_has_colors_[p] = !in_[p].colors.empty();
+    prim_has_tangents_[p] = !in_[p].tangents.empty();
+    any_tangents_ |= prim_has_tangents_[p] != 0;
     for (int c = 0; c < 2; ++c) weights_[p][kUv + c] = prim_has_uv_[p] ? float(opt_.uv_weight) : 0.f;
     for (int c = 0; c < 3; ++c) weights_[p][kNormal + c] = prim_has_normals_[p] ? float(opt_.normal_weight) : 0.f;
     for (int c = 0; c < 4; ++c) weights_[p][kColor + c] = prim_has_colors_[p] ? float(opt_.color_weight) : 0.f;
@@ -703,7 +712,7 @@ Status Simplifier::Build() {
         return InvalidArgument("primitive " + std::to_string(p) + ": a morph target does not match its vertices");
     morphed_ |= !pr.targets.empty() && opt_.morph_weight > 0;
   }
-  auto wkey = [&](size_t i, uint32_t* k) {  // 10 words
+  auto wkey = [&](size_t i, uint32_t* k) {  // 11 words
     const Primitive& pr = in_[src_prim[i]];
     const uint32_t l = src_local[i];
     k[0] = vertex_of[i];
@@ -713,14 +722,17 @@ Status Simplifier::Build() {
     for (int c = 0; c < 4; ++c) k[4 + c] = pr.colors.empty() ? 0 : FloatKey(pr.colors[l][c]);
     k[8] = pr.uv1.empty() ? 0 : FloatKey(pr.uv1[l][0]);
     k[9] = pr.uv1.empty() ? 0 : FloatKey(pr.uv1[l][1]);
+    k[10] = pr.tangents.empty() ? 0 : pr.tangents[l][3] < 0 ? 2 : 1;  // a mirrored chart's tangents are a seam
   };
   std::vector<uint32_t> gid;
-  if (std::any_of(in_.begin(), in_.end(), [](const Primitive& pr) { return !pr.uv0.empty() || !pr.uv1.empty() || !pr.colors.empty(); })) {
+  if (std::any_of(in_.begin(), in_.end(), [](const Primitive& pr) {
+        return !pr.uv0.empty() || !pr.uv1.empty() || !pr.colors.empty() || !pr.tangents.empty();
+      })) {
     gid = Weld(
-        total, [&](size_t i) { uint32_t k[10]; wkey(i, k); return HashWords(k, 10); },
-        [&](size_t i, size_t j) { uint32_t a[10], b[10]; wkey(i, a); wkey(j, b); return std::memcmp(a, b, 40) == 0; });
+        total, [&](size_t i) { uint32_t k[11]; wkey(i, k); return HashWords(k, 11); },
+        [&](size_t i, size_t j) { uint32_t a[11], b[11]; wkey(i, a); wkey(j, b); return std::memcmp(a, b, 44) == 0; });
   } else {
-    // Without UVs and colours (scans, remeshes, the voxel method's surfaces) the key is the
+    // Without UVs, colours and tangents (scans, remeshes, the voxel method's surfaces) the key is the
     // (vertex, primitive) pair: the same first occurrences as the weld, from one array. A
     // primitive's sources are one run of indices, so an entry below the run is an earlier one's.
     gid.resize(total);
@@ -779,18 +791,22 @@ Status Simplifier::Build() {
       if (!pr.uv1.empty()) a[kUv1] = pr.uv1[l][0], a[kUv1 + 1] = pr.uv1[l][1];
       if (!pr.colors.empty())
         for (int c = 0; c < 4; ++c) a[kColor + c] = pr.colors[l][c];
+      if (!pr.tangents.empty()) a[kTangent + 3] = pr.tangents[l][3] < 0 ? -1.f : 1.f;
     }
     float* a = &attr_[size_t(found) * kAttr];
     for (int c = 0; c < 3; ++c) a[kNormal + c] += nrm[c];  // summed, normalized below
+    if (!pr.tangents.empty())
+      for (int c = 0; c < 3; ++c) a[kTangent + c] += pr.tangents[l][c];
     wedge_of[i] = found;
   }
   const size_t nw = wedge_vertex_.size();
-  for (size_t w = 0; w < nw; ++w) {
-    float* a = &attr_[w * kAttr + kNormal];
-    const double l = std::sqrt(double(a[0]) * a[0] + double(a[1]) * a[1] + double(a[2]) * a[2]);
-    if (l > 0)
-      for (int c = 0; c < 3; ++c) a[c] = float(a[c] / l);
-  }
+  for (size_t w = 0; w < nw; ++w)
+    for (int slot : {kNormal, kTangent}) {
+      float* a = &attr_[w * kAttr + slot];
+      const double l = std::sqrt(double(a[0]) * a[0] + double(a[1]) * a[1] + double(a[2]) * a[2]);
+      if (l > 0)
+        for (int c = 0; c < 3; ++c) a[c] = float(a[c] / l);
+    }
 
   // Triangles; those with a repeated welded vertex are dropped.
   size_t corners = 0;
@@ -1534,10 +1550,12 @@ void Simplifier::Collapse(Lane& lane, uint32_t u, uint32_t v, const Candidate& c
         std::memcpy(undo->attr[undo->attrs++], y, sizeof(float) * kAttr);
       }
       for (int k = 0; k < kAttr; ++k) y[k] = float(x[k] + t * (y[k] - x[k]));
-      const double l = std::sqrt(double(y[kNormal]) * y[kNormal] + double(y[kNormal + 1]) * y[kNormal + 1] +
-                                 double(y[kNormal + 2]) * y[kNormal + 2]);
-      if (l > 0)
-        for (int k = 0; k < 3; ++k) y[kNormal + k] = float(y[kNormal + k] / l);
+      for (int slot : {kNormal, kTangent}) {
+        if (slot == kTangent && !any_tangents_) break;
+        const double l = std::sqrt(double(y[slot]) * y[slot] + double(y[slot + 1]) * y[slot + 1] + double(y[slot + 2]) * y[slot + 2]);
+        if (l > 0)
+          for (int k = 0; k < 3; ++k) y[slot + k] = float(y[slot + k] / l);
+      }
     }
   }
   for (int i = 0; i < e.count; ++i) tri_alive_[e.tris[i]] = 0;
@@ -1656,7 +1674,7 @@ void Simplifier::Emit(size_t target, Lod* lod) const {
     Primitive& o = lod->primitives[p];
     o.name = in_[p].name;
     o.material = in_[p].material;
-    o.positions.clear(), o.normals.clear(), o.uv0.clear(), o.uv1.clear(), o.colors.clear(), o.indices.clear();
+    o.positions.clear(), o.normals.clear(), o.uv0.clear(), o.uv1.clear(), o.colors.clear(), o.tangents.clear(), o.indices.clear();
   }
   const size_t nt = tri_.size() / 3;
   for (size_t t = 0; t < nt; ++t) {
@@ -1677,6 +1695,8 @@ void Simplifier::Emit(size_t target, Lod* lod) const {
         if (prim_has_uv_[p]) o.uv0.push_back({a[kUv], a[kUv + 1]});
         if (prim_has_colors_[p]) o.colors.push_back({a[kColor], a[kColor + 1], a[kColor + 2], a[kColor + 3]});
         if (prim_has_uv1_[p]) o.uv1.push_back({a[kUv1], a[kUv1 + 1]});
+        if (prim_has_tangents_[p])
+          o.tangents.push_back(OrthonormalTangent(o.normals.back(), {a[kTangent], a[kTangent + 1], a[kTangent + 2], a[kTangent + 3]}));
       }
       o.indices.push_back(remap[w]);
     }
