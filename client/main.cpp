@@ -113,9 +113,9 @@ int RunInfo(const std::string& input, bool as_json) {
   std::printf("  bounds min (%g, %g, %g) max (%g, %g, %g)\n", box.min[0], box.min[1], box.min[2], box.max[0], box.max[1], box.max[2]);
   for (size_t i = 0; i < s.primitives.size(); ++i) {
     const Primitive& p = s.primitives[i];
-    std::printf("  primitive %zu '%s': %zu triangles, %zu vertices%s%s%s%s%s%s, material %d\n", i, p.name.c_str(),
+    std::printf("  primitive %zu '%s': %zu triangles, %zu vertices%s%s%s%s%s%s%s, material %d\n", i, p.name.c_str(),
                 p.triangle_count(), p.vertex_count(), p.normals.empty() ? "" : ", normals", p.uv0.empty() ? "" : ", uv",
-                p.uv1.empty() ? "" : ", uv1", p.colors.empty() ? "" : ", colors",
+                p.uv1.empty() ? "" : ", uv1", p.colors.empty() ? "" : ", colors", p.tangents.empty() ? "" : ", tangents",
                 p.skin < 0 ? "" : (", skin " + std::to_string(p.skin)).c_str(),
                 p.targets.empty() ? "" : (", " + std::to_string(p.targets.size()) + " morph targets").c_str(), p.material);
     if (i == 19 && s.primitives.size() > 21) {
