@@ -17,6 +17,7 @@ for half in (0, 1):
         for k in range(cols + 1):
             a = 2 * math.pi * (half * cols + k) / slices
             p = (math.sin(t) * math.cos(a), math.cos(t), math.sin(t) * math.sin(a))
+            p = tuple(0.0 if abs(c) < 1e-12 else c for c in p)  # the poles and a = 2 pi weld exactly
             pos.append(p)
             nrm.append(p)
             u = abs(a - math.pi) / math.pi

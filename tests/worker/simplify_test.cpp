@@ -939,6 +939,54 @@ TEST(Simplify, AttributesAreInterpolatedNotDropped) {
   }
 }
 
+// A UV sphere as modelling tools write it: one seam meridian (u = 0 and 1 on its two sides) and
+// each pole split into a vertex per triangle (its own u), so every edge at a pole has two pole
+// wedges and the rings next to the poles touch a seam only at its far end. Those ring vertices
+// have one wedge and move like any other (they used to be locked as seam end points, and the
+// sphere stopped at 190 triangles, a wreck scoring 0.31 at 128^3); the poles and the seam stay.
+TEST(Simplify, UvSpherePoleRingsSimplifyAndTheUvsFollow) {
+  const int stacks = 24, slices = 48;
+  Primitive p;
+  for (int i = 0; i <= stacks; ++i)
+    for (int k = 0; k <= slices; ++k) {
+      const double t = M_PI * i / stacks, a = k == slices ? 0 : 2 * M_PI * k / slices;
+      Vec3 q = {float(std::sin(t) * std::cos(a)), float(std::cos(t)), float(std::sin(t) * std::sin(a))};
+      if (i == 0 || i == stacks) q = {0, i == 0 ? 1.0f : -1.0f, 0};  // the poles weld exactly
+      p.positions.push_back(q);
+      p.normals.push_back(q);
+      p.uv0.push_back({float(k) / slices, float(i) / stacks});
+    }
+  for (int i = 0; i < stacks; ++i)
+    for (int k = 0; k < slices; ++k) {
+      const uint32_t a = i * (slices + 1) + k, b = a + 1, c = a + slices + 1, d = c + 1;
+      if (i != 0) p.indices.insert(p.indices.end(), {a, b, c});  // outward
+      if (i != stacks - 1) p.indices.insert(p.indices.end(), {b, d, c});
+    }
+  SimplifyStats stats;
+  const Lod l = SimplifyOne(p, 100, {}, &stats);
+  EXPECT_EQ(stats.locked, 2u);  // the poles
+  const Primitive& o = l.primitives[0];
+  EXPECT_LE(o.indices.size() / 3, 100u);
+  ExpectClosedAndOutward(o, 100);
+  size_t poles = 0;
+  for (size_t i = 0; i < o.positions.size(); ++i) {
+    const Vec3& q = o.positions[i];
+    const double r = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]);
+    EXPECT_GT(r, 0.85) << i;
+    EXPECT_LT(r, 1.15) << i;
+    if (q[0] == 0 && q[2] == 0) {
+      ++poles;
+      continue;
+    }
+    // The UVs still map latitude and longitude (away from the seam, where u is 0 or 1).
+    const double lat = std::acos(std::clamp(q[1] / r, -1.0, 1.0)) / M_PI, lon = std::atan2(q[2], q[0]) / (2 * M_PI);
+    const double u = lon < 0 ? lon + 1 : lon;
+    EXPECT_NEAR(o.uv0[i][1], lat, 0.05) << i;
+    if (u > 0.05 && u < 0.95) EXPECT_NEAR(o.uv0[i][0], u, 0.05) << i;
+  }
+  EXPECT_GE(poles, 2u);
+}
+
 // Tangents are wedge attributes: interpolated at new positions, made unit and perpendicular to
 // the normal, and their sign splits wedges, so a mirrored UV layout (seam vertices that differ
 // in the tangent alone) keeps each side's tangents and its seam.

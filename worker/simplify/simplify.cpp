@@ -1114,7 +1114,11 @@ void Simplifier::Classify(uint32_t u) {
   nonmanifold_[u] = nonmanifold;
   Kind k = kLocked;
   if (!nonmanifold && components == 1) {
-    if (wedges.size() == 1 && border == 0 && seam == 0) k = kFree;
+    // One wedge group and no border: free, also where seam edges end at u (the far end splits,
+    // u's own wedge does not: a seam's tip, every ring vertex around a UV sphere's pole). u's
+    // moves keep its one wedge; the pairs along those edges are what Evaluate refuses (u cannot
+    // land on a vertex whose wedges it faces two of; the far end moves only along its seam).
+    if (wedges.size() == 1 && border == 0) k = kFree;
     else if (wedges.size() == 1 && border == 2 && seam == 0 && !opt_.lock_border) k = kBorder;
     else if (wedges.size() == 2 && border == 0 && useam == 2 && seam == 2) k = kSeam;
   }
