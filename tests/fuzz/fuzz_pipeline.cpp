@@ -47,6 +47,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     p.positions.push_back(q);
     if (flags & 2) p.uv0.push_back({float(in.Byte()) / 255.0f, float(in.Byte()) / 255.0f});
     if ((flags & 2) && (flags & 16)) p.uv1.push_back({float(in.Byte()) / 255.0f, float(in.Byte()) / 255.0f});  // a second set
+    if (flags & 32) {  // normals and tangents, neither unit nor perpendicular, either sign
+      auto component = [&] { return float(in.Byte()) / 127.5f - 1.0f; };
+      p.normals.push_back({component(), component(), component()});
+      p.tangents.push_back({component(), component(), component(), in.Byte() & 1 ? 1.0f : -1.0f});
+    }
   }
   while (!in.done() && p.indices.size() < 3 * 256)
     for (int k = 0; k < 3; ++k) p.indices.push_back(uint32_t(in.Byte() % nv));
