@@ -108,11 +108,15 @@ fi
 glb_check "$OUT/box_sweep/lods.glb" 'assert [n["name"] for n in j["nodes"][:4]] == ["box_LOD0", "box_LOD1", "box_LOD2", "box_LOD3"], j["nodes"]' && ok || bad "lods.glb's node names"
 glb_check "$OUT/box_sweep/lod2.glb" 'assert [n["name"] for n in j["nodes"]] == ["box_LOD2"] and j["meshes"][0]["name"] == "box_LOD2", j["nodes"]' && ok || bad "lod2.glb's node name"
 glb_check "$OUT/fbx_spider-lod2.glb" 'assert j["nodes"][0]["name"] == "spider_LOD2", j["nodes"]' && ok || bad "simplify's LOD node name"
-# Material extensions given by factors alone reach the LODs (ClearCoatTest: two materials'
-# clearcoat); the four textured ones are named as dropped; valid.
+# Material extensions reach the LODs with their textures (ClearCoatTest: five materials'
+# clearcoat, three with a coat map); the coat normal map with no tangent space to use is named
+# as dropped; valid.
 "$LODSMITH" simplify "$M/glTF2/ClearCoat-glTF/ClearCoatTest.gltf" -o "$OUT/clearcoat.glb" --ratio 0.5 > /dev/null 2> "$OUT/clearcoat.err" && ok || bad "simplify of ClearCoatTest: $(cat "$OUT/clearcoat.err")"
-glb_check "$OUT/clearcoat.glb" 'c = [m["name"] for m in j["materials"] if "KHR_materials_clearcoat" in m.get("extensions", {})]; assert sorted(c) == ["BaseNorm_Coated", "Simple_Coated"] and "KHR_materials_clearcoat" in j["extensionsUsed"], c' && ok || bad "ClearCoatTest's LOD lost its clearcoat"
-grep -q "KHR_materials_clearcoat on 4 material(s) (first: 'Partial_Coated') is dropped: its textures are not carried" "$OUT/clearcoat.err" && ok || bad "the textured clearcoats were not named: $(cat "$OUT/clearcoat.err")"
+glb_check "$OUT/clearcoat.glb" 'c = {m["name"]: m["extensions"]["KHR_materials_clearcoat"] for m in j["materials"] if "KHR_materials_clearcoat" in m.get("extensions", {})}
+assert sorted(c) == ["BaseNorm_Coated", "Partial_Coated", "RoughVariations_Coated", "SharedNorm_Coated", "Simple_Coated"] and "KHR_materials_clearcoat" in j["extensionsUsed"], c
+for name, key in (("Partial_Coated", "clearcoatTexture"), ("RoughVariations_Coated", "clearcoatRoughnessTexture"), ("SharedNorm_Coated", "clearcoatNormalTexture")):
+    assert j["textures"][c[name][key]["index"]]["source"] < len(j["images"]), (name, c[name])' && ok || bad "ClearCoatTest's LOD lost its clearcoat"
+grep -q "material 13 ('CoatNorm_Coated'): KHR_materials_clearcoat is dropped on primitive" "$OUT/clearcoat.err" && ok || bad "the coat normal map without a tangent space was not named: $(cat "$OUT/clearcoat.err")"
 node "$VALIDATE" "$OUT/clearcoat.glb" > /dev/null && ok || bad "ClearCoatTest's LOD does not validate"
 # A normal-mapped asset with tangents and mirrored UVs (tests/client/normal_mapped.py): its LODs
 # keep TANGENT, so the validator has no generated-tangent-space warning (it had, before tangents

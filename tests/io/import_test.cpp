@@ -1426,7 +1426,7 @@ TEST(ImportGltf, MaterialExtensionsGivenByFactorsAreCarried) {
                                              {"KHR_materials_unlit", "{}"}}));
   EXPECT_TRUE(s->materials[1].extensions.empty());
   const std::vector<std::string> expected = {
-      "KHR_materials_clearcoat on 1 material(s) (first: 'bad') is dropped: its textures are not carried (clearcoatTexture)",
+      "KHR_materials_clearcoat on 1 material(s) (first: 'bad') is dropped: its clearcoatTexture names texture 0, which does not exist",
       "KHR_materials_ior on 1 material(s) (first: 'bad') is dropped: its ior is not a number in range",
       "KHR_materials_made_up on 1 material(s) (first: 'bad') is dropped: lodsmith does not know it",
       "KHR_materials_sheen on 1 material(s) (first: 'bad') is dropped: its sheenColorFactor is not an array of 3",
@@ -1453,6 +1453,98 @@ TEST(ImportGltf, MaterialExtensionsGivenByFactorsAreCarried) {
     ASSERT_TRUE(back.ok()) << back.status().ToString();
     EXPECT_EQ(back->materials[0].extensions, s->materials[0].extensions);
   }
+}
+
+// Textured KHR_materials_* (ClearCoatTest's coat maps): each texture is carried on its UV set
+// and written pointing at the same image; a coat normal map with no tangent space to use
+// (neither TANGENT nor a core normal map, gltf-validator's MESH_PRIMITIVE_NO_TANGENT_SPACE) goes
+// with its extension, named; so does a texture that does not exist, one on a UV set the primitive
+// does not have, and a textureInfo field lodsmith does not know.
+TEST(ImportReal, TexturedMaterialExtensionsKeepTheirTextures) {
+  const std::string rel = "glTF2/ClearCoat-glTF/";
+  nlohmann::json j = nlohmann::json::parse(std::ifstream(Assimp(rel + "ClearCoatTest.gltf")));
+  auto file_image = [&](const nlohmann::json& gltf, int texture) {
+    const std::string uri = gltf["images"][gltf["textures"][texture]["source"].get<int>()]["uri"];
+    auto bytes = ReadFileCapped(Assimp(rel + uri), 1 << 24);
+    EXPECT_TRUE(bytes.ok()) << bytes.status().ToString();
+    return bytes.ok() ? *bytes : Bytes{};
+  };
+  auto material = [](const Scene& s, const std::string& name) -> const Material* {
+    for (const Material& m : s.materials)
+      if (m.name == name) return &m;
+    return nullptr;
+  };
+  // name -> (key, the file's texture index)
+  const std::map<std::string, std::pair<std::string, int>> textured = {{"Partial_Coated", {"clearcoatTexture", 0}},
+                                                                       {"RoughVariations_Coated", {"clearcoatRoughnessTexture", 2}},
+                                                                       {"SharedNorm_Coated", {"clearcoatNormalTexture", 7}}};
+  auto s = ImportScene(Assimp(rel + "ClearCoatTest.gltf"));
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ASSERT_EQ(s->warnings.size(), 1u) << ::testing::PrintToString(s->warnings);
+  EXPECT_NE(s->warnings[0].find("material 13 ('CoatNorm_Coated'): KHR_materials_clearcoat is dropped on primitive"), std::string::npos)
+      << s->warnings[0];
+  auto check = [&](const Scene& scene, const char* what) {
+    for (const auto& [name, want] : textured) {
+      const Material* m = material(scene, name);
+      ASSERT_NE(m, nullptr) << what << " " << name;
+      ASSERT_EQ(m->extension_textures.size(), 1u) << what << " " << name;
+      const Material::ExtensionTexture& t = m->extension_textures[0];
+      EXPECT_EQ(t.extension, "KHR_materials_clearcoat");
+      EXPECT_EQ(t.key, want.first) << what;
+      EXPECT_EQ(t.ref.uv_set, 0);
+      const Image& img = scene.images.at(scene.textures.at(t.ref.texture).image);
+      EXPECT_EQ(img.encoded, file_image(j, want.second)) << what << " " << name;  // PNG bytes pass through
+    }
+    // CoatNorm_Coated's primitive has the copy without the clearcoat.
+    const Material* bare = material(scene, "CoatNorm_Coated (without KHR_materials_clearcoat)");
+    ASSERT_NE(bare, nullptr) << what;
+    EXPECT_TRUE(bare->extensions.empty() && bare->extension_textures.empty());
+  };
+  check(*s, "imported");
+  for (bool draco : {false, true}) {
+    ExportOptions eo;
+    eo.draco = draco;
+    auto glb = ExportGlb(*s, eo);
+    ASSERT_TRUE(glb.ok()) << glb.status().ToString();
+    const auto out = test::GlbJson(*glb);
+    for (const auto& m : out["materials"])
+      if (m.value("name", "") == "Partial_Coated")
+        EXPECT_EQ(m["extensions"]["KHR_materials_clearcoat"], nlohmann::json::parse(R"({"clearcoatFactor":1.0,
+          "clearcoatRoughnessFactor":0.03,"clearcoatTexture":{"index":0}})")) << m.dump();
+    auto back = ImportBytes(*glb, "back.glb");
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    check(*back, draco ? "draco" : "plain");
+  }
+  // Edited copies of the file, beside its buffer and images (ImportBytes above used the test's
+  // folder: made afresh here).
+  const auto dir = test::TempDir();
+  for (const char* f : {"ClearCoatTest.bin", "ClearCoatLabels.png", "PartialCoating.png", "PartialCoating_Alpha.png",
+                        "PlasticWrap_normals.jpg", "RibsNormal.png", "RoughnessStripes.png"})
+    std::filesystem::copy_file(Assimp(rel + f), dir / f);
+  auto import = [&](const nlohmann::json& gltf) {
+    std::ofstream(dir / "coat.gltf") << gltf.dump();
+    auto t = ImportScene((dir / "coat.gltf").string());
+    EXPECT_TRUE(t.ok()) << t.status().ToString();
+    return t;
+  };
+  auto expect_warning = [](const StatusOr<Scene>& t, const std::string& w) {
+    ASSERT_TRUE(t.ok());
+    EXPECT_TRUE(std::any_of(t->warnings.begin(), t->warnings.end(), [&](const std::string& x) { return x.find(w) != std::string::npos; }))
+        << w << " not in " << ::testing::PrintToString(t->warnings);
+  };
+  auto& coat = j["materials"][4]["extensions"]["KHR_materials_clearcoat"];  // Partial_Coated
+  ASSERT_EQ(j["materials"][4]["name"], "Partial_Coated");
+  coat["clearcoatTexture"]["index"] = 99;
+  expect_warning(import(j), "KHR_materials_clearcoat on 1 material(s) (first: 'Partial_Coated') is dropped: its clearcoatTexture names texture 99");
+  coat["clearcoatTexture"] = {{"index", 0}, {"texCoord", 1}};  // the primitive has TEXCOORD_0 only
+  auto no_set = import(j);
+  expect_warning(no_set, "has no second UV set");
+  ASSERT_TRUE(no_set.ok());
+  const Material* stripped = material(*no_set, "Partial_Coated (untextured)");
+  ASSERT_NE(stripped, nullptr);
+  EXPECT_TRUE(stripped->extensions.empty());
+  coat["clearcoatTexture"] = {{"index", 0}, {"strength", 1}};
+  expect_warning(import(j), "is dropped: its clearcoatTexture has an invalid or unknown field ('strength')");
 }
 
 TEST(ImportGltf, AnImageOnlyAnUnreadExtensionNamesIsNotDecoded) {

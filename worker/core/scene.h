@@ -47,6 +47,7 @@ struct TextureRef {
   int texture = -1;  // index into Scene::textures, -1 = none
   float scale = 1.0f;  // normalTexture.scale or occlusionTexture.strength
   int uv_set = 0;      // 0: the primitive's uv0 (TEXCOORD_0), 1: its uv1 (TEXCOORD_1)
+  bool operator==(const TextureRef&) const = default;
 };
 
 enum class AlphaMode { kOpaque, kMask, kBlend };
@@ -65,10 +66,18 @@ struct Material {
   AlphaMode alpha_mode = AlphaMode::kOpaque;
   float alpha_cutoff = 0.5f;
   bool double_sided = false;
-  // KHR_materials_* extensions given by factors alone (unlit, emissive strength, ior, a clearcoat,
-  // sheen, specular or transmission without textures, ...), carried into the LODs as they are:
-  // the extension's name and its object as JSON text, each field checked on import. In name order.
+  // KHR_materials_* extensions (unlit, emissive strength, ior, clearcoat, sheen, specular,
+  // transmission, volume, ...), carried into the LODs: the extension's name and its factors as a
+  // JSON object's text, each field checked on import. In name order.
   std::vector<std::pair<std::string, std::string>> extensions;
+  // Their textures (a clearcoat's normal map, a transmission map, ...): the extension, the
+  // textureInfo's key in it, and the reference (`scale` is a normal texture's, 1 otherwise).
+  struct ExtensionTexture {
+    std::string extension, key;
+    TextureRef ref;
+    bool operator==(const ExtensionTexture&) const = default;
+  };
+  std::vector<ExtensionTexture> extension_textures;
 };
 
 // A node of the skeleton a skinned primitive moves with (a joint, or an ancestor of one), with

@@ -305,12 +305,28 @@ class GlbWriter {
       if (src.alpha_mode != AlphaMode::kOpaque) jm["alphaMode"] = AlphaModeName(src.alpha_mode);
       if (src.alpha_mode == AlphaMode::kMask) jm["alphaCutoff"] = src.alpha_cutoff;
       if (src.double_sided) jm["doubleSided"] = true;
-      for (const auto& [ext, text] : src.extensions) {  // KHR_materials_* given by factors (checked on import)
+      // KHR_materials_* (checked on import) with their textures; one whose texture is gone (a
+      // scene built without it) is left out whole rather than written without its map.
+      json exts = json::object();
+      for (const auto& [ext, text] : src.extensions) {
         json e = json::parse(text, nullptr, false);
         if (e.is_discarded() || !e.is_object()) return Internal("material '" + src.name + "': its " + ext + " is not a JSON object");
-        jm["extensions"][ext] = std::move(e);
-        material_extensions_.insert(ext);
+        exts[ext] = std::move(e);
       }
+      std::set<std::string> incomplete;
+      for (const Material::ExtensionTexture& t : src.extension_textures) {
+        ASSIGN_OR_RETURN(int index, texture_index(t.ref));
+        if (index < 0 || !exts.contains(t.extension)) {
+          incomplete.insert(t.extension);
+          continue;
+        }
+        json ti = info(t.ref, index);
+        if (t.key.ends_with("NormalTexture") && t.ref.scale != 1) ti["scale"] = t.ref.scale;
+        exts[t.extension][t.key] = std::move(ti);
+      }
+      for (const std::string& e : incomplete) exts.erase(e);
+      for (auto& [ext, e] : exts.items()) material_extensions_.insert(ext);
+      if (!exts.empty()) jm["extensions"] = std::move(exts);
       material_map[m] = Intern(materials, jm);
       return material_map[m];
     };

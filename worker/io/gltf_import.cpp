@@ -566,31 +566,46 @@ struct MaterialField {
 struct MaterialExtensionRule {
   const char* name;
   std::vector<MaterialField> fields;
+  std::vector<const char*> textures = {};  // textureInfo keys; the one ending in "NormalTexture" has a scale
 };
 const std::vector<MaterialExtensionRule>& MaterialExtensionRules() {
   constexpr double kInf = std::numeric_limits<double>::infinity();
   static const std::vector<MaterialExtensionRule> rules = {
-      {"KHR_materials_anisotropy", {{"anisotropyStrength", 1, 0, 1}, {"anisotropyRotation", 1, -kInf, kInf}}},
-      {"KHR_materials_clearcoat", {{"clearcoatFactor", 1, 0, 1}, {"clearcoatRoughnessFactor", 1, 0, 1}}},
-      {"KHR_materials_diffuse_transmission", {{"diffuseTransmissionFactor", 1, 0, 1}, {"diffuseTransmissionColorFactor", 3, 0, 1}}},
+      {"KHR_materials_anisotropy", {{"anisotropyStrength", 1, 0, 1}, {"anisotropyRotation", 1, -kInf, kInf}}, {"anisotropyTexture"}},
+      {"KHR_materials_clearcoat", {{"clearcoatFactor", 1, 0, 1}, {"clearcoatRoughnessFactor", 1, 0, 1}},
+       {"clearcoatTexture", "clearcoatRoughnessTexture", "clearcoatNormalTexture"}},
+      {"KHR_materials_diffuse_transmission", {{"diffuseTransmissionFactor", 1, 0, 1}, {"diffuseTransmissionColorFactor", 3, 0, 1}},
+       {"diffuseTransmissionTexture", "diffuseTransmissionColorTexture"}},
       {"KHR_materials_dispersion", {{"dispersion", 1, 0, kInf}}},
       {"KHR_materials_emissive_strength", {{"emissiveStrength", 1, 0, kInf}}},
       {"KHR_materials_ior", {{"ior", 1, 1, kInf, true}}},
       {"KHR_materials_iridescence", {{"iridescenceFactor", 1, 0, 1}, {"iridescenceIor", 1, 1, kInf},
-                                     {"iridescenceThicknessMinimum", 1, 0, kInf}, {"iridescenceThicknessMaximum", 1, 0, kInf}}},
-      {"KHR_materials_sheen", {{"sheenColorFactor", 3, 0, 1}, {"sheenRoughnessFactor", 1, 0, 1}}},
-      {"KHR_materials_specular", {{"specularFactor", 1, 0, 1}, {"specularColorFactor", 3, 0, kInf}}},
-      {"KHR_materials_transmission", {{"transmissionFactor", 1, 0, 1}}},
+                                     {"iridescenceThicknessMinimum", 1, 0, kInf}, {"iridescenceThicknessMaximum", 1, 0, kInf}},
+       {"iridescenceTexture", "iridescenceThicknessTexture"}},
+      {"KHR_materials_sheen", {{"sheenColorFactor", 3, 0, 1}, {"sheenRoughnessFactor", 1, 0, 1}}, {"sheenColorTexture", "sheenRoughnessTexture"}},
+      {"KHR_materials_specular", {{"specularFactor", 1, 0, 1}, {"specularColorFactor", 3, 0, kInf}}, {"specularTexture", "specularColorTexture"}},
+      {"KHR_materials_transmission", {{"transmissionFactor", 1, 0, 1}}, {"transmissionTexture"}},
       {"KHR_materials_unlit", {}},
       {"KHR_materials_volume", {{"thicknessFactor", 1, 0, kInf}, {"attenuationDistance", 1, 1e-300, kInf},
-                                {"attenuationColor", 3, 0, 1}}},
+                                {"attenuationColor", 3, 0, 1}}, {"thicknessTexture"}},
   };
   return rules;
 }
 
-// Extension `name` of a material (`value`, its object) as JSON text for Material::extensions, or
-// why it is not carried ("" and `why` set).
-std::string CarriedMaterialExtension(const std::string& name, const tinygltf::Value& value, std::string* why) {
+// A texture of a material extension, as read: the textureInfo's key, and the info itself.
+struct ExtensionTextureInfo {
+  std::string key;
+  tinygltf::TextureInfo info;
+  double scale = 1;  // a normal texture's
+};
+
+// Extension `name` of a material (`value`, its object) as JSON text for Material::extensions
+// (its factors) and its textures, or why it is not carried ("" and `why` set). A textureInfo is
+// checked as the schema has it: an index, optionally texCoord, a normal texture's scale and
+// KHR_texture_transform; whether the texture exists and which UV set it reads is the caller's.
+std::string CarriedMaterialExtension(const std::string& name, const tinygltf::Value& value, std::vector<ExtensionTextureInfo>* textures,
+                                     std::string* why) {
+  textures->clear();
   const auto& rules = MaterialExtensionRules();
   auto refuse = [&](std::string reason) {
     *why = std::move(reason);
@@ -602,7 +617,32 @@ std::string CarriedMaterialExtension(const std::string& name, const tinygltf::Va
   nlohmann::json out = nlohmann::json::object();
   for (const std::string& key : value.Keys()) {
     if (key == "extensions" || key == "extras") continue;  // not carried
-    if (key.size() >= 7 && key.compare(key.size() - 7, 7, "Texture") == 0) return refuse("its textures are not carried (" + key + ")");
+    if (std::find_if(rule->textures.begin(), rule->textures.end(), [&](const char* t) { return key == t; }) != rule->textures.end()) {
+      const tinygltf::Value& v = value.Get(key);
+      const bool normal = key.size() >= 13 && key.compare(key.size() - 13, 13, "NormalTexture") == 0;
+      if (!v.IsObject()) return refuse("its " + key + " is not an object");
+      ExtensionTextureInfo t;
+      t.key = key;
+      for (const std::string& k : v.Keys()) {
+        const tinygltf::Value& x = v.Get(k);
+        if (k == "index" && x.IsInt() && x.Get<int>() >= 0) t.info.index = x.Get<int>();
+        else if (k == "texCoord" && x.IsInt() && x.Get<int>() >= 0) t.info.texCoord = x.Get<int>();
+        else if (k == "scale" && normal && (x.IsNumber() || x.IsInt()) && std::isfinite(x.GetNumberAsDouble())) t.scale = x.GetNumberAsDouble();
+        else if (k == "extensions" && x.IsObject()) {
+          for (const std::string& e : x.Keys()) {
+            if (e != "KHR_texture_transform") return refuse("its " + key + " has an extension lodsmith does not know ('" + ValidUtf8(e) + "')");
+            t.info.extensions[e] = x.Get(e);
+          }
+        } else if (k != "extras") {
+          return refuse("its " + key + " has an invalid or unknown field ('" + ValidUtf8(k) + "')");
+        }
+      }
+      if (t.info.index < 0) return refuse("its " + key + " has no texture index");
+      textures->push_back(std::move(t));
+      continue;
+    }
+    if (key.size() >= 7 && key.compare(key.size() - 7, 7, "Texture") == 0)
+      return refuse("it has a texture lodsmith does not know ('" + ValidUtf8(key) + "')");
     auto field = std::find_if(rule->fields.begin(), rule->fields.end(), [&](const MaterialField& f) { return key == f.name; });
     if (field == rule->fields.end()) return refuse("it has a field lodsmith does not know ('" + ValidUtf8(key) + "')");
     const tinygltf::Value& v = value.Get(key);
@@ -1693,25 +1733,16 @@ class GltfConverter {
       d.alpha_mode = src.alphaMode == "MASK" ? AlphaMode::kMask : src.alphaMode == "BLEND" ? AlphaMode::kBlend : AlphaMode::kOpaque;
       d.alpha_cutoff = float(src.alphaCutoff);
       d.double_sided = src.doubleSided;
-      for (const auto& [ext, value] : src.extensions) {
-        if (ext.rfind("KHR_materials_", 0) != 0 || ext == "KHR_materials_pbrSpecularGlossiness") continue;
-        std::string why;
-        std::string text = CarriedMaterialExtension(ext, value, &why);
-        if (!text.empty()) {
-          d.extensions.emplace_back(ext, std::move(text));
-          continue;
-        }
-        auto& [count, first, reason] = dropped_material_extensions_[ValidUtf8(ext)];
-        if (count++ == 0) first = "'" + src.name + "'", reason = why;
-      }
       // Two UV sets are imported (MaterialUvSets); a texture on a third cannot be mapped by
       // either: dropped, and said so.
       MaterialUvSets sets;
       // Set 0 is the base color texture's set, else TEXCOORD_0.
       if (pbr.baseColorTexture.index >= 0) sets.source[0] = -1;
       std::string dropped, mixed;
-      auto place = [&](TextureRef& ref, const auto& info, const char* what) {
-        if (info.index < 0) return;
+      // Whether `ref` reads one of the two sets (a texture on a third is dropped, and named when
+      // `name_drop`).
+      auto place = [&](TextureRef& ref, const auto& info, const std::string& what, bool name_drop = true) {
+        if (info.index < 0) return false;
         const UvTransform t = ReadTextureTransform(info.extensions);
         const int set = t.texcoord >= 0 ? t.texcoord : info.texCoord;
         for (int slot = 0; slot < 2; ++slot) {  // (the schema check refuses a negative texCoord)
@@ -1720,16 +1751,46 @@ class GltfConverter {
           if (!sets.fixed[slot]) sets.transform[slot] = t, sets.fixed[slot] = true;
           else if (!SameTransform(sets.transform[slot], t)) mixed += std::string(mixed.empty() ? "" : ", ") + what;
           ref.uv_set = slot;
-          return;
+          return true;
         }
-        if (ref.texture >= 0) dropped += std::string(dropped.empty() ? "" : ", ") + what + " (TEXCOORD_" + std::to_string(set) + ")";
+        if (ref.texture >= 0 && name_drop) dropped += std::string(dropped.empty() ? "" : ", ") + what + " (TEXCOORD_" + std::to_string(set) + ")";
         ref.texture = -1;
+        return false;
       };
       place(d.base_color, pbr.baseColorTexture, "base color");
       place(d.metallic_roughness, pbr.metallicRoughnessTexture, "metallic-roughness");
       place(d.normal, src.normalTexture, "normal");
       place(d.occlusion, src.occlusionTexture, "occlusion");
       place(d.emissive, src.emissiveTexture, "emissive");
+      // KHR_materials_*: carried when every field checks and every texture is readable and on
+      // one of the two UV sets (after the core textures'); else dropped whole, and named.
+      for (const auto& [ext, value] : src.extensions) {
+        if (ext.rfind("KHR_materials_", 0) != 0 || ext == "KHR_materials_pbrSpecularGlossiness") continue;
+        std::string why;
+        std::vector<ExtensionTextureInfo> infos;
+        std::string text = CarriedMaterialExtension(ext, value, &infos, &why);
+        std::vector<Material::ExtensionTexture> placed;
+        for (const ExtensionTextureInfo& t : infos) {
+          if (text.empty()) break;
+          TextureRef ref = texref(t.info.index, float(t.scale));
+          if (ref.texture < 0) {
+            why = "its " + t.key + " names texture " + std::to_string(t.info.index) + ", which does not exist or has no image lodsmith reads";
+            text.clear();
+          } else if (!place(ref, t.info, t.key, false)) {
+            why = "its " + t.key + " reads a third UV set";
+            text.clear();
+          } else {
+            placed.push_back({ext, t.key, ref});
+          }
+        }
+        if (!text.empty()) {
+          d.extensions.emplace_back(ext, std::move(text));
+          d.extension_textures.insert(d.extension_textures.end(), placed.begin(), placed.end());
+          continue;
+        }
+        auto& [count, first, reason] = dropped_material_extensions_[ValidUtf8(ext)];
+        if (count++ == 0) first = "'" + src.name + "'", reason = why;
+      }
       if (!dropped.empty()) {
         std::string imported;
         for (int set : sets.source)

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <map>
+#include <set>
 
 namespace lodsmith {
 
@@ -165,17 +166,54 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
     Material& m = scene.materials[p.material];
     const auto refs = texture_refs(m);
     auto lost = [&](const TextureRef* r) { return r->texture >= 0 && missing[r->uv_set != 0]; };
-    if (std::none_of(refs.begin(), refs.end(), lost)) continue;
+    const bool ext_lost = std::any_of(m.extension_textures.begin(), m.extension_textures.end(),
+                                      [&](const Material::ExtensionTexture& t) { return lost(&t.ref); });
+    if (std::none_of(refs.begin(), refs.end(), lost) && !ext_lost) continue;
     auto [it, fresh] = stripped.emplace(std::make_pair(p.material, mask), int(scene.materials.size()));
     if (fresh) {
       Material copy = m;
       for (TextureRef* r : texture_refs(copy))
         if (lost(r)) r->texture = -1;
-      const bool all = std::none_of(refs.begin(), refs.end(), [&](const TextureRef* r) { return r->texture >= 0 && !lost(r); });
+      // An extension with a lost texture goes whole (a clearcoat without its map is not the same
+      // clearcoat).
+      std::set<std::string> gone;
+      for (const Material::ExtensionTexture& t : copy.extension_textures)
+        if (lost(&t.ref)) gone.insert(t.extension);
+      std::erase_if(copy.extensions, [&](const auto& e) { return gone.count(e.first) > 0; });
+      std::erase_if(copy.extension_textures, [&](const Material::ExtensionTexture& t) { return gone.count(t.extension) > 0; });
+      const bool all = std::none_of(refs.begin(), refs.end(), [&](const TextureRef* r) { return r->texture >= 0 && !lost(r); }) &&
+                       std::none_of(m.extension_textures.begin(), m.extension_textures.end(),
+                                    [&](const Material::ExtensionTexture& t) { return !lost(&t.ref); });
       copy.name += all ? " (untextured)" : " (without TEXCOORD_1 textures)";
       scene.warnings.push_back("material " + std::to_string(p.material) + " ('" + m.name + "') is textured but primitive '" +
                                p.name + "' has no " + (missing[0] ? "TEXCOORD_0" : "second UV set") + " for " +
                                (all ? "it: its textures are" : "some of its textures: those are") + " dropped there");
+      scene.materials.push_back(std::move(copy));
+    }
+    p.material = it->second;
+  }
+  // The normal texture of an extension (a clearcoat's) needs a tangent space: TANGENT, or one a
+  // renderer derives from the material's own normal map. A primitive with neither cannot use it
+  // (gltf-validator's MESH_PRIMITIVE_NO_TANGENT_SPACE error), so there its material goes without
+  // that extension (one copy per material, named).
+  std::map<int, int> untangented;
+  for (Primitive& p : scene.primitives) {
+    if (p.material < 0 || !p.tangents.empty() || p.indices.empty()) continue;
+    std::set<std::string> gone;
+    for (const Material::ExtensionTexture& t : scene.materials[p.material].extension_textures)
+      if (scene.materials[p.material].normal.texture < 0 && t.key.ends_with("NormalTexture")) gone.insert(t.extension);
+    if (gone.empty()) continue;
+    auto [it, fresh] = untangented.emplace(p.material, int(scene.materials.size()));
+    if (fresh) {
+      Material copy = scene.materials[p.material];
+      std::erase_if(copy.extensions, [&](const auto& e) { return gone.count(e.first) > 0; });
+      std::erase_if(copy.extension_textures, [&](const Material::ExtensionTexture& t) { return gone.count(t.extension) > 0; });
+      std::string names;
+      for (const std::string& g : gone) names += (names.empty() ? "" : ", ") + g;
+      scene.warnings.push_back("material " + std::to_string(p.material) + " ('" + copy.name + "'): " + names + " is dropped on primitive '" +
+                               p.name + "' (and any other without TANGENT): its normal texture needs a tangent space, which neither " +
+                               "TANGENT nor a normal texture of the material gives");
+      copy.name += " (without " + names + ")";
       scene.materials.push_back(std::move(copy));
     }
     p.material = it->second;
