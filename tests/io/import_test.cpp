@@ -1545,6 +1545,18 @@ TEST(ImportReal, TexturedMaterialExtensionsKeepTheirTextures) {
   EXPECT_TRUE(stripped->extensions.empty());
   coat["clearcoatTexture"] = {{"index", 0}, {"strength", 1}};
   expect_warning(import(j), "is dropped: its clearcoatTexture has an invalid or unknown field ('strength')");
+  // A coat map on TEXCOORD_1 reads uv1; a coat normal map keeps its scale; a sheen texture; all
+  // written back so (the fuzz seed, a textured triangle with both sets and tangents).
+  auto seed = ImportScene(std::string(LODSMITH_TEST_DATA) + "/../fuzz/seeds/gltf/coat-textured.gltf");
+  ASSERT_TRUE(seed.ok()) << seed.status().ToString();
+  using Tex = Material::ExtensionTexture;
+  const std::vector<Tex> want = {{"KHR_materials_clearcoat", "clearcoatNormalTexture", {0, 0.5f, 0}},
+                                 {"KHR_materials_clearcoat", "clearcoatTexture", {0, 1.0f, 1}},
+                                 {"KHR_materials_sheen", "sheenRoughnessTexture", {0, 1.0f, 0}}};
+  EXPECT_EQ(seed->materials.at(0).extension_textures, want);
+  const auto out = test::GlbJson(*ExportGlb(*seed));
+  EXPECT_EQ(out["materials"][0]["extensions"]["KHR_materials_clearcoat"]["clearcoatTexture"], nlohmann::json::parse(R"({"index":0,"texCoord":1})"));
+  EXPECT_EQ(out["materials"][0]["extensions"]["KHR_materials_clearcoat"]["clearcoatNormalTexture"], nlohmann::json::parse(R"({"index":0,"scale":0.5})"));
 }
 
 TEST(ImportGltf, AnImageOnlyAnUnreadExtensionNamesIsNotDecoded) {
