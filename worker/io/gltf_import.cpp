@@ -554,9 +554,10 @@ Status ReadAccessor(const tinygltf::Model& m, int index, std::vector<double>& ou
 
 // --- KHR_materials_* ------------------------------------------------------------------------------
 
-// The material extensions a LOD carries: those given by factors alone. Each field is checked
-// against the range its specification gives, so nothing of the file's JSON reaches the output
-// unread. (KHR_materials_pbrSpecularGlossiness is not here: its diffuse becomes the base color.)
+// The material extensions a LOD carries, with their factors and textures. Each field is checked
+// against the range its specification gives and each textureInfo against the schema, so nothing
+// of the file's JSON reaches the output unread. (KHR_materials_pbrSpecularGlossiness is not
+// here: its diffuse becomes the base color.)
 struct MaterialField {
   const char* name;
   int components;     // 1: a number; 3: an array of three
