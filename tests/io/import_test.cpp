@@ -1398,6 +1398,15 @@ TEST(ImportGltf, WebpTexturesAreReadFromBufferViewsAndDataUris) {
 // KHR_materials_* given by factors alone (unlit, emissive strength, ior, ...) are carried into
 // the LODs field by field, also when required; one with a texture, an unknown field, a value out
 // of range or an unknown name is dropped, and each such extension is named once with its reason.
+// The scene written as a GLB, Draco-compressed or not (empty on failure, which fails the test).
+Bytes ExportedGlb(const Scene& s, bool draco) {
+  ExportOptions eo;
+  eo.draco = draco;
+  auto glb = ExportGlb(s, eo);
+  EXPECT_TRUE(glb.ok()) << glb.status().ToString();
+  return glb.ok() ? *glb : Bytes{};
+}
+
 TEST(ImportGltf, MaterialExtensionsGivenByFactorsAreCarried) {
   Bytes bin(36);
   const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
@@ -1438,18 +1447,16 @@ TEST(ImportGltf, MaterialExtensionsGivenByFactorsAreCarried) {
   EXPECT_EQ(s->warnings.size(), expected.size()) << ::testing::PrintToString(s->warnings);  // the required unlit is carried: no warning
   // Written into the LOD as they were read, listed as used (not required), and read back the same.
   for (bool draco : {false, true}) {
-    ExportOptions eo;
-    eo.draco = draco;
-    auto glb = ExportGlb(*s, eo);
-    ASSERT_TRUE(glb.ok()) << glb.status().ToString();
-    const auto out = test::GlbJson(*glb);
+    const Bytes glb = ExportedGlb(*s, draco);
+    ASSERT_FALSE(glb.empty());
+    const auto out = test::GlbJson(glb);
     EXPECT_EQ(out["materials"][0]["extensions"], nlohmann::json::parse(R"({"KHR_materials_unlit":{},
       "KHR_materials_emissive_strength":{"emissiveStrength":5.0},"KHR_materials_ior":{"ior":0.0}})"));
     EXPECT_FALSE(out["materials"][1].contains("extensions"));
     std::set<std::string> used(out["extensionsUsed"].begin(), out["extensionsUsed"].end());
     for (const char* e : {"KHR_materials_unlit", "KHR_materials_emissive_strength", "KHR_materials_ior"}) EXPECT_TRUE(used.count(e)) << e;
     for (const auto& r : out.value("extensionsRequired", nlohmann::json::array())) EXPECT_EQ(r, "KHR_draco_mesh_compression");
-    auto back = ImportBytes(*glb, "back.glb");
+    auto back = ImportBytes(glb, "back.glb");
     ASSERT_TRUE(back.ok()) << back.status().ToString();
     EXPECT_EQ(back->materials[0].extensions, s->materials[0].extensions);
   }
@@ -1502,16 +1509,14 @@ TEST(ImportReal, TexturedMaterialExtensionsKeepTheirTextures) {
   };
   check(*s, "imported");
   for (bool draco : {false, true}) {
-    ExportOptions eo;
-    eo.draco = draco;
-    auto glb = ExportGlb(*s, eo);
-    ASSERT_TRUE(glb.ok()) << glb.status().ToString();
-    const auto out = test::GlbJson(*glb);
+    const Bytes glb = ExportedGlb(*s, draco);
+    ASSERT_FALSE(glb.empty());
+    const auto out = test::GlbJson(glb);
     for (const auto& m : out["materials"])
       if (m.value("name", "") == "Partial_Coated")
         EXPECT_EQ(m["extensions"]["KHR_materials_clearcoat"], nlohmann::json::parse(R"({"clearcoatFactor":1.0,
           "clearcoatRoughnessFactor":0.03,"clearcoatTexture":{"index":0}})")) << m.dump();
-    auto back = ImportBytes(*glb, "back.glb");
+    auto back = ImportBytes(glb, "back.glb");
     ASSERT_TRUE(back.ok()) << back.status().ToString();
     check(*back, draco ? "draco" : "plain");
   }

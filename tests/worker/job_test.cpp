@@ -298,121 +298,107 @@ TEST(SweepJob, TextureFormatIsValidatedAndJpegEmbedsTheAtlasAsJpeg) {
   EXPECT_LT(files[1].at("lod1.glb").size(), files[0].at("lod1.glb").size());
 }
 
-// A second UV set (here with an occlusion map on it) reaches the selected LODs, locally and
-// through tasks run elsewhere (the task result carries it).
-TEST(SweepJob, ASecondUvSetAndItsTexturesReachTheLods) {
-  Primitive p;
+// A UV sphere (radius 1, 24 x 48) with material 0 and a 4 x 4 texture 0 of `texel`'s colour
+// (the attributes and the material's slots are the caller's).
+Scene TexturedSphere(Primitive p, Material m, std::array<uint8_t, 4> texel) {
   const TriangleMesh sphere = test::Sphere({0, 0, 0}, 1, 24, 48);
   p.positions = sphere.positions;
   p.indices = sphere.indices;
-  for (const Vec3& q : p.positions) {
-    p.uv0.push_back({0.5f + 0.5f * q[0], 0.5f + 0.5f * q[1]});
-    p.uv1.push_back({0.5f + 0.5f * q[2], 0.5f + 0.25f * q[0]});
-  }
   p.material = 0;
-  Scene scene = test::SceneOf(p);
+  Scene scene = test::SceneOf(std::move(p));
   Image img;
   img.width = img.height = 4;
   img.channels = 4;
-  for (int i = 0; i < 16; ++i) img.pixels.insert(img.pixels.end(), {uint8_t(16 * i), 128, uint8_t(255 - 16 * i), 255});
+  for (int i = 0; i < 16; ++i) img.pixels.insert(img.pixels.end(), texel.begin(), texel.end());
   scene.images.push_back(img);
   scene.textures.push_back({0, -1});
-  Material m;
-  m.base_color.texture = 0;
-  m.occlusion.texture = 0;
-  m.occlusion.uv_set = 1;
   scene.materials.push_back(m);
+  return scene;
+}
+
+// Sweeps `scene` (direct and meshopt to a quarter, adaptive so the merge helper ranks first),
+// checks that tasks run elsewhere and merged give the same artifacts, and returns lod1.glb.
+std::string SweptLod1(const Scene& scene) {
   const auto dir = test::TempDir();
-  ASSERT_NO_FATAL_FAILURE(WritePlainGlb(scene, dir / "sphere.glb"));
+  EXPECT_NO_FATAL_FAILURE(WritePlainGlb(scene, dir / "sphere.glb"));
   v1::SweepSpec spec;
   spec.add_methods(v1::DIRECT);
   spec.add_methods(v1::MESHOPT);
   spec.add_lods()->set_ratio(0.25);
   spec.set_score_grid(48);
-  spec.set_adaptive(true);  // (the merge helper ranks first)
+  spec.set_adaptive(true);
   spec.set_adaptive_keep(2);
   const JobOutput out = ExpectMergedTasksGiveTheSameArtifacts(dir / "sphere.glb", spec);
-  bool found = false;
-  for (const JobArtifact& a : out.artifacts) {
-    if (a.name != "lod1.glb") continue;
-    found = true;
-    uint32_t n = 0;
-    std::memcpy(&n, a.bytes.data() + 12, 4);
-    const auto j = nlohmann::json::parse(a.bytes.substr(20, n));
-    EXPECT_EQ(j["materials"][0]["occlusionTexture"].value("texCoord", 0), 1) << j["materials"].dump();
-    EXPECT_TRUE(j["meshes"][0]["primitives"][0]["attributes"].contains("TEXCOORD_1"));
-    auto back = ImportScene("lod1.glb", Bytes(a.bytes.begin(), a.bytes.end()));
-    ASSERT_TRUE(back.ok()) << back.status().message();
-    ASSERT_EQ(back->primitives.size(), 1u);
-    const Primitive& lod = back->primitives[0];
-    EXPECT_LT(lod.triangle_count(), p.triangle_count() / 2);
-    ASSERT_EQ(lod.uv1.size(), lod.positions.size());
-    // uv1's v and uv0's u are one affine function of x: interpolation keeps their relation
-    // exactly (up to Draco's steps), and uv1 still follows z near the surface.
-    ASSERT_EQ(lod.uv0.size(), lod.positions.size());
-    for (size_t i = 0; i < lod.positions.size(); ++i) {
-      EXPECT_NEAR(lod.uv1[i][1], 0.25f + 0.5f * lod.uv0[i][0], 1e-3) << i;
-      EXPECT_NEAR(lod.uv1[i][0], 0.5f + 0.5f * lod.positions[i][2], 0.05) << i;
-    }
-  }
-  EXPECT_TRUE(found);
   std::filesystem::remove_all(dir);
+  for (const JobArtifact& a : out.artifacts)
+    if (a.name == "lod1.glb") return a.bytes;
+  ADD_FAILURE() << "no lod1.glb";
+  return {};
+}
+
+// A second UV set (here with an occlusion map on it) reaches the selected LODs, locally and
+// through tasks run elsewhere (the task result carries it).
+TEST(SweepJob, ASecondUvSetAndItsTexturesReachTheLods) {
+  const TriangleMesh sphere = test::Sphere({0, 0, 0}, 1, 24, 48);
+  Primitive p;
+  for (const Vec3& q : sphere.positions) {
+    p.uv0.push_back({0.5f + 0.5f * q[0], 0.5f + 0.5f * q[1]});
+    p.uv1.push_back({0.5f + 0.5f * q[2], 0.5f + 0.25f * q[0]});
+  }
+  Material m;
+  m.base_color.texture = 0;
+  m.occlusion.texture = 0;
+  m.occlusion.uv_set = 1;
+  const Scene scene = TexturedSphere(p, m, {128, 128, 255, 255});
+  const std::string lod1 = SweptLod1(scene);
+  ASSERT_FALSE(lod1.empty());
+  const auto j = test::GlbJson(Bytes(lod1.begin(), lod1.end()));
+  EXPECT_EQ(j["materials"][0]["occlusionTexture"].value("texCoord", 0), 1) << j["materials"].dump();
+  EXPECT_TRUE(j["meshes"][0]["primitives"][0]["attributes"].contains("TEXCOORD_1"));
+  auto back = ImportScene("lod1.glb", Bytes(lod1.begin(), lod1.end()));
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  ASSERT_EQ(back->primitives.size(), 1u);
+  const Primitive& lod = back->primitives[0];
+  EXPECT_LT(lod.triangle_count(), scene.triangle_count() / 2);
+  ASSERT_EQ(lod.uv1.size(), lod.positions.size());
+  // uv1's v and uv0's u are one affine function of x: interpolation keeps their relation
+  // exactly (up to Draco's steps), and uv1 still follows z near the surface.
+  ASSERT_EQ(lod.uv0.size(), lod.positions.size());
+  for (size_t i = 0; i < lod.positions.size(); ++i) {
+    EXPECT_NEAR(lod.uv1[i][1], 0.25f + 0.5f * lod.uv0[i][0], 1e-3) << i;
+    EXPECT_NEAR(lod.uv1[i][0], 0.5f + 0.5f * lod.positions[i][2], 0.05) << i;
+  }
 }
 
 // A normal-mapped asset's LODs keep their tangents (TANGENT written, each still along the
 // sphere's east direction), locally and merged from tasks (MeshData.tangents).
 TEST(SweepJob, TangentsReachTheLods) {
-  Primitive p;
   const TriangleMesh sphere = test::Sphere({0, 0, 0}, 1, 24, 48);
-  p.positions = sphere.positions;
-  p.indices = sphere.indices;
-  for (const Vec3& q : p.positions) {
+  Primitive p;
+  for (const Vec3& q : sphere.positions) {
     const float r = std::hypot(q[0], q[1]);
     p.normals.push_back(q);
     p.uv0.push_back({0.5f + 0.5f * q[0], 0.5f + 0.5f * q[1]});
     p.tangents.push_back(r > 1e-6f ? Vec4{-q[1] / r, q[0] / r, 0, 1} : Vec4{1, 0, 0, 1});
   }
-  p.material = 0;
-  Scene scene = test::SceneOf(p);
-  Image img;
-  img.width = img.height = 4;
-  img.channels = 4;
-  for (int i = 0; i < 16; ++i) img.pixels.insert(img.pixels.end(), {128, 128, 255, 255});
-  scene.images.push_back(img);
-  scene.textures.push_back({0, -1});
   Material m;
   m.normal.texture = 0;
-  scene.materials.push_back(m);
-  const auto dir = test::TempDir();
-  ASSERT_NO_FATAL_FAILURE(WritePlainGlb(scene, dir / "sphere.glb"));
-  v1::SweepSpec spec;
-  spec.add_methods(v1::DIRECT);
-  spec.add_methods(v1::MESHOPT);
-  spec.add_lods()->set_ratio(0.25);
-  spec.set_score_grid(48);
-  spec.set_adaptive(true);  // (the merge helper ranks first)
-  spec.set_adaptive_keep(2);
-  const JobOutput out = ExpectMergedTasksGiveTheSameArtifacts(dir / "sphere.glb", spec);
-  bool found = false;
-  for (const JobArtifact& a : out.artifacts) {
-    if (a.name != "lod1.glb") continue;
-    found = true;
-    auto back = ImportScene("lod1.glb", Bytes(a.bytes.begin(), a.bytes.end()));
-    ASSERT_TRUE(back.ok()) << back.status().message();
-    ASSERT_EQ(back->primitives.size(), 1u);
-    const Primitive& lod = back->primitives[0];
-    EXPECT_LT(lod.triangle_count(), p.triangle_count() / 2);
-    ASSERT_EQ(lod.tangents.size(), lod.positions.size());
-    EXPECT_GE(back->materials[lod.material].normal.texture, 0);
-    for (size_t i = 0; i < lod.positions.size(); ++i) {
-      const Vec3& q = lod.positions[i];
-      const double len = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]), r = std::hypot(q[0], q[1]);
-      if (std::abs(q[2]) / len < 0.8) EXPECT_GT((lod.tangents[i][0] * -q[1] + lod.tangents[i][1] * q[0]) / r, 0.9) << i;
-      EXPECT_EQ(lod.tangents[i][3], 1.0f);
-    }
+  const Scene scene = TexturedSphere(p, m, {128, 128, 255, 255});
+  const std::string lod1 = SweptLod1(scene);
+  ASSERT_FALSE(lod1.empty());
+  auto back = ImportScene("lod1.glb", Bytes(lod1.begin(), lod1.end()));
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  ASSERT_EQ(back->primitives.size(), 1u);
+  const Primitive& lod = back->primitives[0];
+  EXPECT_LT(lod.triangle_count(), scene.triangle_count() / 2);
+  ASSERT_EQ(lod.tangents.size(), lod.positions.size());
+  EXPECT_GE(back->materials[lod.material].normal.texture, 0);
+  for (size_t i = 0; i < lod.positions.size(); ++i) {
+    const Vec3& q = lod.positions[i];
+    const double len = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]), r = std::hypot(q[0], q[1]);
+    if (std::abs(q[2]) / len < 0.8) EXPECT_GT((lod.tangents[i][0] * -q[1] + lod.tangents[i][1] * q[0]) / r, 0.9) << i;
+    EXPECT_EQ(lod.tangents[i][3], 1.0f);
   }
-  EXPECT_TRUE(found);
-  std::filesystem::remove_all(dir);
 }
 
 // A skinned asset's LODs are skinned whatever method made them (local run and merged tasks give
