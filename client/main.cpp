@@ -79,8 +79,15 @@ int RunInfo(const std::string& input, bool as_json) {
     nlohmann::json maps = nlohmann::json::array();
     for (const auto& [ref, what] : maps_of(m))
       if (ref->texture >= 0) maps.push_back({{"map", what}, {"texture", ref->texture}, {"uv_set", ref->uv_set}});
+    nlohmann::json exts = nlohmann::json::array();
+    for (const auto& [ext, text] : m.extensions) {
+      nlohmann::json e = {{"name", ext}, {"textures", nlohmann::json::array()}};
+      for (const Material::ExtensionTexture& t : m.extension_textures)
+        if (t.extension == ext) e["textures"].push_back({{"map", t.key}, {"texture", t.ref.texture}, {"uv_set", t.ref.uv_set}});
+      exts.push_back(e);
+    }
     j["materials"].push_back({{"name", m.name}, {"base_color_factor", m.base_color_factor},
-                              {"base_color_texture", m.base_color.texture}, {"maps", maps}});
+                              {"base_color_texture", m.base_color.texture}, {"maps", maps}, {"extensions", exts}});
   }
   j["textures"] = nlohmann::json::array();
   for (const Texture& t : s.textures) {
@@ -130,6 +137,14 @@ int RunInfo(const std::string& input, bool as_json) {
     for (const auto& [ref, what] : maps_of(m))
       if (ref->texture >= 0)
         maps += ", " + std::string(what) + " texture " + std::to_string(ref->texture) + (ref->uv_set ? " (uv1)" : "");
+    // The KHR_materials_* it carries, each with its textures.
+    for (const auto& [ext, text] : m.extensions) {
+      std::string tex;
+      for (const Material::ExtensionTexture& t : m.extension_textures)
+        if (t.extension == ext)
+          tex += (tex.empty() ? " (" : ", ") + t.key + " " + std::to_string(t.ref.texture) + (t.ref.uv_set ? " uv1" : "");
+      maps += ", " + ext + (tex.empty() ? "" : tex + ")");
+    }
     std::printf("  material %zu '%s': base color (%g, %g, %g, %g)%s%s\n", i, m.name.c_str(), m.base_color_factor[0],
                 m.base_color_factor[1], m.base_color_factor[2], m.base_color_factor[3],
                 m.base_color.texture >= 0 ? (", texture " + std::to_string(m.base_color.texture)).c_str() : "", maps.c_str());

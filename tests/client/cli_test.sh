@@ -118,6 +118,7 @@ for name, key in (("Partial_Coated", "clearcoatTexture"), ("RoughVariations_Coat
     assert j["textures"][c[name][key]["index"]]["source"] < len(j["images"]), (name, c[name])' && ok || bad "ClearCoatTest's LOD lost its clearcoat"
 grep -q "material 13 ('CoatNorm_Coated'): KHR_materials_clearcoat is dropped on primitive" "$OUT/clearcoat.err" && ok || bad "the coat normal map without a tangent space was not named: $(cat "$OUT/clearcoat.err")"
 node "$VALIDATE" "$OUT/clearcoat.glb" > /dev/null && ok || bad "ClearCoatTest's LOD does not validate"
+"$LODSMITH" info "$OUT/clearcoat.glb" 2>/dev/null | grep -q "'Partial_Coated': .*KHR_materials_clearcoat (clearcoatTexture [0-9]*)" && ok || bad "info does not list the carried clearcoat and its map"
 # A normal-mapped asset with tangents and mirrored UVs (tests/client/normal_mapped.py): its LODs
 # keep TANGENT, so the validator has no generated-tangent-space warning (it had, before tangents
 # were carried): a sweep of the two methods that keep the original's surface and textures
