@@ -197,7 +197,9 @@ TEST(Export, TangentsRoundTripWithTheirSign) {
     const auto& prim = j["meshes"][0]["primitives"][0];
     ASSERT_TRUE(prim["attributes"].contains("TANGENT")) << draco;
     EXPECT_EQ(j["accessors"][prim["attributes"]["TANGENT"].get<int>()]["type"], "VEC4");
-    if (draco) EXPECT_TRUE(prim["extensions"]["KHR_draco_mesh_compression"]["attributes"].contains("TANGENT"));
+    if (draco) {
+      EXPECT_TRUE(prim["extensions"]["KHR_draco_mesh_compression"]["attributes"].contains("TANGENT"));
+    }
     auto back = RoundTrip(s, options);
     ASSERT_TRUE(back.ok()) << back.status().ToString();
     const Primitive& out = back->primitives[0];

@@ -1512,10 +1512,12 @@ TEST(ImportReal, TexturedMaterialExtensionsKeepTheirTextures) {
     const Bytes glb = ExportedGlb(*s, draco);
     ASSERT_FALSE(glb.empty());
     const auto out = test::GlbJson(glb);
-    for (const auto& m : out["materials"])
-      if (m.value("name", "") == "Partial_Coated")
+    for (const auto& m : out["materials"]) {
+      if (m.value("name", "") == "Partial_Coated") {
         EXPECT_EQ(m["extensions"]["KHR_materials_clearcoat"], nlohmann::json::parse(R"({"clearcoatFactor":1.0,
           "clearcoatRoughnessFactor":0.03,"clearcoatTexture":{"index":0}})")) << m.dump();
+      }
+    }
     auto back = ImportBytes(glb, "back.glb");
     ASSERT_TRUE(back.ok()) << back.status().ToString();
     check(*back, draco ? "draco" : "plain");

@@ -7,6 +7,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace lodsmith {
@@ -75,6 +76,9 @@ struct Material {
   struct ExtensionTexture {
     std::string extension, key;
     TextureRef ref;
+    // A normal map (clearcoatNormalTexture): it has a scale and needs a tangent space.
+    static bool IsNormalMap(std::string_view key) { return key.ends_with("NormalTexture"); }
+    bool normal_map() const { return IsNormalMap(key); }
     bool operator==(const ExtensionTexture&) const = default;
   };
   std::vector<ExtensionTexture> extension_textures;

@@ -321,7 +321,7 @@ class GlbWriter {
           continue;
         }
         json ti = info(t.ref, index);
-        if (t.key.ends_with("NormalTexture") && t.ref.scale != 1) ti["scale"] = t.ref.scale;
+        if (t.normal_map() && t.ref.scale != 1) ti["scale"] = t.ref.scale;
         exts[t.extension][t.key] = std::move(ti);
       }
       for (const std::string& e : incomplete) exts.erase(e);

@@ -567,7 +567,7 @@ struct MaterialField {
 struct MaterialExtensionRule {
   const char* name;
   std::vector<MaterialField> fields;
-  std::vector<const char*> textures = {};  // textureInfo keys; the one ending in "NormalTexture" has a scale
+  std::vector<const char*> textures = {};  // textureInfo keys (a normal map's has a scale: ExtensionTexture::IsNormalMap)
 };
 const std::vector<MaterialExtensionRule>& MaterialExtensionRules() {
   constexpr double kInf = std::numeric_limits<double>::infinity();
@@ -620,7 +620,7 @@ std::string CarriedMaterialExtension(const std::string& name, const tinygltf::Va
     if (key == "extensions" || key == "extras") continue;  // not carried
     if (std::find_if(rule->textures.begin(), rule->textures.end(), [&](const char* t) { return key == t; }) != rule->textures.end()) {
       const tinygltf::Value& v = value.Get(key);
-      const bool normal = key.size() >= 13 && key.compare(key.size() - 13, 13, "NormalTexture") == 0;
+      const bool normal = Material::ExtensionTexture::IsNormalMap(key);
       if (!v.IsObject()) return refuse("its " + key + " is not an object");
       ExtensionTextureInfo t;
       t.key = key;
@@ -642,7 +642,7 @@ std::string CarriedMaterialExtension(const std::string& name, const tinygltf::Va
       textures->push_back(std::move(t));
       continue;
     }
-    if (key.size() >= 7 && key.compare(key.size() - 7, 7, "Texture") == 0)
+    if (key.ends_with("Texture"))
       return refuse("it has a texture lodsmith does not know ('" + ValidUtf8(key) + "')");
     auto field = std::find_if(rule->fields.begin(), rule->fields.end(), [&](const MaterialField& f) { return key == f.name; });
     if (field == rule->fields.end()) return refuse("it has a field lodsmith does not know ('" + ValidUtf8(key) + "')");

@@ -73,6 +73,12 @@ void RepairNormals(Primitive& p) {
   }
 }
 
+// Removes the named KHR_materials_* extensions, with their textures, from a material.
+static void DropExtensions(Material& m, const std::set<std::string>& gone) {
+  std::erase_if(m.extensions, [&](const auto& e) { return gone.count(e.first) > 0; });
+  std::erase_if(m.extension_textures, [&](const Material::ExtensionTexture& t) { return gone.count(t.extension) > 0; });
+}
+
 Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
   // Names and notes from the file reach JSON, glTF and protobuf strings: UTF-8 only.
   for (Primitive& p : scene.primitives) p.name = ValidUtf8(std::move(p.name));
@@ -179,8 +185,7 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
       std::set<std::string> gone;
       for (const Material::ExtensionTexture& t : copy.extension_textures)
         if (lost(&t.ref)) gone.insert(t.extension);
-      std::erase_if(copy.extensions, [&](const auto& e) { return gone.count(e.first) > 0; });
-      std::erase_if(copy.extension_textures, [&](const Material::ExtensionTexture& t) { return gone.count(t.extension) > 0; });
+      DropExtensions(copy, gone);
       const bool all = std::none_of(refs.begin(), refs.end(), [&](const TextureRef* r) { return r->texture >= 0 && !lost(r); }) &&
                        std::none_of(m.extension_textures.begin(), m.extension_textures.end(),
                                     [&](const Material::ExtensionTexture& t) { return !lost(&t.ref); });
@@ -198,16 +203,15 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
   // that extension (one copy per material, named).
   std::map<int, int> untangented;
   for (Primitive& p : scene.primitives) {
-    if (p.material < 0 || !p.tangents.empty() || p.indices.empty()) continue;
+    if (p.material < 0 || !p.tangents.empty() || p.indices.empty() || scene.materials[p.material].normal.texture >= 0) continue;
     std::set<std::string> gone;
     for (const Material::ExtensionTexture& t : scene.materials[p.material].extension_textures)
-      if (scene.materials[p.material].normal.texture < 0 && t.key.ends_with("NormalTexture")) gone.insert(t.extension);
+      if (t.normal_map()) gone.insert(t.extension);
     if (gone.empty()) continue;
     auto [it, fresh] = untangented.emplace(p.material, int(scene.materials.size()));
     if (fresh) {
       Material copy = scene.materials[p.material];
-      std::erase_if(copy.extensions, [&](const auto& e) { return gone.count(e.first) > 0; });
-      std::erase_if(copy.extension_textures, [&](const Material::ExtensionTexture& t) { return gone.count(t.extension) > 0; });
+      DropExtensions(copy, gone);
       std::string names;
       for (const std::string& g : gone) names += (names.empty() ? "" : ", ") + g;
       scene.warnings.push_back("material " + std::to_string(p.material) + " ('" + copy.name + "'): " + names + " is dropped on primitive '" +

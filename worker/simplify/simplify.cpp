@@ -802,6 +802,7 @@ Status Simplifier::Build() {
   const size_t nw = wedge_vertex_.size();
   for (size_t w = 0; w < nw; ++w)
     for (int slot : {kNormal, kTangent}) {
+      if (slot == kTangent && !any_tangents_) break;
       float* a = &attr_[w * kAttr + slot];
       const double l = std::sqrt(double(a[0]) * a[0] + double(a[1]) * a[1] + double(a[2]) * a[2]);
       if (l > 0)
