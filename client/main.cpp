@@ -10,6 +10,7 @@
 #include <optional>
 
 #include "core/triangle_mesh.h"
+#include "core/vertex_normals.h"
 #include "io/export.h"
 #include "io/image_io.h"
 #include "io/import.h"
@@ -216,8 +217,11 @@ int RunVoxelize(const std::string& input, const std::string& output, int grid_n,
   if (!mc.ok()) return Fail(mc.status());
   if (mc->indices.empty()) return Fail(InvalidArgument(input + ": the voxelized solid is empty (is the mesh closed?)"));
   const VoxelizeResult& vox = remesher->voxels();
-  const size_t tris = mc->triangle_count(), verts = mc->positions.size();
-  auto glb = ExportGlb(SceneFromMesh(std::move(mc).value()), options.Named(AssetName(input)));
+  const size_t tris = mc->triangle_count();
+  Scene remesh = SceneFromMesh(std::move(mc).value());
+  remesh.primitives[0] = WithVertexNormals(remesh.primitives[0]);  // shaded smooth, not flat
+  const size_t verts = remesh.primitives[0].positions.size();
+  auto glb = ExportGlb(remesh, options.Named(AssetName(input)));
   if (!glb.ok()) return Fail(glb.status().WithContext(output));
   Status st = WriteFileBytes(output, *glb);
   if (!st.ok()) return Fail(st);

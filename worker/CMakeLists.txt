@@ -4,6 +4,7 @@ add_library(lodsmith_core
   core/scene.cpp
   core/triangle_mesh.cpp
   core/triangle_grid.cpp
+  core/vertex_normals.cpp
   volume/grid.cpp
   volume/voxelize.cpp
   volume/distance.cpp

@@ -458,6 +458,11 @@ for f in "$OUT/bake/voxel.glb" "$OUT/bake/baked.glb" "$OUT/bake/sweep/lod1.glb";
   "$LODSMITH" info --json "$f" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["textures"]) == 1, j["textures"]' && ok || bad "$f is not textured"
 done
 if node "$VALIDATE" "$OUT"/bake/*.glb "$OUT"/bake/sweep/*.glb "$OUT"/bake/sweep-jpeg/*.glb > "$OUT/validation.txt"; then ok; else bad "validator (bake):"; grep -v '"errors":0' "$OUT/validation.txt"; fi
+# Voxel and baked LODs are new surfaces without the original's normals: they get their own (a
+# viewer shades a primitive without NORMAL flat).
+for f in "$OUT/wuson_vox.glb" "$OUT/simplify/wuson-voxel.glb" "$OUT/bake/voxel.glb" "$OUT/bake/plain.glb" "$OUT/bake/baked.glb" "$OUT/bake/sweep/lod1.glb"; do
+  glb_check "$f" 'assert all("NORMAL" in p["attributes"] for m in j["meshes"] for p in m["primitives"]), j["meshes"]' && ok || bad "$f has no normals"
+done
 
 # Usage errors exit 2; --help exits 0 and explains every flag.
 "$LODSMITH" > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "no subcommand should exit 2"

@@ -459,6 +459,8 @@ TEST(ImportBad, EveryAssimpInvalidInputIsRefusedQuicklyWithAClearMessage) {
       // (The sanitizer build's converter has no address-space limit: ASan stops it instead.)
       {"invalid/OutOfMemory.off", kAddressSanitizer ? "the converter (assimp)" : "ran out of its"},
       {"invalid/empty.3ds", "the file is empty"},
+      // Two triangles, each repeating a vertex: nothing with area to simplify.
+      {"OFF/invalid.off", "no triangles with area: all 2 repeat a vertex index"},
       {"invalid/empty.md5mesh", "unsupported format '.md5mesh'"},
       {"invalid/empty.ply", "not a PLY file"},
       {"PLY/points.ply", "face"},

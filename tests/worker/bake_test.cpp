@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <map>
 
 #include "core/color.h"
 #include "io/import.h"
@@ -171,6 +172,46 @@ TEST(Bake, ACheckerboardCubeBakedOntoItselfAndOntoARemeshKeepsItsColours) {
       for (int k = 0; k < 3; ++k)
         EXPECT_NEAR(LinearToSrgb(c[k]) * 255, light[k], 2.0) << "face " << face << " channel " << k;
     }
+  }
+}
+
+TEST(Bake, TheBakedMeshKeepsItsNormalsOrGetsSmoothOnesWithCreases) {
+  // A sphere with its exact normals keeps them bit for bit (vertices split on chart borders get
+  // copies); generated normals would differ in the last bits.
+  Primitive sphere = PrimitiveFromMesh(test::Sphere({0, 0, 0}, 1, 16, 32), "sphere");
+  for (const Vec3& q : sphere.positions) {
+    const float len = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]);
+    sphere.normals.push_back({q[0] / len, q[1] / len, q[2] / len});
+  }
+  auto grid = BuildColorGrid(test::SceneOf(sphere));
+  ASSERT_TRUE(grid.ok()) << grid.status().message();
+  BakeOptions bo;
+  bo.texture_size = 256;
+  auto kept = BakeTexture(test::SceneOf(sphere), *grid, bo);
+  ASSERT_TRUE(kept.ok()) << kept.status().message();
+  const Primitive& kp = kept->primitives[0];
+  ASSERT_EQ(kp.normals.size(), kp.positions.size());
+  std::map<Vec3, Vec3> normal_at;
+  for (size_t v = 0; v < sphere.positions.size(); ++v) normal_at[sphere.positions[v]] = sphere.normals[v];
+  for (size_t v = 0; v < kp.positions.size(); ++v) EXPECT_EQ(kp.normals[v], normal_at.at(kp.positions[v])) << v;
+  // Without normals (a remesh, another tool's LOD) the bake makes them: a box is split at its
+  // 90-degree edges, each corner copy with its face's normal, not shaded flat by the viewer nor
+  // smoothed round.
+  const Primitive box = test::BoxPrimitive({0, 0, 0}, {1, 2, 3});
+  auto box_grid = BuildColorGrid(test::SceneOf(box));
+  ASSERT_TRUE(box_grid.ok());
+  auto made = BakeTexture(test::SceneOf(box), *box_grid, bo);
+  ASSERT_TRUE(made.ok()) << made.status().message();
+  const Primitive& mp = made->primitives[0];
+  ASSERT_EQ(mp.normals.size(), mp.positions.size());
+  EXPECT_GE(mp.positions.size(), 24u);
+  for (size_t t = 0; t < mp.indices.size(); t += 3) {
+    const Vec3 &a = mp.positions[mp.indices[t]], &b = mp.positions[mp.indices[t + 1]], &c = mp.positions[mp.indices[t + 2]];
+    const double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double face[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+    const double len = std::sqrt(face[0] * face[0] + face[1] * face[1] + face[2] * face[2]);
+    for (int k = 0; k < 3; ++k)
+      for (int j = 0; j < 3; ++j) EXPECT_NEAR(mp.normals[mp.indices[t + k]][j], face[j] / len, 1e-6) << "triangle " << t / 3;
   }
 }
 

@@ -3,7 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <map>
 #include <thread>
 
 #include "io/import.h"
@@ -169,6 +171,52 @@ TEST(Sweep, TexturedAssetsKeepOrBakeTheirTexturesPerMode) {
   auto bake = RunSweep(*jaiqua, s);
   ASSERT_TRUE(bake.ok());
   EXPECT_EQ(bake->selected[0].scene.materials[0].name, "baked");
+}
+
+TEST(Sweep, VoxelAndBakedLodsAreShadedSmoothNotFlat) {
+  // The voxel method's surface is new and has no normals: without them every viewer shades a LOD
+  // flat. A sphere's voxel LODs get smooth ones: radial, and no vertex split (a closed genus-0
+  // mesh of T triangles has T/2 + 2 vertices).
+  const Scene sphere = test::SceneOf(PrimitiveFromMesh(test::Sphere({0, 0, 0}, 1, 32, 64), "sphere"));
+  SweepSpecPlain s = SmallSpec();
+  s.methods = {LodMethod::kVoxel};
+  s.open = {0};
+  s.curve_points = 0;
+  auto r = RunSweep(sphere, s);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  for (const SweepSelected& sel : r->selected) {
+    ASSERT_EQ(sel.scene.primitives.size(), 1u);
+    const Primitive& p = sel.scene.primitives[0];
+    ASSERT_EQ(p.normals.size(), p.positions.size()) << "LOD " << sel.lod;
+    EXPECT_EQ(p.positions.size(), p.triangle_count() / 2 + 2) << "LOD " << sel.lod;
+    double worst = 0;
+    for (size_t v = 0; v < p.positions.size(); ++v) {
+      const Vec3 &q = p.positions[v], &n = p.normals[v];
+      const double len = std::sqrt(double(q[0]) * q[0] + double(q[1]) * q[1] + double(q[2]) * q[2]);
+      worst = std::max(worst, std::acos(std::clamp((q[0] * n[0] + q[1] * n[1] + q[2] * n[2]) / len, -1.0, 1.0)) * 180 / M_PI);
+    }
+    EXPECT_LT(worst, 15.0) << "LOD " << sel.lod << ", " << p.triangle_count() << " triangles";
+  }
+  // Baked LODs keep the normals of the LOD they were baked onto: a direct LOD's are the
+  // original's, interpolated (jaiqua has normals), never flat.
+  auto jaiqua = ImportScene(test::Data("ogre/jaiqua.obj"));
+  ASSERT_TRUE(jaiqua.ok());
+  s.methods = {LodMethod::kDirect};
+  s.lods = {{.ratio = 0.25}};
+  s.texture_size = 256;
+  auto keep = RunSweep(*jaiqua, s);
+  s.texture = SweepTexture::kBake;
+  auto bake = RunSweep(*jaiqua, s);
+  ASSERT_TRUE(keep.ok() && bake.ok());
+  const Primitive &kp = keep->selected[0].scene.primitives[0], &bp = bake->selected[0].scene.primitives[0];
+  ASSERT_EQ(kp.normals.size(), kp.positions.size());
+  ASSERT_EQ(bp.normals.size(), bp.positions.size());
+  std::multimap<Vec3, Vec3> normals_at;
+  for (size_t v = 0; v < kp.positions.size(); ++v) normals_at.emplace(kp.positions[v], kp.normals[v]);
+  for (size_t v = 0; v < bp.positions.size(); ++v) {
+    auto [lo, hi] = normals_at.equal_range(bp.positions[v]);
+    EXPECT_TRUE(std::any_of(lo, hi, [&](const auto& e) { return e.second == bp.normals[v]; })) << "baked vertex " << v;
+  }
 }
 
 }  // namespace

@@ -154,6 +154,10 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
       return ResourceExhausted("more than " + std::to_string(limits.max_vertices) + " vertices");
     if (p.material >= int(scene.materials.size())) return Internal(where + ": material index out of range");
   }
+  // An asset whose every triangle repeats an index has no surface to simplify, score or write.
+  if (degenerate && degenerate == triangles)
+    return InvalidArgument("the asset contains no triangles with area: all " + std::to_string(degenerate) +
+                           " repeat a vertex index (degenerate)");
   if (degenerate) scene.warnings.push_back(std::to_string(degenerate) + " degenerate triangles (repeated vertex indices)");
   // A textured material on a primitive without the UV set a texture reads cannot be written as
   // valid glTF: that primitive gets a copy of the material without those textures (one copy per

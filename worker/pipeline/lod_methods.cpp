@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "core/triangle_mesh.h"
+#include "core/vertex_normals.h"
 #include "simplify/meshopt_method.h"
 #include "skin/skin_transfer.h"
 #include "volume/remesh.h"
@@ -89,7 +90,9 @@ Scene LodScene(const Scene& original, const Lod& lod, bool textured) {
   for (size_t i = 0; i < lod.primitives.size(); ++i) {
     const Primitive& p = lod.primitives[i];
     if (p.indices.empty()) continue;
-    s.primitives.push_back(p);
+    // A new surface (the voxel method's) has no normals: it gets smooth ones with creases, not
+    // the flat shading a viewer gives a primitive without NORMAL.
+    s.primitives.push_back(textured || p.normals.size() == p.positions.size() ? p : WithVertexNormals(p));
     source.push_back(textured && i < original.primitives.size() ? int(i) : -1);
     if (!textured) s.primitives.back().material = -1;
   }

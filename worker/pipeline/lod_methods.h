@@ -48,7 +48,8 @@ Primitive VoxelSimplifierInput(const Scene& original, TriangleMesh remesh, unsig
                                uint64_t max_morph_values = kMaxVoxelMorphValues);
 
 // The LOD as a Scene: with `textured`, the original's materials, textures, images and samplers;
-// otherwise one untextured primitive per LOD primitive. A skinned original's skeleton and
+// otherwise one untextured primitive per LOD primitive, with normals made (WithVertexNormals)
+// where it has none. A skinned original's skeleton and
 // animations come along, and the primitives get joints and weights (TransferSkin).
 Scene LodScene(const Scene& original, const Lod& lod, bool textured);
 

@@ -7,10 +7,12 @@
 #include <map>
 #include <numeric>
 #include <optional>
+#include <tuple>
 
 #include "core/color.h"
 #include "core/parallel.h"
 #include "core/triangle_mesh.h"
+#include "core/vertex_normals.h"
 
 namespace lodsmith {
 namespace {
@@ -948,7 +950,22 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
   if (o.texture_size < 16 || o.texture_size > 8192) return InvalidArgument("texture size " + std::to_string(o.texture_size) + " is outside 16..8192");
   if (o.gutter < 1 || o.gutter > 64 || o.dilate < 0 || o.dilate > 64) return InvalidArgument("gutter must be 1..64 and dilate 0..64 texels");
   if (!(o.chart_angle_degrees > 0 && o.chart_angle_degrees < 90)) return InvalidArgument("chart angle must be in (0, 90) degrees");
-  const TriangleMesh m = FlattenScene(scene);
+  // Shading normals: the mesh's own, else made (a voxel remesh's LOD has none), so the baked LOD
+  // is not shaded flat; flattened in FlattenScene's order.
+  std::vector<Primitive> shaded;
+  shaded.reserve(scene.primitives.size());
+  std::vector<Vec3> normals;
+  for (const Primitive& src : scene.primitives) {
+    Primitive light;
+    light.positions = src.positions;
+    light.indices = src.indices;
+    if (src.normals.size() == src.positions.size() && !src.positions.empty()) light.normals = src.normals;
+    else light = WithVertexNormals(light);
+    normals.insert(normals.end(), light.normals.begin(), light.normals.end());
+    shaded.push_back(std::move(light));
+  }
+  const TriangleMesh m = FlattenPrimitives(shaded);
+  shaded = {};
   const size_t nt = m.triangle_count();
   if (nt == 0) return InvalidArgument("bake: the mesh has no triangles");
   const Topology topo = BuildTopology(m);
@@ -997,12 +1014,12 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
   // The atlas is S wide and as tall as the packing needs (a multiple of 4 texels, for block
   // compression): a width-bound packing does not ship empty rows.
   const int SH = std::min(S, std::max(4, (atlas.height + 3) / 4 * 4));
-  // New vertices: one per (welded position, chart); UVs in texel units, then normalized.
+  // New vertices: one per (welded position, chart, normal); UVs in texel units, then normalized.
   Scene out;
   Primitive p;
   p.name = "baked";
   p.material = 0;
-  std::map<std::pair<uint32_t, int>, uint32_t> split;
+  std::map<std::tuple<uint32_t, int, Vec3>, uint32_t> split;
   std::vector<D2> texel;
   const int margin = g + 1;
   for (size_t t = 0; t < nt; ++t) {
@@ -1010,10 +1027,11 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     const Placement& place = atlas.placements[chart_of[t]];
     for (int k = 0; k < 3; ++k) {
       const uint32_t src = m.indices[3 * t + k];
-      auto [it, fresh] = split.emplace(std::make_pair(topo.vid[src], chart_of[t]), uint32_t(p.positions.size()));
+      auto [it, fresh] = split.emplace(std::make_tuple(topo.vid[src], chart_of[t], normals[src]), uint32_t(p.positions.size()));
       if (fresh) {
         const D2 tx = AtlasTexel(place, LocalTexel(c, c.at(topo.vid[src]), atlas.density, margin));
         p.positions.push_back(m.positions[src]);
+        p.normals.push_back(normals[src]);
         texel.push_back(tx);
         p.uv0.push_back({float(tx[0] / S), float(tx[1] / SH)});
       }

@@ -20,7 +20,8 @@
 //    the atlas is `texture_size` wide and only as tall as the packing needs;
 //  - bake: every texel covered by a triangle takes the colour grid's trilinear colour at its 3D
 //    point; colours are then dilated `dilate` texels into the gutters so mipmaps do not bleed.
-// Output: the mesh with a new TEXCOORD_0 (vertices split only on chart borders) and one base
+// Output: the mesh with a new TEXCOORD_0 (vertices split only on chart borders and where its
+// normals split), its NORMALs (made with WithVertexNormals where it has none) and one base
 // colour texture in a fresh material.
 #pragma once
 
@@ -52,8 +53,8 @@ struct BakeStats {
   int packings = 0;              // packings tried while searching that density
 };
 
-// `mesh`'s geometry (positions and triangles; its attributes and materials are ignored and
-// replaced) baked from `colors`.
+// `mesh`'s geometry (positions, triangles and normals; its other attributes and materials are
+// ignored and replaced) baked from `colors`.
 StatusOr<Scene> BakeTexture(const Scene& mesh, const ColorGrid& colors, const BakeOptions& options = {},
                             BakeStats* stats = nullptr);
 
