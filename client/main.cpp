@@ -294,12 +294,31 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
 struct BakeSettings {
   int texture_size = 1024, color_grid = 128;
   std::string format = "png";  // png | jpeg
+  bool normal_map = true;      // and a normal map of the original's shading normals
 };
 
-StatusOr<Scene> BakeOnto(const ColorGrid& grid, const Scene& lod, const BakeSettings& settings, BakeStats* stats = nullptr) {
+// The grids `bake` and `simplify --texture bake` bake from: the original's colours, and its
+// shading normals unless --no-normal-map.
+struct BakeGrids {
+  ColorGrid colors;
+  std::optional<ColorGrid> normals;
+};
+
+StatusOr<BakeGrids> BuildBakeGrids(const Scene& original, const BakeSettings& settings) {
+  ColorGridOptions co;
+  co.grid = settings.color_grid;
+  BakeGrids g;
+  ASSIGN_OR_RETURN(g.colors, BuildColorGrid(original, co));
+  if (settings.normal_map) {
+    ASSIGN_OR_RETURN(g.normals, BuildNormalGrid(original, co));
+  }
+  return g;
+}
+
+StatusOr<Scene> BakeOnto(const BakeGrids& grids, const Scene& lod, const BakeSettings& settings, BakeStats* stats = nullptr) {
   BakeOptions bo;
   bo.texture_size = settings.texture_size;
-  ASSIGN_OR_RETURN(Scene baked, BakeTexture(lod, grid, bo, stats));  // reads the geometry only
+  ASSIGN_OR_RETURN(Scene baked, BakeTexture(lod, grids.colors, bo, stats, grids.normals ? &*grids.normals : nullptr));  // reads the geometry only
   TransferSkin(lod, baked);  // a skinned LOD's influences at the same positions
   if (settings.format == "jpeg") RETURN_IF_ERROR(EncodeNewImages(&baked, ImageFormat::kJpeg));
   return baked;
@@ -316,9 +335,7 @@ int RunBake(const std::string& original, const std::string& simplified, const st
   auto dst = ImportScene(simplified, io);
   if (!dst.ok()) return Fail(dst.status());
   PrintImportWarnings(simplified, *dst);
-  ColorGridOptions co;
-  co.grid = settings.color_grid;
-  auto grid = BuildColorGrid(*src, co);
+  auto grid = BuildBakeGrids(*src, settings);
   if (!grid.ok()) return Fail(grid.status().WithContext(original));
   BakeStats stats;
   auto baked = BakeOnto(*grid, *dst, settings, &stats);
@@ -330,9 +347,9 @@ int RunBake(const std::string& original, const std::string& simplified, const st
   auto glb = ExportGlb(*baked, options.Named(AssetName(simplified)));
   if (!glb.ok()) return Fail(glb.status().WithContext(output));
   if (Status st = WriteFileBytes(output, *glb); !st.ok()) return Fail(st);
-  std::printf("%s -> %s: colours of %s baked into a %dx%d atlas (%zu charts, %.0f%% of its texels used; colour grid %d^3)%s, %zu triangles, %.3f s\n",
-              simplified.c_str(), output.c_str(), original.c_str(), stats.width, stats.height, stats.charts, 100 * stats.atlas_use,
-              settings.color_grid, skin_from_original ? ", skinned from the original" : "", baked->triangle_count(), Seconds(start));
+  std::printf("%s -> %s: colours%s of %s baked into a %dx%d atlas (%zu charts, %.0f%% of its texels used; colour grid %d^3)%s, %zu triangles, %.3f s\n",
+              simplified.c_str(), output.c_str(), settings.normal_map ? " and normals" : "", original.c_str(), stats.width, stats.height,
+              stats.charts, 100 * stats.atlas_use, settings.color_grid, skin_from_original ? ", skinned from the original" : "", baked->triangle_count(), Seconds(start));
   return kExitOk;
 }
 
@@ -356,11 +373,9 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
   std::vector<size_t> targets = counts.empty() ? TargetsFromRatios(original, ratios) : counts;
   auto run = RunMethod(*scene, targets, method);
   if (!run.ok()) return Fail(run.status().WithContext(input));
-  std::optional<ColorGrid> grid;
+  std::optional<BakeGrids> grid;
   if (bake) {
-    ColorGridOptions co;
-    co.grid = settings.color_grid;
-    auto g = BuildColorGrid(*scene, co);
+    auto g = BuildBakeGrids(*scene, settings);
     if (!g.ok()) return Fail(g.status().WithContext(input));
     grid = std::move(*g);
   }
@@ -434,6 +449,7 @@ void AddSweepFlags(CLI::App* cmd, SweepFlags& f) {
   cmd->add_option("--texture-size", f.texture_size, "Baked atlases: width, and largest height (default 1024)")->check(CLI::Range(16, 8192));
   cmd->add_option("--color-grid", f.color_grid, "Baking: colour grid N^3 (default 128)")->check(CLI::Range(8, 512));
   cmd->add_option("--texture-format", f.texture_format, "Baked atlases: png (default) | jpeg")->check(CLI::IsMember({"png", "jpeg"}));
+  cmd->add_flag("--no-normal-map", f.no_normal_map, "Baked LODs: colours only, no normal map of the original's shading");
   cmd->add_flag("--keep-parts", f.keep_parts, "direct, voxel: never remove a connected part whole");
   cmd->add_flag("--lock-border", f.lock_border, "direct, meshopt: never move open-border vertices (tiles, modular pieces)");
   cmd->add_option("--skin-weight", f.skin_weight, "direct, voxel, skinned assets: weight of the joint weights a collapse joins (0: ignore skinning)")
@@ -526,6 +542,7 @@ int main(int argc, char** argv) {
   simplify->add_option("--texture-size", bake_settings.texture_size, "--texture bake: atlas width (its height: what the charts need, at most this)")->check(CLI::Range(16, 8192))->capture_default_str();
   simplify->add_option("--color-grid", bake_settings.color_grid, "--texture bake: colour grid N^3")->check(CLI::Range(8, 512))->capture_default_str();
   simplify->add_option("--texture-format", bake_settings.format, "--texture bake: atlas encoding, png | jpeg")->check(CLI::IsMember({"png", "jpeg"}))->capture_default_str();
+  simplify->add_flag("--no-normal-map", [&](int64_t) { bake_settings.normal_map = false; }, "--texture bake: colours only, no normal map of the original's shading");
   simplify->add_flag("--json", as_json, "Print one JSON object with every LOD");
 
   std::string bake_target;
@@ -536,6 +553,7 @@ int main(int argc, char** argv) {
   bake->add_option("--texture-size", bake_settings.texture_size, "Atlas width (its height: what the charts need, at most this)")->check(CLI::Range(16, 8192))->capture_default_str();
   bake->add_option("--color-grid", bake_settings.color_grid, "Colour grid N^3")->check(CLI::Range(8, 512))->capture_default_str();
   bake->add_option("--texture-format", bake_settings.format, "Atlas encoding, png | jpeg")->check(CLI::IsMember({"png", "jpeg"}))->capture_default_str();
+  bake->add_flag("--no-normal-map", [&](int64_t) { bake_settings.normal_map = false; }, "Colours only, no normal map of the original's shading");
   AddDracoFlags(bake, export_options);
   AddDracoFlags(simplify, export_options);
 

@@ -445,19 +445,31 @@ for a in "$DATA/ogre/jaiqua.obj" "$DATA/ogre/fish.obj" "$DATA/ogre/penguin.obj" 
   name=$(basename "$a"); name=${name%.*}
   "$LODSMITH" simplify "$a" -o "$OUT/bake/asset-$name.glb" --ratio 0.5,0.1 --texture bake --texture-size 256 > /dev/null 2>&1 && ok || bad "simplify --texture bake $a"
   for i in 1 2; do
-    "$LODSMITH" info --json "$OUT/bake/asset-$name-lod$i.glb" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["textures"]) == 1, j["textures"]' && ok || bad "$name lod$i is not textured"
+    "$LODSMITH" info --json "$OUT/bake/asset-$name-lod$i.glb" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["textures"]) == 2, j["textures"]' && ok || bad "$name lod$i is not textured (colours and normals)"
   done
 done
 # --texture-format jpeg: the baked atlas is embedded as JPEG (bake and sweep).
 "$LODSMITH" bake "$DATA/ogre/jaiqua.obj" "$OUT/bake/plain.glb" -o "$OUT/bake/baked-jpeg.glb" --texture-format jpeg > /dev/null 2>&1 && ok || bad "lodsmith bake --texture-format jpeg"
 "$LODSMITH" sweep "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/sweep-jpeg" --methods voxel --voxel-grid 64 --lods 0.25 --score-grid 96 --texture-format jpeg > /dev/null 2>&1 && ok || bad "sweep --texture-format jpeg"
 for f in "$OUT/bake/baked-jpeg.glb" "$OUT/bake/sweep-jpeg/lod1.glb"; do
-  glb_check "$f" 'assert [i["mimeType"] for i in j["images"]] == ["image/jpeg"], j["images"]' && ok || bad "$f: the baked atlas is not JPEG"
+  glb_check "$f" 'assert [i["mimeType"] for i in j["images"]] == ["image/jpeg"] * 2, j["images"]' && ok || bad "$f: the baked atlases are not JPEG"
 done
 for f in "$OUT/bake/voxel.glb" "$OUT/bake/baked.glb" "$OUT/bake/sweep/lod1.glb"; do
-  "$LODSMITH" info --json "$f" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["textures"]) == 1, j["textures"]' && ok || bad "$f is not textured"
+  "$LODSMITH" info --json "$f" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["textures"]) == 2, j["textures"]' && ok || bad "$f is not textured"
+  # The second is a normal map of the original's shading, in the tangent frame the LOD carries.
+  glb_check "$f" 'm = j["materials"][0]; assert "normalTexture" in m, m
+assert all("TANGENT" in p["attributes"] for me in j["meshes"] for p in me["primitives"]), j["meshes"]' && ok || bad "$f has no normal map or no tangents"
 done
-if node "$VALIDATE" "$OUT"/bake/*.glb "$OUT"/bake/sweep/*.glb "$OUT"/bake/sweep-jpeg/*.glb > "$OUT/validation.txt"; then ok; else bad "validator (bake):"; grep -v '"errors":0' "$OUT/validation.txt"; fi
+# --no-normal-map: colours only, no tangents (bake, simplify --texture bake, sweep).
+"$LODSMITH" bake "$DATA/ogre/jaiqua.obj" "$OUT/bake/plain.glb" -o "$OUT/bake/colours-only.glb" --texture-size 256 --no-normal-map > /dev/null 2>&1 && ok || bad "bake --no-normal-map"
+"$LODSMITH" simplify "$DATA/ogre/penguin.obj" -o "$OUT/bake/penguin-colours-only.glb" --ratio 0.5 --texture bake --texture-size 256 --no-normal-map > /dev/null 2>&1 && ok || bad "simplify --texture bake --no-normal-map"
+"$LODSMITH" sweep "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/sweep-colours-only" --methods voxel --voxel-grid 64 --lods 0.25 --score-grid 96 --texture-size 256 --no-normal-map > /dev/null 2>&1 && ok || bad "sweep --no-normal-map"
+for f in "$OUT/bake/colours-only.glb" "$OUT/bake/penguin-colours-only.glb" "$OUT/bake/sweep-colours-only/lod1.glb"; do
+  glb_check "$f" 'assert len(j["textures"]) == 1 and "normalTexture" not in j["materials"][0], j["materials"]
+assert not any("TANGENT" in p["attributes"] for me in j["meshes"] for p in me["primitives"]), j["meshes"]' && ok || bad "$f: --no-normal-map still has a normal map or tangents"
+done
+python3 -c 'import json,sys; assert json.load(open(sys.argv[1]))["spec"]["noNormalMap"] is True' "$OUT/bake/sweep-colours-only/report.json" && ok || bad "report.json does not record no_normal_map"
+if node "$VALIDATE" "$OUT"/bake/*.glb "$OUT"/bake/sweep/*.glb "$OUT"/bake/sweep-jpeg/*.glb "$OUT"/bake/sweep-colours-only/*.glb > "$OUT/validation.txt"; then ok; else bad "validator (bake):"; grep -v '"errors":0' "$OUT/validation.txt"; fi
 # Voxel and baked LODs are new surfaces without the original's normals: they get their own (a
 # viewer shades a primitive without NORMAL flat).
 for f in "$OUT/wuson_vox.glb" "$OUT/simplify/wuson-voxel.glb" "$OUT/bake/voxel.glb" "$OUT/bake/plain.glb" "$OUT/bake/baked.glb" "$OUT/bake/sweep/lod1.glb"; do

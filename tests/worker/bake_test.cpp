@@ -215,6 +215,156 @@ TEST(Bake, TheBakedMeshKeepsItsNormalsOrGetsSmoothOnesWithCreases) {
   }
 }
 
+// What a glTF renderer shows at points inside the baked mesh's triangles (a lattice of 15 per
+// triangle): the normal map's texel under the point (nearest) in the frame it interpolates
+// (T, B = cross(N, T) * w, N; each normalized), against `truth(point)`; or, with `use_map` false,
+// the interpolated NORMAL alone. Mean and largest angle in degrees.
+template <typename Truth>
+std::pair<double, double> ShadingError(const Scene& baked, bool use_map, Truth&& truth) {
+  const Primitive& p = baked.primitives.at(0);
+  const Image& map = baked.images.at(size_t(baked.textures.at(size_t(baked.materials.at(0).normal.texture)).image));
+  using D3 = std::array<double, 3>;
+  auto cross = [](const D3& a, const D3& b) { return D3{a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]}; };
+  auto unit = [](D3 a) {
+    const double l = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+    for (double& x : a) x /= l;
+    return a;
+  };
+  double sum = 0, worst = 0;
+  size_t count = 0;
+  for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
+    for (int i = 1; i <= 4; ++i)
+      for (int j = 1; i + j <= 5; ++j) {
+        const double w[3] = {1 - (i + j) / 6.0, i / 6.0, j / 6.0};
+        D3 q{0, 0, 0}, n{0, 0, 0}, tg{0, 0, 0}, b{0, 0, 0};
+        double u = 0, v = 0;
+        for (int c = 0; c < 3; ++c) {
+          const uint32_t id = p.indices[t + c];
+          const D3 nv{p.normals[id][0], p.normals[id][1], p.normals[id][2]}, tv{p.tangents[id][0], p.tangents[id][1], p.tangents[id][2]};
+          const D3 bv = cross(nv, tv);
+          for (int k = 0; k < 3; ++k) {
+            q[k] += w[c] * p.positions[id][k];
+            n[k] += w[c] * nv[k];
+            tg[k] += w[c] * tv[k];
+            b[k] += w[c] * bv[k] * p.tangents[id][3];
+          }
+          u += w[c] * p.uv0[id][0], v += w[c] * p.uv0[id][1];
+        }
+        n = unit(n), tg = unit(tg), b = unit(b);
+        D3 shown = n;
+        if (use_map) {
+          const int x = std::clamp(int(u * map.width), 0, map.width - 1), y = std::clamp(int(v * map.height), 0, map.height - 1);
+          const uint8_t* px = &map.pixels[(size_t(y) * map.width + x) * map.channels];
+          const double m[3] = {px[0] / 255.0 * 2 - 1, px[1] / 255.0 * 2 - 1, px[2] / 255.0 * 2 - 1};
+          for (int k = 0; k < 3; ++k) shown[k] = tg[k] * m[0] + b[k] * m[1] + n[k] * m[2];
+          shown = unit(shown);
+        }
+        const D3 want = unit(truth(q));
+        const double c = shown[0] * want[0] + shown[1] * want[1] + shown[2] * want[2];
+        const double angle = std::acos(std::clamp(c, -1.0, 1.0)) * 180 / M_PI;
+        sum += angle, worst = std::max(worst, angle);
+        ++count;
+      }
+  }
+  return {sum / double(std::max<size_t>(count, 1)), worst};
+}
+
+TEST(Bake, ANormalMapGivesALowPolyMeshItsOriginalsShading) {
+  // A corrugated sheet, z = A sin(2 pi x / L) (L a quarter of its width, slopes up to 27 degrees),
+  // baked onto a flat square of two triangles: the square's own normal is +z everywhere, the
+  // map must bring back the ridges' normals (-h'(x), 0, 1).
+  const double A = 0.02, L = 0.25;
+  Primitive sheet = test::FlatGrid(200);
+  for (Vec3& q : sheet.positions) q[2] = float(A * std::sin(2 * M_PI * q[0] / L));
+  for (const Vec3& q : sheet.positions)
+    sheet.normals.push_back({float(-A * 2 * M_PI / L * std::cos(2 * M_PI * q[0] / L)), 0, 1});
+  for (Vec3& n : sheet.normals) {
+    const float l = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    for (float& x : n) x /= l;
+  }
+  const Scene original = test::SceneOf(sheet);
+  auto colors = BuildColorGrid(original);
+  auto normals = BuildNormalGrid(original);
+  ASSERT_TRUE(colors.ok() && normals.ok());
+  const Primitive square = test::FlatGrid(1);
+  BakeOptions bo;
+  bo.texture_size = 256;
+  auto baked = BakeTexture(test::SceneOf(square), *colors, bo, nullptr, &*normals);
+  ASSERT_TRUE(baked.ok()) << baked.status().message();
+  ASSERT_EQ(baked->images.size(), 2u);
+  ASSERT_EQ(baked->materials[0].normal.texture, 1);
+  const Primitive& bp = baked->primitives[0];
+  ASSERT_EQ(bp.tangents.size(), bp.positions.size());
+  auto truth = [&](const std::array<double, 3>& q) {
+    return std::array<double, 3>{-A * 2 * M_PI / L * std::cos(2 * M_PI * q[0] / L), 0, 1};
+  };
+  const auto [flat_mean, flat_worst] = ShadingError(*baked, false, truth);
+  const auto [mapped_mean, mapped_worst] = ShadingError(*baked, true, truth);
+  std::printf("corrugated sheet on a square: shading error mean %.2f max %.2f deg without the map, %.2f / %.2f with it\n", flat_mean,
+              flat_worst, mapped_mean, mapped_worst);
+  // (What is left is the grid's: a point of the square reads the original's voxels nearest to
+  // it, which on a slope lie a little off to the side: about 3 degrees.)
+  EXPECT_GT(flat_mean, 15.0);
+  EXPECT_LT(mapped_mean, 0.25 * flat_mean);
+  EXPECT_LT(mapped_worst, 8.0);
+
+  // A sphere's coarse LOD (a UV sphere of 8 x 16, smooth normals made by the bake): many charts,
+  // turned and mirrored by the packer, every one must shade radially.
+  Primitive fine = PrimitiveFromMesh(test::Sphere({0, 0, 0}, 1, 64, 128), "fine");
+  for (const Vec3& q : fine.positions) {
+    const float l = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]);
+    fine.normals.push_back({q[0] / l, q[1] / l, q[2] / l});
+  }
+  auto sphere_colors = BuildColorGrid(test::SceneOf(fine));
+  auto sphere_normals = BuildNormalGrid(test::SceneOf(fine));
+  ASSERT_TRUE(sphere_colors.ok() && sphere_normals.ok());
+  BakeStats stats;
+  auto coarse = BakeTexture(test::SceneOf(PrimitiveFromMesh(test::Sphere({0, 0, 0}, 1, 8, 16), "coarse")), *sphere_colors, bo, &stats,
+                            &*sphere_normals);
+  ASSERT_TRUE(coarse.ok()) << coarse.status().message();
+  auto radial = [](const std::array<double, 3>& q) { return q; };
+  const auto [smooth_mean, smooth_worst] = ShadingError(*coarse, false, radial);
+  const auto [sphere_mean, sphere_worst] = ShadingError(*coarse, true, radial);
+  std::printf("sphere 8 x 16 (%zu charts): shading error mean %.2f max %.2f deg from its normals, %.2f / %.2f with the map\n",
+              stats.charts, smooth_mean, smooth_worst, sphere_mean, sphere_worst);
+  // (8-bit texels are about half a degree apart.)
+  EXPECT_GT(stats.charts, 1u);
+  EXPECT_LT(sphere_mean, smooth_mean);
+  EXPECT_LT(sphere_worst, 3.0);
+  // Every tangent is unit, perpendicular to its normal, with w = +-1, and follows glTF's
+  // convention for normal textures (+x right, +y up the image): xyz along increasing u, and the
+  // bitangent cross(normal, xyz) * w against increasing v (glTF's v runs down), on every chart
+  // however the packer turned or mirrored it, so the map reads right in a tool that shows it or
+  // re-derives the frame.
+  const Primitive& cp = coarse->primitives[0];
+  for (size_t v = 0; v < cp.tangents.size(); ++v) {
+    const Vec4& t = cp.tangents[v];
+    const Vec3& n = cp.normals[v];
+    EXPECT_NEAR(t[0] * t[0] + t[1] * t[1] + t[2] * t[2], 1.0, 1e-5);
+    EXPECT_NEAR(t[0] * n[0] + t[1] * n[1] + t[2] * n[2], 0.0, 1e-5);
+    EXPECT_EQ(std::fabs(t[3]), 1.0f);
+  }
+  int mirrored = 0;
+  for (size_t t = 0; t + 2 < cp.indices.size(); t += 3) {
+    const uint32_t i0 = cp.indices[t], i1 = cp.indices[t + 1], i2 = cp.indices[t + 2];
+    double e1[3], e2[3];
+    for (int k = 0; k < 3; ++k) e1[k] = cp.positions[i1][k] - cp.positions[i0][k], e2[k] = cp.positions[i2][k] - cp.positions[i0][k];
+    const double s1 = cp.uv0[i1][0] - cp.uv0[i0][0], s2 = cp.uv0[i2][0] - cp.uv0[i0][0];
+    const double t1 = cp.uv0[i1][1] - cp.uv0[i0][1], t2 = cp.uv0[i2][1] - cp.uv0[i0][1];
+    const double det = s1 * t2 - s2 * t1;
+    if (std::fabs(det) < 1e-12) continue;
+    double du[3], dv[3];
+    for (int k = 0; k < 3; ++k) du[k] = (t2 * e1[k] - t1 * e2[k]) / det, dv[k] = (s1 * e2[k] - s2 * e1[k]) / det;
+    const Vec4& tg = cp.tangents[i0];
+    const Vec3& n = cp.normals[i0];
+    const double b[3] = {(n[1] * tg[2] - n[2] * tg[1]) * tg[3], (n[2] * tg[0] - n[0] * tg[2]) * tg[3], (n[0] * tg[1] - n[1] * tg[0]) * tg[3]};
+    EXPECT_GT(tg[0] * du[0] + tg[1] * du[1] + tg[2] * du[2], 0) << "triangle " << t / 3;
+    EXPECT_LT(b[0] * dv[0] + b[1] * dv[1] + b[2] * dv[2], 0) << "triangle " << t / 3;
+    mirrored += tg[3] < 0;
+  }
+  std::printf("%d of %zu triangles on mirrored charts\n", mirrored, cp.indices.size() / 3);
+}
+
 TEST(Bake, RealTexturedAssetsBakeAfter50And10PercentSimplification) {
   // Every textured asset the tests have: the OGRE models, the assimp OBJ with map_Kd, BoxTextured.
   const std::vector<std::string> assets = {test::Data("ogre/jaiqua.obj"), test::Data("ogre/fish.obj"),

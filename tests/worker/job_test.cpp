@@ -277,9 +277,10 @@ TEST(SweepJob, TextureFormatIsValidatedAndJpegEmbedsTheAtlasAsJpeg) {
   spec.add_lods()->set_ratio(0.02);
   spec.set_score_grid(64);
   spec.set_texture_size(128);
-  std::map<std::string, std::string> files[2];
-  for (int jpeg = 0; jpeg < 2; ++jpeg) {
+  std::map<std::string, std::string> files[3];
+  for (int jpeg = 0; jpeg < 3; ++jpeg) {
     if (jpeg) spec.set_texture_format(v1::TEXTURE_JPEG);
+    if (jpeg == 2) spec.set_no_normal_map(true);  // the third run: colours only
     // (SweepJob::Create applies the defaults and validates.)
     auto job = SweepJob::Create(kJaiqua, spec, {});
     ASSERT_TRUE(job.ok()) << job.status().message();
@@ -296,6 +297,22 @@ TEST(SweepJob, TextureFormatIsValidatedAndJpegEmbedsTheAtlasAsJpeg) {
   EXPECT_EQ(mime_of(files[0].at("lod1.glb")), "image/png");
   EXPECT_EQ(mime_of(files[1].at("lod1.glb")), "image/jpeg");
   EXPECT_LT(files[1].at("lod1.glb").size(), files[0].at("lod1.glb").size());
+  // The baked voxel LOD has a normal map on its atlas UVs (both images in the asked format) and
+  // the tangents it is expressed in; no_normal_map leaves both out.
+  auto json_of = [](const std::string& glb) {
+    uint32_t n = 0;
+    std::memcpy(&n, glb.data() + 12, 4);
+    return nlohmann::json::parse(glb.substr(20, n));
+  };
+  for (int run = 0; run < 3; ++run) {
+    const nlohmann::json j = json_of(files[run].at("lod1.glb"));
+    const nlohmann::json& attributes = j["meshes"][0]["primitives"][0]["attributes"];
+    EXPECT_TRUE(attributes.contains("NORMAL")) << run;
+    EXPECT_EQ(j["images"].size(), run == 2 ? 1u : 2u) << run;
+    EXPECT_EQ(j["materials"][0].contains("normalTexture"), run != 2) << run;
+    EXPECT_EQ(attributes.contains("TANGENT"), run != 2) << run;
+    for (const auto& img : j["images"]) EXPECT_EQ(img["mimeType"], run ? "image/jpeg" : "image/png") << run;
+  }
 }
 
 // A UV sphere (radius 1, 24 x 48) with material 0 and a 4 x 4 texture 0 of `texel`'s colour
@@ -396,7 +413,9 @@ TEST(SweepJob, TangentsReachTheLods) {
   for (size_t i = 0; i < lod.positions.size(); ++i) {
     const Vec3& q = lod.positions[i];
     const double len = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]), r = std::hypot(q[0], q[1]);
-    if (std::abs(q[2]) / len < 0.8) EXPECT_GT((lod.tangents[i][0] * -q[1] + lod.tangents[i][1] * q[0]) / r, 0.9) << i;
+    if (std::abs(q[2]) / len < 0.8) {
+      EXPECT_GT((lod.tangents[i][0] * -q[1] + lod.tangents[i][1] * q[0]) / r, 0.9) << i;
+    }
     EXPECT_EQ(lod.tangents[i][3], 1.0f);
   }
 }

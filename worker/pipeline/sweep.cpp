@@ -589,13 +589,17 @@ StatusOr<SweepResult> SweepMerger::Finish() {
     co.threads = spec.threads;
     co.cancelled = spec.cancelled;
     ASSIGN_OR_RETURN(ColorGrid grid, BuildColorGrid(context_.original(), co));
+    std::optional<ColorGrid> normals;
+    if (spec.normal_map) {
+      ASSIGN_OR_RETURN(normals, BuildNormalGrid(context_.original(), co));
+    }
     BakeOptions bo;
     bo.texture_size = spec.texture_size;
     bo.threads = spec.threads;
     bo.cancelled = spec.cancelled;
     for (SweepSelected& s : result.selected) {
       if (!bake_all && textured[s.lod]) continue;
-      ASSIGN_OR_RETURN(Scene baked, BakeTexture(s.scene, grid, bo));  // reads the geometry only
+      ASSIGN_OR_RETURN(Scene baked, BakeTexture(s.scene, grid, bo, nullptr, normals ? &*normals : nullptr));  // reads the geometry only
       TransferSkin(s.scene, baked);  // the same influences at the same positions
       s.scene = std::move(baked);
     }

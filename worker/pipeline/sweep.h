@@ -58,6 +58,7 @@ struct SweepSpecPlain {
   SweepTexture texture = SweepTexture::kAuto;
   int texture_size = 1024;  // kBake: atlas width = height
   int color_grid = 128;     // kBake: colour grid N^3
+  bool normal_map = true;   // baked LODs also get a normal map of the original's shading normals
   // Adaptive search: rank the settings by a cheap first pass (LOD targets only, scoring grid / 4)
   // and run the full pass only for the best `adaptive_keep` settings of each budget.
   bool adaptive = false;

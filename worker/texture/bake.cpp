@@ -946,7 +946,53 @@ StatusOr<Atlas> PackAtlas(const Topology& topo, const std::vector<Chart>& charts
 
 }  // namespace
 
-StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const BakeOptions& o, BakeStats* stats) {
+// Per-vertex tangents of a baked mesh from its atlas coordinates (texel units, v down): xyz the
+// direction of increasing u, w such that cross(normal, xyz) * w runs up the image (decreasing v),
+// the convention of glTF normal textures (+y up). Triangle directions are summed weighted by area.
+std::vector<Vec4> AtlasTangents(const Primitive& p, const std::vector<D2>& texel) {
+  const size_t nv = p.positions.size();
+  std::vector<D3> du(nv, D3{0, 0, 0}), dv(nv, D3{0, 0, 0});
+  for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
+    const uint32_t i0 = p.indices[t], i1 = p.indices[t + 1], i2 = p.indices[t + 2];
+    const D3 a = ToD3(p.positions[i0]), e1 = Sub(ToD3(p.positions[i1]), a), e2 = Sub(ToD3(p.positions[i2]), a);
+    const double s1 = texel[i1][0] - texel[i0][0], s2 = texel[i2][0] - texel[i0][0];
+    const double t1 = texel[i1][1] - texel[i0][1], t2 = texel[i2][1] - texel[i0][1];
+    const double det = s1 * t2 - s2 * t1;
+    const double area = 0.5 * std::sqrt(Dot(Cross(e1, e2), Cross(e1, e2)));
+    if (det == 0 || !(area > 0)) continue;
+    D3 u, v;
+    for (int k = 0; k < 3; ++k) u[k] = (t2 * e1[k] - t1 * e2[k]) / det, v[k] = (s1 * e2[k] - s2 * e1[k]) / det;
+    u = Normalized(u, D3{0, 0, 0}), v = Normalized(v, D3{0, 0, 0});
+    for (uint32_t i : {i0, i1, i2})
+      for (int k = 0; k < 3; ++k) du[i][k] += area * u[k], dv[i][k] += area * v[k];
+  }
+  std::vector<Vec4> out(nv);
+  for (size_t i = 0; i < nv; ++i) {
+    const D3 n = ToD3(p.normals[i]);
+    const float w = Dot(Cross(n, du[i]), dv[i]) > 0 ? -1.0f : 1.0f;
+    out[i] = OrthonormalTangent(p.normals[i], {float(du[i][0]), float(du[i][1]), float(du[i][2]), w});
+  }
+  return out;
+}
+
+// The tangent-space normal a texel stores so that a renderer, which builds
+// normalize(T * x + B * y + N * z) from the interpolated frame, shows `target`: the frame's inverse
+// applied to it, unit, kept in front of the surface (z >= 0.05).
+D3 TangentSpaceNormal(const D3& t, const D3& b, const D3& n, const D3& target) {
+  // Solve [t b n] x = target by Cramer's rule; an orthonormal frame makes it three dot products.
+  const double det = Dot(t, Cross(b, n));
+  D3 x{0, 0, 1};
+  if (std::fabs(det) > 1e-12) x = {Dot(target, Cross(b, n)) / det, Dot(t, Cross(target, n)) / det, Dot(t, Cross(b, target)) / det};
+  x = Normalized(x, D3{0, 0, 1});
+  if (x[2] < 0.05) {
+    x[2] = 0.05;
+    x = Normalized(x, D3{0, 0, 1});
+  }
+  return x;
+}
+
+StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const BakeOptions& o, BakeStats* stats,
+                            const ColorGrid* normal_grid) {
   if (o.texture_size < 16 || o.texture_size > 8192) return InvalidArgument("texture size " + std::to_string(o.texture_size) + " is outside 16..8192");
   if (o.gutter < 1 || o.gutter > 64 || o.dilate < 0 || o.dilate > 64) return InvalidArgument("gutter must be 1..64 and dilate 0..64 texels");
   if (!(o.chart_angle_degrees > 0 && o.chart_angle_degrees < 90)) return InvalidArgument("chart angle must be in (0, 90) degrees");
@@ -1038,6 +1084,13 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
       p.indices.push_back(it->second);
     }
   }
+  // With a normal grid: tangents from the atlas, and a normal map beside the colours.
+  if (normal_grid) p.tangents = AtlasTangents(p, texel);
+  std::vector<D3> bitangent(normal_grid ? p.positions.size() : 0);
+  for (size_t v = 0; v < bitangent.size(); ++v) {  // what a vertex shader passes on: cross(N, T) * w
+    const D3 b = Cross(ToD3(p.normals[v]), D3{p.tangents[v][0], p.tangents[v][1], p.tangents[v][2]});
+    for (int k = 0; k < 3; ++k) bitangent[v][k] = b[k] * p.tangents[v][3];
+  }
   // Bake: every covered texel takes the colour grid's trilinear colour at its 3D point. Rows are
   // split in bands, each band rasterizing the triangles that reach it in triangle order, so the
   // bytes do not depend on the thread count.
@@ -1047,6 +1100,16 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
   img.height = SH;
   img.channels = 4;
   img.pixels.assign(size_t(S) * SH * 4, 0);
+  Image nmap;
+  if (normal_grid) {
+    nmap.name = "baked_normal";
+    nmap.width = S;
+    nmap.height = SH;
+    nmap.channels = 3;
+    // Texels no chart covers (past the dilation) hold the flat normal, so mipmaps fade to flat.
+    nmap.pixels.resize(size_t(S) * SH * 3);
+    for (size_t i = 0; i < nmap.pixels.size(); i += 3) nmap.pixels[i] = 128, nmap.pixels[i + 1] = 128, nmap.pixels[i + 2] = 255;
+  }
   std::vector<uint8_t> covered(size_t(S) * SH, 0);
   constexpr int kBand = 32;
   const int bands = (SH + kBand - 1) / kBand;
@@ -1069,6 +1132,25 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
                         for (int k = 0; k < 3; ++k) px[k] = uint8_t(std::lround(LinearToSrgb(col[k]) * 255));
                         px[3] = uint8_t(std::lround(std::clamp(col[3], 0.0f, 1.0f) * 255));
                         covered[size_t(y) * S + x] = 1;
+                        if (!normal_grid) return;
+                        // The frame a renderer interpolates, and the original's normal here; a
+                        // short grid normal (opposite sides in one voxel) is unknown: flat (0, 0, 1).
+                        D3 tn{0, 0, 0}, bn{0, 0, 0}, nn{0, 0, 0};
+                        const double w[3] = {w0, w1, w2};
+                        const uint32_t id[3] = {i0, i1, i2};
+                        for (int c = 0; c < 3; ++c)
+                          for (int k = 0; k < 3; ++k) {
+                            tn[k] += w[c] * p.tangents[id[c]][k];
+                            bn[k] += w[c] * bitangent[id[c]][k];
+                            nn[k] += w[c] * p.normals[id[c]][k];
+                          }
+                        tn = Normalized(tn, D3{1, 0, 0}), bn = Normalized(bn, D3{0, 1, 0}), nn = Normalized(nn, D3{0, 0, 1});
+                        const auto gn = normal_grid->Sample(q);
+                        D3 target{gn[0], gn[1], gn[2]};
+                        const double len = std::sqrt(Dot(target, target));
+                        const D3 ts = len > 0.5 ? TangentSpaceNormal(tn, bn, nn, Normalized(target, nn)) : D3{0, 0, 1};
+                        uint8_t* nx = &nmap.pixels[(size_t(y) * S + x) * 3];
+                        for (int k = 0; k < 3; ++k) nx[k] = uint8_t(std::lround(std::clamp(ts[k] * 0.5 + 0.5, 0.0, 1.0) * 255));
                       });
       }
   });
@@ -1094,6 +1176,16 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
           uint8_t* out_px = &img.pixels[(size_t(y) * S + x) * 4];
           for (int k = 0; k < 4; ++k) out_px[k] = uint8_t(sum[k] / cnt);
           next[size_t(y) * S + x] = 1;
+          if (!normal_grid) continue;
+          int nsum[3] = {0, 0, 0};
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const int nx = x + dx, ny = y + dy;
+              if (nx < 0 || ny < 0 || nx >= S || ny >= SH || !covered[size_t(ny) * S + nx]) continue;
+              const uint8_t* q = &nmap.pixels[(size_t(ny) * S + nx) * 3];
+              for (int k = 0; k < 3; ++k) nsum[k] += q[k];
+            }
+          for (int k = 0; k < 3; ++k) nmap.pixels[(size_t(y) * S + x) * 3 + k] = uint8_t(nsum[k] / cnt);
         }
     });
     covered.swap(next);
@@ -1107,6 +1199,11 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
   Material mat;
   mat.name = "baked";
   mat.base_color.texture = 0;
+  if (normal_grid) {
+    out.images.push_back(std::move(nmap));
+    out.textures.push_back({1, 0});
+    mat.normal.texture = 1;
+  }
   mat.metallic_factor = 0;
   mat.roughness_factor = 1;
   out.materials.push_back(mat);

@@ -20,9 +20,11 @@
 //    the atlas is `texture_size` wide and only as tall as the packing needs;
 //  - bake: every texel covered by a triangle takes the colour grid's trilinear colour at its 3D
 //    point; colours are then dilated `dilate` texels into the gutters so mipmaps do not bleed.
+//  - normal map (optional): the original's shading normals from a second grid, expressed in the
+//    tangent frame the atlas gives each vertex.
 // Output: the mesh with a new TEXCOORD_0 (vertices split only on chart borders and where its
 // normals split), its NORMALs (made with WithVertexNormals where it has none) and one base
-// colour texture in a fresh material.
+// colour texture (and a normal texture) in a fresh material.
 #pragma once
 
 #include <functional>
@@ -54,8 +56,11 @@ struct BakeStats {
 };
 
 // `mesh`'s geometry (positions, triangles and normals; its other attributes and materials are
-// ignored and replaced) baked from `colors`.
+// ignored and replaced) baked from `colors`. With `normals` (BuildNormalGrid of the original), a
+// tangent-space normal map too: the mesh gets TANGENTs from the atlas (xyz along +u, w so that
+// cross(normal, xyz) * w runs up the image, glTF's +y) and the material a normal texture holding
+// the original's shading normal in that frame, so a low-poly LOD shades like its original.
 StatusOr<Scene> BakeTexture(const Scene& mesh, const ColorGrid& colors, const BakeOptions& options = {},
-                            BakeStats* stats = nullptr);
+                            BakeStats* stats = nullptr, const ColorGrid* normals = nullptr);
 
 }  // namespace lodsmith

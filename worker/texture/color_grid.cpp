@@ -36,7 +36,9 @@ BaseColorSource BaseColorOf(const Scene& scene, const Primitive& prim) {
   return src;
 }
 
-std::array<float, 4> SampleBaseColor(const Image& img, const Sampler& s, float u, float v) {
+std::array<float, 4> SampleBaseColor(const Image& img, const Sampler& s, float u, float v) { return SampleTexture(img, s, u, v, true); }
+
+std::array<float, 4> SampleTexture(const Image& img, const Sampler& s, float u, float v, bool srgb) {
   if (img.width <= 0 || img.height <= 0 || img.channels <= 0 ||
       img.pixels.size() < size_t(img.width) * img.height * img.channels || !std::isfinite(u) || !std::isfinite(v))
     return {1, 1, 1, 1};
@@ -58,11 +60,12 @@ std::array<float, 4> SampleBaseColor(const Image& img, const Sampler& s, float u
       const float w = (dx ? tx : 1 - tx) * (dy ? ty : 1 - ty);
       const uint8_t* p = &img.pixels[(size_t(y) * img.width + x) * img.channels];
       std::array<float, 4> c{1, 1, 1, 1};
+      auto decode = [srgb](uint8_t b) { return srgb ? SrgbToLinear(b / 255.0f) : b / 255.0f; };
       if (img.channels >= 3) {
-        for (int k = 0; k < 3; ++k) c[k] = SrgbToLinear(p[k] / 255.0f);
+        for (int k = 0; k < 3; ++k) c[k] = decode(p[k]);
         if (img.channels >= 4) c[3] = p[3] / 255.0f;
       } else {
-        c[0] = c[1] = c[2] = SrgbToLinear(p[0] / 255.0f);
+        c[0] = c[1] = c[2] = decode(p[0]);
         if (img.channels == 2) c[3] = p[1] / 255.0f;
       }
       for (int k = 0; k < 4; ++k) out[k] += w * c[k];
@@ -93,11 +96,16 @@ std::array<float, 4> ColorGrid::Sample(const Vec3& p) const {
   return out;
 }
 
-StatusOr<ColorGrid> BuildColorGrid(const Scene& scene, const ColorGridOptions& options) {
-  if (options.grid < 8 || options.grid > 512) return InvalidArgument("color grid " + std::to_string(options.grid) + " is outside 8..512");
+namespace {
+
+// The grid both builders fill: `make(primitive)` gives the primitive's sampler, called as
+// sample(first index of the triangle, its three vertex ids, w0, w1, w2) for every lattice point.
+template <typename MakeSampler>
+StatusOr<ColorGrid> AccumulateGrid(const Scene& scene, const ColorGridOptions& options, const std::string& what, MakeSampler&& make) {
+  if (options.grid < 8 || options.grid > 512) return InvalidArgument(what + " " + std::to_string(options.grid) + " is outside 8..512");
   std::vector<Vec3> all;
   for (const Primitive& p : scene.primitives) all.insert(all.end(), p.positions.begin(), p.positions.end());
-  if (all.empty()) return InvalidArgument("color grid: the scene has no vertices");
+  if (all.empty()) return InvalidArgument(what + ": the scene has no vertices");
   ASSIGN_OR_RETURN(VoxelGrid grid, MakeGrid(BoundsOf(all), options.grid));
   const int n = grid.n;
   const size_t total = size_t(n) * n * n;
@@ -108,13 +116,8 @@ StatusOr<ColorGrid> BuildColorGrid(const Scene& scene, const ColorGridOptions& o
   std::vector<std::array<float, 5>> acc;
   const double step = 0.5 * grid.voxel_size;
   for (const Primitive& prim : scene.primitives) {
-    if (options.cancelled && options.cancelled()) return Cancelled("color grid cancelled");
-    const BaseColorSource src = BaseColorOf(scene, prim);
-    const Material* mat = src.material;
-    const Image* img = src.image;
-    const Sampler& sampler = src.sampler;
-    const bool uv = img && prim.uv0.size() == prim.positions.size();
-    const bool vc = prim.colors.size() == prim.positions.size();
+    if (options.cancelled && options.cancelled()) return Cancelled(what + " cancelled");
+    auto sample = make(prim);
     for (size_t t = 0; t + 2 < prim.indices.size(); t += 3) {
       const uint32_t id[3] = {prim.indices[t], prim.indices[t + 1], prim.indices[t + 2]};
       if (id[0] >= prim.positions.size() || id[1] >= prim.positions.size() || id[2] >= prim.positions.size()) continue;
@@ -132,17 +135,7 @@ StatusOr<ColorGrid> BuildColorGrid(const Scene& scene, const ColorGridOptions& o
           const float w1 = float(i) / m, w2 = float(j) / m, w0 = 1 - w1 - w2;
           Vec3 p;
           for (int k = 0; k < 3; ++k) p[k] = w0 * a[k] + w1 * b[k] + w2 * c[k];
-          std::array<float, 4> col{1, 1, 1, 1};
-          if (mat)
-            for (int k = 0; k < 4; ++k) col[k] = mat->base_color_factor[k];
-          if (uv) {
-            const float u = w0 * prim.uv0[id[0]][0] + w1 * prim.uv0[id[1]][0] + w2 * prim.uv0[id[2]][0];
-            const float v = w0 * prim.uv0[id[0]][1] + w1 * prim.uv0[id[1]][1] + w2 * prim.uv0[id[2]][1];
-            const auto tc = SampleBaseColor(*img, sampler, u, v);
-            for (int k = 0; k < 4; ++k) col[k] *= tc[k];
-          }
-          if (vc)
-            for (int k = 0; k < 4; ++k) col[k] *= w0 * prim.colors[id[0]][k] + w1 * prim.colors[id[1]][k] + w2 * prim.colors[id[2]][k];
+          const std::array<float, 4> col = sample(t, id, w0, w1, w2);
           int v3[3];
           for (int k = 0; k < 3; ++k) v3[k] = std::clamp(int((p[k] - grid.origin[k]) / grid.voxel_size), 0, n - 1);
           uint32_t& sl = slot_of[(size_t(v3[2]) * n + v3[1]) * n + v3[0]];
@@ -153,7 +146,7 @@ StatusOr<ColorGrid> BuildColorGrid(const Scene& scene, const ColorGridOptions& o
         }
     }
   }
-  if (acc.empty()) return InvalidArgument("color grid: no surface sample landed in the grid");
+  if (acc.empty()) return InvalidArgument(what + ": no surface sample landed in the grid");
   BitVolume colored(n);
   for (int z = 0; z < n; ++z)
     for (int y = 0; y < n; ++y)
@@ -175,6 +168,126 @@ StatusOr<ColorGrid> BuildColorGrid(const Scene& scene, const ColorGridOptions& o
   });
   out.slot = std::move(df.nearest);
   return out;
+}
+
+using D3 = std::array<double, 3>;
+D3 Cross(const D3& a, const D3& b) { return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]}; }
+double Dot(const D3& a, const D3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+bool Normalize(D3& v) {
+  const double len = std::sqrt(Dot(v, v));
+  if (!(len > 1e-30) || !std::isfinite(len)) return false;
+  for (double& x : v) x /= len;
+  return true;
+}
+
+}  // namespace
+
+StatusOr<ColorGrid> BuildColorGrid(const Scene& scene, const ColorGridOptions& options) {
+  return AccumulateGrid(scene, options, "color grid", [&](const Primitive& prim) {
+    const BaseColorSource src = BaseColorOf(scene, prim);
+    const bool uv = src.image && prim.uv0.size() == prim.positions.size();
+    const bool vc = prim.colors.size() == prim.positions.size();
+    return [&prim, src, uv, vc](size_t, const uint32_t* id, float w0, float w1, float w2) {
+      std::array<float, 4> col{1, 1, 1, 1};
+      if (src.material)
+        for (int k = 0; k < 4; ++k) col[k] = src.material->base_color_factor[k];
+      if (uv) {
+        const float u = w0 * prim.uv0[id[0]][0] + w1 * prim.uv0[id[1]][0] + w2 * prim.uv0[id[2]][0];
+        const float v = w0 * prim.uv0[id[0]][1] + w1 * prim.uv0[id[1]][1] + w2 * prim.uv0[id[2]][1];
+        const auto tc = SampleBaseColor(*src.image, src.sampler, u, v);
+        for (int k = 0; k < 4; ++k) col[k] *= tc[k];
+      }
+      if (vc)
+        for (int k = 0; k < 4; ++k) col[k] *= w0 * prim.colors[id[0]][k] + w1 * prim.colors[id[1]][k] + w2 * prim.colors[id[2]][k];
+      return col;
+    };
+  });
+}
+
+StatusOr<ColorGrid> BuildNormalGrid(const Scene& scene, const ColorGridOptions& options) {
+  return AccumulateGrid(scene, options, "normal grid", [&](const Primitive& prim) {
+    const size_t nv = prim.positions.size();
+    const bool smooth = prim.normals.size() == nv;
+    // The material's normal map, when it is decoded and the primitive has its UV set.
+    const Image* map = nullptr;
+    Sampler sampler;
+    float scale = 1;
+    const std::vector<Vec2>* uvs = nullptr;
+    if (smooth && prim.material >= 0 && prim.material < int(scene.materials.size())) {
+      const TextureRef& ref = scene.materials[prim.material].normal;
+      const std::vector<Vec2>& set = ref.uv_set == 1 ? prim.uv1 : prim.uv0;
+      if (ref.texture >= 0 && ref.texture < int(scene.textures.size()) && set.size() == nv) {
+        const Texture& tex = scene.textures[ref.texture];
+        if (tex.image >= 0 && tex.image < int(scene.images.size()) && !scene.images[tex.image].pixels.empty()) {
+          map = &scene.images[tex.image];
+          if (tex.sampler >= 0 && tex.sampler < int(scene.samplers.size())) sampler = scene.samplers[tex.sampler];
+          scale = ref.scale;
+          uvs = &set;
+        }
+      }
+    }
+    const bool tangents = prim.tangents.size() == nv;
+    // Per triangle (cached for the lattice of the current one): the face normal, and without
+    // TANGENT the direction of increasing u and the handedness (what a renderer derives).
+    struct Frame {
+      size_t t = SIZE_MAX;
+      D3 face{0, 0, 1}, du{1, 0, 0};
+      double sign = 1;
+    };
+    return [&prim, map, sampler, scale, uvs, smooth, tangents, frame = Frame{}](size_t t, const uint32_t* id, float w0, float w1,
+                                                                              float w2) mutable {
+      const float w[3] = {w0, w1, w2};
+      if (frame.t != t) {
+        frame.t = t;
+        const Vec3 &a = prim.positions[id[0]], &b = prim.positions[id[1]], &c = prim.positions[id[2]];
+        const D3 e1{double(b[0]) - a[0], double(b[1]) - a[1], double(b[2]) - a[2]}, e2{double(c[0]) - a[0], double(c[1]) - a[1], double(c[2]) - a[2]};
+        frame.face = Cross(e1, e2);
+        if (!Normalize(frame.face)) frame.face = {0, 0, 0};
+        if (map && !tangents) {
+          const Vec2 &ta = (*uvs)[id[0]], &tb = (*uvs)[id[1]], &tc = (*uvs)[id[2]];
+          const double s1 = tb[0] - ta[0], s2 = tc[0] - ta[0], t1 = tb[1] - ta[1], t2 = tc[1] - ta[1];
+          const double det = s1 * t2 - s2 * t1;
+          D3 du{0, 0, 0}, dv{0, 0, 0};
+          if (det != 0)
+            for (int k = 0; k < 3; ++k) du[k] = (t2 * e1[k] - t1 * e2[k]) / det, dv[k] = (s1 * e2[k] - s2 * e1[k]) / det;
+          frame.du = du;
+          // glTF's v runs down the image and a normal map's +y up it: the bitangent is -dP/dv.
+          frame.sign = Dot(Cross(frame.face, du), dv) > 0 ? -1 : 1;
+        }
+      }
+      D3 n = frame.face;
+      if (smooth) {
+        n = {0, 0, 0};
+        for (int v = 0; v < 3; ++v)
+          for (int k = 0; k < 3; ++k) n[k] += w[v] * prim.normals[id[v]][k];
+        if (!Normalize(n)) n = frame.face;
+      }
+      if (map) {
+        D3 tan{0, 0, 0};
+        double sign = frame.sign;
+        if (tangents) {
+          for (int v = 0; v < 3; ++v)
+            for (int k = 0; k < 3; ++k) tan[k] += w[v] * prim.tangents[id[v]][k];
+          sign = prim.tangents[id[0]][3] < 0 ? -1 : 1;
+        } else {
+          tan = frame.du;
+        }
+        const double along = Dot(tan, n);
+        for (int k = 0; k < 3; ++k) tan[k] -= along * n[k];
+        if (Normalize(tan)) {
+          D3 bit = Cross(n, tan);
+          for (double& x : bit) x *= sign;
+          float u = 0, v = 0;
+          for (int i = 0; i < 3; ++i) u += w[i] * (*uvs)[id[i]][0], v += w[i] * (*uvs)[id[i]][1];
+          const auto texel = SampleTexture(*map, sampler, u, v, false);
+          const double x = (2 * texel[0] - 1) * scale, y = (2 * texel[1] - 1) * scale, z = 2 * texel[2] - 1;
+          D3 m{x * tan[0] + y * bit[0] + z * n[0], x * tan[1] + y * bit[1] + z * n[1], x * tan[2] + y * bit[2] + z * n[2]};
+          if (Normalize(m)) n = m;
+        }
+      }
+      return std::array<float, 4>{float(n[0]), float(n[1]), float(n[2]), 1.0f};
+    };
+  });
 }
 
 }  // namespace lodsmith
