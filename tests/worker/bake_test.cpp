@@ -365,6 +365,83 @@ TEST(Bake, ANormalMapGivesALowPolyMeshItsOriginalsShading) {
   std::printf("%d of %zu triangles on mirrored charts\n", mirrored, cp.indices.size() / 3);
 }
 
+// The point of triangle abc nearest to p (Ericson, Real-Time Collision Detection 5.1.5) as
+// barycentric weights.
+std::array<double, 3> NearestOnTriangle(const std::array<double, 3>& p, const Vec3& a3, const Vec3& b3, const Vec3& c3) {
+  using D3 = std::array<double, 3>;
+  const D3 a{a3[0], a3[1], a3[2]}, b{b3[0], b3[1], b3[2]}, c{c3[0], c3[1], c3[2]};
+  auto sub = [](const D3& x, const D3& y) { return D3{x[0] - y[0], x[1] - y[1], x[2] - y[2]}; };
+  auto dot = [](const D3& x, const D3& y) { return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]; };
+  const D3 ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
+  const double d1 = dot(ab, ap), d2 = dot(ac, ap);
+  if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
+  const D3 bp = sub(p, b);
+  const double d3 = dot(ab, bp), d4 = dot(ac, bp);
+  if (d3 >= 0 && d4 <= d3) return {0, 1, 0};
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    return {1 - v, v, 0};
+  }
+  const D3 cp = sub(p, c);
+  const double d5 = dot(ab, cp), d6 = dot(ac, cp);
+  if (d6 >= 0 && d5 <= d6) return {0, 0, 1};
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    return {1 - w, 0, w};
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return {0, 1 - w, w};
+  }
+  const double den = 1 / (va + vb + vc);
+  return {1 - (vb + vc) * den, vb * den, vc * den};
+}
+
+TEST(Bake, ANormalMapBringsARealLodsShadingCloserToItsOriginal) {
+  // jaiqua (4,130 triangles, smooth normals) simplified to 10% and baked: at points of the LOD,
+  // the normal a renderer shows against the original's interpolated normal at its nearest point.
+  auto jaiqua = ImportScene(test::Data("ogre/jaiqua.obj"));
+  ASSERT_TRUE(jaiqua.ok());
+  const Primitive& original = jaiqua->primitives.at(0);
+  ASSERT_EQ(original.normals.size(), original.positions.size());
+  MethodOptions mo;
+  auto run = RunMethod(*jaiqua, {413}, mo);
+  ASSERT_TRUE(run.ok()) << run.status().message();
+  const Scene lod = LodScene(*jaiqua, run->lods[0], run->textured);
+  auto colors = BuildColorGrid(*jaiqua);
+  auto normals = BuildNormalGrid(*jaiqua);
+  ASSERT_TRUE(colors.ok() && normals.ok());
+  BakeOptions bo;
+  bo.texture_size = 512;
+  auto baked = BakeTexture(lod, *colors, bo, nullptr, &*normals);
+  ASSERT_TRUE(baked.ok()) << baked.status().message();
+  auto truth = [&](const std::array<double, 3>& q) {
+    double best = std::numeric_limits<double>::infinity();
+    std::array<double, 3> n{0, 0, 1};
+    for (size_t t = 0; t + 2 < original.indices.size(); t += 3) {
+      const uint32_t i[3] = {original.indices[t], original.indices[t + 1], original.indices[t + 2]};
+      const auto w = NearestOnTriangle(q, original.positions[i[0]], original.positions[i[1]], original.positions[i[2]]);
+      double d2 = 0;
+      for (int k = 0; k < 3; ++k) {
+        const double x = w[0] * original.positions[i[0]][k] + w[1] * original.positions[i[1]][k] + w[2] * original.positions[i[2]][k] - q[k];
+        d2 += x * x;
+      }
+      if (d2 >= best) continue;
+      best = d2;
+      for (int k = 0; k < 3; ++k) n[k] = w[0] * original.normals[i[0]][k] + w[1] * original.normals[i[1]][k] + w[2] * original.normals[i[2]][k];
+    }
+    return n;
+  };
+  const auto [plain_mean, plain_worst] = ShadingError(*baked, false, truth);
+  const auto [mapped_mean, mapped_worst] = ShadingError(*baked, true, truth);
+  std::printf("jaiqua at 10%% (%zu triangles): shading error mean %.2f deg (max %.1f) from its normals, %.2f (max %.1f) with the map\n",
+              baked->triangle_count(), plain_mean, plain_worst, mapped_mean, mapped_worst);
+  EXPECT_LT(mapped_mean, 0.6 * plain_mean);
+}
+
 TEST(Bake, RealTexturedAssetsBakeAfter50And10PercentSimplification) {
   // Every textured asset the tests have: the OGRE models, the assimp OBJ with map_Kd, BoxTextured.
   const std::vector<std::string> assets = {test::Data("ogre/jaiqua.obj"), test::Data("ogre/fish.obj"),
@@ -615,9 +692,14 @@ TEST(Bake, RealTexturedAssetBakesOntoItsSimplifiedMesh) {
   // runs rows in bands).
   BakeOptions one = bo, two = bo;
   one.threads = 1, two.threads = 2;
-  auto a = BakeTexture(geometry, *grid, one), b = BakeTexture(geometry, *grid, two);
+  auto normals = BuildNormalGrid(*jaiqua);
+  ASSERT_TRUE(normals.ok());
+  auto a = BakeTexture(geometry, *grid, one, nullptr, &*normals), b = BakeTexture(geometry, *grid, two, nullptr, &*normals);
   ASSERT_TRUE(a.ok() && b.ok());
+  ASSERT_EQ(a->images.size(), 2u);
   EXPECT_EQ(a->images[0].pixels, b->images[0].pixels);
+  EXPECT_EQ(a->images[1].pixels, b->images[1].pixels);
+  EXPECT_EQ(a->primitives[0].tangents, b->primitives[0].tangents);
   EXPECT_EQ(a->primitives[0].uv0, b->primitives[0].uv0);
   EXPECT_EQ(a->primitives[0].indices, b->primitives[0].indices);
   BakeOptions bad;

@@ -984,6 +984,7 @@ D3 TangentSpaceNormal(const D3& t, const D3& b, const D3& n, const D3& target) {
   D3 x{0, 0, 1};
   if (std::fabs(det) > 1e-12) x = {Dot(target, Cross(b, n)) / det, Dot(t, Cross(target, n)) / det, Dot(t, Cross(b, target)) / det};
   x = Normalized(x, D3{0, 0, 1});
+  if (!std::isfinite(x[0]) || !std::isfinite(x[1]) || !std::isfinite(x[2])) return {0, 0, 1};
   if (x[2] < 0.05) {
     x[2] = 0.05;
     x = Normalized(x, D3{0, 0, 1});
