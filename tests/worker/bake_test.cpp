@@ -9,6 +9,7 @@
 #include <map>
 
 #include "core/color.h"
+#include "core/triangle_grid.h"
 #include "io/import.h"
 #include "pipeline/lod_methods.h"
 #include "simplify/simplify.h"
@@ -365,41 +366,6 @@ TEST(Bake, ANormalMapGivesALowPolyMeshItsOriginalsShading) {
   std::printf("%d of %zu triangles on mirrored charts\n", mirrored, cp.indices.size() / 3);
 }
 
-// The point of triangle abc nearest to p (Ericson, Real-Time Collision Detection 5.1.5) as
-// barycentric weights.
-std::array<double, 3> NearestOnTriangle(const std::array<double, 3>& p, const Vec3& a3, const Vec3& b3, const Vec3& c3) {
-  using D3 = std::array<double, 3>;
-  const D3 a{a3[0], a3[1], a3[2]}, b{b3[0], b3[1], b3[2]}, c{c3[0], c3[1], c3[2]};
-  auto sub = [](const D3& x, const D3& y) { return D3{x[0] - y[0], x[1] - y[1], x[2] - y[2]}; };
-  auto dot = [](const D3& x, const D3& y) { return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]; };
-  const D3 ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
-  const double d1 = dot(ab, ap), d2 = dot(ac, ap);
-  if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
-  const D3 bp = sub(p, b);
-  const double d3 = dot(ab, bp), d4 = dot(ac, bp);
-  if (d3 >= 0 && d4 <= d3) return {0, 1, 0};
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
-    const double v = d1 / (d1 - d3);
-    return {1 - v, v, 0};
-  }
-  const D3 cp = sub(p, c);
-  const double d5 = dot(ab, cp), d6 = dot(ac, cp);
-  if (d6 >= 0 && d5 <= d6) return {0, 0, 1};
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-    const double w = d2 / (d2 - d6);
-    return {1 - w, 0, w};
-  }
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    return {0, 1 - w, w};
-  }
-  const double den = 1 / (va + vb + vc);
-  return {1 - (vb + vc) * den, vb * den, vc * den};
-}
-
 TEST(Bake, ANormalMapBringsARealLodsShadingCloserToItsOriginal) {
   // jaiqua (4,130 triangles, smooth normals) simplified to 10% and baked: at points of the LOD,
   // the normal a renderer shows against the original's interpolated normal at its nearest point.
@@ -418,21 +384,13 @@ TEST(Bake, ANormalMapBringsARealLodsShadingCloserToItsOriginal) {
   bo.texture_size = 512;
   auto baked = BakeTexture(lod, *colors, bo, nullptr, &*normals);
   ASSERT_TRUE(baked.ok()) << baked.status().message();
+  const TriangleMesh original_mesh{original.positions, original.indices};
+  const TriangleGrid nearest(original_mesh);
   auto truth = [&](const std::array<double, 3>& q) {
-    double best = std::numeric_limits<double>::infinity();
-    std::array<double, 3> n{0, 0, 1};
-    for (size_t t = 0; t + 2 < original.indices.size(); t += 3) {
-      const uint32_t i[3] = {original.indices[t], original.indices[t + 1], original.indices[t + 2]};
-      const auto w = NearestOnTriangle(q, original.positions[i[0]], original.positions[i[1]], original.positions[i[2]]);
-      double d2 = 0;
-      for (int k = 0; k < 3; ++k) {
-        const double x = w[0] * original.positions[i[0]][k] + w[1] * original.positions[i[1]][k] + w[2] * original.positions[i[2]][k] - q[k];
-        d2 += x * x;
-      }
-      if (d2 >= best) continue;
-      best = d2;
-      for (int k = 0; k < 3; ++k) n[k] = w[0] * original.normals[i[0]][k] + w[1] * original.normals[i[1]][k] + w[2] * original.normals[i[2]][k];
-    }
+    const TriangleGrid::Hit hit = nearest.Nearest(q);
+    std::array<double, 3> n{0, 0, 0};
+    for (int c = 0; c < 3; ++c)
+      for (int k = 0; k < 3; ++k) n[k] += hit.bary[c] * original.normals[original.indices[3 * hit.triangle + c]][k];
     return n;
   };
   const auto [plain_mean, plain_worst] = ShadingError(*baked, false, truth);

@@ -1158,35 +1158,30 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
   const size_t covered_count = size_t(std::count(covered.begin(), covered.end(), uint8_t(1)));
   // Dilation into the gutters: each pass gives uncovered texels the mean of covered neighbours
   // (reads only texels covered before the pass, so rows run in parallel).
+  // Texel (x, y) of `im` takes the mean of its covered neighbours; false when it has none.
+  auto fill = [&](Image& im, int x, int y) {
+    const int ch = im.channels;
+    int sum[4] = {0, 0, 0, 0}, cnt = 0;
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int nx = x + dx, ny = y + dy;
+        if (nx < 0 || ny < 0 || nx >= S || ny >= SH || !covered[size_t(ny) * S + nx]) continue;
+        const uint8_t* q = &im.pixels[(size_t(ny) * S + nx) * ch];
+        for (int k = 0; k < ch; ++k) sum[k] += q[k];
+        ++cnt;
+      }
+    if (!cnt) return false;
+    for (int k = 0; k < ch; ++k) im.pixels[(size_t(y) * S + x) * ch + k] = uint8_t(sum[k] / cnt);
+    return true;
+  };
   for (int pass = 0; pass < o.dilate; ++pass) {
     std::vector<uint8_t> next = covered;
     ParallelFor(size_t(SH), o.threads, [&](size_t y0, size_t y1, unsigned) {
       for (int y = int(y0); y < int(y1); ++y)
         for (int x = 0; x < S; ++x) {
-          if (covered[size_t(y) * S + x]) continue;
-          int sum[4] = {0, 0, 0, 0}, cnt = 0;
-          for (int dy = -1; dy <= 1; ++dy)
-            for (int dx = -1; dx <= 1; ++dx) {
-              const int nx = x + dx, ny = y + dy;
-              if (nx < 0 || ny < 0 || nx >= S || ny >= SH || !covered[size_t(ny) * S + nx]) continue;
-              const uint8_t* q = &img.pixels[(size_t(ny) * S + nx) * 4];
-              for (int k = 0; k < 4; ++k) sum[k] += q[k];
-              ++cnt;
-            }
-          if (!cnt) continue;
-          uint8_t* out_px = &img.pixels[(size_t(y) * S + x) * 4];
-          for (int k = 0; k < 4; ++k) out_px[k] = uint8_t(sum[k] / cnt);
+          if (covered[size_t(y) * S + x] || !fill(img, x, y)) continue;
           next[size_t(y) * S + x] = 1;
-          if (!normal_grid) continue;
-          int nsum[3] = {0, 0, 0};
-          for (int dy = -1; dy <= 1; ++dy)
-            for (int dx = -1; dx <= 1; ++dx) {
-              const int nx = x + dx, ny = y + dy;
-              if (nx < 0 || ny < 0 || nx >= S || ny >= SH || !covered[size_t(ny) * S + nx]) continue;
-              const uint8_t* q = &nmap.pixels[(size_t(ny) * S + nx) * 3];
-              for (int k = 0; k < 3; ++k) nsum[k] += q[k];
-            }
-          for (int k = 0; k < 3; ++k) nmap.pixels[(size_t(y) * S + x) * 3 + k] = uint8_t(nsum[k] / cnt);
+          if (normal_grid) fill(nmap, x, y);
         }
     });
     covered.swap(next);
