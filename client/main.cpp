@@ -301,7 +301,7 @@ struct BakeSettings {
 // shading normals unless --no-normal-map.
 struct BakeGrids {
   ColorGrid colors;
-  std::optional<ColorGrid> normals;
+  std::unique_ptr<SurfaceNormals> normals;  // refers to the original
 };
 
 StatusOr<BakeGrids> BuildBakeGrids(const Scene& original, const BakeSettings& settings) {
@@ -310,7 +310,7 @@ StatusOr<BakeGrids> BuildBakeGrids(const Scene& original, const BakeSettings& se
   BakeGrids g;
   ASSIGN_OR_RETURN(g.colors, BuildColorGrid(original, co));
   if (settings.normal_map) {
-    ASSIGN_OR_RETURN(g.normals, BuildNormalGrid(original, co));
+    ASSIGN_OR_RETURN(g.normals, SurfaceNormals::Build(original));
   }
   return g;
 }
@@ -318,7 +318,7 @@ StatusOr<BakeGrids> BuildBakeGrids(const Scene& original, const BakeSettings& se
 StatusOr<Scene> BakeOnto(const BakeGrids& grids, const Scene& lod, const BakeSettings& settings, BakeStats* stats = nullptr) {
   BakeOptions bo;
   bo.texture_size = settings.texture_size;
-  ASSIGN_OR_RETURN(Scene baked, BakeTexture(lod, grids.colors, bo, stats, grids.normals ? &*grids.normals : nullptr));  // reads the geometry only
+  ASSIGN_OR_RETURN(Scene baked, BakeTexture(lod, grids.colors, bo, stats, grids.normals.get()));  // reads the geometry only
   TransferSkin(lod, baked);  // a skinned LOD's influences at the same positions
   if (settings.format == "jpeg") RETURN_IF_ERROR(EncodeNewImages(&baked, ImageFormat::kJpeg));
   return baked;

@@ -20,6 +20,7 @@ add_library(lodsmith_core
   render/preview.cpp
   texture/color_grid.cpp
   texture/bake.cpp
+  texture/surface_normals.cpp
   skin/skin_transfer.cpp
   skin/pose.cpp
 )

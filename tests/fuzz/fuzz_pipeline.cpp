@@ -104,9 +104,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     BakeOptions bo;
     bo.texture_size = 16 + 16 * ((flags >> 2) % 4);
     bo.threads = 1;
-    auto normals = BuildNormalGrid(scene, co);  // the original's shading normals: a normal map too
+    auto normals = SurfaceNormals::Build(scene);  // the original's shading normals: a normal map too
     if (!normals.ok()) return 0;
-    (void)BakeTexture(lod, *colors, bo, nullptr, &*normals);
+    (void)BakeTexture(lod, *colors, bo, nullptr, normals->get());
   }
   return 0;
 }

@@ -285,12 +285,12 @@ TEST(Bake, ANormalMapGivesALowPolyMeshItsOriginalsShading) {
   }
   const Scene original = test::SceneOf(sheet);
   auto colors = BuildColorGrid(original);
-  auto normals = BuildNormalGrid(original);
+  auto normals = SurfaceNormals::Build(original);
   ASSERT_TRUE(colors.ok() && normals.ok());
   const Primitive square = test::FlatGrid(1);
   BakeOptions bo;
   bo.texture_size = 256;
-  auto baked = BakeTexture(test::SceneOf(square), *colors, bo, nullptr, &*normals);
+  auto baked = BakeTexture(test::SceneOf(square), *colors, bo, nullptr, normals->get());
   ASSERT_TRUE(baked.ok()) << baked.status().message();
   ASSERT_EQ(baked->images.size(), 2u);
   ASSERT_EQ(baked->materials[0].normal.texture, 1);
@@ -303,8 +303,9 @@ TEST(Bake, ANormalMapGivesALowPolyMeshItsOriginalsShading) {
   const auto [mapped_mean, mapped_worst] = ShadingError(*baked, true, truth);
   std::printf("corrugated sheet on a square: shading error mean %.2f max %.2f deg without the map, %.2f / %.2f with it\n", flat_mean,
               flat_worst, mapped_mean, mapped_worst);
-  // (What is left is the grid's: a point of the square reads the original's voxels nearest to
-  // it, which on a slope lie a little off to the side: about 3 degrees.)
+  // (What is left is the reading's, not the map's: a point of the square takes the normal at the
+  // original's nearest point, which on a slope lies a little to the side of the point above it
+  // that `truth` names.)
   EXPECT_GT(flat_mean, 15.0);
   EXPECT_LT(mapped_mean, 0.25 * flat_mean);
   EXPECT_LT(mapped_worst, 8.0);
@@ -316,12 +317,13 @@ TEST(Bake, ANormalMapGivesALowPolyMeshItsOriginalsShading) {
     const float l = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]);
     fine.normals.push_back({q[0] / l, q[1] / l, q[2] / l});
   }
-  auto sphere_colors = BuildColorGrid(test::SceneOf(fine));
-  auto sphere_normals = BuildNormalGrid(test::SceneOf(fine));
+  const Scene fine_scene = test::SceneOf(fine);
+  auto sphere_colors = BuildColorGrid(fine_scene);
+  auto sphere_normals = SurfaceNormals::Build(fine_scene);
   ASSERT_TRUE(sphere_colors.ok() && sphere_normals.ok());
   BakeStats stats;
   auto coarse = BakeTexture(test::SceneOf(PrimitiveFromMesh(test::Sphere({0, 0, 0}, 1, 8, 16), "coarse")), *sphere_colors, bo, &stats,
-                            &*sphere_normals);
+                            sphere_normals->get());
   ASSERT_TRUE(coarse.ok()) << coarse.status().message();
   auto radial = [](const std::array<double, 3>& q) { return q; };
   const auto [smooth_mean, smooth_worst] = ShadingError(*coarse, false, radial);
@@ -330,8 +332,8 @@ TEST(Bake, ANormalMapGivesALowPolyMeshItsOriginalsShading) {
               stats.charts, smooth_mean, smooth_worst, sphere_mean, sphere_worst);
   // (8-bit texels are about half a degree apart.)
   EXPECT_GT(stats.charts, 1u);
-  EXPECT_LT(sphere_mean, smooth_mean);
-  EXPECT_LT(sphere_worst, 3.0);
+  EXPECT_LT(sphere_mean, 0.5 * smooth_mean);
+  EXPECT_LT(sphere_worst, 1.0);
   // Every tangent is unit, perpendicular to its normal, with w = +-1, and follows glTF's
   // convention for normal textures (+x right, +y up the image): xyz along increasing u, and the
   // bitangent cross(normal, xyz) * w against increasing v (glTF's v runs down), on every chart
@@ -378,11 +380,11 @@ TEST(Bake, ANormalMapBringsARealLodsShadingCloserToItsOriginal) {
   ASSERT_TRUE(run.ok()) << run.status().message();
   const Scene lod = LodScene(*jaiqua, run->lods[0], run->textured);
   auto colors = BuildColorGrid(*jaiqua);
-  auto normals = BuildNormalGrid(*jaiqua);
+  auto normals = SurfaceNormals::Build(*jaiqua);
   ASSERT_TRUE(colors.ok() && normals.ok());
   BakeOptions bo;
   bo.texture_size = 512;
-  auto baked = BakeTexture(lod, *colors, bo, nullptr, &*normals);
+  auto baked = BakeTexture(lod, *colors, bo, nullptr, normals->get());
   ASSERT_TRUE(baked.ok()) << baked.status().message();
   const TriangleMesh original_mesh{original.positions, original.indices};
   const TriangleGrid nearest(original_mesh);
@@ -397,7 +399,7 @@ TEST(Bake, ANormalMapBringsARealLodsShadingCloserToItsOriginal) {
   const auto [mapped_mean, mapped_worst] = ShadingError(*baked, true, truth);
   std::printf("jaiqua at 10%% (%zu triangles): shading error mean %.2f deg (max %.1f) from its normals, %.2f (max %.1f) with the map\n",
               baked->triangle_count(), plain_mean, plain_worst, mapped_mean, mapped_worst);
-  EXPECT_LT(mapped_mean, 0.6 * plain_mean);
+  EXPECT_LT(mapped_mean, 0.35 * plain_mean);
 }
 
 TEST(Bake, RealTexturedAssetsBakeAfter50And10PercentSimplification) {
@@ -650,9 +652,9 @@ TEST(Bake, RealTexturedAssetBakesOntoItsSimplifiedMesh) {
   // runs rows in bands).
   BakeOptions one = bo, two = bo;
   one.threads = 1, two.threads = 2;
-  auto normals = BuildNormalGrid(*jaiqua);
+  auto normals = SurfaceNormals::Build(*jaiqua);
   ASSERT_TRUE(normals.ok());
-  auto a = BakeTexture(geometry, *grid, one, nullptr, &*normals), b = BakeTexture(geometry, *grid, two, nullptr, &*normals);
+  auto a = BakeTexture(geometry, *grid, one, nullptr, normals->get()), b = BakeTexture(geometry, *grid, two, nullptr, normals->get());
   ASSERT_TRUE(a.ok() && b.ok());
   ASSERT_EQ(a->images.size(), 2u);
   EXPECT_EQ(a->images[0].pixels, b->images[0].pixels);

@@ -103,10 +103,22 @@ TriangleGrid::Hit TriangleGrid::Search(const P3& p, const P3* facing, double wit
     const double d = std::max({lo_[c] - p[c], p[c] - (lo_[c] + n_[c] * cell_), 0.0});
     outside2 += d * d;
   }
+  // Inside the box, p's distance to the nearest face of its own cell: whatever lies outside the
+  // cube of r cells around that cell is at least r cells plus that far from p (outside the box,
+  // the cube's distance alone).
+  double face = 0;
+  if (outside2 == 0) {
+    face = cell_;
+    for (int c = 0; c < 3; ++c) {
+      const double lo = lo_[c] + Cell(p[c], c) * cell_;
+      face = std::min({face, p[c] - lo, lo + cell_ - p[c]});
+    }
+    face = std::max(face, 0.0);
+  }
   const int max_r = std::max({n_[0], n_[1], n_[2]});
   for (int r = 0; r <= max_r; ++r) {
-    // Every triangle not yet seen lies outside the cube of radius r cells around p's cell.
-    const double reach = std::max(0.0, (r - 1) * cell_);
+    // Every triangle not yet seen lies outside the cube of radius r - 1 cells around p's cell.
+    const double reach = r == 0 ? 0.0 : (r - 1) * cell_ + face;
     if (best.distance2 < std::numeric_limits<double>::infinity() && reach * reach + outside2 > best.distance2) break;
     if (reach * reach + outside2 > within2) break;  // nothing unseen is within reach
     for (int z = cz - r; z <= cz + r; ++z)

@@ -16,6 +16,7 @@
 #include "skin/skin_transfer.h"
 #include "texture/bake.h"
 #include "texture/color_grid.h"
+#include "texture/surface_normals.h"
 #include "volume/remesh.h"
 #include "volume/score.h"
 
@@ -589,9 +590,9 @@ StatusOr<SweepResult> SweepMerger::Finish() {
     co.threads = spec.threads;
     co.cancelled = spec.cancelled;
     ASSIGN_OR_RETURN(ColorGrid grid, BuildColorGrid(context_.original(), co));
-    std::optional<ColorGrid> normals;
+    std::unique_ptr<SurfaceNormals> normals;
     if (spec.normal_map) {
-      ASSIGN_OR_RETURN(normals, BuildNormalGrid(context_.original(), co));
+      ASSIGN_OR_RETURN(normals, SurfaceNormals::Build(context_.original()));
     }
     BakeOptions bo;
     bo.texture_size = spec.texture_size;
@@ -599,7 +600,7 @@ StatusOr<SweepResult> SweepMerger::Finish() {
     bo.cancelled = spec.cancelled;
     for (SweepSelected& s : result.selected) {
       if (!bake_all && textured[s.lod]) continue;
-      ASSIGN_OR_RETURN(Scene baked, BakeTexture(s.scene, grid, bo, nullptr, normals ? &*normals : nullptr));  // reads the geometry only
+      ASSIGN_OR_RETURN(Scene baked, BakeTexture(s.scene, grid, bo, nullptr, normals.get()));  // reads the geometry only
       TransferSkin(s.scene, baked);  // the same influences at the same positions
       s.scene = std::move(baked);
     }

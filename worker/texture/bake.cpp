@@ -993,7 +993,7 @@ D3 TangentSpaceNormal(const D3& t, const D3& b, const D3& n, const D3& target) {
 }
 
 StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const BakeOptions& o, BakeStats* stats,
-                            const ColorGrid* normal_grid) {
+                            const SurfaceNormals* shading) {
   if (o.texture_size < 16 || o.texture_size > 8192) return InvalidArgument("texture size " + std::to_string(o.texture_size) + " is outside 16..8192");
   if (o.gutter < 1 || o.gutter > 64 || o.dilate < 0 || o.dilate > 64) return InvalidArgument("gutter must be 1..64 and dilate 0..64 texels");
   if (!(o.chart_angle_degrees > 0 && o.chart_angle_degrees < 90)) return InvalidArgument("chart angle must be in (0, 90) degrees");
@@ -1086,8 +1086,8 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     }
   }
   // With a normal grid: tangents from the atlas, and a normal map beside the colours.
-  if (normal_grid) p.tangents = AtlasTangents(p, texel);
-  std::vector<D3> bitangent(normal_grid ? p.positions.size() : 0);
+  if (shading) p.tangents = AtlasTangents(p, texel);
+  std::vector<D3> bitangent(shading ? p.positions.size() : 0);
   for (size_t v = 0; v < bitangent.size(); ++v) {  // what a vertex shader passes on: cross(N, T) * w
     const D3 b = Cross(ToD3(p.normals[v]), D3{p.tangents[v][0], p.tangents[v][1], p.tangents[v][2]});
     for (int k = 0; k < 3; ++k) bitangent[v][k] = b[k] * p.tangents[v][3];
@@ -1102,7 +1102,7 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
   img.channels = 4;
   img.pixels.assign(size_t(S) * SH * 4, 0);
   Image nmap;
-  if (normal_grid) {
+  if (shading) {
     nmap.name = "baked_normal";
     nmap.width = S;
     nmap.height = SH;
@@ -1133,9 +1133,9 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
                         for (int k = 0; k < 3; ++k) px[k] = uint8_t(std::lround(LinearToSrgb(col[k]) * 255));
                         px[3] = uint8_t(std::lround(std::clamp(col[3], 0.0f, 1.0f) * 255));
                         covered[size_t(y) * S + x] = 1;
-                        if (!normal_grid) return;
-                        // The frame a renderer interpolates, and the original's normal here; a
-                        // short grid normal (opposite sides in one voxel) is unknown: flat (0, 0, 1).
+                        if (!shading) return;
+                        // The frame a renderer interpolates, and the original's normal here (none
+                        // within reach: flat, (0, 0, 1)).
                         D3 tn{0, 0, 0}, bn{0, 0, 0}, nn{0, 0, 0};
                         const double w[3] = {w0, w1, w2};
                         const uint32_t id[3] = {i0, i1, i2};
@@ -1146,10 +1146,10 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
                             nn[k] += w[c] * p.normals[id[c]][k];
                           }
                         tn = Normalized(tn, D3{1, 0, 0}), bn = Normalized(bn, D3{0, 1, 0}), nn = Normalized(nn, D3{0, 0, 1});
-                        const auto gn = normal_grid->Sample(q);
-                        D3 target{gn[0], gn[1], gn[2]};
-                        const double len = std::sqrt(Dot(target, target));
-                        const D3 ts = len > 0.5 ? TangentSpaceNormal(tn, bn, nn, Normalized(target, nn)) : D3{0, 0, 1};
+                        D3 at{0, 0, 0}, target;
+                        for (int c = 0; c < 3; ++c)
+                          for (int k = 0; k < 3; ++k) at[k] += w[c] * p.positions[id[c]][k];
+                        const D3 ts = shading->At(at, nn, &target) ? TangentSpaceNormal(tn, bn, nn, target) : D3{0, 0, 1};
                         uint8_t* nx = &nmap.pixels[(size_t(y) * S + x) * 3];
                         for (int k = 0; k < 3; ++k) nx[k] = uint8_t(std::lround(std::clamp(ts[k] * 0.5 + 0.5, 0.0, 1.0) * 255));
                       });
@@ -1181,7 +1181,7 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
         for (int x = 0; x < S; ++x) {
           if (covered[size_t(y) * S + x] || !fill(img, x, y)) continue;
           next[size_t(y) * S + x] = 1;
-          if (normal_grid) fill(nmap, x, y);
+          if (shading) fill(nmap, x, y);
         }
     });
     covered.swap(next);
@@ -1195,7 +1195,7 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
   Material mat;
   mat.name = "baked";
   mat.base_color.texture = 0;
-  if (normal_grid) {
+  if (shading) {
     out.images.push_back(std::move(nmap));
     out.textures.push_back({1, 0});
     mat.normal.texture = 1;

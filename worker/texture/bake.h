@@ -20,8 +20,9 @@
 //    the atlas is `texture_size` wide and only as tall as the packing needs;
 //  - bake: every texel covered by a triangle takes the colour grid's trilinear colour at its 3D
 //    point; colours are then dilated `dilate` texels into the gutters so mipmaps do not bleed.
-//  - normal map (optional): the original's shading normals from a second grid, expressed in the
-//    tangent frame the atlas gives each vertex.
+//  - normal map (optional): at every covered texel the original's shading normal (SurfaceNormals:
+//    at its nearest point facing the same way), expressed in the tangent frame the atlas gives
+//    each vertex.
 // Output: the mesh with a new TEXCOORD_0 (vertices split only on chart borders and where its
 // normals split), its NORMALs (made with WithVertexNormals where it has none) and one base
 // colour texture (and a normal texture) in a fresh material.
@@ -32,6 +33,7 @@
 #include "core/scene.h"
 #include "core/status.h"
 #include "texture/color_grid.h"
+#include "texture/surface_normals.h"
 
 namespace lodsmith {
 
@@ -56,11 +58,11 @@ struct BakeStats {
 };
 
 // `mesh`'s geometry (positions, triangles and normals; its other attributes and materials are
-// ignored and replaced) baked from `colors`. With `normals` (BuildNormalGrid of the original), a
-// tangent-space normal map too: the mesh gets TANGENTs from the atlas (xyz along +u, w so that
+// ignored and replaced) baked from `colors`. With `shading` (the original's SurfaceNormals), a
+// normal map too: the mesh gets TANGENTs from the atlas (xyz along +u, w so that
 // cross(normal, xyz) * w runs up the image, glTF's +y) and the material a normal texture holding
 // the original's shading normal in that frame, so a low-poly LOD shades like its original.
 StatusOr<Scene> BakeTexture(const Scene& mesh, const ColorGrid& colors, const BakeOptions& options = {},
-                            BakeStats* stats = nullptr, const ColorGrid* normals = nullptr);
+                            BakeStats* stats = nullptr, const SurfaceNormals* shading = nullptr);
 
 }  // namespace lodsmith

@@ -170,16 +170,6 @@ StatusOr<ColorGrid> AccumulateGrid(const Scene& scene, const ColorGridOptions& o
   return out;
 }
 
-using D3 = std::array<double, 3>;
-D3 Cross(const D3& a, const D3& b) { return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]}; }
-double Dot(const D3& a, const D3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-bool Normalize(D3& v) {
-  const double len = std::sqrt(Dot(v, v));
-  if (!(len > 1e-30) || !std::isfinite(len)) return false;
-  for (double& x : v) x /= len;
-  return true;
-}
-
 }  // namespace
 
 StatusOr<ColorGrid> BuildColorGrid(const Scene& scene, const ColorGridOptions& options) {
@@ -200,92 +190,6 @@ StatusOr<ColorGrid> BuildColorGrid(const Scene& scene, const ColorGridOptions& o
       if (vc)
         for (int k = 0; k < 4; ++k) col[k] *= w0 * prim.colors[id[0]][k] + w1 * prim.colors[id[1]][k] + w2 * prim.colors[id[2]][k];
       return col;
-    };
-  });
-}
-
-StatusOr<ColorGrid> BuildNormalGrid(const Scene& scene, const ColorGridOptions& options) {
-  return AccumulateGrid(scene, options, "normal grid", [&](const Primitive& prim) {
-    const size_t nv = prim.positions.size();
-    const bool smooth = prim.normals.size() == nv;
-    // The material's normal map, when it is decoded and the primitive has its UV set.
-    const Image* map = nullptr;
-    Sampler sampler;
-    float scale = 1;
-    const std::vector<Vec2>* uvs = nullptr;
-    if (smooth && prim.material >= 0 && prim.material < int(scene.materials.size())) {
-      const TextureRef& ref = scene.materials[prim.material].normal;
-      const std::vector<Vec2>& set = ref.uv_set == 1 ? prim.uv1 : prim.uv0;
-      if (ref.texture >= 0 && ref.texture < int(scene.textures.size()) && set.size() == nv) {
-        const Texture& tex = scene.textures[ref.texture];
-        if (tex.image >= 0 && tex.image < int(scene.images.size()) && !scene.images[tex.image].pixels.empty()) {
-          map = &scene.images[tex.image];
-          if (tex.sampler >= 0 && tex.sampler < int(scene.samplers.size())) sampler = scene.samplers[tex.sampler];
-          scale = ref.scale;
-          uvs = &set;
-        }
-      }
-    }
-    const bool tangents = prim.tangents.size() == nv;
-    // Per triangle (cached for the lattice of the current one): the face normal, and without
-    // TANGENT the direction of increasing u and the handedness (what a renderer derives).
-    struct Frame {
-      size_t t = SIZE_MAX;
-      D3 face{0, 0, 1}, du{1, 0, 0};
-      double sign = 1;
-    };
-    return [&prim, map, sampler, scale, uvs, smooth, tangents, frame = Frame{}](size_t t, const uint32_t* id, float w0, float w1,
-                                                                              float w2) mutable {
-      const float w[3] = {w0, w1, w2};
-      if (frame.t != t) {
-        frame.t = t;
-        const Vec3 &a = prim.positions[id[0]], &b = prim.positions[id[1]], &c = prim.positions[id[2]];
-        const D3 e1{double(b[0]) - a[0], double(b[1]) - a[1], double(b[2]) - a[2]}, e2{double(c[0]) - a[0], double(c[1]) - a[1], double(c[2]) - a[2]};
-        frame.face = Cross(e1, e2);
-        if (!Normalize(frame.face)) frame.face = {0, 0, 0};
-        if (map && !tangents) {
-          const Vec2 &ta = (*uvs)[id[0]], &tb = (*uvs)[id[1]], &tc = (*uvs)[id[2]];
-          const double s1 = tb[0] - ta[0], s2 = tc[0] - ta[0], t1 = tb[1] - ta[1], t2 = tc[1] - ta[1];
-          const double det = s1 * t2 - s2 * t1;
-          D3 du{0, 0, 0}, dv{0, 0, 0};
-          if (det != 0)
-            for (int k = 0; k < 3; ++k) du[k] = (t2 * e1[k] - t1 * e2[k]) / det, dv[k] = (s1 * e2[k] - s2 * e1[k]) / det;
-          frame.du = du;
-          // glTF's v runs down the image and a normal map's +y up it: the bitangent is -dP/dv.
-          frame.sign = Dot(Cross(frame.face, du), dv) > 0 ? -1 : 1;
-        }
-      }
-      D3 n = frame.face;
-      if (smooth) {
-        n = {0, 0, 0};
-        for (int v = 0; v < 3; ++v)
-          for (int k = 0; k < 3; ++k) n[k] += w[v] * prim.normals[id[v]][k];
-        if (!Normalize(n)) n = frame.face;
-      }
-      if (map) {
-        D3 tan{0, 0, 0};
-        double sign = frame.sign;
-        if (tangents) {
-          for (int v = 0; v < 3; ++v)
-            for (int k = 0; k < 3; ++k) tan[k] += w[v] * prim.tangents[id[v]][k];
-          sign = prim.tangents[id[0]][3] < 0 ? -1 : 1;
-        } else {
-          tan = frame.du;
-        }
-        const double along = Dot(tan, n);
-        for (int k = 0; k < 3; ++k) tan[k] -= along * n[k];
-        if (Normalize(tan)) {
-          D3 bit = Cross(n, tan);
-          for (double& x : bit) x *= sign;
-          float u = 0, v = 0;
-          for (int i = 0; i < 3; ++i) u += w[i] * (*uvs)[id[i]][0], v += w[i] * (*uvs)[id[i]][1];
-          const auto texel = SampleTexture(*map, sampler, u, v, false);
-          const double x = (2 * texel[0] - 1) * scale, y = (2 * texel[1] - 1) * scale, z = 2 * texel[2] - 1;
-          D3 m{x * tan[0] + y * bit[0] + z * n[0], x * tan[1] + y * bit[1] + z * n[1], x * tan[2] + y * bit[2] + z * n[2]};
-          if (Normalize(m)) n = m;
-        }
-      }
-      return std::array<float, 4>{float(n[0]), float(n[1]), float(n[2]), 1.0f};
     };
   });
 }

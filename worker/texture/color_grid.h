@@ -37,13 +37,6 @@ struct ColorGrid {
 
 StatusOr<ColorGrid> BuildColorGrid(const Scene& original, const ColorGridOptions& options = {});
 
-// The original's shading normals in the same kind of grid (a normal map's source): per sample the
-// interpolated NORMAL (the face normal without one), bent by the material's normal texture where
-// it has one (its tangent frame: TANGENT, else the one a renderer derives from the UVs), and
-// averaged per voxel as (x, y, z, 1). A voxel where opposite sides meet (a thin sheet) averages
-// to a short vector: the bake treats those as unknown.
-StatusOr<ColorGrid> BuildNormalGrid(const Scene& original, const ColorGridOptions& options = {});
-
 // Where a primitive's base colour comes from: its material (null: none), and the decoded base
 // colour texture with its sampler when the material has one (null image: untextured).
 struct BaseColorSource {

@@ -1,0 +1,114 @@
+#include "texture/surface_normals.h"
+
+#include <cmath>
+
+#include "texture/color_grid.h"
+
+namespace lodsmith {
+namespace {
+
+P3 Cross(const P3& a, const P3& b) { return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]}; }
+double Dot(const P3& a, const P3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+bool Normalize(P3& v) {
+  const double len = std::sqrt(Dot(v, v));
+  if (!(len > 1e-30) || !std::isfinite(len)) return false;
+  for (double& x : v) x /= len;
+  return true;
+}
+
+}  // namespace
+
+StatusOr<std::unique_ptr<SurfaceNormals>> SurfaceNormals::Build(const Scene& original, const SurfaceNormalsOptions& options) {
+  if (!(options.reach > 0) || !std::isfinite(options.reach)) return InvalidArgument("surface normals: the reach must be positive");
+  std::unique_ptr<SurfaceNormals> s(new SurfaceNormals(original));
+  for (const Primitive& p : original.primitives) {
+    const size_t nv = p.positions.size();
+    Source src;
+    src.prim = &p;
+    src.smooth = p.normals.size() == nv;
+    src.tangents = p.tangents.size() == nv;
+    if (src.smooth && p.material >= 0 && p.material < int(original.materials.size())) {
+      const TextureRef& ref = original.materials[p.material].normal;
+      const std::vector<Vec2>& set = ref.uv_set == 1 ? p.uv1 : p.uv0;
+      if (ref.texture >= 0 && ref.texture < int(original.textures.size()) && set.size() == nv) {
+        const Texture& tex = original.textures[ref.texture];
+        if (tex.image >= 0 && tex.image < int(original.images.size()) && !original.images[tex.image].pixels.empty()) {
+          src.map = &original.images[tex.image];
+          if (tex.sampler >= 0 && tex.sampler < int(original.samplers.size())) src.sampler = original.samplers[tex.sampler];
+          src.scale = ref.scale;
+          src.uvs = &set;
+        }
+      }
+    }
+    const uint32_t base = uint32_t(s->mesh_.positions.size());
+    s->mesh_.positions.insert(s->mesh_.positions.end(), p.positions.begin(), p.positions.end());
+    for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
+      if (p.indices[t] >= nv || p.indices[t + 1] >= nv || p.indices[t + 2] >= nv) continue;
+      for (int k = 0; k < 3; ++k) s->mesh_.indices.push_back(base + p.indices[t + k]);
+      s->source_of_.push_back(uint32_t(s->sources_.size()));
+      s->local_.push_back(uint32_t(t));
+    }
+    s->sources_.push_back(src);
+  }
+  if (s->mesh_.indices.empty()) return InvalidArgument("surface normals: the original has no triangles");
+  const double reach = options.reach * std::max(double(BoundsOf(s->mesh_.positions).diagonal()), 1e-30);
+  s->reach2_ = reach * reach;
+  s->grid_ = std::make_unique<TriangleGrid>(s->mesh_);
+  return s;
+}
+
+bool SurfaceNormals::At(const P3& p, const P3& facing, P3* normal) const {
+  const TriangleGrid::Hit hit = grid_->NearestFacing(p, facing, reach2_);
+  if (hit.triangle == UINT32_MAX) return false;
+  const Source& src = sources_[source_of_[hit.triangle]];
+  const Primitive& prim = *src.prim;
+  const uint32_t* id = &prim.indices[local_[hit.triangle]];
+  const double w[3] = {hit.bary[0], hit.bary[1], hit.bary[2]};
+  const Vec3 &a = prim.positions[id[0]], &b = prim.positions[id[1]], &c = prim.positions[id[2]];
+  const P3 e1{double(b[0]) - a[0], double(b[1]) - a[1], double(b[2]) - a[2]}, e2{double(c[0]) - a[0], double(c[1]) - a[1], double(c[2]) - a[2]};
+  P3 face = Cross(e1, e2);
+  if (!Normalize(face)) return false;
+  P3 n = face;
+  if (src.smooth) {
+    n = {0, 0, 0};
+    for (int v = 0; v < 3; ++v)
+      for (int k = 0; k < 3; ++k) n[k] += w[v] * prim.normals[id[v]][k];
+    if (!Normalize(n)) n = face;
+  }
+  if (src.map) {
+    const std::vector<Vec2>& uv = *src.uvs;
+    P3 tan{0, 0, 0};
+    double sign = 1;
+    if (src.tangents) {
+      for (int v = 0; v < 3; ++v)
+        for (int k = 0; k < 3; ++k) tan[k] += w[v] * prim.tangents[id[v]][k];
+      sign = prim.tangents[id[0]][3] < 0 ? -1 : 1;
+    } else {
+      // The frame a renderer derives: dP/du, and glTF's v runs down the image while a normal
+      // map's +y runs up it, so the bitangent is -dP/dv.
+      const double s1 = uv[id[1]][0] - uv[id[0]][0], s2 = uv[id[2]][0] - uv[id[0]][0];
+      const double t1 = uv[id[1]][1] - uv[id[0]][1], t2 = uv[id[2]][1] - uv[id[0]][1];
+      const double det = s1 * t2 - s2 * t1;
+      P3 dv{0, 0, 0};
+      if (det != 0)
+        for (int k = 0; k < 3; ++k) tan[k] = (t2 * e1[k] - t1 * e2[k]) / det, dv[k] = (s1 * e2[k] - s2 * e1[k]) / det;
+      sign = Dot(Cross(face, tan), dv) > 0 ? -1 : 1;
+    }
+    const double along = Dot(tan, n);
+    for (int k = 0; k < 3; ++k) tan[k] -= along * n[k];
+    if (Normalize(tan)) {
+      P3 bit = Cross(n, tan);
+      for (double& x : bit) x *= sign;
+      double u = 0, v = 0;
+      for (int i = 0; i < 3; ++i) u += w[i] * uv[id[i]][0], v += w[i] * uv[id[i]][1];
+      const auto texel = SampleTexture(*src.map, src.sampler, float(u), float(v), false);
+      const double x = (2 * texel[0] - 1) * src.scale, y = (2 * texel[1] - 1) * src.scale, z = 2 * texel[2] - 1;
+      P3 m{x * tan[0] + y * bit[0] + z * n[0], x * tan[1] + y * bit[1] + z * n[1], x * tan[2] + y * bit[2] + z * n[2]};
+      if (Normalize(m)) n = m;
+    }
+  }
+  *normal = n;
+  return true;
+}
+
+}  // namespace lodsmith
