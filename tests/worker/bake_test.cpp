@@ -368,6 +368,45 @@ TEST(Bake, ANormalMapGivesALowPolyMeshItsOriginalsShading) {
   std::printf("%d of %zu triangles on mirrored charts\n", mirrored, cp.indices.size() / 3);
 }
 
+TEST(Bake, TheOriginalsOwnNormalMapIsPartOfItsShading) {
+  // A flat sheet (+z) whose normal texture holds one tangent-space normal, (0, 0.5, 0.87): half
+  // way up the image. Its UVs put the image's up along +y (v = 1 - y), once with TANGENT given
+  // and mirrored (u = 1 - x) without TANGENT, where the frame is the one a renderer derives (its
+  // handedness from dP/dv), and mirrored with TANGENT (-x, w = -1). Each way the sheet shows
+  // (0, 0.5, 0.87) in world space, and a plain square baked from it must show the same.
+  for (int variant = 0; variant < 3; ++variant) {
+    const bool mirrored = variant > 0, tangents = variant != 1;
+    SCOPED_TRACE(variant == 0 ? "TANGENT given" : variant == 1 ? "mirrored, derived frame" : "mirrored, TANGENT given");
+    Primitive sheet = test::FlatGrid(8);
+    for (const Vec3& q : sheet.positions) {
+      sheet.normals.push_back({0, 0, 1});
+      sheet.uv0.push_back({mirrored ? 1 - q[0] : q[0], 1 - q[1]});
+      if (tangents) sheet.tangents.push_back(mirrored ? Vec4{-1, 0, 0, -1} : Vec4{1, 0, 0, 1});
+    }
+    sheet.material = 0;
+    Scene original = test::SceneOf(sheet);
+    Image map;
+    map.width = map.height = 4;
+    map.channels = 3;
+    for (int i = 0; i < 16; ++i) map.pixels.insert(map.pixels.end(), {128, 191, 238});  // (0, 0.5, 0.87) encoded
+    original.images.push_back(map);
+    original.textures.push_back({0, -1});
+    Material m;
+    m.normal.texture = 0;
+    original.materials.push_back(m);
+    auto colors = BuildColorGrid(original);
+    auto normals = SurfaceNormals::Build(original);
+    ASSERT_TRUE(colors.ok() && normals.ok());
+    BakeOptions bo;
+    bo.texture_size = 64;
+    auto baked = BakeTexture(test::SceneOf(test::FlatGrid(2)), *colors, bo, nullptr, normals->get());
+    ASSERT_TRUE(baked.ok()) << baked.status().message();
+    const std::array<double, 3> want{0, 191 / 127.5 - 1, 238 / 127.5 - 1};
+    const auto [mean, worst] = ShadingError(*baked, true, [&](const std::array<double, 3>&) { return want; });
+    EXPECT_LT(worst, 1.5) << "mean " << mean;
+  }
+}
+
 TEST(Bake, ANormalMapBringsARealLodsShadingCloserToItsOriginal) {
   // jaiqua (4,130 triangles, smooth normals) simplified to 10% and baked: at points of the LOD,
   // the normal a renderer shows against the original's interpolated normal at its nearest point.
