@@ -469,6 +469,12 @@ for f in "$OUT/bake/colours-only.glb" "$OUT/bake/penguin-colours-only.glb" "$OUT
 assert not any("TANGENT" in p["attributes"] for me in j["meshes"] for p in me["primitives"]), j["meshes"]' && ok || bad "$f: --no-normal-map still has a normal map or tangents"
 done
 python3 -c 'import json,sys; assert json.load(open(sys.argv[1]))["spec"]["noNormalMap"] is True' "$OUT/bake/sweep-colours-only/report.json" && ok || bad "report.json does not record no_normal_map"
+# An untextured original (Wuson.ply) swept with --texture bake: its LODs get a normal map of its
+# shading (and a colour atlas of its material colour), and validate.
+"$LODSMITH" sweep "$M/PLY/Wuson.ply" -o "$OUT/bake/sweep-untextured" --methods direct --lods 0.1 --score-grid 96 --texture bake --texture-size 256 > /dev/null 2>&1 && ok || bad "sweep --texture bake of an untextured original"
+glb_check "$OUT/bake/sweep-untextured/lod1.glb" 'assert "normalTexture" in j["materials"][0], j["materials"]
+assert all("TANGENT" in p["attributes"] for me in j["meshes"] for p in me["primitives"]), j["meshes"]' && ok || bad "the untextured original's baked LOD has no normal map"
+node "$VALIDATE" "$OUT/bake/sweep-untextured/lod1.glb" | grep -q '"errors":0,"warnings":0' && ok || bad "the untextured original's baked LOD has validator errors or warnings"
 if node "$VALIDATE" "$OUT"/bake/*.glb "$OUT"/bake/sweep/*.glb "$OUT"/bake/sweep-jpeg/*.glb "$OUT"/bake/sweep-colours-only/*.glb > "$OUT/validation.txt"; then ok; else bad "validator (bake):"; grep -v '"errors":0' "$OUT/validation.txt"; fi
 # Voxel and baked LODs are new surfaces without the original's normals: they get their own (a
 # viewer shades a primitive without NORMAL flat).

@@ -171,6 +171,23 @@ TEST(Sweep, TexturedAssetsKeepOrBakeTheirTexturesPerMode) {
   auto bake = RunSweep(*jaiqua, s);
   ASSERT_TRUE(bake.ok());
   EXPECT_EQ(bake->selected[0].scene.materials[0].name, "baked");
+  // An untextured original (a sculpt): AUTO leaves its LODs untextured, BAKE gives them a colour
+  // atlas and a normal map of its shading, with the tangents it is in.
+  const Scene torus = TorusScene();
+  s.texture = SweepTexture::kAuto;
+  auto plain = RunSweep(torus, s);
+  ASSERT_TRUE(plain.ok());
+  EXPECT_TRUE(plain->selected[0].scene.textures.empty());
+  s.texture = SweepTexture::kBake;
+  auto sculpt = RunSweep(torus, s);
+  ASSERT_TRUE(sculpt.ok()) << sculpt.status().message();
+  for (const SweepSelected& sel : sculpt->selected) {
+    ASSERT_EQ(sel.scene.images.size(), 2u) << "LOD " << sel.lod;
+    EXPECT_EQ(sel.scene.materials.at(0).normal.texture, 1);
+    const Primitive& p = sel.scene.primitives.at(0);
+    EXPECT_EQ(p.uv0.size(), p.positions.size());
+    EXPECT_EQ(p.tangents.size(), p.positions.size());
+  }
 }
 
 TEST(Sweep, VoxelAndBakedLodsAreShadedSmoothNotFlat) {

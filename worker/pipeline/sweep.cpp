@@ -582,9 +582,11 @@ StatusOr<SweepResult> SweepMerger::Finish() {
   const bool bake_all = spec.texture == SweepTexture::kBake;
   bool need_bake = false;
   for (size_t l = 0; l < result.selected.size(); ++l) need_bake |= bake_all || !textured[l];
-  if (spec.texture != SweepTexture::kNone && result.original_textured && need_bake) {
+  if (bake_all || (spec.texture == SweepTexture::kAuto && result.original_textured && need_bake)) {
     // One colour grid of the original, baked onto the selected LODs that lost its UVs (voxel),
     // or onto every selected LOD with kBake; direct/meshopt LODs otherwise keep its textures.
+    // kBake bakes an untextured original's LODs too: their colours are its material colours, and
+    // the normal map brings its shading detail (a sculpt's LODs, normal-mapped).
     ColorGridOptions co;
     co.grid = spec.color_grid;
     co.threads = spec.threads;

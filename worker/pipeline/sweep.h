@@ -43,7 +43,8 @@ struct LodBudgetSpec {
 };
 
 // Every method competes. For a textured original, kAuto keeps the original's textures on LODs
-// whose UVs survived (direct, meshopt) and bakes the rest (voxel); kBake bakes every selected LOD;
+// whose UVs survived (direct, meshopt) and bakes the rest (voxel); kBake bakes every selected LOD,
+// of an untextured original too (its material colours, and a normal map of its shading);
 // kNone does no texture work (voxel LODs come out untextured).
 enum class SweepTexture { kAuto, kNone, kBake };
 
