@@ -1085,7 +1085,7 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
       p.indices.push_back(it->second);
     }
   }
-  // With a normal grid: tangents from the atlas, and a normal map beside the colours.
+  // With the original's shading normals: tangents from the atlas, and a normal map beside the colours.
   if (shading) p.tangents = AtlasTangents(p, texel);
   std::vector<D3> bitangent(shading ? p.positions.size() : 0);
   for (size_t v = 0; v < bitangent.size(); ++v) {  // what a vertex shader passes on: cross(N, T) * w
