@@ -24,15 +24,22 @@ int Wrap(int i, int n, int mode) {
 
 }  // namespace
 
+TextureSource TextureOf(const Scene& scene, int texture) {
+  TextureSource src;
+  if (texture < 0 || texture >= int(scene.textures.size())) return src;
+  const Texture& t = scene.textures[texture];
+  if (t.image >= 0 && t.image < int(scene.images.size()) && !scene.images[t.image].pixels.empty()) src.image = &scene.images[t.image];
+  if (t.sampler >= 0 && t.sampler < int(scene.samplers.size())) src.sampler = scene.samplers[t.sampler];
+  return src;
+}
+
 BaseColorSource BaseColorOf(const Scene& scene, const Primitive& prim) {
   BaseColorSource src;
   if (prim.material < 0 || prim.material >= int(scene.materials.size())) return src;
   src.material = &scene.materials[prim.material];
-  const int tex = src.material->base_color.texture;
-  if (tex < 0 || tex >= int(scene.textures.size())) return src;
-  const Texture& t = scene.textures[tex];
-  if (t.image >= 0 && t.image < int(scene.images.size()) && !scene.images[t.image].pixels.empty()) src.image = &scene.images[t.image];
-  if (t.sampler >= 0 && t.sampler < int(scene.samplers.size())) src.sampler = scene.samplers[t.sampler];
+  const TextureSource tex = TextureOf(scene, src.material->base_color.texture);
+  src.image = tex.image;
+  src.sampler = tex.sampler;
   return src;
 }
 
@@ -96,16 +103,11 @@ std::array<float, 4> ColorGrid::Sample(const Vec3& p) const {
   return out;
 }
 
-namespace {
-
-// The grid both builders fill: `make(primitive)` gives the primitive's sampler, called as
-// sample(first index of the triangle, its three vertex ids, w0, w1, w2) for every lattice point.
-template <typename MakeSampler>
-StatusOr<ColorGrid> AccumulateGrid(const Scene& scene, const ColorGridOptions& options, const std::string& what, MakeSampler&& make) {
-  if (options.grid < 8 || options.grid > 512) return InvalidArgument(what + " " + std::to_string(options.grid) + " is outside 8..512");
+StatusOr<ColorGrid> BuildColorGrid(const Scene& scene, const ColorGridOptions& options) {
+  if (options.grid < 8 || options.grid > 512) return InvalidArgument("color grid " + std::to_string(options.grid) + " is outside 8..512");
   std::vector<Vec3> all;
   for (const Primitive& p : scene.primitives) all.insert(all.end(), p.positions.begin(), p.positions.end());
-  if (all.empty()) return InvalidArgument(what + ": the scene has no vertices");
+  if (all.empty()) return InvalidArgument("color grid: the scene has no vertices");
   ASSIGN_OR_RETURN(VoxelGrid grid, MakeGrid(BoundsOf(all), options.grid));
   const int n = grid.n;
   const size_t total = size_t(n) * n * n;
@@ -116,8 +118,13 @@ StatusOr<ColorGrid> AccumulateGrid(const Scene& scene, const ColorGridOptions& o
   std::vector<std::array<float, 5>> acc;
   const double step = 0.5 * grid.voxel_size;
   for (const Primitive& prim : scene.primitives) {
-    if (options.cancelled && options.cancelled()) return Cancelled(what + " cancelled");
-    auto sample = make(prim);
+    if (options.cancelled && options.cancelled()) return Cancelled("color grid cancelled");
+    const BaseColorSource src = BaseColorOf(scene, prim);
+    const Material* mat = src.material;
+    const Image* img = src.image;
+    const Sampler& sampler = src.sampler;
+    const bool uv = img && prim.uv0.size() == prim.positions.size();
+    const bool vc = prim.colors.size() == prim.positions.size();
     for (size_t t = 0; t + 2 < prim.indices.size(); t += 3) {
       const uint32_t id[3] = {prim.indices[t], prim.indices[t + 1], prim.indices[t + 2]};
       if (id[0] >= prim.positions.size() || id[1] >= prim.positions.size() || id[2] >= prim.positions.size()) continue;
@@ -135,7 +142,17 @@ StatusOr<ColorGrid> AccumulateGrid(const Scene& scene, const ColorGridOptions& o
           const float w1 = float(i) / m, w2 = float(j) / m, w0 = 1 - w1 - w2;
           Vec3 p;
           for (int k = 0; k < 3; ++k) p[k] = w0 * a[k] + w1 * b[k] + w2 * c[k];
-          const std::array<float, 4> col = sample(t, id, w0, w1, w2);
+          std::array<float, 4> col{1, 1, 1, 1};
+          if (mat)
+            for (int k = 0; k < 4; ++k) col[k] = mat->base_color_factor[k];
+          if (uv) {
+            const float u = w0 * prim.uv0[id[0]][0] + w1 * prim.uv0[id[1]][0] + w2 * prim.uv0[id[2]][0];
+            const float v = w0 * prim.uv0[id[0]][1] + w1 * prim.uv0[id[1]][1] + w2 * prim.uv0[id[2]][1];
+            const auto tc = SampleBaseColor(*img, sampler, u, v);
+            for (int k = 0; k < 4; ++k) col[k] *= tc[k];
+          }
+          if (vc)
+            for (int k = 0; k < 4; ++k) col[k] *= w0 * prim.colors[id[0]][k] + w1 * prim.colors[id[1]][k] + w2 * prim.colors[id[2]][k];
           int v3[3];
           for (int k = 0; k < 3; ++k) v3[k] = std::clamp(int((p[k] - grid.origin[k]) / grid.voxel_size), 0, n - 1);
           uint32_t& sl = slot_of[(size_t(v3[2]) * n + v3[1]) * n + v3[0]];
@@ -146,7 +163,7 @@ StatusOr<ColorGrid> AccumulateGrid(const Scene& scene, const ColorGridOptions& o
         }
     }
   }
-  if (acc.empty()) return InvalidArgument(what + ": no surface sample landed in the grid");
+  if (acc.empty()) return InvalidArgument("color grid: no surface sample landed in the grid");
   BitVolume colored(n);
   for (int z = 0; z < n; ++z)
     for (int y = 0; y < n; ++y)
@@ -168,30 +185,6 @@ StatusOr<ColorGrid> AccumulateGrid(const Scene& scene, const ColorGridOptions& o
   });
   out.slot = std::move(df.nearest);
   return out;
-}
-
-}  // namespace
-
-StatusOr<ColorGrid> BuildColorGrid(const Scene& scene, const ColorGridOptions& options) {
-  return AccumulateGrid(scene, options, "color grid", [&](const Primitive& prim) {
-    const BaseColorSource src = BaseColorOf(scene, prim);
-    const bool uv = src.image && prim.uv0.size() == prim.positions.size();
-    const bool vc = prim.colors.size() == prim.positions.size();
-    return [&prim, src, uv, vc](size_t, const uint32_t* id, float w0, float w1, float w2) {
-      std::array<float, 4> col{1, 1, 1, 1};
-      if (src.material)
-        for (int k = 0; k < 4; ++k) col[k] = src.material->base_color_factor[k];
-      if (uv) {
-        const float u = w0 * prim.uv0[id[0]][0] + w1 * prim.uv0[id[1]][0] + w2 * prim.uv0[id[2]][0];
-        const float v = w0 * prim.uv0[id[0]][1] + w1 * prim.uv0[id[1]][1] + w2 * prim.uv0[id[2]][1];
-        const auto tc = SampleBaseColor(*src.image, src.sampler, u, v);
-        for (int k = 0; k < 4; ++k) col[k] *= tc[k];
-      }
-      if (vc)
-        for (int k = 0; k < 4; ++k) col[k] *= w0 * prim.colors[id[0]][k] + w1 * prim.colors[id[1]][k] + w2 * prim.colors[id[2]][k];
-      return col;
-    };
-  });
 }
 
 }  // namespace lodsmith

@@ -37,6 +37,13 @@ struct ColorGrid {
 
 StatusOr<ColorGrid> BuildColorGrid(const Scene& original, const ColorGridOptions& options = {});
 
+// The decoded image a texture shows and its sampler (null image: no such texture, or not decoded).
+struct TextureSource {
+  const Image* image = nullptr;
+  Sampler sampler;
+};
+TextureSource TextureOf(const Scene& scene, int texture);
+
 // Where a primitive's base colour comes from: its material (null: none), and the decoded base
 // colour texture with its sampler when the material has one (null image: untextured).
 struct BaseColorSource {

@@ -30,14 +30,12 @@ StatusOr<std::unique_ptr<SurfaceNormals>> SurfaceNormals::Build(const Scene& ori
     if (src.smooth && p.material >= 0 && p.material < int(original.materials.size())) {
       const TextureRef& ref = original.materials[p.material].normal;
       const std::vector<Vec2>& set = ref.uv_set == 1 ? p.uv1 : p.uv0;
-      if (ref.texture >= 0 && ref.texture < int(original.textures.size()) && set.size() == nv) {
-        const Texture& tex = original.textures[ref.texture];
-        if (tex.image >= 0 && tex.image < int(original.images.size()) && !original.images[tex.image].pixels.empty()) {
-          src.map = &original.images[tex.image];
-          if (tex.sampler >= 0 && tex.sampler < int(original.samplers.size())) src.sampler = original.samplers[tex.sampler];
-          src.scale = ref.scale;
-          src.uvs = &set;
-        }
+      const TextureSource tex = TextureOf(original, ref.texture);
+      if (tex.image && set.size() == nv) {
+        src.map = tex.image;
+        src.sampler = tex.sampler;
+        src.scale = ref.scale;
+        src.uvs = &set;
       }
     }
     const uint32_t base = uint32_t(s->mesh_.positions.size());
