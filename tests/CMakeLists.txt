@@ -4,13 +4,21 @@ include(GoogleTest)
 set(LODSMITH_TEST_DATA ${CMAKE_CURRENT_SOURCE_DIR}/data)
 set(LODSMITH_ASSIMP_MODELS /usr/share/assimp/models)
 
+# lodsmith_test(NAME [COST seconds] SOURCES...). COST is the test's rough time under ASan: a CI
+# checkout has no CTestCostData.txt, so without it ctest starts tests in definition order and the
+# long integration tests (and the CLI script) would start last and run alone at the end.
 function(lodsmith_test name)
-  add_executable(${name} ${ARGN})
+  cmake_parse_arguments(PARSE_ARGV 1 ARG "" "COST" "")
+  set(sources ${ARG_UNPARSED_ARGUMENTS})
+  if(NOT ARG_COST)
+    set(ARG_COST 0)
+  endif()
+  add_executable(${name} ${sources})
   target_link_libraries(${name} PRIVATE lodsmith_io GTest::gtest_main nlohmann_json::nlohmann_json lodsmith_flags)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     LODSMITH_TEST_DATA="${LODSMITH_TEST_DATA}" LODSMITH_ASSIMP_MODELS="${LODSMITH_ASSIMP_MODELS}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 COST ${ARG_COST})
 endfunction()
 
 lodsmith_test(io_test io/bundle_test.cpp io/import_test.cpp io/export_test.cpp io/alloc_budget_test.cpp)
@@ -19,8 +27,9 @@ lodsmith_test(io_test io/bundle_test.cpp io/import_test.cpp io/export_test.cpp i
 add_test(NAME cli.convert_and_validate
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/client/cli_test.sh $<TARGET_FILE:lodsmith>
           ${CMAKE_CURRENT_SOURCE_DIR}/validator/validate.js ${LODSMITH_ASSIMP_MODELS} ${LODSMITH_TEST_DATA})
-# 170 s under ASan in CI, 300+ s on a slower 2-core VM: the limit is for a hang, not for speed.
-set_tests_properties(cli.convert_and_validate PROPERTIES TIMEOUT 900)
+# 170 s under ASan in CI, 300-500 s on a slower 2-core VM: the limit is for a hang, not for speed.
+# The longest test of the suite: first to start (COST), so it runs beside the others.
+set_tests_properties(cli.convert_and_validate PROPERTIES TIMEOUT 900 COST 500)
 
 lodsmith_test(volume_test worker/voxelize_test.cpp worker/distance_test.cpp worker/marching_cubes_test.cpp)
 
@@ -51,7 +60,7 @@ if(benchmark_FOUND)
 endif()
 
 # Process-peak memory of a 512^3 run: its own executable so nothing else counts toward the peak.
-lodsmith_test(memory_test worker/memory_test.cpp)
+lodsmith_test(memory_test COST 30 worker/memory_test.cpp)
 
 lodsmith_test(simplify_test worker/simplify_test.cpp worker/bucket_queue_test.cpp)
 lodsmith_test(parallel_test worker/parallel_test.cpp)
@@ -61,7 +70,7 @@ lodsmith_test(sweep_test worker/sweep_test.cpp)
 lodsmith_test(surface_distance_test worker/surface_distance_test.cpp)
 lodsmith_test(preview_test worker/preview_test.cpp)
 lodsmith_test(color_grid_test worker/color_grid_test.cpp)
-lodsmith_test(bake_test worker/bake_test.cpp)
+lodsmith_test(bake_test COST 20 worker/bake_test.cpp)
 lodsmith_test(vertex_normals_test worker/vertex_normals_test.cpp worker/triangle_grid_test.cpp)
 
 # The service as users meet it: lodsmith-server and the CLI as real processes on loopback.
@@ -78,7 +87,7 @@ protobuf_generate(TARGET lodsmith_health_proto LANGUAGE grpc
                   PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR}/integration)
 target_include_directories(lodsmith_health_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/integration)
 target_link_libraries(lodsmith_health_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
-lodsmith_test(service_test integration/service_test.cpp)
+lodsmith_test(service_test COST 60 integration/service_test.cpp)
 target_link_libraries(service_test PRIVATE lodsmith_job lodsmith_grpc lodsmith_health_proto)
 target_compile_definitions(service_test PRIVATE
   LODSMITH_SERVER_BIN="$<TARGET_FILE:lodsmith-server>" LODSMITH_CLI_BIN="$<TARGET_FILE:lodsmith>"
@@ -88,7 +97,7 @@ lodsmith_test(job_test worker/job_test.cpp)
 target_link_libraries(job_test PRIVATE lodsmith_job)
 lodsmith_test(redis_queue_test server/redis_queue_test.cpp)
 target_link_libraries(redis_queue_test PRIVATE lodsmith_server_lib)
-lodsmith_test(workers_test integration/workers_test.cpp)
+lodsmith_test(workers_test COST 60 integration/workers_test.cpp)
 target_link_libraries(workers_test PRIVATE lodsmith_job lodsmith_grpc)
 target_compile_definitions(workers_test PRIVATE
   LODSMITH_SERVER_BIN="$<TARGET_FILE:lodsmith-server>" LODSMITH_WORKER_BIN="$<TARGET_FILE:lodsmith-worker>")
