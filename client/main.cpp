@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -426,7 +427,20 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
 // The sweep's spec flags, shared by `sweep` (local) and `submit` (the service).
 void AddSweepFlags(CLI::App* cmd, SweepFlags& f) {
   cmd->add_option("--spec", f.spec_file, "lodsmith.v1.SweepSpec as JSON (flags override it)");
-  cmd->add_option("--lods", f.lods, "LOD budgets as triangle ratios (default 0.5,0.25,0.1)")->delimiter(',')->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--lods", f.lods,
+                  "LOD budgets: triangle ratios up to 1, or triangle counts (whole numbers above 1), e.g. 0.5,20000,5000 "
+                  "(default 0.5,0.25,0.1)")
+      ->delimiter(',')
+      ->check(CLI::Validator(
+          [](std::string& s) -> std::string {
+            double v = 0;
+            if (!CLI::detail::lexical_cast(s, v) || !std::isfinite(v) || v <= 0)
+              return "a LOD budget is a ratio in (0, 1] or a triangle count above 1, not '" + s + "'";
+            if (v > 1 && (v != std::floor(v) || v > 1e12))
+              return "a triangle count is a whole number up to 10^12, not '" + s + "'";
+            return {};
+          },
+          "RATIO|COUNT"));
   cmd->add_option("--methods", f.methods, "direct,voxel,meshopt (default all)")->delimiter(',');
   cmd->add_option("--open", f.open, "voxel: opening distances, e.g. 0,1,2,3")->delimiter(',');
   cmd->add_option("--close", f.close, "voxel: closing distances, e.g. 0,1,2,3")->delimiter(',');

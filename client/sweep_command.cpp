@@ -38,7 +38,10 @@ StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& f, const ExportOptions& expo
   }
   if (!f.lods.empty()) {
     spec.clear_lods();
-    for (double r : f.lods) spec.add_lods()->set_ratio(r);
+    for (double r : f.lods) {
+      if (r > 1) spec.add_lods()->set_triangles(uint64_t(r));  // a count (whole, checked by the flag)
+      else spec.add_lods()->set_ratio(r);
+    }
   }
   if (f.min_score >= 0)
     for (auto& l : *spec.mutable_lods()) l.set_min_score(f.min_score);

@@ -14,7 +14,7 @@ namespace lodsmith {
 
 struct SweepFlags {
   std::string input, output_dir, spec_file;
-  std::vector<double> lods;                 // ratios
+  std::vector<double> lods;                 // ratios in (0, 1], counts above 1
   std::vector<std::string> methods;
   std::vector<double> open, close;
   int voxel_grid = 0, score_grid = 0;       // 0: from the spec or its default

@@ -246,6 +246,20 @@ echo '{"methods": ["NOPE"]}' > "$OUT/bad-spec.json"
 "$LODSMITH" sweep "$M/OBJ/WusonOBJ.obj" -o "$OUT/sweep-bad" --spec "$OUT/bad-spec.json" > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "a bad spec should exit 2"
 "$LODSMITH" sweep "$M/OBJ/WusonOBJ.obj" -o "$OUT/sweep-bad" --methods direct --voxel-grid 5000 --methods voxel > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "voxel grid 5000 should exit 2"
 "$LODSMITH" sweep "$M/invalid/malformed.obj" -o "$OUT/sweep-bad" > /dev/null 2>&1; [ $? -eq 1 ] && ok || bad "sweep of a bad asset should exit 1"
+# --lods mixes ratios (up to 1) and triangle counts (whole numbers above 1), as a build farm sets
+# LOD budgets; anything else is a usage error naming the value.
+"$LODSMITH" sweep "$M/OBJ/WusonOBJ.obj" -o "$OUT/sweep-counts" --methods direct,meshopt --lods 0.5,600,150 --score-grid 64 > /dev/null 2>&1 && ok || bad "sweep --lods with counts"
+python3 - "$OUT/sweep-counts/report.json" <<'PY' && ok || bad "sweep --lods counts in report.json"
+import json, sys
+r = json.load(open(sys.argv[1]))
+assert r["spec"]["lods"][0]["ratio"] == 0.5 and r["spec"]["lods"][1]["triangles"] in (600, "600"), r["spec"]["lods"]
+s = sorted(r["selected"], key=lambda x: x["lod"])
+assert [x["target"] for x in s[1:]] == [600, 150], s
+assert all(x["triangles"] <= x["target"] for x in s), s
+PY
+for v in 2.5 0 -3 nan 1e13; do
+  "$LODSMITH" sweep "$M/OBJ/WusonOBJ.obj" -o "$OUT/sweep-bad" --lods "0.5,$v" > "$OUT/lods-bad.txt" 2>&1; [ $? -eq 2 ] && grep -q "LOD budget\|triangle count" "$OUT/lods-bad.txt" && ok || bad "--lods 0.5,$v should exit 2 naming the value: $(cat "$OUT/lods-bad.txt")"
+done
 # A material name that is not UTF-8 (assimp's regr01.obj): the report, the LODs and the
 # JSON output still are (the name's bad bytes become U+FFFD).
 "$LODSMITH" sweep "$M/OBJ/regr01.obj" -o "$OUT/sweep-latin1" --methods direct --score-grid 64 --json > "$OUT/sweep-latin1.json" 2> "$OUT/sweep-latin1.err" && ok || bad "sweep of regr01.obj: $(tail -3 "$OUT/sweep-latin1.err")"
