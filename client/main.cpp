@@ -296,13 +296,14 @@ struct BakeSettings {
   int texture_size = 1024, color_grid = 128;
   std::string format = "png";  // png | jpeg
   bool normal_map = true;      // and a normal map of the original's shading normals
+  bool grid_colors = false;    // colours from the colour grid alone, not the original's surface
 };
 
-// The grids `bake` and `simplify --texture bake` bake from: the original's colours, and its
-// shading normals unless --no-normal-map.
+// What `bake` and `simplify --texture bake` bake from: the original's colour grid, and its
+// surface (colours and shading normals) unless both --grid-colors and --no-normal-map.
 struct BakeGrids {
   ColorGrid colors;
-  std::unique_ptr<SurfaceNormals> normals;  // refers to the original
+  std::unique_ptr<SurfaceSource> surface;  // refers to the original
 };
 
 StatusOr<BakeGrids> BuildBakeGrids(const Scene& original, const BakeSettings& settings) {
@@ -310,8 +311,8 @@ StatusOr<BakeGrids> BuildBakeGrids(const Scene& original, const BakeSettings& se
   co.grid = settings.color_grid;
   BakeGrids g;
   ASSIGN_OR_RETURN(g.colors, BuildColorGrid(original, co));
-  if (settings.normal_map) {
-    ASSIGN_OR_RETURN(g.normals, SurfaceNormals::Build(original));
+  if (settings.normal_map || !settings.grid_colors) {
+    ASSIGN_OR_RETURN(g.surface, SurfaceSource::Build(original));
   }
   return g;
 }
@@ -319,7 +320,9 @@ StatusOr<BakeGrids> BuildBakeGrids(const Scene& original, const BakeSettings& se
 StatusOr<Scene> BakeOnto(const BakeGrids& grids, const Scene& lod, const BakeSettings& settings, BakeStats* stats = nullptr) {
   BakeOptions bo;
   bo.texture_size = settings.texture_size;
-  ASSIGN_OR_RETURN(Scene baked, BakeTexture(lod, grids.colors, bo, stats, grids.normals.get()));  // reads the geometry only
+  bo.normal_map = settings.normal_map;
+  bo.surface_colors = !settings.grid_colors;
+  ASSIGN_OR_RETURN(Scene baked, BakeTexture(lod, grids.colors, bo, stats, grids.surface.get()));  // reads the geometry only
   TransferSkin(lod, baked);  // a skinned LOD's influences at the same positions
   if (settings.format == "jpeg") RETURN_IF_ERROR(EncodeNewImages(&baked, ImageFormat::kJpeg));
   return baked;
@@ -348,9 +351,10 @@ int RunBake(const std::string& original, const std::string& simplified, const st
   auto glb = ExportGlb(*baked, options.Named(AssetName(simplified)));
   if (!glb.ok()) return Fail(glb.status().WithContext(output));
   if (Status st = WriteFileBytes(output, *glb); !st.ok()) return Fail(st);
-  std::printf("%s -> %s: colours%s of %s baked into a %dx%d atlas (%zu charts, %.0f%% of its texels used; colour grid %d^3)%s, %zu triangles, %.3f s\n",
+  std::printf("%s -> %s: colours%s of %s baked into a %dx%d atlas (%zu charts, %.0f%% of its texels used; colours %s %d^3)%s, %zu triangles, %.3f s\n",
               simplified.c_str(), output.c_str(), settings.normal_map ? " and normals" : "", original.c_str(), stats.width, stats.height,
-              stats.charts, 100 * stats.atlas_use, settings.color_grid, skin_from_original ? ", skinned from the original" : "", baked->triangle_count(), Seconds(start));
+              stats.charts, 100 * stats.atlas_use, settings.grid_colors ? "from the colour grid" : "read off its surface, where out of reach from the colour grid",
+              settings.color_grid, skin_from_original ? ", skinned from the original" : "", baked->triangle_count(), Seconds(start));
   return kExitOk;
 }
 
@@ -464,6 +468,8 @@ void AddSweepFlags(CLI::App* cmd, SweepFlags& f) {
   cmd->add_option("--color-grid", f.color_grid, "Baking: colour grid N^3 (default 128)")->check(CLI::Range(8, 512));
   cmd->add_option("--texture-format", f.texture_format, "Baked atlases: png (default) | jpeg")->check(CLI::IsMember({"png", "jpeg"}));
   cmd->add_flag("--no-normal-map", f.no_normal_map, "Baked LODs: colours only, no normal map of the original's shading");
+  cmd->add_flag("--grid-colors", f.grid_colors,
+                "Baked LODs: colours from the colour grid alone (METHOD step 6), not read off the original's surface");
   cmd->add_flag("--keep-parts", f.keep_parts, "direct, voxel: never remove a connected part whole");
   cmd->add_flag("--lock-border", f.lock_border, "direct, meshopt: never move open-border vertices (tiles, modular pieces)");
   cmd->add_option("--skin-weight", f.skin_weight, "direct, voxel, skinned assets: weight of the joint weights a collapse joins (0: ignore skinning)")
@@ -557,6 +563,8 @@ int main(int argc, char** argv) {
   simplify->add_option("--color-grid", bake_settings.color_grid, "--texture bake: colour grid N^3")->check(CLI::Range(8, 512))->capture_default_str();
   simplify->add_option("--texture-format", bake_settings.format, "--texture bake: atlas encoding, png | jpeg")->check(CLI::IsMember({"png", "jpeg"}))->capture_default_str();
   simplify->add_flag("--no-normal-map", [&](int64_t) { bake_settings.normal_map = false; }, "--texture bake: colours only, no normal map of the original's shading");
+  simplify->add_flag("--grid-colors", [&](int64_t) { bake_settings.grid_colors = true; },
+                     "--texture bake: colours from the colour grid alone (METHOD step 6), not read off the original's surface");
   simplify->add_flag("--json", as_json, "Print one JSON object with every LOD");
 
   std::string bake_target;
@@ -568,6 +576,8 @@ int main(int argc, char** argv) {
   bake->add_option("--color-grid", bake_settings.color_grid, "Colour grid N^3")->check(CLI::Range(8, 512))->capture_default_str();
   bake->add_option("--texture-format", bake_settings.format, "Atlas encoding, png | jpeg")->check(CLI::IsMember({"png", "jpeg"}))->capture_default_str();
   bake->add_flag("--no-normal-map", [&](int64_t) { bake_settings.normal_map = false; }, "Colours only, no normal map of the original's shading");
+  bake->add_flag("--grid-colors", [&](int64_t) { bake_settings.grid_colors = true; },
+                 "Colours from the colour grid alone (METHOD step 6), not read off the original's surface");
   AddDracoFlags(bake, export_options);
   AddDracoFlags(simplify, export_options);
 

@@ -74,6 +74,7 @@ StatusOr<v1::SweepSpec> BuildSpec(const SweepFlags& f, const ExportOptions& expo
   if (f.texture_format == "png") spec.set_texture_format(v1::TEXTURE_PNG);
   if (f.texture_format == "jpeg") spec.set_texture_format(v1::TEXTURE_JPEG);
   if (f.no_normal_map) spec.set_no_normal_map(true);
+  if (f.grid_colors) spec.set_grid_colors(true);
   if (f.keep_parts) spec.mutable_simplifier()->set_keep_parts(true);
   if (f.lock_border) spec.mutable_simplifier()->set_lock_border(true);
   if (f.skin_weight) spec.mutable_simplifier()->set_skin_weight(*f.skin_weight);

@@ -27,6 +27,7 @@ struct SweepFlags {
   std::string search;                       // "full" | "adaptive"
   int texture_size = 0, color_grid = 0;     // 0: from the spec or its default
   bool no_normal_map = false;               // baked LODs without a normal map
+  bool grid_colors = false;                 // baked colours from the colour grid alone
   double min_score = -1;
   double max_distance = -1;
   bool json = false;

@@ -20,7 +20,7 @@ add_library(lodsmith_core
   render/preview.cpp
   texture/color_grid.cpp
   texture/bake.cpp
-  texture/surface_normals.cpp
+  texture/surface_source.cpp
   skin/skin_transfer.cpp
   skin/pose.cpp
 )

@@ -6,7 +6,9 @@
 // over the pixels both cover and the silhouette IoU. Three LODs per target:
 //   keep  - direct with the original's UVs and textures (the reference: geometry error only),
 //   bake  - the same mesh with a fresh unwrap and a baked atlas (what --texture bake ships),
-//   voxel - the voxel remesh simplified and baked (voxel LODs always bake).
+//   voxel - the voxel remesh simplified and baked (voxel LODs always bake);
+// bake and voxel each with colours read off the original's surface (the default) and from the
+// colour grid alone (--grid-colors, METHOD step 6 as written).
 // Then the bake's wall time and peak memory (VmHWM reset before each run) at 1024^2 and 2048^2.
 //
 // Usage: color_bench [view size, default 384] [colour grid, default 128] [atlas size, default 1024]
@@ -26,6 +28,7 @@
 #include "simplify/simplify.h"
 #include "texture/bake.h"
 #include "texture/color_grid.h"
+#include "texture/surface_source.h"
 
 namespace lodsmith {
 namespace {
@@ -101,7 +104,7 @@ int Run(int size, int color_grid, int atlas, const std::string& only) {
   const std::vector<double> ratios = {0.5, 0.25, 0.1};
   std::printf("views: 14 (6 axes, 8 diagonals), %d x %d, orthographic, unlit base colour; colour grid %d^3, atlas %d\n\n", size, size,
               color_grid, atlas);
-  std::printf("| asset | ratio | triangles | keep PSNR | bake PSNR | bake worst view | bake IoU | atlas use | voxel tris | voxel PSNR | voxel IoU |\n");
+  std::printf("| asset | ratio | triangles | keep PSNR | bake PSNR surface / grid | bake worst view | bake IoU | atlas use | voxel tris | voxel PSNR surface / grid | voxel IoU |\n");
   std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
   for (const std::string& path : assets) {
     if (only == "timing" || (only != "none" && path.find(only) == std::string::npos)) continue;
@@ -113,7 +116,8 @@ int Run(int size, int color_grid, int atlas, const std::string& only) {
     ColorGridOptions co;
     co.grid = color_grid;
     auto grid = BuildColorGrid(*original, co);
-    if (!grid.ok()) return 1;
+    auto surface = SurfaceSource::Build(*original);
+    if (!grid.ok() || !surface.ok()) return 1;
     const size_t tris = original->triangle_count();
     const auto targets = TargetsFromRatios(tris, ratios);
     MethodOptions direct;
@@ -131,12 +135,16 @@ int Run(int size, int color_grid, int atlas, const std::string& only) {
       BakeStats stats;
       BakeOptions bo;
       bo.texture_size = atlas;
-      auto baked = BakeTexture(Geometry(lod), *grid, bo, &stats);
-      auto vbaked = BakeTexture(Geometry(v->lods[i]), *grid, bo);
-      if (!baked.ok() || !vbaked.ok()) return 1;
+      bo.normal_map = false;  // unlit views: colours only
+      auto baked = BakeTexture(Geometry(lod), *grid, bo, &stats, surface->get());
+      auto vbaked = BakeTexture(Geometry(v->lods[i]), *grid, bo, nullptr, surface->get());
+      auto gbaked = BakeTexture(Geometry(lod), *grid, bo), gvbaked = BakeTexture(Geometry(v->lods[i]), *grid, bo);
+      if (!baked.ok() || !vbaked.ok() || !gbaked.ok() || !gvbaked.ok()) return 1;
       const Comparison ck = Compare(*original, keep, size), cb = Compare(*original, *baked, size), cv = Compare(*original, *vbaked, size);
-      std::printf("| %s | %.2f | %zu | %.1f | %.1f | %.1f | %.3f | %.3f | %zu | %.1f | %.3f |\n", name.c_str(), ratios[i], lod.triangles,
-                  ck.psnr, cb.psnr, cb.worst_view_psnr, cb.iou, stats.atlas_use, v->lods[i].triangles, cv.psnr, cv.iou);
+      const Comparison gb = Compare(*original, *gbaked, size), gv = Compare(*original, *gvbaked, size);
+      std::printf("| %s | %.2f | %zu | %.1f | %.1f / %.1f | %.1f | %.3f | %.3f | %zu | %.1f / %.1f | %.3f |\n", name.c_str(), ratios[i],
+                  lod.triangles, ck.psnr, cb.psnr, gb.psnr, cb.worst_view_psnr, cb.iou, stats.atlas_use, v->lods[i].triangles, cv.psnr,
+                  gv.psnr, cv.iou);
       std::fflush(stdout);
     }
   }

@@ -453,6 +453,12 @@ mkdir -p "$OUT/bake"
 "$LODSMITH" simplify "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/plain.glb" --method voxel --voxel-grid 96 --ratio 0.1 > /dev/null 2>&1 && ok || bad "simplify voxel (for bake)"
 "$LODSMITH" bake "$DATA/ogre/jaiqua.obj" "$OUT/bake/plain.glb" -o "$OUT/bake/baked.glb" --texture-size 256 > /dev/null 2>&1 && ok || bad "lodsmith bake"
 "$LODSMITH" sweep "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/sweep" --methods voxel --voxel-grid 64 --lods 0.25 --score-grid 96 --texture bake --texture-size 256 > /dev/null 2>&1 && ok || bad "sweep --texture bake"
+# --grid-colors: the colours from the colour grid alone (METHOD step 6 as written), said so; the
+# atlas differs from the one read off the surface, on the same unwrap (same size and charts).
+"$LODSMITH" bake "$DATA/ogre/jaiqua.obj" "$OUT/bake/plain.glb" -o "$OUT/bake/baked-grid.glb" --texture-size 256 --grid-colors > "$OUT/bake/grid.txt" 2>&1 && grep -q "colours from the colour grid 128^3" "$OUT/bake/grid.txt" && ok || bad "lodsmith bake --grid-colors: $(cat "$OUT/bake/grid.txt")"
+"$LODSMITH" bake "$DATA/ogre/jaiqua.obj" "$OUT/bake/plain.glb" -o "$OUT/bake/baked-surface.glb" --texture-size 256 > "$OUT/bake/surface.txt" 2>&1 && grep -q "colours read off its surface" "$OUT/bake/surface.txt" && ok || bad "lodsmith bake: $(cat "$OUT/bake/surface.txt")"
+[ "$(grep -o '[0-9]*x[0-9]* atlas ([0-9]* charts' "$OUT/bake/grid.txt")" = "$(grep -o '[0-9]*x[0-9]* atlas ([0-9]* charts' "$OUT/bake/surface.txt")" ] && ! cmp -s "$OUT/bake/baked-grid.glb" "$OUT/bake/baked-surface.glb" && ok || bad "--grid-colors should change the colours only"
+"$LODSMITH" sweep "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/sweep-grid" --methods voxel --voxel-grid 64 --lods 0.25 --score-grid 96 --texture bake --texture-size 256 --grid-colors > /dev/null 2>&1 && python3 -c 'import json,sys; assert json.load(open(sys.argv[1]))["spec"]["gridColors"] is True' "$OUT/bake/sweep-grid/report.json" && ok || bad "sweep --grid-colors"
 # Every textured test asset baked after 50% and 10% simplification (one progressive run each), at
 # a 256-texel atlas: the default size, on the same assets, is Bake.RealTexturedAssetsBakeAfter50And10PercentSimplification's.
 for a in "$DATA/ogre/jaiqua.obj" "$DATA/ogre/fish.obj" "$DATA/ogre/penguin.obj" "$M/OBJ/spider.obj" "$M/glTF2/BoxTextured-glTF-Binary/BoxTextured.glb" "$M/glTF2/BoxTextured-glTF/BoxTextured.gltf"; do

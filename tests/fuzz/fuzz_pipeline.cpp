@@ -104,9 +104,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     BakeOptions bo;
     bo.texture_size = 16 + 16 * ((flags >> 2) % 4);
     bo.threads = 1;
-    auto normals = SurfaceNormals::Build(scene);  // the original's shading normals: a normal map too
-    if (!normals.ok()) return 0;
-    (void)BakeTexture(lod, *colors, bo, nullptr, normals->get());
+    bo.surface_colors = !(flags & 64);  // colours off the original's surface, or the grid's alone
+    auto surface = SurfaceSource::Build(scene);  // the original's surface: a normal map too
+    if (!surface.ok()) return 0;
+    (void)BakeTexture(lod, *colors, bo, nullptr, surface->get());
   }
   return 0;
 }

@@ -107,19 +107,22 @@ void ExpectOneToOne(const Scene& baked, const BakeStats& stats) {
   EXPECT_EQ(check.background_inside, 0u);
 }
 
-TEST(Bake, ACheckerboardCubeBakedOntoItselfAndOntoARemeshKeepsItsColours) {
-  // A cube with a 3 x 3 checkerboard on every face (one texture, UVs 0..1 per face), so every
-  // face centre lies in the middle of a square; the two square colours differ per face pair.
+// The two colours of the checker cubes below.
+constexpr uint8_t kDark[3] = {30, 60, 150}, kLight[3] = {230, 200, 40};
+
+// A unit cube (UVs 0..1 per face) textured with a `cells` x `cells` checkerboard of kDark and
+// kLight squares `texels` texels wide, the same on every face.
+Scene CheckerCube(int cells, int texels) {
   Image tex;
-  tex.width = tex.height = 96;
+  tex.width = tex.height = cells * texels;
   tex.channels = 4;
-  tex.pixels.resize(96 * 96 * 4);
-  const uint8_t dark[3] = {30, 60, 150}, light[3] = {230, 200, 40};
-  for (int y = 0; y < 96; ++y)
-    for (int x = 0; x < 96; ++x) {
-      const uint8_t* c = ((x / 32 + y / 32) % 2) ? dark : light;
-      std::copy(c, c + 3, &tex.pixels[(size_t(y) * 96 + x) * 4]);
-      tex.pixels[(size_t(y) * 96 + x) * 4 + 3] = 255;
+  tex.pixels.resize(size_t(tex.width) * tex.height * 4);
+  for (int y = 0; y < tex.height; ++y)
+    for (int x = 0; x < tex.width; ++x) {
+      const uint8_t* c = ((x / texels + y / texels) % 2) ? kDark : kLight;
+      uint8_t* px = &tex.pixels[(size_t(y) * tex.width + x) * 4];
+      std::copy(c, c + 3, px);
+      px[3] = 255;
     }
   Primitive cube = test::FacetedCube([](Primitive& q, int, int i, int j) { q.uv0.push_back({float(i), float(j)}); });
   cube.material = 0;
@@ -130,6 +133,15 @@ TEST(Bake, ACheckerboardCubeBakedOntoItselfAndOntoARemeshKeepsItsColours) {
   Material mat;
   mat.base_color.texture = 0;
   source.materials.push_back(mat);
+  return source;
+}
+
+TEST(Bake, ACheckerboardCubeBakedOntoItselfAndOntoARemeshKeepsItsColours) {
+  // A cube with a 3 x 3 checkerboard on every face, so every face centre lies in the middle of a
+  // square.
+  const Scene source = CheckerCube(3, 32);
+  const Primitive& cube = source.primitives[0];
+  const uint8_t* light = kLight;
   auto grid = BuildColorGrid(source);  // default 128^3
   ASSERT_TRUE(grid.ok()) << grid.status().message();
 
@@ -176,6 +188,67 @@ TEST(Bake, ACheckerboardCubeBakedOntoItselfAndOntoARemeshKeepsItsColours) {
   }
 }
 
+TEST(Bake, ColoursAreReadOffTheSurfaceFinerThanTheColourGrid) {
+  // A unit cube whose faces carry a 64 x 64 checkerboard (cells of 1/64: under two voxels of the
+  // default 128^3 colour grid), baked onto itself at 1024^2 (several texels a cell). Read off the
+  // surface, every cell centre keeps its colour; from the grid alone (METHOD step 6 as written)
+  // they blur toward the two colours' mean. A triangle far from the cube (past the reach) takes
+  // the grid's colour either way.
+  const Scene source = CheckerCube(64, 2);
+  const Primitive& cube = source.primitives[0];
+  const uint8_t *dark = kDark, *light = kLight;
+  auto grid = BuildColorGrid(source);
+  auto surface = SurfaceSource::Build(source);
+  ASSERT_TRUE(grid.ok() && surface.ok());
+  Primitive target;
+  target.positions = cube.positions;
+  target.indices = cube.indices;
+  const uint32_t far = uint32_t(target.positions.size());  // 0.5 past the +x face, facing +x
+  target.positions.insert(target.positions.end(), {Vec3{1.5f, 0.4f, 0.4f}, Vec3{1.5f, 0.6f, 0.4f}, Vec3{1.5f, 0.5f, 0.6f}});
+  target.indices.insert(target.indices.end(), {far, far + 1, far + 2});
+  BakeOptions bo;
+  bo.texture_size = 1024;
+  bo.normal_map = false;
+  auto from_surface = BakeTexture(test::SceneOf(target), *grid, bo, nullptr, surface->get());
+  bo.surface_colors = false;
+  auto from_grid = BakeTexture(test::SceneOf(target), *grid, bo, nullptr, surface->get());
+  ASSERT_TRUE(from_surface.ok() && from_grid.ok());
+  EXPECT_EQ(from_surface->images.size(), 1u);  // no normal map asked for
+  Sampler clamp;
+  clamp.wrap_s = clamp.wrap_t = 33071;
+  auto baked_at = [&](const Scene& baked, const Vec3& q) {
+    Vec2 uv;
+    EXPECT_LT(NearestUv(baked.primitives[0], q, &uv), 1e-6);
+    const auto c = SampleBaseColor(baked.images[0], clamp, uv[0], uv[1]);
+    return std::array<double, 3>{LinearToSrgb(c[0]) * 255.0, LinearToSrgb(c[1]) * 255.0, LinearToSrgb(c[2]) * 255.0};
+  };
+  double surface_error = 0, grid_error = 0;
+  int count = 0;
+  for (int face = 0; face < 6; ++face)
+    for (int ci = 3; ci < 64; ci += 7)
+      for (int cj = 5; cj < 64; cj += 9) {
+        const int axis = face / 2, ua = (axis + 1) % 3, va = (axis + 2) % 3;
+        Vec3 q{};
+        q[axis] = float(face % 2), q[ua] = (ci + 0.5f) / 64, q[va] = (cj + 0.5f) / 64;
+        // The texture's cell there: u = q[ua], v = q[va], 2-texel cells of a 128 texture.
+        const uint8_t* want = ((ci + cj) % 2) ? dark : light;
+        const auto s = baked_at(*from_surface, q), g = baked_at(*from_grid, q);
+        for (int k = 0; k < 3; ++k) surface_error += std::abs(s[k] - want[k]), grid_error += std::abs(g[k] - want[k]);
+        ++count;
+      }
+  surface_error /= 3.0 * count, grid_error /= 3.0 * count;
+  std::printf("64 x 64 checker cube baked onto itself: mean error %.2f of 255 read off the surface, %.2f from the grid\n", surface_error,
+              grid_error);
+  EXPECT_LT(surface_error, 2.0);
+  EXPECT_GT(grid_error, 10 * surface_error);
+  const Vec3 centre{1.5f, 0.5f, 0.4667f};
+  const auto want = grid->Sample(centre);
+  for (const Scene* baked : {&*from_surface, &*from_grid}) {
+    const auto c = baked_at(*baked, centre);
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(c[k], LinearToSrgb(want[k]) * 255, 2.0) << k;
+  }
+}
+
 TEST(Bake, TheBakedMeshKeepsItsNormalsOrGetsSmoothOnesWithCreases) {
   // A sphere with its exact normals keeps them bit for bit (vertices split on chart borders get
   // copies); generated normals would differ in the last bits.
@@ -216,58 +289,110 @@ TEST(Bake, TheBakedMeshKeepsItsNormalsOrGetsSmoothOnesWithCreases) {
   }
 }
 
-// What a glTF renderer shows at points inside the baked mesh's triangles (a lattice of 15 per
-// triangle): the normal map's texel under the point (nearest) in the frame it interpolates
-// (T, B = cross(N, T) * w, N; each normalized), against `truth(point)`; or, with `use_map` false,
-// the interpolated NORMAL alone. Mean and largest angle in degrees.
+using D3 = std::array<double, 3>;
+D3 Unit(D3 a) {
+  const double l = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+  for (double& x : a) x /= l;
+  return a;
+}
+double AngleDegrees(const D3& a, const D3& b) {
+  const double c = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  return std::acos(std::clamp(c, -1.0, 1.0)) * 180 / M_PI;
+}
+
+// What a glTF renderer shows at barycentric `w` of the baked mesh's triangle starting at index
+// `t`: the normal map's texel under the point (nearest) in the frame it interpolates (T, B =
+// cross(N, T) * w, N; each normalized); or, with `use_map` false, the interpolated NORMAL alone.
+// `at` gets the point.
+D3 ShownNormal(const Scene& baked, size_t t, const double w[3], bool use_map, D3* at = nullptr) {
+  const Primitive& p = baked.primitives.at(0);
+  const Image& map = baked.images.at(size_t(baked.textures.at(size_t(baked.materials.at(0).normal.texture)).image));
+  auto cross = [](const D3& a, const D3& b) { return D3{a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]}; };
+  D3 q{0, 0, 0}, n{0, 0, 0}, tg{0, 0, 0}, b{0, 0, 0};
+  double u = 0, v = 0;
+  for (int c = 0; c < 3; ++c) {
+    const uint32_t id = p.indices[t + c];
+    const D3 nv{p.normals[id][0], p.normals[id][1], p.normals[id][2]}, tv{p.tangents[id][0], p.tangents[id][1], p.tangents[id][2]};
+    const D3 bv = cross(nv, tv);
+    for (int k = 0; k < 3; ++k) {
+      q[k] += w[c] * p.positions[id][k];
+      n[k] += w[c] * nv[k];
+      tg[k] += w[c] * tv[k];
+      b[k] += w[c] * bv[k] * p.tangents[id][3];
+    }
+    u += w[c] * p.uv0[id][0], v += w[c] * p.uv0[id][1];
+  }
+  if (at) *at = q;
+  n = Unit(n), tg = Unit(tg), b = Unit(b);
+  if (!use_map) return n;
+  const int x = std::clamp(int(u * map.width), 0, map.width - 1), y = std::clamp(int(v * map.height), 0, map.height - 1);
+  const uint8_t* px = &map.pixels[(size_t(y) * map.width + x) * map.channels];
+  const double m[3] = {px[0] / 255.0 * 2 - 1, px[1] / 255.0 * 2 - 1, px[2] / 255.0 * 2 - 1};
+  D3 shown;
+  for (int k = 0; k < 3; ++k) shown[k] = tg[k] * m[0] + b[k] * m[1] + n[k] * m[2];
+  return Unit(shown);
+}
+
+// ShownNormal at a lattice of 15 points inside each of the baked mesh's triangles, against
+// `truth(point)`. Mean and largest angle in degrees.
 template <typename Truth>
 std::pair<double, double> ShadingError(const Scene& baked, bool use_map, Truth&& truth) {
   const Primitive& p = baked.primitives.at(0);
-  const Image& map = baked.images.at(size_t(baked.textures.at(size_t(baked.materials.at(0).normal.texture)).image));
-  using D3 = std::array<double, 3>;
-  auto cross = [](const D3& a, const D3& b) { return D3{a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]}; };
-  auto unit = [](D3 a) {
-    const double l = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
-    for (double& x : a) x /= l;
-    return a;
-  };
   double sum = 0, worst = 0;
   size_t count = 0;
   for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
     for (int i = 1; i <= 4; ++i)
       for (int j = 1; i + j <= 5; ++j) {
         const double w[3] = {1 - (i + j) / 6.0, i / 6.0, j / 6.0};
-        D3 q{0, 0, 0}, n{0, 0, 0}, tg{0, 0, 0}, b{0, 0, 0};
-        double u = 0, v = 0;
-        for (int c = 0; c < 3; ++c) {
-          const uint32_t id = p.indices[t + c];
-          const D3 nv{p.normals[id][0], p.normals[id][1], p.normals[id][2]}, tv{p.tangents[id][0], p.tangents[id][1], p.tangents[id][2]};
-          const D3 bv = cross(nv, tv);
-          for (int k = 0; k < 3; ++k) {
-            q[k] += w[c] * p.positions[id][k];
-            n[k] += w[c] * nv[k];
-            tg[k] += w[c] * tv[k];
-            b[k] += w[c] * bv[k] * p.tangents[id][3];
-          }
-          u += w[c] * p.uv0[id][0], v += w[c] * p.uv0[id][1];
-        }
-        n = unit(n), tg = unit(tg), b = unit(b);
-        D3 shown = n;
-        if (use_map) {
-          const int x = std::clamp(int(u * map.width), 0, map.width - 1), y = std::clamp(int(v * map.height), 0, map.height - 1);
-          const uint8_t* px = &map.pixels[(size_t(y) * map.width + x) * map.channels];
-          const double m[3] = {px[0] / 255.0 * 2 - 1, px[1] / 255.0 * 2 - 1, px[2] / 255.0 * 2 - 1};
-          for (int k = 0; k < 3; ++k) shown[k] = tg[k] * m[0] + b[k] * m[1] + n[k] * m[2];
-          shown = unit(shown);
-        }
-        const D3 want = unit(truth(q));
-        const double c = shown[0] * want[0] + shown[1] * want[1] + shown[2] * want[2];
-        const double angle = std::acos(std::clamp(c, -1.0, 1.0)) * 180 / M_PI;
+        D3 q;
+        const D3 shown = ShownNormal(baked, t, w, use_map, &q);
+        const double angle = AngleDegrees(shown, Unit(truth(q)));
         sum += angle, worst = std::max(worst, angle);
         ++count;
       }
   }
   return {sum / double(std::max<size_t>(count, 1)), worst};
+}
+
+// What a viewer sees, independent of how the bake picks its source points: orthographic views
+// from the 6 axis and 8 diagonal directions, 96 x 96 rays each over the original's bounding
+// sphere; where a ray meets both meshes, the angle between the original's interpolated NORMAL
+// at its first surface and the normal the baked mesh shows at its own. Mean in degrees.
+double ViewShadingError(const Primitive& original, const Scene& baked, bool use_map) {
+  const Primitive& lod = baked.primitives.at(0);
+  const TriangleMesh om{original.positions, original.indices}, lm{lod.positions, lod.indices};
+  const TriangleGrid og(om), lg(lm);
+  const Box box = BoundsOf(original.positions);
+  D3 c;
+  for (int k = 0; k < 3; ++k) c[k] = 0.5 * (double(box.min[k]) + box.max[k]);
+  const double r = 0.5 * box.diagonal();
+  double sum = 0;
+  size_t count = 0;
+  for (int view = 0; view < 14; ++view) {
+    D3 d{0, 0, 0};
+    if (view < 6) d[view / 2] = view % 2 ? -1 : 1;
+    else d = Unit({view & 1 ? 1.0 : -1.0, view & 2 ? 1.0 : -1.0, view & 4 ? 1.0 : -1.0});
+    const D3 a = std::abs(d[0]) < 0.9 ? D3{1, 0, 0} : D3{0, 1, 0};
+    const D3 right = Unit({d[1] * a[2] - d[2] * a[1], d[2] * a[0] - d[0] * a[2], d[0] * a[1] - d[1] * a[0]});
+    const D3 up = {d[1] * right[2] - d[2] * right[1], d[2] * right[0] - d[0] * right[2], d[0] * right[1] - d[1] * right[0]};
+    const D3 toward = {-d[0], -d[1], -d[2]};  // from the scene to the camera
+    for (int y = 0; y < 96; ++y)
+      for (int x = 0; x < 96; ++x) {
+        const double sx = r * ((x + 0.5) / 48 - 1), sy = r * ((y + 0.5) / 48 - 1);
+        D3 eye;
+        for (int k = 0; k < 3; ++k) eye[k] = c[k] + sx * right[k] + sy * up[k] + 2 * r * toward[k];
+        // The first surface along the view: the crossing nearest the eye among surfaces facing it.
+        const TriangleGrid::Hit oh = og.Along(eye, toward, 4 * r), lh = lg.Along(eye, toward, 4 * r);
+        if (oh.triangle == UINT32_MAX || lh.triangle == UINT32_MAX) continue;
+        D3 want{0, 0, 0};
+        for (int v = 0; v < 3; ++v)
+          for (int k = 0; k < 3; ++k) want[k] += oh.bary[v] * original.normals[original.indices[3 * oh.triangle + v]][k];
+        const double w[3] = {lh.bary[0], lh.bary[1], lh.bary[2]};
+        sum += AngleDegrees(ShownNormal(baked, 3 * size_t(lh.triangle), w, use_map), Unit(want));
+        ++count;
+      }
+  }
+  return sum / double(std::max<size_t>(count, 1));
 }
 
 TEST(Bake, ANormalMapGivesALowPolyMeshItsOriginalsShading) {
@@ -285,7 +410,7 @@ TEST(Bake, ANormalMapGivesALowPolyMeshItsOriginalsShading) {
   }
   const Scene original = test::SceneOf(sheet);
   auto colors = BuildColorGrid(original);
-  auto normals = SurfaceNormals::Build(original);
+  auto normals = SurfaceSource::Build(original);
   ASSERT_TRUE(colors.ok() && normals.ok());
   const Primitive square = test::FlatGrid(1);
   BakeOptions bo;
@@ -303,12 +428,20 @@ TEST(Bake, ANormalMapGivesALowPolyMeshItsOriginalsShading) {
   const auto [mapped_mean, mapped_worst] = ShadingError(*baked, true, truth);
   std::printf("corrugated sheet on a square: shading error mean %.2f max %.2f deg without the map, %.2f / %.2f with it\n", flat_mean,
               flat_worst, mapped_mean, mapped_worst);
-  // (What is left is the reading's, not the map's: a point of the square takes the normal at the
-  // original's nearest point, which on a slope lies a little to the side of the point above it
-  // that `truth` names.)
   EXPECT_GT(flat_mean, 15.0);
-  EXPECT_LT(mapped_mean, 0.25 * flat_mean);
-  EXPECT_LT(mapped_worst, 8.0);
+  EXPECT_LT(mapped_mean, 1.0);  // texels and 8 bits: a ridge period is 64 texels
+  EXPECT_LT(mapped_worst, 2.0);
+  // Read at the nearest point instead of along the square's normal, a point on a slope takes the
+  // normal of a point to its side, nearer the ridge: ridges spread and valleys shrink.
+  SurfaceSourceOptions nearest_only;
+  nearest_only.along_normal = false;
+  auto nearest_normals = SurfaceSource::Build(original, nearest_only);
+  ASSERT_TRUE(nearest_normals.ok());
+  auto baked_nearest = BakeTexture(test::SceneOf(square), *colors, bo, nullptr, nearest_normals->get());
+  ASSERT_TRUE(baked_nearest.ok());
+  const auto [nearest_mean, nearest_worst] = ShadingError(*baked_nearest, true, truth);
+  std::printf("  read at the nearest point instead: %.2f / %.2f\n", nearest_mean, nearest_worst);
+  EXPECT_LT(mapped_mean, 0.5 * nearest_mean);
 
   // A sphere's coarse LOD (a UV sphere of 8 x 16, smooth normals made by the bake): many charts,
   // turned and mirrored by the packer, every one must shade radially.
@@ -319,7 +452,7 @@ TEST(Bake, ANormalMapGivesALowPolyMeshItsOriginalsShading) {
   }
   const Scene fine_scene = test::SceneOf(fine);
   auto sphere_colors = BuildColorGrid(fine_scene);
-  auto sphere_normals = SurfaceNormals::Build(fine_scene);
+  auto sphere_normals = SurfaceSource::Build(fine_scene);
   ASSERT_TRUE(sphere_colors.ok() && sphere_normals.ok());
   BakeStats stats;
   auto coarse = BakeTexture(test::SceneOf(PrimitiveFromMesh(test::Sphere({0, 0, 0}, 1, 8, 16), "coarse")), *sphere_colors, bo, &stats,
@@ -395,7 +528,7 @@ TEST(Bake, TheOriginalsOwnNormalMapIsPartOfItsShading) {
     m.normal.texture = 0;
     original.materials.push_back(m);
     auto colors = BuildColorGrid(original);
-    auto normals = SurfaceNormals::Build(original);
+    auto normals = SurfaceSource::Build(original);
     ASSERT_TRUE(colors.ok() && normals.ok());
     BakeOptions bo;
     bo.texture_size = 64;
@@ -409,7 +542,8 @@ TEST(Bake, TheOriginalsOwnNormalMapIsPartOfItsShading) {
 
 TEST(Bake, ANormalMapBringsARealLodsShadingCloserToItsOriginal) {
   // jaiqua (4,130 triangles, smooth normals) simplified to 10% and baked: at points of the LOD,
-  // the normal a renderer shows against the original's interpolated normal at its nearest point.
+  // the normal a renderer shows against the original's interpolated normal at its nearest point;
+  // and as views of both see them.
   auto jaiqua = ImportScene(test::Data("ogre/jaiqua.obj"));
   ASSERT_TRUE(jaiqua.ok());
   const Primitive& original = jaiqua->primitives.at(0);
@@ -419,7 +553,7 @@ TEST(Bake, ANormalMapBringsARealLodsShadingCloserToItsOriginal) {
   ASSERT_TRUE(run.ok()) << run.status().message();
   const Scene lod = LodScene(*jaiqua, run->lods[0], run->textured);
   auto colors = BuildColorGrid(*jaiqua);
-  auto normals = SurfaceNormals::Build(*jaiqua);
+  auto normals = SurfaceSource::Build(*jaiqua);
   ASSERT_TRUE(colors.ok() && normals.ok());
   BakeOptions bo;
   bo.texture_size = 512;
@@ -439,6 +573,39 @@ TEST(Bake, ANormalMapBringsARealLodsShadingCloserToItsOriginal) {
   std::printf("jaiqua at 10%% (%zu triangles): shading error mean %.2f deg (max %.1f) from its normals, %.2f (max %.1f) with the map\n",
               baked->triangle_count(), plain_mean, plain_worst, mapped_mean, mapped_worst);
   EXPECT_LT(mapped_mean, 0.35 * plain_mean);
+  SurfaceSourceOptions nearest_only;
+  nearest_only.along_normal = false;
+  auto nearest_normals = SurfaceSource::Build(*jaiqua, nearest_only);
+  ASSERT_TRUE(nearest_normals.ok());
+  auto baked_nearest = BakeTexture(lod, *colors, bo, nullptr, nearest_normals->get());
+  ASSERT_TRUE(baked_nearest.ok());
+  const double view_plain = ViewShadingError(original, *baked, false), view_ray = ViewShadingError(original, *baked, true),
+               view_nearest = ViewShadingError(original, *baked_nearest, true);
+  std::printf("jaiqua at 10%%, as 14 views see it: %.2f deg from its normals, %.2f with the map (rays), %.2f (nearest points)\n",
+              view_plain, view_ray, view_nearest);
+  // As the views see it, the rays are no worse than the nearest points here (what is left is
+  // mostly where the LOD's surface is off the original's: a view ray meets a different point).
+  EXPECT_LT(view_ray, 0.5 * view_plain);
+  EXPECT_LT(view_ray, 1.05 * view_nearest);
+
+  // And a voxel LOD of it (grid 128, closed by a voxel, at 10%): a new surface, off the
+  // original's by up to a voxel or two everywhere.
+  MethodOptions vo;
+  vo.method = LodMethod::kVoxel;
+  vo.voxel_grid = 128;
+  vo.close = 1;
+  auto voxel = RunMethod(*jaiqua, {413}, vo);
+  ASSERT_TRUE(voxel.ok()) << voxel.status().message();
+  const Scene voxel_lod = LodScene(*jaiqua, voxel->lods[0], voxel->textured);
+  auto voxel_ray = BakeTexture(voxel_lod, *colors, bo, nullptr, normals->get());
+  auto voxel_nearest = BakeTexture(voxel_lod, *colors, bo, nullptr, nearest_normals->get());
+  ASSERT_TRUE(voxel_ray.ok() && voxel_nearest.ok());
+  const double vplain = ViewShadingError(original, *voxel_ray, false), vray = ViewShadingError(original, *voxel_ray, true),
+               vnearest = ViewShadingError(original, *voxel_nearest, true);
+  std::printf("its voxel LOD (%zu triangles), as the views see it: %.2f deg from its normals, %.2f with the map (rays), %.2f (nearest points)\n",
+              voxel_ray->triangle_count(), vplain, vray, vnearest);
+  EXPECT_LT(vray, 0.6 * vplain);
+  EXPECT_LT(vray, 1.05 * vnearest);
 }
 
 TEST(Bake, RealTexturedAssetsBakeAfter50And10PercentSimplification) {
@@ -691,7 +858,7 @@ TEST(Bake, RealTexturedAssetBakesOntoItsSimplifiedMesh) {
   // runs rows in bands).
   BakeOptions one = bo, two = bo;
   one.threads = 1, two.threads = 2;
-  auto normals = SurfaceNormals::Build(*jaiqua);
+  auto normals = SurfaceSource::Build(*jaiqua);
   ASSERT_TRUE(normals.ok());
   auto a = BakeTexture(geometry, *grid, one, nullptr, normals->get()), b = BakeTexture(geometry, *grid, two, nullptr, normals->get());
   ASSERT_TRUE(a.ok() && b.ok());

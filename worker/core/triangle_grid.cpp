@@ -146,6 +146,91 @@ TriangleGrid::Hit TriangleGrid::Search(const P3& p, const P3* facing, double wit
   return best;
 }
 
+namespace {
+
+// The cells a ray from `o` along `d` (unit) passes through for t in [0, t_end], in order
+// (Amanatides and Woo, "A Fast Voxel Traversal Algorithm", 1987), clipped to the grid's box.
+struct CellWalk {
+  int cell[3] = {0, 0, 0}, step[3] = {0, 0, 0};
+  double next[3] = {0, 0, 0}, delta[3] = {0, 0, 0};
+  double enter = 0, end = 0;  // t where the current cell is entered; the last t
+  bool done = true;
+};
+
+}  // namespace
+
+TriangleGrid::Hit TriangleGrid::Along(const P3& p, const P3& dir, double reach) const {
+  const double inf = std::numeric_limits<double>::infinity();
+  auto start = [&](double sign) {
+    CellWalk w;
+    double t0 = 0, t1 = reach;
+    for (int c = 0; c < 3; ++c) {  // clip [0, reach] to the box, slab by slab
+      const double d = sign * dir[c], lo = lo_[c], hi = lo_[c] + n_[c] * cell_;
+      if (d == 0) {
+        if (p[c] < lo || p[c] > hi) return w;
+        continue;
+      }
+      double a = (lo - p[c]) / d, b = (hi - p[c]) / d;
+      if (a > b) std::swap(a, b);
+      t0 = std::max(t0, a), t1 = std::min(t1, b);
+    }
+    if (!(t0 <= t1)) return w;
+    for (int c = 0; c < 3; ++c) {
+      const double d = sign * dir[c];
+      w.cell[c] = Cell(p[c] + t0 * d, c);
+      if (d > 0) w.step[c] = 1, w.next[c] = (lo_[c] + (w.cell[c] + 1) * cell_ - p[c]) / d, w.delta[c] = cell_ / d;
+      else if (d < 0) w.step[c] = -1, w.next[c] = (lo_[c] + w.cell[c] * cell_ - p[c]) / d, w.delta[c] = -cell_ / d;
+      else w.next[c] = inf;
+    }
+    w.enter = t0, w.end = t1, w.done = false;
+    return w;
+  };
+  auto advance = [&](CellWalk& w) {
+    const int c = w.next[0] <= w.next[1] ? (w.next[0] <= w.next[2] ? 0 : 2) : (w.next[1] <= w.next[2] ? 1 : 2);
+    w.enter = w.next[c];
+    w.cell[c] += w.step[c];
+    w.next[c] += w.delta[c];
+    if (w.enter > w.end || w.cell[c] < 0 || w.cell[c] >= n_[c]) w.done = true;
+  };
+  Hit best;
+  best.distance2 = inf;
+  double best_t = inf;
+  CellWalk walks[2] = {start(1), start(-1)};
+  while (true) {
+    // The walk whose next cell starts nearer to p; a cell entered past the best crossing holds
+    // nothing nearer (a crossing lies in the cell it is in, entered no later).
+    CellWalk* w = nullptr;
+    for (CellWalk& x : walks)
+      if (!x.done && x.enter <= best_t && (!w || x.enter < w->enter)) w = &x;
+    if (!w) break;
+    const size_t i = Index(w->cell[0], w->cell[1], w->cell[2]);
+    for (uint32_t k = start_[i]; k < start_[i + 1]; ++k) {
+      const uint32_t t = items_[k];
+      const P3 a = ToP3(m_.positions[m_.indices[3 * t]]), b = ToP3(m_.positions[m_.indices[3 * t + 1]]),
+               c = ToP3(m_.positions[m_.indices[3 * t + 2]]);
+      // Moeller-Trumbore, on the whole line.
+      const P3 e1 = Sub(b, a), e2 = Sub(c, a);
+      const P3 n = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+      if (Dot(n, dir) <= 0) continue;  // faces away (or edge-on)
+      const P3 q = {dir[1] * e2[2] - dir[2] * e2[1], dir[2] * e2[0] - dir[0] * e2[2], dir[0] * e2[1] - dir[1] * e2[0]};
+      const double det = Dot(e1, q);
+      if (det == 0) continue;
+      const P3 s0 = Sub(p, a);
+      const double u = Dot(s0, q) / det;
+      if (u < 0 || u > 1) continue;
+      const P3 r = {s0[1] * e1[2] - s0[2] * e1[1], s0[2] * e1[0] - s0[0] * e1[2], s0[0] * e1[1] - s0[1] * e1[0]};
+      const double v = Dot(dir, r) / det;
+      if (v < 0 || u + v > 1) continue;
+      const double along = Dot(e2, r) / det, at = std::abs(along);
+      if (at > reach || at >= best_t) continue;
+      best_t = at;
+      best = {t, along * along, {1 - u - v, u, v}};
+    }
+    advance(*w);
+  }
+  return best;
+}
+
 int TriangleGrid::Cell(double v, int c) const { return std::clamp(int((v - lo_[c]) / cell_), 0, n_[c] - 1); }
 
 }  // namespace lodsmith

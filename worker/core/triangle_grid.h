@@ -36,6 +36,12 @@ class TriangleGrid {
   // to it) within sqrt(within2) of p; triangle UINT32_MAX when there is none. Tells apart
   // coincident sheets facing apart (closed lips, a card's two sides).
   Hit NearestFacing(const P3& p, const P3& facing, double within2) const;
+  // The triangle that the line p + t * dir (dir a unit vector) crosses nearest to p, |t| at most
+  // `reach`, among triangles facing dir (as NearestFacing); distance2 = t^2, bary at the
+  // crossing. What a baker's ray along the low-poly surface's normal finds, both ways from the
+  // surface (the original may lie inside or outside it). Triangle UINT32_MAX when none is
+  // crossed (a line through an edge may pass between its two triangles: callers fall back).
+  Hit Along(const P3& p, const P3& dir, double reach) const;
   // Squared distance from p to the nearest triangle (infinity without triangles).
   double Nearest2(const P3& p) const { return Nearest(p).distance2; }
 

@@ -88,6 +88,7 @@ StatusOr<SweepSpecPlain> ToPlain(const v1::SweepSpec& spec) {
   if (spec.texture_size()) p.texture_size = int(spec.texture_size());
   if (spec.color_grid()) p.color_grid = int(spec.color_grid());
   p.normal_map = !spec.no_normal_map();
+  p.grid_colors = spec.grid_colors();
   p.surface_samples = spec.surface_metric() ? spec.surface_samples() : 0;
   switch (spec.selection_metric()) {
     case v1::METRIC_AUTO: p.metric = SweepMetric::kAuto; break;

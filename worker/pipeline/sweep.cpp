@@ -16,7 +16,7 @@
 #include "skin/skin_transfer.h"
 #include "texture/bake.h"
 #include "texture/color_grid.h"
-#include "texture/surface_normals.h"
+#include "texture/surface_source.h"
 #include "volume/remesh.h"
 #include "volume/score.h"
 
@@ -592,17 +592,19 @@ StatusOr<SweepResult> SweepMerger::Finish() {
     co.threads = spec.threads;
     co.cancelled = spec.cancelled;
     ASSIGN_OR_RETURN(ColorGrid grid, BuildColorGrid(context_.original(), co));
-    std::unique_ptr<SurfaceNormals> normals;
-    if (spec.normal_map) {
-      ASSIGN_OR_RETURN(normals, SurfaceNormals::Build(context_.original()));
+    std::unique_ptr<SurfaceSource> surface;
+    if (spec.normal_map || !spec.grid_colors) {
+      ASSIGN_OR_RETURN(surface, SurfaceSource::Build(context_.original()));
     }
     BakeOptions bo;
+    bo.normal_map = spec.normal_map;
+    bo.surface_colors = !spec.grid_colors;
     bo.texture_size = spec.texture_size;
     bo.threads = spec.threads;
     bo.cancelled = spec.cancelled;
     for (SweepSelected& s : result.selected) {
       if (!bake_all && textured[s.lod]) continue;
-      ASSIGN_OR_RETURN(Scene baked, BakeTexture(s.scene, grid, bo, nullptr, normals.get()));  // reads the geometry only
+      ASSIGN_OR_RETURN(Scene baked, BakeTexture(s.scene, grid, bo, nullptr, surface.get()));  // reads the geometry only
       TransferSkin(s.scene, baked);  // the same influences at the same positions
       s.scene = std::move(baked);
     }

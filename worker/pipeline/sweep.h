@@ -60,6 +60,7 @@ struct SweepSpecPlain {
   int texture_size = 1024;  // kBake: atlas width = height
   int color_grid = 128;     // kBake: colour grid N^3
   bool normal_map = true;   // baked LODs also get a normal map of the original's shading normals
+  bool grid_colors = false; // baked colours from the colour grid only, not the original's surface
   // Adaptive search: rank the settings by a cheap first pass (LOD targets only, scoring grid / 4)
   // and run the full pass only for the best `adaptive_keep` settings of each budget.
   bool adaptive = false;

@@ -993,7 +993,9 @@ D3 TangentSpaceNormal(const D3& t, const D3& b, const D3& n, const D3& target) {
 }
 
 StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const BakeOptions& o, BakeStats* stats,
-                            const SurfaceNormals* shading) {
+                            const SurfaceSource* surface) {
+  const SurfaceSource* shading = o.normal_map ? surface : nullptr;
+  const SurfaceSource* painting = o.surface_colors ? surface : nullptr;
   if (o.texture_size < 16 || o.texture_size > 8192) return InvalidArgument("texture size " + std::to_string(o.texture_size) + " is outside 16..8192");
   if (o.gutter < 1 || o.gutter > 64 || o.dilate < 0 || o.dilate > 64) return InvalidArgument("gutter must be 1..64 and dilate 0..64 texels");
   if (!(o.chart_angle_degrees > 0 && o.chart_angle_degrees < 90)) return InvalidArgument("chart angle must be in (0, 90) degrees");
@@ -1126,30 +1128,44 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
         const uint32_t i0 = p.indices[3 * t], i1 = p.indices[3 * t + 1], i2 = p.indices[3 * t + 2];
         CoverTriangle(texel[i0], texel[i1], texel[i2], S, int(b) * kBand, std::min(SH, int(b + 1) * kBand),
                       [&](int x, int y, double w0, double w1, double w2) {
-                        Vec3 q;
-                        for (int k = 0; k < 3; ++k) q[k] = float(w0 * p.positions[i0][k] + w1 * p.positions[i1][k] + w2 * p.positions[i2][k]);
-                        const auto col = colors.Sample(q);
+                        const double w[3] = {w0, w1, w2};
+                        const uint32_t id[3] = {i0, i1, i2};
+                        // The original's surface for this texel: along the interpolated normal.
+                        D3 nn{0, 0, 0}, at{0, 0, 0};
+                        SurfaceSource::Point found;
+                        if (surface) {
+                          for (int c = 0; c < 3; ++c)
+                            for (int k = 0; k < 3; ++k) {
+                              nn[k] += w[c] * p.normals[id[c]][k];
+                              at[k] += w[c] * p.positions[id[c]][k];
+                            }
+                          nn = Normalized(nn, D3{0, 0, 1});
+                          found = surface->Find(at, nn);
+                        }
+                        std::array<float, 4> col;
+                        if (painting && found.found()) {
+                          col = painting->BaseColor(found);
+                        } else {
+                          Vec3 q;
+                          for (int k = 0; k < 3; ++k) q[k] = float(w0 * p.positions[i0][k] + w1 * p.positions[i1][k] + w2 * p.positions[i2][k]);
+                          col = colors.Sample(q);
+                        }
                         uint8_t* px = &img.pixels[(size_t(y) * S + x) * 4];
                         for (int k = 0; k < 3; ++k) px[k] = uint8_t(std::lround(LinearToSrgb(col[k]) * 255));
                         px[3] = uint8_t(std::lround(std::clamp(col[3], 0.0f, 1.0f) * 255));
                         covered[size_t(y) * S + x] = 1;
                         if (!shading) return;
-                        // The frame a renderer interpolates, and the original's normal here (none
-                        // within reach: flat, (0, 0, 1)).
-                        D3 tn{0, 0, 0}, bn{0, 0, 0}, nn{0, 0, 0};
-                        const double w[3] = {w0, w1, w2};
-                        const uint32_t id[3] = {i0, i1, i2};
+                        // The frame a renderer interpolates, and the original's normal there
+                        // (nothing found: flat, (0, 0, 1)).
+                        D3 tn{0, 0, 0}, bn{0, 0, 0};
                         for (int c = 0; c < 3; ++c)
                           for (int k = 0; k < 3; ++k) {
                             tn[k] += w[c] * p.tangents[id[c]][k];
                             bn[k] += w[c] * bitangent[id[c]][k];
-                            nn[k] += w[c] * p.normals[id[c]][k];
                           }
-                        tn = Normalized(tn, D3{1, 0, 0}), bn = Normalized(bn, D3{0, 1, 0}), nn = Normalized(nn, D3{0, 0, 1});
-                        D3 at{0, 0, 0}, target;
-                        for (int c = 0; c < 3; ++c)
-                          for (int k = 0; k < 3; ++k) at[k] += w[c] * p.positions[id[c]][k];
-                        const D3 ts = shading->At(at, nn, &target) ? TangentSpaceNormal(tn, bn, nn, target) : D3{0, 0, 1};
+                        tn = Normalized(tn, D3{1, 0, 0}), bn = Normalized(bn, D3{0, 1, 0});
+                        D3 target;
+                        const D3 ts = found.found() && shading->Normal(found, &target) ? TangentSpaceNormal(tn, bn, nn, target) : D3{0, 0, 1};
                         uint8_t* nx = &nmap.pixels[(size_t(y) * S + x) * 3];
                         for (int k = 0; k < 3; ++k) nx[k] = uint8_t(std::lround(std::clamp(ts[k] * 0.5 + 0.5, 0.0, 1.0) * 255));
                       });

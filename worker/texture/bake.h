@@ -18,11 +18,14 @@
 //    chart, `gutter` texels between charts (none at the atlas edges: the sampler clamps); the
 //    density is the largest that fits (searched), then two more chart orders try to beat it;
 //    the atlas is `texture_size` wide and only as tall as the packing needs;
-//  - bake: every texel covered by a triangle takes the colour grid's trilinear colour at its 3D
-//    point; colours are then dilated `dilate` texels into the gutters so mipmaps do not bleed.
-//  - normal map (optional): at every covered texel the original's shading normal (SurfaceNormals:
-//    at its nearest point facing the same way), expressed in the tangent frame the atlas gives
-//    each vertex.
+//  - bake: every texel covered by a triangle takes the colour at its 3D point: the original's
+//    base colour where its surface is found from there (SurfaceSource: along the normal, else
+//    the nearest point facing the same way, within a reach), else (and with `surface_colors`
+//    false, or without a SurfaceSource: METHOD step 6 as written) the colour grid's trilinear
+//    colour; colours are then dilated `dilate` texels into the gutters so mipmaps do not bleed.
+//  - normal map (with a SurfaceSource, unless `normal_map` is false): at every covered texel the
+//    original's shading normal at that same point, expressed in the tangent frame the atlas
+//    gives each vertex (flat where nothing is found).
 // Output: the mesh with a new TEXCOORD_0 (vertices split only on chart borders and where its
 // normals split), its NORMALs (made with WithVertexNormals where it has none) and one base
 // colour texture (and a normal texture) in a fresh material.
@@ -33,7 +36,7 @@
 #include "core/scene.h"
 #include "core/status.h"
 #include "texture/color_grid.h"
-#include "texture/surface_normals.h"
+#include "texture/surface_source.h"
 
 namespace lodsmith {
 
@@ -45,6 +48,10 @@ struct BakeOptions {
   int dilate = 4;                   // texels of colour pushed into the gutters
   int pack_iterations = 8;          // packings tried while searching the largest texel density that fits
   unsigned threads = 0;             // packing and baking threads (0 = all cores); bytes do not depend on it
+  // With a SurfaceSource: colours read off the original's surface (the grid only where nothing is
+  // found), and a normal map. Either can be turned off.
+  bool surface_colors = true;
+  bool normal_map = true;
   std::function<bool()> cancelled;
 };
 
@@ -58,11 +65,12 @@ struct BakeStats {
 };
 
 // `mesh`'s geometry (positions, triangles and normals; its other attributes and materials are
-// ignored and replaced) baked from `colors`. With `shading` (the original's SurfaceNormals), a
-// normal map too: the mesh gets TANGENTs from the atlas (xyz along +u, w so that
-// cross(normal, xyz) * w runs up the image, glTF's +y) and the material a normal texture holding
-// the original's shading normal in that frame, so a low-poly LOD shades like its original.
+// ignored and replaced) baked from `colors`, and from `surface` (the original's SurfaceSource)
+// where given: its colours, and a normal map: the mesh gets TANGENTs from the atlas (xyz along
+// +u, w so that cross(normal, xyz) * w runs up the image, glTF's +y) and the material a normal
+// texture holding the original's shading normal in that frame, so a low-poly LOD shades like
+// its original.
 StatusOr<Scene> BakeTexture(const Scene& mesh, const ColorGrid& colors, const BakeOptions& options = {},
-                            BakeStats* stats = nullptr, const SurfaceNormals* shading = nullptr);
+                            BakeStats* stats = nullptr, const SurfaceSource* surface = nullptr);
 
 }  // namespace lodsmith

@@ -1,4 +1,4 @@
-#include "texture/surface_normals.h"
+#include "texture/surface_source.h"
 
 #include <cmath>
 
@@ -18,9 +18,9 @@ bool Normalize(P3& v) {
 
 }  // namespace
 
-StatusOr<std::unique_ptr<SurfaceNormals>> SurfaceNormals::Build(const Scene& original, const SurfaceNormalsOptions& options) {
-  if (!(options.reach > 0) || !std::isfinite(options.reach)) return InvalidArgument("surface normals: the reach must be positive");
-  std::unique_ptr<SurfaceNormals> s(new SurfaceNormals(original));
+StatusOr<std::unique_ptr<SurfaceSource>> SurfaceSource::Build(const Scene& original, const SurfaceSourceOptions& options) {
+  if (!(options.reach > 0) || !std::isfinite(options.reach)) return InvalidArgument("surface source: the reach must be positive");
+  std::unique_ptr<SurfaceSource> s(new SurfaceSource(original));
   for (const Primitive& p : original.primitives) {
     const size_t nv = p.positions.size();
     Source src;
@@ -38,6 +38,10 @@ StatusOr<std::unique_ptr<SurfaceNormals>> SurfaceNormals::Build(const Scene& ori
         src.uvs = &set;
       }
     }
+    const BaseColorSource bc = BaseColorOf(original, p);
+    if (bc.material) src.factor = bc.material->base_color_factor;
+    if (bc.image && p.uv0.size() == nv) src.base = bc.image, src.base_sampler = bc.sampler;
+    src.colors = p.colors.size() == nv;
     const uint32_t base = uint32_t(s->mesh_.positions.size());
     s->mesh_.positions.insert(s->mesh_.positions.end(), p.positions.begin(), p.positions.end());
     for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
@@ -48,16 +52,42 @@ StatusOr<std::unique_ptr<SurfaceNormals>> SurfaceNormals::Build(const Scene& ori
     }
     s->sources_.push_back(src);
   }
-  if (s->mesh_.indices.empty()) return InvalidArgument("surface normals: the original has no triangles");
+  if (s->mesh_.indices.empty()) return InvalidArgument("surface source: the original has no triangles");
   const double reach = options.reach * std::max(double(BoundsOf(s->mesh_.positions).diagonal()), 1e-30);
-  s->reach2_ = reach * reach;
+  s->reach_ = reach, s->reach2_ = reach * reach;
+  s->along_normal_ = options.along_normal;
   s->grid_ = std::make_unique<TriangleGrid>(s->mesh_);
   return s;
 }
 
-bool SurfaceNormals::At(const P3& p, const P3& facing, P3* normal) const {
-  const TriangleGrid::Hit hit = grid_->NearestFacing(p, facing, reach2_);
-  if (hit.triangle == UINT32_MAX) return false;
+SurfaceSource::Point SurfaceSource::Find(const P3& p, const P3& facing) const {
+  TriangleGrid::Hit hit;
+  P3 dir = facing;
+  if (along_normal_ && Normalize(dir)) hit = grid_->Along(p, dir, reach_);
+  if (hit.triangle == UINT32_MAX) hit = grid_->NearestFacing(p, facing, reach2_);
+  Point at;
+  if (hit.triangle != UINT32_MAX) at.triangle = hit.triangle, at.bary = hit.bary;
+  return at;
+}
+
+std::array<float, 4> SurfaceSource::BaseColor(const Point& at) const {
+  const Source& src = sources_[source_of_[at.triangle]];
+  const Primitive& prim = *src.prim;
+  const uint32_t* id = &prim.indices[local_[at.triangle]];
+  const double* w = at.bary.data();
+  std::array<float, 4> col = src.factor;
+  if (src.base) {
+    double u = 0, v = 0;
+    for (int i = 0; i < 3; ++i) u += w[i] * prim.uv0[id[i]][0], v += w[i] * prim.uv0[id[i]][1];
+    const auto tc = SampleBaseColor(*src.base, src.base_sampler, float(u), float(v));
+    for (int k = 0; k < 4; ++k) col[k] *= tc[k];
+  }
+  if (src.colors)
+    for (int k = 0; k < 4; ++k) col[k] *= float(w[0] * prim.colors[id[0]][k] + w[1] * prim.colors[id[1]][k] + w[2] * prim.colors[id[2]][k]);
+  return col;
+}
+
+bool SurfaceSource::Normal(const Point& hit, P3* normal) const {
   const Source& src = sources_[source_of_[hit.triangle]];
   const Primitive& prim = *src.prim;
   const uint32_t* id = &prim.indices[local_[hit.triangle]];

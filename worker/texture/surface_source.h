@@ -1,0 +1,87 @@
+// The original's surface as a bake reads it: at a point of a LOD, the original's point that the
+// line along the LOD's normal there crosses nearest to it (a baker's ray, cast both ways: the
+// original lies outside the LOD in places and inside it in others), else the original's nearest
+// point; both only among the triangles that face the way the LOD faces there (so the two sides
+// of a thin part, a card's back, closed lips are told apart), within a reach. The ray keeps
+// detail where it projects: the nearest point slides sideways on a slope, so ridges spread and
+// valleys shrink.
+// At that point: the shading normal (the interpolated NORMAL, the face normal without one, bent
+// by the material's normal texture where it has one, in its tangent frame: TANGENT, else the
+// frame a renderer derives from the UVs, dP/du with handedness from dP/dv), and the base colour
+// (the base colour texture sampled bilinearly at the interpolated TEXCOORD_0 with the sampler's
+// wrap modes, x the material's base colour factor x COLOR_0; linear RGBA, as the colour grid).
+// Exact at texel resolution, where a voxel grid (METHOD step 6's colour grid) blurs every detail
+// finer than a voxel.
+#pragma once
+
+#include <array>
+#include <memory>
+#include <vector>
+
+#include "core/scene.h"
+#include "core/status.h"
+#include "core/triangle_grid.h"
+
+namespace lodsmith {
+
+struct SurfaceSourceOptions {
+  // How far from a point its original surface may be, as a fraction of the original's box
+  // diagonal (a voxel LOD's closing moves its surface by a few voxels; simplification by its
+  // error). Past it a point finds nothing.
+  double reach = 0.05;
+  // false: the nearest facing point only, no ray.
+  bool along_normal = true;
+};
+
+class SurfaceSource {
+ public:
+  // Keeps a reference to `original`, which must outlive this and not change.
+  static StatusOr<std::unique_ptr<SurfaceSource>> Build(const Scene& original, const SurfaceSourceOptions& options = {});
+
+  struct Point {
+    uint32_t triangle = UINT32_MAX;  // UINT32_MAX: nothing within the reach
+    std::array<double, 3> bary = {1, 0, 0};
+    bool found() const { return triangle != UINT32_MAX; }
+  };
+  // The original's point for `p` on a LOD whose normal there is `facing` (see above).
+  // Thread-safe, like the two readings below.
+  Point Find(const P3& p, const P3& facing) const;
+  // The unit shading normal there; false where it is degenerate.
+  bool Normal(const Point& at, P3* normal) const;
+  // The base colour there, linear RGBA.
+  std::array<float, 4> BaseColor(const Point& at) const;
+
+  // Normal(Find(p, facing)); false when nothing is found.
+  bool NormalAt(const P3& p, const P3& facing, P3* normal) const {
+    const Point at = Find(p, facing);
+    return at.found() && Normal(at, normal);
+  }
+
+ private:
+  SurfaceSource(const Scene& original) : scene_(original) {}
+
+  // What a primitive's normals and colours come from.
+  struct Source {
+    const Primitive* prim = nullptr;
+    bool smooth = false;                   // NORMAL per vertex
+    const Image* map = nullptr;            // decoded normal texture, with the UV set it reads
+    Sampler sampler;
+    float scale = 1;
+    const std::vector<Vec2>* uvs = nullptr;
+    bool tangents = false;                 // TANGENT per vertex
+    std::array<float, 4> factor = {1, 1, 1, 1};  // base colour factor (white without a material)
+    const Image* base = nullptr;           // decoded base colour texture (on TEXCOORD_0)
+    Sampler base_sampler;
+    bool colors = false;                   // COLOR_0 per vertex
+  };
+  const Scene& scene_;
+  std::vector<Source> sources_;
+  TriangleMesh mesh_;                      // every primitive's triangles, indices rebased
+  std::vector<uint32_t> source_of_;        // triangle -> its primitive (sources_)
+  std::vector<uint32_t> local_;            // triangle -> its first index in that primitive
+  std::unique_ptr<TriangleGrid> grid_;     // over mesh_
+  double reach_ = 0, reach2_ = 0;
+  bool along_normal_ = true;
+};
+
+}  // namespace lodsmith
