@@ -1133,7 +1133,7 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
                         // The original's surface for this texel: along the interpolated normal.
                         D3 nn{0, 0, 0}, at{0, 0, 0};
                         SurfaceSource::Point found;
-                        if (surface) {
+                        if (shading || painting) {
                           for (int c = 0; c < 3; ++c)
                             for (int k = 0; k < 3; ++k) {
                               nn[k] += w[c] * p.normals[id[c]][k];
