@@ -120,11 +120,6 @@ StatusOr<ColorGrid> BuildColorGrid(const Scene& scene, const ColorGridOptions& o
   for (const Primitive& prim : scene.primitives) {
     if (options.cancelled && options.cancelled()) return Cancelled("color grid cancelled");
     const BaseColorSource src = BaseColorOf(scene, prim);
-    const Material* mat = src.material;
-    const Image* img = src.image;
-    const Sampler& sampler = src.sampler;
-    const bool uv = img && prim.uv0.size() == prim.positions.size();
-    const bool vc = prim.colors.size() == prim.positions.size();
     for (size_t t = 0; t + 2 < prim.indices.size(); t += 3) {
       const uint32_t id[3] = {prim.indices[t], prim.indices[t + 1], prim.indices[t + 2]};
       if (id[0] >= prim.positions.size() || id[1] >= prim.positions.size() || id[2] >= prim.positions.size()) continue;
@@ -142,17 +137,8 @@ StatusOr<ColorGrid> BuildColorGrid(const Scene& scene, const ColorGridOptions& o
           const float w1 = float(i) / m, w2 = float(j) / m, w0 = 1 - w1 - w2;
           Vec3 p;
           for (int k = 0; k < 3; ++k) p[k] = w0 * a[k] + w1 * b[k] + w2 * c[k];
-          std::array<float, 4> col{1, 1, 1, 1};
-          if (mat)
-            for (int k = 0; k < 4; ++k) col[k] = mat->base_color_factor[k];
-          if (uv) {
-            const float u = w0 * prim.uv0[id[0]][0] + w1 * prim.uv0[id[1]][0] + w2 * prim.uv0[id[2]][0];
-            const float v = w0 * prim.uv0[id[0]][1] + w1 * prim.uv0[id[1]][1] + w2 * prim.uv0[id[2]][1];
-            const auto tc = SampleBaseColor(*img, sampler, u, v);
-            for (int k = 0; k < 4; ++k) col[k] *= tc[k];
-          }
-          if (vc)
-            for (int k = 0; k < 4; ++k) col[k] *= w0 * prim.colors[id[0]][k] + w1 * prim.colors[id[1]][k] + w2 * prim.colors[id[2]][k];
+          const float w[3] = {w0, w1, w2};
+          const std::array<float, 4> col = BaseColorAt(src, prim, id, w);
           int v3[3];
           for (int k = 0; k < 3; ++k) v3[k] = std::clamp(int((p[k] - grid.origin[k]) / grid.voxel_size), 0, n - 1);
           uint32_t& sl = slot_of[(size_t(v3[2]) * n + v3[1]) * n + v3[0]];

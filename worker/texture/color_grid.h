@@ -56,6 +56,27 @@ BaseColorSource BaseColorOf(const Scene& scene, const Primitive& primitive);
 // The base colour of a texture at (u, v) (glTF convention, origin top-left): bilinear, with the
 // sampler's wrap modes (REPEAT, MIRRORED_REPEAT, CLAMP_TO_EDGE), sRGB texels decoded to linear.
 std::array<float, 4> SampleBaseColor(const Image& image, const Sampler& sampler, float u, float v);
+
+// The base colour of `prim` (whose BaseColorOf is `src`) at barycentric `w` of its triangle with
+// vertex ids `id`: the material's factor (white without one) x the texture at the interpolated
+// TEXCOORD_0 (where the primitive has one per vertex) x the interpolated COLOR_0 (likewise);
+// linear RGBA. The interpolation runs in W (the colour grid's float lattice, a bake's double
+// barycentrics). What the colour grid averages per voxel and a bake reads off the surface.
+template <typename W>
+std::array<float, 4> BaseColorAt(const BaseColorSource& src, const Primitive& prim, const uint32_t id[3], const W w[3]) {
+  std::array<float, 4> col{1, 1, 1, 1};
+  if (src.material)
+    for (int k = 0; k < 4; ++k) col[k] = src.material->base_color_factor[k];
+  if (src.image && prim.uv0.size() == prim.positions.size()) {
+    const W u = w[0] * prim.uv0[id[0]][0] + w[1] * prim.uv0[id[1]][0] + w[2] * prim.uv0[id[2]][0];
+    const W v = w[0] * prim.uv0[id[0]][1] + w[1] * prim.uv0[id[1]][1] + w[2] * prim.uv0[id[2]][1];
+    const auto tc = SampleBaseColor(*src.image, src.sampler, float(u), float(v));
+    for (int k = 0; k < 4; ++k) col[k] *= tc[k];
+  }
+  if (prim.colors.size() == prim.positions.size())
+    for (int k = 0; k < 4; ++k) col[k] *= float(w[0] * prim.colors[id[0]][k] + w[1] * prim.colors[id[1]][k] + w[2] * prim.colors[id[2]][k]);
+  return col;
+}
 // The same, with the texels read as sRGB (decoded to linear) or as plain values in [0, 1] (normal
 // maps, data textures).
 std::array<float, 4> SampleTexture(const Image& image, const Sampler& sampler, float u, float v, bool srgb);

@@ -20,7 +20,7 @@ bool Normalize(P3& v) {
 
 StatusOr<std::unique_ptr<SurfaceSource>> SurfaceSource::Build(const Scene& original, const SurfaceSourceOptions& options) {
   if (!(options.reach > 0) || !std::isfinite(options.reach)) return InvalidArgument("surface source: the reach must be positive");
-  std::unique_ptr<SurfaceSource> s(new SurfaceSource(original));
+  std::unique_ptr<SurfaceSource> s(new SurfaceSource());
   for (const Primitive& p : original.primitives) {
     const size_t nv = p.positions.size();
     Source src;
@@ -38,10 +38,7 @@ StatusOr<std::unique_ptr<SurfaceSource>> SurfaceSource::Build(const Scene& origi
         src.uvs = &set;
       }
     }
-    const BaseColorSource bc = BaseColorOf(original, p);
-    if (bc.material) src.factor = bc.material->base_color_factor;
-    if (bc.image && p.uv0.size() == nv) src.base = bc.image, src.base_sampler = bc.sampler;
-    src.colors = p.colors.size() == nv;
+    src.base = BaseColorOf(original, p);
     const uint32_t base = uint32_t(s->mesh_.positions.size());
     s->mesh_.positions.insert(s->mesh_.positions.end(), p.positions.begin(), p.positions.end());
     for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
@@ -72,19 +69,7 @@ SurfaceSource::Point SurfaceSource::Find(const P3& p, const P3& facing) const {
 
 std::array<float, 4> SurfaceSource::BaseColor(const Point& at) const {
   const Source& src = sources_[source_of_[at.triangle]];
-  const Primitive& prim = *src.prim;
-  const uint32_t* id = &prim.indices[local_[at.triangle]];
-  const double* w = at.bary.data();
-  std::array<float, 4> col = src.factor;
-  if (src.base) {
-    double u = 0, v = 0;
-    for (int i = 0; i < 3; ++i) u += w[i] * prim.uv0[id[i]][0], v += w[i] * prim.uv0[id[i]][1];
-    const auto tc = SampleBaseColor(*src.base, src.base_sampler, float(u), float(v));
-    for (int k = 0; k < 4; ++k) col[k] *= tc[k];
-  }
-  if (src.colors)
-    for (int k = 0; k < 4; ++k) col[k] *= float(w[0] * prim.colors[id[0]][k] + w[1] * prim.colors[id[1]][k] + w[2] * prim.colors[id[2]][k]);
-  return col;
+  return BaseColorAt(src.base, *src.prim, &src.prim->indices[local_[at.triangle]], at.bary.data());
 }
 
 bool SurfaceSource::Normal(const Point& hit, P3* normal) const {

@@ -21,6 +21,7 @@
 #include "core/scene.h"
 #include "core/status.h"
 #include "core/triangle_grid.h"
+#include "texture/color_grid.h"
 
 namespace lodsmith {
 
@@ -35,7 +36,8 @@ struct SurfaceSourceOptions {
 
 class SurfaceSource {
  public:
-  // Keeps a reference to `original`, which must outlive this and not change.
+  // Keeps pointers into `original` (its primitives and images), which must outlive this and not
+  // change.
   static StatusOr<std::unique_ptr<SurfaceSource>> Build(const Scene& original, const SurfaceSourceOptions& options = {});
 
   struct Point {
@@ -51,14 +53,8 @@ class SurfaceSource {
   // The base colour there, linear RGBA.
   std::array<float, 4> BaseColor(const Point& at) const;
 
-  // Normal(Find(p, facing)); false when nothing is found.
-  bool NormalAt(const P3& p, const P3& facing, P3* normal) const {
-    const Point at = Find(p, facing);
-    return at.found() && Normal(at, normal);
-  }
-
  private:
-  SurfaceSource(const Scene& original) : scene_(original) {}
+  SurfaceSource() = default;
 
   // What a primitive's normals and colours come from.
   struct Source {
@@ -69,12 +65,8 @@ class SurfaceSource {
     float scale = 1;
     const std::vector<Vec2>* uvs = nullptr;
     bool tangents = false;                 // TANGENT per vertex
-    std::array<float, 4> factor = {1, 1, 1, 1};  // base colour factor (white without a material)
-    const Image* base = nullptr;           // decoded base colour texture (on TEXCOORD_0)
-    Sampler base_sampler;
-    bool colors = false;                   // COLOR_0 per vertex
+    BaseColorSource base;                  // its material and base colour texture
   };
-  const Scene& scene_;
   std::vector<Source> sources_;
   TriangleMesh mesh_;                      // every primitive's triangles, indices rebased
   std::vector<uint32_t> source_of_;        // triangle -> its primitive (sources_)
