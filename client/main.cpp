@@ -23,6 +23,7 @@
 #include "skin/skin_transfer.h"
 #include "texture/bake.h"
 #include "texture/color_grid.h"
+#include "texture/material_transfer.h"
 #include "volume/remesh.h"
 #include "volume/score.h"
 #include "volume/voxelize.h"
@@ -384,12 +385,19 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
     if (!g.ok()) return Fail(g.status().WithContext(input));
     grid = std::move(*g);
   }
+  // A voxel LOD that is not baked takes the original's materials where it lies on them.
+  std::unique_ptr<SurfaceSource> surface;
+  if (!grid && !run->textured && HasMaterialsToTransfer(*scene)) {
+    auto s = SurfaceSource::Build(*scene);
+    if (!s.ok()) return Fail(s.status().WithContext(input));
+    surface = std::move(*s);
+  }
   const double seconds = Seconds(start);
   nlohmann::json lods = nlohmann::json::array();
   for (size_t i = 0; i < run->lods.size(); ++i) {
     const Lod& lod = run->lods[i];
     const std::string path = LodPath(output, i, run->lods.size());
-    Scene out = LodScene(*scene, lod, run->textured);
+    Scene out = LodScene(*scene, lod, run->textured, surface.get());
     if (grid) {
       auto baked = BakeOnto(*grid, out, settings);
       if (!baked.ok()) return Fail(baked.status().WithContext(path));

@@ -69,7 +69,7 @@ lodsmith_test(skin_test worker/skin_transfer_test.cpp)
 lodsmith_test(sweep_test worker/sweep_test.cpp)
 lodsmith_test(surface_distance_test worker/surface_distance_test.cpp)
 lodsmith_test(preview_test worker/preview_test.cpp)
-lodsmith_test(color_grid_test worker/color_grid_test.cpp)
+lodsmith_test(color_grid_test worker/color_grid_test.cpp worker/material_transfer_test.cpp)
 lodsmith_test(bake_test COST 20 worker/bake_test.cpp)
 lodsmith_test(vertex_normals_test worker/vertex_normals_test.cpp worker/triangle_grid_test.cpp)
 

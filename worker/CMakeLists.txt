@@ -21,6 +21,7 @@ add_library(lodsmith_core
   texture/color_grid.cpp
   texture/bake.cpp
   texture/surface_source.cpp
+  texture/material_transfer.cpp
   skin/skin_transfer.cpp
   skin/pose.cpp
 )

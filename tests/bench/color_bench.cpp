@@ -9,6 +9,7 @@
 //   voxel - the voxel remesh simplified and baked (voxel LODs always bake);
 // bake and voxel each with colours read off the original's surface (the default) and from the
 // colour grid alone (--grid-colors, METHOD step 6 as written).
+// Then untextured originals' voxel LODs: default material, transferred materials, baked.
 // Then the bake's wall time and peak memory (VmHWM reset before each run) at 1024^2 and 2048^2.
 //
 // Usage: color_bench [view size, default 384] [colour grid, default 128] [atlas size, default 1024]
@@ -145,6 +146,37 @@ int Run(int size, int color_grid, int atlas, const std::string& only) {
       std::printf("| %s | %.2f | %zu | %.1f | %.1f / %.1f | %.1f | %.3f | %.3f | %zu | %.1f / %.1f | %.3f |\n", name.c_str(), ratios[i],
                   lod.triangles, ck.psnr, cb.psnr, gb.psnr, cb.worst_view_psnr, cb.iou, stats.atlas_use, v->lods[i].triangles, cv.psnr,
                   gv.psnr, cv.iou);
+      std::fflush(stdout);
+    }
+  }
+  // Untextured originals whose look is their materials (CAD, kitbashed props): a voxel LOD that
+  // is not baked, in glTF's default material (as before material transfer) and in the original's
+  // materials where it lies on them (TransferMaterials), against the same LOD baked.
+  std::printf("\n| untextured asset | ratio | voxel tris | default material PSNR | materials PSNR | primitives | baked PSNR |\n");
+  std::printf("|---|---:|---:|---:|---:|---:|---:|\n");
+  for (const std::string& path : {assimp + "/glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb", assimp + "/OBJ/regr01.obj"}) {
+    if (only == "timing" || (only != "none" && path.find(only) == std::string::npos)) continue;
+    auto original = ImportScene(path);
+    if (!original.ok()) return 1;
+    auto grid = BuildColorGrid(*original);
+    auto surface = SurfaceSource::Build(*original);
+    if (!grid.ok() || !surface.ok()) return 1;
+    MethodOptions voxel;
+    voxel.method = LodMethod::kVoxel;
+    voxel.voxel_grid = 128;
+    voxel.close = 1;
+    auto v = RunMethod(*original, TargetsFromRatios(original->triangle_count(), ratios), voxel);
+    if (!v.ok()) return 1;
+    for (size_t i = 0; i < ratios.size(); ++i) {
+      const Scene plain = LodScene(*original, v->lods[i], false), lit = LodScene(*original, v->lods[i], false, surface->get());
+      BakeOptions bo;
+      bo.texture_size = atlas;
+      bo.normal_map = false;
+      auto baked = BakeTexture(Geometry(v->lods[i]), *grid, bo, nullptr, surface->get());
+      if (!baked.ok()) return 1;
+      std::printf("| %s | %.2f | %zu | %.1f | %.1f | %zu | %.1f |\n", path.substr(path.find_last_of('/') + 1).c_str(), ratios[i],
+                  v->lods[i].triangles, Compare(*original, plain, size).psnr, Compare(*original, lit, size).psnr, lit.primitives.size(),
+                  Compare(*original, *baked, size).psnr);
       std::fflush(stdout);
     }
   }

@@ -2,7 +2,8 @@
 // input bytes become one small textured triangle soup (finite positions on a coarse lattice, so
 // coincident vertices, zero-area, repeated and non-manifold triangles, inconsistent winding and
 // open borders all come up), which then runs through every LOD method (direct, voxel with
-// open/close, meshopt), the volumetric score and the texture bake. Errors are fine; crashes,
+// open/close, meshopt), the material transfer of voxel LODs, the volumetric score and the
+// texture bake. Errors are fine; crashes,
 // sanitizer reports, hangs and blown limits are not.
 #include <cstdint>
 #include <cstring>
@@ -47,6 +48,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     p.positions.push_back(q);
     if (flags & 2) p.uv0.push_back({float(in.Byte()) / 255.0f, float(in.Byte()) / 255.0f});
     if ((flags & 2) && (flags & 16)) p.uv1.push_back({float(in.Byte()) / 255.0f, float(in.Byte()) / 255.0f});  // a second set
+    if (flags & 128) p.colors.push_back({float(in.Byte()) / 255.0f, float(in.Byte()) / 255.0f, 1, 1});  // COLOR_0
     if (flags & 32) {  // normals and tangents, neither unit nor perpendicular, either sign
       auto component = [&] { return float(in.Byte()) / 127.5f - 1.0f; };
       p.normals.push_back({component(), component(), component()});
@@ -89,6 +91,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (!result.ok() || result->lods.empty()) return 0;
   const Scene lod = LodScene(scene, result->lods[0], result->textured);
   if (lod.triangle_count() == 0) return 0;
+  if (!result->textured && (flags & (2 | 128))) {
+    // A voxel LOD takes the original's material and colours where it lies on them: every
+    // triangle kept, in some primitive.
+    auto source = SurfaceSource::Build(scene);
+    if (source.ok() && LodScene(scene, result->lods[0], false, source->get()).triangle_count() != lod.triangle_count()) __builtin_trap();
+  }
 
   ScoreOptions so;
   so.grid = 16;

@@ -165,6 +165,13 @@ TEST(Sweep, TexturedAssetsKeepOrBakeTheirTexturesPerMode) {
   auto none = RunSweep(*jaiqua, s);
   ASSERT_TRUE(none.ok());
   EXPECT_TRUE(none->selected[0].scene.textures.empty());
+  // ... in jaiqua's material, its texture's mean colour folded into the factor (not glTF's
+  // default white metal).
+  ASSERT_EQ(none->selected[0].scene.materials.size(), 1u);
+  const Material& mean = none->selected[0].scene.materials[0];
+  EXPECT_EQ(mean.name, jaiqua->materials[0].name);
+  EXPECT_LT(mean.base_color_factor[0], 0.9f);
+  EXPECT_EQ(mean.base_color.texture, -1);
   // BAKE bakes direct LODs too.
   s.methods = {LodMethod::kDirect};
   s.texture = SweepTexture::kBake;
@@ -188,6 +195,61 @@ TEST(Sweep, TexturedAssetsKeepOrBakeTheirTexturesPerMode) {
     EXPECT_EQ(p.uv0.size(), p.positions.size());
     EXPECT_EQ(p.tangents.size(), p.positions.size());
   }
+}
+
+TEST(Sweep, UntexturedVoxelLodsKeepTheOriginalsMaterials) {
+  // A box whose top is one material and the rest another (a crate with a painted lid). Its voxel
+  // LODs used to come back in glTF's default material (white metal).
+  Scene box;
+  const Primitive whole = test::BoxPrimitive({0, 0, 0}, {1, 1, 1});
+  Primitive lid = whole, body = whole;
+  lid.indices.clear(), body.indices.clear();
+  for (size_t t = 0; t < whole.indices.size(); t += 3) {
+    bool top = true;
+    for (int k = 0; k < 3; ++k) top &= whole.positions[whole.indices[t + k]][2] == 1;
+    (top ? lid : body).indices.insert((top ? lid : body).indices.end(), whole.indices.begin() + t, whole.indices.begin() + t + 3);
+  }
+  ASSERT_EQ(lid.triangle_count(), 2u);
+  lid.material = 0, body.material = 1;
+  box.primitives = {lid, body};
+  box.materials.resize(2);
+  box.materials[0].name = "lid", box.materials[0].base_color_factor = {1, 0, 0, 1};
+  box.materials[1].name = "body", box.materials[1].base_color_factor = {0, 0, 1, 1}, box.materials[1].metallic_factor = 0;
+  SweepSpecPlain s = SmallSpec();
+  s.methods = {LodMethod::kVoxel};
+  s.open = {0};
+  s.curve_points = 0;
+  s.lods = {{.triangles = 400}, {.triangles = 100}};
+  for (SweepTexture mode : {SweepTexture::kAuto, SweepTexture::kNone}) {
+    s.texture = mode;
+    auto r = RunSweep(box, s);
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    for (const SweepSelected& sel : r->selected) {
+      ASSERT_EQ(sel.scene.primitives.size(), 2u) << "LOD " << sel.lod;
+      ASSERT_EQ(sel.scene.materials.size(), 2u);
+      EXPECT_TRUE(sel.scene.textures.empty());
+      for (const Primitive& p : sel.scene.primitives) {
+        const Material& m = sel.scene.materials.at(p.material);
+        EXPECT_EQ(m, box.materials[m.name == "lid" ? 0 : 1]);
+        // The lid's triangles face up; the body's are the rest.
+        for (size_t t = 0; t < p.triangle_count(); ++t) {
+          double z = 0;
+          for (int k = 0; k < 3; ++k) z += p.positions[p.indices[3 * t + k]][2] / 3;
+          if (m.name == "lid") {
+            EXPECT_GT(z, 0.8) << "LOD " << sel.lod;
+          } else {
+            EXPECT_LT(z, 0.99) << "LOD " << sel.lod;
+          }
+        }
+      }
+    }
+  }
+  // BAKE still bakes them (one atlas in a fresh material).
+  s.texture = SweepTexture::kBake;
+  s.texture_size = 128;
+  auto baked = RunSweep(box, s);
+  ASSERT_TRUE(baked.ok()) << baked.status().message();
+  EXPECT_EQ(baked->selected[0].scene.materials.at(0).name, "baked");
 }
 
 TEST(Sweep, VoxelAndBakedLodsAreShadedSmoothNotFlat) {

@@ -82,6 +82,7 @@ struct Material {
     bool operator==(const ExtensionTexture&) const = default;
   };
   std::vector<ExtensionTexture> extension_textures;
+  bool operator==(const Material&) const = default;
 };
 
 // A node of the skeleton a skinned primitive moves with (a joint, or an ancestor of one), with

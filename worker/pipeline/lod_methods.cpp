@@ -6,6 +6,7 @@
 #include "core/vertex_normals.h"
 #include "simplify/meshopt_method.h"
 #include "skin/skin_transfer.h"
+#include "texture/material_transfer.h"
 #include "volume/remesh.h"
 
 namespace lodsmith {
@@ -78,7 +79,7 @@ Primitive VoxelSimplifierInput(const Scene& original, TriangleMesh remesh, unsig
   return std::move(s.primitives[0]);
 }
 
-Scene LodScene(const Scene& original, const Lod& lod, bool textured) {
+Scene LodScene(const Scene& original, const Lod& lod, bool textured, const SurfaceSource* surface) {
   Scene s;
   if (textured) {
     s.materials = original.materials;
@@ -87,11 +88,17 @@ Scene LodScene(const Scene& original, const Lod& lod, bool textured) {
     s.samplers = original.samplers;
   }
   std::vector<int> source;  // direct and meshopt keep the input's primitives, in order
+  const bool transfer = !textured && surface && HasMaterialsToTransfer(original);
   for (size_t i = 0; i < lod.primitives.size(); ++i) {
     const Primitive& p = lod.primitives[i];
     if (p.indices.empty()) continue;
     // A new surface (the voxel method's) has no normals: it gets smooth ones with creases, not
     // the flat shading a viewer gives a primitive without NORMAL.
+    if (transfer) {
+      TransferMaterials(original, *surface, p.normals.size() == p.positions.size() ? p : WithVertexNormals(p), s);
+      source.resize(s.primitives.size(), -1);
+      continue;
+    }
     s.primitives.push_back(textured || p.normals.size() == p.positions.size() ? p : WithVertexNormals(p));
     source.push_back(textured && i < original.primitives.size() ? int(i) : -1);
     if (!textured) s.primitives.back().material = -1;

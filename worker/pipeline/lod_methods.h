@@ -12,6 +12,7 @@
 #include "core/status.h"
 #include "core/triangle_mesh.h"
 #include "simplify/simplify.h"
+#include "texture/surface_source.h"
 
 namespace lodsmith {
 
@@ -48,9 +49,11 @@ Primitive VoxelSimplifierInput(const Scene& original, TriangleMesh remesh, unsig
                                uint64_t max_morph_values = kMaxVoxelMorphValues);
 
 // The LOD as a Scene: with `textured`, the original's materials, textures, images and samplers;
-// otherwise one untextured primitive per LOD primitive, with normals made (WithVertexNormals)
-// where it has none. A skinned original's skeleton and
-// animations come along, and the primitives get joints and weights (TransferSkin).
-Scene LodScene(const Scene& original, const Lod& lod, bool textured);
+// otherwise (a new surface) its primitives with normals made (WithVertexNormals) where they have
+// none, and, given the original's SurfaceSource, the original's materials where they lie on them
+// (TransferMaterials: split by material, textures folded into factors, vertex colours; without
+// it, or an original without materials or colours, glTF's default material). A skinned original's
+// skeleton and animations come along, and the primitives get joints and weights (TransferSkin).
+Scene LodScene(const Scene& original, const Lod& lod, bool textured, const SurfaceSource* surface = nullptr);
 
 }  // namespace lodsmith

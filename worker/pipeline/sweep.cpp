@@ -16,6 +16,7 @@
 #include "skin/skin_transfer.h"
 #include "texture/bake.h"
 #include "texture/color_grid.h"
+#include "texture/material_transfer.h"
 #include "texture/surface_source.h"
 #include "volume/remesh.h"
 #include "volume/score.h"
@@ -570,19 +571,30 @@ StatusOr<SweepResult> SweepMerger::Finish() {
     result.candidates.insert(result.candidates.end(), candidates_[si].begin(), candidates_[si].end());
   }
   auto rule = [&](size_t l) { return spec.lods[l].selection.value_or(spec.selection); };
+  auto pick_of = [&](size_t l) -> std::optional<Pick>& {
+    return rule(l) == SweepSelection::kFewestTriangles && fewest_[l] ? fewest_[l] : best_[l];
+  };
   std::vector<bool> textured(spec.lods.size(), false);
   for (size_t l = 0; l < spec.lods.size(); ++l) {
-    std::optional<Pick>& pick = rule(l) == SweepSelection::kFewestTriangles && fewest_[l] ? fewest_[l] : best_[l];
-    if (!pick) return InvalidArgument("sweep: no candidate for LOD " + std::to_string(l) + " (every setting came out empty)");
-    Lod lod;
-    lod.primitives = std::move(pick->prims);
-    textured[l] = pick->textured;
-    result.selected.push_back({l, offset[pick->setting] + pick->index, LodScene(context_.original(), lod, pick->textured)});
+    if (!pick_of(l)) return InvalidArgument("sweep: no candidate for LOD " + std::to_string(l) + " (every setting came out empty)");
+    textured[l] = pick_of(l)->textured;
   }
   const bool bake_all = spec.texture == SweepTexture::kBake;
   bool need_bake = false;
-  for (size_t l = 0; l < result.selected.size(); ++l) need_bake |= bake_all || !textured[l];
-  if (bake_all || (spec.texture == SweepTexture::kAuto && result.original_textured && need_bake)) {
+  for (size_t l = 0; l < spec.lods.size(); ++l) need_bake |= bake_all || !textured[l];
+  const bool bake = bake_all || (spec.texture == SweepTexture::kAuto && result.original_textured && need_bake);
+  // New surfaces that are not baked take the original's materials where they lie on them.
+  std::unique_ptr<SurfaceSource> surface;
+  if (!bake && need_bake && HasMaterialsToTransfer(context_.original())) {
+    ASSIGN_OR_RETURN(surface, SurfaceSource::Build(context_.original()));
+  }
+  for (size_t l = 0; l < spec.lods.size(); ++l) {
+    std::optional<Pick>& pick = pick_of(l);
+    Lod lod;
+    lod.primitives = std::move(pick->prims);
+    result.selected.push_back({l, offset[pick->setting] + pick->index, LodScene(context_.original(), lod, pick->textured, surface.get())});
+  }
+  if (bake) {
     // One colour grid of the original, baked onto the selected LODs that lost its UVs (voxel),
     // or onto every selected LOD with kBake; direct/meshopt LODs otherwise keep its textures.
     // kBake bakes an untextured original's LODs too: their colours are its material colours, and
@@ -592,7 +604,6 @@ StatusOr<SweepResult> SweepMerger::Finish() {
     co.threads = spec.threads;
     co.cancelled = spec.cancelled;
     ASSIGN_OR_RETURN(ColorGrid grid, BuildColorGrid(context_.original(), co));
-    std::unique_ptr<SurfaceSource> surface;
     if (spec.normal_map || !spec.grid_colors) {
       ASSIGN_OR_RETURN(surface, SurfaceSource::Build(context_.original()));
     }

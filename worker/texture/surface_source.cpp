@@ -39,6 +39,16 @@ StatusOr<std::unique_ptr<SurfaceSource>> SurfaceSource::Build(const Scene& origi
       }
     }
     src.base = BaseColorOf(original, p);
+    if (src.base.material) {
+      auto map = [&](const TextureRef& ref, Source::Map* out) {
+        const std::vector<Vec2>& set = ref.uv_set == 1 ? p.uv1 : p.uv0;
+        const TextureSource tex = TextureOf(original, ref.texture);
+        if (tex.image && set.size() == nv) out->image = tex.image, out->sampler = tex.sampler, out->uvs = &set;
+      };
+      map(src.base.material->metallic_roughness, &src.metallic_roughness);
+      map(src.base.material->occlusion, &src.occlusion);
+      map(src.base.material->emissive, &src.emissive);
+    }
     const uint32_t base = uint32_t(s->mesh_.positions.size());
     s->mesh_.positions.insert(s->mesh_.positions.end(), p.positions.begin(), p.positions.end());
     for (size_t t = 0; t + 2 < p.indices.size(); t += 3) {
@@ -50,6 +60,32 @@ StatusOr<std::unique_ptr<SurfaceSource>> SurfaceSource::Build(const Scene& origi
     s->sources_.push_back(src);
   }
   if (s->mesh_.indices.empty()) return InvalidArgument("surface source: the original has no triangles");
+  // The look the primitives with triangles share.
+  Look& look = s->look_;
+  bool first = true, all_blend = true, masked = false;
+  for (size_t i = 0; i < s->sources_.size(); ++i) {
+    const Source& src = s->sources_[i];
+    if (src.prim->indices.size() < 3) continue;
+    const Material* m = src.base.material;
+    Pbr pbr;
+    if (m) {
+      pbr.metallic = m->metallic_factor, pbr.roughness = m->roughness_factor, pbr.emissive = m->emissive_factor;
+      look.orm |= src.metallic_roughness.image != nullptr;
+      look.occlusion |= src.occlusion.image != nullptr;
+      look.emissive |= src.emissive.image != nullptr;
+      look.double_sided |= m->double_sided;
+      if (m->alpha_mode == AlphaMode::kMask && !masked) masked = true, look.alpha_cutoff = m->alpha_cutoff;
+    }
+    all_blend &= m && m->alpha_mode == AlphaMode::kBlend;
+    if (first) {
+      look.constant = pbr, first = false;
+    } else {
+      look.orm |= pbr.metallic != look.constant.metallic || pbr.roughness != look.constant.roughness;
+      look.emissive |= pbr.emissive != look.constant.emissive;
+    }
+  }
+  look.orm |= look.occlusion;
+  look.alpha_mode = masked ? AlphaMode::kMask : all_blend && !first ? AlphaMode::kBlend : AlphaMode::kOpaque;
   const double reach = options.reach * std::max(double(BoundsOf(s->mesh_.positions).diagonal()), 1e-30);
   s->reach_ = reach, s->reach2_ = reach * reach;
   s->along_normal_ = options.along_normal;
@@ -70,6 +106,44 @@ SurfaceSource::Point SurfaceSource::Find(const P3& p, const P3& facing) const {
 std::array<float, 4> SurfaceSource::BaseColor(const Point& at) const {
   const Source& src = sources_[source_of_[at.triangle]];
   return BaseColorAt(src.base, *src.prim, &src.prim->indices[local_[at.triangle]], at.bary.data());
+}
+
+int SurfaceSource::MaterialIndex(const Point& at) const { return sources_[source_of_[at.triangle]].prim->material; }
+
+bool SurfaceSource::VertexColor(const Point& at, Vec4* color) const {
+  const Primitive& prim = *sources_[source_of_[at.triangle]].prim;
+  if (prim.colors.size() != prim.positions.size()) return false;
+  const uint32_t* id = &prim.indices[local_[at.triangle]];
+  for (int k = 0; k < 4; ++k)
+    (*color)[k] = float(at.bary[0] * prim.colors[id[0]][k] + at.bary[1] * prim.colors[id[1]][k] + at.bary[2] * prim.colors[id[2]][k]);
+  return true;
+}
+
+SurfaceSource::Pbr SurfaceSource::PbrAt(const Point& at) const {
+  const Source& src = sources_[source_of_[at.triangle]];
+  Pbr pbr;
+  const Material* m = src.base.material;
+  if (!m) return pbr;
+  const Primitive& prim = *src.prim;
+  const uint32_t* id = &prim.indices[local_[at.triangle]];
+  auto sample = [&](const Source::Map& map, bool srgb) {
+    const std::vector<Vec2>& uv = *map.uvs;
+    double u = 0, v = 0;
+    for (int i = 0; i < 3; ++i) u += at.bary[i] * uv[id[i]][0], v += at.bary[i] * uv[id[i]][1];
+    return SampleTexture(*map.image, map.sampler, float(u), float(v), srgb);
+  };
+  pbr.metallic = m->metallic_factor, pbr.roughness = m->roughness_factor, pbr.emissive = m->emissive_factor;
+  pbr.opaque = m->alpha_mode == AlphaMode::kOpaque;
+  if (src.metallic_roughness.image) {
+    const auto t = sample(src.metallic_roughness, false);
+    pbr.roughness *= t[1], pbr.metallic *= t[2];
+  }
+  if (src.occlusion.image) pbr.occlusion = 1 + m->occlusion.scale * (sample(src.occlusion, false)[0] - 1);
+  if (src.emissive.image) {
+    const auto t = sample(src.emissive, true);
+    for (int k = 0; k < 3; ++k) pbr.emissive[k] *= t[k];
+  }
+  return pbr;
 }
 
 bool SurfaceSource::Normal(const Point& hit, P3* normal) const {

@@ -52,6 +52,36 @@ class SurfaceSource {
   bool Normal(const Point& at, P3* normal) const;
   // The base colour there, linear RGBA.
   std::array<float, 4> BaseColor(const Point& at) const;
+  // The material of the primitive there (an index into the original's materials, -1: the
+  // default material).
+  int MaterialIndex(const Point& at) const;
+  // The interpolated COLOR_0 there (linear RGBA); false where that primitive has none.
+  bool VertexColor(const Point& at, Vec4* color) const;
+
+  // The material's other values there, linear: metallic and roughness (factor x the
+  // metallic-roughness texture's B and G), occlusion (1 + strength x (the occlusion texture's R -
+  // 1); 1 without one), emission (factor x the emissive texture, sRGB decoded), and whether the
+  // material is opaque (its base colour's alpha is then not part of the look). glTF's defaults
+  // (metallic 1, roughness 1, no emission, opaque) without a material.
+  struct Pbr {
+    float metallic = 1, roughness = 1, occlusion = 1;
+    Vec3 emissive{0, 0, 0};
+    bool opaque = true;
+  };
+  Pbr PbrAt(const Point& at) const;
+  // What the original's materials have in common, for a bake's one material: whether metallic
+  // and roughness (`orm`), occlusion or emission vary over the surface (a texture, or primitives
+  // whose factors differ) and so need a texture of their own, else their one value (`constant`);
+  // the alpha mode (MASK, with the first masked material's cutoff, where any material masks; BLEND
+  // where every one blends; else OPAQUE) and whether any material is double-sided.
+  struct Look {
+    bool orm = false, occlusion = false, emissive = false;
+    Pbr constant;
+    AlphaMode alpha_mode = AlphaMode::kOpaque;
+    float alpha_cutoff = 0.5f;
+    bool double_sided = false;
+  };
+  const Look& look() const { return look_; }
 
  private:
   SurfaceSource() = default;
@@ -66,7 +96,13 @@ class SurfaceSource {
     const std::vector<Vec2>* uvs = nullptr;
     bool tangents = false;                 // TANGENT per vertex
     BaseColorSource base;                  // its material and base colour texture
+    struct Map {
+      const Image* image = nullptr;
+      Sampler sampler;
+      const std::vector<Vec2>* uvs = nullptr;
+    } metallic_roughness, occlusion, emissive;
   };
+  Look look_;
   std::vector<Source> sources_;
   TriangleMesh mesh_;                      // every primitive's triangles, indices rebased
   std::vector<uint32_t> source_of_;        // triangle -> its primitive (sources_)
