@@ -312,9 +312,7 @@ StatusOr<BakeGrids> BuildBakeGrids(const Scene& original, const BakeSettings& se
   co.grid = settings.color_grid;
   BakeGrids g;
   ASSIGN_OR_RETURN(g.colors, BuildColorGrid(original, co));
-  if (settings.normal_map || !settings.grid_colors) {
-    ASSIGN_OR_RETURN(g.surface, SurfaceSource::Build(original));
-  }
+  ASSIGN_OR_RETURN(g.surface, SurfaceSource::Build(original));  // colours, normals, material maps
   return g;
 }
 
@@ -352,8 +350,14 @@ int RunBake(const std::string& original, const std::string& simplified, const st
   auto glb = ExportGlb(*baked, options.Named(AssetName(simplified)));
   if (!glb.ok()) return Fail(glb.status().WithContext(output));
   if (Status st = WriteFileBytes(output, *glb); !st.ok()) return Fail(st);
+  std::vector<std::string> baked_maps = {"colours"};
+  if (settings.normal_map) baked_maps.push_back("normals");
+  if (stats.orm) baked_maps.push_back("occlusion-roughness-metallic");
+  if (stats.emissive) baked_maps.push_back("emission");
+  std::string maps;
+  for (size_t i = 1; i < baked_maps.size(); ++i) maps += (i + 1 == baked_maps.size() ? " and " : ", ") + baked_maps[i];
   std::printf("%s -> %s: colours%s of %s baked into a %dx%d atlas (%zu charts, %.0f%% of its texels used; colours %s %d^3)%s, %zu triangles, %.3f s\n",
-              simplified.c_str(), output.c_str(), settings.normal_map ? " and normals" : "", original.c_str(), stats.width, stats.height,
+              simplified.c_str(), output.c_str(), maps.c_str(), original.c_str(), stats.width, stats.height,
               stats.charts, 100 * stats.atlas_use, settings.grid_colors ? "from the colour grid" : "read off its surface, where out of reach from the colour grid",
               settings.color_grid, skin_from_original ? ", skinned from the original" : "", baked->triangle_count(), Seconds(start));
   return kExitOk;

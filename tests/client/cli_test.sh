@@ -473,6 +473,12 @@ for a in "$DATA/ogre/jaiqua.obj" "$DATA/ogre/fish.obj" "$DATA/ogre/penguin.obj" 
     "$LODSMITH" info --json "$OUT/bake/asset-$name-lod$i.glb" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["textures"]) == 2, j["textures"]' && ok || bad "$name lod$i is not textured (colours and normals)"
   done
 done
+# A material's other values are baked where they vary: ClearCoatTest's 20 materials differ in
+# metallic, roughness and emission, so its baked LOD has an ORM and an emissive texture too.
+"$LODSMITH" simplify "$M/glTF2/ClearCoat-glTF/ClearCoatTest.gltf" -o "$OUT/bake/clearcoat.glb" --ratio 0.25 --texture bake --texture-size 256 > /dev/null 2>&1 && ok || bad "simplify ClearCoatTest --texture bake"
+"$LODSMITH" info --json "$OUT/bake/clearcoat.glb" | python3 -c 'import json,sys; m = json.load(sys.stdin)["materials"][0]["maps"]
+assert sorted(x["map"] for x in m) == ["emissive", "metallic-roughness", "normal"], m' && ok || bad "ClearCoatTest's baked material maps"
+"$LODSMITH" bake "$M/glTF2/ClearCoat-glTF/ClearCoatTest.gltf" "$OUT/bake/clearcoat.glb" -o "$OUT/bake/clearcoat-again.glb" --texture-size 256 > "$OUT/bake/cc.txt" 2>&1 && grep -q "colours, normals, occlusion-roughness-metallic and emission of" "$OUT/bake/cc.txt" && ok || bad "lodsmith bake ClearCoatTest: $(cat "$OUT/bake/cc.txt")"
 # --texture-format jpeg: the baked atlas is embedded as JPEG (bake and sweep).
 "$LODSMITH" bake "$DATA/ogre/jaiqua.obj" "$OUT/bake/plain.glb" -o "$OUT/bake/baked-jpeg.glb" --texture-format jpeg > /dev/null 2>&1 && ok || bad "lodsmith bake --texture-format jpeg"
 "$LODSMITH" sweep "$DATA/ogre/jaiqua.obj" -o "$OUT/bake/sweep-jpeg" --methods voxel --voxel-grid 64 --lods 0.25 --score-grid 96 --texture-format jpeg > /dev/null 2>&1 && ok || bad "sweep --texture-format jpeg"

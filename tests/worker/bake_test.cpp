@@ -873,5 +873,192 @@ TEST(Bake, RealTexturedAssetBakesOntoItsSimplifiedMesh) {
   EXPECT_FALSE(BakeTexture(geometry, *grid, bad).ok());
 }
 
+// The unit cube, each face its own primitive and material (UVs 0..1 per face): `material(f)`
+// gives face f's (axis f / 2, side f % 2).
+template <typename MaterialOf>
+Scene MaterialCube(MaterialOf material) {
+  const Primitive cube = test::FacetedCube([](Primitive& q, int, int i, int j) { q.uv0.push_back({float(i), float(j)}); });
+  Scene s;
+  for (int f = 0; f < 6; ++f) {
+    Primitive p;
+    p.positions.assign(cube.positions.begin() + 4 * f, cube.positions.begin() + 4 * f + 4);
+    p.uv0.assign(cube.uv0.begin() + 4 * f, cube.uv0.begin() + 4 * f + 4);
+    for (int k = 0; k < 6; ++k) p.indices.push_back(cube.indices[6 * f + k] - 4 * f);
+    p.material = f;
+    s.primitives.push_back(std::move(p));
+    s.materials.push_back(material(f));
+  }
+  return s;
+}
+
+// The point at (u, v) of face f of the unit cube.
+Vec3 CubePoint(int f, float u, float v) {
+  const int axis = f / 2, ua = (axis + 1) % 3, va = (axis + 2) % 3;
+  Vec3 q{};
+  q[axis] = float(f % 2), q[ua] = u, q[va] = v;
+  return q;
+}
+
+// Texture `texture` of a baked scene at its mesh's point q (8-bit values / 255, not decoded).
+std::array<float, 4> BakedTexel(const Scene& baked, int texture, const Vec3& q) {
+  Vec2 uv;
+  EXPECT_LT(NearestUv(baked.primitives[0], q, &uv), 1e-6);
+  Sampler clamp;
+  clamp.wrap_s = clamp.wrap_t = 33071;
+  return SampleTexture(baked.images.at(baked.textures.at(texture).image), clamp, uv[0], uv[1], false);
+}
+
+Scene Geometry(const Scene& s) {
+  Primitive g;
+  for (const Primitive& p : s.primitives) {
+    const uint32_t base = uint32_t(g.positions.size());
+    g.positions.insert(g.positions.end(), p.positions.begin(), p.positions.end());
+    for (uint32_t i : p.indices) g.indices.push_back(base + i);
+  }
+  return test::SceneOf(g);
+}
+
+TEST(Bake, MetallicRoughnessOcclusionAndEmissionAreBakedWhereTheyVary) {
+  // Six materials, one per cube face, differing in metallic, roughness and emission: the baked
+  // material reads them from an ORM texture (occlusion 1: no face has an occlusion map) and an
+  // emissive one, each texel the value of the face it lies on.
+  const Scene cube = MaterialCube([](int f) {
+    Material m;
+    m.metallic_factor = float(f) / 5;
+    m.roughness_factor = 1 - float(f) / 10;
+    m.emissive_factor = {0, float(f) / 10, 0.5f};
+    return m;
+  });
+  auto grid = BuildColorGrid(cube);
+  auto surface = SurfaceSource::Build(cube);
+  ASSERT_TRUE(grid.ok() && surface.ok());
+  BakeOptions bo;
+  bo.texture_size = 256;
+  BakeStats stats;
+  auto baked = BakeTexture(Geometry(cube), *grid, bo, &stats, surface->get());
+  ASSERT_TRUE(baked.ok()) << baked.status().message();
+  EXPECT_TRUE(stats.orm && stats.emissive);
+  ASSERT_EQ(baked->images.size(), 4u);  // base colour, normal, ORM, emissive
+  const Material& m = baked->materials.at(0);
+  EXPECT_EQ(m.metallic_factor, 1.0f);
+  EXPECT_EQ(m.roughness_factor, 1.0f);
+  EXPECT_EQ(m.occlusion.texture, -1);
+  EXPECT_EQ(m.emissive_factor, (Vec3{1, 1, 1}));
+  ASSERT_GE(m.metallic_roughness.texture, 0);
+  ASSERT_GE(m.emissive.texture, 0);
+  for (int f = 0; f < 6; ++f)
+    for (float u : {0.2f, 0.5f, 0.8f}) {
+      const Vec3 q = CubePoint(f, u, 0.4f);
+      const auto orm = BakedTexel(*baked, m.metallic_roughness.texture, q);
+      EXPECT_NEAR(orm[0], 1, 0.5 / 255) << "face " << f;
+      EXPECT_NEAR(orm[1], 1 - f / 10.0, 0.6 / 255) << "face " << f;
+      EXPECT_NEAR(orm[2], f / 5.0, 0.6 / 255) << "face " << f;
+      const auto e = BakedTexel(*baked, m.emissive.texture, q);
+      EXPECT_NEAR(SrgbToLinear(e[1]), f / 10.0, 0.01) << "face " << f;
+      EXPECT_NEAR(SrgbToLinear(e[2]), 0.5, 0.01) << "face " << f;
+    }
+  // Turned off: a rough dielectric, as without a surface to read.
+  bo.material_maps = false;
+  auto plain = BakeTexture(Geometry(cube), *grid, bo, nullptr, surface->get());
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(plain->images.size(), 2u);
+  EXPECT_EQ(plain->materials[0].metallic_factor, 0.0f);
+}
+
+TEST(Bake, TextureMapsOfTheMaterialAreReadAtThePointAndConstantsStayFactors) {
+  // One material on every face with a metallic-roughness texture (left half: roughness 0.2,
+  // metallic 1; right half: roughness 0.8, metallic 0) and an occlusion map (R 128, strength
+  // 0.5): an ORM texture that is the occlusion texture too.
+  Scene cube = MaterialCube([](int) {
+    Material m;
+    m.metallic_roughness.texture = 0;
+    m.occlusion.texture = 1;
+    m.occlusion.scale = 0.5f;
+    return m;
+  });
+  for (Material& m : cube.materials) m = cube.materials[0];
+  Image mr;
+  mr.width = 2, mr.height = 1, mr.channels = 3, mr.pixels = {0, 51, 255, 0, 204, 0};
+  Image occ;
+  occ.width = occ.height = 1, occ.channels = 1, occ.pixels = {128};
+  cube.images = {mr, occ};
+  Sampler clamp;
+  clamp.wrap_s = clamp.wrap_t = 33071;
+  cube.samplers = {clamp};
+  cube.textures = {{0, 0}, {1, 0}};
+  auto grid = BuildColorGrid(cube);
+  auto surface = SurfaceSource::Build(cube);
+  ASSERT_TRUE(grid.ok() && surface.ok());
+  BakeOptions bo;
+  bo.texture_size = 256;
+  bo.normal_map = false;
+  BakeStats stats;
+  auto baked = BakeTexture(Geometry(cube), *grid, bo, &stats, surface->get());
+  ASSERT_TRUE(baked.ok()) << baked.status().message();
+  EXPECT_TRUE(stats.orm);
+  EXPECT_FALSE(stats.emissive);
+  const Material& m = baked->materials.at(0);
+  ASSERT_GE(m.metallic_roughness.texture, 0);
+  EXPECT_EQ(m.occlusion.texture, m.metallic_roughness.texture);
+  EXPECT_EQ(m.emissive_factor, (Vec3{0, 0, 0}));
+  const double occlusion = 1 + 0.5 * (128 / 255.0 - 1);
+  for (int f = 0; f < 6; ++f) {
+    const auto left = BakedTexel(*baked, m.metallic_roughness.texture, CubePoint(f, 0.2f, 0.5f));
+    const auto right = BakedTexel(*baked, m.metallic_roughness.texture, CubePoint(f, 0.8f, 0.5f));
+    EXPECT_NEAR(left[0], occlusion, 0.6 / 255);
+    EXPECT_NEAR(left[1], 0.2, 0.6 / 255);
+    EXPECT_NEAR(left[2], 1, 0.6 / 255);
+    EXPECT_NEAR(right[1], 0.8, 0.6 / 255);
+    EXPECT_NEAR(right[2], 0, 0.6 / 255);
+  }
+  // Constant metallic, roughness and emission (no textures, equal factors): factors, no texture.
+  const Scene plain = MaterialCube([](int) {
+    Material same;
+    same.metallic_factor = 0.3f;
+    same.roughness_factor = 0.6f;
+    same.emissive_factor = {0.1f, 0.2f, 0.3f};
+    same.double_sided = true;
+    return same;
+  });
+  auto plain_surface = SurfaceSource::Build(plain);
+  ASSERT_TRUE(plain_surface.ok());
+  auto constant = BakeTexture(Geometry(plain), *grid, bo, &stats, plain_surface->get());
+  ASSERT_TRUE(constant.ok());
+  EXPECT_FALSE(stats.orm || stats.emissive);
+  EXPECT_EQ(constant->images.size(), 1u);
+  const Material& c = constant->materials.at(0);
+  EXPECT_EQ(c.metallic_factor, 0.3f);
+  EXPECT_EQ(c.roughness_factor, 0.6f);
+  EXPECT_EQ(c.emissive_factor, (Vec3{0.1f, 0.2f, 0.3f}));
+  EXPECT_TRUE(c.double_sided);
+}
+
+TEST(Bake, AMaskedMaterialKeepsItsCutoutAndOpaqueOnesStayOpaque) {
+  // Face 0 is a cut-out (MASK at 0.3, alpha 0.2: cut away); the others are opaque with an alpha
+  // of 0.1 in their factor, which glTF ignores for OPAQUE. The baked material masks; the opaque
+  // faces' texels have alpha 1, the cut-out's its own.
+  const Scene cube = MaterialCube([](int f) {
+    Material m;
+    m.base_color_factor = {0.5f, 0.5f, 0.5f, f == 0 ? 0.2f : 0.1f};
+    if (f == 0) m.alpha_mode = AlphaMode::kMask, m.alpha_cutoff = 0.3f;
+    return m;
+  });
+  auto grid = BuildColorGrid(cube);
+  auto surface = SurfaceSource::Build(cube);
+  ASSERT_TRUE(grid.ok() && surface.ok());
+  BakeOptions bo;
+  bo.texture_size = 256;
+  bo.normal_map = false;
+  auto baked = BakeTexture(Geometry(cube), *grid, bo, nullptr, surface->get());
+  ASSERT_TRUE(baked.ok());
+  const Material& m = baked->materials.at(0);
+  EXPECT_EQ(m.alpha_mode, AlphaMode::kMask);
+  EXPECT_EQ(m.alpha_cutoff, 0.3f);
+  for (int f = 0; f < 6; ++f) {
+    const auto c = BakedTexel(*baked, 0, CubePoint(f, 0.5f, 0.5f));
+    EXPECT_NEAR(c[3], f == 0 ? 0.2 : 1.0, 0.6 / 255) << "face " << f;
+  }
+}
+
 }  // namespace
 }  // namespace lodsmith

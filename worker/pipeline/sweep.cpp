@@ -604,9 +604,7 @@ StatusOr<SweepResult> SweepMerger::Finish() {
     co.threads = spec.threads;
     co.cancelled = spec.cancelled;
     ASSIGN_OR_RETURN(ColorGrid grid, BuildColorGrid(context_.original(), co));
-    if (spec.normal_map || !spec.grid_colors) {
-      ASSIGN_OR_RETURN(surface, SurfaceSource::Build(context_.original()));
-    }
+    ASSIGN_OR_RETURN(surface, SurfaceSource::Build(context_.original()));  // colours, normals, material maps
     BakeOptions bo;
     bo.normal_map = spec.normal_map;
     bo.surface_colors = !spec.grid_colors;

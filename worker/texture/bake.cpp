@@ -996,6 +996,11 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
                             const SurfaceSource* surface) {
   const SurfaceSource* shading = o.normal_map ? surface : nullptr;
   const SurfaceSource* painting = o.surface_colors ? surface : nullptr;
+  // The original's other material values: one texture for what varies over its surface (ORM:
+  // occlusion, roughness, metallic; emission), the rest constant in the baked material.
+  const SurfaceSource::Look* look = o.material_maps && surface ? &surface->look() : nullptr;
+  const bool orm = look && look->orm, emissive = look && look->emissive;
+  const bool masking = look && look->alpha_mode != AlphaMode::kOpaque;
   if (o.texture_size < 16 || o.texture_size > 8192) return InvalidArgument("texture size " + std::to_string(o.texture_size) + " is outside 16..8192");
   if (o.gutter < 1 || o.gutter > 64 || o.dilate < 0 || o.dilate > 64) return InvalidArgument("gutter must be 1..64 and dilate 0..64 texels");
   if (!(o.chart_angle_degrees > 0 && o.chart_angle_degrees < 90)) return InvalidArgument("chart angle must be in (0, 90) degrees");
@@ -1113,6 +1118,23 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     nmap.pixels.resize(size_t(S) * SH * 3);
     for (size_t i = 0; i < nmap.pixels.size(); i += 3) nmap.pixels[i] = 128, nmap.pixels[i + 1] = 128, nmap.pixels[i + 2] = 255;
   }
+  Image orm_map, emissive_map;
+  auto fresh = [&](Image& im, const char* name, std::array<uint8_t, 3> value) {
+    im.name = name;
+    im.width = S;
+    im.height = SH;
+    im.channels = 3;
+    im.pixels.resize(size_t(S) * SH * 3);
+    for (size_t i = 0; i < im.pixels.size(); i += 3) std::copy(value.begin(), value.end(), im.pixels.begin() + i);
+  };
+  auto unit = [](float v) { return uint8_t(std::lround(std::clamp(v, 0.0f, 1.0f) * 255)); };
+  auto orm_of = [&](const SurfaceSource::Pbr& v) { return std::array<uint8_t, 3>{unit(v.occlusion), unit(v.roughness), unit(v.metallic)}; };
+  auto emissive_of = [&](const SurfaceSource::Pbr& v) {
+    return std::array<uint8_t, 3>{unit(LinearToSrgb(v.emissive[0])), unit(LinearToSrgb(v.emissive[1])), unit(LinearToSrgb(v.emissive[2]))};
+  };
+  // Texels no chart covers hold the constant values, as do those that find no surface.
+  if (orm) fresh(orm_map, "baked_occlusion_roughness_metallic", orm_of(look->constant));
+  if (emissive) fresh(emissive_map, "baked_emissive", emissive_of(look->constant));
   std::vector<uint8_t> covered(size_t(S) * SH, 0);
   constexpr int kBand = 32;
   const int bands = (SH + kBand - 1) / kBand;
@@ -1133,7 +1155,7 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
                         // The original's surface for this texel: along the interpolated normal.
                         D3 nn{0, 0, 0}, at{0, 0, 0};
                         SurfaceSource::Point found;
-                        if (shading || painting) {
+                        if (shading || painting || orm || emissive) {
                           for (int c = 0; c < 3; ++c)
                             for (int k = 0; k < 3; ++k) {
                               nn[k] += w[c] * p.normals[id[c]][k];
@@ -1143,8 +1165,13 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
                           found = surface->Find(at, nn);
                         }
                         std::array<float, 4> col;
+                        SurfaceSource::Pbr pbr = look ? look->constant : SurfaceSource::Pbr{};
+                        if ((orm || emissive || masking) && found.found()) pbr = surface->PbrAt(found);
                         if (painting && found.found()) {
                           col = painting->BaseColor(found);
+                          // An opaque material's alpha is no part of its look (its texture's alpha
+                          // channel may hold anything); the baked material masks or blends.
+                          if (masking && pbr.opaque) col[3] = 1;
                         } else {
                           Vec3 q;
                           for (int k = 0; k < 3; ++k) q[k] = float(w0 * p.positions[i0][k] + w1 * p.positions[i1][k] + w2 * p.positions[i2][k]);
@@ -1154,6 +1181,15 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
                         for (int k = 0; k < 3; ++k) px[k] = uint8_t(std::lround(LinearToSrgb(col[k]) * 255));
                         px[3] = uint8_t(std::lround(std::clamp(col[3], 0.0f, 1.0f) * 255));
                         covered[size_t(y) * S + x] = 1;
+                        const size_t at3 = (size_t(y) * S + x) * 3;
+                        if (orm) {
+                          const auto v = orm_of(pbr);
+                          std::copy(v.begin(), v.end(), orm_map.pixels.begin() + at3);
+                        }
+                        if (emissive) {
+                          const auto v = emissive_of(pbr);
+                          std::copy(v.begin(), v.end(), emissive_map.pixels.begin() + at3);
+                        }
                         if (!shading) return;
                         // The frame a renderer interpolates, and the original's normal there
                         // (nothing found: flat, (0, 0, 1)).
@@ -1198,6 +1234,8 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
           if (covered[size_t(y) * S + x] || !fill(img, x, y)) continue;
           next[size_t(y) * S + x] = 1;
           if (shading) fill(nmap, x, y);
+          if (orm) fill(orm_map, x, y);
+          if (emissive) fill(emissive_map, x, y);
         }
     });
     covered.swap(next);
@@ -1216,8 +1254,27 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     out.textures.push_back({1, 0});
     mat.normal.texture = 1;
   }
-  mat.metallic_factor = 0;
-  mat.roughness_factor = 1;
+  if (!look) {  // nothing to read them from: a rough dielectric
+    mat.metallic_factor = 0;
+    mat.roughness_factor = 1;
+  } else {
+    mat.metallic_factor = orm ? 1 : look->constant.metallic;
+    mat.roughness_factor = orm ? 1 : look->constant.roughness;
+    mat.emissive_factor = emissive ? Vec3{1, 1, 1} : look->constant.emissive;
+    mat.alpha_mode = look->alpha_mode;
+    mat.alpha_cutoff = look->alpha_cutoff;
+    mat.double_sided = look->double_sided;
+    auto add = [&](Image&& im) {
+      out.images.push_back(std::move(im));
+      out.textures.push_back({int(out.images.size()) - 1, 0});
+      return int(out.textures.size()) - 1;
+    };
+    if (orm) {
+      mat.metallic_roughness.texture = add(std::move(orm_map));
+      if (look->occlusion) mat.occlusion.texture = mat.metallic_roughness.texture;  // glTF's ORM packing: R
+    }
+    if (emissive) mat.emissive.texture = add(std::move(emissive_map));
+  }
   out.materials.push_back(mat);
   out.primitives.push_back(std::move(p));
   if (stats) {
@@ -1228,6 +1285,8 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     stats->height = SH;
     stats->texels_per_unit = atlas.density;
     stats->packings = atlas.packings;
+    stats->orm = orm;
+    stats->emissive = emissive;
   }
   return out;
 }

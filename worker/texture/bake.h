@@ -26,9 +26,13 @@
 //  - normal map (with a SurfaceSource, unless `normal_map` is false): at every covered texel the
 //    original's shading normal at that same point, expressed in the tangent frame the atlas
 //    gives each vertex (flat where nothing is found).
+//  - material maps (with a SurfaceSource, unless `material_maps` is false): metallic, roughness and
+//    occlusion (one ORM texture) and emission read at the same point, where they vary over the
+//    original; the baked material otherwise takes their constant values, and the original's alpha
+//    mode and double-sidedness.
 // Output: the mesh with a new TEXCOORD_0 (vertices split only on chart borders and where its
 // normals split), its NORMALs (made with WithVertexNormals where it has none) and one base
-// colour texture (and a normal texture) in a fresh material.
+// colour texture (and a normal texture, an ORM and an emissive texture) in a fresh material.
 #pragma once
 
 #include <functional>
@@ -52,6 +56,11 @@ struct BakeOptions {
   // found), and a normal map. Either can be turned off.
   bool surface_colors = true;
   bool normal_map = true;
+  // With a SurfaceSource: the original's other material values (SurfaceSource::Look): what varies
+  // over its surface (metallic-roughness, occlusion: one ORM texture as glTF packs it; emission)
+  // baked into textures on the same UVs, the rest its constant factors; its alpha mode (the base
+  // colour's alpha is baked) and double-sidedness. Without (or false): a rough dielectric.
+  bool material_maps = true;
   std::function<bool()> cancelled;
 };
 
@@ -62,6 +71,8 @@ struct BakeStats {
   int width = 0, height = 0;     // atlas size: the texture size wide, as tall as the packing needs
   double texels_per_unit = 0;    // texel density (atlas texels per object-space unit)
   int packings = 0;              // packings tried while searching that density
+  bool orm = false;              // an occlusion-roughness-metallic texture was baked
+  bool emissive = false;         // an emissive texture was baked
 };
 
 // `mesh`'s geometry (positions, triangles and normals; its other attributes and materials are
