@@ -1018,6 +1018,7 @@ TEST(Bake, TextureMapsOfTheMaterialAreReadAtThePointAndConstantsStayFactors) {
     same.roughness_factor = 0.6f;
     same.emissive_factor = {0.1f, 0.2f, 0.3f};
     same.double_sided = true;
+    same.extensions = {{"KHR_materials_emissive_strength", "{\"emissiveStrength\":4}"}, {"KHR_materials_unlit", "{}"}};
     return same;
   });
   auto plain_surface = SurfaceSource::Build(plain);
@@ -1031,6 +1032,17 @@ TEST(Bake, TextureMapsOfTheMaterialAreReadAtThePointAndConstantsStayFactors) {
   EXPECT_EQ(c.roughness_factor, 0.6f);
   EXPECT_EQ(c.emissive_factor, (Vec3{0.1f, 0.2f, 0.3f}));
   EXPECT_TRUE(c.double_sided);
+  // Extensions every material has alike hold for the whole surface (an unlit asset stays unlit);
+  // one some material lacks, or has with other factors, or with a texture, does not.
+  EXPECT_EQ(c.extensions, plain.materials[0].extensions);
+  Scene mixed = plain;
+  mixed.materials[3].extensions.pop_back();  // face 3 is lit
+  mixed.materials[4].extension_textures = {{"KHR_materials_emissive_strength", "nothing", TextureRef{0}}};
+  auto mixed_surface = SurfaceSource::Build(mixed);
+  ASSERT_TRUE(mixed_surface.ok());
+  auto partly = BakeTexture(Geometry(mixed), *grid, bo, nullptr, mixed_surface->get());
+  ASSERT_TRUE(partly.ok());
+  EXPECT_TRUE(partly->materials.at(0).extensions.empty());
 }
 
 TEST(Bake, AMaskedMaterialKeepsItsCutoutAndOpaqueOnesStayOpaque) {

@@ -1261,6 +1261,7 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
     mat.metallic_factor = orm ? 1 : look->constant.metallic;
     mat.roughness_factor = orm ? 1 : look->constant.roughness;
     mat.emissive_factor = emissive ? Vec3{1, 1, 1} : look->constant.emissive;
+    mat.extensions = look->extensions;
     mat.alpha_mode = look->alpha_mode;
     mat.alpha_cutoff = look->alpha_cutoff;
     mat.double_sided = look->double_sided;

@@ -1,5 +1,6 @@
 #include "texture/surface_source.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "texture/color_grid.h"
@@ -77,6 +78,14 @@ StatusOr<std::unique_ptr<SurfaceSource>> SurfaceSource::Build(const Scene& origi
       if (m->alpha_mode == AlphaMode::kMask && !masked) masked = true, look.alpha_cutoff = m->alpha_cutoff;
     }
     all_blend &= m && m->alpha_mode == AlphaMode::kBlend;
+    // Extensions shared alike, without textures (an extension with a texture somewhere is not).
+    std::vector<std::pair<std::string, std::string>> shared;
+    if (m)
+      for (const auto& e : m->extensions)
+        if (std::none_of(m->extension_textures.begin(), m->extension_textures.end(), [&](const auto& t) { return t.extension == e.first; }) &&
+            (first || std::find(look.extensions.begin(), look.extensions.end(), e) != look.extensions.end()))
+          shared.push_back(e);
+    look.extensions = std::move(shared);
     if (first) {
       look.constant = pbr, first = false;
     } else {

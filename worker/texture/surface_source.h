@@ -73,13 +73,17 @@ class SurfaceSource {
   // and roughness (`orm`), occlusion or emission vary over the surface (a texture, or primitives
   // whose factors differ) and so need a texture of their own, else their one value (`constant`);
   // the alpha mode (MASK, with the first masked material's cutoff, where any material masks; BLEND
-  // where every one blends; else OPAQUE) and whether any material is double-sided.
+  // where every one blends; else OPAQUE), whether any material is double-sided, and the
+  // extensions they share.
   struct Look {
     bool orm = false, occlusion = false, emissive = false;
     Pbr constant;
     AlphaMode alpha_mode = AlphaMode::kOpaque;
     float alpha_cutoff = 0.5f;
     bool double_sided = false;
+    // The KHR_materials_* extensions every material has alike (same factors) and none with a
+    // texture of its own (unlit, emissive strength, ior, ...): they hold for the whole surface.
+    std::vector<std::pair<std::string, std::string>> extensions;
   };
   const Look& look() const { return look_; }
 
