@@ -210,9 +210,10 @@ StatusOr<TriangleMesh> LoadGeometry(const std::string& path) {
 int RunVoxelize(const std::string& input, const std::string& output, int grid_n, double open_d, double close_d,
                 const ExportOptions& options) {
   const auto start = std::chrono::steady_clock::now();
-  auto mesh = LoadGeometry(input);
-  if (!mesh.ok()) return Fail(mesh.status());
-  auto remesher = VoxelRemesher::Create(*mesh, grid_n);
+  auto scene = ImportScene(input);  // images too: a texture's mean colours its material (TransferMaterials)
+  if (!scene.ok()) return Fail(scene.status());
+  PrintImportWarnings(input, *scene);
+  auto remesher = VoxelRemesher::Create(FlattenScene(*scene), grid_n);
   if (!remesher.ok()) return Fail(remesher.status().WithContext(input));
   uint64_t filled = 0;
   auto mc = remesher->Remesh(open_d, close_d, &filled);
@@ -222,7 +223,14 @@ int RunVoxelize(const std::string& input, const std::string& output, int grid_n,
   const size_t tris = mc->triangle_count();
   Scene remesh = SceneFromMesh(std::move(mc).value());
   remesh.primitives[0] = WithVertexNormals(remesh.primitives[0]);  // shaded smooth, not flat
-  const size_t verts = remesh.primitives[0].positions.size();
+  if (HasMaterialsToTransfer(*scene)) {  // the original's materials where the remesh lies on them
+    auto source = SurfaceSource::Build(*scene);
+    if (!source.ok()) return Fail(source.status().WithContext(input));
+    Scene lit;
+    TransferMaterials(*scene, **source, remesh.primitives[0], lit);
+    remesh = std::move(lit);
+  }
+  const size_t verts = remesh.vertex_count();
   auto glb = ExportGlb(remesh, options.Named(AssetName(input)));
   if (!glb.ok()) return Fail(glb.status().WithContext(output));
   Status st = WriteFileBytes(output, *glb);

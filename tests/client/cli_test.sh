@@ -200,6 +200,8 @@ done
 "$LODSMITH" simplify "$M/glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb" -o "$OUT/simplify/engine-voxel.glb" --ratio 0.05 --method voxel --voxel-grid 96 > /dev/null 2>&1 && ok || bad "simplify engine voxel"
 "$LODSMITH" info --json "$OUT/simplify/engine-voxel.glb" | python3 -c 'import json,sys; j = json.load(sys.stdin); names = {m["name"] for m in j["materials"]}
 assert len(j["materials"]) >= 4 and len(names) == len(j["materials"]) and all(n.startswith("Material_") for n in names), j["materials"]' && ok || bad "the engine voxel LOD lost its materials"
+"$LODSMITH" voxelize "$M/glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb" -o "$OUT/simplify/engine-remesh.glb" --grid 96 > /dev/null 2>&1 && ok || bad "voxelize engine"
+"$LODSMITH" info --json "$OUT/simplify/engine-remesh.glb" | python3 -c 'import json,sys; j = json.load(sys.stdin); assert len(j["materials"]) >= 4, j["materials"]' && ok || bad "the engine remesh lost its materials"
 "$LODSMITH" simplify "$M/OBJ/WusonOBJ.obj" -o "$OUT/simplify/wuson-count.glb" --triangles 500 > /dev/null 2>&1 && ok || bad "simplify --triangles"
 [ "$(triangles "$OUT/simplify/wuson-count.glb")" -le 500 ] && ok || bad "simplify --triangles 500 gave more"
 if node "$VALIDATE" "$OUT"/simplify/*.glb > "$OUT/validation.txt"; then ok; else bad "validator (simplify):"; grep -v '"errors":0' "$OUT/validation.txt"; fi

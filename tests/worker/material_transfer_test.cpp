@@ -177,6 +177,16 @@ TEST(MaterialTransfer, TexturesTheSurfaceCannotMapFoldIntoTheirFactors) {
   for (const TextureRef* r : {&u.base_color, &u.metallic_roughness, &u.normal, &u.occlusion, &u.emissive}) EXPECT_EQ(r->texture, -1);
   EXPECT_TRUE(u.extension_textures.empty());
   EXPECT_EQ(u.extensions, m.extensions);
+  EXPECT_EQ(u.alpha_mode, AlphaMode::kOpaque);
+  // A cut-out (leaves on a card) whose pattern is its texture's alpha: with the texture gone the
+  // part is kept whole, not cut at its mean alpha (here 0.25 under a 0.5 cutoff: all of it).
+  Material leaf;
+  leaf.alpha_mode = AlphaMode::kMask;
+  leaf.base_color.texture = image(4, {0, 255, 0, 255, 0, 255, 0, 0, 0, 255, 0, 0, 0, 255, 0, 0}, 4);
+  EXPECT_EQ(UntexturedMaterial(s, leaf).alpha_mode, AlphaMode::kOpaque);
+  leaf.base_color.texture = -1;  // a factor alone cuts the same with or without a texture to drop
+  leaf.base_color_factor[3] = 0.25f;
+  EXPECT_EQ(UntexturedMaterial(s, leaf).alpha_mode, AlphaMode::kMask);
 }
 
 TEST(MaterialTransfer, TrianglesThatFindNothingTakeANeighboursMaterialElseTheMostCommon) {

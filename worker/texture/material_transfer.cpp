@@ -61,8 +61,12 @@ Material UntexturedMaterial(const Scene& scene, const Material& material) {
     return true;
   };
   std::array<double, 4> v;
-  if (mean(material.base_color, true, &v))
+  if (mean(material.base_color, true, &v)) {
     for (int k = 0; k < 4; ++k) out.base_color_factor[k] = float(out.base_color_factor[k] * v[k]);
+    // A cut-out's pattern went with its texture: a cutoff on the mean alpha would drop the part
+    // or keep it whole, and a new surface (a voxel remesh fills a leaf canopy) is solid: keep it.
+    if (material.alpha_mode == AlphaMode::kMask) out.alpha_mode = AlphaMode::kOpaque;
+  }
   if (mean(material.metallic_roughness, false, &v)) {  // glTF: roughness in G, metallic in B
     out.roughness_factor = float(out.roughness_factor * v[1]);
     out.metallic_factor = float(out.metallic_factor * v[2]);

@@ -11,8 +11,9 @@
 //    its own point (white where that primitive has none);
 //  - the materials are the original's, without the textures the surface has no UVs for: each such
 //    texture's mean (over its texels; sRGB decoded for colours) folds into its factor (base colour,
-//    metallic and roughness, emissive); normal and occlusion maps and the extensions' textures are
-//    dropped, the extensions' factors kept.
+//    metallic and roughness, emissive; a cut-out, MASK with its pattern in that texture, becomes
+//    opaque); normal and occlusion maps and the extensions' textures are dropped, the extensions'
+//    factors kept.
 // Deterministic: the result does not depend on the thread count.
 #pragma once
 
