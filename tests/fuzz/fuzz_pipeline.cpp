@@ -74,6 +74,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     scene.textures.push_back({0, -1});
     Material m;
     m.base_color.texture = 0;
+    // The same texels as metallic-roughness and occlusion (on the second UV set where there is
+    // one) and emission, so the bake's material maps read real texels too.
+    m.metallic_roughness.texture = m.occlusion.texture = 0;
+    m.metallic_roughness.uv_set = m.occlusion.uv_set = (flags & 16) ? 1 : 0;
+    m.occlusion.scale = 0.5f;
+    if (flags & 8) m.emissive.texture = 0, m.emissive_factor = {1, 0.5f, 0};
+    if (flags & 4) m.alpha_mode = AlphaMode::kMask;
     scene.materials.push_back(m);
     p.material = 0;
   }
