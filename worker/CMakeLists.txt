@@ -46,6 +46,7 @@ add_library(lodsmith_io
   io/gltf_import.cpp
   io/gltf_schema.cpp
   io/obj_import.cpp
+  io/material_ranges.cpp
   io/mesh_formats.cpp
   io/export.cpp
   io/assimp_import.cpp

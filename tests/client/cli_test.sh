@@ -86,7 +86,11 @@ glb_check "$OUT/fbx_spider.glb" 'assert len(j["images"]) == 4, j.get("images")' 
 glb_check "$OUT/dae_duck.glb" 'assert len(j["images"]) == 1, j.get("images")' && ok || bad "the duck's texture is not in its LOD"
 "$LODSMITH" convert "$M/OFF/Wuson.off" -o "$OUT/off_wuson.glb" > /dev/null 2>&1 && ok || bad "convert of an OFF"
 [ "$(triangles "$OUT/off_wuson.glb")" = "3732" ] && ok || bad "the OFF Wuson's triangle count"
-node "$VALIDATE" "$OUT"/fbx_spider*.glb "$OUT/dae_duck.glb" "$OUT/off_wuson.glb" > /dev/null && ok || bad "the assimp formats' GLBs do not validate"
+# 3ds Max PBR materials through assimp: an emission of pi in emissiveFactor and a roughness of
+# -2.2 come out in range (KHR_materials_emissive_strength carries the emission), named.
+"$LODSMITH" convert "$M/FBX/maxPbrMaterial_specGloss.fbx" -o "$OUT/fbx_max.glb" > /dev/null 2> "$OUT/fbx_max.err" && grep -q "out of glTF's range: roughnessFactor -2.2 -> 0" "$OUT/fbx_max.err" && ok || bad "maxPbrMaterial: $(cat "$OUT/fbx_max.err")"
+glb_check "$OUT/fbx_max.glb" 'assert abs(j["materials"][0]["extensions"]["KHR_materials_emissive_strength"]["emissiveStrength"] - 3.14159) < 1e-4, j["materials"]' && ok || bad "maxPbrMaterial's emission"
+node "$VALIDATE" "$OUT"/fbx_spider*.glb "$OUT/dae_duck.glb" "$OUT/off_wuson.glb" "$OUT/fbx_max.glb" > /dev/null && ok || bad "the assimp formats' GLBs do not validate"
 "$LODSMITH" info "$M/X/anim_test.x" > "$OUT/crash.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] && grep -q "crashed on this file" "$OUT/crash.txt" && ok || bad "a crashing assimp reader: rc $rc, $(cat "$OUT/crash.txt")"
 # Inside a limited, unprivileged process (lodsmith-worker --task-memory-mb, a container's

@@ -1464,6 +1464,57 @@ TEST(ImportGltf, MaterialExtensionsGivenByFactorsAreCarried) {
   }
 }
 
+// Core material factors outside glTF's ranges (assimp's FBX reader writes 3ds Max's emission
+// intensity of pi into emissiveFactor and a roughness of -2.2): every LOD written with them failed
+// gltf-validator (VALUE_NOT_IN_RANGE). Each is brought into range and named; emission above 1
+// becomes KHR_materials_emissive_strength (multiplying one the material has), so the light given
+// off is the same.
+TEST(ImportGltf, MaterialFactorsOutOfRangeAreBroughtIntoRangeAndNamed) {
+  Bytes bin(36);
+  const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  std::memcpy(bin.data(), pos, 36);
+  nlohmann::json j = nlohmann::json::parse(R"({"asset":{"version":"2.0"},"scenes":[{"nodes":[0]}],
+    "extensionsUsed":["KHR_materials_emissive_strength"],
+    "nodes":[{"mesh":0}],
+    "meshes":[{"primitives":[{"attributes":{"POSITION":0},"material":0},{"attributes":{"POSITION":0},"material":1},
+                             {"attributes":{"POSITION":0},"material":2}]}],
+    "materials":[
+      {"name":"max","emissiveFactor":[2,1,0.5],"alphaCutoff":-1,
+       "pbrMetallicRoughness":{"roughnessFactor":-2.2,"metallicFactor":1.5,"baseColorFactor":[1.25,0.5,-0.5,1]}},
+      {"name":"bright","emissiveFactor":[4,0,0],"extensions":{"KHR_materials_emissive_strength":{"emissiveStrength":2}}},
+      {"name":"fine","emissiveFactor":[1,0.5,0],"pbrMetallicRoughness":{"roughnessFactor":0.25}}],
+    "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}],
+    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36}],
+    "buffers":[{"byteLength":36}]})");
+  auto s = ImportBytes(MakeGlb(j.dump(), bin), "factors.glb");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ASSERT_EQ(s->materials.size(), 3u);
+  const Material &max = s->materials[0], &bright = s->materials[1], &fine = s->materials[2];
+  EXPECT_EQ(max.base_color_factor, (Vec4{1, 0.5f, 0, 1}));
+  EXPECT_EQ(max.metallic_factor, 1.0f);
+  EXPECT_EQ(max.roughness_factor, 0.0f);
+  EXPECT_EQ(max.alpha_cutoff, 0.5f);
+  EXPECT_EQ(max.emissive_factor, (Vec3{1, 0.5f, 0.25f}));
+  using Ext = std::vector<std::pair<std::string, std::string>>;
+  EXPECT_EQ(max.extensions, (Ext{{"KHR_materials_emissive_strength", R"({"emissiveStrength":2.0})"}}));
+  EXPECT_EQ(bright.emissive_factor, (Vec3{1, 0, 0}));
+  EXPECT_EQ(bright.extensions, (Ext{{"KHR_materials_emissive_strength", R"({"emissiveStrength":8.0})"}}));
+  EXPECT_EQ(fine.roughness_factor, 0.25f);
+  EXPECT_EQ(fine.emissive_factor, (Vec3{1, 0.5f, 0}));
+  EXPECT_TRUE(fine.extensions.empty());
+  ASSERT_EQ(s->warnings.size(), 2u) << ::testing::PrintToString(s->warnings);
+  EXPECT_EQ(s->warnings[0], "material 0 ('max'): out of glTF's range: baseColorFactor[0] 1.25 -> 1, baseColorFactor[2] -0.5 -> 0, "
+                            "metallicFactor 1.5 -> 1, roughnessFactor -2.2 -> 0, alphaCutoff -1 -> 0.5, emissiveFactor above 1 (2): "
+                            "KHR_materials_emissive_strength 2");
+  EXPECT_EQ(s->warnings[1], "material 1 ('bright'): out of glTF's range: emissiveFactor above 1 (4): KHR_materials_emissive_strength 8");
+  // The LOD written with them is in range and lists the extension.
+  const auto out = test::GlbJson(ExportedGlb(*s, false));
+  EXPECT_EQ(out["materials"][0]["pbrMetallicRoughness"]["roughnessFactor"], 0.0);
+  EXPECT_EQ(out["materials"][1]["extensions"]["KHR_materials_emissive_strength"]["emissiveStrength"], 8.0);
+  std::set<std::string> used(out["extensionsUsed"].begin(), out["extensionsUsed"].end());
+  EXPECT_TRUE(used.count("KHR_materials_emissive_strength"));
+}
+
 // Textured KHR_materials_* (ClearCoatTest's coat maps): each texture is carried on its UV set
 // and written pointing at the same image; a coat normal map with no tangent space to use
 // (neither TANGENT nor a core normal map, gltf-validator's MESH_PRIMITIVE_NO_TANGENT_SPACE) goes
@@ -1786,6 +1837,21 @@ TEST(ImportObj, ATextureOfAFormatLodsmithDoesNotReadIsSkippedWithAWarning) {
   auto b = ImportScene(dir / "b.obj");
   ASSERT_FALSE(b.ok());
   EXPECT_NE(b.status().message().find("bad.png"), std::string::npos) << b.status().message();
+}
+
+// An MTL's colours are not bounded (Kd 1.5 is common in hand-edited files); glTF's are: brought
+// into [0, 1] and named, so the LODs validate.
+TEST(ImportObj, MaterialColoursOutOfRangeAreClampedAndNamed) {
+  auto dir = test::TempDir();
+  std::ofstream(dir / "a.mtl") << "newmtl hot\nKd 1.5 0.5 -0.25\nnewmtl ok\nKd 0.25 0.5 1\n";
+  std::ofstream(dir / "a.obj") << "mtllib a.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl hot\nf 1 2 3\nusemtl ok\nf 1 3 2\n";
+  auto s = ImportScene(dir / "a.obj");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ASSERT_EQ(s->materials.size(), 2u);
+  EXPECT_EQ(s->materials[0].base_color_factor, (Vec4{1, 0.5f, 0, 1}));
+  EXPECT_EQ(s->materials[1].base_color_factor, (Vec4{0.25f, 0.5f, 1, 1}));
+  ASSERT_EQ(s->warnings.size(), 1u) << ::testing::PrintToString(s->warnings);
+  EXPECT_EQ(s->warnings[0], "material 0 ('hot'): out of glTF's range: baseColorFactor[0] 1.5 -> 1, baseColorFactor[2] -0.25 -> 0");
 }
 
 TEST(ImportObj, TriangulatesPolygonsAndFlipsV) {

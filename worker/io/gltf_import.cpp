@@ -34,6 +34,7 @@
 #include "io/export.h"
 #include "io/gltf_schema.h"
 #include "io/image_io.h"
+#include "io/material_ranges.h"
 #include "io/import.h"
 
 namespace lodsmith {
@@ -1792,6 +1793,7 @@ class GltfConverter {
         auto& [count, first, reason] = dropped_material_extensions_[ValidUtf8(ext)];
         if (count++ == 0) first = "'" + src.name + "'", reason = why;
       }
+      SanitizeMaterialFactors(d, scene_.materials.size(), &scene_.warnings);
       if (!dropped.empty()) {
         std::string imported;
         for (int set : sets.source)

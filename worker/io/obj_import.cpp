@@ -11,6 +11,7 @@
 
 #include "io/image_io.h"
 #include "io/import.h"
+#include "io/material_ranges.h"
 
 namespace lodsmith {
 namespace {
@@ -156,6 +157,7 @@ StatusOr<Scene> ImportObj(const Bytes& bytes, const std::string& name, AssetBund
         d.base_color_factor = {1, 1, 1, alpha};
       }
     }
+    SanitizeMaterialFactors(d, scene.materials.size(), &scene.warnings);  // an MTL's Kd may exceed 1
     scene.materials.push_back(d);
   }
 

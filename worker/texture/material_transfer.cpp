@@ -120,7 +120,8 @@ void TransferMaterials(const Scene& original, const SurfaceSource& source, const
         for (int k = 0; k < 3; ++k) tris[fill[surface.indices[3 * t + k]]++] = uint32_t(t);
   }
 
-  size_t unmatched = size_t(std::count(mat.begin(), mat.end(), kNone));
+  size_t unmatched = 0;
+  for (size_t t = 0; t < nt; ++t) unmatched += mat[t] == kNone && corners_ok(t);
   if (unmatched) {
     // Breadth first from the triangles that found their material, in index order.
     std::vector<uint32_t> queue;
