@@ -1070,6 +1070,11 @@ TEST(Bake, AMaskedMaterialKeepsItsCutoutAndOpaqueOnesStayOpaque) {
     const auto c = BakedTexel(*baked, 0, CubePoint(f, 0.5f, 0.5f));
     EXPECT_NEAR(c[3], f == 0 ? 0.2 : 1.0, 0.6 / 255) << "face " << f;
   }
+  // Colours from the grid alone: the opaque faces' texels are still opaque.
+  bo.surface_colors = false;
+  auto from_grid = BakeTexture(Geometry(cube), *grid, bo, nullptr, surface->get());
+  ASSERT_TRUE(from_grid.ok());
+  for (int f = 1; f < 6; ++f) EXPECT_EQ(BakedTexel(*from_grid, 0, CubePoint(f, 0.5f, 0.5f))[3], 1.0f) << "face " << f;
 }
 
 }  // namespace

@@ -1155,7 +1155,7 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
                         // The original's surface for this texel: along the interpolated normal.
                         D3 nn{0, 0, 0}, at{0, 0, 0};
                         SurfaceSource::Point found;
-                        if (shading || painting || orm || emissive) {
+                        if (shading || painting || orm || emissive || masking) {
                           for (int c = 0; c < 3; ++c)
                             for (int k = 0; k < 3; ++k) {
                               nn[k] += w[c] * p.normals[id[c]][k];
@@ -1169,14 +1169,14 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
                         if ((orm || emissive || masking) && found.found()) pbr = surface->PbrAt(found);
                         if (painting && found.found()) {
                           col = painting->BaseColor(found);
-                          // An opaque material's alpha is no part of its look (its texture's alpha
-                          // channel may hold anything); the baked material masks or blends.
-                          if (masking && pbr.opaque) col[3] = 1;
                         } else {
                           Vec3 q;
                           for (int k = 0; k < 3; ++k) q[k] = float(w0 * p.positions[i0][k] + w1 * p.positions[i1][k] + w2 * p.positions[i2][k]);
                           col = colors.Sample(q);
                         }
+                        // An opaque material's alpha is no part of its look (its texture's alpha
+                        // channel may hold anything); the baked material masks or blends.
+                        if (masking && found.found() && pbr.opaque) col[3] = 1;
                         uint8_t* px = &img.pixels[(size_t(y) * S + x) * 4];
                         for (int k = 0; k < 3; ++k) px[k] = uint8_t(std::lround(LinearToSrgb(col[k]) * 255));
                         px[3] = uint8_t(std::lround(std::clamp(col[3], 0.0f, 1.0f) * 255));
