@@ -210,8 +210,17 @@ StatusOr<TriangleMesh> LoadGeometry(const std::string& path) {
 int RunVoxelize(const std::string& input, const std::string& output, int grid_n, double open_d, double close_d,
                 const ExportOptions& options) {
   const auto start = std::chrono::steady_clock::now();
-  auto scene = ImportScene(input);  // images too: a texture's mean colours its material (TransferMaterials)
-  if (!scene.ok()) return Fail(scene.status());
+  // Images too: a texture's mean colours its material (TransferMaterials). A repair tool must
+  // not fail on a broken texture, though: then the geometry alone, said so.
+  auto scene = ImportScene(input);
+  if (!scene.ok()) {
+    ImportOptions geometry;
+    geometry.decode_images = false;
+    auto plain = ImportScene(input, geometry);
+    if (!plain.ok()) return Fail(scene.status());
+    PrintWarning(input, "textures not read (" + scene.status().message() + "): the remesh's materials are their factors alone");
+    scene = std::move(plain);
+  }
   PrintImportWarnings(input, *scene);
   auto remesher = VoxelRemesher::Create(FlattenScene(*scene), grid_n);
   if (!remesher.ok()) return Fail(remesher.status().WithContext(input));

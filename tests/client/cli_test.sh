@@ -150,6 +150,11 @@ grep -q KHR_draco_mesh_compression "$OUT/OBJ_spider.obj.glb" && ok || bad "no Dr
 # Volumetric commands: voxelize writes a valid closed remesh; score's last line is the score.
 "$LODSMITH" voxelize "$M/OBJ/WusonOBJ.obj" -o "$OUT/wuson_vox.glb" --grid 96 --close 1 > /dev/null 2>&1 && ok || bad "voxelize"
 node "$VALIDATE" "$OUT/wuson_vox.glb" > /dev/null && ok || bad "voxelize output does not validate"
+# voxelize reads textures for the materials it transfers, but a broken one does not stop a repair:
+# the remesh is written, the warning names the texture.
+mkdir -p "$OUT/badtex" && printf '\x89PNG\r\n\x1a\n but nothing more' > "$OUT/badtex/bad.png" && printf 'newmtl b\nmap_Kd bad.png\n' > "$OUT/badtex/b.mtl"
+printf 'mtllib b.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\nvt 0 0\nusemtl b\nf 1/1 4/1 3/1 2/1\nf 5/1 6/1 7/1 8/1\nf 1/1 2/1 6/1 5/1\nf 2/1 3/1 7/1 6/1\nf 3/1 4/1 8/1 7/1\nf 4/1 1/1 5/1 8/1\n' > "$OUT/badtex/cube.obj"
+"$LODSMITH" voxelize "$OUT/badtex/cube.obj" -o "$OUT/badtex/cube.glb" --grid 32 > /dev/null 2> "$OUT/badtex/err.txt" && grep -q "textures not read (.*bad.png" "$OUT/badtex/err.txt" && ok || bad "voxelize with a broken texture: $(cat "$OUT/badtex/err.txt")"
 s=$("$LODSMITH" score "$M/OBJ/WusonOBJ.obj" "$M/OBJ/WusonOBJ.obj" --grid 128 | tail -1)
 [ "$s" = "1.000000" ] && ok || bad "self score is $s, expected 1.000000"
 s=$("$LODSMITH" score "$M/OBJ/WusonOBJ.obj" "$OUT/wuson_vox.glb" --grid 128 | tail -1)
