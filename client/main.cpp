@@ -101,9 +101,8 @@ int RunInfo(const std::string& input, bool as_json) {
     }
     j["textures"].push_back(jt);
   }
-  size_t skinned = 0, tracks = 0;
+  size_t skinned = 0;
   for (const Primitive& p : s.primitives) skinned += p.skin >= 0;
-  for (const Animation& a : s.animations) tracks += a.tracks.size();
   j["skins"] = nlohmann::json::array();
   for (const Skin& sk : s.skins) j["skins"].push_back({{"name", sk.name}, {"joints", sk.joints.size()}});
   j["skinned_primitives"] = skinned;
