@@ -908,14 +908,14 @@ std::array<float, 4> BakedTexel(const Scene& baked, int texture, const Vec3& q) 
   return SampleTexture(baked.images.at(baked.textures.at(texture).image), clamp, uv[0], uv[1], false);
 }
 
-Scene Geometry(const Scene& s) {
-  Primitive g;
-  for (const Primitive& p : s.primitives) {
-    const uint32_t base = uint32_t(g.positions.size());
-    g.positions.insert(g.positions.end(), p.positions.begin(), p.positions.end());
-    for (uint32_t i : p.indices) g.indices.push_back(base + i);
-  }
-  return test::SceneOf(g);
+// `s` baked onto its own geometry at 256^2, read off its own surface (and colour grid).
+StatusOr<Scene> BakedOntoItself(const Scene& s, BakeOptions bo, BakeStats* stats = nullptr) {
+  auto grid = BuildColorGrid(s);
+  if (!grid.ok()) return grid.status();
+  auto surface = SurfaceSource::Build(s);
+  if (!surface.ok()) return surface.status();
+  bo.texture_size = 256;
+  return BakeTexture(SceneFromMesh(FlattenScene(s)), *grid, bo, stats, surface->get());
 }
 
 TEST(Bake, MetallicRoughnessOcclusionAndEmissionAreBakedWhereTheyVary) {
@@ -929,13 +929,9 @@ TEST(Bake, MetallicRoughnessOcclusionAndEmissionAreBakedWhereTheyVary) {
     m.emissive_factor = {0, float(f) / 10, 0.5f};
     return m;
   });
-  auto grid = BuildColorGrid(cube);
-  auto surface = SurfaceSource::Build(cube);
-  ASSERT_TRUE(grid.ok() && surface.ok());
   BakeOptions bo;
-  bo.texture_size = 256;
   BakeStats stats;
-  auto baked = BakeTexture(Geometry(cube), *grid, bo, &stats, surface->get());
+  auto baked = BakedOntoItself(cube, bo, &stats);
   ASSERT_TRUE(baked.ok()) << baked.status().message();
   EXPECT_TRUE(stats.orm && stats.emissive);
   ASSERT_EQ(baked->images.size(), 4u);  // base colour, normal, ORM, emissive
@@ -959,7 +955,7 @@ TEST(Bake, MetallicRoughnessOcclusionAndEmissionAreBakedWhereTheyVary) {
     }
   // Turned off: a rough dielectric, as without a surface to read.
   bo.material_maps = false;
-  auto plain = BakeTexture(Geometry(cube), *grid, bo, nullptr, surface->get());
+  auto plain = BakedOntoItself(cube, bo);
   ASSERT_TRUE(plain.ok());
   EXPECT_EQ(plain->images.size(), 2u);
   EXPECT_EQ(plain->materials[0].metallic_factor, 0.0f);
@@ -986,14 +982,10 @@ TEST(Bake, TextureMapsOfTheMaterialAreReadAtThePointAndConstantsStayFactors) {
   clamp.wrap_s = clamp.wrap_t = 33071;
   cube.samplers = {clamp};
   cube.textures = {{0, 0}, {1, 0}};
-  auto grid = BuildColorGrid(cube);
-  auto surface = SurfaceSource::Build(cube);
-  ASSERT_TRUE(grid.ok() && surface.ok());
   BakeOptions bo;
-  bo.texture_size = 256;
   bo.normal_map = false;
   BakeStats stats;
-  auto baked = BakeTexture(Geometry(cube), *grid, bo, &stats, surface->get());
+  auto baked = BakedOntoItself(cube, bo, &stats);
   ASSERT_TRUE(baked.ok()) << baked.status().message();
   EXPECT_TRUE(stats.orm);
   EXPECT_FALSE(stats.emissive);
@@ -1021,9 +1013,7 @@ TEST(Bake, TextureMapsOfTheMaterialAreReadAtThePointAndConstantsStayFactors) {
     same.extensions = {{"KHR_materials_emissive_strength", "{\"emissiveStrength\":4}"}, {"KHR_materials_unlit", "{}"}};
     return same;
   });
-  auto plain_surface = SurfaceSource::Build(plain);
-  ASSERT_TRUE(plain_surface.ok());
-  auto constant = BakeTexture(Geometry(plain), *grid, bo, &stats, plain_surface->get());
+  auto constant = BakedOntoItself(plain, bo, &stats);
   ASSERT_TRUE(constant.ok());
   EXPECT_FALSE(stats.orm || stats.emissive);
   EXPECT_EQ(constant->images.size(), 1u);
@@ -1038,9 +1028,7 @@ TEST(Bake, TextureMapsOfTheMaterialAreReadAtThePointAndConstantsStayFactors) {
   Scene mixed = plain;
   mixed.materials[3].extensions.pop_back();  // face 3 is lit
   mixed.materials[4].extension_textures = {{"KHR_materials_emissive_strength", "nothing", TextureRef{0}}};
-  auto mixed_surface = SurfaceSource::Build(mixed);
-  ASSERT_TRUE(mixed_surface.ok());
-  auto partly = BakeTexture(Geometry(mixed), *grid, bo, nullptr, mixed_surface->get());
+  auto partly = BakedOntoItself(mixed, bo);
   ASSERT_TRUE(partly.ok());
   EXPECT_TRUE(partly->materials.at(0).extensions.empty());
 }
@@ -1055,13 +1043,9 @@ TEST(Bake, AMaskedMaterialKeepsItsCutoutAndOpaqueOnesStayOpaque) {
     if (f == 0) m.alpha_mode = AlphaMode::kMask, m.alpha_cutoff = 0.3f;
     return m;
   });
-  auto grid = BuildColorGrid(cube);
-  auto surface = SurfaceSource::Build(cube);
-  ASSERT_TRUE(grid.ok() && surface.ok());
   BakeOptions bo;
-  bo.texture_size = 256;
   bo.normal_map = false;
-  auto baked = BakeTexture(Geometry(cube), *grid, bo, nullptr, surface->get());
+  auto baked = BakedOntoItself(cube, bo);
   ASSERT_TRUE(baked.ok());
   const Material& m = baked->materials.at(0);
   EXPECT_EQ(m.alpha_mode, AlphaMode::kMask);
@@ -1072,7 +1056,7 @@ TEST(Bake, AMaskedMaterialKeepsItsCutoutAndOpaqueOnesStayOpaque) {
   }
   // Colours from the grid alone: the opaque faces' texels are still opaque.
   bo.surface_colors = false;
-  auto from_grid = BakeTexture(Geometry(cube), *grid, bo, nullptr, surface->get());
+  auto from_grid = BakedOntoItself(cube, bo);
   ASSERT_TRUE(from_grid.ok());
   for (int f = 1; f < 6; ++f) EXPECT_EQ(BakedTexel(*from_grid, 0, CubePoint(f, 0.5f, 0.5f))[3], 1.0f) << "face " << f;
 }

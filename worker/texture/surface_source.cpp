@@ -28,17 +28,6 @@ StatusOr<std::unique_ptr<SurfaceSource>> SurfaceSource::Build(const Scene& origi
     src.prim = &p;
     src.smooth = p.normals.size() == nv;
     src.tangents = p.tangents.size() == nv;
-    if (src.smooth && p.material >= 0 && p.material < int(original.materials.size())) {
-      const TextureRef& ref = original.materials[p.material].normal;
-      const std::vector<Vec2>& set = ref.uv_set == 1 ? p.uv1 : p.uv0;
-      const TextureSource tex = TextureOf(original, ref.texture);
-      if (tex.image && set.size() == nv) {
-        src.map = tex.image;
-        src.sampler = tex.sampler;
-        src.scale = ref.scale;
-        src.uvs = &set;
-      }
-    }
     src.base = BaseColorOf(original, p);
     if (src.base.material) {
       auto map = [&](const TextureRef& ref, Source::Map* out) {
@@ -46,6 +35,7 @@ StatusOr<std::unique_ptr<SurfaceSource>> SurfaceSource::Build(const Scene& origi
         const TextureSource tex = TextureOf(original, ref.texture);
         if (tex.image && set.size() == nv) out->image = tex.image, out->sampler = tex.sampler, out->uvs = &set;
       };
+      if (src.smooth) map(src.base.material->normal, &src.normal), src.normal_scale = src.base.material->normal.scale;
       map(src.base.material->metallic_roughness, &src.metallic_roughness);
       map(src.base.material->occlusion, &src.occlusion);
       map(src.base.material->emissive, &src.emissive);
@@ -171,8 +161,8 @@ bool SurfaceSource::Normal(const Point& hit, P3* normal) const {
       for (int k = 0; k < 3; ++k) n[k] += w[v] * prim.normals[id[v]][k];
     if (!Normalize(n)) n = face;
   }
-  if (src.map) {
-    const std::vector<Vec2>& uv = *src.uvs;
+  if (src.normal.image) {
+    const std::vector<Vec2>& uv = *src.normal.uvs;
     P3 tan{0, 0, 0};
     double sign = 1;
     if (src.tangents) {
@@ -197,8 +187,8 @@ bool SurfaceSource::Normal(const Point& hit, P3* normal) const {
       for (double& x : bit) x *= sign;
       double u = 0, v = 0;
       for (int i = 0; i < 3; ++i) u += w[i] * uv[id[i]][0], v += w[i] * uv[id[i]][1];
-      const auto texel = SampleTexture(*src.map, src.sampler, float(u), float(v), false);
-      const double x = (2 * texel[0] - 1) * src.scale, y = (2 * texel[1] - 1) * src.scale, z = 2 * texel[2] - 1;
+      const auto texel = SampleTexture(*src.normal.image, src.normal.sampler, float(u), float(v), false);
+      const double x = (2 * texel[0] - 1) * src.normal_scale, y = (2 * texel[1] - 1) * src.normal_scale, z = 2 * texel[2] - 1;
       P3 m{x * tan[0] + y * bit[0] + z * n[0], x * tan[1] + y * bit[1] + z * n[1], x * tan[2] + y * bit[2] + z * n[2]};
       if (Normalize(m)) n = m;
     }

@@ -94,17 +94,15 @@ class SurfaceSource {
   struct Source {
     const Primitive* prim = nullptr;
     bool smooth = false;                   // NORMAL per vertex
-    const Image* map = nullptr;            // decoded normal texture, with the UV set it reads
-    Sampler sampler;
-    float scale = 1;
-    const std::vector<Vec2>* uvs = nullptr;
     bool tangents = false;                 // TANGENT per vertex
     BaseColorSource base;                  // its material and base colour texture
+    // A decoded texture of the material, with the UV set it reads (null image: none).
     struct Map {
       const Image* image = nullptr;
       Sampler sampler;
       const std::vector<Vec2>* uvs = nullptr;
-    } metallic_roughness, occlusion, emissive;
+    } normal, metallic_roughness, occlusion, emissive;
+    float normal_scale = 1;
   };
   Look look_;
   std::vector<Source> sources_;
