@@ -441,7 +441,7 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
                                         {"free", run->stats.free}, {"border", run->stats.border},
                                         {"seam", run->stats.seam}, {"locked", run->stats.locked},
                                         {"collapses", run->stats.collapses}, {"rejected", run->stats.rejected},
-                                        {"dropped_triangles", run->stats.dropped_triangles},
+                                        {"dropped_triangles", run->stats.dropped_triangles}, {"repeated_triangles", run->stats.repeated_triangles},
                                         {"back_triangles", run->stats.back_triangles}, {"hubs", run->stats.hubs},
                                         {"parts", run->stats.parts}, {"parts_removed", run->stats.parts_removed},
                                         {"heap_pushes", run->stats.heap_pushes}, {"stale_pops", run->stats.stale_pops},

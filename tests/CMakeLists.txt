@@ -71,7 +71,7 @@ lodsmith_test(surface_distance_test worker/surface_distance_test.cpp)
 lodsmith_test(preview_test worker/preview_test.cpp)
 lodsmith_test(color_grid_test worker/color_grid_test.cpp worker/material_transfer_test.cpp)
 lodsmith_test(bake_test COST 20 worker/bake_test.cpp)
-lodsmith_test(vertex_normals_test worker/vertex_normals_test.cpp worker/triangle_grid_test.cpp)
+lodsmith_test(vertex_normals_test worker/vertex_normals_test.cpp worker/triangle_grid_test.cpp worker/triangle_mesh_test.cpp)
 
 # The service as users meet it: lodsmith-server and the CLI as real processes on loopback.
 add_library(lodsmith_health_proto)

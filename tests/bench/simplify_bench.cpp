@@ -163,10 +163,19 @@ void RunDirect(benchmark::State& state, std::vector<double> ratios, unsigned thr
   Report(state);
 }
 
+// The peer as meshoptimizer runs it: without the repeated-triangle check the product's meshopt
+// method adds (MeshoptOptions::drop_repeats; direct's own check reads the topology it builds
+// anyway), which would charge the peer for lodsmith's work.
+MeshoptOptions PeerOptions() {
+  MeshoptOptions o;
+  o.drop_repeats = false;
+  return o;
+}
+
 // meshopt_simplify to the ratios, one run per target.
 void RunMeshopt(benchmark::State& state, std::vector<double> ratios) {
   const auto t = Targets(std::move(ratios));
-  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1M()}, t));
+  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1M()}, t, PeerOptions()));
   Report(state);
 }
 
@@ -188,7 +197,7 @@ void BM_Direct1(benchmark::State& state) { RunDirect(state, {0.01}, 0); }
 
 void BM_Meshopt4RunsTextured(benchmark::State& state) {
   const auto t = TargetsFromRatios(Mesh1MTextured().indices.size() / 3, {0.5, 0.25, 0.1, 0.01});
-  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1MTextured()}, t));
+  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({Mesh1MTextured()}, t, PeerOptions()));
   state.counters["triangles"] = double(Mesh1MTextured().indices.size() / 3);
 }
 void BM_DirectProgressive4Textured(benchmark::State& state) {
@@ -199,7 +208,7 @@ void BM_DirectProgressive4Textured(benchmark::State& state) {
 void BM_Meshopt50AlongX(benchmark::State& state) {
   const Primitive& m = Mesh1MAlongX();  // built before the clock starts
   const auto t = Targets({0.5});
-  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({m}, t));
+  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({m}, t, PeerOptions()));
 }
 void BM_Direct50AlongX(benchmark::State& state) {
   const Primitive& m = Mesh1MAlongX();  // built before the clock starts
@@ -209,7 +218,7 @@ void BM_Direct50AlongX(benchmark::State& state) {
 void BM_Meshopt50ShuffledTriangles(benchmark::State& state) {
   const Primitive& m = Mesh1MShuffledTriangles();  // built before the clock starts
   const auto t = Targets({0.5});
-  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({m}, t));
+  for (auto _ : state) benchmark::DoNotOptimize(MeshoptSimplify({m}, t, PeerOptions()));
 }
 void BM_Direct50ShuffledTriangles(benchmark::State& state) {
   const Primitive& m = Mesh1MShuffledTriangles();  // built before the clock starts

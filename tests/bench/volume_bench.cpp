@@ -105,12 +105,21 @@ void BM_MarchingCubes256(benchmark::State& state) {
 void BM_Score1M256(benchmark::State& state) {
   ScoreOptions o;
   auto ref = MakeScoreReference(Mesh400k(), o);
+  o.candidates_without_repeats = true;  // as the sweep scores its own candidates
   const TriangleMesh& candidate = Mesh1M();
   for (auto _ : state) benchmark::DoNotOptimize(ScoreAgainst(*ref, candidate, o));
   state.counters["triangles"] = double(candidate.triangle_count());
 }
 
+// The voxelizer's look for repeated triangles (part of every Voxelize), on its own.
+void BM_RepeatedTriangles1M(benchmark::State& state) {
+  const TriangleMesh& m = Mesh1M();
+  for (auto _ : state) benchmark::DoNotOptimize(RepeatedTriangles(m, unsigned(state.range(0))));
+  state.counters["triangles"] = double(m.triangle_count());
+}
+
 BENCHMARK(BM_Voxelize256)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RepeatedTriangles1M)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Edt256)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_EdtNearest256)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_MarchingCubes256)->Unit(benchmark::kMillisecond)->UseRealTime();

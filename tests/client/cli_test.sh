@@ -406,12 +406,19 @@ node "$VALIDATE" "$OUT/card2.glb" > /dev/null && ok || bad "the double-sided car
 # Parts: the spider (STL: 18 parts, a body, an abdomen and leg segments) at 5%. Kept, every part
 # sits at its floor (4 triangles each, 68 in all) and the body is a wreck (score 0.27 at 128^3,
 # meshopt 0.57); with small parts removed whole the body keeps its shape.
-"$LODSMITH" simplify "$M/STL/Spider_binary.stl" -o "$OUT/spider5.glb" --ratio 0.05 --json > "$OUT/spider5.json" 2>&1 && ok || bad "simplify of the spider to 5%: $(cat "$OUT/spider5.json")"
+"$LODSMITH" simplify "$M/STL/Spider_binary.stl" -o "$OUT/spider5.glb" --ratio 0.05 --json > "$OUT/spider5.json" 2> "$OUT/spider5.err" && ok || bad "simplify of the spider to 5%: $(cat "$OUT/spider5.json")"
 python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); s = j["simplifier"]; assert s["parts"] == 18 and s["parts_removed"] >= 1 and j["lods"][0]["triangles"] <= 72, j' "$OUT/spider5.json" && ok || bad "the spider's small parts were not removed: $(cat "$OUT/spider5.json")"
 "$LODSMITH" score "$M/STL/Spider_binary.stl" "$OUT/spider5.glb" --grid 128 --json 2>/dev/null | python3 -c 'import json, sys; s = json.load(sys.stdin)["score"]; assert s > 0.6, s' && ok || bad "the spider's 5% LOD lost its body (score at or below 0.6)"
 node "$VALIDATE" "$OUT/spider5.glb" > /dev/null && ok || bad "the spider's 5% LOD does not validate"
-"$LODSMITH" simplify "$M/STL/Spider_binary.stl" -o "$OUT/spider5k.glb" --ratio 0.05 --keep-parts --json > "$OUT/spider5k.json" 2>&1 && ok || bad "simplify --keep-parts: $(cat "$OUT/spider5k.json")"
+"$LODSMITH" simplify "$M/STL/Spider_binary.stl" -o "$OUT/spider5k.glb" --ratio 0.05 --keep-parts --json > "$OUT/spider5k.json" 2> "$OUT/spider5k.err" && ok || bad "simplify --keep-parts: $(cat "$OUT/spider5k.json")"
 python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); assert j["simplifier"]["parts_removed"] == 0 and j["lods"][0]["triangles"] == 68, j' "$OUT/spider5k.json" && ok || bad "--keep-parts removed a part: $(cat "$OUT/spider5k.json")"
+# Repeated triangles: assimp's box_longline.obj lists its box's faces over and over (233 of its 244
+# triangles repeat another). Named at import; direct simplifies what is left instead of locking
+# every vertex on edges of many triangles, and the LOD validates.
+"$LODSMITH" simplify "$M/OBJ/box_longline.obj" -o "$OUT/longline.glb" --ratio 0.5 --json > "$OUT/longline.json" 2> "$OUT/longline.err" && ok || bad "simplify of box_longline: $(cat "$OUT/longline.err")"
+grep -q "233 triangles repeat another one" "$OUT/longline.err" && ok || bad "box_longline's repeated triangles are not named: $(cat "$OUT/longline.err")"
+python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); s = j["simplifier"]; assert s["repeated_triangles"] == 233 and s["locked"] == 0 and j["lods"][0]["triangles"] <= 11, j' "$OUT/longline.json" && ok || bad "box_longline did not simplify past its repeats: $(cat "$OUT/longline.json")"
+node "$VALIDATE" "$OUT/longline.glb" > /dev/null && ok || bad "box_longline's LOD does not validate"
 "$LODSMITH" score "$M/STL/Spider_binary.stl" "$OUT/spider5k.glb" --grid 128 --json 2>/dev/null | python3 -c 'import json, sys; s = json.load(sys.stdin)["score"]; assert s < 0.4, s' && ok || bad "--keep-parts: the spider's 5% LOD should be the wreck every part at its floor leaves"
 # --lock-border reaches meshopt too (it was dropped for --method meshopt before session 19): the
 # open sphere's hole keeps its rim, so the LOD differs from the free one. The sweep's flags land in

@@ -22,6 +22,9 @@
 namespace lodsmith {
 namespace {
 
+// The import's note on repeated triangles, which fixtures with primitives on one shared triangle get.
+bool IsRepeatWarning(const std::string& w) { return w.find(" triangles repeat another one (") != std::string::npos; }
+
 using test::Assimp;
 using test::Data;
 
@@ -1442,6 +1445,7 @@ TEST(ImportGltf, MaterialExtensionsGivenByFactorsAreCarried) {
       "KHR_materials_made_up on 1 material(s) (first: 'bad') is dropped: lodsmith does not know it",
       "KHR_materials_sheen on 1 material(s) (first: 'bad') is dropped: its sheenColorFactor is not an array of 3",
       "KHR_materials_specular on 1 material(s) (first: 'bad') is dropped: it has a field lodsmith does not know ('foo')"};
+  std::erase_if(s->warnings, IsRepeatWarning);  // its primitives share one triangle
   for (const std::string& w : expected) {
     const bool found = std::any_of(s->warnings.begin(), s->warnings.end(), [&](const std::string& x) { return x.rfind(w, 0) == 0; });
     EXPECT_TRUE(found) << w << " not in " << ::testing::PrintToString(s->warnings);
@@ -1502,6 +1506,7 @@ TEST(ImportGltf, MaterialFactorsOutOfRangeAreBroughtIntoRangeAndNamed) {
   EXPECT_EQ(fine.roughness_factor, 0.25f);
   EXPECT_EQ(fine.emissive_factor, (Vec3{1, 0.5f, 0}));
   EXPECT_TRUE(fine.extensions.empty());
+  std::erase_if(s->warnings, IsRepeatWarning);  // its primitives share one triangle
   ASSERT_EQ(s->warnings.size(), 2u) << ::testing::PrintToString(s->warnings);
   EXPECT_EQ(s->warnings[0], "material 0 ('max'): out of glTF's range: baseColorFactor[0] 1.25 -> 1, baseColorFactor[2] -0.5 -> 0, "
                             "metallicFactor 1.5 -> 1, roughnessFactor -2.2 -> 0, alphaCutoff -1 -> 0.5, emissiveFactor above 1 (2): "
@@ -1854,6 +1859,24 @@ TEST(ImportObj, MaterialColoursOutOfRangeAreClampedAndNamed) {
   EXPECT_EQ(s->warnings[0], "material 0 ('hot'): out of glTF's range: baseColorFactor[0] 1.5 -> 1, baseColorFactor[2] -0.25 -> 0");
 }
 
+// Repeats of a triangle are kept (a converter loses no triangle) and counted by name; a face in
+// the opposite order (a double-sided card's back) is not one.
+TEST(ImportObj, RepeatedTrianglesAreNamed) {
+  auto dir = test::TempDir();
+  std::ofstream(dir / "twice.obj") << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 1 0 0\nv 1 1 0\n"
+                                      "f 1 2 3\nf 1 3 4\nf 2 3 1\nf 1 5 6\nf 1 3 2\n";
+  auto s = ImportScene(dir / "twice.obj");
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_EQ(s->triangle_count(), 5u);
+  bool named = false;
+  for (const std::string& w : s->warnings) named |= w.rfind("2 triangles repeat another one", 0) == 0;
+  EXPECT_TRUE(named) << ::testing::PrintToString(s->warnings);
+  std::ofstream(dir / "once.obj") << "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\nf 1 3 2\n";
+  auto o = ImportScene(dir / "once.obj");
+  ASSERT_TRUE(o.ok());
+  for (const std::string& w : o->warnings) EXPECT_EQ(w.find("repeat"), std::string::npos) << w;
+}
+
 TEST(ImportObj, TriangulatesPolygonsAndFlipsV) {
   auto dir = test::TempDir();
   std::ofstream(dir / "quad.obj") << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
@@ -2179,6 +2202,7 @@ TEST(ImportBad, MorphTargetsAreReadAndBrokenOnesNamed) {
   auto u = ImportBytes(MakeGlb(unequal.dump(), bin), "unequal.glb");
   ASSERT_TRUE(u.ok()) << u.status().ToString();
   EXPECT_TRUE(u->morph_sets.empty());
+  std::erase_if(u->warnings, IsRepeatWarning);  // its two primitives are one triangle at one spot
   ASSERT_EQ(u->warnings.size(), 1u);
   EXPECT_NE(u->warnings[0].find("mesh 'tri' has primitives with different numbers of morph targets"), std::string::npos) << u->warnings[0];
   // The limit on displacement values, charged before reading.

@@ -391,6 +391,50 @@ void ExpectBordersOnTheUnitSquaresOutline(const Primitive& w) {
   }
 }
 
+// A triangle listed twice (the same vertices in the same order) made each of its edges one of
+// four triangles, so every vertex locked and nothing simplified (collapses 0). Repeats are
+// dropped: the run is the run on the mesh listed once, under direct and meshopt, whether the
+// copies are in the same primitive (corners rotated) or a second one (a mesh placed twice).
+TEST(Simplify, RepeatedTrianglesAreDroppedAndTheRestSimplifiesAsIfListedOnce) {
+  const Primitive once = PrimitiveFromMesh(test::Sphere({0, 0, 0}, 1, 24, 48), "sphere");
+  const size_t nt = once.triangle_count();
+  Primitive twice = once;
+  for (size_t t = 0; t < nt; ++t)
+    for (int c = 0; c < 3; ++c) twice.indices.push_back(once.indices[3 * t + (c + t) % 3]);
+  SimplifyStats base_stats, stats, placed_stats;
+  auto base = Simplify({once}, {400, 100}, {}, &base_stats);
+  auto run = Simplify({twice}, {400, 100}, {}, &stats);
+  ASSERT_TRUE(base.ok() && run.ok());
+  EXPECT_EQ(stats.repeated_triangles, nt);
+  EXPECT_EQ(stats.locked, 0u);
+  EXPECT_EQ(stats.collapses, base_stats.collapses);
+  for (size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(Triangles((*run)[i]), Triangles((*base)[i]));
+    EXPECT_EQ((*run)[i].primitives[0].indices, (*base)[i].primitives[0].indices) << i;
+    EXPECT_EQ((*run)[i].primitives[0].positions, (*base)[i].primitives[0].positions) << i;
+  }
+  auto placed = Simplify({once, once}, {400}, {}, &placed_stats);
+  ASSERT_TRUE(placed.ok());
+  EXPECT_EQ(placed_stats.repeated_triangles, nt);
+  EXPECT_EQ((*placed)[0].primitives[0].indices, (*base)[0].primitives[0].indices);
+  EXPECT_EQ((*placed)[0].primitives[0].positions, (*base)[0].primitives[0].positions);
+  EXPECT_TRUE((*placed)[0].primitives[1].indices.empty());
+  // In another material the copy may be a layer drawn over the first (a decal, dirt): it stays.
+  Primitive layer = once;
+  layer.material = 1;
+  SimplifyStats layer_stats;
+  auto layered = Simplify({once, layer}, {nt}, {}, &layer_stats);
+  ASSERT_TRUE(layered.ok());
+  EXPECT_EQ(layer_stats.repeated_triangles, 0u);
+  EXPECT_EQ((*layered)[0].primitives[1].indices.size(), once.indices.size());
+  auto m_base = MeshoptSimplify({once}, {400});
+  auto m_run = MeshoptSimplify({twice}, {400});
+  ASSERT_TRUE(m_base.ok() && m_run.ok());
+  EXPECT_EQ(Triangles((*m_run)[0]), Triangles((*m_base)[0]));
+  EXPECT_EQ((*m_run)[0].primitives[0].indices, (*m_base)[0].primitives[0].indices);
+  EXPECT_EQ((*m_run)[0].primitives[0].positions, (*m_base)[0].primitives[0].positions);
+}
+
 // Both sides of a double-sided card simplify (before, its four-triangle edges locked every
 // vertex and the card stayed as it was), each as an open sheet: the flat one down to two
 // triangles a side with zero error, every triangle facing its own side with its own normals, the

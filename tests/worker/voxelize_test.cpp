@@ -104,6 +104,38 @@ TEST(Voxelize, RotatedCubeVolumeWithinPointOnePercent) {
   EXPECT_NEAR(volume / 8.0, 1.0, 0.001);
 }
 
+TEST(Voxelize, RepeatedTrianglesCountOnceFacesOfTouchingSolidsStay) {
+  // Listed twice (the same corners in the same order), the surface would cancel itself out
+  // along every ray: a mesh placed twice at one spot encloses what it encloses once.
+  const TriangleMesh s = test::Sphere({0.1f, -0.2f, 0.3f}, 1.0f, 24, 48);
+  auto grid = MakeGrid(BoundsOf(s.positions), 64);
+  auto once = Voxelize(s, *grid);
+  TriangleMesh twice = s;
+  const uint32_t base = uint32_t(s.positions.size());
+  twice.positions.insert(twice.positions.end(), s.positions.begin(), s.positions.end());
+  for (uint32_t i : s.indices) twice.indices.push_back(base + i);
+  auto v = Voxelize(twice, *grid);
+  ASSERT_TRUE(once.ok() && v.ok());
+  EXPECT_GT(once->solid.count(), 0u);
+  EXPECT_EQ(v->solid, once->solid);
+  EXPECT_EQ(v->repeated_triangles, s.triangle_count());
+  EXPECT_EQ(v->rays_discarded, 0u);
+  // Two boxes touching at a face triangulated alike (its triangles in opposite orders): the
+  // shared face's triangles are not repeats, and the union is filled.
+  TriangleMesh a = test::BoxMesh({4, 2, 2}, {8, 12, 12}), b = a;
+  for (Vec3& p : b.positions) p[0] = 16 - p[0];
+  for (size_t t = 0; t < b.indices.size(); t += 3) std::swap(b.indices[t + 1], b.indices[t + 2]);
+  TriangleMesh both = a;
+  for (uint32_t i : b.indices) both.indices.push_back(uint32_t(a.positions.size()) + i);
+  both.positions.insert(both.positions.end(), b.positions.begin(), b.positions.end());
+  auto u = Voxelize(both, UnitGrid(16, 0, 16));
+  ASSERT_TRUE(u.ok());
+  EXPECT_EQ(u->repeated_triangles, 0u);
+  EXPECT_EQ(u->rays_discarded, 0u);
+  EXPECT_EQ(u->solid.count(), 800u);
+  EXPECT_TRUE(u->solid.get(7, 5, 5) && u->solid.get(8, 5, 5));
+}
+
 ScoreOptions GridOf(int n) {
   ScoreOptions o;
   o.grid = n;

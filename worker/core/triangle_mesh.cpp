@@ -1,5 +1,12 @@
 #include "core/triangle_mesh.h"
 
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstring>
+
+#include "core/parallel.h"
+
 namespace lodsmith {
 
 TriangleMesh FlattenScene(const Scene& scene) { return FlattenPrimitives(scene.primitives); }
@@ -40,6 +47,123 @@ uint64_t HubFanWork(const std::vector<uint32_t>& ids, size_t vertex_count, uint3
   for (uint32_t d : corners)
     if (d > above) work += uint64_t(d) * d;
   return work;
+}
+
+namespace {
+
+// A triangle's corners rotated so the smallest (by value, x then y then z) comes first, keeping
+// their cyclic order; -0 reads as +0. False for a repeated index, an index out of range, a
+// non-finite corner or two corners at one point.
+bool CanonicalCorners(const Vec3* positions, size_t vertex_count, const uint32_t* t, std::array<float, 9>* out) {
+  if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) return false;
+  Vec3 c[3];
+  for (int k = 0; k < 3; ++k) {
+    if (t[k] >= vertex_count) return false;
+    for (int j = 0; j < 3; ++j) {
+      const float x = positions[t[k]][j];
+      if (!std::isfinite(x)) return false;
+      c[k][j] = x + 0.0f;  // -0 -> +0
+    }
+  }
+  if (c[0] == c[1] || c[1] == c[2] || c[0] == c[2]) return false;  // two corners at one point: no area
+  int first = 0;
+  for (int k = 1; k < 3; ++k)
+    if (c[k] < c[first]) first = k;
+  for (int k = 0; k < 3; ++k)
+    for (int j = 0; j < 3; ++j) (*out)[3 * k + j] = c[(first + k) % 3][j];
+  return true;
+}
+
+uint64_t HashCorners(const std::array<float, 9>& c) {
+  uint64_t h = 0x9e3779b97f4a7c15ull;
+  for (float f : c) {
+    uint32_t bits;
+    std::memcpy(&bits, &f, 4);
+    h ^= bits;
+    h *= 0xff51afd7ed558ccdull;
+    h ^= h >> 32;
+  }
+  h ^= h >> 29;
+  h *= 0xc4ceb9fe1a85ec53ull;
+  return h ^ (h >> 32);
+}
+
+}  // namespace
+
+std::vector<uint32_t> RepeatedTriangles(const Vec3* positions, size_t vertex_count, const uint32_t* indices, size_t index_count,
+                                        unsigned threads, const uint32_t* group) {
+  const size_t nt = index_count / 3;
+  if (nt < 2) return {};
+  // Each triangle's hash (UINT64_MAX: degenerate or not finite, never a repeat).
+  std::vector<uint64_t> hash(nt);
+  ParallelFor(nt, threads, [&](size_t b, size_t e, unsigned) {
+    std::array<float, 9> c;
+    for (size_t t = b; t < e; ++t)
+      hash[t] = CanonicalCorners(positions, vertex_count, indices + 3 * t, &c)
+                    ? (HashCorners(c) ^ (group ? (group[t] + 1) * 0x9e3779b97f4a7c15ull : 0)) >> 1
+                    : UINT64_MAX;
+  });
+  // Buckets of about 1024 triangles by the hash's top bits (a stable counting sort), so each is
+  // checked with a bitmap that stays in the L1 cache: 16 bits per triangle, one found set already
+  // marks its bit as seen twice (a repeat, or a collision of about one triangle in 16), and only
+  // the triangles on such bits are compared exactly, ordered by (hash, group, corners, triangle):
+  // a repeat is one whose hash, group and corners equal its predecessor's.
+  const int bucket_bits = std::clamp(int(std::ceil(std::log2(double(nt) / 1024))), 0, 20);
+  const size_t buckets = size_t(1) << bucket_bits;
+  auto bucket_of = [&](uint64_t h) { return bucket_bits ? size_t(h >> (63 - bucket_bits)) : size_t(0); };
+  std::vector<uint32_t> start(buckets + 1, 0);
+  for (uint64_t h : hash)
+    if (h != UINT64_MAX) ++start[bucket_of(h) + 1];
+  for (size_t k = 0; k < buckets; ++k) start[k + 1] += start[k];
+  std::vector<uint32_t> order(start[buckets]);
+  {
+    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+    for (size_t t = 0; t < nt; ++t)
+      if (hash[t] != UINT64_MAX) order[fill[bucket_of(hash[t])]++] = uint32_t(t);
+  }
+  struct Candidate {
+    uint64_t hash;
+    uint32_t group;
+    std::array<float, 9> corners;
+    uint32_t tri;
+    bool operator<(const Candidate& o) const {
+      if (hash != o.hash) return hash < o.hash;
+      if (group != o.group) return group < o.group;
+      if (corners != o.corners) return corners < o.corners;
+      return tri < o.tri;
+    }
+    bool Same(const Candidate& o) const { return hash == o.hash && group == o.group && corners == o.corners; }
+  };
+  std::vector<uint32_t> repeats = GatherInOrder<uint32_t>(buckets, threads, [&](size_t k, std::vector<uint32_t>& out) {
+    const uint32_t* first = order.data() + start[k];
+    const size_t count = start[k + 1] - start[k];
+    if (count < 2) return;
+    const int bits = std::max(6, int(std::ceil(std::log2(double(count) * 16))));
+    thread_local std::vector<uint64_t> seen, twice;
+    seen.assign(size_t(1) << (bits - 6), 0);
+    twice.assign(seen.size(), 0);
+    const uint64_t mask = (uint64_t(1) << bits) - 1;
+    for (size_t i = 0; i < count; ++i) {
+      const uint64_t bit = hash[first[i]] & mask, m = uint64_t(1) << (bit & 63);
+      twice[bit >> 6] |= seen[bit >> 6] & m;
+      seen[bit >> 6] |= m;
+    }
+    thread_local std::vector<Candidate> candidates;
+    candidates.clear();
+    for (size_t i = 0; i < count; ++i) {
+      const uint32_t t = first[i];
+      const uint64_t bit = hash[t] & mask;
+      if (!(twice[bit >> 6] >> (bit & 63) & 1)) continue;
+      Candidate c{hash[t], group ? group[t] : 0, {}, t};
+      CanonicalCorners(positions, vertex_count, indices + 3 * size_t(t), &c.corners);
+      candidates.push_back(c);
+    }
+    std::sort(candidates.begin(), candidates.end());
+    for (size_t i = 1; i < candidates.size(); ++i)
+      if (candidates[i].Same(candidates[i - 1])) out.push_back(candidates[i].tri);
+  });
+  std::sort(repeats.begin(), repeats.end());
+  return repeats;
 }
 
 }  // namespace lodsmith

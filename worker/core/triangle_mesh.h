@@ -33,4 +33,21 @@ Scene SceneFromMesh(TriangleMesh mesh);
 // spend, up to a constant; 0 for ordinary meshes.
 uint64_t HubFanWork(const std::vector<uint32_t>& ids, size_t vertex_count, uint32_t above = 1024);
 
+// Repeated triangles: those with the same three corner positions (compared by value) in the same
+// cyclic order, i.e. the same winding, as an earlier triangle, wherever their indices point (a
+// triangle listed twice, a mesh placed twice at one spot, duplicated vertices). Every copy after
+// the first is returned, ascending. Such a copy adds no surface but doubles the surface for
+// parity counting (two hits at one depth cancel) and makes every edge of it non-manifold. A
+// triangle with its corners in the opposite order (a double-sided card's back, a face two
+// touching solids share) is not a repeat. Triangles with a repeated index, a non-finite corner
+// or two corners at one point (no area) are never reported. Linear time: a bitmap of hashes finds the few candidates, which are then
+// compared exactly; the result does not depend on `threads`.
+// With `group` (one value per triangle, e.g. its material), only triangles of one group repeat
+// each other.
+std::vector<uint32_t> RepeatedTriangles(const Vec3* positions, size_t vertex_count, const uint32_t* indices, size_t index_count,
+                                        unsigned threads = 1, const uint32_t* group = nullptr);
+inline std::vector<uint32_t> RepeatedTriangles(const TriangleMesh& mesh, unsigned threads = 1) {
+  return RepeatedTriangles(mesh.positions.data(), mesh.positions.size(), mesh.indices.data(), mesh.indices.size(), threads);
+}
+
 }  // namespace lodsmith

@@ -9,6 +9,8 @@
 #include <map>
 #include <set>
 
+#include "core/triangle_mesh.h"
+
 namespace lodsmith {
 
 StatusOr<Scene> ImportScene(const std::filesystem::path& path, const ImportOptions& options) {
@@ -159,6 +161,13 @@ Status FinalizeScene(Scene& scene, const ImportLimits& limits) {
     return InvalidArgument("the asset contains no triangles with area: all " + std::to_string(degenerate) +
                            " repeat a vertex index (degenerate)");
   if (degenerate) scene.warnings.push_back(std::to_string(degenerate) + " degenerate triangles (repeated vertex indices)");
+  // Repeats of a triangle anywhere in the scene (the same corners in the same order) are kept
+  // too, and named: the voxelizer counts one of each, the simplifiers keep one of each in one
+  // material (RepeatedTriangles).
+  if (const size_t repeats = RepeatedTriangles(FlattenScene(scene)).size())
+    scene.warnings.push_back(std::to_string(repeats) + " triangles repeat another one (the same corners in the same order: a triangle " +
+                             "listed twice, or a mesh placed twice at one spot); scores count one of each, and LODs keep one of each " +
+                             "in one material");
   // A textured material on a primitive without the UV set a texture reads cannot be written as
   // valid glTF: that primitive gets a copy of the material without those textures (one copy per
   // material and missing set). A second set without a first becomes no set (glTF numbers its

@@ -188,6 +188,7 @@ StatusOr<std::unique_ptr<SweepContext>> SweepContext::Create(const Scene& origin
   im.so.threads = spec.threads;
   im.so_candidate = im.so;
   im.so_candidate.threads = 1;  // candidates are scored in parallel, each on one thread
+  im.so_candidate.candidates_without_repeats = true;  // direct and meshopt drop repeats, marching cubes makes none
   if (spec.adaptive) {
     im.coarse = im.so_candidate;
     im.coarse.grid = std::max(16, spec.score_grid / 4);

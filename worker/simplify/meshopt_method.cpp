@@ -81,7 +81,29 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
     for (uint32_t i : input[p].indices)
       if (i >= input[p].positions.size()) return OutOfRange("primitive " + std::to_string(p) + ": index out of range");
   }
-  const Welded w = Weld(input);
+  Welded w = Weld(input);
+  // Repeats of a triangle (the same corners in the same order) in one material go, as direct
+  // drops them: a LOD would carry them as triangles of its budget that add nothing.
+  if (options.drop_repeats) {
+    std::vector<Vec3> xyz(w.prim.size());
+    for (size_t v = 0; v < xyz.size(); ++v) xyz[v] = {w.positions[3 * v], w.positions[3 * v + 1], w.positions[3 * v + 2]};
+    // Within one material: the same triangle in two materials may be a layer drawn over the other.
+    std::vector<uint32_t> material(w.indices.size() / 3);
+    for (size_t t = 0; t < material.size(); ++t) material[t] = uint32_t(input[w.prim[w.indices[3 * t]]].material + 1);
+    const std::vector<uint32_t> repeats = RepeatedTriangles(xyz.data(), xyz.size(), w.indices.data(), w.indices.size(), 1, material.data());
+    if (!repeats.empty()) {
+      size_t kept = 0, r = 0;
+      for (size_t t = 0; 3 * t < w.indices.size(); ++t) {
+        if (r < repeats.size() && repeats[r] == t) {
+          ++r;
+          continue;
+        }
+        for (int c = 0; c < 3; ++c) w.indices[3 * kept + c] = w.indices[3 * t + c];
+        ++kept;
+      }
+      w.indices.resize(3 * kept);
+    }
+  }
   // meshoptimizer 0.18 takes time quadratic in a position's triangle count (about 4 ns x d^2: a
   // bicone of 100,000 slices took 41 s): refused past kMeshoptMaxFanWork.
   {

@@ -13,6 +13,9 @@ namespace lodsmith {
 
 struct MeshoptOptions {
   bool lock_border = false;
+  // Repeats of a triangle (RepeatedTriangles, by welded position) are dropped before
+  // meshopt_simplify sees them, as direct drops them; about 60 ns a triangle.
+  bool drop_repeats = true;
 };
 
 // meshoptimizer's version, e.g. "0.18" (for reports).

@@ -308,6 +308,7 @@ class Simplifier {
   // Double-sided cards: see the definition. Whether any back triangle was split off (then the
   // topology is built again).
   bool SplitBackSheets();
+  bool DropRepeatedTriangles();
   void Classify(uint32_t u);
   // Whether u and v may form a pair: not both locked, neither a hub.
   bool Pairable(uint32_t u, uint32_t v) const {
@@ -868,6 +869,7 @@ Status Simplifier::Build() {
     }
   });
   BuildTopology();
+  if (DropRepeatedTriangles()) BuildTopology();
   if (SplitBackSheets()) BuildTopology();
   tri_plane_ = {};
   nonmanifold_ = {};
@@ -884,7 +886,7 @@ Status Simplifier::Build() {
   }
   stats_.vertices = nv_split;
   stats_.wedges = wedge_vertex_.size();
-  stats_.input_triangles = nt;
+  stats_.input_triangles = tri_.size() / 3;
   return Status();
 }
 
@@ -922,6 +924,53 @@ void Simplifier::BuildTopology() {
   ParallelFor(nv, opt_.threads, [&](size_t b, size_t e, unsigned) {
     for (size_t v = b; v < e; ++v) Classify(uint32_t(v));
   });
+}
+
+// A triangle listed twice (the same vertices in the same order: an export bug, a mesh merged or
+// placed twice at one spot) adds nothing to the surface, but each of its edges is then in four
+// triangles, so its vertices would lock and nothing there would simplify. Every repeat after the
+// first in the same material is dropped (the triangles RepeatedTriangles finds by position and
+// material, as the vertices are welded positions); one in another material may be a layer drawn
+// over the first and stays. Repeats are looked for where SplitBackSheets looks for twins: at the
+// vertices Classify found on an edge of three or more triangles, which every repeat has.
+bool Simplifier::DropRepeatedTriangles() {
+  const size_t nv = pos_.size(), nt = tri_.size() / 3;
+  auto same = [&](uint32_t t1, uint32_t t2) {
+    const uint32_t* a = &tri_v_[3 * size_t(t1)];
+    const uint32_t* b = &tri_v_[3 * size_t(t2)];
+    if (in_[wedge_prim_[tri_[3 * size_t(t1)]]].material != in_[wedge_prim_[tri_[3 * size_t(t2)]]].material) return false;
+    for (int k = 0; k < 3; ++k)
+      if (b[k] == a[0]) return b[(k + 1) % 3] == a[1] && b[(k + 2) % 3] == a[2];
+    return false;
+  };
+  std::vector<uint8_t> repeat;
+  for (size_t u = 0; u < nv; ++u) {
+    if (!nonmanifold_[u]) continue;
+    const uint32_t* list = List(uint32_t(u));
+    for (uint32_t i = 0; i < vcount_[u]; ++i)
+      for (uint32_t j = i + 1; j < vcount_[u]; ++j)
+        if (same(list[i], list[j])) {
+          if (repeat.empty()) repeat.assign(nt, 0);
+          repeat[std::max(list[i], list[j])] = 1;
+        }
+  }
+  if (repeat.empty()) return false;
+  size_t kept = 0;
+  for (size_t t = 0; t < nt; ++t) {
+    if (repeat[t]) {
+      ++stats_.repeated_triangles;
+      continue;
+    }
+    for (int c = 0; c < 3; ++c) tri_[3 * kept + c] = tri_[3 * t + c], tri_v_[3 * kept + c] = tri_v_[3 * t + c];
+    tri_plane_[kept] = tri_plane_[t];
+    ++kept;
+  }
+  tri_.resize(3 * kept);
+  tri_v_.resize(3 * kept);
+  tri_plane_.resize(kept);
+  tri_alive_.assign(kept, 1);
+  alive_tris_ = kept;
+  return true;
 }
 
 // Double-sided cards (foliage, cloth, paper) are often modelled as a triangle and its twin: the

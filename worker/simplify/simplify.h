@@ -137,6 +137,7 @@ struct Lod {
 struct SimplifyStats {
   size_t input_triangles = 0;       // after dropping triangles with a repeated vertex
   size_t dropped_triangles = 0;     // input triangles with a repeated (welded) vertex
+  size_t repeated_triangles = 0;    // dropped as repeats of another (the same vertices in the same order)
   size_t back_triangles = 0;        // back faces of double-sided cards, given vertices of their own
   size_t vertices = 0, wedges = 0;  // welded positions, attribute vertices
   size_t free = 0, border = 0, seam = 0, locked = 0;

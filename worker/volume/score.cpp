@@ -40,6 +40,7 @@ StatusOr<ScoreResult> ScoreAgainst(const ScoreReference& reference, const Triang
   vo.keep_hits = false;
   vo.threads = options.threads;
   vo.cancelled = options.cancelled;
+  vo.skip_repeats = !options.candidates_without_repeats;
   ASSIGN_OR_RETURN(VoxelizeResult v, Voxelize(candidate, reference.grid, vo));
   ScoreResult r = CompareVolumes(reference.solid, v.solid);
   r.rays_hit_a = reference.rays_hit;

@@ -20,6 +20,9 @@ struct ScoreOptions {
   BoxConvention box = BoxConvention::kCubicWithBorder;
   unsigned threads = 0;
   std::function<bool()> cancelled;
+  // Set when candidates are known to repeat no triangle (the simplifiers' and the remesher's
+  // outputs): their voxelization then skips its look for repeats (VoxelizeOptions::skip_repeats).
+  bool candidates_without_repeats = false;
 };
 
 struct ScoreResult {

@@ -94,14 +94,26 @@ StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& gri
   const int n = grid.n;
   if (n < 2 || n > kMaxGrid) return InvalidArgument("grid size " + std::to_string(n) + " is outside 2.." + std::to_string(kMaxGrid));
   const size_t nv = mesh.positions.size();
-  // Triangles in grid coordinates (voxel units), skipping degenerate and non-finite ones.
-  std::vector<Vec3d> tri;
-  tri.reserve(mesh.indices.size());
-  const double inv = 1.0 / grid.voxel_size;
+  // Triangles in grid coordinates (voxel units), skipping degenerate and non-finite ones, and
+  // repeats of a triangle (the same corners in the same order): two hits at one depth would
+  // cancel, and a mesh placed twice at one spot would enclose nothing.
   for (size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
     const uint32_t a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
     if (a >= nv || b >= nv || c >= nv) return OutOfRange("triangle " + std::to_string(t / 3) + " references a missing vertex");
+  }
+  const unsigned threads = ResolveThreads(options.threads);
+  const std::vector<uint32_t> repeats = options.skip_repeats ? RepeatedTriangles(mesh, threads) : std::vector<uint32_t>{};
+  std::vector<Vec3d> tri;
+  tri.reserve(mesh.indices.size());
+  const double inv = 1.0 / grid.voxel_size;
+  size_t next_repeat = 0;
+  for (size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
+    const uint32_t a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
     if (a == b || b == c || a == c) continue;
+    if (next_repeat < repeats.size() && repeats[next_repeat] == t / 3) {
+      ++next_repeat;
+      continue;
+    }
     Vec3d g[3];
     bool finite = true;
     for (int i = 0; i < 3; ++i) {
@@ -115,10 +127,10 @@ StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& gri
     tri.insert(tri.end(), g, g + 3);
   }
   const size_t nt = tri.size() / 3;
-  const unsigned threads = ResolveThreads(options.threads);
   auto cancelled = [&] { return options.cancelled && options.cancelled(); };
 
   VoxelizeResult result;
+  result.repeated_triangles = repeats.size();
   result.solid = BitVolume(n);
   result.hits.n = n;
   const size_t rays = size_t(n) * n;

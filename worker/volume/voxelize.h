@@ -45,6 +45,9 @@ struct VoxelizeOptions {
   bool keep_hits = true;   // false saves memory when only the solid is needed (scoring)
   unsigned threads = 0;    // 0 = all cores
   std::function<bool()> cancelled;  // polled once per axis pass and per slab; true stops with kCancelled
+  // Skip every repeat of a triangle (RepeatedTriangles: about 60 ns a triangle). Only a caller
+  // that knows its mesh has none (a simplifier's output) turns this off.
+  bool skip_repeats = true;
 };
 
 struct VoxelizeResult {
@@ -54,11 +57,13 @@ struct VoxelizeResult {
   uint64_t rays_hit = 0;         // rays with at least one hit
   uint64_t rays_discarded = 0;   // rays with an odd hit count
   uint64_t hits_total = 0;
+  uint64_t repeated_triangles = 0;  // skipped as repeats of an earlier triangle (RepeatedTriangles)
 };
 
 // Voxelizes `mesh` into `grid`. Geometry outside the grid is clipped (rays exist only inside the
 // grid, but hits beyond its ends still count for parity). Triangles with repeated indices or
-// non-finite positions are skipped.
+// non-finite positions are skipped, and (skip_repeats) so is every repeat of a triangle (the same
+// corners in the same order, RepeatedTriangles): counted twice, a surface would cancel itself out.
 StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& grid, const VoxelizeOptions& options = {});
 
 }  // namespace lodsmith

@@ -1,0 +1,65 @@
+// RepeatedTriangles: exact repeats found wherever their indices point, nothing else.
+#include "core/triangle_mesh.h"
+
+#include <random>
+
+#include "test_util.h"
+
+namespace lodsmith {
+namespace {
+
+TEST(RepeatedTriangles, CopiesInTheSameOrderAreFoundOppositeWindingIsNot) {
+  const TriangleMesh s = test::Sphere({0, 0, 0}, 1, 12, 24);
+  EXPECT_TRUE(RepeatedTriangles(s).empty());
+  const size_t nt = s.triangle_count();
+  // Copies listed again: rotated corners, and on vertices of their own (equal positions).
+  TriangleMesh m = s;
+  const uint32_t base = uint32_t(m.positions.size());
+  m.positions.insert(m.positions.end(), s.positions.begin(), s.positions.end());
+  std::vector<uint32_t> expected;
+  for (size_t t = 0; t < nt; t += 3) {
+    const uint32_t* c = &s.indices[3 * t];
+    if (t % 2) m.indices.insert(m.indices.end(), {c[1], c[2], c[0]});
+    else m.indices.insert(m.indices.end(), {base + c[2], base + c[0], base + c[1]});
+    expected.push_back(uint32_t(nt + t / 3));
+  }
+  // Twins in the opposite order and a triangle sharing only two corners are not repeats.
+  for (size_t t = 1; t < nt; t += 7) {
+    const uint32_t* c = &s.indices[3 * t];
+    m.indices.insert(m.indices.end(), {c[0], c[2], c[1]});
+  }
+  m.indices.insert(m.indices.end(), {s.indices[0], s.indices[1], s.indices[5]});
+  // A degenerate triangle twice is not reported (it is skipped as degenerate), nor is one whose
+  // distinct vertices put two corners at one point (a fan collapsed into a point).
+  m.indices.insert(m.indices.end(), {3, 3, 4, 3, 3, 4, 3, base + 3, 4, 3, base + 3, 4});
+  for (unsigned threads : {1u, 2u, 3u}) EXPECT_EQ(RepeatedTriangles(m, threads), expected) << threads;
+  // A third copy is a repeat too; -0 equals +0.
+  TriangleMesh z;
+  z.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {-0.0f, 0, -0.0f}};
+  z.indices = {0, 1, 2, 3, 1, 2, 1, 2, 0, 2, 1, 0};
+  EXPECT_EQ(RepeatedTriangles(z), (std::vector<uint32_t>{1, 2}));
+  // Groups (materials): only copies in one group repeat each other.
+  const uint32_t group[4] = {7, 8, 7, 7};
+  EXPECT_EQ(RepeatedTriangles(z.positions.data(), z.positions.size(), z.indices.data(), z.indices.size(), 1, group),
+            (std::vector<uint32_t>{2}));
+}
+
+TEST(RepeatedTriangles, ManyTrianglesAndShuffledCopies) {
+  // A large mesh (many hash collisions in the bitmap) with a random tenth repeated in random order.
+  const TriangleMesh s = test::Torus(1.0f, 0.3f, 400, 200);
+  EXPECT_TRUE(RepeatedTriangles(s, 2).empty());
+  TriangleMesh m = s;
+  std::mt19937 rng(3);
+  std::vector<uint32_t> expected;
+  const size_t nt = s.triangle_count();
+  for (size_t i = 0; i < nt / 10; ++i) {
+    const size_t t = rng() % nt;
+    const uint32_t* c = &s.indices[3 * t];
+    m.indices.insert(m.indices.end(), {c[i % 3], c[(i + 1) % 3], c[(i + 2) % 3]});
+    expected.push_back(uint32_t(nt + i));
+  }
+  EXPECT_EQ(RepeatedTriangles(m, 2), expected);
+}
+
+}  // namespace
+}  // namespace lodsmith
