@@ -1,7 +1,6 @@
 #include "core/triangle_mesh.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstring>
 

@@ -40,10 +40,10 @@ uint64_t HubFanWork(const std::vector<uint32_t>& ids, size_t vertex_count, uint3
 // parity counting (two hits at one depth cancel) and makes every edge of it non-manifold. A
 // triangle with its corners in the opposite order (a double-sided card's back, a face two
 // touching solids share) is not a repeat. Triangles with a repeated index, a non-finite corner
-// or two corners at one point (no area) are never reported. Linear time: a bitmap of hashes finds the few candidates, which are then
-// compared exactly; the result does not depend on `threads`.
-// With `group` (one value per triangle, e.g. its material), only triangles of one group repeat
-// each other.
+// or two corners at one point (no area) are never reported. With `group` (one value per
+// triangle, e.g. its material), only triangles of one group repeat each other. About linear
+// time: a hash per triangle and small bitmaps find the few candidates, which are then compared
+// exactly; the result does not depend on `threads`.
 std::vector<uint32_t> RepeatedTriangles(const Vec3* positions, size_t vertex_count, const uint32_t* indices, size_t index_count,
                                         unsigned threads = 1, const uint32_t* group = nullptr);
 inline std::vector<uint32_t> RepeatedTriangles(const TriangleMesh& mesh, unsigned threads = 1) {

@@ -932,7 +932,8 @@ void Simplifier::BuildTopology() {
 // first in the same material is dropped (the triangles RepeatedTriangles finds by position and
 // material, as the vertices are welded positions); one in another material may be a layer drawn
 // over the first and stays. Repeats are looked for where SplitBackSheets looks for twins: at the
-// vertices Classify found on an edge of three or more triangles, which every repeat has.
+// vertices Classify found on an edge of three or more triangles, which every repeat of a
+// triangle with a neighbour has (an isolated triangle listed twice stays, and locks).
 bool Simplifier::DropRepeatedTriangles() {
   const size_t nv = pos_.size(), nt = tri_.size() / 3;
   auto same = [&](uint32_t t1, uint32_t t2) {
