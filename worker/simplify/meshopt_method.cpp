@@ -15,7 +15,7 @@ namespace {
 // All primitives as one vertex buffer (positions first, as meshoptimizer wants), exact duplicates
 // within a primitive welded; material boundaries become seams (equal positions, other vertices).
 struct Welded {
-  std::vector<float> positions;       // 3 per vertex
+  std::vector<Vec3> positions;
   std::vector<uint32_t> indices;
   std::vector<uint32_t> prim, source;  // per vertex: primitive and its vertex there
   std::vector<size_t> prim_begin;     // first welded vertex of each primitive
@@ -54,13 +54,13 @@ Welded Weld(const std::vector<Primitive>& in) {
     const size_t base = w.prim.size();
     w.prim.resize(base + unique);
     w.source.resize(base + unique);
-    w.positions.resize(3 * (base + unique));
+    w.positions.resize(base + unique);
     for (size_t v = 0; v < pr.positions.size(); ++v) {
       if (remap[v] == ~0u) continue;  // unreferenced
       const size_t o = base + remap[v];
       w.prim[o] = uint32_t(p);
       w.source[o] = uint32_t(v);
-      for (int c = 0; c < 3; ++c) w.positions[3 * o + c] = pr.positions[v][c];
+      w.positions[o] = pr.positions[v];
     }
     for (uint32_t i : pr.indices) w.indices.push_back(uint32_t(base + remap[i]));
   }
@@ -85,12 +85,10 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
   // Repeats of a triangle (the same corners in the same order) in one material go, as direct
   // drops them: a LOD would carry them as triangles of its budget that add nothing.
   if (options.drop_repeats) {
-    std::vector<Vec3> xyz(w.prim.size());
-    for (size_t v = 0; v < xyz.size(); ++v) xyz[v] = {w.positions[3 * v], w.positions[3 * v + 1], w.positions[3 * v + 2]};
     // Within one material: the same triangle in two materials may be a layer drawn over the other.
     std::vector<uint32_t> material(w.indices.size() / 3);
     for (size_t t = 0; t < material.size(); ++t) material[t] = uint32_t(input[w.prim[w.indices[3 * t]]].material + 1);
-    const std::vector<uint32_t> repeats = RepeatedTriangles(xyz.data(), xyz.size(), w.indices.data(), w.indices.size(), 1, material.data());
+    const std::vector<uint32_t> repeats = RepeatedTriangles(w.positions.data(), w.positions.size(), w.indices.data(), w.indices.size(), 1, material.data());
     if (!repeats.empty()) {
       size_t kept = 0, r = 0;
       for (size_t t = 0; 3 * t < w.indices.size(); ++t) {
@@ -114,7 +112,7 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
     std::vector<uint32_t> ids;
     if (!by_position_already) {
       std::vector<uint32_t> by_position(w.prim.size());
-      meshopt_generateVertexRemap(by_position.data(), nullptr, w.prim.size(), w.positions.data(), w.prim.size(), 3 * sizeof(float));
+      meshopt_generateVertexRemap(by_position.data(), nullptr, w.prim.size(), w.positions.data()->data(), w.prim.size(), sizeof(Vec3));
       ids.resize(w.indices.size());
       for (size_t c = 0; c < ids.size(); ++c) ids[c] = by_position[w.indices[c]];
     }
@@ -130,8 +128,8 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
   for (size_t target : targets) {
     float err = 0;
     auto run = [&](size_t triangles) {
-      return meshopt_simplify(dst.data(), w.indices.data(), w.indices.size(), w.positions.data(), w.prim.size(),
-                              3 * sizeof(float), triangles * 3, std::numeric_limits<float>::max(),
+      return meshopt_simplify(dst.data(), w.indices.data(), w.indices.size(), w.positions.data()->data(), w.prim.size(),
+                              sizeof(Vec3), triangles * 3, std::numeric_limits<float>::max(),
                               options.lock_border ? meshopt_SimplifyLockBorder : 0, &err);
     };
     size_t n = run(target);

@@ -309,6 +309,27 @@ class Simplifier {
   // topology is built again).
   bool SplitBackSheets();
   bool DropRepeatedTriangles();
+  // fn(t1, t2) for every two triangles at a vertex Classify found on an edge of three or more
+  // triangles (where repeats and double-sided twins are; hubs aside, kMaxValence bounds the
+  // search), once per such vertex they share.
+  template <typename Fn>
+  void ForTrianglePairsAtNonmanifoldVertices(Fn fn) const {
+    for (size_t u = 0; u < pos_.size(); ++u) {
+      if (!nonmanifold_[u]) continue;
+      const uint32_t* list = List(uint32_t(u));
+      for (uint32_t i = 0; i < vcount_[u]; ++i)
+        for (uint32_t j = i + 1; j < vcount_[u]; ++j) fn(list[i], list[j]);
+    }
+  }
+  // Whether t2 has t1's vertices in t1's cyclic order (a repeat), or with `reversed` in the
+  // opposite one (a twin).
+  bool SameCorners(uint32_t t1, uint32_t t2, bool reversed) const {
+    const uint32_t* a = &tri_v_[3 * size_t(t1)];
+    const uint32_t* b = &tri_v_[3 * size_t(t2)];
+    for (int k = 0; k < 3; ++k)
+      if (b[k] == a[0]) return b[(k + 1) % 3] == a[reversed ? 2 : 1] && b[(k + 2) % 3] == a[reversed ? 1 : 2];
+    return false;
+  }
   void Classify(uint32_t u);
   // Whether u and v may form a pair: not both locked, neither a hub.
   bool Pairable(uint32_t u, uint32_t v) const {
@@ -935,26 +956,14 @@ void Simplifier::BuildTopology() {
 // vertices Classify found on an edge of three or more triangles, which every repeat of a
 // triangle with a neighbour has (an isolated triangle listed twice stays, and locks).
 bool Simplifier::DropRepeatedTriangles() {
-  const size_t nv = pos_.size(), nt = tri_.size() / 3;
-  auto same = [&](uint32_t t1, uint32_t t2) {
-    const uint32_t* a = &tri_v_[3 * size_t(t1)];
-    const uint32_t* b = &tri_v_[3 * size_t(t2)];
-    if (in_[wedge_prim_[tri_[3 * size_t(t1)]]].material != in_[wedge_prim_[tri_[3 * size_t(t2)]]].material) return false;
-    for (int k = 0; k < 3; ++k)
-      if (b[k] == a[0]) return b[(k + 1) % 3] == a[1] && b[(k + 2) % 3] == a[2];
-    return false;
-  };
+  const size_t nt = tri_.size() / 3;
+  auto material = [&](uint32_t t) { return in_[wedge_prim_[tri_[3 * size_t(t)]]].material; };
   std::vector<uint8_t> repeat;
-  for (size_t u = 0; u < nv; ++u) {
-    if (!nonmanifold_[u]) continue;
-    const uint32_t* list = List(uint32_t(u));
-    for (uint32_t i = 0; i < vcount_[u]; ++i)
-      for (uint32_t j = i + 1; j < vcount_[u]; ++j)
-        if (same(list[i], list[j])) {
-          if (repeat.empty()) repeat.assign(nt, 0);
-          repeat[std::max(list[i], list[j])] = 1;
-        }
-  }
+  ForTrianglePairsAtNonmanifoldVertices([&](uint32_t t1, uint32_t t2) {
+    if (material(t1) != material(t2) || !SameCorners(t1, t2, false)) return;
+    if (repeat.empty()) repeat.assign(nt, 0);
+    repeat[std::max(t1, t2)] = 1;
+  });
   if (repeat.empty()) return false;
   size_t kept = 0;
   for (size_t t = 0; t < nt; ++t) {
@@ -986,21 +995,10 @@ bool Simplifier::DropRepeatedTriangles() {
 // back one; a triangle is in one pair at most.
 bool Simplifier::SplitBackSheets() {
   const size_t nv = pos_.size(), nt = tri_.size() / 3;
-  auto twins = [&](uint32_t t1, uint32_t t2) {
-    const uint32_t* a = &tri_v_[3 * size_t(t1)];
-    const uint32_t* b = &tri_v_[3 * size_t(t2)];
-    for (int k = 0; k < 3; ++k)
-      if (b[k] == a[0]) return b[(k + 1) % 3] == a[2] && b[(k + 2) % 3] == a[1];
-    return false;
-  };
   std::vector<std::pair<uint32_t, uint32_t>> pairs;
-  for (size_t u = 0; u < nv; ++u) {
-    if (!nonmanifold_[u]) continue;
-    const uint32_t* list = List(uint32_t(u));
-    for (uint32_t i = 0; i < vcount_[u]; ++i)
-      for (uint32_t j = i + 1; j < vcount_[u]; ++j)
-        if (twins(list[i], list[j])) pairs.emplace_back(std::min(list[i], list[j]), std::max(list[i], list[j]));
-  }
+  ForTrianglePairsAtNonmanifoldVertices([&](uint32_t t1, uint32_t t2) {
+    if (SameCorners(t1, t2, true)) pairs.emplace_back(std::min(t1, t2), std::max(t1, t2));
+  });
   if (pairs.empty()) return false;
   std::sort(pairs.begin(), pairs.end());
   pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());

@@ -96,11 +96,8 @@ StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& gri
   const size_t nv = mesh.positions.size();
   // Triangles in grid coordinates (voxel units), skipping degenerate and non-finite ones, and
   // repeats of a triangle (the same corners in the same order): two hits at one depth would
-  // cancel, and a mesh placed twice at one spot would enclose nothing.
-  for (size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
-    const uint32_t a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
-    if (a >= nv || b >= nv || c >= nv) return OutOfRange("triangle " + std::to_string(t / 3) + " references a missing vertex");
-  }
+  // cancel, and a mesh placed twice at one spot would enclose nothing (RepeatedTriangles passes
+  // over indices out of range, which the loop below refuses).
   const unsigned threads = ResolveThreads(options.threads);
   const std::vector<uint32_t> repeats = options.skip_repeats ? RepeatedTriangles(mesh, threads) : std::vector<uint32_t>{};
   std::vector<Vec3d> tri;
@@ -109,6 +106,7 @@ StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& gri
   size_t next_repeat = 0;
   for (size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
     const uint32_t a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
+    if (a >= nv || b >= nv || c >= nv) return OutOfRange("triangle " + std::to_string(t / 3) + " references a missing vertex");
     if (a == b || b == c || a == c) continue;
     if (next_repeat < repeats.size() && repeats[next_repeat] == t / 3) {
       ++next_repeat;
