@@ -419,6 +419,8 @@ python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); assert j["simpli
 grep -q "233 triangles repeat another one" "$OUT/longline.err" && ok || bad "box_longline's repeated triangles are not named: $(cat "$OUT/longline.err")"
 python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); s = j["simplifier"]; assert s["repeated_triangles"] == 233 and s["locked"] == 0 and j["lods"][0]["triangles"] <= 11, j' "$OUT/longline.json" && ok || bad "box_longline did not simplify past its repeats: $(cat "$OUT/longline.json")"
 node "$VALIDATE" "$OUT/longline.glb" > /dev/null && ok || bad "box_longline's LOD does not validate"
+# ... and meshopt at 50% (122 triangles asked of the 11 left): meshopt_simplify aborted on it.
+"$LODSMITH" simplify "$M/OBJ/box_longline.obj" -o "$OUT/longline-mo.glb" --ratio 0.5 --method meshopt > /dev/null 2>&1 && ok || bad "meshopt on box_longline failed (exit $?)"
 "$LODSMITH" score "$M/STL/Spider_binary.stl" "$OUT/spider5k.glb" --grid 128 --json 2>/dev/null | python3 -c 'import json, sys; s = json.load(sys.stdin)["score"]; assert s < 0.4, s' && ok || bad "--keep-parts: the spider's 5% LOD should be the wreck every part at its floor leaves"
 # --lock-border reaches meshopt too (it was dropped for --method meshopt before session 19): the
 # open sphere's hole keeps its rim, so the LOD differs from the free one. The sweep's flags land in

@@ -433,6 +433,16 @@ TEST(Simplify, RepeatedTrianglesAreDroppedAndTheRestSimplifiesAsIfListedOnce) {
   EXPECT_EQ(Triangles((*m_run)[0]), Triangles((*m_base)[0]));
   EXPECT_EQ((*m_run)[0].primitives[0].indices, (*m_base)[0].primitives[0].indices);
   EXPECT_EQ((*m_run)[0].primitives[0].positions, (*m_base)[0].primitives[0].positions);
+  // A target above what is left once the repeats are gone (and above the input) is a LOD of all
+  // of it: meshopt_simplify aborted the process on it.
+  for (size_t target : {2 * nt - 1, 4 * nt}) {
+    auto all = MeshoptSimplify({twice}, {target});
+    ASSERT_TRUE(all.ok());
+    EXPECT_EQ(Triangles((*all)[0]), nt) << target;
+    auto direct_all = Simplify({twice}, {target});
+    ASSERT_TRUE(direct_all.ok());
+    EXPECT_EQ(Triangles((*direct_all)[0]), nt) << target;
+  }
 }
 
 // Both sides of a double-sided card simplify (before, its four-triangle edges locked every

@@ -127,9 +127,11 @@ StatusOr<std::vector<Lod>> MeshoptSimplify(const std::vector<Primitive>& input, 
   std::vector<uint32_t> dst(w.indices.size());
   for (size_t target : targets) {
     float err = 0;
+    // meshopt_simplify asserts (aborts the process) on a target above what it is given, which a
+    // target near the input's count is once repeats are dropped (box_longline.obj at 50%).
     auto run = [&](size_t triangles) {
       return meshopt_simplify(dst.data(), w.indices.data(), w.indices.size(), w.positions.data()->data(), w.prim.size(),
-                              sizeof(Vec3), triangles * 3, std::numeric_limits<float>::max(),
+                              sizeof(Vec3), std::min(triangles * 3, w.indices.size()), std::numeric_limits<float>::max(),
                               options.lock_border ? meshopt_SimplifyLockBorder : 0, &err);
     };
     size_t n = run(target);
