@@ -264,6 +264,7 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
   if (!ref.ok()) return Fail(ref.status().WithContext(original));
   if (const std::string w = ScoreReferenceWarning(ref->filled, ref->rays_hit, ref->rays_discarded); !w.empty())
     PrintWarning(original, w + (surface_samples ? "" : " (--surface measures the surface distance)"));
+  if (ref->reversed_copies) PrintWarning(original, ReversedCopiesNote(ref->reversed_copies));
   auto r = ScoreAgainst(*ref, *b, options);
   if (!r.ok()) return Fail(r.status().WithContext(original));
   std::optional<SurfaceDistance> d;
@@ -285,6 +286,7 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
                         {"rays_hit_candidate", r->rays_hit_b},
                         {"rays_discarded_original", r->rays_discarded_a},
                         {"rays_discarded_candidate", r->rays_discarded_b},
+                        {"reversed_copies_skipped", ref->reversed_copies},
                         {"seconds", secs}};
     if (d) {
       const double diag = d->diagonal > 0 ? d->diagonal : 1;

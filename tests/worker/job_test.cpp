@@ -262,6 +262,46 @@ TEST(SweepJob, AnOpenOriginalIsSelectedBySurfaceDistanceAndSaysSo) {
   std::filesystem::remove_all(dir);
 }
 
+// A closed shell exported double-sided (every face again with the opposite winding) encloses
+// nothing counted both ways: its scores count one of each face, the voxel settings remesh it, the
+// LODs are selected by score, and a warning says so, locally and through tasks (TaskResult
+// carries the count).
+TEST(SweepJob, AClosedShellExportedDoubleSidedIsScoredOnOneCopyOfEachFace) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("lodsmith-job-2s-" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const std::filesystem::path shell = dir / "two_sided.obj";
+  const TriangleMesh m = test::Torus(1.0f, 0.4f, 48, 24);
+  {
+    std::ofstream f(shell);
+    for (const Vec3& p : m.positions) f << "v " << p[0] << " " << p[1] << " " << p[2] << "\n";
+    for (size_t t = 0; t < m.indices.size(); t += 3)
+      f << "f " << m.indices[t] + 1 << " " << m.indices[t + 1] + 1 << " " << m.indices[t + 2] + 1 << "\nf "
+        << m.indices[t] + 1 << " " << m.indices[t + 2] + 1 << " " << m.indices[t + 1] + 1 << "\n";
+  }
+  const JobOutput out = ExpectMergedTasksGiveTheSameArtifacts(shell, Spec());
+  ASSERT_EQ(out.selected.size(), 2u);
+  for (const v1::LodSelected& s : out.selected) {
+    EXPECT_FALSE(s.by_surface());
+    EXPECT_GT(s.score(), 0.9);
+  }
+  bool named = false, empty_voxel = false;
+  for (const std::string& w : out.warnings) {
+    named |= w.find(std::to_string(m.triangle_count()) + " triangles are reversed copies") != std::string::npos;
+    empty_voxel |= w.find("remesh is empty") != std::string::npos || w.find("encloses no volume") != std::string::npos;
+  }
+  EXPECT_TRUE(named) << ::testing::PrintToString(out.warnings);
+  EXPECT_FALSE(empty_voxel) << ::testing::PrintToString(out.warnings);
+  for (const JobArtifact& a : out.artifacts)
+    if (a.name == "report.json") {
+      const nlohmann::json j = nlohmann::json::parse(a.bytes);
+      EXPECT_EQ(j["input"]["score_reference"]["reversed_copies_skipped"], m.triangle_count());
+      size_t voxel = 0;
+      for (const auto& c : j["candidates"]) voxel += c["method"] == "voxel";
+      EXPECT_GT(voxel, 0u) << "the voxel settings remesh one copy of each face";
+    }
+  std::filesystem::remove_all(dir);
+}
+
 // texture_format: a bad value is refused by name; JPEG embeds the baked atlas as JPEG and leaves
 // the rest of the artifacts as they were.
 TEST(SweepJob, TextureFormatIsValidatedAndJpegEmbedsTheAtlasAsJpeg) {

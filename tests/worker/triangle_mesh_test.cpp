@@ -1,4 +1,5 @@
-// RepeatedTriangles: exact repeats found wherever their indices point, nothing else.
+// RepeatedTriangles and FindFaceCopies: exact copies of a face found wherever their indices
+// point, split by winding, nothing else.
 #include "core/triangle_mesh.h"
 
 #include <random>
@@ -42,6 +43,50 @@ TEST(RepeatedTriangles, CopiesInTheSameOrderAreFoundOppositeWindingIsNot) {
   const uint32_t group[4] = {7, 8, 7, 7};
   EXPECT_EQ(RepeatedTriangles(z.positions.data(), z.positions.size(), z.indices.data(), z.indices.size(), 1, group),
             (std::vector<uint32_t>{2}));
+}
+
+TEST(FindFaceCopies, ReversedCopiesAreTheFirstOfTheOtherWindingLaterOnesAreRepeats) {
+  const TriangleMesh s = test::Sphere({0, 0, 0}, 1, 10, 20);
+  const FaceCopies none = FindFaceCopies(s);
+  EXPECT_TRUE(none.repeats.empty() && none.reversed.empty());
+  const uint32_t nt = uint32_t(s.triangle_count());
+  TriangleMesh m = s;
+  const uint32_t base = uint32_t(m.positions.size());
+  m.positions.insert(m.positions.end(), s.positions.begin(), s.positions.end());
+  // Every third triangle again in the opposite order: rotated, or on vertices of its own.
+  std::vector<uint32_t> reversed, repeats;
+  for (uint32_t t = 0; t < nt; t += 3) {
+    const uint32_t* c = &s.indices[3 * t];
+    if (t % 2) m.indices.insert(m.indices.end(), {c[1], c[0], c[2]});
+    else m.indices.insert(m.indices.end(), {base + c[0], base + c[2], base + c[1]});
+    reversed.push_back(m.triangle_count() - 1);
+  }
+  // A third copy in either winding is a repeat (its winding is there already).
+  const uint32_t* c0 = &s.indices[0];
+  m.indices.insert(m.indices.end(), {c0[2], c0[1], c0[0]});
+  repeats.push_back(m.triangle_count() - 1);
+  m.indices.insert(m.indices.end(), {c0[1], c0[2], c0[0]});
+  repeats.push_back(m.triangle_count() - 1);
+  // Sharing two corners is no copy; neither are degenerate triangles in both orders.
+  m.indices.insert(m.indices.end(), {c0[1], c0[0], s.indices[5], 3, 3, 4, 4, 3, 3});
+  for (unsigned threads : {1u, 2u, 3u}) {
+    const FaceCopies f = FindFaceCopies(m, threads);
+    EXPECT_EQ(f.reversed, reversed) << threads;
+    EXPECT_EQ(f.repeats, repeats) << threads;
+    EXPECT_EQ(RepeatedTriangles(m, threads), repeats) << threads;
+  }
+  // Which copy is the reversed one is decided by the order: the back listed first makes the
+  // front the reversed copy. In another group a reversed triangle is no copy.
+  TriangleMesh z;
+  z.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  z.indices = {0, 2, 1, 0, 1, 2, 1, 2, 0};
+  const FaceCopies zf = FindFaceCopies(z);
+  EXPECT_EQ(zf.reversed, (std::vector<uint32_t>{1}));
+  EXPECT_EQ(zf.repeats, (std::vector<uint32_t>{2}));
+  const uint32_t group[3] = {1, 2, 2};
+  const FaceCopies zg = FindFaceCopies(z.positions.data(), z.positions.size(), z.indices.data(), z.indices.size(), 1, group);
+  EXPECT_TRUE(zg.reversed.empty());
+  EXPECT_EQ(zg.repeats, (std::vector<uint32_t>{2}));
 }
 
 TEST(RepeatedTriangles, ManyTrianglesAndShuffledCopies) {

@@ -136,6 +136,118 @@ TEST(Voxelize, RepeatedTrianglesCountOnceFacesOfTouchingSolidsStay) {
   EXPECT_TRUE(u->solid.get(7, 5, 5) && u->solid.get(8, 5, 5));
 }
 
+// `m` and a reversed copy of each of its triangles after it (half on vertices of their own).
+TriangleMesh DoubleSided(const TriangleMesh& m) {
+  TriangleMesh d = m;
+  const uint32_t base = uint32_t(m.positions.size());
+  d.positions.insert(d.positions.end(), m.positions.begin(), m.positions.end());
+  for (size_t t = 0; t < m.indices.size(); t += 3) {
+    const uint32_t o = (t / 3) % 2 ? base : 0;
+    d.indices.insert(d.indices.end(), {o + m.indices[t], o + m.indices[t + 2], o + m.indices[t + 1]});
+  }
+  return d;
+}
+
+TriangleMesh Joined(const TriangleMesh& a, const TriangleMesh& b) {
+  TriangleMesh j = a;
+  for (uint32_t i : b.indices) j.indices.push_back(uint32_t(a.positions.size()) + i);
+  j.positions.insert(j.positions.end(), b.positions.begin(), b.positions.end());
+  return j;
+}
+
+TEST(Voxelize, ClosedShellsExportedDoubleSidedEncloseTheirInsideTouchingSolidsAndCardsStay) {
+  // Every face again with the opposite winding: counted both ways the shell cancels itself along
+  // every ray. kAuto (the scoring and remeshing voxelizations) counts one of each face.
+  const TriangleMesh s = test::Sphere({0.1f, -0.2f, 0.3f}, 1.0f, 24, 48);
+  const VoxelGrid grid = UnitGrid(64, -1.5, 1.5);
+  auto once = Voxelize(s, grid);
+  ASSERT_TRUE(once.ok());
+  ASSERT_GT(once->solid.count(), 10000u);
+  const TriangleMesh d = DoubleSided(s);
+  VoxelizeOptions keep, skip, automatic;
+  skip.reversed_copies = ReversedCopies::kSkip;
+  automatic.reversed_copies = ReversedCopies::kAuto;
+  auto k = Voxelize(d, grid, keep), o = Voxelize(d, grid, skip), a = Voxelize(d, grid, automatic);
+  ASSERT_TRUE(k.ok() && o.ok() && a.ok());
+  EXPECT_EQ(k->solid.count(), 0u);
+  EXPECT_FALSE(k->reversed_copies_skipped);
+  EXPECT_EQ(o->solid, once->solid);
+  EXPECT_EQ(a->solid, once->solid);
+  EXPECT_TRUE(a->reversed_copies_skipped);
+  EXPECT_EQ(a->reversed_copies, s.triangle_count());
+  EXPECT_EQ(a->rays_discarded, 0u);
+  // With a single-sided solid beside it: both enclose their inside.
+  const TriangleMesh box = test::BoxMesh({-1.4f, -1.4f, -1.4f}, {-1.1f, 1.4f, 1.4f});
+  auto with_box = Voxelize(Joined(d, box), grid, automatic), box_alone = Voxelize(box, grid);
+  ASSERT_TRUE(with_box.ok() && box_alone.ok());
+  EXPECT_TRUE(with_box->reversed_copies_skipped);
+  EXPECT_EQ(with_box->solid.count(), once->solid.count() + box_alone->solid.count());
+
+  // Boxes touching at faces triangulated alike (the shared faces are reversed copies): the
+  // shared faces cancel and the union fills, so kAuto keeps them; a row of three too.
+  TriangleMesh left = test::BoxMesh({4, 2, 2}, {8, 12, 12});
+  auto mirrored = [](TriangleMesh m, float at) {
+    for (Vec3& p : m.positions) p[0] = 2 * at - p[0];
+    for (size_t t = 0; t < m.indices.size(); t += 3) std::swap(m.indices[t + 1], m.indices[t + 2]);
+    return m;
+  };
+  const TriangleMesh pair = Joined(left, mirrored(left, 8));
+  auto p = Voxelize(pair, UnitGrid(16, 0, 16), automatic);
+  ASSERT_TRUE(p.ok());
+  EXPECT_EQ(p->reversed_copies, 2u);
+  EXPECT_FALSE(p->reversed_copies_skipped);
+  EXPECT_EQ(p->solid.count(), 800u);
+  EXPECT_EQ(p->rays_discarded, 0u);
+  TriangleMesh row = Joined(test::BoxMesh({0, 2, 2}, {4, 12, 12}), test::BoxMesh({4, 2, 2}, {8, 12, 12}));
+  row = Joined(row, test::BoxMesh({8, 2, 2}, {12, 12, 12}));
+  auto r = Voxelize(row, UnitGrid(16, 0, 16), automatic);
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->reversed_copies, 4u);
+  EXPECT_FALSE(r->reversed_copies_skipped);
+  EXPECT_EQ(r->solid.count(), 1200u);
+
+  // A double-sided card encloses nothing either way: both copies stay, and no ray is dropped.
+  TriangleMesh card;
+  card.positions = {{-1, -1, 0.05f}, {1, -1, 0.05f}, {-1, 1, 0.05f}, {1, 1, 0.05f}};
+  card.indices = {0, 1, 2, 2, 1, 3};
+  auto c = Voxelize(DoubleSided(card), grid, automatic);
+  ASSERT_TRUE(c.ok());
+  EXPECT_EQ(c->reversed_copies, 2u);
+  EXPECT_FALSE(c->reversed_copies_skipped);
+  EXPECT_EQ(c->solid.count(), 0u);
+  EXPECT_EQ(c->rays_discarded, 0u);
+}
+
+TEST(Score, ADoubleSidedOriginalIsScoredOnOneCopyOfEveryFaceAndSoAreItsCandidates) {
+  const TriangleMesh big = test::Sphere({0, 0, 0}, 1.0f, 32, 64), small = test::Sphere({0, 0, 0}, 0.8f, 32, 64);
+  ScoreOptions o;
+  o.grid = 96;
+  auto ref = MakeScoreReference(DoubleSided(big), o);
+  ASSERT_TRUE(ref.ok());
+  EXPECT_EQ(ref->reversed_copies, big.triangle_count());
+  EXPECT_TRUE(ScoreReferenceWarning(ref->filled, ref->rays_hit, ref->rays_discarded).empty());
+  // The same shell, single- or double-sided, scores 1; a smaller one by its volume either way.
+  auto same = ScoreAgainst(*ref, big, o), same2 = ScoreAgainst(*ref, DoubleSided(big), o);
+  auto smaller = ScoreAgainst(*ref, small, o), smaller2 = ScoreAgainst(*ref, DoubleSided(small), o);
+  ASSERT_TRUE(same.ok() && same2.ok() && smaller.ok() && smaller2.ok());
+  EXPECT_EQ(same->score, 1.0);
+  EXPECT_EQ(same2->score, 1.0);
+  EXPECT_NEAR(smaller->score, 0.512, 0.03);
+  EXPECT_EQ(smaller2->score, smaller->score);
+  // Candidates known to repeat nothing still have their reversed copies left out.
+  o.candidates_without_repeats = true;
+  auto fast = ScoreAgainst(*ref, DoubleSided(small), o);
+  ASSERT_TRUE(fast.ok());
+  EXPECT_EQ(fast->score, smaller->score);
+  // A single-sided original keeps every copy of its candidates: a double-sided one encloses nothing.
+  auto plain = MakeScoreReference(big, o);
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(plain->reversed_copies, 0u);
+  auto doubled = ScoreAgainst(*plain, DoubleSided(big), o);
+  ASSERT_TRUE(doubled.ok());
+  EXPECT_EQ(doubled->both, 0u);
+}
+
 ScoreOptions GridOf(int n) {
   ScoreOptions o;
   o.grid = n;

@@ -50,10 +50,11 @@ uint64_t HubFanWork(const std::vector<uint32_t>& ids, size_t vertex_count, uint3
 
 namespace {
 
-// A triangle's corners rotated so the smallest (by value, x then y then z) comes first, keeping
-// their cyclic order; -0 reads as +0. False for a repeated index, an index out of range, a
-// non-finite corner or two corners at one point.
-bool CanonicalCorners(const Vec3* positions, size_t vertex_count, const uint32_t* t, std::array<float, 9>* out) {
+// A triangle's corners with the smallest (by value, x then y then z) first and the other two in
+// ascending order, which is the same for a triangle and its reversed copy; `flipped` says whether
+// that order is the triangle's own cyclic order reversed. -0 reads as +0. False for a repeated
+// index, an index out of range, a non-finite corner or two corners at one point.
+bool CanonicalCorners(const Vec3* positions, size_t vertex_count, const uint32_t* t, std::array<float, 9>* out, bool* flipped) {
   if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) return false;
   Vec3 c[3];
   for (int k = 0; k < 3; ++k) {
@@ -68,8 +69,12 @@ bool CanonicalCorners(const Vec3* positions, size_t vertex_count, const uint32_t
   int first = 0;
   for (int k = 1; k < 3; ++k)
     if (c[k] < c[first]) first = k;
+  int second = (first + 1) % 3, third = (first + 2) % 3;
+  *flipped = c[third] < c[second];
+  if (*flipped) std::swap(second, third);
+  const int order[3] = {first, second, third};
   for (int k = 0; k < 3; ++k)
-    for (int j = 0; j < 3; ++j) (*out)[3 * k + j] = c[(first + k) % 3][j];
+    for (int j = 0; j < 3; ++j) (*out)[3 * k + j] = c[order[k]][j];
   return true;
 }
 
@@ -89,24 +94,26 @@ uint64_t HashCorners(const std::array<float, 9>& c) {
 
 }  // namespace
 
-std::vector<uint32_t> RepeatedTriangles(const Vec3* positions, size_t vertex_count, const uint32_t* indices, size_t index_count,
-                                        unsigned threads, const uint32_t* group) {
+FaceCopies FindFaceCopies(const Vec3* positions, size_t vertex_count, const uint32_t* indices, size_t index_count,
+                          unsigned threads, const uint32_t* group) {
   const size_t nt = index_count / 3;
   if (nt < 2) return {};
   // Each triangle's hash (UINT64_MAX: degenerate or not finite, never a repeat).
   std::vector<uint64_t> hash(nt);
   ParallelFor(nt, threads, [&](size_t b, size_t e, unsigned) {
     std::array<float, 9> c;
+    bool flipped;
     for (size_t t = b; t < e; ++t)
-      hash[t] = CanonicalCorners(positions, vertex_count, indices + 3 * t, &c)
+      hash[t] = CanonicalCorners(positions, vertex_count, indices + 3 * t, &c, &flipped)
                     ? (HashCorners(c) ^ (group ? (group[t] + 1) * 0x9e3779b97f4a7c15ull : 0)) >> 1
                     : UINT64_MAX;
   });
   // Buckets of about 1024 triangles by the hash's top bits (a stable counting sort), so each is
   // checked with a bitmap that stays in the L1 cache: 16 bits per triangle, one found set already
-  // marks its bit as seen twice (a repeat, or a collision of about one triangle in 16), and only
+  // marks its bit as seen twice (a copy, or a collision of about one triangle in 16), and only
   // the triangles on such bits are compared exactly, ordered by (hash, group, corners, triangle):
-  // a repeat is one whose hash, group and corners equal its predecessor's.
+  // a run of equal hash, group and corners is one face's copies, in triangle order, and each
+  // after the first is a repeat when an earlier one has its winding, else a reversed copy.
   const int bucket_bits = std::clamp(int(std::ceil(std::log2(double(nt) / 1024))), 0, 20);
   const size_t buckets = size_t(1) << bucket_bits;
   auto bucket_of = [&](uint64_t h) { return bucket_bits ? size_t(h >> (63 - bucket_bits)) : size_t(0); };
@@ -125,6 +132,7 @@ std::vector<uint32_t> RepeatedTriangles(const Vec3* positions, size_t vertex_cou
     uint32_t group;
     std::array<float, 9> corners;
     uint32_t tri;
+    bool flipped;
     bool operator<(const Candidate& o) const {
       if (hash != o.hash) return hash < o.hash;
       if (group != o.group) return group < o.group;
@@ -133,7 +141,8 @@ std::vector<uint32_t> RepeatedTriangles(const Vec3* positions, size_t vertex_cou
     }
     bool Same(const Candidate& o) const { return hash == o.hash && group == o.group && corners == o.corners; }
   };
-  std::vector<uint32_t> repeats = GatherInOrder<uint32_t>(buckets, threads, [&](size_t k, std::vector<uint32_t>& out) {
+  // Each copy as 2 x triangle + (1 for a reversed copy).
+  std::vector<uint64_t> copies = GatherInOrder<uint64_t>(buckets, threads, [&](size_t k, std::vector<uint64_t>& out) {
     const uint32_t* first = order.data() + start[k];
     const size_t count = start[k + 1] - start[k];
     if (count < 2) return;
@@ -153,16 +162,27 @@ std::vector<uint32_t> RepeatedTriangles(const Vec3* positions, size_t vertex_cou
       const uint32_t t = first[i];
       const uint64_t bit = hash[t] & mask;
       if (!(twice[bit >> 6] >> (bit & 63) & 1)) continue;
-      Candidate c{hash[t], group ? group[t] : 0, {}, t};
-      CanonicalCorners(positions, vertex_count, indices + 3 * size_t(t), &c.corners);
+      Candidate c{hash[t], group ? group[t] : 0, {}, t, false};
+      CanonicalCorners(positions, vertex_count, indices + 3 * size_t(t), &c.corners, &c.flipped);
       candidates.push_back(c);
     }
     std::sort(candidates.begin(), candidates.end());
-    for (size_t i = 1; i < candidates.size(); ++i)
-      if (candidates[i].Same(candidates[i - 1])) out.push_back(candidates[i].tri);
+    bool wound[2] = {false, false};  // the windings met so far in the current run
+    for (size_t i = 0; i < candidates.size(); ++i) {
+      const Candidate& c = candidates[i];
+      if (i == 0 || !c.Same(candidates[i - 1])) {
+        wound[0] = wound[1] = false;
+        wound[c.flipped] = true;
+        continue;
+      }
+      out.push_back(2 * uint64_t(c.tri) + (wound[c.flipped] ? 0 : 1));
+      wound[c.flipped] = true;
+    }
   });
-  std::sort(repeats.begin(), repeats.end());
-  return repeats;
+  std::sort(copies.begin(), copies.end());
+  FaceCopies result;
+  for (uint64_t c : copies) (c & 1 ? result.reversed : result.repeats).push_back(uint32_t(c >> 1));
+  return result;
 }
 
 }  // namespace lodsmith

@@ -33,21 +33,36 @@ Scene SceneFromMesh(TriangleMesh mesh);
 // spend, up to a constant; 0 for ordinary meshes.
 uint64_t HubFanWork(const std::vector<uint32_t>& ids, size_t vertex_count, uint32_t above = 1024);
 
-// Repeated triangles: those with the same three corner positions (compared by value) in the same
-// cyclic order, i.e. the same winding, as an earlier triangle, wherever their indices point (a
-// triangle listed twice, a mesh placed twice at one spot, duplicated vertices). Every copy after
-// the first is returned, ascending. Such a copy adds no surface but doubles the surface for
-// parity counting (two hits at one depth cancel) and makes every edge of it non-manifold. A
-// triangle with its corners in the opposite order (a double-sided card's back, a face two
-// touching solids share) is not a repeat. Triangles with a repeated index, a non-finite corner
-// or two corners at one point (no area) are never reported. With `group` (one value per
-// triangle, e.g. its material), only triangles of one group repeat each other. About linear
+// Copies of a face: triangles with the same three corner positions (compared by value) as an
+// earlier triangle, wherever their indices point (a triangle listed twice, a mesh placed twice at
+// one spot, duplicated vertices, a double-sided export's back faces). `repeats`: copies in the
+// same cyclic order (the same winding) as an earlier one. `reversed`: copies in the opposite
+// order, with no earlier triangle of their own winding (a double-sided card's back, the face two
+// touching solids share). Skipping both keeps exactly one triangle of every face; a repeat adds no
+// surface but doubles the surface for parity counting (two hits at one depth cancel) and makes
+// every edge of it non-manifold. Triangles with a repeated index, a non-finite corner or two
+// corners at one point (no area) are never reported. With `group` (one value per triangle, e.g.
+// its material), only triangles of one group copy each other. Both lists ascend. About linear
 // time: a hash per triangle and small bitmaps find the few candidates, which are then compared
 // exactly; the result does not depend on `threads`.
-std::vector<uint32_t> RepeatedTriangles(const Vec3* positions, size_t vertex_count, const uint32_t* indices, size_t index_count,
-                                        unsigned threads = 1, const uint32_t* group = nullptr);
+struct FaceCopies {
+  std::vector<uint32_t> repeats;
+  std::vector<uint32_t> reversed;
+};
+FaceCopies FindFaceCopies(const Vec3* positions, size_t vertex_count, const uint32_t* indices, size_t index_count,
+                          unsigned threads = 1, const uint32_t* group = nullptr);
+inline FaceCopies FindFaceCopies(const TriangleMesh& mesh, unsigned threads = 1) {
+  return FindFaceCopies(mesh.positions.data(), mesh.positions.size(), mesh.indices.data(), mesh.indices.size(), threads);
+}
+
+// Repeated triangles (FindFaceCopies' `repeats`): every copy after the first of a face in one
+// winding.
+inline std::vector<uint32_t> RepeatedTriangles(const Vec3* positions, size_t vertex_count, const uint32_t* indices,
+                                               size_t index_count, unsigned threads = 1, const uint32_t* group = nullptr) {
+  return FindFaceCopies(positions, vertex_count, indices, index_count, threads, group).repeats;
+}
 inline std::vector<uint32_t> RepeatedTriangles(const TriangleMesh& mesh, unsigned threads = 1) {
-  return RepeatedTriangles(mesh.positions.data(), mesh.positions.size(), mesh.indices.data(), mesh.indices.size(), threads);
+  return FindFaceCopies(mesh, threads).repeats;
 }
 
 }  // namespace lodsmith

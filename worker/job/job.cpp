@@ -543,6 +543,7 @@ StatusOr<std::string> SweepJob::RunToBytes(size_t setting, bool ranking, unsigne
   r.set_reference_filled(o.reference.filled);
   r.set_reference_rays_hit(o.reference.rays_hit);
   r.set_reference_rays_discarded(o.reference.rays_discarded);
+  r.set_reference_reversed_copies(o.reference.reversed_copies);
   for (size_t l = 0; l < o.best.size(); ++l) {
     r.add_best(o.best[l]);
     r.add_fewest(o.fewest[l]);
@@ -570,7 +571,8 @@ StatusOr<std::vector<v1::Candidate>> SweepJob::Merge(const std::string& bytes) {
   if (r.reference_rays_discarded() > r.reference_rays_hit())
     return InvalidArgument("task result: more rays discarded than met the original");
   // A worker that predates these fields sends none (no ray met the original): unknown, not empty.
-  o.reference = {r.reference_rays_hit() > 0, r.reference_filled(), r.reference_rays_hit(), r.reference_rays_discarded()};
+  o.reference = {r.reference_rays_hit() > 0, r.reference_filled(), r.reference_rays_hit(), r.reference_rays_discarded(),
+                 r.reference_reversed_copies()};
   for (const v1::Candidate& c : r.candidates()) {
     if (c.setting() != setting) return InvalidArgument("task result: a candidate of another setting");
     o.candidates.push_back(CandidateFrom(c));
@@ -629,6 +631,8 @@ StatusOr<JobOutput> SweepJob::Finish() {
       }
       out.warnings.push_back(std::move(w));
     }
+  if (result.reference.known && result.reference.reversed_copies)
+    out.warnings.push_back(ReversedCopiesNote(result.reference.reversed_copies) + " (voxel LODs are one-sided)");
   // A setting that gave no candidate: a voxel remesh that came out empty (nothing encloses a
   // volume at its grid, or its opening removed everything), or meshopt refusing a hub vertex
   // (kMeshoptMaxFanWork). Say so rather than leave the setting silently missing from the report.
@@ -695,7 +699,8 @@ StatusOr<JobOutput> SweepJob::Finish() {
   if (result.reference.known)
     report["input"]["score_reference"] = {{"filled_voxels", result.reference.filled},
                                           {"rays_hit", result.reference.rays_hit},
-                                          {"rays_discarded", result.reference.rays_discarded}};
+                                          {"rays_discarded", result.reference.rays_discarded},
+                                          {"reversed_copies_skipped", result.reference.reversed_copies}};
   report["spec"] = nlohmann::json::parse(spec_json);
   report["spec_sha256"] = Sha256Hex(spec_json);
   nlohmann::json settings = nlohmann::json::array();

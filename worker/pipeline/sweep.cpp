@@ -209,7 +209,8 @@ Status SweepContext::References() const {
       }
       if (!im.poses.empty()) im.skin = std::make_unique<SkinTransfer>(original_);
       im.surface_ranked =
-          SurfaceRanked(spec_.metric, {true, im.reference->filled, im.reference->rays_hit, im.reference->rays_discarded});
+          SurfaceRanked(spec_.metric, {true, im.reference->filled, im.reference->rays_hit, im.reference->rays_discarded,
+                                       im.reference->reversed_copies});
       const bool bounded = std::any_of(spec_.lods.begin(), spec_.lods.end(), [](const LodBudgetSpec& l) { return l.max_distance > 0; });
       if (spec_.surface_samples > 0 || im.surface_ranked || bounded) {
         im.surface_samples = spec_.surface_samples > 0 ? spec_.surface_samples : kDefaultSurfaceSamples;
@@ -349,7 +350,8 @@ StatusOr<SettingOutcome> SweepContext::RunSetting(size_t si, unsigned threads) c
   const size_t budgets = spec_.lods.size();
   SettingOutcome out;
   out.setting = si;
-  out.reference = {true, im.reference->filled, im.reference->rays_hit, im.reference->rays_discarded};
+  out.reference = {true, im.reference->filled, im.reference->rays_hit, im.reference->rays_discarded,
+                   im.reference->reversed_copies};
   out.best.assign(budgets, -1);
   out.fewest.assign(budgets, -1);
   out.best_prims.resize(budgets);

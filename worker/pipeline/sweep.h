@@ -112,6 +112,7 @@ struct SweepSelected {
 struct ReferenceStats {
   bool known = false;  // false until a full-pass setting has built the solid
   uint64_t filled = 0, rays_hit = 0, rays_discarded = 0;
+  uint64_t reversed_copies = 0;  // left out as reversed copies (ScoreReference::reversed_copies)
 };
 
 // Whether a sweep with `metric` ranks by surface distance, given the original's scoring solid

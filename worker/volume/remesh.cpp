@@ -10,6 +10,7 @@ StatusOr<VoxelRemesher> VoxelRemesher::Create(const TriangleMesh& mesh, int n, c
   VoxelizeOptions vo;
   vo.threads = options.threads;
   vo.cancelled = options.cancelled;
+  vo.reversed_copies = ReversedCopies::kAuto;  // a closed shell exported double-sided has an inside
   ASSIGN_OR_RETURN(VoxelizeResult voxels, Voxelize(mesh, grid, vo));
   return VoxelRemesher(grid, std::move(voxels), options);
 }

@@ -27,7 +27,9 @@ StatusOr<ScoreReference> MakeScoreReference(const TriangleMesh& original, const 
   vo.keep_hits = false;
   vo.threads = options.threads;
   vo.cancelled = options.cancelled;
+  vo.reversed_copies = ReversedCopies::kAuto;
   ASSIGN_OR_RETURN(VoxelizeResult v, Voxelize(original, ref.grid, vo));
+  ref.reversed_copies = v.reversed_copies_skipped ? v.reversed_copies : 0;
   ref.solid = std::move(v.solid);
   ref.filled = ref.solid.count();
   ref.rays_hit = v.rays_hit;
@@ -41,6 +43,7 @@ StatusOr<ScoreResult> ScoreAgainst(const ScoreReference& reference, const Triang
   vo.threads = options.threads;
   vo.cancelled = options.cancelled;
   vo.skip_repeats = !options.candidates_without_repeats;
+  vo.reversed_copies = reference.reversed_copies ? ReversedCopies::kSkip : ReversedCopies::kKeep;
   ASSIGN_OR_RETURN(VoxelizeResult v, Voxelize(candidate, reference.grid, vo));
   ScoreResult r = CompareVolumes(reference.solid, v.solid);
   r.rays_hit_a = reference.rays_hit;
@@ -62,6 +65,13 @@ std::string ScoreReferenceWarning(uint64_t filled, uint64_t rays_hit, uint64_t r
   return std::string(pct) +
          " of the scoring voxelizer's rays that meet the original cross it an odd number of times (holes, open or "
          "single-sided parts) and are dropped: the volumetric score sees only its closed parts";
+}
+
+std::string ReversedCopiesNote(uint64_t reversed_copies) {
+  return std::to_string(reversed_copies) +
+         " triangles are reversed copies of others (each face again with the opposite winding, as a double-sided "
+         "export writes a closed shell): counting both, parity finds no inside, so the score counts one triangle of "
+         "every face, in the original and in the candidate";
 }
 
 StatusOr<ScoreResult> Score(const TriangleMesh& original, const TriangleMesh& candidate, const ScoreOptions& options) {

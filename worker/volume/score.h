@@ -47,6 +47,10 @@ struct ScoreReference {
   uint64_t filled = 0;          // voxels inside the original
   uint64_t rays_hit = 0;        // voxelizer rays that met the original
   uint64_t rays_discarded = 0;  // of those, the ones with an odd hit count (not closed there)
+  // Reversed copies left out (VoxelizeOptions::reversed_copies, chosen by kAuto for the
+  // original: a closed shell exported double-sided); when non-zero, candidates are voxelized
+  // with kSkip too, so both count one triangle of every face.
+  uint64_t reversed_copies = 0;
 };
 StatusOr<ScoreReference> MakeScoreReference(const TriangleMesh& original, const ScoreOptions& options = {});
 StatusOr<ScoreResult> ScoreAgainst(const ScoreReference& reference, const TriangleMesh& candidate, const ScoreOptions& options = {});
@@ -58,6 +62,10 @@ StatusOr<ScoreResult> ScoreAgainst(const ScoreReference& reference, const Triang
 // than `kMaxDiscardedShare` of the rays that meet it are dropped.
 inline constexpr double kMaxDiscardedShare = 0.2;
 std::string ScoreReferenceWarning(uint64_t filled, uint64_t rays_hit, uint64_t rays_discarded);
+
+// What a reference with `reversed_copies` left out (ScoreReference::reversed_copies > 0) tells
+// the user, in words.
+std::string ReversedCopiesNote(uint64_t reversed_copies);
 
 // Convenience: voxelize both in the original's grid and compare.
 StatusOr<ScoreResult> Score(const TriangleMesh& original, const TriangleMesh& candidate, const ScoreOptions& options = {});

@@ -90,26 +90,24 @@ float SurfaceHits::EdgeHit(int a, int u, int v, int c) const {
   return (it != e && *it < hi) ? *it : -1.0f;
 }
 
-StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& grid, const VoxelizeOptions& options) {
+namespace {
+
+// Voxelizes `mesh`, leaving out the triangles in `skip` (ascending).
+StatusOr<VoxelizeResult> VoxelizeWithout(const TriangleMesh& mesh, const VoxelGrid& grid, const VoxelizeOptions& options,
+                                         const std::vector<uint32_t>& skip) {
   const int n = grid.n;
-  if (n < 2 || n > kMaxGrid) return InvalidArgument("grid size " + std::to_string(n) + " is outside 2.." + std::to_string(kMaxGrid));
   const size_t nv = mesh.positions.size();
-  // Triangles in grid coordinates (voxel units), skipping degenerate and non-finite ones, and
-  // repeats of a triangle (the same corners in the same order): two hits at one depth would
-  // cancel, and a mesh placed twice at one spot would enclose nothing (RepeatedTriangles passes
-  // over indices out of range, which the loop below refuses).
   const unsigned threads = ResolveThreads(options.threads);
-  const std::vector<uint32_t> repeats = options.skip_repeats ? RepeatedTriangles(mesh, threads) : std::vector<uint32_t>{};
   std::vector<Vec3d> tri;
   tri.reserve(mesh.indices.size());
   const double inv = 1.0 / grid.voxel_size;
-  size_t next_repeat = 0;
+  size_t next_skip = 0;
   for (size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
     const uint32_t a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
     if (a >= nv || b >= nv || c >= nv) return OutOfRange("triangle " + std::to_string(t / 3) + " references a missing vertex");
     if (a == b || b == c || a == c) continue;
-    if (next_repeat < repeats.size() && repeats[next_repeat] == t / 3) {
-      ++next_repeat;
+    if (next_skip < skip.size() && skip[next_skip] == t / 3) {
+      ++next_skip;
       continue;
     }
     Vec3d g[3];
@@ -128,7 +126,6 @@ StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& gri
   auto cancelled = [&] { return options.cancelled && options.cancelled(); };
 
   VoxelizeResult result;
-  result.repeated_triangles = repeats.size();
   result.solid = BitVolume(n);
   result.hits.n = n;
   const size_t rays = size_t(n) * n;
@@ -207,6 +204,51 @@ StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& gri
     if (options.keep_hits) result.hits.axis[axis] = std::move(h);
   }
   return result;
+}
+
+}  // namespace
+
+StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& grid, const VoxelizeOptions& options) {
+  const int n = grid.n;
+  if (n < 2 || n > kMaxGrid) return InvalidArgument("grid size " + std::to_string(n) + " is outside 2.." + std::to_string(kMaxGrid));
+  // Skipped: degenerate and non-finite triangles (in the loop), repeats of a triangle (the same
+  // corners in the same order: two hits at one depth would cancel, and a mesh placed twice at one
+  // spot would enclose nothing), and by `reversed_copies` the copies in the opposite order.
+  // FindFaceCopies passes over indices out of range, which the loop refuses.
+  const bool look = options.skip_repeats || options.reversed_copies != ReversedCopies::kKeep;
+  const FaceCopies copies = look ? FindFaceCopies(mesh, ResolveThreads(options.threads)) : FaceCopies{};
+  const std::vector<uint32_t> none;
+  const std::vector<uint32_t>& repeats = options.skip_repeats ? copies.repeats : none;
+  std::vector<uint32_t> one_of_each;  // repeats and reversed copies: one triangle per face
+  if (options.reversed_copies != ReversedCopies::kKeep && !copies.reversed.empty()) {
+    one_of_each.resize(repeats.size() + copies.reversed.size());
+    std::merge(repeats.begin(), repeats.end(), copies.reversed.begin(), copies.reversed.end(), one_of_each.begin());
+  }
+  auto finish = [&](VoxelizeResult r, bool skipped_reversed) {
+    r.repeated_triangles = repeats.size();
+    r.reversed_copies = copies.reversed.size();
+    r.reversed_copies_skipped = skipped_reversed;
+    return r;
+  };
+  if (one_of_each.empty()) {
+    ASSIGN_OR_RETURN(VoxelizeResult r, VoxelizeWithout(mesh, grid, options, repeats));
+    return finish(std::move(r), false);
+  }
+  if (options.reversed_copies == ReversedCopies::kSkip) {
+    ASSIGN_OR_RETURN(VoxelizeResult r, VoxelizeWithout(mesh, grid, options, one_of_each));
+    return finish(std::move(r), true);
+  }
+  // kAuto: both ways. One of each face wins when it fills more and the rays it drops beyond those
+  // every copy drops are at most a fifth of the rays that meet the mesh: a closed shell exported
+  // double-sided (counted twice it encloses nothing, and hides its odd rays). Touching solids
+  // (their shared faces cancel, joining them; one of each leaves a seam that drops every ray
+  // across it and fills no more) and double-sided cards (no inside either way) keep every copy.
+  ASSIGN_OR_RETURN(VoxelizeResult keep, VoxelizeWithout(mesh, grid, options, repeats));
+  ASSIGN_OR_RETURN(VoxelizeResult once, VoxelizeWithout(mesh, grid, options, one_of_each));
+  const uint64_t extra_dropped = once.rays_discarded > keep.rays_discarded ? once.rays_discarded - keep.rays_discarded : 0;
+  if (once.solid.count() > keep.solid.count() && double(extra_dropped) <= 0.2 * double(once.rays_hit))
+    return finish(std::move(once), true);
+  return finish(std::move(keep), false);
 }
 
 }  // namespace lodsmith

@@ -39,6 +39,16 @@ struct SurfaceHits {
   float EdgeHit(int axis, int u, int v, int c) const;
 };
 
+// How a copy of a triangle with its corners in the opposite order (FindFaceCopies' `reversed`:
+// a double-sided export's back face, the face two touching solids share) is counted.
+enum class ReversedCopies {
+  kKeep,  // counted: a shared face cancels and touching solids voxelize as one (the default)
+  kSkip,  // not counted: one triangle of every face, so a closed shell exported double-sided
+          // (every face and its back) encloses its inside; touching solids lose their seam
+  kAuto,  // both tried; kSkip wins when it fills more voxels and the rays it drops beyond kKeep's
+          // are at most a fifth of those that meet the mesh (VoxelizeResult::reversed_copies_skipped)
+};
+
 struct VoxelizeOptions {
   // Axes whose rays vote (bit 0 = x, 1 = y, 2 = z); a voxel is inside if any voting axis says so.
   unsigned axes = 7;
@@ -48,6 +58,7 @@ struct VoxelizeOptions {
   // Skip every repeat of a triangle (RepeatedTriangles: about 60 ns a triangle). Only a caller
   // that knows its mesh has none (a simplifier's output) turns this off.
   bool skip_repeats = true;
+  ReversedCopies reversed_copies = ReversedCopies::kKeep;
 };
 
 struct VoxelizeResult {
@@ -58,12 +69,15 @@ struct VoxelizeResult {
   uint64_t rays_discarded = 0;   // rays with an odd hit count
   uint64_t hits_total = 0;
   uint64_t repeated_triangles = 0;  // skipped as repeats of an earlier triangle (RepeatedTriangles)
+  uint64_t reversed_copies = 0;     // reversed copies found (0 unless looked for: skip_repeats or not kKeep)
+  bool reversed_copies_skipped = false;  // whether they were left out (kSkip, or kAuto's choice)
 };
 
 // Voxelizes `mesh` into `grid`. Geometry outside the grid is clipped (rays exist only inside the
 // grid, but hits beyond its ends still count for parity). Triangles with repeated indices or
 // non-finite positions are skipped, and (skip_repeats) so is every repeat of a triangle (the same
 // corners in the same order, RepeatedTriangles): counted twice, a surface would cancel itself out.
+// Reversed copies are counted or not by `reversed_copies`.
 StatusOr<VoxelizeResult> Voxelize(const TriangleMesh& mesh, const VoxelGrid& grid, const VoxelizeOptions& options = {});
 
 }  // namespace lodsmith
