@@ -435,10 +435,32 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
       std::printf("%s: %zu triangles (target %zu), %zu vertices, error %.6g, %zu bytes\n", path.c_str(), lod.triangles,
                   lod.target_triangles, out.vertex_count(), lod.error, glb->size());
   }
+  // A LOD above its target says why: the simplifier found no collapse left that it may make.
+  std::vector<std::string> warnings = scene->warnings;
+  for (size_t i = 0; i < run->lods.size(); ++i) {
+    const Lod& lod = run->lods[i];
+    if (lod.triangles <= lod.target_triangles) continue;
+    const bool bounded = method.simplify.max_error >= 0 && method.method != LodMethod::kMeshopt;
+    std::string why;
+    if (method.method == LodMethod::kMeshopt) {
+      why = "meshoptimizer found no further collapse (it keeps UV seams, open borders and normal creases in place)";
+    } else {
+      const SimplifyStats& st = run->stats;
+      why = std::string(bounded ? "the next collapse would exceed --max-error, or " : "") +
+            "no collapse is left that keeps the topology, UV seams, open borders and non-manifold vertices in place (of " +
+            std::to_string(st.vertices) + " vertices " + std::to_string(st.seam) + " on seams, " + std::to_string(st.border) +
+            " on open borders, " + std::to_string(st.locked) + " locked)";
+    }
+    std::string w = "LOD " + std::to_string(i + 1) + ": " + std::to_string(lod.triangles) + " triangles, above its target of " +
+                    std::to_string(lod.target_triangles) + ": " + why;
+    if (method.method != LodMethod::kVoxel) w += "; --method voxel (with --texture bake for textures) reaches lower counts";
+    if (!as_json) PrintWarning(input, w);
+    warnings.push_back(std::move(w));
+  }
   if (as_json) {
     nlohmann::json j = {{"input", input}, {"method", MethodName(method.method)}, {"input_triangles", original},
                         {"source_triangles", run->source_triangles}, {"lods", lods}, {"seconds", seconds},
-                        {"warnings", scene->warnings},
+                        {"warnings", warnings},
                         {"simplifier", {{"vertices", run->stats.vertices}, {"wedges", run->stats.wedges},
                                         {"free", run->stats.free}, {"border", run->stats.border},
                                         {"seam", run->stats.seam}, {"locked", run->stats.locked},

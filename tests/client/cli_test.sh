@@ -385,6 +385,21 @@ python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["input"]["score_r
 "$LODSMITH" score "$OUT/card.obj" "$OUT/card.obj" --grid 64 2>&1 >/dev/null | grep -q "encloses no volume" && ok || bad "score of a card did not warn"
 # Its voxel setting has nothing to remesh: the sweep says so instead of leaving it out silently.
 grep -q "warning: setting 'voxel g128 o0 c0' gave no candidates: its voxel remesh is empty" "$OUT/sweep-card.err" && ok || bad "sweep of a card did not say why voxel gave nothing: $(cat "$OUT/sweep-card.err")"
+# A closed shell exported double-sided (WusonOBJ with every face again in the opposite order):
+# counted both ways it encloses nothing, so the score and the voxel remesh count one of each face
+# and say so; the LODs are selected by score, not surface distance.
+awk '/^f /{ print; printf "f"; for (i = NF; i > 1; --i) printf " %s", $i; print ""; next } /^(mtllib|usemtl) /{ next } { print }' "$M/OBJ/WusonOBJ.obj" > "$OUT/wuson2s.obj"
+"$LODSMITH" sweep "$OUT/wuson2s.obj" -o "$OUT/sweep-2s" --score-grid 64 --voxel-grid 64 > "$OUT/sweep-2s.out" 2> "$OUT/sweep-2s.err" && ok || bad "sweep wuson2s.obj"
+grep -q "warning: 3732 triangles are reversed copies of others" "$OUT/sweep-2s.err" && ok || bad "the doubled shell's sweep did not say it counts one copy of each face: $(cat "$OUT/sweep-2s.err")"
+! grep -q "encloses no volume\|remesh is empty" "$OUT/sweep-2s.err" && ok || bad "the doubled shell was found empty: $(cat "$OUT/sweep-2s.err")"
+python3 -c 'import json, sys; r = json.load(open(sys.argv[1])); i = r["input"]["score_reference"]
+assert i["reversed_copies_skipped"] == 3732 and i["filled_voxels"] > 0, i
+assert r["selection_metric"] == "volume" and any(c["method"] == "voxel" for c in r["candidates"]), r["selection_metric"]' "$OUT/sweep-2s/report.json" && ok || bad "the doubled shell's report.json"
+"$LODSMITH" score "$OUT/wuson2s.obj" "$M/OBJ/WusonOBJ.obj" --grid 64 2> "$OUT/score-2s.err" | tail -1 | grep -qx "1.000000" && ok || bad "the doubled shell against the single one does not score 1"
+grep -q "reversed copies" "$OUT/score-2s.err" && ok || bad "score of the doubled shell did not say so: $(cat "$OUT/score-2s.err")"
+# A LOD that cannot reach its target says why (jaiqua's UV seams hold it at 175 triangles).
+"$LODSMITH" simplify "$DATA/ogre/jaiqua.obj" -o "$OUT/jaiqua-far.glb" --ratio 0.02 > /dev/null 2> "$OUT/jaiqua-far.err" && ok || bad "simplify jaiqua to 2%"
+grep -q "warning: LOD 1: [0-9]* triangles, above its target of 83: no collapse is left that keeps the topology, UV seams" "$OUT/jaiqua-far.err" && ok || bad "jaiqua above its target was not explained: $(cat "$OUT/jaiqua-far.err")"
 # A double-sided card (every face again in the opposite order, as foliage is modelled): direct
 # simplifies both sides, each still covering the card.
 python3 - "$OUT/card2.obj" <<'PY'
