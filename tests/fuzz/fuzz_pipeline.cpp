@@ -1,10 +1,10 @@
 // libFuzzer harness for the pipeline's algorithms on any geometry an importer lets through: the
 // input bytes become one small textured triangle soup (finite positions on a coarse lattice, so
 // coincident vertices, zero-area, repeated and non-manifold triangles, inconsistent winding and
-// open borders all come up), which then runs through every LOD method (direct, voxel with
-// open/close, meshopt), the material transfer of voxel LODs, the volumetric score and the
-// texture bake. Errors are fine; crashes,
-// sanitizer reports, hangs and blown limits are not.
+// open borders all come up; sometimes doubled with every triangle reversed), which then runs
+// through every LOD method (direct, voxel with open/close, meshopt), the material transfer of
+// voxel LODs, the volumetric score and the texture bake. Errors are fine; crashes, sanitizer
+// reports, hangs and blown limits are not.
 #include <cstdint>
 #include <cstring>
 #include <vector>
@@ -59,6 +59,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     for (int k = 0; k < 3; ++k) p.indices.push_back(uint32_t(in.Byte() % nv));
   p.indices.resize(p.indices.size() / 3 * 3);
   if (p.indices.empty()) return 0;
+  // Sometimes every triangle again in the opposite order (a double-sided export), which the
+  // voxelizer may count once (ReversedCopies::kAuto) and direct splits into two sheets.
+  if (morph & 0x80)
+    for (size_t i = 0, n = p.indices.size(); i < n; i += 3) {
+      const uint32_t a = p.indices[i], b = p.indices[i + 1], c = p.indices[i + 2];
+      p.indices.insert(p.indices.end(), {a, c, b});
+    }
 
   Scene scene;
   if (flags & 2) {
