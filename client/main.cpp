@@ -228,6 +228,10 @@ int RunVoxelize(const std::string& input, const std::string& output, int grid_n,
   if (!mc.ok()) return Fail(mc.status());
   if (mc->indices.empty()) return Fail(InvalidArgument(input + ": the voxelized solid is empty (is the mesh closed?)"));
   const VoxelizeResult& vox = remesher->voxels();
+  if (vox.reversed_copies_skipped)
+    PrintWarning(input, std::to_string(vox.reversed_copies) +
+                            " triangles are reversed copies of others (a closed shell exported double-sided): voxelized on one "
+                            "copy of each face, so the remesh is one-sided");
   const size_t tris = mc->triangle_count();
   Scene remesh = SceneFromMesh(std::move(mc).value());
   remesh.primitives[0] = WithVertexNormals(remesh.primitives[0]);  // shaded smooth, not flat

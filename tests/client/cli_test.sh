@@ -397,6 +397,9 @@ assert i["reversed_copies_skipped"] == 3732 and i["filled_voxels"] > 0, i
 assert r["selection_metric"] == "volume" and any(c["method"] == "voxel" for c in r["candidates"]), r["selection_metric"]' "$OUT/sweep-2s/report.json" && ok || bad "the doubled shell's report.json"
 "$LODSMITH" score "$OUT/wuson2s.obj" "$M/OBJ/WusonOBJ.obj" --grid 64 2> "$OUT/score-2s.err" | tail -1 | grep -qx "1.000000" && ok || bad "the doubled shell against the single one does not score 1"
 grep -q "reversed copies" "$OUT/score-2s.err" && ok || bad "score of the doubled shell did not say so: $(cat "$OUT/score-2s.err")"
+"$LODSMITH" voxelize "$OUT/wuson2s.obj" -o "$OUT/wuson2s-vox.glb" --grid 64 > /dev/null 2> "$OUT/vox-2s.err" && ok || bad "voxelize wuson2s.obj: $(cat "$OUT/vox-2s.err")"
+grep -q "3732 triangles are reversed copies of others" "$OUT/vox-2s.err" && ok || bad "voxelize of the doubled shell did not say so: $(cat "$OUT/vox-2s.err")"
+"$LODSMITH" score "$M/OBJ/WusonOBJ.obj" "$OUT/wuson2s-vox.glb" --grid 64 2>/dev/null | tail -1 | awk '{ exit !($1 >= 0.95) }' && ok || bad "the doubled shell's remesh does not score 0.95 against WusonOBJ"
 # A LOD that cannot reach its target says why (jaiqua's UV seams hold it at 175 triangles).
 "$LODSMITH" simplify "$DATA/ogre/jaiqua.obj" -o "$OUT/jaiqua-far.glb" --ratio 0.02 > /dev/null 2> "$OUT/jaiqua-far.err" && ok || bad "simplify jaiqua to 2%"
 grep -q "warning: LOD 1: [0-9]* triangles, above its target of 83: no collapse is left that keeps the topology, UV seams" "$OUT/jaiqua-far.err" && ok || bad "jaiqua above its target was not explained: $(cat "$OUT/jaiqua-far.err")"
