@@ -71,7 +71,7 @@ std::string ReversedCopiesNote(uint64_t reversed_copies) {
   return std::to_string(reversed_copies) +
          " triangles are reversed copies of others (each face again with the opposite winding, as a double-sided "
          "export writes a closed shell): counting both, parity finds no inside, so the score counts one triangle of "
-         "every face, in the original and in the candidate";
+         "every face, in the original and in each candidate";
 }
 
 StatusOr<ScoreResult> Score(const TriangleMesh& original, const TriangleMesh& candidate, const ScoreOptions& options) {
