@@ -441,23 +441,22 @@ int RunSimplify(const std::string& input, const std::string& output, const std::
   }
   // A LOD above its target says why: the simplifier found no collapse left that it may make.
   std::vector<std::string> warnings = scene->warnings;
+  std::string why;
+  if (method.method == LodMethod::kMeshopt) {
+    why = "meshoptimizer found no further collapse (it keeps UV seams, open borders and normal creases in place)";
+  } else {
+    const SimplifyStats& st = run->stats;
+    why = std::string(method.simplify.max_error >= 0 ? "the next collapse would exceed --max-error, or " : "") +
+          "no collapse is left that keeps the topology, UV seams, open borders and non-manifold vertices in place (of " +
+          std::to_string(st.vertices) + " vertices " + std::to_string(st.seam) + " on seams, " + std::to_string(st.border) +
+          " on open borders, " + std::to_string(st.locked) + " locked)";
+  }
+  if (method.method != LodMethod::kVoxel) why += "; --method voxel (with --texture bake for textures) reaches lower counts";
   for (size_t i = 0; i < run->lods.size(); ++i) {
     const Lod& lod = run->lods[i];
     if (lod.triangles <= lod.target_triangles) continue;
-    const bool bounded = method.simplify.max_error >= 0 && method.method != LodMethod::kMeshopt;
-    std::string why;
-    if (method.method == LodMethod::kMeshopt) {
-      why = "meshoptimizer found no further collapse (it keeps UV seams, open borders and normal creases in place)";
-    } else {
-      const SimplifyStats& st = run->stats;
-      why = std::string(bounded ? "the next collapse would exceed --max-error, or " : "") +
-            "no collapse is left that keeps the topology, UV seams, open borders and non-manifold vertices in place (of " +
-            std::to_string(st.vertices) + " vertices " + std::to_string(st.seam) + " on seams, " + std::to_string(st.border) +
-            " on open borders, " + std::to_string(st.locked) + " locked)";
-    }
     std::string w = "LOD " + std::to_string(i + 1) + ": " + std::to_string(lod.triangles) + " triangles, above its target of " +
                     std::to_string(lod.target_triangles) + ": " + why;
-    if (method.method != LodMethod::kVoxel) w += "; --method voxel (with --texture bake for textures) reaches lower counts";
     if (!as_json) PrintWarning(input, w);
     warnings.push_back(std::move(w));
   }
