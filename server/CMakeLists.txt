@@ -6,6 +6,7 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 pkg_check_modules(HIREDIS REQUIRED IMPORTED_TARGET hiredis)
 add_library(lodsmith_server_lib
   cas.cpp
+  data_lock.cpp
   store.cpp
   pool.cpp
   jobs.cpp

@@ -19,6 +19,7 @@
 #include <thread>
 
 #include "server/cas.h"
+#include "server/data_lock.h"
 #include "server/jobs.h"
 #include "server/metrics.h"
 #include "server/redis_queue.h"
@@ -204,6 +205,9 @@ int main(int argc, char** argv) {
   std::error_code ec;
   fs::create_directories(c.data, ec);
   if (ec) return fail(c.data + ": " + ec.message());
+  // Before anything in the folder is touched (the work files below are deleted at start-up).
+  auto data_lock = DataLock::Acquire(c.data);
+  if (!data_lock.ok()) return fail(data_lock.status().message());
   auto blobs = BlobStore::Open(fs::path(c.data) / "blobs");
   if (!blobs.ok()) return fail(blobs.status().message());
   auto store = JobStore::Open((fs::path(c.data) / "jobs.db").string());

@@ -99,6 +99,7 @@ class ServerProcess {
 
   std::string address() const { return host_ + ":" + std::to_string(port_); }
   int port() const { return port_; }
+  pid_t pid() const { return pid_; }
   std::unique_ptr<v1::Lodsmith::Stub> Stub(std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials()) const {
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(8 << 20);

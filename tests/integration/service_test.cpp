@@ -385,6 +385,36 @@ TEST(Service, SigtermDrainsAndUnfinishedJobsRunAfterRestart) {
   EXPECT_TRUE(Events(*stub, job.job_id()).back().has_finished());
 }
 
+TEST(Service, ASecondServerOnTheSameDataFolderIsRefusedAndTheFirstLosesNothing) {
+  // Two servers on one folder would both resume its unfinished jobs, and the second's start-up
+  // would delete the work files of the first's running job. The second exits naming the holder.
+  const fs::path dir = TempDir("twice");
+  auto server = std::make_unique<ServerProcess>(dir / "data");
+  auto stub = server->Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  v1::SubmitJobResponse job;
+  ASSERT_TRUE(Submit(*stub, asset, SlowSpec(), &job).ok());
+  ASSERT_EQ(Events(*stub, job.job_id(), 0, 3).size(), 3u);  // tasks are running
+  const std::string second = "timeout 30 " + std::string(LODSMITH_SERVER_BIN) + " --listen 127.0.0.1:0 --data " + (dir / "data").string() +
+                             " --port-file " + (dir / "second.port").string() + " > " + (dir / "second.txt").string() + " 2>&1";
+  EXPECT_EQ(Shell(second), 2);  // not 124: a second server that starts serves until the timeout
+  const std::string said = ReadAll(dir / "second.txt");
+  EXPECT_NE(said.find("data folder " + (dir / "data").string() + " is in use by another lodsmith-server (pid " +
+                      std::to_string(server->pid()) + " on "),
+            std::string::npos)
+      << said;
+  EXPECT_FALSE(fs::exists(dir / "second.port")) << "the second server started serving";
+  auto events = Events(*stub, job.job_id());
+  ASSERT_TRUE(events.back().has_finished()) << events.back().DebugString();
+  for (const auto& e : events) EXPECT_FALSE(e.has_requeued()) << e.DebugString();
+  EXPECT_EQ(Fetch(*stub, job.job_id()).count("lods.glb"), 1u);
+  // The lock dies with its holder, however it ends: a SIGKILLed server's folder is free at once.
+  server->Kill(SIGKILL);
+  server = std::make_unique<ServerProcess>(dir / "data");
+  stub = server->Stub();
+  EXPECT_EQ(Fetch(*stub, job.job_id()).count("lods.glb"), 1u);
+}
+
 TEST(Service, EightClientsAtOnceAllFinish) {
   const fs::path dir = TempDir("eight");
   ServerProcess server(dir / "data");
