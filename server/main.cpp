@@ -5,6 +5,7 @@
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <signal.h>
+#include <sys/statvfs.h>
 #include <spdlog/pattern_formatter.h>
 #include <spdlog/sinks/stdout_sinks.h>
 #include <spdlog/spdlog.h>
@@ -233,8 +234,13 @@ int main(int argc, char** argv) {
     spdlog::info("tasks go to the Redis stream lodsmith:tasks at {}", c.queue);
   }
   JobManager jobs(jo, *blobs, **store, metrics);
-  metrics.SetGauges([&jobs, &store] {
+  metrics.SetGauges([&jobs, &store, data = c.data] {
     std::map<std::string, double> g;
+    // The data folder's file system: a full disk fails jobs as they store their results.
+    if (struct statvfs fs; ::statvfs(data.c_str(), &fs) == 0) {
+      g["lodsmith_data_free_bytes"] = double(fs.f_bavail) * double(fs.f_frsize);
+      g["lodsmith_data_size_bytes"] = double(fs.f_blocks) * double(fs.f_frsize);
+    }
     g["lodsmith_queue_depth"] = double(jobs.pool().queued());
     g["lodsmith_tasks_running"] = double(jobs.pool().running());
     g["lodsmith_task_slots_reserved"] = double(jobs.pool().reserved());

@@ -2,10 +2,23 @@
 
 #include <httplib.h>
 
+#include <charconv>
 #include <cstdio>
 #include <sstream>
 
 namespace lodsmith::server {
+
+namespace {
+
+// The shortest text that reads back as the same double (an ostream's default 6 digits would
+// round a byte count of 270,553,xxx,xxx to 2.70553e+11).
+std::string Number(double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
+}  // namespace
 
 void Metrics::ObserveTask(const std::string& kind, double seconds) {
   std::lock_guard<std::mutex> lock(mutex_);
@@ -44,7 +57,7 @@ std::string Metrics::Render() const {
       for (size_t i = 0; i < kBuckets.size(); ++i)
         o << "lodsmith_task_duration_seconds_bucket{kind=\"" << kind << "\",le=\"" << kBuckets[i] << "\"} " << h.counts[i] << "\n";
       o << "lodsmith_task_duration_seconds_bucket{kind=\"" << kind << "\",le=\"+Inf\"} " << h.count << "\n";
-      o << "lodsmith_task_duration_seconds_sum{kind=\"" << kind << "\"} " << h.sum << "\n";
+      o << "lodsmith_task_duration_seconds_sum{kind=\"" << kind << "\"} " << Number(h.sum) << "\n";
       o << "lodsmith_task_duration_seconds_count{kind=\"" << kind << "\"} " << h.count << "\n";
     }
   }
@@ -54,7 +67,7 @@ std::string Metrics::Render() const {
       const std::string name = series.substr(0, series.find('{'));
       if (name != last) o << "# TYPE " << name << " gauge\n";
       last = name;
-      o << series << " " << value << "\n";
+      o << series << " " << Number(value) << "\n";
     }
   }
   return o.str();

@@ -1,5 +1,6 @@
 // lodsmith-server as users meet it: real processes on loopback, the wire API and the CLI.
 #include <gtest/gtest.h>
+#include <sys/statvfs.h>
 
 #include <fstream>
 
@@ -695,6 +696,12 @@ TEST(Service, ConfigFileFlagsOverrideItAndBadConfigStopsStartUp) {
   EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message();
   EXPECT_NE(st.error_message().find("limit 2"), std::string::npos) << st.error_message();
   EXPECT_EQ(server.Metric("lodsmith_workers"), 1);
+  // The data folder's disk, as statvfs sees it (other processes write meanwhile: a margin).
+  struct statvfs disk;
+  ASSERT_EQ(::statvfs(dir.c_str(), &disk), 0);
+  const double free_bytes = double(disk.f_bavail) * double(disk.f_frsize);
+  EXPECT_NEAR(server.Metric("lodsmith_data_free_bytes"), free_bytes, 0.05 * free_bytes + (256 << 20)) << server.metrics_error();
+  EXPECT_EQ(server.Metric("lodsmith_data_size_bytes"), double(disk.f_blocks) * double(disk.f_frsize));
   // JSON logs: one object per line.
   std::istringstream log(server.log());
   size_t lines = 0;
