@@ -339,6 +339,97 @@ TEST(Score, ClosedRealAssetsScoreOneAgainstThemselves) {
               (unsigned long long)v->rays);
 }
 
+// A closed tetrahedron anywhere: its voxels are exactly those whose centres lie inside it.
+// Slivers spanning the grid take the per-row spans, corners 10^4 to 10^8 voxels away the 128-bit
+// edge functions (a candidate's stray vertex: int64 overflowed there, caught by UBSan).
+TEST(Voxelize, TetrahedraFillExactlyTheVoxelCentresInsideWhereverTheirCornersLie) {
+  const int n = 32;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> in(0.5, n - 0.5), unit(-1, 1);
+  size_t checked = 0, filled = 0, nonempty = 0;
+  for (int k = 0; k < 60; ++k) {
+    Vec3 c[4];
+    for (Vec3& p : c) p = {float(in(rng)), float(in(rng)), float(in(rng))};
+    if (k % 3 == 1) {  // a sliver: two corners near opposite ends of the grid, two near their line
+      c[0] = {float(0.3 + 0.1 * unit(rng)), float(0.5 + 0.2 * unit(rng)), float(1 + 0.2 * unit(rng))};
+      c[1] = {float(n - 0.4 + 0.1 * unit(rng)), float(n - 1.5 + 0.2 * unit(rng)), float(n - 0.7 + 0.2 * unit(rng))};
+      for (int i = 2; i < 4; ++i) {
+        const double t = 0.2 + 0.3 * (i - 2) + 0.1 * unit(rng);
+        for (int a = 0; a < 3; ++a) c[i][a] = float(c[0][a] + t * (c[1][a] - c[0][a]) + 4 * unit(rng));
+      }
+    } else if (k % 3 == 2) {  // one corner far away
+      const double far = std::pow(10.0, 4 + (k / 3) % 5);
+      c[3] = {float(n / 2 + far * unit(rng)), float(n / 2 + far * unit(rng)), float(n / 2 + far * unit(rng))};
+    }
+    TriangleMesh t;
+    t.positions.assign(c, c + 4);
+    t.indices = {0, 1, 2, 0, 3, 1, 1, 3, 2, 2, 3, 0};
+    auto v = Voxelize(t, UnitGrid(n, 0, n));
+    ASSERT_TRUE(v.ok()) << v.status().ToString();
+    EXPECT_EQ(v->rays_discarded, 0u) << "tetrahedron " << k;
+    // Inside: on the same side of every face as the opposite corner.
+    const int faces[4][4] = {{0, 1, 2, 3}, {0, 3, 1, 2}, {1, 3, 2, 0}, {2, 3, 0, 1}};
+    size_t mismatched = 0, inside_count = 0;
+    for (int z = 0; z < n; ++z)
+      for (int y = 0; y < n; ++y)
+        for (int x = 0; x < n; ++x) {
+          const double p[3] = {x + 0.5, y + 0.5, z + 0.5};
+          bool inside = true, near = false;
+          for (const auto& f : faces) {
+            double a[3], b[3], q[3], o[3];
+            for (int i = 0; i < 3; ++i) {
+              a[i] = double(c[f[1]][i]) - c[f[0]][i];
+              b[i] = double(c[f[2]][i]) - c[f[0]][i];
+              q[i] = p[i] - c[f[0]][i];
+              o[i] = double(c[f[3]][i]) - c[f[0]][i];
+            }
+            const double nrm[3] = {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+            const double len = std::sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+            const double dq = (nrm[0] * q[0] + nrm[1] * q[1] + nrm[2] * q[2]) / len;
+            const double dop = nrm[0] * o[0] + nrm[1] * o[1] + nrm[2] * o[2];
+            near |= std::abs(dq) < 1e-3;
+            inside &= (dq > 0) == (dop > 0);
+          }
+          if (near) continue;
+          ++checked;
+          filled += inside;
+          inside_count += inside;
+          mismatched += inside != v->solid.get(x, y, z);
+        }
+    nonempty += inside_count > 0;
+    EXPECT_EQ(mismatched, 0u) << "tetrahedron " << k << " (" << (k % 3 == 0 ? "inside" : k % 3 == 1 ? "sliver" : "far corner") << ")";
+  }
+  EXPECT_GE(nonempty, 50u);  // the shapes are not all empty
+}
+
+// Triangles piled on one another cross every ray thousands of times and would take gigabytes of
+// hits; the voxelizer refuses them before storing one, naming the problem.
+TEST(Voxelize, ATangleOfOverlappingTrianglesIsRefusedBeforeItsHitsAreStored) {
+  const int n = 32;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> in(0, float(n));
+  TriangleMesh soup;
+  for (int i = 0; i < 3 * 20000; ++i) {
+    soup.positions.push_back({in(rng), in(rng), in(rng)});
+    soup.indices.push_back(uint32_t(i));
+  }
+  auto v = Voxelize(soup, UnitGrid(n, 0, n));
+  ASSERT_FALSE(v.ok());
+  EXPECT_EQ(v.status().code(), StatusCode::kResourceExhausted);
+  EXPECT_NE(v.status().message().find("crosses the voxel rays along x more than 1048576 times"), std::string::npos)
+      << v.status().message();
+  EXPECT_NE(v.status().message().find("triangle soup"), std::string::npos) << v.status().message();
+  // The budget is the option's: raised, the same soup voxelizes (its 20k triangles are a few
+  // million hits here), and a closed sphere is far below the default.
+  VoxelizeOptions generous;
+  generous.max_mean_crossings = 1e5;
+  auto w = Voxelize(soup, UnitGrid(n, 0, n), generous);
+  ASSERT_TRUE(w.ok()) << w.status().ToString();
+  EXPECT_GT(w->hits_total, 3u * (1u << 20));
+  const TriangleMesh sphere = test::Sphere({16, 16, 16}, 12, 64, 128);
+  EXPECT_TRUE(Voxelize(sphere, UnitGrid(n, 0, n)).ok());
+}
+
 TEST(Voxelize, RejectsBadGrids) {
   TriangleMesh a = test::BoxMesh({0, 0, 0}, {1, 1, 1});
   EXPECT_FALSE(MakeGrid(BoundsOf(a.positions), 1).ok());

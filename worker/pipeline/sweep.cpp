@@ -226,7 +226,7 @@ Status SweepContext::References() const {
         im.coarse_reference = std::move(cr);
       }
       return Status::Ok();
-    }();
+    }().WithContext("scoring the original at " + std::to_string(im.so.grid) + "^3");
   });
   return im.references_status;
 }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <string>
 
 #include "core/parallel.h"
 
@@ -12,69 +13,126 @@ namespace {
 constexpr int kFracBits = 16;
 constexpr double kFixed = double(1 << kFracBits);
 
+// Fixed-point projected coordinates. Edge functions multiply two coordinate differences, so
+// int64 is exact while every |coordinate| < 2^30 (a triangle within 16384 voxels of the grid's
+// origin, which is every triangle of an original and nearly every candidate); a triangle reaching
+// farther (a candidate's stray vertex, anything up to the 1e9-voxel cut-off) takes __int128.
+template <typename Int>
 struct Fixed2 {
-  int64_t u, v;
+  Int u, v;
 };
+constexpr int64_t kInt64Safe = int64_t(1) << 30;
+// Triangles narrower than this many rays scan their bounding box's rows whole.
+constexpr int64_t kSpanWidth = 8;
 
 // Top-left rule for a counter-clockwise triangle (in (u, v) with v up): an edge owns the points
 // exactly on it if it is a "left" edge (going down, dv < 0) or a "top" edge (horizontal, going
 // left, du < 0). Adjacent triangles traverse a shared edge in opposite directions, so exactly one
 // owns it.
-inline bool OwnsEdge(const Fixed2& a, const Fixed2& b) {
-  const int64_t du = b.u - a.u, dv = b.v - a.v;
+template <typename Int>
+inline bool OwnsEdge(const Fixed2<Int>& a, const Fixed2<Int>& b) {
+  const Int du = b.u - a.u, dv = b.v - a.v;
   return dv < 0 || (dv == 0 && du < 0);
 }
 
 // Edge function: > 0 when p is to the left of a->b.
-inline int64_t Edge(const Fixed2& a, const Fixed2& b, int64_t pu, int64_t pv) {
+template <typename Int>
+inline Int Edge(const Fixed2<Int>& a, const Fixed2<Int>& b, Int pu, Int pv) {
   return (b.u - a.u) * (pv - a.v) - (b.v - a.v) * (pu - a.u);
 }
 
-// Rasterizes triangle `t` onto the rays of `axis`; calls emit(ray_index, depth).
-template <typename Emit>
-void RasterizeTriangle(const Vec3d p[3], int axis, int n, Emit&& emit) {
-  const int au = (axis + 1) % 3, av = (axis + 2) % 3;
-  Fixed2 q[3];
-  double d[3];
-  for (int i = 0; i < 3; ++i) {
-    q[i] = {int64_t(std::llround(p[i][au] * kFixed)), int64_t(std::llround(p[i][av] * kFixed))};
-    d[i] = p[i][axis];
-  }
-  int64_t area = Edge(q[0], q[1], q[2].u, q[2].v);
-  if (area == 0) return;  // edge-on to this axis
-  if (area < 0) {
-    std::swap(q[1], q[2]);
-    std::swap(d[1], d[2]);
-    area = -area;
-  }
-  // Ray centres at (i + 0.5, j + 0.5) in voxel units.
-  const int64_t umin = std::min({q[0].u, q[1].u, q[2].u}), umax = std::max({q[0].u, q[1].u, q[2].u});
-  const int64_t vmin = std::min({q[0].v, q[1].v, q[2].v}), vmax = std::max({q[0].v, q[1].v, q[2].v});
-  const int64_t half = int64_t(1) << (kFracBits - 1), one = int64_t(1) << kFracBits;
-  auto first_center = [&](int64_t lo) {  // smallest i with i*one + half >= lo
-    int64_t i = (lo - half + one - 1) >> kFracBits;
-    return std::max<int64_t>(i, 0);
+// Rasterizes a counter-clockwise triangle (q, d: fixed-point projection and depth; `area` its
+// doubled signed area, > 0) onto the rays of an n x n grid; calls emit(ray_index, depth).
+// Each row scans only the span its three edges leave open (computed in double, widened by a ray
+// each side; the exact integer test decides every ray), so a long sliver across the grid costs
+// its hits and rows, not its bounding box.
+template <typename Int, typename Emit>
+void RasterizeFixed(const Fixed2<Int> q[3], const double d[3], Int area, int n, Emit&& emit) {
+  const Int half = Int(1) << (kFracBits - 1), one = Int(1) << kFracBits;
+  Int umin = std::min({q[0].u, q[1].u, q[2].u}), umax = std::max({q[0].u, q[1].u, q[2].u});
+  Int vmin = std::min({q[0].v, q[1].v, q[2].v}), vmax = std::max({q[0].v, q[1].v, q[2].v});
+  // Ray centres at (i + 0.5, j + 0.5) in voxel units: the first and last centre in [lo, hi],
+  // clamped to the grid (the bounds are clamped first so the shifts stay in range).
+  const Int lim = Int(n + 2) * one;
+  auto clamp = [&](Int x) {  // int64 coordinates are below 2^30: their shifts fit as they are
+    if constexpr (sizeof(Int) > sizeof(int64_t)) return std::max<Int>(-lim, std::min<Int>(x, lim));
+    else return x;
   };
-  auto last_center = [&](int64_t hi) {  // largest i with i*one + half <= hi
-    int64_t i = (hi - half) >> kFracBits;
-    return std::min<int64_t>(i, n - 1);
-  };
+  auto first_center = [&](Int lo) { return std::max<int64_t>(int64_t((clamp(lo) - half + one - 1) >> kFracBits), 0); };
+  auto last_center = [&](Int hi) { return std::min<int64_t>(int64_t((clamp(hi) - half) >> kFracBits), n - 1); };
   const int64_t i0 = first_center(umin), i1 = last_center(umax);
   const int64_t j0 = first_center(vmin), j1 = last_center(vmax);
   if (i0 > i1 || j0 > j1) return;
+  const Fixed2<Int>* from[3] = {&q[1], &q[2], &q[0]};
+  const Fixed2<Int>* to[3] = {&q[2], &q[0], &q[1]};
   const bool own0 = OwnsEdge(q[1], q[2]), own1 = OwnsEdge(q[2], q[0]), own2 = OwnsEdge(q[0], q[1]);
   const double inv_area = 1.0 / double(area);
   for (int64_t j = j0; j <= j1; ++j) {
-    const int64_t pv = j * one + half;
-    for (int64_t i = i0; i <= i1; ++i) {
-      const int64_t pu = i * one + half;
-      const int64_t w0 = Edge(q[1], q[2], pu, pv), w1 = Edge(q[2], q[0], pu, pv), w2 = Edge(q[0], q[1], pu, pv);
+    const Int pv = Int(j) * one + half;
+    // Edge k is w_k(pu) = (b.u - a.u)(pv - a.v) - (b.v - a.v)(pu - a.u) >= 0.
+    double lo = double(i0), hi = double(i1);
+    for (int k = 0; k < 3 && lo <= hi && i1 - i0 >= kSpanWidth; ++k) {
+      const Fixed2<Int>& a = *from[k];
+      const Fixed2<Int>& b = *to[k];
+      const Int dv = b.v - a.v;
+      const Int c = (b.u - a.u) * (pv - a.v);  // w_k = c - dv (pu - a.u)
+      if (dv == 0) {
+        if (c < 0) hi = lo - 1;  // the row lies outside this edge
+        continue;
+      }
+      // pu - a.u <= c / dv (dv > 0) or >= c / dv (dv < 0), in ray indices: pu = i one + half.
+      const double x = (double(c) / double(dv) + double(a.u) - double(half)) / double(one);
+      if (dv > 0) hi = std::min(hi, std::floor(x) + 1);
+      else lo = std::max(lo, std::ceil(x) - 1);
+    }
+    if (lo > hi) continue;
+    const int64_t ilo = int64_t(lo), ihi = int64_t(hi);  // within [i0, i1]
+    for (int64_t i = ilo; i <= ihi; ++i) {
+      const Int pu = Int(i) * one + half;
+      const Int w0 = Edge(q[1], q[2], pu, pv), w1 = Edge(q[2], q[0], pu, pv), w2 = Edge(q[0], q[1], pu, pv);
       if (w0 < 0 || w1 < 0 || w2 < 0) continue;
       if ((w0 == 0 && !own0) || (w1 == 0 && !own1) || (w2 == 0 && !own2)) continue;
       const double depth = (double(w0) * d[0] + double(w1) * d[1] + double(w2) * d[2]) * inv_area;
       emit(size_t(j) * n + size_t(i), float(depth));
     }
   }
+}
+
+// Whether every coordinate of `p` snaps inside int64's exact range (kInt64Safe).
+inline bool FitsInt64(const Vec3d p[3]) {
+  constexpr double kLimit = double(kInt64Safe) / kFixed - 1;
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 3; ++k)
+      if (!(std::abs(p[i][k]) < kLimit)) return false;
+  return true;
+}
+
+// Rasterizes triangle `p` (grid coordinates, finite, |p| < 1e9; within FitsInt64 for int64_t)
+// onto the rays of `axis`.
+template <typename Int, typename Emit>
+void RasterizeTriangleAs(const Vec3d p[3], int axis, int n, Emit&& emit) {
+  const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+  Fixed2<Int> q[3];
+  double d[3];
+  for (int i = 0; i < 3; ++i) {
+    q[i] = {Int(std::llround(p[i][au] * kFixed)), Int(std::llround(p[i][av] * kFixed))};
+    d[i] = p[i][axis];
+  }
+  Int area = Edge(q[0], q[1], q[2].u, q[2].v);
+  if (area == 0) return;  // edge-on to this axis
+  if (area < 0) {
+    std::swap(q[1], q[2]);
+    std::swap(d[1], d[2]);
+    area = -area;
+  }
+  RasterizeFixed(q, d, area, n, emit);
+}
+
+// `fits`: the caller knows every triangle FitsInt64 (checked once per mesh).
+template <typename Emit>
+void RasterizeTriangle(const Vec3d p[3], int axis, int n, bool fits, Emit&& emit) {
+  if (fits || FitsInt64(p)) RasterizeTriangleAs<int64_t>(p, axis, n, emit);
+  else RasterizeTriangleAs<__int128>(p, axis, n, emit);
 }
 
 }  // namespace
@@ -102,6 +160,7 @@ StatusOr<VoxelizeResult> VoxelizeWithout(const TriangleMesh& mesh, const VoxelGr
   tri.reserve(mesh.indices.size());
   const double inv = 1.0 / grid.voxel_size;
   size_t next_skip = 0;
+  bool fits = true;  // every triangle FitsInt64 (an original always does: it spans the grid)
   for (size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
     const uint32_t a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
     if (a >= nv || b >= nv || c >= nv) return OutOfRange("triangle " + std::to_string(t / 3) + " references a missing vertex");
@@ -120,6 +179,7 @@ StatusOr<VoxelizeResult> VoxelizeWithout(const TriangleMesh& mesh, const VoxelGr
       }
     }
     if (!finite) continue;
+    fits &= FitsInt64(g);
     tri.insert(tri.end(), g, g + 3);
   }
   const size_t nt = tri.size() / 3;
@@ -129,29 +189,50 @@ StatusOr<VoxelizeResult> VoxelizeWithout(const TriangleMesh& mesh, const VoxelGr
   result.solid = BitVolume(n);
   result.hits.n = n;
   const size_t rays = size_t(n) * n;
+  // Hits per axis (4 bytes each, kept for all three axes with keep_hits).
+  const uint64_t budget = std::min<uint64_t>(
+      UINT32_MAX, std::max<uint64_t>(uint64_t(1) << 20, uint64_t(std::max(0.0, options.max_mean_crossings) * double(rays))));
   for (int axis = 0; axis < 3; ++axis) {
     if (!(options.axes & (1u << axis))) continue;
     if (cancelled()) return Cancelled("voxelization cancelled");
-    // Pass 1: count hits per ray; pass 2: fill a CSR array; then sort each ray.
+    // Pass 1: count hits per ray (stopping once past the budget); pass 2: fill a CSR array;
+    // then sort each ray.
     std::vector<std::atomic<uint32_t>> count(rays);
+    std::atomic<uint64_t> counted{0};
     ParallelFor(nt, threads, [&](size_t b, size_t e, unsigned) {
-      for (size_t t = b; t < e; ++t)
-        RasterizeTriangle(&tri[t * 3], axis, n, [&](size_t ray, float) { count[ray].fetch_add(1, std::memory_order_relaxed); });
+      uint64_t local = 0;
+      for (size_t t = b; t < e; ++t) {
+        RasterizeTriangle(&tri[t * 3], axis, n, fits, [&](size_t ray, float) {
+          count[ray].fetch_add(1, std::memory_order_relaxed);
+          ++local;
+        });
+        if ((t & 63) == 63 || t + 1 == e) {
+          if (counted.fetch_add(local, std::memory_order_relaxed) + local > budget) return;
+          local = 0;
+        }
+      }
     });
+    if (counted.load() > budget) {
+      const char* name = "xyz" + axis;
+      return ResourceExhausted(std::string("the surface crosses the voxel rays along ") + name[0] + " more than " +
+                               std::to_string(budget) + " times (grid " + std::to_string(n) + ": over " +
+                               std::to_string(int(std::lround(double(budget) / double(rays)))) +
+                               " crossings per ray on average, where closed real assets cross 1-5 times): a tangle of overlapping "
+                               "triangles (a triangle soup) has no inside to voxelize");
+    }
     AxisHits h;
     h.offsets.resize(rays + 1);
     uint64_t total = 0;
     for (size_t r = 0; r < rays; ++r) {
       h.offsets[r] = uint32_t(total);
       total += count[r].load(std::memory_order_relaxed);
-      if (total > UINT32_MAX) return ResourceExhausted("too many surface hits for one axis");
     }
     h.offsets[rays] = uint32_t(total);
     h.depth.resize(total);
     for (size_t r = 0; r < rays; ++r) count[r].store(h.offsets[r], std::memory_order_relaxed);
     ParallelFor(nt, threads, [&](size_t b, size_t e, unsigned) {
       for (size_t t = b; t < e; ++t)
-        RasterizeTriangle(&tri[t * 3], axis, n, [&](size_t ray, float depth) {
+        RasterizeTriangle(&tri[t * 3], axis, n, fits, [&](size_t ray, float depth) {
           h.depth[count[ray].fetch_add(1, std::memory_order_relaxed)] = depth;
         });
     });

@@ -59,6 +59,11 @@ struct VoxelizeOptions {
   // that knows its mesh has none (a simplifier's output) turns this off.
   bool skip_repeats = true;
   ReversedCopies reversed_copies = ReversedCopies::kKeep;
+  // Surface crossings per ray, averaged over an axis's n^2 rays, past which voxelization stops
+  // with kResourceExhausted before storing any hit (the budget is at least 2^20 hits an axis).
+  // Closed real assets cross 1-5 times (the assimp and OGRE models at 256^3: at most 4.1); a
+  // soup of 2 M random triangles crosses thousands of times and would need tens of GB.
+  double max_mean_crossings = 256;
 };
 
 struct VoxelizeResult {
