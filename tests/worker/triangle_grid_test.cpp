@@ -152,5 +152,25 @@ TEST(TriangleGrid, AlongFindsTheNearestCrossingBothWaysLikeBruteForce) {
   EXPECT_GT(behind, 200);
 }
 
+// Points far outside the grid (a candidate's stray vertex can sit anywhere float reaches) find
+// what brute force finds; their cell index is clamped before it is an int (UBSan caught the
+// conversion of 1e30 / cell size).
+TEST(TriangleGrid, PointsFarOutsideTheGridFindTheNearestLikeBruteForce) {
+  const TriangleMesh m = TorusAndSphere();
+  const TriangleGrid grid(m);
+  for (double far : {1e6, 1e15, 1e30, 3e38}) {
+    for (const P3& p : {P3{far, 0.5, 0.25}, P3{-far, -far, far}, P3{0.1, -far, 0.2}}) {
+      const TriangleGrid::Hit hit = grid.Nearest(p);
+      ASSERT_NE(hit.triangle, UINT32_MAX) << far;
+      EXPECT_NEAR(hit.distance2, BruteNearest(m, p, nullptr, std::numeric_limits<double>::infinity()).distance2,
+                  1e-12 * hit.distance2)
+          << far;
+      const double len = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+      const P3 towards{-p[0] / len, -p[1] / len, -p[2] / len};
+      EXPECT_EQ(grid.Along(p, towards, 10.0).triangle, UINT32_MAX) << far;  // out of reach
+    }
+  }
+}
+
 }  // namespace
 }  // namespace lodsmith

@@ -231,6 +231,11 @@ TriangleGrid::Hit TriangleGrid::Along(const P3& p, const P3& dir, double reach) 
   return best;
 }
 
-int TriangleGrid::Cell(double v, int c) const { return std::clamp(int((v - lo_[c]) / cell_), 0, n_[c] - 1); }
+int TriangleGrid::Cell(double v, int c) const {
+  // Clamped before the conversion: a point far outside the grid (a candidate's stray vertex, up
+  // to float's 3e38) does not fit an int.
+  const double x = (v - lo_[c]) / cell_;
+  return x > 0 ? int(std::min(x, double(n_[c] - 1))) : 0;
+}
 
 }  // namespace lodsmith

@@ -68,8 +68,11 @@ Image Render(const Scene& scene, const Camera& cam, int width, int height, bool 
       const float sz[3] = {a[2], b[2], c[2]};
       const float area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0]);
       if (std::fabs(area) < 1e-12f) continue;
-      const int x0 = std::max(0, int(std::floor(std::min({sx[0], sx[1], sx[2]})))), x1 = std::min(out.width - 1, int(std::ceil(std::max({sx[0], sx[1], sx[2]}))));
-      const int y0 = std::max(0, int(std::floor(std::min({sy[0], sy[1], sy[2]})))), y1 = std::min(out.height - 1, int(std::ceil(std::max({sy[0], sy[1], sy[2]}))));
+      // Clamped to the image in float first: a vertex far off screen does not fit an int.
+      auto px_lo = [](float v, int size) { return int(std::clamp(std::floor(v), 0.0f, float(size))); };
+      auto px_hi = [](float v, int size) { return int(std::clamp(std::ceil(v), -1.0f, float(size - 1))); };
+      const int x0 = px_lo(std::min({sx[0], sx[1], sx[2]}), out.width), x1 = px_hi(std::max({sx[0], sx[1], sx[2]}), out.width);
+      const int y0 = px_lo(std::min({sy[0], sy[1], sy[2]}), out.height), y1 = px_hi(std::max({sy[0], sy[1], sy[2]}), out.height);
       for (int y = y0; y <= y1; ++y)
         for (int x = x0; x <= x1; ++x) {
           const float px = x + 0.5f, py = y + 0.5f;
