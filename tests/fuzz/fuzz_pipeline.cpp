@@ -3,8 +3,9 @@
 // coincident vertices, zero-area, repeated and non-manifold triangles, inconsistent winding and
 // open borders all come up; sometimes doubled with every triangle reversed), which then runs
 // through every LOD method (direct, voxel with open/close, meshopt), the material transfer of
-// voxel LODs, the volumetric score and the texture bake. Errors are fine; crashes, sanitizer
-// reports, hangs and blown limits are not.
+// voxel LODs, the volumetric score and the texture bake (of the LOD, or of it with a vertex moved
+// far outside the grid). Errors are fine; crashes, sanitizer reports, hangs and blown limits are
+// not.
 #include <cstdint>
 #include <cstring>
 #include <vector>
@@ -103,13 +104,20 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   mo.simplify.threads = 1;
   auto result = RunMethod(scene, {std::max<size_t>(1, tris / 2), std::max<size_t>(1, tris / 10)}, mo);
   if (!result.ok() || result->lods.empty()) return 0;
-  const Scene lod = LodScene(scene, result->lods[0], result->textured);
+  Scene lod = LodScene(scene, result->lods[0], result->textured);
   if (lod.triangle_count() == 0) return 0;
   if (!result->textured && (flags & (2 | 128))) {
     // A voxel LOD takes the original's material and colours where it lies on them: every
     // triangle kept, in some primitive.
     auto source = SurfaceSource::Build(scene);
     if (source.ok() && LodScene(scene, result->lods[0], false, source->get()).triangle_count() != lod.triangle_count()) __builtin_trap();
+  }
+
+  // Sometimes a stray vertex far outside the original's grid (a broken candidate, as `score` and
+  // `bake` accept from users): 1e4 to 3e38 away, where int64 and int conversions overflow.
+  if (const int stray = (method / 51) % 5; stray > 0 && !lod.primitives.empty() && !lod.primitives[0].positions.empty()) {
+    const float far = stray == 1 ? 1e4f : stray == 2 ? 3e7f : stray == 3 ? 1e20f : 3e38f;
+    lod.primitives[0].positions[0] = {far, -far, 0.5f * far};
   }
 
   ScoreOptions so;
