@@ -213,8 +213,7 @@ StatusOr<VoxelizeResult> VoxelizeWithout(const TriangleMesh& mesh, const VoxelGr
       }
     });
     if (counted.load() > budget) {
-      const char* name = "xyz" + axis;
-      return ResourceExhausted(std::string("the surface crosses the voxel rays along ") + name[0] + " more than " +
+      return ResourceExhausted(std::string("the surface crosses the voxel rays along ") + "xyz"[axis] + " more than " +
                                std::to_string(budget) + " times (grid " + std::to_string(n) + ": over " +
                                std::to_string(int(std::lround(double(budget) / double(rays)))) +
                                " crossings per ray on average, where closed real assets cross 1-5 times): a tangle of overlapping "
