@@ -221,7 +221,9 @@ int RunVoxelize(const std::string& input, const std::string& output, int grid_n,
     scene = std::move(plain);
   }
   PrintImportWarnings(input, *scene);
-  auto remesher = VoxelRemesher::Create(FlattenScene(*scene), grid_n);
+  TriangleMesh flat = FlattenScene(*scene);
+  if (const std::string w = StrayVerticesNote(flat, "--grid"); !w.empty()) PrintWarning(input, w);
+  auto remesher = VoxelRemesher::Create(std::move(flat), grid_n);
   if (!remesher.ok()) return Fail(remesher.status().WithContext(input));
   uint64_t filled = 0;
   auto mc = remesher->Remesh(open_d, close_d, &filled);
@@ -269,6 +271,7 @@ int RunScore(const std::string& original, const std::string& candidate, int grid
   if (const std::string w = ScoreReferenceWarning(ref->filled, ref->rays_hit, ref->rays_discarded); !w.empty())
     PrintWarning(original, w + (surface_samples ? "" : " (--surface measures the surface distance)"));
   if (ref->reversed_copies) PrintWarning(original, ReversedCopiesNote(ref->reversed_copies));
+  if (const std::string w = StrayVerticesNote(*a, "--grid"); !w.empty()) PrintWarning(original, w);
   auto r = ScoreAgainst(*ref, *b, options);
   if (!r.ok()) return Fail(r.status().WithContext(original));
   std::optional<SurfaceDistance> d;

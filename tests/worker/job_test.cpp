@@ -215,6 +215,30 @@ TEST(SweepJob, ACandidateKeepingNothingOfTheSolidIsNotSelectedAndOverBudgetLodsA
   std::filesystem::remove_all(dir);
 }
 
+// A stray vertex (a triangle pulled 10^4 box sizes away, as broken exports leave them): the job
+// says which and what it does to the grids, on remote workers' merge too.
+TEST(SweepJob, AStrayVertexIsNamedInTheWarnings) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("lodsmith-job-stray-" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const std::filesystem::path asset = dir / "stray.obj";
+  {
+    const TriangleMesh sphere = test::Sphere({0, 0, 0}, 1, 12, 24);
+    std::ofstream f(asset);
+    for (const Vec3& p : sphere.positions) f << "v " << p[0] << " " << p[1] << " " << p[2] << "\n";
+    f << "v 20000 0 0\n";
+    for (size_t t = 0; t < sphere.indices.size(); t += 3)
+      f << "f " << sphere.indices[t] + 1 << " " << sphere.indices[t + 1] + 1 << " " << sphere.indices[t + 2] + 1 << "\n";
+    f << "f 1 2 " << sphere.positions.size() + 1 << "\n";
+  }
+  const JobOutput out = ExpectMergedTasksGiveTheSameArtifacts(asset, Spec());
+  const bool said = std::any_of(out.warnings.begin(), out.warnings.end(), [](const std::string& w) {
+    return w.rfind("1 vertex lies far outside the rest of the mesh (the farthest at (20000, 0, 0)", 0) == 0 &&
+           w.find("remove them") != std::string::npos;
+  });
+  EXPECT_TRUE(said) << ::testing::PrintToString(out.warnings);
+  std::filesystem::remove_all(dir);
+}
+
 // An open original (a heightfield: most scoring rays are dropped) is ranked by surface distance,
 // on remote workers too (they carry the reference's counts back); the user is told, and a
 // fewest-triangles budget is selected at its target.

@@ -1,5 +1,6 @@
 // RepeatedTriangles and FindFaceCopies: exact copies of a face found wherever their indices
-// point, split by winding, nothing else.
+// point, split by winding, nothing else. FindStrayVertices: the few used vertices far from the
+// rest.
 #include "core/triangle_mesh.h"
 
 #include <random>
@@ -104,6 +105,52 @@ TEST(RepeatedTriangles, ManyTrianglesAndShuffledCopies) {
     expected.push_back(uint32_t(nt + i));
   }
   EXPECT_EQ(RepeatedTriangles(m, 2), expected);
+}
+
+TEST(FindStrayVertices, AFewFarVerticesAreFoundAndOrdinaryShapesHaveNone) {
+  // A sphere has none, nor a sphere beside a long thin box (many vertices make the far end), nor
+  // a tetrahedron, nor a sphere with an unused vertex far away.
+  TriangleMesh sphere = test::Sphere({0, 0, 0}, 1, 24, 48);
+  EXPECT_EQ(FindStrayVertices(sphere).count, 0u);
+  TriangleMesh with_box = sphere;
+  const TriangleMesh box = test::BoxMesh({2, -0.1f, -0.1f}, {500, 0.1f, 0.1f});
+  const uint32_t base = uint32_t(with_box.positions.size());
+  with_box.positions.insert(with_box.positions.end(), box.positions.begin(), box.positions.end());
+  for (uint32_t i : box.indices) with_box.indices.push_back(base + i);
+  EXPECT_EQ(FindStrayVertices(with_box).count, 0u) << "the box's far end is 4 vertices, more than a stray triangle";
+  TriangleMesh tetra;
+  tetra.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  tetra.indices = {0, 2, 1, 0, 1, 3, 1, 2, 3, 0, 3, 2};
+  EXPECT_EQ(FindStrayVertices(tetra).count, 0u);
+  TriangleMesh unused = sphere;
+  unused.positions.push_back({1e30f, 0, 0});
+  EXPECT_EQ(FindStrayVertices(unused).count, 0u);
+  // One triangle of the sphere pulled to a vertex 1e6 away, and a second one at -3e38: found,
+  // the farthest named, the spread measured against the sphere's box (diagonal 2 sqrt 3).
+  TriangleMesh stray = sphere;
+  stray.positions.push_back({1e6f, 2, 3});
+  stray.indices.insert(stray.indices.end(), {0, 1, uint32_t(stray.positions.size() - 1)});
+  StrayVertices s = FindStrayVertices(stray);
+  EXPECT_EQ(s.count, 1u);
+  EXPECT_EQ(s.farthest, (Vec3{1e6f, 2, 3}));
+  EXPECT_NEAR(s.spread, 1e6 / (2 * std::sqrt(3.0)), 0.01 * s.spread);
+  stray.positions.push_back({0, -3e38f, 0});
+  stray.indices.insert(stray.indices.end(), {2, 3, uint32_t(stray.positions.size() - 1)});
+  s = FindStrayVertices(stray);
+  EXPECT_EQ(s.count, 2u);
+  EXPECT_EQ(s.farthest, (Vec3{0, -3e38f, 0}));
+  // A whole triangle far away (its three corners) is found too.
+  TriangleMesh far_triangle = sphere;
+  for (float y : {0.f, 1.f, 2.f}) far_triangle.positions.push_back({-5e4f, y, 0});
+  const uint32_t f0 = uint32_t(far_triangle.positions.size() - 3);
+  far_triangle.indices.insert(far_triangle.indices.end(), {f0, f0 + 1, f0 + 2});
+  EXPECT_EQ(FindStrayVertices(far_triangle).count, 3u);
+  // Not far enough: a vertex 50 sphere sizes away spreads the box 50 times, under the default 100.
+  TriangleMesh near = sphere;
+  near.positions.push_back({100, 0, 0});
+  near.indices.insert(near.indices.end(), {0, 1, uint32_t(near.positions.size() - 1)});
+  EXPECT_EQ(FindStrayVertices(near).count, 0u);
+  EXPECT_EQ(FindStrayVertices(near, 10).count, 1u);
 }
 
 }  // namespace

@@ -185,4 +185,47 @@ FaceCopies FindFaceCopies(const Vec3* positions, size_t vertex_count, const uint
   return result;
 }
 
+StrayVertices FindStrayVertices(const TriangleMesh& mesh, double min_spread) {
+  StrayVertices out;
+  std::vector<uint8_t> used(mesh.positions.size(), 0);
+  for (uint32_t i : mesh.indices)
+    if (i < used.size()) used[i] = 1;
+  std::vector<uint32_t> ids;
+  for (uint32_t v = 0; v < used.size(); ++v) {
+    const Vec3& p = mesh.positions[v];
+    if (used[v] && std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2])) ids.push_back(v);
+  }
+  const size_t n = ids.size();
+  if (n < 8) return out;
+  const size_t k = std::max<size_t>(3, n / 1000);  // a whole stray triangle is outside
+  double lo[3], hi[3], all_lo[3], all_hi[3];
+  std::vector<float> c(n);
+  for (int a = 0; a < 3; ++a) {
+    for (size_t i = 0; i < n; ++i) c[i] = mesh.positions[ids[i]][a];
+    const auto [mn, mx] = std::minmax_element(c.begin(), c.end());
+    all_lo[a] = *mn, all_hi[a] = *mx;
+    std::nth_element(c.begin(), c.begin() + k, c.end());
+    lo[a] = c[k];
+    std::nth_element(c.begin(), c.begin() + (n - 1 - k), c.end());
+    hi[a] = c[n - 1 - k];
+  }
+  auto diagonal = [](const double* a, const double* b) {
+    return std::sqrt((b[0] - a[0]) * (b[0] - a[0]) + (b[1] - a[1]) * (b[1] - a[1]) + (b[2] - a[2]) * (b[2] - a[2]));
+  };
+  const double core = diagonal(lo, hi), whole = diagonal(all_lo, all_hi);
+  if (!(core > 0) || !(whole >= min_spread * core)) return out;
+  double farthest = -1;
+  for (uint32_t v : ids) {
+    const Vec3& p = mesh.positions[v];
+    double outside = 0;  // distance outside the core box, per axis the larger side
+    for (int a = 0; a < 3; ++a) outside = std::max({outside, lo[a] - p[a], p[a] - hi[a]});
+    if (outside <= core) continue;
+    ++out.count;
+    if (outside > farthest) farthest = outside, out.farthest = p;
+  }
+  out.spread = whole / core;
+  if (out.count == 0) out = StrayVertices{};
+  return out;
+}
+
 }  // namespace lodsmith

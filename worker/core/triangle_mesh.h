@@ -65,4 +65,18 @@ inline std::vector<uint32_t> RepeatedTriangles(const TriangleMesh& mesh, unsigne
   return FindFaceCopies(mesh, threads).repeats;
 }
 
+// Stray vertices: the few a triangle uses far outside where the rest lie (a vertex left at the
+// origin or at 1e30 by a broken export). The core box holds all but the outermost 0.1% of the
+// used vertices on each side of each axis (at least three: a whole stray triangle); a stray lies
+// more than the core box's diagonal outside it, and they count when they make the whole box
+// `min_spread` times the core box's diagonal or more. Grids over the whole box (scoring, voxel
+// remesh) then give the rest of the mesh few voxels. `farthest` is the stray farthest from the
+// core box.
+struct StrayVertices {
+  size_t count = 0;
+  Vec3 farthest{0, 0, 0};
+  double spread = 0;  // the whole box's diagonal over the core box's
+};
+StrayVertices FindStrayVertices(const TriangleMesh& mesh, double min_spread = 100);
+
 }  // namespace lodsmith

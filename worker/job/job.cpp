@@ -377,6 +377,7 @@ StatusOr<std::unique_ptr<SweepJob>> SweepJob::Create(const fs::path& main_file, 
   im->input_sha256 = Sha256Hex(bytes.data(), bytes.size());
   ASSIGN_OR_RETURN(im->original, ImportScene(main_file, bytes, io));  // the bytes hashed are the bytes imported
   if (options.cancelled && options.cancelled()) return Cancelled("job cancelled");
+  if (std::string w = StrayVerticesNote(FlattenScene(im->original), "--score-grid and --voxel-grid"); !w.empty()) im->original.warnings.push_back(std::move(w));
   ASSIGN_OR_RETURN(im->context, SweepContext::Create(im->original, im->plain));
   const size_t n = im->context->plan().settings.size();
   im->coarse.assign(n, {});
@@ -544,6 +545,7 @@ StatusOr<std::string> SweepJob::RunToBytes(size_t setting, bool ranking, unsigne
   r.set_reference_rays_hit(o.reference.rays_hit);
   r.set_reference_rays_discarded(o.reference.rays_discarded);
   r.set_reference_reversed_copies(o.reference.reversed_copies);
+  r.set_reference_known(o.reference.known);
   for (size_t l = 0; l < o.best.size(); ++l) {
     r.add_best(o.best[l]);
     r.add_fewest(o.fewest[l]);
@@ -570,8 +572,9 @@ StatusOr<std::vector<v1::Candidate>> SweepJob::Merge(const std::string& bytes) {
   o.textured = r.textured();
   if (r.reference_rays_discarded() > r.reference_rays_hit())
     return InvalidArgument("task result: more rays discarded than met the original");
-  // A worker that predates these fields sends none (no ray met the original): unknown, not empty.
-  o.reference = {r.reference_rays_hit() > 0, r.reference_filled(), r.reference_rays_hit(), r.reference_rays_discarded(),
+  // A worker that predates reference_known says so by rays (its reference met some ray); one
+  // that predates every reference field sends none: unknown, not empty.
+  o.reference = {r.reference_known() || r.reference_rays_hit() > 0, r.reference_filled(), r.reference_rays_hit(), r.reference_rays_discarded(),
                  r.reference_reversed_copies()};
   for (const v1::Candidate& c : r.candidates()) {
     if (c.setting() != setting) return InvalidArgument("task result: a candidate of another setting");

@@ -74,6 +74,22 @@ std::string ReversedCopiesNote(uint64_t reversed_copies) {
          "every face, in the original and in each candidate";
 }
 
+std::string StrayVerticesNote(const TriangleMesh& mesh, const std::string& grid_flags) {
+  const StrayVertices s = FindStrayVertices(mesh);
+  if (s.count == 0) return {};
+  char text[256];
+  std::snprintf(text, sizeof text,
+                "%zu %s far outside the rest of the mesh (the farthest at (%g, %g, %g); the whole box is %.3g times "
+                "the size of the one around the other vertices)",
+                s.count, s.count == 1 ? "vertex lies" : "vertices lie", double(s.farthest[0]), double(s.farthest[1]),
+                double(s.farthest[2]), s.spread);
+  // A finer grid helps only while the rest still spans a few voxels of the finest one.
+  const std::string advice = s.spread < 0.25 * kMaxGrid ? "remove them, or raise " + grid_flags : "remove them";
+  return std::string(text) +
+         ": the voxel grids span them, leaving the rest of the mesh few voxels, so it is scored and remeshed "
+         "coarsely (stray vertices from an export? " + advice + ")";
+}
+
 StatusOr<ScoreResult> Score(const TriangleMesh& original, const TriangleMesh& candidate, const ScoreOptions& options) {
   ASSIGN_OR_RETURN(ScoreReference ref, MakeScoreReference(original, options));
   return ScoreAgainst(ref, candidate, options);
