@@ -377,10 +377,10 @@ StatusOr<std::unique_ptr<SweepJob>> SweepJob::Create(const fs::path& main_file, 
   im->input_sha256 = Sha256Hex(bytes.data(), bytes.size());
   ASSIGN_OR_RETURN(im->original, ImportScene(main_file, bytes, io));  // the bytes hashed are the bytes imported
   if (options.cancelled && options.cancelled()) return Cancelled("job cancelled");
-  // Vertices far outside the rest stretch every grid over the mesh: say so with the import's warnings.
-  if (std::string w = StrayVerticesNote(FlattenScene(im->original), "--score-grid and --voxel-grid"); !w.empty())
-    im->original.warnings.push_back(std::move(w));
   ASSIGN_OR_RETURN(im->context, SweepContext::Create(im->original, im->plain));
+  // Vertices far outside the rest stretch every grid over the mesh: say so with the import's warnings.
+  if (std::string w = StrayVerticesNote(im->context->original_mesh(), "--score-grid and --voxel-grid"); !w.empty())
+    im->original.warnings.push_back(std::move(w));
   const size_t n = im->context->plan().settings.size();
   im->coarse.assign(n, {});
   im->ran.assign(n, false);

@@ -311,6 +311,8 @@ static StatusOr<SettingRun> MakeLods(const SweepContext& ctx, const SweepContext
   return run;
 }
 
+const TriangleMesh& SweepContext::original_mesh() const { return impl_->original_mesh; }
+
 int SweepContext::coarse_grid() const { return spec_.adaptive ? impl_->coarse.grid : 0; }
 
 StatusOr<std::vector<double>> SweepContext::RankSetting(size_t si, unsigned threads) const {

@@ -172,6 +172,8 @@ class SweepContext {
   const SweepPlan& plan() const { return plan_; }
   const SweepSpecPlain& spec() const { return spec_; }
   const Scene& original() const { return original_; }
+  // The original flattened into one mesh (FlattenScene), as every grid over it sees it.
+  const TriangleMesh& original_mesh() const;
   // The adaptive first pass's scoring grid (0 when the spec is not adaptive).
   int coarse_grid() const;
 

@@ -68,7 +68,8 @@ std::string ScoreReferenceWarning(uint64_t filled, uint64_t rays_hit, uint64_t r
 std::string ReversedCopiesNote(uint64_t reversed_copies);
 
 // What stray vertices (FindStrayVertices) do to the grids, in words, ending with the advice to
-// raise `grid_flags` (the caller's flags for its grids); empty when there are none.
+// remove them, or to raise `grid_flags` (the caller's flags for its grids) where a finer grid
+// still helps; empty when there are none.
 std::string StrayVerticesNote(const TriangleMesh& mesh, const std::string& grid_flags);
 
 // Convenience: voxelize both in the original's grid and compare.
