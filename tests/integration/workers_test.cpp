@@ -423,19 +423,22 @@ TEST(Workers, TaskLimitsFailTheJobWithTheReasonAndTheWorkerGoesOn) {
     EXPECT_EQ(workers.deaths(), 0);
   }
   {
-    Workers workers(dir / "cpu", redis.url(), server.address(), 1, {}, {"--task-cpu-seconds", "1"});
-    v1::SweepSpec slow;  // several CPU-seconds in one task
+    // The limit sits well apart from both tasks, whatever the machine's speed: the small one takes
+    // about 0.7 CPU-seconds here (1 s was too tight on a loaded CI machine), the slow one 15.
+    Workers workers(dir / "cpu", redis.url(), server.address(), 1, {}, {"--task-cpu-seconds", "3"});
+    v1::SweepSpec slow;
     slow.add_methods(v1::VOXEL);
-    slow.mutable_voxel()->set_grid(400);
-    slow.mutable_voxel()->add_open(4);
-    slow.set_score_grid(400);
-    slow.set_curve_points(40);
+    slow.mutable_voxel()->set_grid(512);
+    slow.mutable_voxel()->add_open(6);
+    slow.set_score_grid(512);
+    slow.set_curve_points(60);
     const v1::JobEvent e = run(slow);
     ASSERT_TRUE(e.has_failed()) << e.DebugString();
-    EXPECT_NE(e.failed().reason().find("CPU-time limit of 1 s"), std::string::npos) << e.failed().reason();
+    EXPECT_NE(e.failed().reason().find("CPU-time limit of 3 s"), std::string::npos) << e.failed().reason();
     v1::SweepSpec other = small;
     other.add_lods()->set_ratio(0.3);
-    EXPECT_TRUE(run(other).has_finished());
+    const v1::JobEvent o = run(other);
+    EXPECT_TRUE(o.has_finished()) << o.DebugString();
     EXPECT_EQ(workers.deaths(), 0);
   }
 }
