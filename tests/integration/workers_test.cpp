@@ -424,8 +424,9 @@ TEST(Workers, TaskLimitsFailTheJobWithTheReasonAndTheWorkerGoesOn) {
   }
   {
     // The limit sits well apart from both tasks, whatever the machine's speed: the small one takes
-    // about 0.7 CPU-seconds here (1 s was too tight on a loaded CI machine), the slow one 15.
-    Workers workers(dir / "cpu", redis.url(), server.address(), 1, {}, {"--task-cpu-seconds", "3"});
+    // about 0.6 CPU-seconds here and over 1 on the CI machine (a limit of 1 s failed it there), the
+    // slow one 15 here.
+    Workers workers(dir / "cpu", redis.url(), server.address(), 1, {}, {"--task-cpu-seconds", "5"});
     v1::SweepSpec slow;
     slow.add_methods(v1::VOXEL);
     slow.mutable_voxel()->set_grid(512);
@@ -434,7 +435,7 @@ TEST(Workers, TaskLimitsFailTheJobWithTheReasonAndTheWorkerGoesOn) {
     slow.set_curve_points(60);
     const v1::JobEvent e = run(slow);
     ASSERT_TRUE(e.has_failed()) << e.DebugString();
-    EXPECT_NE(e.failed().reason().find("CPU-time limit of 3 s"), std::string::npos) << e.failed().reason();
+    EXPECT_NE(e.failed().reason().find("CPU-time limit of 5 s"), std::string::npos) << e.failed().reason();
     v1::SweepSpec other = small;
     other.add_lods()->set_ratio(0.3);
     const v1::JobEvent o = run(other);
