@@ -445,6 +445,43 @@ TEST(Simplify, RepeatedTrianglesAreDroppedAndTheRestSimplifiesAsIfListedOnce) {
   }
 }
 
+// A lone triangle listed twice has no edge of three or more triangles (each of its edges is in
+// its two copies), so the search for repeats used to miss it and both copies stayed in every LOD.
+// Its copies share all three corners, which marks it now: the run is the run with it listed once.
+// A lone double-sided triangle (the same corners reversed) is split into its two sides the same
+// way, each an open sheet of one triangle.
+TEST(Simplify, ALoneTriangleListedTwiceOrDoubleSidedIsFound) {
+  Primitive once = PrimitiveFromMesh(test::Sphere({0, 0, 0}, 1, 12, 24), "sphere");
+  const uint32_t base = uint32_t(once.positions.size());
+  for (const Vec3& q : {Vec3{3, 0, 0}, Vec3{4, 0, 0}, Vec3{3, 1, 0}}) once.positions.push_back(q);
+  for (uint32_t c : {0u, 1u, 2u}) once.indices.push_back(base + c);
+  const size_t nt = once.triangle_count();
+  Primitive twice = once, twin = once;
+  for (uint32_t c : {1u, 2u, 0u}) twice.indices.push_back(base + c);
+  for (uint32_t c : {0u, 2u, 1u}) twin.indices.push_back(base + c);
+  SimplifyStats base_stats, stats, twin_stats;
+  auto lods = Simplify({once}, {nt / 2, nt / 10}, {}, &base_stats);
+  auto run = Simplify({twice}, {nt / 2, nt / 10}, {}, &stats);
+  ASSERT_TRUE(lods.ok() && run.ok()) << lods.status().message() << run.status().message();
+  EXPECT_EQ(stats.repeated_triangles, 1u);
+  EXPECT_EQ(stats.collapses, base_stats.collapses);
+  for (size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ((*run)[i].primitives[0].indices, (*lods)[i].primitives[0].indices) << i;
+    EXPECT_EQ((*run)[i].primitives[0].positions, (*lods)[i].primitives[0].positions) << i;
+  }
+  auto sides = Simplify({twin}, {nt / 10}, {}, &twin_stats);
+  ASSERT_TRUE(sides.ok());
+  EXPECT_EQ(twin_stats.back_triangles, 1u);
+  EXPECT_EQ(twin_stats.repeated_triangles, 0u);
+  // Both sides stay whole, each facing its own way, as the sphere goes down to a tenth.
+  const Primitive& o = (*sides)[0].primitives[0];
+  int front = 0, back = 0;
+  for (size_t t = 0; t < o.indices.size(); t += 3)
+    if (o.positions[o.indices[t]][0] >= 3) ++(TriNormal(o, t)[2] > 0 ? front : back);
+  EXPECT_EQ(front, 1);
+  EXPECT_EQ(back, 1);
+}
+
 // Both sides of a double-sided card simplify (before, its four-triangle edges locked every
 // vertex and the card stayed as it was), each as an open sheet: the flat one down to two
 // triangles a side with zero error, every triangle facing its own side with its own normals, the

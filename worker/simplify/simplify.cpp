@@ -309,13 +309,13 @@ class Simplifier {
   // topology is built again).
   bool SplitBackSheets();
   bool DropRepeatedTriangles();
-  // fn(t1, t2) for every two triangles at a vertex Classify found on an edge of three or more
-  // triangles (where repeats and double-sided twins are; hubs aside, kMaxValence bounds the
-  // search), once per such vertex they share.
+  // fn(t1, t2) for every two triangles at a vertex Classify marked in stacked_ (where repeats and
+  // double-sided twins are; hubs aside, kMaxValence bounds the search), once per such vertex
+  // they share.
   template <typename Fn>
-  void ForTrianglePairsAtNonmanifoldVertices(Fn fn) const {
+  void ForTrianglePairsAtStackedVertices(Fn fn) const {
     for (size_t u = 0; u < pos_.size(); ++u) {
-      if (!nonmanifold_[u]) continue;
+      if (!stacked_[u]) continue;
       const uint32_t* list = List(uint32_t(u));
       for (uint32_t i = 0; i < vcount_[u]; ++i)
         for (uint32_t j = i + 1; j < vcount_[u]; ++j) fn(list[i], list[j]);
@@ -493,8 +493,9 @@ class Simplifier {
   std::vector<V3> pos_;
   std::vector<Vec3> pos_orig_;  // bit-exact output for vertices that never moved
   std::vector<uint8_t> moved_, alive_, kind_;
-  // Build's scratch: Classify found an edge of three or more triangles at the vertex.
-  std::vector<uint8_t> nonmanifold_;
+  // Build's scratch: Classify found an edge at the vertex in three or more triangles, or in two
+  // with the same three corners (a lone triangle listed twice, or double-sided).
+  std::vector<uint8_t> stacked_;
   // Until the first queue is seeded: the vertex's fan passed ClosedFanOfOneGroup (KeyPairsOf).
   std::vector<uint8_t> plain_;
   // Rejected pairs wait for a ring change of either end: blocked_[x] is 1 when x's rejected
@@ -893,7 +894,7 @@ Status Simplifier::Build() {
   if (DropRepeatedTriangles()) BuildTopology();
   if (SplitBackSheets()) BuildTopology();
   tri_plane_ = {};
-  nonmanifold_ = {};
+  stacked_ = {};
   const size_t nv_split = pos_.size();
   for (size_t v = 0; v < nv_split; ++v) {
     if (vcount_[v] == 0) alive_[v] = 0;  // unreferenced
@@ -941,7 +942,7 @@ void Simplifier::BuildTopology() {
   kind_.assign(nv, kLocked);
   quadric_.assign(nv, Quadric{});
   changed_.assign(nv, 0);
-  nonmanifold_.assign(nv, 0);
+  stacked_.assign(nv, 0);
   ParallelFor(nv, opt_.threads, [&](size_t b, size_t e, unsigned) {
     for (size_t v = b; v < e; ++v) Classify(uint32_t(v));
   });
@@ -953,13 +954,13 @@ void Simplifier::BuildTopology() {
 // first in the same material is dropped (the triangles RepeatedTriangles finds by position and
 // material, as the vertices are welded positions); one in another material may be a layer drawn
 // over the first and stays. Repeats are looked for where SplitBackSheets looks for twins: at the
-// vertices Classify found on an edge of three or more triangles, which every repeat of a
-// triangle with a neighbour has (an isolated triangle listed twice stays, and locks).
+// vertices Classify marks as stacked, which every repeat has (one of a triangle with a neighbour
+// puts an edge in three or more triangles; a lone triangle's two copies share all three corners).
 bool Simplifier::DropRepeatedTriangles() {
   const size_t nt = tri_.size() / 3;
   auto material = [&](uint32_t t) { return in_[wedge_prim_[tri_[3 * size_t(t)]]].material; };
   std::vector<uint8_t> repeat;
-  ForTrianglePairsAtNonmanifoldVertices([&](uint32_t t1, uint32_t t2) {
+  ForTrianglePairsAtStackedVertices([&](uint32_t t1, uint32_t t2) {
     if (material(t1) != material(t2) || !SameCorners(t1, t2, false)) return;
     if (repeat.empty()) repeat.assign(nt, 0);
     repeat[std::max(t1, t2)] = 1;
@@ -989,14 +990,15 @@ bool Simplifier::DropRepeatedTriangles() {
 // and it would not simplify at all. The back triangles get vertices of their own instead (a copy
 // of each vertex they touch, numbered right after it, and of each wedge they use): front and back
 // become two open sheets that simplify side by side, their outlines kept as every border is (on
-// original vertices). Twins are looked for at the vertices Classify found on an edge of three or
-// more triangles (hubs aside: kMaxValence bounds this search too): every twin pair of a card with
-// more than one triangle has a corner on an inner edge. Of each pair the later triangle is the
-// back one; a triangle is in one pair at most.
+// original vertices). Twins are looked for at the vertices Classify marks as stacked (hubs aside:
+// kMaxValence bounds this search too): every twin pair of a card with more than one triangle has
+// a corner on an inner edge, which is in four triangles, and a lone triangle's two sides share
+// all three corners. Of each pair the later triangle is the back one; a triangle is in one pair
+// at most.
 bool Simplifier::SplitBackSheets() {
   const size_t nv = pos_.size(), nt = tri_.size() / 3;
   std::vector<std::pair<uint32_t, uint32_t>> pairs;
-  ForTrianglePairsAtNonmanifoldVertices([&](uint32_t t1, uint32_t t2) {
+  ForTrianglePairsAtStackedVertices([&](uint32_t t1, uint32_t t2) {
     if (SameCorners(t1, t2, true)) pairs.emplace_back(std::min(t1, t2), std::max(t1, t2));
   });
   if (pairs.empty()) return false;
@@ -1152,15 +1154,20 @@ void Simplifier::Classify(uint32_t u) {
   // useam: seam edges across which u's own wedge changes; seam: all seam edges at u (also
   // those where only the far end changes, as where a seam or crease ends at u).
   int border = 0, useam = 0, seam = 0, components = 0;
-  bool nonmanifold = false;
+  bool nonmanifold = false, stacked = false;
+  auto third = [&](uint32_t t, uint32_t v) {  // t's corner other than u and v
+    const uint32_t* c = &tri_v_[3 * size_t(t)];
+    return c[0] != u && c[0] != v ? c[0] : c[1] != u && c[1] != v ? c[1] : c[2];
+  };
   for (const Nb& n : nbs) {
     if (n.count == 1) ++border;
     if (n.count > 2) nonmanifold = true;
+    if (n.count == 2 && third(local[n.t0], n.v) == third(local[n.t1], n.v)) stacked = true;
     if (n.count == 2 && n.wu0 != n.wu1) ++useam;
     if (n.count == 2 && (n.wu0 != n.wu1 || n.wv0 != n.wv1)) ++seam;
   }
   for (size_t i = 0; i < local.size(); ++i) components += find(uint32_t(i)) == i;
-  nonmanifold_[u] = nonmanifold;
+  stacked_[u] = nonmanifold || stacked;
   Kind k = kLocked;
   if (!nonmanifold && components == 1) {
     // One wedge group and no border: free, also where seam edges end at u (the far end splits,
