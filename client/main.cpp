@@ -667,6 +667,9 @@ int main(int argc, char** argv) {
   submit->add_flag("--detach", submit_opts.detach, "Print the job id and return once it is submitted (Ctrl-C otherwise cancels the job)");
   submit->add_flag("--recompute", submit_opts.recompute, "Run even when a finished job has the same asset and spec");
   submit->add_option("--request-id", submit_opts.request_id, "Idempotency key: submitting the same id again returns the same job");
+  submit->add_option("--retry-busy", submit_opts.retry_busy,
+                     "Seconds to keep asking a busy server (its queue full, or this client at its job limit) to take the job, backing off (default 0: exit 4 at once)")
+      ->check(CLI::NonNegativeNumber);
   std::string job_id;
   uint64_t after_sequence = 0;
   auto* watch = app.add_subcommand("watch", "Follow a job's events until it ends (Ctrl-C stops watching, the job goes on)");

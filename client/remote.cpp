@@ -6,8 +6,10 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -26,7 +28,9 @@ namespace lodsmith {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr int kExitFailed = 1, kExitUsage = 2, kExitUnavailable = 3, kExitInterrupted = 130;
+constexpr int kExitFailed = 1, kExitUsage = 2, kExitUnavailable = 3, kExitBusy = 4, kExitInterrupted = 130;
+// SubmitJob's trailing metadata on a refusal for the moment (service.proto).
+constexpr char kRetryAfterMetadata[] = "lodsmith-retry-after-ms";
 
 std::atomic<bool> g_interrupted{false};
 void OnSigint(int) { g_interrupted = true; }
@@ -71,7 +75,7 @@ int Report(const std::string& what, const grpc::Status& st) {
   std::fprintf(stderr, "lodsmith %s: %s (%s)\n", what.c_str(), st.error_message().c_str(),
                st.error_code() == grpc::StatusCode::UNAVAILABLE ? "server unavailable" :
                st.error_code() == grpc::StatusCode::UNAUTHENTICATED ? "unauthenticated: give --token or LODSMITH_TOKEN" :
-               st.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED ? "server busy or over a limit" : "refused");
+               st.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED ? "over a limit of this server" : "refused");
   return st.error_code() == grpc::StatusCode::UNAVAILABLE ? kExitUnavailable : kExitFailed;
 }
 
@@ -304,14 +308,38 @@ int RunSubmit(const SweepFlags& sweep, const ExportOptions& export_flags, const 
   req.set_request_id(submit.request_id.empty() ? RandomId() : submit.request_id);
   req.set_recompute(submit.recompute);
   v1::SubmitJobResponse resp;
-  for (int attempt = 0;; ++attempt) {  // idempotent by request id: safe to retry
+  // Idempotent by request id: safe to retry. A server that is not up yet is asked 4 times; one
+  // that says it is busy (its queue is full, or this client has its most jobs running) is asked
+  // again for up to --retry-busy seconds, from its hint on, backing off 1.5x (at most 30 s).
+  const auto first_try = std::chrono::steady_clock::now();
+  std::mt19937 jitter{std::random_device{}()};
+  for (int attempt = 0, busy_attempt = 0;;) {
     grpc::ClientContext ctx;
     client->Prepare(&ctx);
     ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
     grpc::Status st = client->stub->SubmitJob(&ctx, req, &resp);
     if (st.ok()) break;
-    if (st.error_code() != grpc::StatusCode::UNAVAILABLE || attempt >= 3) return Report("submit", st);
-    std::this_thread::sleep_for(std::chrono::milliseconds(500 << attempt));
+    if (st.error_code() == grpc::StatusCode::UNAVAILABLE && attempt < 3) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(500 << attempt++));
+      continue;
+    }
+    const auto& trailer = ctx.GetServerTrailingMetadata();
+    const auto hint = trailer.find(kRetryAfterMetadata);
+    if (st.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED || hint == trailer.end()) return Report("submit", st);
+    double delay_ms = 1000;
+    try {
+      delay_ms = std::clamp(std::stod(std::string(hint->second.data(), hint->second.size())), 100.0, 30000.0);
+    } catch (const std::exception&) {
+    }
+    delay_ms = std::min(30000.0, delay_ms * std::pow(1.5, busy_attempt++)) * std::uniform_real_distribution<double>(0.8, 1.2)(jitter);
+    const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - first_try).count();
+    if (waited + delay_ms / 1000 > submit.retry_busy) {
+      std::fprintf(stderr, "lodsmith submit: %s (server busy: the job was not accepted%s)\n", st.error_message().c_str(),
+                   submit.retry_busy > 0 ? ", and --retry-busy has run out" : "; retry later, or give --retry-busy SECONDS to wait for room");
+      return kExitBusy;
+    }
+    std::fprintf(stderr, "lodsmith submit: %s; server busy, retrying in %.1f s\n", st.error_message().c_str(), delay_ms / 1000);
+    std::this_thread::sleep_for(std::chrono::milliseconds(int64_t(delay_ms)));
   }
   std::fprintf(stderr, "job %s%s\n", resp.job_id().c_str(), resp.existing() ? " (existing: same request or same asset and spec)" : "");
   if (submit.detach) {

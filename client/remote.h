@@ -19,6 +19,7 @@ struct SubmitFlags {
   bool detach = false;      // print the job id and return once submitted
   bool recompute = false;   // run even when a finished job has the same asset and spec
   std::string request_id;   // default: a fresh random id (reused on retries)
+  double retry_busy = 0;    // seconds to keep asking a busy server (queue full, job limit) to take the job
 };
 
 int RunSubmit(const SweepFlags& sweep, const ExportOptions& export_flags, const RemoteFlags& remote, const SubmitFlags& submit);

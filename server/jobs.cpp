@@ -141,10 +141,15 @@ Status JobManager::CheckLimits(const v1::SweepSpec& spec) const {
     return ResourceExhausted("spec: texture_size " + std::to_string(spec.texture_size()) + " is over this server's limit of " + std::to_string(l.max_texture_size));
   if (spec.curve_points() > l.max_curve_points)
     return ResourceExhausted("spec: curve_points " + std::to_string(spec.curve_points()) + " is over this server's limit of " + std::to_string(l.max_curve_points));
+  // A sweep larger than the whole work queue never fits, however long its client waits.
+  if (const size_t planned = PlannedTasks(spec); planned > pool_.capacity())
+    return ResourceExhausted("spec: the sweep needs " + std::to_string(planned) + " tasks, more than this server's work queue holds (" +
+                             std::to_string(pool_.capacity()) + " task slots, --queue-capacity): fewer methods or settings");
   return Status();
 }
 
-StatusOr<v1::SubmitJobResponse> JobManager::Submit(const v1::SubmitJobRequest& request, const std::string& client) {
+StatusOr<v1::SubmitJobResponse> JobManager::Submit(const v1::SubmitJobRequest& request, const std::string& client, bool* busy) {
+  if (busy) *busy = false;
   std::lock_guard<std::mutex> admission(submit_mutex_);
   if (draining_) return Cancelled("the server is shutting down");
   v1::SubmitJobResponse response;
@@ -178,13 +183,17 @@ StatusOr<v1::SubmitJobResponse> JobManager::Submit(const v1::SubmitJobRequest& r
     }
   }
   ASSIGN_OR_RETURN(size_t active, store_.CountActive(client));
-  if (active >= options_.limits.max_jobs_per_client)
+  if (active >= options_.limits.max_jobs_per_client) {
+    if (busy) *busy = true;
     return ResourceExhausted("client " + client + " has " + std::to_string(active) + " jobs queued or running (limit " +
                              std::to_string(options_.limits.max_jobs_per_client) + ")");
+  }
   const size_t planned = PlannedTasks(spec);
-  if (!pool_.Reserve(planned))
+  if (!pool_.Reserve(planned)) {
+    if (busy) *busy = true;
     return ResourceExhausted("the work queue is full (" + std::to_string(pool_.reserved()) + " of " +
                              std::to_string(pool_.capacity()) + " task slots taken; this job needs " + std::to_string(planned) + ")");
+  }
   auto run = std::make_shared<Run>();
   run->reserved = planned;
   v1::Job& job = run->job;

@@ -46,9 +46,11 @@ class JobManager {
   // Requeues the jobs a previous process left queued or running.
   Status Recover();
 
-  // Errors: kInvalidArgument (spec, unknown asset), kResourceExhausted (queue full, limits),
-  // kCancelled (shutting down).
-  StatusOr<v1::SubmitJobResponse> Submit(const v1::SubmitJobRequest& request, const std::string& client);
+  // Errors: kInvalidArgument (spec, unknown asset), kResourceExhausted (queue full, the client's
+  // job limit, the spec over this server's limits), kCancelled (shutting down). `busy` (if given)
+  // says whether a refusal is for the moment only (queue full, job limit): the same request can
+  // be accepted once work finishes.
+  StatusOr<v1::SubmitJobResponse> Submit(const v1::SubmitJobRequest& request, const std::string& client, bool* busy = nullptr);
   StatusOr<v1::Job> Cancel(const std::string& id);
   StatusOr<v1::Job> Get(const std::string& id);
   StatusOr<std::vector<v1::Job>> List(size_t limit, v1::JobState state);

@@ -10,6 +10,13 @@
 
 namespace lodsmith::server {
 
+namespace {
+// SubmitJob's trailing metadata on a refusal for the moment (service.proto): ask again after this
+// many milliseconds. Clients back off from there.
+constexpr char kRetryAfterMetadata[] = "lodsmith-retry-after-ms";
+constexpr int kBusyRetryAfterMs = 1000;
+}  // namespace
+
 grpc::Status ToGrpc(const Status& st) {
   using G = grpc::StatusCode;
   G code = G::UNKNOWN;
@@ -320,9 +327,13 @@ grpc::ServerUnaryReactor* Service::SubmitJob(grpc::CallbackServerContext* ctx, c
                                              v1::SubmitJobResponse* response) {
   std::string client;
   if (grpc::Status a = Authorize(ctx, &client); !a.ok()) return Answer(ctx, a);
-  StatusOr<v1::SubmitJobResponse> r = jobs_.Submit(*request, client);
+  bool busy = false;
+  StatusOr<v1::SubmitJobResponse> r = jobs_.Submit(*request, client, &busy);
   if (!r.ok()) {
     metrics_.jobs_rejected++;
+    // A refusal for the moment (queue full, the client's job limit) says when to ask again; one
+    // for the spec itself (over this server's limits) has no such hint and will not change.
+    if (busy) ctx->AddTrailingMetadata(kRetryAfterMetadata, std::to_string(kBusyRetryAfterMs));
     return Answer(ctx, ToGrpc(r.status()));
   }
   metrics_.jobs_submitted++;

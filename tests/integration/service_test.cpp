@@ -723,6 +723,80 @@ TEST(Service, ConfigFileFlagsOverrideItAndBadConfigStopsStartUp) {
                   " > /dev/null 2>&1"), 0);
 }
 
+// A refusal for the moment (the client's job limit, a full queue) carries the server's retry hint
+// (trailing metadata, service.proto), and `submit --retry-busy` waits it out: it keeps asking,
+// and once a slot frees (here: the job holding it is cancelled) its job is taken and runs to the
+// end. Without --retry-busy, submit exits 4 at once; a spec over the server's limits (a grid, more
+// tasks than the whole queue holds) has no hint and is never retried.
+TEST(Service, ABusyServerSaysWhenToAskAgainAndSubmitWaitsForRoom) {
+  const fs::path dir = TempDir("busy");
+  ServerProcess server(dir / "data", {"--max-jobs-per-client", "1", "--queue-capacity", "20"});
+  auto stub = server.Stub();
+  const std::string asset = UploadFile(*stub, kJaiqua);
+  v1::SubmitJobResponse slow;
+  ASSERT_TRUE(Submit(*stub, asset, SlowSpec(), &slow).ok());
+  auto submit = [&](const v1::SweepSpec& spec, std::string* hint) {
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+    v1::SubmitJobRequest req;
+    req.set_asset_sha256(asset);
+    *req.mutable_spec() = spec;
+    v1::SubmitJobResponse resp;
+    const grpc::Status st = stub->SubmitJob(&ctx, req, &resp);
+    const auto& trailer = ctx.GetServerTrailingMetadata();
+    const auto it = trailer.find("lodsmith-retry-after-ms");
+    *hint = it == trailer.end() ? "" : std::string(it->second.data(), it->second.size());
+    return st;
+  };
+  std::string hint;
+  grpc::Status st = submit(SmallSpec(), &hint);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message();
+  EXPECT_NE(st.error_message().find("limit 1"), std::string::npos) << st.error_message();
+  EXPECT_EQ(hint, "1000");
+  v1::SweepSpec over = SmallSpec();
+  over.set_score_grid(1024);
+  st = submit(over, &hint);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message();
+  EXPECT_EQ(hint, "");
+  v1::SweepSpec wide = SmallSpec();  // 2 + 2 + 10 x 2 voxel settings: more than 20 slots
+  wide.add_methods(v1::VOXEL);
+  for (double d = 0; d < 10; ++d) wide.mutable_voxel()->add_open(d);
+  for (double d : {0, 1}) wide.mutable_voxel()->add_close(d);
+  st = submit(wide, &hint);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message();
+  EXPECT_NE(st.error_message().find("more than this server's work queue holds (20 task slots"), std::string::npos) << st.error_message();
+  EXPECT_EQ(hint, "");
+
+  const std::string cli = std::string(LODSMITH_CLI_BIN) + " submit " + kJaiqua.string() + " --server " + server.address() +
+                          " --methods direct --lods 0.5";
+  EXPECT_EQ(Shell(cli + " --score-grid 64 -o " + (dir / "now").string() + " > " + (dir / "now.txt").string() + " 2>&1"), 4) << ReadAll(dir / "now.txt");
+  EXPECT_NE(ReadAll(dir / "now.txt").find("give --retry-busy"), std::string::npos) << ReadAll(dir / "now.txt");
+  EXPECT_EQ(Shell(cli + " --score-grid 1024 --retry-busy 300 -o " + (dir / "over").string() + " > " + (dir / "over.txt").string() + " 2>&1"), 1)
+      << ReadAll(dir / "over.txt");
+  EXPECT_EQ(ReadAll(dir / "over.txt").find("retrying"), std::string::npos) << ReadAll(dir / "over.txt");
+
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const std::string cmd = cli + " --score-grid 64 --retry-busy 300 -o " + (dir / "waited").string() + " > " + (dir / "waited.txt").string() + " 2>&1";
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), (char*)nullptr);
+    ::_exit(127);
+  }
+  for (int i = 0; i < 300 && ReadAll(dir / "waited.txt").find("retrying in") == std::string::npos; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_NE(ReadAll(dir / "waited.txt").find("server busy, retrying in"), std::string::npos) << ReadAll(dir / "waited.txt");
+  {
+    grpc::ClientContext ctx;
+    v1::CancelJobRequest req;
+    req.set_job_id(slow.job_id());
+    v1::Job cancelled;
+    ASSERT_TRUE(stub->CancelJob(&ctx, req, &cancelled).ok());
+  }
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status << ReadAll(dir / "waited.txt");
+  EXPECT_TRUE(fs::exists(dir / "waited" / "lod1.glb")) << ReadAll(dir / "waited.txt");
+}
+
 TEST(Service, CtrlCOnSubmitCancelsTheJob) {
   const fs::path dir = TempDir("ctrlc");
   ServerProcess server(dir / "data");
