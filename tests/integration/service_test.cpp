@@ -734,7 +734,9 @@ TEST(Service, ABusyServerSaysWhenToAskAgainAndSubmitWaitsForRoom) {
   auto stub = server.Stub();
   const std::string asset = UploadFile(*stub, kJaiqua);
   v1::SubmitJobResponse slow;
-  ASSERT_TRUE(Submit(*stub, asset, SlowSpec(), &slow).ok());
+  v1::SweepSpec blocker = SlowSpec();  // far longer than the test (it is cancelled at the end)
+  blocker.set_curve_points(100);
+  ASSERT_TRUE(Submit(*stub, asset, blocker, &slow).ok());
   auto submit = [&](const v1::SweepSpec& spec, std::string* hint) {
     grpc::ClientContext ctx;
     ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
