@@ -198,8 +198,9 @@ inline std::string UploadFile(v1::Lodsmith::Stub& stub, const fs::path& asset, c
   return b.ok() ? UploadBundle(stub, b->SerializeAsString(), token) : "";
 }
 
+// `retry_after`, if given: the refusal's `lodsmith-retry-after-ms` trailing metadata, or "".
 inline grpc::Status Submit(v1::Lodsmith::Stub& stub, const std::string& asset, const v1::SweepSpec& spec, v1::SubmitJobResponse* resp,
-                           const std::string& request_id = "", const std::string& token = "") {
+                           const std::string& request_id = "", const std::string& token = "", std::string* retry_after = nullptr) {
   grpc::ClientContext ctx;
   Auth(&ctx, token);
   ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
@@ -207,7 +208,13 @@ inline grpc::Status Submit(v1::Lodsmith::Stub& stub, const std::string& asset, c
   req.set_asset_sha256(asset);
   *req.mutable_spec() = spec;
   req.set_request_id(request_id);
-  return stub.SubmitJob(&ctx, req, resp);
+  const grpc::Status st = stub.SubmitJob(&ctx, req, resp);
+  if (retry_after) {
+    const auto& trailer = ctx.GetServerTrailingMetadata();
+    const auto it = trailer.find("lodsmith-retry-after-ms");
+    *retry_after = it == trailer.end() ? "" : std::string(it->second.data(), it->second.size());
+  }
+  return st;
 }
 
 inline bool Terminal(const v1::JobEvent& e) { return e.has_finished() || e.has_failed() || e.has_cancelled(); }

@@ -738,17 +738,8 @@ TEST(Service, ABusyServerSaysWhenToAskAgainAndSubmitWaitsForRoom) {
   blocker.set_curve_points(100);
   ASSERT_TRUE(Submit(*stub, asset, blocker, &slow).ok());
   auto submit = [&](const v1::SweepSpec& spec, std::string* hint) {
-    grpc::ClientContext ctx;
-    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
-    v1::SubmitJobRequest req;
-    req.set_asset_sha256(asset);
-    *req.mutable_spec() = spec;
     v1::SubmitJobResponse resp;
-    const grpc::Status st = stub->SubmitJob(&ctx, req, &resp);
-    const auto& trailer = ctx.GetServerTrailingMetadata();
-    const auto it = trailer.find("lodsmith-retry-after-ms");
-    *hint = it == trailer.end() ? "" : std::string(it->second.data(), it->second.size());
-    return st;
+    return Submit(*stub, asset, spec, &resp, "", "", hint);
   };
   std::string hint;
   grpc::Status st = submit(SmallSpec(), &hint);

@@ -223,7 +223,7 @@ StrayVertices FindStrayVertices(const TriangleMesh& mesh, double min_spread) {
     ++out.count;
     if (outside > farthest) farthest = outside, out.farthest = p;
   }
-  out.spread = whole / core;  // at least one stray: the whole box reaches ~28 core diagonals out
+  out.spread = whole / core;
   return out;
 }
 
