@@ -2000,6 +2000,34 @@ TEST(ImportPlyStl, RealFilesAgreeAcrossFormats) {
   EXPECT_EQ(cube->triangle_count(), 12u);
 }
 
+TEST(ImportPlyStl, ABinaryStlWhoseHeaderReadsLikeAsciiIsReadAsBinary) {
+  // Exporters write headers such as "solid part, 2 facets" into binary files; the file's size
+  // (84 + 50 x its count) says binary whatever the header reads.
+  auto binary = [](const std::string& header, const std::vector<std::array<float, 9>>& tris) {
+    Bytes b(84 + 50 * tris.size(), 0);
+    std::memcpy(b.data(), header.data(), std::min<size_t>(header.size(), 80));
+    const uint32_t n = uint32_t(tris.size());
+    std::memcpy(b.data() + 80, &n, 4);
+    for (size_t t = 0; t < tris.size(); ++t) std::memcpy(b.data() + 84 + 50 * t + 12, tris[t].data(), 36);
+    return b;
+  };
+  const std::vector<std::array<float, 9>> tris = {{0, 0, 0, 1, 0, 0, 0, 1, 0}, {1, 0, 0, 1, 1, 0, 0, 1, 0}};
+  for (const std::string header : {"solid part, 2 facets", "solid x\nfacet normal 0 0 1\nouter loop\n", "binary"}) {
+    auto s = ImportBytes(binary(header, tris), "part.stl");
+    ASSERT_TRUE(s.ok()) << header << ": " << s.status().ToString();
+    EXPECT_EQ(s->triangle_count(), 2u) << header;
+    const Box box = s->bounds();
+    EXPECT_EQ(box.max[0], 1.0f);
+    EXPECT_EQ(box.max[1], 1.0f);
+  }
+  // An ASCII file is still ASCII.
+  const std::string ascii =
+      "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid x\n";
+  auto a = ImportBytes(Bytes(ascii.begin(), ascii.end()), "a.stl");
+  ASSERT_TRUE(a.ok()) << a.status().ToString();
+  EXPECT_EQ(a->triangle_count(), 1u);
+}
+
 TEST(ImportPlyStl, LyingCountsAreRefusedBeforeAllocating) {
   // Binary STL claiming 100 M triangles in 134 bytes.
   Bytes stl(134, 0);

@@ -257,7 +257,15 @@ StatusOr<Primitive> ParsePly(const Bytes& bytes, const ImportLimits& limits) {
 StatusOr<Primitive> ParseStl(const Bytes& bytes, const ImportLimits& limits) {
   Primitive p;
   const std::string_view text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
-  const bool ascii = text.rfind("solid", 0) == 0 && text.substr(0, 1024).find("facet") != std::string_view::npos;
+  // A binary file's size is exactly 84 + 50 x its declared count, which no ASCII file matches
+  // (its bytes 80-83 are text, read as a count in the hundreds of millions). Only files that
+  // fail that test are sniffed for the ASCII keywords, so a binary header that happens to read
+  // "solid part, 1234 facets" (exporters do write such headers) stays binary.
+  uint32_t declared = 0;
+  if (bytes.size() >= 84) std::memcpy(&declared, bytes.data() + 80, 4);
+  const bool exact_binary = bytes.size() >= 84 && 84 + uint64_t(declared) * 50 == bytes.size();
+  const bool ascii =
+      !exact_binary && text.rfind("solid", 0) == 0 && text.substr(0, 1024).find("facet") != std::string_view::npos;
   if (!ascii) {
     if (bytes.size() < 84) return InvalidArgument("truncated binary STL (" + std::to_string(bytes.size()) + " bytes)");
     uint32_t n;
