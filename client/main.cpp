@@ -71,7 +71,12 @@ int RunInfo(const std::string& input, bool as_json) {
   j["primitives"] = s.primitives.size();
   j["triangles"] = s.triangle_count();
   j["vertices"] = s.vertex_count();
-  j["bounds"] = {{"min", box.min}, {"max", box.max}};
+  // World coordinates: the positions are relative to the scene's origin (far assets, Scene::origin).
+  std::array<double, 3> lo{}, hi{};
+  for (int k = 0; k < 3; ++k) lo[k] = s.origin[k] + box.min[k], hi[k] = s.origin[k] + box.max[k];
+  j["bounds"] = {{"min", lo}, {"max", hi}};
+  const bool far = s.origin != std::array<double, 3>{0, 0, 0};
+  if (far) j["origin"] = s.origin;
   // The textures a material reads besides its base color.
   auto maps_of = [](const Material& m) {
     return std::array<std::pair<const TextureRef*, const char*>, 4>{
@@ -119,7 +124,11 @@ int RunInfo(const std::string& input, bool as_json) {
   }
   std::printf("%s\n", input.c_str());
   std::printf("  primitives %zu, triangles %zu, vertices %zu\n", s.primitives.size(), s.triangle_count(), s.vertex_count());
-  std::printf("  bounds min (%g, %g, %g) max (%g, %g, %g)\n", box.min[0], box.min[1], box.min[2], box.max[0], box.max[1], box.max[2]);
+  std::printf(far ? "  bounds min (%.12g, %.12g, %.12g) max (%.12g, %.12g, %.12g)\n" : "  bounds min (%g, %g, %g) max (%g, %g, %g)\n", lo[0],
+              lo[1], lo[2], hi[0], hi[1], hi[2]);
+  if (far)
+    std::printf("  origin (%.17g, %.17g, %.17g): far from zero for its size, so positions are kept relative to it\n", s.origin[0],
+                s.origin[1], s.origin[2]);
   for (size_t i = 0; i < s.primitives.size(); ++i) {
     const Primitive& p = s.primitives[i];
     std::printf("  primitive %zu '%s': %zu triangles, %zu vertices%s%s%s%s%s%s%s, material %d\n", i, p.name.c_str(),
@@ -196,12 +205,17 @@ int RunConvert(const std::string& input, const std::string& output, const Export
   return kExitOk;
 }
 
-StatusOr<TriangleMesh> LoadGeometry(const std::string& path) {
+// The file's geometry, relative to `frame` when given (so a candidate shares its original's
+// frame), else to its own origin, which `origin` receives.
+StatusOr<TriangleMesh> LoadGeometry(const std::string& path, std::array<double, 3>* origin,
+                                    const std::array<double, 3>* frame = nullptr) {
   ImportOptions options;
   options.decode_images = false;
   auto scene = ImportScene(path, options);
   if (!scene.ok()) return scene.status();
   PrintImportWarnings(path, *scene);
+  if (frame) MoveToOrigin(*scene, *frame);
+  if (origin) *origin = scene->origin;
   return FlattenScene(*scene);
 }
 
@@ -236,6 +250,7 @@ int RunVoxelize(const std::string& input, const std::string& output, int grid_n,
                             "copy of each face, so the remesh is one-sided");
   const size_t tris = mc->triangle_count();
   Scene remesh = SceneFromMesh(std::move(mc).value());
+  remesh.origin = scene->origin;
   remesh.primitives[0] = WithVertexNormals(remesh.primitives[0]);  // shaded smooth, not flat
   if (HasMaterialsToTransfer(*scene)) {  // the original's materials where the remesh lies on them
     auto source = SurfaceSource::Build(*scene);
@@ -260,9 +275,10 @@ int RunVoxelize(const std::string& input, const std::string& output, int grid_n,
 // for originals the volumetric score cannot rank (open surfaces, cards).
 int RunScore(const std::string& original, const std::string& candidate, int grid_n, size_t surface_samples, bool as_json) {
   const auto start = std::chrono::steady_clock::now();
-  auto a = LoadGeometry(original);
+  std::array<double, 3> frame{};
+  auto a = LoadGeometry(original, &frame);
   if (!a.ok()) return Fail(a.status());
-  auto b = LoadGeometry(candidate);
+  auto b = LoadGeometry(candidate, nullptr, &frame);
   if (!b.ok()) return Fail(b.status());
   ScoreOptions options;
   options.grid = grid_n;
@@ -363,6 +379,7 @@ int RunBake(const std::string& original, const std::string& simplified, const st
   auto dst = ImportScene(simplified, io);
   if (!dst.ok()) return Fail(dst.status());
   PrintImportWarnings(simplified, *dst);
+  MoveToOrigin(*dst, src->origin);  // one frame for both (each far asset has its own origin)
   auto grid = BuildBakeGrids(*src, settings);
   if (!grid.ok()) return Fail(grid.status().WithContext(original));
   BakeStats stats;

@@ -53,7 +53,7 @@ add_library(lodsmith_io
 )
 target_link_libraries(lodsmith_io
   PUBLIC lodsmith_core lodsmith_bundle
-  PRIVATE draco::draco tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json meshoptimizer::meshoptimizer ${CMAKE_DL_LIBS}
+  PRIVATE draco::draco tinyobjloader::tinyobjloader_double nlohmann_json::nlohmann_json meshoptimizer::meshoptimizer ${CMAKE_DL_LIBS}
           lodsmith_flags)
 # OpenImageIO lives in a module that image_io.cpp loads on the first image (oiio_codec.h): linked
 # into the binaries, its ~260 libraries cost every process 0.3-0.4 s of start-up. It is built into

@@ -551,6 +551,62 @@ for f in "$OUT/wuson_vox.glb" "$OUT/simplify/wuson-voxel.glb" "$OUT/bake/voxel.g
   glb_check "$f" 'assert all("NORMAL" in p["attributes"] for m in j["meshes"] for p in m["primitives"]), j["meshes"]' && ok || bad "$f has no normals"
 done
 
+# A scan in survey coordinates (WusonOBJ moved 4,500 km east and 5,600 km north; float positions
+# there are half a metre apart): simplified and swept in place, each LOD as detailed as the
+# original's own near the origin, the offset in the node's translation.
+mkdir -p "$OUT/far"
+python3 -c 'import sys
+with open(sys.argv[2], "w") as out:
+    for line in open(sys.argv[1]):
+        w = line.split()
+        if w and w[0] == "v":
+            line = "v %.6f %.6f %.6f\n" % (float(w[1]) + 4500000.25, float(w[2]) + 5600000.5, float(w[3]) + 120)
+        elif w and w[0] == "mtllib":
+            continue
+        out.write(line)' "$M/OBJ/WusonOBJ.obj" "$OUT/far/wuson.obj"
+"$LODSMITH" info --json "$OUT/far/wuson.obj" | python3 -c 'import json,sys; j=json.load(sys.stdin); o=j["origin"]; b=j["bounds"]
+assert abs(o[0] - 4500000) < 5 and abs(o[1] - 5600000) < 5, o
+assert 4499990 < b["min"][0] < b["max"][0] < 4500010, b' && ok || bad "info does not give the far scan's origin and world bounds"
+"$LODSMITH" simplify "$OUT/far/wuson.obj" -o "$OUT/far/lod.glb" --ratio 0.25 > /dev/null 2>&1 && ok || bad "simplify of the far scan"
+"$LODSMITH" simplify "$OUT/far/wuson.obj" -o "$OUT/far/plain-lod.glb" --ratio 0.25 --no-draco > /dev/null 2>&1 && ok || bad "simplify --no-draco of the far scan"
+sed '/^mtllib/d' "$M/OBJ/WusonOBJ.obj" > "$OUT/far/near.obj"
+"$LODSMITH" simplify "$OUT/far/near.obj" -o "$OUT/far/near-lod.glb" --ratio 0.25 > /dev/null 2>&1 && ok || bad "simplify of the near scan"
+# The far LOD moved back by the offset (node translation + positions, in double), as an OBJ.
+python3 -c 'import json, struct, sys
+d = open(sys.argv[1], "rb").read()
+n = struct.unpack("<I", d[12:16])[0]
+j = json.loads(d[20:20 + n])
+binary = d[20 + n + 8:]
+def read(a, fmt, size):
+    acc = j["accessors"][a]; view = j["bufferViews"][acc["bufferView"]]
+    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    width = {"VEC3": 3, "SCALAR": 1}[acc["type"]]
+    return [struct.unpack_from("<" + fmt * width, binary, start + size * width * i) for i in range(acc["count"])]
+node = [x for x in j["nodes"] if "mesh" in x][0]
+t = node.get("translation", [0, 0, 0])
+offset = (4500000.25, 5600000.5, 120)
+with open(sys.argv[2], "w") as out:
+    base = 1
+    for prim in j["meshes"][node["mesh"]]["primitives"]:
+        pos = read(prim["attributes"]["POSITION"], "f", 4)
+        kind = j["accessors"][prim["indices"]]["componentType"]
+        idx = read(prim["indices"], {5121: "B", 5123: "H", 5125: "I"}[kind], {5121: 1, 5123: 2, 5125: 4}[kind])
+        for p in pos:
+            out.write("v %.9f %.9f %.9f\n" % tuple(t[k] + p[k] - offset[k] for k in range(3)))
+        for i in range(0, len(idx), 3):
+            out.write("f %d %d %d\n" % (idx[i][0] + base, idx[i + 1][0] + base, idx[i + 2][0] + base))
+        base += len(pos)' "$OUT/far/plain-lod.glb" "$OUT/far/moved-back.obj" && ok || bad "reading the far LOD"
+far_score=$("$LODSMITH" score "$OUT/far/near.obj" "$OUT/far/moved-back.obj" --grid 128 2>/dev/null | tail -1)
+near_score=$("$LODSMITH" score "$OUT/far/near.obj" "$OUT/far/near-lod.glb" --grid 128 2>/dev/null | tail -1)
+python3 -c "import sys; sys.exit(0 if float('$far_score') > float('$near_score') - 0.01 and float('$near_score') > 0.9 else 1)" && ok || bad "the far scan's LOD, moved back, scores $far_score against the original, the near one's LOD $near_score"
+"$LODSMITH" sweep "$OUT/far/wuson.obj" -o "$OUT/far/sweep" --methods direct,voxel --lods 0.25 --score-grid 96 > /dev/null 2>&1 && ok || bad "sweep of the far scan"
+for f in "$OUT/far/lod.glb" "$OUT/far/sweep/lod1.glb" "$OUT/far/sweep/lods.glb"; do
+  glb_check "$f" 'assert all(abs(n["translation"][0] - 4500000) < 5 and abs(n["translation"][1] - 5600000) < 5 for n in j["nodes"] if "mesh" in n), j["nodes"]' && ok || bad "$f: the mesh nodes do not carry the far origin"
+  node "$VALIDATE" "$f" | grep -q '"errors":0,"warnings":0' && ok || bad "$f has validator errors or warnings"
+done
+s=$("$LODSMITH" score "$OUT/far/wuson.obj" "$OUT/far/sweep/lod1.glb" --grid 128 2>/dev/null | tail -1)
+python3 -c "import sys; sys.exit(0 if float('$s') > 0.9 else 1)" && ok || bad "the far sweep's LOD scores $s against its original"
+
 # Usage errors exit 2; --help exits 0 and explains every flag.
 "$LODSMITH" > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "no subcommand should exit 2"
 "$LODSMITH" convert > /dev/null 2>&1; [ $? -eq 2 ] && ok || bad "missing input should exit 2"

@@ -2662,5 +2662,155 @@ TEST(ImportBad, AssimpReadersFailInTheirOwnProcess) {
   EXPECT_EQ(*side, std::vector<std::string>{"DuckCM.TGA"});
 }
 
+// A static asset far from the world's origin (a scan in survey coordinates, a level chunk placed
+// in its world) keeps its millimetres: its positions are taken relative to an origin the scene
+// carries (Scene::origin) and the exporter writes back as the node's translation.
+TEST(ImportFar, AStaticAssetFarFromTheOriginKeepsItsDetailInEveryFormat) {
+  const std::array<double, 3> where = {4500000.25, 5600000.5, 120.0};
+  // An octahedron with sub-millimetre offsets on its corners.
+  const std::vector<std::array<double, 3>> local = {{1.0012345, 0.0004321, 0},   {-0.9987654, 0, 0.0002},
+                                                    {0.0003, 1.0001234, 0},      {0, -1.0009876, 0.0001},
+                                                    {0.0002, 0.0001, 1.0005678}, {0, 0.0003, -0.9994321}};
+  const std::vector<std::array<uint32_t, 3>> tris = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4},
+                                                     {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+  auto world = [&](size_t i, int k) { return where[k] + local[i][k]; };
+  // Every vertex of the scene (one primitive) is where the file put it, within 10 micrometres.
+  auto expect_in_place = [&](const Scene& sc, const std::string& what) {
+    ASSERT_EQ(sc.primitives.size(), 1u) << what;
+    const Primitive& pr = sc.primitives[0];
+    ASSERT_EQ(pr.triangle_count(), tris.size()) << what;
+    for (size_t t = 0; t < tris.size(); ++t)
+      for (int c = 0; c < 3; ++c)
+        for (int k = 0; k < 3; ++k)
+          EXPECT_NEAR(sc.origin[k] + pr.positions[pr.indices[3 * t + c]][k], world(tris[t][c], k), 1e-5)
+              << what << " triangle " << t << " corner " << c;
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(sc.origin[k], where[k], 1.0) << what;  // the box's middle
+  };
+  auto text_file = [](const std::string& t) { return Bytes(t.begin(), t.end()); };
+  char line[160];
+
+  // glTF: the mesh near zero, the node placing it.
+  Bytes bin;
+  for (const auto& v : local)
+    for (double x : v) {
+      const float f = float(x);
+      bin.insert(bin.end(), reinterpret_cast<const uint8_t*>(&f), reinterpret_cast<const uint8_t*>(&f) + 4);
+    }
+  for (const auto& t : tris)
+    for (uint32_t i : t) bin.insert(bin.end(), reinterpret_cast<const uint8_t*>(&i), reinterpret_cast<const uint8_t*>(&i) + 4);
+  const std::vector<double> true_min = {-0.9987654, -1.0009876, -0.9994321}, true_max = {1.0012345, 1.0001234, 1.0005678};
+  auto gltf_claiming = [&](const std::array<double, 3>& at, const std::vector<double>& min, const std::vector<double>& max) {
+    nlohmann::json j = {{"asset", {{"version", "2.0"}}}, {"scenes", {{{"nodes", {0}}}}}, {"nodes", {{{"mesh", 0}, {"translation", at}}}},
+                        {"meshes", {{{"primitives", {{{"attributes", {{"POSITION", 0}}}, {"indices", 1}}}}}}},
+                        {"accessors", {{{"bufferView", 0}, {"componentType", 5126}, {"count", 6}, {"type", "VEC3"},
+                                        {"min", min}, {"max", max}},
+                                       {{"bufferView", 1}, {"componentType", 5125}, {"count", 24}, {"type", "SCALAR"}}}},
+                        {"bufferViews", {{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", 72}}, {{"buffer", 0}, {"byteOffset", 72}, {"byteLength", 96}}}},
+                        {"buffers", {{{"byteLength", bin.size()}}}}};
+    return MakeGlb(j.dump(), bin);
+  };
+  auto gltf = [&](const std::array<double, 3>& at) { return gltf_claiming(at, true_min, true_max); };
+  auto g = ImportBytes(gltf(where), "far.glb");
+  ASSERT_TRUE(g.ok()) << g.status().ToString();
+  expect_in_place(*g, "glb");
+
+  // OBJ, ASCII PLY, binary PLY of doubles and ASCII STL, in world coordinates.
+  std::string obj;
+  for (size_t i = 0; i < local.size(); ++i) {
+    std::snprintf(line, sizeof line, "v %.7f %.7f %.7f\n", world(i, 0), world(i, 1), world(i, 2));
+    obj += line;
+  }
+  for (const auto& t : tris) obj += "f " + std::to_string(t[0] + 1) + " " + std::to_string(t[1] + 1) + " " + std::to_string(t[2] + 1) + "\n";
+  auto o = ImportBytes(text_file(obj), "far.obj");
+  ASSERT_TRUE(o.ok()) << o.status().ToString();
+  expect_in_place(*o, "obj");
+
+  std::string ply = "ply\nformat ascii 1.0\nelement vertex 6\nproperty double x\nproperty double y\nproperty double z\n"
+                    "element face 8\nproperty list uchar int vertex_indices\nend_header\n";
+  for (size_t i = 0; i < local.size(); ++i) {
+    std::snprintf(line, sizeof line, "%.7f %.7f %.7f\n", world(i, 0), world(i, 1), world(i, 2));
+    ply += line;
+  }
+  for (const auto& t : tris) ply += "3 " + std::to_string(t[0]) + " " + std::to_string(t[1]) + " " + std::to_string(t[2]) + "\n";
+  auto pa = ImportBytes(text_file(ply), "far.ply");
+  ASSERT_TRUE(pa.ok()) << pa.status().ToString();
+  expect_in_place(*pa, "ascii ply");
+
+  std::string header = "ply\nformat binary_little_endian 1.0\nelement vertex 6\nproperty double x\nproperty double y\n"
+                       "property double z\nelement face 8\nproperty list uchar int vertex_indices\nend_header\n";
+  Bytes pb(header.begin(), header.end());
+  for (size_t i = 0; i < local.size(); ++i)
+    for (int k = 0; k < 3; ++k) {
+      const double x = world(i, k);
+      pb.insert(pb.end(), reinterpret_cast<const uint8_t*>(&x), reinterpret_cast<const uint8_t*>(&x) + 8);
+    }
+  for (const auto& t : tris) {
+    pb.push_back(3);
+    for (uint32_t i : t) pb.insert(pb.end(), reinterpret_cast<const uint8_t*>(&i), reinterpret_cast<const uint8_t*>(&i) + 4);
+  }
+  auto pbin = ImportBytes(pb, "far-binary.ply");
+  ASSERT_TRUE(pbin.ok()) << pbin.status().ToString();
+  expect_in_place(*pbin, "binary ply");
+
+  std::string stl = "solid far\n";
+  for (const auto& t : tris) {
+    stl += "facet normal 0 0 0\nouter loop\n";
+    for (uint32_t i : t) {
+      std::snprintf(line, sizeof line, "vertex %.7f %.7f %.7f\n", world(i, 0), world(i, 1), world(i, 2));
+      stl += line;
+    }
+    stl += "endloop\nendfacet\n";
+  }
+  stl += "endsolid far\n";
+  auto st = ImportBytes(text_file(stl), "far.stl");
+  ASSERT_TRUE(st.ok()) << st.status().ToString();
+  ASSERT_EQ(st->primitives.size(), 1u);
+  {  // STL lists corners per triangle (welded later): compare them in order
+    const Primitive& pr = st->primitives[0];
+    for (size_t t = 0; t < tris.size(); ++t)
+      for (int c = 0; c < 3; ++c)
+        for (int k = 0; k < 3; ++k)
+          EXPECT_NEAR(st->origin[k] + pr.positions[pr.indices[3 * t + c]][k], world(tris[t][c], k), 1e-5) << "stl";
+  }
+
+  // Near the origin nothing changes: no origin, the file's floats exactly; also where the
+  // accessor's min/max lie and claim it is far.
+  for (const bool lying : {false, true}) {
+    auto near = lying ? ImportBytes(gltf_claiming({0, 0, 0}, {1e9, 1e9, 1e9}, {1e9 + 1, 1e9 + 1, 1e9 + 1}), "lying.glb")
+                      : ImportBytes(gltf({0, 0, 0}), "near.glb");
+    ASSERT_TRUE(near.ok()) << near.status().ToString();
+    EXPECT_EQ(near->origin, (std::array<double, 3>{0, 0, 0})) << lying;
+    for (size_t v = 0; v < local.size(); ++v)
+      for (int k = 0; k < 3; ++k) EXPECT_EQ(near->primitives[0].positions[v][k], float(local[v][k])) << lying;
+  }
+  // A far asset whose min/max claim it is at the world's origin (in the mesh's space: minus the
+  // node's translation), or far elsewhere, is still kept in detail.
+  for (const std::array<double, 3>& claim : {std::array<double, 3>{-where[0], -where[1], -where[2]}, std::array<double, 3>{-3e9, -3e9, -3e9}}) {
+    auto lied = ImportBytes(gltf_claiming(where, {claim[0] - 1, claim[1] - 1, claim[2] - 1}, {claim[0] + 1, claim[1] + 1, claim[2] + 1}), "lied.glb");
+    ASSERT_TRUE(lied.ok()) << lied.status().ToString();
+    expect_in_place(*lied, "glb with lying min/max " + std::to_string(claim[0]));
+  }
+
+  // The export writes the origin as the node's translation, and the file reads back in place.
+  ExportOptions plain;
+  plain.draco = false;
+  auto out = ExportGlb(*g, plain);
+  ASSERT_TRUE(out.ok()) << out.status().ToString();
+  const uint32_t json_length = uint32_t((*out)[12]) | uint32_t((*out)[13]) << 8 | uint32_t((*out)[14]) << 16 | uint32_t((*out)[15]) << 24;
+  const nlohmann::json written = nlohmann::json::parse(std::string(out->begin() + 20, out->begin() + 20 + json_length));
+  EXPECT_EQ(written["nodes"][0]["translation"].get<std::vector<double>>(), std::vector<double>(g->origin.begin(), g->origin.end()));
+  auto back = ImportBytes(*out, "back.glb");
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  expect_in_place(*back, "exported and read back");
+
+  // A scene moved to another origin (a candidate to its original's, each far file having its
+  // own) keeps every vertex in place.
+  Scene moved = *o;
+  const std::array<double, 3> other = {g->origin[0] + 0.75, g->origin[1] - 0.5, g->origin[2] + 0.25};
+  MoveToOrigin(moved, other);
+  EXPECT_EQ(moved.origin, other);
+  expect_in_place(moved, "obj in another frame");
+}
+
 }  // namespace
 }  // namespace lodsmith

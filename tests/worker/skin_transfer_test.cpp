@@ -250,6 +250,36 @@ TEST(SkinPose, TracksAreSampledAsGltfDefinesAndPosedMeshesBlendTheJoints) {
   EXPECT_TRUE(AnimationPoses(test::SceneOf(test::BoxPrimitive({0, 0, 0}, {1, 1, 1})), 2).empty());
 }
 
+// MoveToOrigin on a skinned scene (a skinned candidate scored against a far static original is
+// moved to its frame): the skeleton's roots, their animated translations and the inverse bind
+// matrices move with the positions, so every pose lands where it did, offset by the move.
+TEST(SkinPose, ASkinnedSceneMovedToAnotherOriginPosesInPlace) {
+  Scene arm = SkinnedArm(21, 8);
+  const double h = std::sqrt(0.5);
+  AnimationTrack turn;  // the elbow
+  turn.node = 1;
+  turn.path = AnimationTrack::Path::kRotation;
+  turn.times = {0, 1};
+  turn.values = {0, 0, 0, 1, 0, 0, float(h), float(h)};
+  AnimationTrack lift;  // the shoulder (the root), on a cubic spline with tangents
+  lift.node = 0;
+  lift.path = AnimationTrack::Path::kTranslation;
+  lift.interpolation = AnimationTrack::Interpolation::kCubicSpline;
+  lift.times = {0, 1};
+  lift.values = {0, 0, 0, 0, 0, 0, 0, 1, 0, /* key 1 */ 0, -1, 0, 0.5f, 1, 0, 0, 0, 0};
+  arm.animations.push_back({"move", {turn, lift}});
+  ASSERT_LT(arm.nodes[0].parent, 0);
+  Scene moved = arm;
+  const std::array<double, 3> origin = {10, -5, 3};
+  MoveToOrigin(moved, origin);
+  for (double t : {0.0, 0.3, 0.7, 1.0}) {
+    const TriangleMesh a = PosedMesh(arm, PoseAt(arm, 0, t)), b = PosedMesh(moved, PoseAt(moved, 0, t));
+    ASSERT_EQ(a.positions.size(), b.positions.size());
+    for (size_t v = 0; v < a.positions.size(); ++v)
+      for (int k = 0; k < 3; ++k) EXPECT_NEAR(b.positions[v][k] + origin[k], a.positions[v][k], 1e-4) << t << " " << v;
+  }
+}
+
 }  // namespace
 }  // namespace lodsmith
 

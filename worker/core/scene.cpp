@@ -17,6 +17,57 @@ float Box::max_extent() const {
   return std::max({max[0] - min[0], max[1] - min[1], max[2] - min[2]});
 }
 
+std::array<double, 3> SceneOrigin(const std::array<double, 3>& lo, const std::array<double, 3>& hi) {
+  double extent = 0, farthest = 0;
+  for (int k = 0; k < 3; ++k) {
+    if (!std::isfinite(lo[k]) || !std::isfinite(hi[k]) || lo[k] > hi[k]) return {0, 0, 0};
+    extent = std::max(extent, hi[k] - lo[k]);
+    farthest = std::max({farthest, std::abs(lo[k]), std::abs(hi[k])});
+  }
+  if (farthest <= 256 * extent || farthest == 0) return {0, 0, 0};
+  return {0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])};
+}
+
+std::array<double, 3> SceneOriginOfPoints(const double* xyz, size_t count) {
+  const double inf = std::numeric_limits<double>::infinity();
+  std::array<double, 3> lo = {inf, inf, inf}, hi = {-inf, -inf, -inf};
+  for (size_t i = 0; i < count; ++i) {
+    const double* p = xyz + 3 * i;
+    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2])) continue;
+    for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
+  }
+  return SceneOrigin(lo, hi);
+}
+
+void MoveToOrigin(Scene& scene, const std::array<double, 3>& origin) {
+  const std::array<double, 3> d = {scene.origin[0] - origin[0], scene.origin[1] - origin[1], scene.origin[2] - origin[2]};
+  scene.origin = origin;
+  if (d == std::array<double, 3>{0, 0, 0}) return;
+  for (Primitive& p : scene.primitives)
+    for (Vec3& v : p.positions)
+      for (int k = 0; k < 3; ++k) v[k] = float(double(v[k]) + d[k]);
+  // A skeleton moves with its mesh: its roots (and their animated translations) by d, each
+  // inverse bind matrix by -d, so joint x inverse bind still maps every position to its place.
+  if (scene.skins.empty()) return;
+  for (Skin& skin : scene.skins)
+    for (std::array<float, 16>& m : skin.inverse_bind)
+      for (int r = 0; r < 3; ++r) m[12 + r] = float(m[12 + r] - (m[r] * d[0] + m[4 + r] * d[1] + m[8 + r] * d[2]));
+  for (Node& n : scene.nodes) {
+    if (n.parent >= 0) continue;
+    for (int k = 0; k < 3; ++k) (n.has_matrix ? n.matrix[12 + k] : n.translation[k]) += d[k];
+  }
+  for (Animation& a : scene.animations)
+    for (AnimationTrack& t : a.tracks) {
+      if (t.path != AnimationTrack::Path::kTranslation || t.node < 0 || size_t(t.node) >= scene.nodes.size() ||
+          scene.nodes[size_t(t.node)].parent >= 0)
+        continue;
+      const size_t stride = t.interpolation == AnimationTrack::Interpolation::kCubicSpline ? 9 : 3;
+      const size_t first = t.interpolation == AnimationTrack::Interpolation::kCubicSpline ? 3 : 0;  // the value, not the tangents
+      for (size_t i = first; i + 3 <= t.values.size(); i += stride)
+        for (int k = 0; k < 3; ++k) t.values[i + k] = float(t.values[i + k] + d[k]);
+    }
+}
+
 Box BoundsOf(const std::vector<Vec3>& points) {
   Box b;
   const float inf = std::numeric_limits<float>::infinity();

@@ -189,6 +189,12 @@ struct Scene {
   std::vector<Animation> animations;  // of those nodes
   std::vector<MorphSet> morph_sets;
   std::vector<std::string> warnings;  // non-fatal import notes (skipped primitives, ...)
+  // The world point the positions are relative to: the asset's world coordinates are origin +
+  // positions. The importers set it (SceneOrigin) for a static asset far from the world's origin
+  // compared with its size (a scan in survey coordinates, a level chunk placed in its world),
+  // whose float positions would otherwise lose the detail; every scene made from this one
+  // carries it, and the exporter writes it as the mesh nodes' translation. Zero otherwise.
+  std::array<double, 3> origin = {0, 0, 0};
 
   size_t triangle_count() const;
   size_t vertex_count() const;
@@ -197,6 +203,20 @@ struct Scene {
 
 // Box of a set of points; empty (min > max) when `points` is empty.
 Box BoundsOf(const std::vector<Vec3>& points);
+
+// The origin an importer gives a scene whose world-space bounds (in double) are [lo, hi]: their
+// centre when the farthest coordinate is more than 256 times the box's longest side from zero
+// (float positions there keep fewer than 16 of their 24 bits for the shape, less than Draco's
+// default 14-bit quantization plus margin), else zero, so assets near the origin keep their
+// coordinates exactly. Zero for an empty or non-finite box.
+std::array<double, 3> SceneOrigin(const std::array<double, 3>& lo, const std::array<double, 3>& hi);
+// SceneOrigin of the box of `count` points (x, y, z interleaved); points with a non-finite
+// coordinate are left out (the importers refuse or drop them).
+std::array<double, 3> SceneOriginOfPoints(const double* xyz, size_t count);
+
+// Re-expresses `scene`'s positions relative to `origin` (in double, then rounded once), so two
+// scenes imported separately (an original and a candidate) share one frame.
+void MoveToOrigin(Scene& scene, const std::array<double, 3>& origin);
 
 // A valid glTF tangent for unit normal n from a tangent direction t: t's xyz made perpendicular
 // to n and unit (Gram-Schmidt), w its sign (+1 unless t[3] < 0). Where xyz has no part

@@ -20,6 +20,7 @@
 #include <filesystem>
 #include <map>
 #include <set>
+#include <optional>
 #include <string_view>
 #include <limits>
 #include <type_traits>
@@ -499,6 +500,9 @@ class GlbWriter {
       ASSIGN_OR_RETURN(int mesh, AddMesh(scene, label, skin, morph_set));
       json node = {{"name", label}, {"mesh", mesh}};
       if (skin >= 0) node["skin"] = skin;
+      // Positions relative to the scene's origin: the node puts them back in place (a static
+      // scene's; a skinned one is written in its own frame, Placed).
+      if (skin < 0 && scene.origin != std::array<double, 3>{0, 0, 0}) node["translation"] = scene.origin;
       out.push_back(std::move(node));
     }
     return out;
@@ -648,6 +652,15 @@ class GlbWriter {
   std::set<std::string> material_extensions_;  // KHR_materials_* the materials written use
 };
 
+// `scene` as the exporter writes it: a skinned scene with an origin (MoveToOrigin onto a far
+// static one) is moved back to zero, since glTF places a skinned mesh by its joints alone.
+const Scene& Placed(const Scene& scene, std::optional<Scene>& copy) {
+  if (scene.skins.empty() || scene.origin == std::array<double, 3>{0, 0, 0}) return scene;
+  copy = scene;
+  MoveToOrigin(*copy, {0, 0, 0});
+  return *copy;
+}
+
 }  // namespace
 
 std::string DracoVersion() { return draco::kDracoVersion; }
@@ -681,8 +694,10 @@ Bytes GlbContainer(std::string_view json, const uint8_t* bin, size_t bin_length)
   return out;
 }
 
-StatusOr<Bytes> ExportGlb(const Scene& scene, const ExportOptions& options) {
+StatusOr<Bytes> ExportGlb(const Scene& input, const ExportOptions& options) {
   if (options.draco) RETURN_IF_ERROR(ValidateDracoOptions(options.draco_options));
+  std::optional<Scene> copy;
+  const Scene& scene = Placed(input, copy);
   if (scene.triangle_count() == 0) return InvalidArgument("nothing to export: the scene has no triangles");
   GlbWriter w(options);
   ASSIGN_OR_RETURN(std::vector<json> mesh_nodes, w.AddMeshNodes(scene, options.name.empty() ? "lodsmith" : options.name));
@@ -696,10 +711,13 @@ StatusOr<Bytes> ExportGlb(const Scene& scene, const ExportOptions& options) {
   return w.Finish(std::move(nodes), std::move(roots));
 }
 
-StatusOr<Bytes> ExportLodChainGlb(const std::vector<const Scene*>& lods, const std::vector<double>& screen_coverage,
+StatusOr<Bytes> ExportLodChainGlb(const std::vector<const Scene*>& input, const std::vector<double>& screen_coverage,
                                   const ExportOptions& options) {
   if (options.draco) RETURN_IF_ERROR(ValidateDracoOptions(options.draco_options));
-  if (lods.empty()) return InvalidArgument("nothing to export: no LODs");
+  if (input.empty()) return InvalidArgument("nothing to export: no LODs");
+  std::vector<std::optional<Scene>> copies(input.size());
+  std::vector<const Scene*> lods;
+  for (size_t i = 0; i < input.size(); ++i) lods.push_back(&Placed(*input[i], copies[i]));
   if (screen_coverage.size() != lods.size()) return InvalidArgument("one screen-coverage value per LOD is needed");
   GlbWriter w(options);
   // One node per LOD, ids 0..n-1 (MSFT_lod names them); a LOD with both skinned and static

@@ -753,8 +753,10 @@ struct MaterialUvSets {
 
 class GltfConverter {
  public:
-  GltfConverter(const tinygltf::Model& m, const ImportOptions& options, Scene& scene)
-      : m_(m), options_(options), scene_(scene) {}
+  // `origin`: Scene::origin to convert about, instead of the one StaticOrigin finds.
+  GltfConverter(const tinygltf::Model& m, const ImportOptions& options, Scene& scene,
+                std::optional<std::array<double, 3>> origin = std::nullopt)
+      : m_(m), options_(options), scene_(scene), forced_origin_(origin) {}
 
   Status Run() {
     RETURN_IF_ERROR(ConvertImagesAndMaterials());
@@ -796,7 +798,12 @@ class GltfConverter {
         }
       }
     std::sort(node_channels_.begin(), node_channels_.end());
-    for (int r : roots) RETURN_IF_ERROR(Visit(r, Mat4Identity(), 0, on_path, -1, Mat4Identity()));
+    // A static asset far from the world's origin keeps its detail: the positions are taken
+    // relative to the middle of its world box (in double, before rounding to float).
+    scene_.origin = forced_origin_ ? *forced_origin_ : StaticOrigin(roots);
+    Mat4 root = Mat4Identity();
+    for (int k = 0; k < 3; ++k) root[12 + k] = -scene_.origin[k];
+    for (int r : roots) RETURN_IF_ERROR(Visit(r, root, 0, on_path, -1, root));
     BindAttachments();
     RETURN_IF_ERROR(ConvertSkeletons());
     // What a static mesh pipeline cannot carry over, said once each rather than dropped silently.
@@ -818,6 +825,59 @@ class GltfConverter {
   }
 
  private:
+  // Scene::origin for the scene below `roots` (SceneOrigin of its world box): zero for an asset
+  // with skins or node animation (their skeletons stay in the file's frame). The box is the
+  // POSITION accessors' min/max (which glTF requires) through each mesh node's world matrix, a
+  // node's own place where they are missing; anything malformed is left to Visit to refuse. The
+  // origin only decides how precisely the positions are kept, never where they are.
+  std::array<double, 3> StaticOrigin(const std::vector<int>& roots) const {
+    if (!m_.skins.empty()) return {0, 0, 0};
+    for (const auto& a : m_.animations)
+      for (const auto& ch : a.channels)
+        if (ch.target_path == "translation" || ch.target_path == "rotation" || ch.target_path == "scale") return {0, 0, 0};
+    const double inf = std::numeric_limits<double>::infinity();
+    std::array<double, 3> lo = {inf, inf, inf}, hi = {-inf, -inf, -inf};
+    auto add = [&](const Mat4& m, double x, double y, double z) {
+      for (int k = 0; k < 3; ++k) {
+        const double w = m[k] * x + m[4 + k] * y + m[8 + k] * z + m[12 + k];
+        lo[k] = std::min(lo[k], w), hi[k] = std::max(hi[k], w);
+      }
+    };
+    struct Item {
+      int node;
+      Mat4 world;
+      uint32_t depth;
+    };
+    std::vector<Item> stack;
+    for (int r : roots) stack.push_back({r, Mat4Identity(), 0});
+    uint64_t visits = 0;
+    while (!stack.empty()) {
+      Item it = std::move(stack.back());
+      stack.pop_back();
+      if (it.node < 0 || size_t(it.node) >= m_.nodes.size() || it.depth > options_.limits.max_node_depth ||
+          ++visits > options_.limits.max_instances)
+        return {0, 0, 0};  // Visit refuses it, or it is too large to look at twice
+      const tinygltf::Node& node = m_.nodes[size_t(it.node)];
+      const Mat4 world = MulMat4(it.world, NodeMatrix(node));
+      if (node.mesh >= 0 && size_t(node.mesh) < m_.meshes.size()) {
+        for (const auto& prim : m_.meshes[size_t(node.mesh)].primitives) {
+          auto at = prim.attributes.find("POSITION");
+          const tinygltf::Accessor* a =
+              at != prim.attributes.end() && at->second >= 0 && size_t(at->second) < m_.accessors.size() ? &m_.accessors[size_t(at->second)] : nullptr;
+          if (a && a->minValues.size() == 3 && a->maxValues.size() == 3 && !a->normalized) {
+            for (int c = 0; c < 8; ++c)
+              add(world, (c & 1 ? a->maxValues : a->minValues)[0], (c & 2 ? a->maxValues : a->minValues)[1],
+                  (c & 4 ? a->maxValues : a->minValues)[2]);
+          } else {
+            add(world, 0, 0, 0);
+          }
+        }
+      }
+      for (int c : node.children) stack.push_back({c, world, it.depth + 1});
+    }
+    return SceneOrigin(lo, hi);
+  }
+
   // `anchor`: the nearest joint or animated node at or above the parent (-1: none), placed by
   // `anchor_world`.
   Status Visit(int index, const Mat4& parent, uint32_t depth, std::vector<uint8_t>& on_path, int anchor, const Mat4& anchor_world) {
@@ -1901,6 +1961,7 @@ class GltfConverter {
 
   const tinygltf::Model& m_;
   const ImportOptions& options_;
+  const std::optional<std::array<double, 3>> forced_origin_;
   std::map<int, std::unique_ptr<draco::Mesh>> draco_;
   Scene& scene_;
   uint64_t instances_ = 0;
@@ -1988,7 +2049,7 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
     if (!ctx.error.empty() && err.empty()) err = ctx.error;
     return InvalidArgument("invalid glTF: " + (err.empty() ? std::string("tinygltf refused the file") : err));
   }
-  Scene scene;
+  std::vector<std::string> notes;
   for (const auto& req : model.extensionsRequired) {
     static const char* kSupported[] = {"KHR_draco_mesh_compression", "KHR_mesh_quantization", "KHR_texture_transform",
                                        "EXT_texture_webp", "EXT_meshopt_compression", "EXT_mesh_gpu_instancing"};
@@ -1997,14 +2058,38 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
     // carried (the converter names the others it drops); the core material stands in for the rest.
     if (req.rfind("KHR_materials_", 0) == 0 && req != "KHR_materials_pbrSpecularGlossiness") continue;
     if (req == "KHR_materials_pbrSpecularGlossiness" || req == "KHR_technique_webgl") {
-      scene.warnings.push_back("required extension " + req + " is not supported; its core material fallback is used");
+      notes.push_back("required extension " + req + " is not supported; its core material fallback is used");
       continue;
     }
     return Unimplemented("the asset requires extension " + req + ", which lodsmith does not support");
   }
   RETURN_IF_ERROR(DecodeMeshoptViews(model, meshopt));
-  GltfConverter conv(model, options, scene);
-  RETURN_IF_ERROR(conv.Run());
+  auto convert = [&](std::optional<std::array<double, 3>> origin) -> StatusOr<Scene> {
+    Scene s;
+    s.warnings = notes;
+    GltfConverter conv(model, options, s, origin);
+    RETURN_IF_ERROR(conv.Run());
+    return s;
+  };
+  ASSIGN_OR_RETURN(Scene scene, convert(std::nullopt));
+  // The origin came from the POSITION accessors' min/max. Where those lie (gltf-validator's
+  // ACCESSOR_MIN_MISMATCH), the positions can sit far from it, their detail rounded away. Then
+  // the positions themselves place it: converted about zero, where floats are as precise as
+  // the file's, and once more about that scene's middle if it is far. (Not for skinned scenes,
+  // whose skeletons stay in the file's frame.)
+  static constexpr std::array<double, 3> kZero = {0, 0, 0};
+  auto far_box = [](const Scene& s) {
+    const Box b = s.bounds();
+    return b.empty() ? kZero : SceneOrigin({b.min[0], b.min[1], b.min[2]}, {b.max[0], b.max[1], b.max[2]});
+  };
+  if (scene.skins.empty() && far_box(scene) != kZero) {
+    if (scene.origin != kZero) {
+      ASSIGN_OR_RETURN(scene, convert(kZero));
+    }
+    if (const std::array<double, 3> o = far_box(scene); o != kZero) {
+      ASSIGN_OR_RETURN(scene, convert(o));
+    }
+  }
   RETURN_IF_ERROR(FinalizeScene(scene, options.limits));
   (void)name;
   return scene;

@@ -98,7 +98,17 @@ class PlyReader {
   bool ascii_, big_;
 };
 
-StatusOr<Primitive> ParsePly(const Bytes& bytes, const ImportLimits& limits) {
+// The positions of `xyz` (x, y, z interleaved, as read) relative to their SceneOrigin, which
+// `origin` receives: a far asset's detail survives the rounding to float.
+void PlacePositions(const std::vector<double>& xyz, Primitive& p, std::array<double, 3>* origin) {
+  *origin = SceneOriginOfPoints(xyz.data(), xyz.size() / 3);
+  const std::array<double, 3>& o = *origin;
+  p.positions.resize(xyz.size() / 3);
+  for (size_t i = 0; i < p.positions.size(); ++i)
+    for (int k = 0; k < 3; ++k) p.positions[i][k] = float(xyz[3 * i + k] - o[k]);
+}
+
+StatusOr<Primitive> ParsePly(const Bytes& bytes, const ImportLimits& limits, std::array<double, 3>* origin) {
   const std::string_view all(reinterpret_cast<const char*>(bytes.data()), bytes.size());
   const size_t header_end = all.substr(0, 1 << 16).find("end_header");
   if (all.rfind("ply", 0) != 0 || header_end == std::string_view::npos) return InvalidArgument("not a PLY file (no 'ply' ... 'end_header')");
@@ -187,11 +197,11 @@ StatusOr<Primitive> ParsePly(const Bytes& bytes, const ImportLimits& limits) {
 
   Primitive p;
   PlyReader r(body, ascii, big);
-  std::vector<double> values;
+  std::vector<double> values, xyz;
   for (const PlyElement& e : elements) {
     const bool is_vertex = &e == vertex, is_face = &e == face;
     if (is_vertex) {
-      p.positions.reserve(e.count);
+      xyz.reserve(3 * e.count);
       if (normals) p.normals.reserve(e.count);
       if (uvs) p.uv0.reserve(e.count);
       if (colors) p.colors.reserve(e.count);
@@ -233,7 +243,7 @@ StatusOr<Primitive> ParsePly(const Bytes& bytes, const ImportLimits& limits) {
         }
       }
       if (is_vertex) {
-        p.positions.push_back({float(values[ix]), float(values[iy]), float(values[iz])});
+        xyz.insert(xyz.end(), {values[ix], values[iy], values[iz]});
         if (normals) p.normals.push_back({float(values[inx]), float(values[iny]), float(values[inz])});
         if (uvs) p.uv0.push_back({float(values[iu]), 1.0f - float(values[iv])});  // PLY v = 0 is the bottom row
         if (colors) {
@@ -249,12 +259,13 @@ StatusOr<Primitive> ParsePly(const Bytes& bytes, const ImportLimits& limits) {
     }
   }
   if (p.indices.empty()) return InvalidArgument("PLY faces hold no triangles");
+  PlacePositions(xyz, p, origin);
   return p;
 }
 
 // --- STL ----------------------------------------------------------------------------------------
 
-StatusOr<Primitive> ParseStl(const Bytes& bytes, const ImportLimits& limits) {
+StatusOr<Primitive> ParseStl(const Bytes& bytes, const ImportLimits& limits, std::array<double, 3>* origin) {
   Primitive p;
   const std::string_view text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
   // A binary file's size is exactly 84 + 50 x its declared count, which no ASCII file matches
@@ -276,26 +287,37 @@ StatusOr<Primitive> ParseStl(const Bytes& bytes, const ImportLimits& limits) {
     p.positions.resize(size_t(n) * 3);
     for (uint32_t t = 0; t < n; ++t)
       for (int c = 0; c < 3; ++c) std::memcpy(p.positions[3 * t + c].data(), bytes.data() + 84 + 50 * size_t(t) + 12 + 12 * c, 12);
+    // Its floats are rounded already, but far from zero the pipeline's arithmetic on them is not
+    // (normals, quadrics): relative to the origin they are exact and near zero.
+    const Box box = BoundsOf(p.positions);
+    *origin = box.empty() ? std::array<double, 3>{0, 0, 0}
+                          : SceneOrigin({box.min[0], box.min[1], box.min[2]}, {box.max[0], box.max[1], box.max[2]});
+    for (Vec3& v : p.positions)
+      for (int k = 0; k < 3; ++k) v[k] = float(double(v[k]) - (*origin)[k]);
   } else {
     std::istringstream in{std::string(text)};
     std::string word;
+    std::vector<double> xyz;
     while (in >> word) {
       if (word != "vertex") continue;
-      Vec3 v;
-      if (!(in >> v[0] >> v[1] >> v[2])) return InvalidArgument("ASCII STL: bad vertex after " + std::to_string(p.positions.size()) + " vertices");
-      p.positions.push_back(v);
-      if (p.positions.size() > 3 * limits.max_triangles) return ResourceExhausted("STL has too many triangles");
+      double v[3];
+      if (!(in >> v[0] >> v[1] >> v[2])) return InvalidArgument("ASCII STL: bad vertex after " + std::to_string(xyz.size() / 3) + " vertices");
+      xyz.insert(xyz.end(), v, v + 3);
+      if (xyz.size() / 3 > 3 * limits.max_triangles) return ResourceExhausted("STL has too many triangles");
     }
-    if (p.positions.size() % 3) return InvalidArgument("ASCII STL: vertex count " + std::to_string(p.positions.size()) + " is not a multiple of 3");
+    if (xyz.size() / 3 % 3) return InvalidArgument("ASCII STL: vertex count " + std::to_string(xyz.size() / 3) + " is not a multiple of 3");
+    PlacePositions(xyz, p, origin);
   }
   p.indices.resize(p.positions.size());
   for (size_t i = 0; i < p.indices.size(); ++i) p.indices[i] = uint32_t(i);
   return p;
 }
-StatusOr<Scene> SceneOfPrimitive(StatusOr<Primitive> prim, const std::string& name, const ImportLimits& limits) {
+StatusOr<Scene> SceneOfPrimitive(StatusOr<Primitive> prim, const std::array<double, 3>& origin, const std::string& name,
+                                 const ImportLimits& limits) {
   if (!prim.ok()) return prim.status();
   if (prim->indices.empty()) return InvalidArgument("no triangles (points-only files are not meshes)");
   Scene scene;
+  scene.origin = origin;
   prim->name = name;
   scene.primitives.push_back(std::move(*prim));
   RETURN_IF_ERROR(FinalizeScene(scene, limits));
@@ -306,11 +328,15 @@ StatusOr<Scene> SceneOfPrimitive(StatusOr<Primitive> prim, const std::string& na
 }  // namespace
 
 StatusOr<Scene> ImportPly(const Bytes& bytes, const std::string& name, const ImportOptions& options) {
-  return SceneOfPrimitive(ParsePly(bytes, options.limits), name, options.limits);
+  std::array<double, 3> origin{};
+  StatusOr<Primitive> p = ParsePly(bytes, options.limits, &origin);
+  return SceneOfPrimitive(std::move(p), origin, name, options.limits);
 }
 
 StatusOr<Scene> ImportStl(const Bytes& bytes, const std::string& name, const ImportOptions& options) {
-  return SceneOfPrimitive(ParseStl(bytes, options.limits), name, options.limits);
+  std::array<double, 3> origin{};
+  StatusOr<Primitive> p = ParseStl(bytes, options.limits, &origin);
+  return SceneOfPrimitive(std::move(p), origin, name, options.limits);
 }
 
 }  // namespace lodsmith

@@ -111,8 +111,8 @@ StatusOr<Scene> ImportObj(const Bytes& bytes, const std::string& name, AssetBund
   const auto& materials = reader.GetMaterials();
   const int nv = int(attrib.vertices.size() / 3), nt = int(attrib.texcoords.size() / 2), nn = int(attrib.normals.size() / 3);
   bool has_colors = false;
-  for (float c : attrib.colors)
-    if (c != 1.0f) { has_colors = true; break; }
+  for (double c : attrib.colors)
+    if (c != 1.0) { has_colors = true; break; }
   if (attrib.colors.size() != attrib.vertices.size()) has_colors = false;
 
   // Materials and their map_Kd textures.
@@ -121,7 +121,7 @@ StatusOr<Scene> ImportObj(const Bytes& bytes, const std::string& name, AssetBund
     Material d;
     d.name = m.name;
     const float alpha = m.dissolve;
-    d.base_color_factor = {m.diffuse[0], m.diffuse[1], m.diffuse[2], alpha};
+    d.base_color_factor = {float(m.diffuse[0]), float(m.diffuse[1]), float(m.diffuse[2]), alpha};
     d.metallic_factor = 0.0f;
     d.roughness_factor = 1.0f;
     if (alpha < 1.0f) d.alpha_mode = AlphaMode::kBlend;
@@ -161,6 +161,11 @@ StatusOr<Scene> ImportObj(const Bytes& bytes, const std::string& name, AssetBund
     scene.materials.push_back(d);
   }
 
+  // tinyobjloader's double build: a far asset's positions are taken relative to its origin
+  // before they are rounded to float (Scene::origin).
+  scene.origin = SceneOriginOfPoints(attrib.vertices.data(), attrib.vertices.size() / 3);
+  const std::array<double, 3>& o = scene.origin;
+
   // One primitive per material (index materials.size() stands for "no material").
   std::vector<Primitive> prims(materials.size() + 1);
   std::vector<std::unordered_map<Corner, uint32_t, CornerHash>> welds(prims.size());
@@ -187,12 +192,15 @@ StatusOr<Scene> ImportObj(const Bytes& bytes, const std::string& name, AssetBund
         auto [it, inserted] = welds[mat].try_emplace(c, uint32_t(p.positions.size()));
         if (inserted) {
           const int v = c.v;
-          p.positions.push_back({attrib.vertices[3 * v], attrib.vertices[3 * v + 1], attrib.vertices[3 * v + 2]});
-          if (c.n >= 0) p.normals.push_back({attrib.normals[3 * c.n], attrib.normals[3 * c.n + 1], attrib.normals[3 * c.n + 2]});
+          p.positions.push_back({float(attrib.vertices[3 * v] - o[0]), float(attrib.vertices[3 * v + 1] - o[1]),
+                                 float(attrib.vertices[3 * v + 2] - o[2])});
+          if (c.n >= 0)
+            p.normals.push_back({float(attrib.normals[3 * c.n]), float(attrib.normals[3 * c.n + 1]), float(attrib.normals[3 * c.n + 2])});
           else { p.normals.push_back({0, 0, 0}); missing_normal[mat] = true; }
-          if (c.t >= 0) p.uv0.push_back({attrib.texcoords[2 * c.t], 1.0f - attrib.texcoords[2 * c.t + 1]});
+          if (c.t >= 0) p.uv0.push_back({float(attrib.texcoords[2 * c.t]), float(1.0 - attrib.texcoords[2 * c.t + 1])});
           else { p.uv0.push_back({0, 0}); missing_uv[mat] = true; }
-          if (has_colors) p.colors.push_back({attrib.colors[3 * v], attrib.colors[3 * v + 1], attrib.colors[3 * v + 2], 1.0f});
+          if (has_colors)
+            p.colors.push_back({float(attrib.colors[3 * v]), float(attrib.colors[3 * v + 1]), float(attrib.colors[3 * v + 2]), 1.0f});
         }
         p.indices.push_back(it->second);
       }

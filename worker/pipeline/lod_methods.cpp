@@ -81,6 +81,7 @@ Primitive VoxelSimplifierInput(const Scene& original, TriangleMesh remesh, unsig
 
 Scene LodScene(const Scene& original, const Lod& lod, bool textured, const SurfaceSource* surface) {
   Scene s;
+  s.origin = original.origin;
   if (textured) {
     s.materials = original.materials;
     s.textures = original.textures;

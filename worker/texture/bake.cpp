@@ -1278,6 +1278,7 @@ StatusOr<Scene> BakeTexture(const Scene& scene, const ColorGrid& colors, const B
   }
   out.materials.push_back(mat);
   out.primitives.push_back(std::move(p));
+  out.origin = scene.origin;
   if (stats) {
     stats->charts = charts.size();
     stats->atlas_use = double(covered_count) / (double(S) * SH);

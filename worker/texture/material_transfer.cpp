@@ -82,6 +82,7 @@ void TransferMaterials(const Scene& original, const SurfaceSource& source, const
                        const MaterialTransferOptions& options, MaterialTransferStats* stats) {
   const size_t nv = surface.positions.size(), nt = surface.triangle_count();
   const int nm = int(original.materials.size());
+  out.origin = original.origin;  // the surface lies on the original, in its frame
   auto in_range = [nm](int m) { return m >= 0 && m < nm ? m : -1; };
   auto corners_ok = [&](size_t t) {
     return surface.indices[3 * t] < nv && surface.indices[3 * t + 1] < nv && surface.indices[3 * t + 2] < nv;
