@@ -25,7 +25,15 @@ std::array<double, 3> SceneOrigin(const std::array<double, 3>& lo, const std::ar
     farthest = std::max({farthest, std::abs(lo[k]), std::abs(hi[k])});
   }
   if (farthest <= 256 * extent || farthest == 0) return {0, 0, 0};
-  return {0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])};
+  // Rounded to a power-of-two step of about a sixteenth of the size (exact in binary, short in
+  // the file's JSON: 4500000.25, not 4500000.2500000019), which moves it by too little to matter.
+  const double step = extent > 0 ? std::exp2(std::floor(std::log2(extent)) - 4) : 0;
+  std::array<double, 3> o;
+  for (int k = 0; k < 3; ++k) {
+    o[k] = 0.5 * (lo[k] + hi[k]);
+    if (step > 0) o[k] = std::round(o[k] / step) * step;
+  }
+  return o;
 }
 
 std::array<double, 3> SceneOriginOfPoints(const double* xyz, size_t count) {

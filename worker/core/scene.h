@@ -205,7 +205,8 @@ struct Scene {
 Box BoundsOf(const std::vector<Vec3>& points);
 
 // The origin an importer gives a scene whose world-space bounds (in double) are [lo, hi]: their
-// centre when the farthest coordinate is more than 256 times the box's longest side from zero
+// centre (rounded to a power-of-two step of about a sixteenth of the longest side) when the
+// farthest coordinate is more than 256 times the box's longest side from zero
 // (float positions there keep fewer than 16 of their 24 bits for the shape, less than Draco's
 // default 14-bit quantization plus margin), else zero, so assets near the origin keep their
 // coordinates exactly. Zero for an empty or non-finite box.
