@@ -197,7 +197,7 @@ StatusOr<Scene> ImportObj(const Bytes& bytes, const std::string& name, AssetBund
           if (c.n >= 0)
             p.normals.push_back({float(attrib.normals[3 * c.n]), float(attrib.normals[3 * c.n + 1]), float(attrib.normals[3 * c.n + 2])});
           else { p.normals.push_back({0, 0, 0}); missing_normal[mat] = true; }
-          if (c.t >= 0) p.uv0.push_back({float(attrib.texcoords[2 * c.t]), float(1.0 - attrib.texcoords[2 * c.t + 1])});
+          if (c.t >= 0) p.uv0.push_back({float(attrib.texcoords[2 * c.t]), 1.0f - float(attrib.texcoords[2 * c.t + 1])});  // as the float build did
           else { p.uv0.push_back({0, 0}); missing_uv[mat] = true; }
           if (has_colors)
             p.colors.push_back({float(attrib.colors[3 * v]), float(attrib.colors[3 * v + 1]), float(attrib.colors[3 * v + 2]), 1.0f});
