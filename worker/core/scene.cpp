@@ -36,6 +36,11 @@ std::array<double, 3> SceneOrigin(const std::array<double, 3>& lo, const std::ar
   return o;
 }
 
+std::array<double, 3> SceneOrigin(const Box& b) {
+  if (b.empty()) return {0, 0, 0};
+  return SceneOrigin({b.min[0], b.min[1], b.min[2]}, {b.max[0], b.max[1], b.max[2]});
+}
+
 std::array<double, 3> SceneOriginOfPoints(const double* xyz, size_t count) {
   const double inf = std::numeric_limits<double>::infinity();
   std::array<double, 3> lo = {inf, inf, inf}, hi = {-inf, -inf, -inf};

@@ -211,6 +211,8 @@ Box BoundsOf(const std::vector<Vec3>& points);
 // default 14-bit quantization plus margin), else zero, so assets near the origin keep their
 // coordinates exactly. Zero for an empty or non-finite box.
 std::array<double, 3> SceneOrigin(const std::array<double, 3>& lo, const std::array<double, 3>& hi);
+// SceneOrigin of a float box (zero when it is empty).
+std::array<double, 3> SceneOrigin(const Box& box);
 // SceneOrigin of the box of `count` points (x, y, z interleaved); points with a non-finite
 // coordinate are left out (the importers refuse or drop them).
 std::array<double, 3> SceneOriginOfPoints(const double* xyz, size_t count);

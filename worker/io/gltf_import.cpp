@@ -2078,15 +2078,11 @@ StatusOr<Scene> ImportGltf(const Bytes& bytes, const std::string& name, AssetBun
   // the file's, and once more about that scene's middle if it is far. (Not for skinned scenes,
   // whose skeletons stay in the file's frame.)
   static constexpr std::array<double, 3> kZero = {0, 0, 0};
-  auto far_box = [](const Scene& s) {
-    const Box b = s.bounds();
-    return b.empty() ? kZero : SceneOrigin({b.min[0], b.min[1], b.min[2]}, {b.max[0], b.max[1], b.max[2]});
-  };
-  if (scene.skins.empty() && far_box(scene) != kZero) {
+  if (scene.skins.empty() && SceneOrigin(scene.bounds()) != kZero) {
     if (scene.origin != kZero) {
       ASSIGN_OR_RETURN(scene, convert(kZero));
     }
-    if (const std::array<double, 3> o = far_box(scene); o != kZero) {
+    if (const std::array<double, 3> o = SceneOrigin(scene.bounds()); o != kZero) {
       ASSIGN_OR_RETURN(scene, convert(o));
     }
   }

@@ -279,21 +279,13 @@ StatusOr<Primitive> ParseStl(const Bytes& bytes, const ImportLimits& limits, std
       !exact_binary && text.rfind("solid", 0) == 0 && text.substr(0, 1024).find("facet") != std::string_view::npos;
   if (!ascii) {
     if (bytes.size() < 84) return InvalidArgument("truncated binary STL (" + std::to_string(bytes.size()) + " bytes)");
-    uint32_t n;
-    std::memcpy(&n, bytes.data() + 80, 4);
+    const uint32_t n = declared;
     if (n > limits.max_triangles) return ResourceExhausted("STL declares " + std::to_string(n) + " triangles (limit " + std::to_string(limits.max_triangles) + ")");
     if (84 + uint64_t(n) * 50 > bytes.size())
       return InvalidArgument("binary STL declares " + std::to_string(n) + " triangles but holds " + std::to_string((bytes.size() - 84) / 50) + " (truncated?)");
     p.positions.resize(size_t(n) * 3);
     for (uint32_t t = 0; t < n; ++t)
       for (int c = 0; c < 3; ++c) std::memcpy(p.positions[3 * t + c].data(), bytes.data() + 84 + 50 * size_t(t) + 12 + 12 * c, 12);
-    // Its floats are rounded already, but far from zero the pipeline's arithmetic on them is not
-    // (normals, quadrics): relative to the origin they are exact and near zero.
-    const Box box = BoundsOf(p.positions);
-    *origin = box.empty() ? std::array<double, 3>{0, 0, 0}
-                          : SceneOrigin({box.min[0], box.min[1], box.min[2]}, {box.max[0], box.max[1], box.max[2]});
-    for (Vec3& v : p.positions)
-      for (int k = 0; k < 3; ++k) v[k] = float(double(v[k]) - (*origin)[k]);
   } else {
     std::istringstream in{std::string(text)};
     std::string word;
@@ -334,9 +326,13 @@ StatusOr<Scene> ImportPly(const Bytes& bytes, const std::string& name, const Imp
 }
 
 StatusOr<Scene> ImportStl(const Bytes& bytes, const std::string& name, const ImportOptions& options) {
-  std::array<double, 3> origin{};
+  std::array<double, 3> origin{};  // a binary STL's stays zero: its floats are rounded already
   StatusOr<Primitive> p = ParseStl(bytes, options.limits, &origin);
-  return SceneOfPrimitive(std::move(p), origin, name, options.limits);
+  ASSIGN_OR_RETURN(Scene scene, SceneOfPrimitive(std::move(p), origin, name, options.limits));
+  // Far from zero, though, the pipeline's arithmetic on them (normals, quadrics) is not exact:
+  // near its origin it is.
+  if (scene.origin == std::array<double, 3>{0, 0, 0}) MoveToOrigin(scene, SceneOrigin(scene.bounds()));
+  return scene;
 }
 
 }  // namespace lodsmith
